@@ -1,0 +1,44 @@
+# vrdemo: two commands do all the set-up on a fresh machine.
+#   make demo   create/update .venv, install vrdemo, run the pipeline on the shipped samples
+#   make test   create/update .venv, run the test suite
+SHELL := /bin/bash
+VENV := .venv
+PY := $(VENV)/bin/python
+STAMP := $(VENV)/.installed
+DEMO_OUT ?= outputs/demo
+PYTEST_ARGS ?= -n 2
+
+# Python 3.12: python3.12 on PATH, else the newest 3.12 that pyenv has.
+PYTHON312 := $(shell command -v python3.12 2>/dev/null || \
+	( command -v pyenv >/dev/null 2>&1 && v=$$(pyenv versions --bare 2>/dev/null | grep -E '^3\.12(\.[0-9]+)?$$' | sort -V | tail -1) && \
+	  [ -n "$$v" ] && echo "$$(pyenv root)/versions/$$v/bin/python3.12" ) || \
+	( for p in $$HOME/.pyenv/versions/3.12*/bin/python3.12 /usr/local/bin/python3.12; do [ -x "$$p" ] && echo "$$p" && break; done ) )
+
+.PHONY: demo test venv clean system-deps
+
+venv: $(STAMP)
+
+$(STAMP): pyproject.toml
+	@if [ -z "$(PYTHON312)" ]; then \
+	  echo "vrdemo needs Python 3.12 (lerobot 0.6.1 requires >=3.12): none found as python3.12 on PATH or in pyenv." >&2; \
+	  echo "Install it, e.g. 'pyenv install 3.12' or your distribution's python3.12 package, then rerun." >&2; exit 1; fi
+	@[ -x $(PY) ] || { echo "creating $(VENV) with $(PYTHON312)"; $(PYTHON312) -m venv $(VENV); }
+	$(PY) -m pip install --quiet --upgrade pip
+	$(PY) -m pip install --quiet -e '.[test]'
+	@touch $(STAMP)
+
+# Offscreen rendering needs an EGL implementation (Mesa works without a GPU).
+system-deps:
+	@if ! ldconfig -p 2>/dev/null | grep -q 'libEGL.so.1'; then \
+	  echo "installing Mesa EGL for offscreen rendering"; \
+	  apt-get update -qq && apt-get install -y -qq libegl1 libgl1-mesa-dri libegl-mesa0 >/dev/null; fi
+
+demo: $(STAMP) system-deps
+	$(VENV)/bin/vrdemo demo --out $(DEMO_OUT)
+
+test: $(STAMP) system-deps
+	@set +e; $(PY) -m pytest $(PYTEST_ARGS); rc=$$?; \
+	if [ $$rc -eq 5 ]; then echo "pytest collected no tests: that is a failure here" >&2; exit 1; fi; exit $$rc
+
+clean:
+	rm -rf $(VENV) outputs .pytest_cache

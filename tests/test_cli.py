@@ -1,0 +1,40 @@
+import subprocess
+import sys
+
+from typer.testing import CliRunner
+
+import vrdemo
+from vrdemo.cli import app
+
+runner = CliRunner()
+
+
+def test_version():
+    result = runner.invoke(app, ["--version"])
+    assert result.exit_code == 0
+    assert result.stdout.strip() == f"vrdemo {vrdemo.__version__}"
+
+
+def test_help_lists_commands():
+    result = runner.invoke(app, ["--help"])
+    assert result.exit_code == 0
+    for command in ("bench", "demo", "render"):
+        assert command in result.stdout
+
+
+def test_console_script_runs():
+    out = subprocess.run([sys.executable, "-m", "vrdemo.cli", "--version"], capture_output=True, text=True, check=True)
+    assert "vrdemo" in out.stdout
+
+
+def test_store_root_follows_vrdemo_home(temporary_store):
+    from vrdemo.paths import dataset_store, policy_store
+
+    assert dataset_store("hand") == temporary_store / "datasets" / "hand"
+    assert policy_store("lift") == temporary_store / "policies" / "lift"
+
+
+def test_bench_env_rejects_unknown_stage():
+    result = runner.invoke(app, ["bench", "env", "--stage", "nope"])
+    assert result.exit_code == 2
+    assert "nope" in result.stdout

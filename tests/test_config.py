@@ -1,0 +1,43 @@
+import pytest
+
+from vrdemo.config import ConfigError, describe, from_dict, load_yaml, to_dict
+from vrdemo.envs.hand_config import HandEnvConfig
+
+
+def test_roundtrip():
+    cfg = HandEnvConfig()
+    again = from_dict(HandEnvConfig, to_dict(cfg))
+    assert again == cfg
+
+
+def test_unknown_key_is_named(tmp_path):
+    path = tmp_path / "hand.yaml"
+    path.write_text("joint_sped: 2.0\n")
+    with pytest.raises(ConfigError, match=r"hand.yaml.*joint_sped"):
+        load_yaml(HandEnvConfig, path)
+
+
+@pytest.mark.parametrize(
+    "data, message",
+    [
+        ({"spawn": {"mass": [-0.1, 0.2]}}, "mass"),
+        ({"objects": ["pyramid"]}, "unknown object type 'pyramid'"),
+        ({"dt_fixed": 0.025, "physics_dt": 0.002}, "whole multiple"),
+        ({"joint_speed": "fast"}, "expected a number"),
+        ({"friction": 0}, "friction"),
+        ({"initial_targets": [0.0]}, "8 values"),
+    ],
+)
+def test_bad_values(data, message):
+    with pytest.raises(ConfigError, match=message):
+        from_dict(HandEnvConfig, data, "cfg")
+
+
+def test_missing_file(tmp_path):
+    with pytest.raises(ConfigError, match="not found"):
+        load_yaml(HandEnvConfig, tmp_path / "absent.yaml")
+
+
+def test_every_field_documented():
+    for key, _default, doc in describe(HandEnvConfig):
+        assert doc, f"{key} has no documentation"

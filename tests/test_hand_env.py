@@ -1,0 +1,191 @@
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import vrdemo  # noqa: F401  (registers the env ids)
+from vrdemo.config import ConfigError
+from vrdemo.envs.actions import apply_actions, discretize
+from vrdemo.envs.hand_config import HandEnvConfig
+from vrdemo.envs.hand_env import ProximityGraspEnv, ProximityGraspVectorEnv
+from vrdemo.envs.hand_expert import HandExpert, run_expert
+from vrdemo.envs.hand_sim import OBS_SIZE, HandBatch, HandScene
+
+
+def test_registered_lazily_and_spaces():
+    env = gym.make("vrdemo/ProximityGrasp-v0")
+    assert env.observation_space.shape == (OBS_SIZE,)
+    assert list(env.action_space.nvec) == [3] * 8
+    obs, info = env.reset(seed=0)
+    assert obs.shape == (38,) and obs.dtype == np.float32
+    assert env.observation_space.contains(obs)
+    assert set(info["scene"]) >= {"kind", "position", "quat", "size", "mass", "friction"}
+    env.close()
+
+
+def test_observation_layout():
+    env = ProximityGraspEnv()
+    obs, info = env.reset(seed=5)
+    kind = info["scene"]["kind"]
+    one_hot = obs[35:38]
+    assert one_hot.sum() == 1 and one_hot[["cube", "cylinder", "sphere"].index(kind)] == 1
+    assert np.all(obs[:3] == 0), "no bumper touches the object at reset"
+    assert np.all(np.abs(obs[3:35]) <= 1)
+    # The bounding box is below the palm: positive depth along the palm normal (hand z).
+    assert obs[21] > 0 and obs[24] > 0
+    env.close()
+
+
+def _rollout(env, seed, actions):
+    obs, _ = env.reset(seed=seed)
+    trajectory = [obs]
+    for a in actions:
+        obs, *_ = env.step(a)
+        trajectory.append(obs)
+    return np.array(trajectory)
+
+
+def test_deterministic_for_seed_and_actions():
+    rng = np.random.default_rng(0)
+    actions = rng.integers(0, 3, size=(30, 8))
+    a = _rollout(ProximityGraspEnv(), 11, actions)
+    b = _rollout(ProximityGraspEnv(), 11, actions)
+    np.testing.assert_array_equal(a, b)
+    c = _rollout(ProximityGraspEnv(), 12, actions)
+    assert not np.array_equal(a, c)
+
+
+def test_explicit_scene_replays_the_sampled_one():
+    env = ProximityGraspEnv()
+    _, info = env.reset(seed=3)
+    scene = info["scene"]
+    actions = np.random.default_rng(1).integers(0, 3, size=(20, 8))
+    first = [env.step(a)[0] for a in actions]
+    env.reset(options={"scene": scene})
+    second = [env.step(a)[0] for a in actions]
+    np.testing.assert_array_equal(np.array(first), np.array(second))
+
+
+def test_batched_equals_single():
+    cfg = HandEnvConfig()
+    single = HandBatch(cfg, 1, 1)
+    batch = HandBatch(cfg, 3, 2)
+    rng = np.random.default_rng(4)
+    scenes = [batch.sample_scene(rng) for _ in range(3)]
+    for i, s in enumerate(scenes):
+        batch.reset(i, s)
+    single.reset(0, scenes[1])
+    actions = np.random.default_rng(2).integers(0, 3, size=(15, 3, 8))
+    for a in actions:
+        rb = batch.step(a)
+        rs = single.step(a[1:2])
+    np.testing.assert_allclose(rb.obs[1], rs.obs[0], atol=1e-6)
+
+
+def test_action_rule_eq1_and_discretize():
+    lo, hi = np.zeros(3), np.ones(3)
+    tau = np.array([0.5, 0.5, 0.99])
+    np.testing.assert_allclose(apply_actions(tau, np.array([0, 1, 1]), 0.04, lo, hi), [0.5, 0.54, 1.0])
+    np.testing.assert_allclose(apply_actions(tau, np.array([2, 2, 0]), 0.04, lo, hi), [0.46, 0.46, 0.99])
+    # |theta - tau| < step -> keep; otherwise the sign decides.
+    theta = np.array([0.52, 0.60, 0.40, 0.54])
+    np.testing.assert_array_equal(discretize(theta, np.full(4, 0.5), 0.04), [0, 1, 2, 1])
+
+
+def test_joint_limits_respected():
+    env = ProximityGraspEnv()
+    env.reset(seed=0)
+    lo, hi = env.sim.lo, env.sim.hi
+    for t in range(79):
+        env.step(np.full(8, 1 if t < 60 else 2))
+        assert np.all(env.sim.targets >= lo) and np.all(env.sim.targets <= hi)
+    q = env.sim.joint_angles()[0]
+    assert np.all(q >= lo - 0.02) and np.all(q <= hi + 0.02)
+
+
+def test_open_hand_fails_force_test():
+    env = ProximityGraspEnv()
+    env.reset(seed=1)
+    done, info = False, {}
+    while not done:
+        _, reward, done, _, info = env.step(np.zeros(8, np.int64))
+    assert reward == 0.0 and info["success"] is False
+    assert not any(info["force_test"].values())
+
+
+def test_expert_grasp_passes_force_test():
+    outcomes = run_expert(HandEnvConfig(), episodes=24, seed=0, num_envs=24)
+    rate = np.mean([o["success"] for o in outcomes])
+    assert rate >= 0.8, f"expert success {rate:.2f}"
+    kinds = {o["kind"] for o in outcomes}
+    assert kinds == {"cube", "cylinder", "sphere"}
+
+
+def test_vector_env_autoresets_same_step():
+    env = ProximityGraspVectorEnv(4, nthread=2)
+    obs, _ = env.reset(seed=0)
+    assert obs.shape == (4, 38)
+    for t in range(env.config.n_grasp):
+        obs, reward, term, trunc, infos = env.step(env.action_space.sample())
+    assert term.all() and infos["_final"].all()
+    assert infos["force_test"].shape == (4, 6)
+    assert np.all(env.sim.step_count == 0), "finished slots were reset in the same step"
+    env.close()
+
+
+@pytest.mark.parametrize(
+    "scene_change, message",
+    [
+        ({"mass": -1.0}, "mass must be positive"),
+        ({"kind": "pyramid"}, "unknown object kind"),
+        ({"quat": [1.0, 1.0, 0.0, 0.0]}, "unit quaternion"),
+    ],
+)
+def test_bad_scene_is_rejected(scene_change, message):
+    env = ProximityGraspEnv()
+    _, info = env.reset(seed=0)
+    scene = dict(info["scene"], **scene_change)
+    with pytest.raises(ConfigError, match=message):
+        env.reset(options={"scene": scene})
+
+
+def test_missing_object_file_is_rejected(tmp_path):
+    with pytest.raises(ConfigError, match="not found"):
+        ProximityGraspEnv({"objects": [str(tmp_path / "nope.xml")]})
+
+
+def test_custom_object_file(tmp_path):
+    path = tmp_path / "mug.xml"
+    path.write_text(
+        """<mujoco model="mug">
+  <custom><text name="vrdemo_type" data="cylinder"/></custom>
+  <worldbody><body name="object">
+    <geom type="cylinder" size="0.035 0.045" density="400"/>
+    <geom type="box" size="0.008 0.01 0.02" pos="0.045 0 0" density="400"/>
+  </body></worldbody>
+</mujoco>"""
+    )
+    env = ProximityGraspEnv({"objects": [str(path)]})
+    obs, info = env.reset(seed=0)
+    assert info["scene"]["kind"] == "mug"
+    assert obs[36] == 1  # reported as a cylinder
+    kind = env.sim.hm.kinds[0]
+    np.testing.assert_allclose(kind.half_extents, [0.044, 0.035, 0.045], atol=1e-6)
+    for _ in range(10):
+        obs, *_ = env.step(np.zeros(8, np.int64))
+    assert np.all(np.isfinite(obs))
+
+
+def test_custom_object_without_type_is_rejected(tmp_path):
+    path = tmp_path / "blob.xml"
+    path.write_text('<mujoco><worldbody><body name="object"><geom type="sphere" size="0.03"/></body></worldbody></mujoco>')
+    with pytest.raises(ConfigError, match="vrdemo_type"):
+        ProximityGraspEnv({"objects": [str(path)]})
+
+
+def test_render_rgb_array():
+    env = ProximityGraspEnv(render_mode="rgb_array")
+    env.reset(seed=0)
+    frame = env.render()
+    assert frame.shape == (360, 480, 3) and frame.dtype == np.uint8
+    assert frame.std() > 5, "the frame shows something"
+    env.close()

@@ -1,0 +1,1 @@
+"""Benchmarks (`vrdemo bench ...`); results go to docs/benchmarks.md, never into tests."""

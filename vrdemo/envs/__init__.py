@@ -1,0 +1,23 @@
+"""MuJoCo environments of the two stages (they know nothing of the rest of vrdemo).
+
+Importing this registers the gymnasium ids; no model is loaded until an env is made.
+"""
+
+import os
+
+# Offscreen rendering by default: EGL works headless (Mesa without a GPU, or a GPU).
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+
+def register() -> None:
+    import gymnasium as gym
+
+    if "vrdemo/ProximityGrasp-v0" not in gym.registry:
+        gym.register(
+            id="vrdemo/ProximityGrasp-v0",
+            entry_point="vrdemo.envs.hand_env:ProximityGraspEnv",
+            vector_entry_point="vrdemo.envs.hand_env:ProximityGraspVectorEnv",
+        )
+
+
+register()

@@ -1,0 +1,139 @@
+"""Gymnasium front ends of the hand stage: `ProximityGraspEnv` and its vector env."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium.vector.utils import batch_space
+
+from vrdemo.envs.hand_config import HandEnvConfig
+from vrdemo.envs.hand_sim import FORCE_DIRECTION_NAMES, NUM_BRANCHES, OBS_NAMES, OBS_SIZE, HandBatch, HandScene
+
+
+def observation_space() -> gym.spaces.Box:
+    low = np.full(OBS_SIZE, -1.0, np.float32)
+    low[0:3] = 0.0
+    low[35:38] = 0.0
+    return gym.spaces.Box(low=low, high=np.ones(OBS_SIZE, np.float32), dtype=np.float32)
+
+
+def action_space() -> gym.spaces.MultiDiscrete:
+    return gym.spaces.MultiDiscrete([3] * NUM_BRANCHES)
+
+
+def _config(config: HandEnvConfig | dict | None) -> HandEnvConfig:
+    from vrdemo.config import from_dict
+
+    if config is None:
+        return HandEnvConfig()
+    if isinstance(config, dict):
+        return from_dict(HandEnvConfig, config, "env config")
+    return config
+
+
+class ProximityGraspEnv(gym.Env):
+    """One BarrettHand grasp episode: n_grasp decisions, then the force test.
+
+    reset(options={"scene": HandScene | dict}) replays an exact scene; otherwise
+    the scene is drawn from the spawn distribution with the reset seed.
+    """
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 50}
+    obs_names = OBS_NAMES
+
+    def __init__(self, config: HandEnvConfig | dict | None = None, render_mode: str | None = None, camera: str = "side"):
+        self.config = _config(config)
+        self.sim = HandBatch(self.config, num_envs=1, nthread=1)
+        self.observation_space = observation_space()
+        self.action_space = action_space()
+        self.render_mode = render_mode
+        self._camera = camera
+        self._renderer = None
+        self.metadata = dict(self.metadata, render_fps=int(round(1 / self.config.dt_fixed)))
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        super().reset(seed=seed)
+        scene = (options or {}).get("scene")
+        if scene is None:
+            scene = self.sim.sample_scene(self.np_random, seed=seed)
+        elif isinstance(scene, dict):
+            scene = HandScene.from_dict(scene)
+        self.sim.reset(0, scene)
+        return self.sim.observe()[0], {"scene": scene.to_dict()}
+
+    def step(self, action):
+        result = self.sim.step(np.asarray(action, dtype=np.int64).reshape(1, NUM_BRANCHES))
+        info: dict[str, Any] = {"step": int(self.sim.step_count[0]), "targets": self.sim.targets[0].copy()}
+        if result.terminated[0]:
+            info["success"] = bool(result.success[0])
+            info["force_test"] = dict(zip(FORCE_DIRECTION_NAMES, map(bool, result.force_test[0])))
+        return result.obs[0], float(result.reward[0]), bool(result.terminated[0]), False, info
+
+    def render(self):
+        if self.render_mode != "rgb_array":
+            return None
+        if self._renderer is None:
+            from vrdemo.envs.render import SlotRenderer
+
+            self._renderer = SlotRenderer(self.sim, camera=self._camera)
+        return self._renderer.render(0)
+
+    def close(self):
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+        self.sim.close()
+
+
+class ProximityGraspVectorEnv(gym.vector.VectorEnv):
+    """N scenes stepped together by MuJoCo's multithreaded rollout.
+
+    Autoreset is SAME_STEP: a finished episode's slot is reset inside the same
+    `step`; its last observation is in infos["final_obs"] and its outcome in
+    infos["success"] / infos["force_test"] (where infos["_final"] is True).
+    """
+
+    metadata = {"autoreset_mode": gym.vector.AutoresetMode.SAME_STEP}
+
+    def __init__(self, num_envs: int, config: HandEnvConfig | dict | None = None, nthread: int | None = None):
+        self.config = _config(config)
+        self.sim = HandBatch(self.config, num_envs=num_envs, nthread=nthread)
+        self.num_envs = num_envs
+        self.single_observation_space = observation_space()
+        self.single_action_space = action_space()
+        self.observation_space = batch_space(self.single_observation_space, num_envs)
+        self.action_space = batch_space(self.single_action_space, num_envs)
+        self._rngs: list[np.random.Generator] = [np.random.default_rng(i) for i in range(num_envs)]
+        self._seeds: list[int | None] = [None] * num_envs
+
+    def reset(self, *, seed: int | list[int] | None = None, options: dict | None = None):
+        if seed is not None:
+            seeds = list(seed) if isinstance(seed, (list, tuple)) else [seed + i for i in range(self.num_envs)]
+            self._rngs = [np.random.default_rng(s) for s in seeds]
+            self._seeds = seeds
+        scenes = (options or {}).get("scenes")
+        for i in range(self.num_envs):
+            scene = scenes[i] if scenes is not None else self.sim.sample_scene(self._rngs[i], seed=self._seeds[i])
+            self.sim.reset(i, HandScene.from_dict(scene) if isinstance(scene, dict) else scene)
+        return self.sim.observe(), {}
+
+    def step(self, actions):
+        result = self.sim.step(np.asarray(actions, dtype=np.int64))
+        done = result.terminated
+        infos: dict[str, Any] = {}
+        obs = result.obs
+        if done.any():
+            infos["final_obs"] = obs.copy()
+            infos["_final"] = done.copy()
+            infos["success"] = result.success.copy()
+            infos["force_test"] = result.force_test.copy()
+            for i in np.flatnonzero(done):
+                self.sim.reset(i, self.sim.sample_scene(self._rngs[i]))
+            obs = self.sim.observe()
+        truncated = np.zeros(self.num_envs, bool)
+        return obs, result.reward, done, truncated, infos
+
+    def close_extras(self, **kwargs):
+        self.sim.close()

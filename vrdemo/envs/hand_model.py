@@ -1,0 +1,115 @@
+"""Build the hand-stage MuJoCo model: scene + BarrettHand + one body per object kind."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+from vrdemo.envs.hand_config import HandEnvConfig
+from vrdemo.envs.objects import PRIMITIVE_TYPES, ObjectKind, load_custom_object
+from vrdemo.paths import assets_dir
+
+HAND_JOINTS = ("f1_spread", "f2_spread", "f1_prox", "f2_prox", "f3_prox", "f1_dist", "f2_dist", "f3_dist")
+BUMPERS = ("f1_bumper", "f2_bumper", "f3_bumper")
+HAND_PREFIX = "hand/"
+OBJECT_RGBA = {"cube": (0.85, 0.35, 0.25, 1), "cylinder": (0.25, 0.55, 0.85, 1), "sphere": (0.35, 0.75, 0.35, 1)}
+
+# MuJoCo collision bits: hand geoms are (contype 2, conaffinity 0), object geoms
+# (1, 3), the support (1, 1): the object touches hand and support, the hand never
+# touches itself or the support.
+OBJECT_CONTYPE, OBJECT_CONAFFINITY = 1, 3
+
+
+def hand_spec() -> mujoco.MjSpec:
+    return mujoco.MjSpec.from_file(str(assets_dir() / "barrett_hand.xml"))
+
+
+def add_object_kinds(spec: mujoco.MjSpec, object_body: mujoco.MjsBody, sources: list[str], friction: float) -> list[ObjectKind]:
+    """Give `object_body` one child body per kind; return the kinds (ids filled after compile)."""
+    kinds: list[ObjectKind] = []
+    for source in sources:
+        if source in PRIMITIVE_TYPES:
+            if any(k.name == source for k in kinds):
+                continue
+            body = object_body.add_body(name=f"kind_{source}")
+            geom_type = {"cube": mujoco.mjtGeom.mjGEOM_BOX, "cylinder": mujoco.mjtGeom.mjGEOM_CYLINDER, "sphere": mujoco.mjtGeom.mjGEOM_SPHERE}[source]
+            size = {"cube": [0.025, 0.025, 0.025], "cylinder": [0.025, 0.04, 0], "sphere": [0.03, 0, 0]}[source]
+            body.add_geom(name=f"kind_{source}", type=geom_type, size=size, rgba=OBJECT_RGBA[source])
+            body.mass = 0.1
+            body.explicitinertial = True
+            body.inertia = [1e-5, 1e-5, 1e-5]
+            kinds.append(ObjectKind(name=source, type_index=PRIMITIVE_TYPES.index(source), source="primitive"))
+        else:
+            child, kind = load_custom_object(source)
+            if any(k.name == kind.name for k in kinds):
+                continue
+            frame = object_body.add_frame()
+            spec.attach(child, prefix=f"kind_{kind.name}/", frame=frame)
+            kinds.append(kind)
+    for geom in spec.geoms:
+        if geom.parent.name.startswith("kind_"):
+            geom.contype, geom.conaffinity, geom.condim = OBJECT_CONTYPE, OBJECT_CONAFFINITY, 4
+            geom.friction = [friction, 0.005, 0.0001]
+    return kinds
+
+
+def kind_body_name(kind: ObjectKind) -> str:
+    return f"kind_{kind.name}" if kind.is_primitive else f"kind_{kind.name}/object"
+
+
+@dataclass
+class HandModel:
+    """The compiled hand-stage model and the indices the simulator needs."""
+
+    model: mujoco.MjModel
+    kinds: list[ObjectKind]
+    kind_body: np.ndarray  # (K,) body id of each kind
+    kind_geoms: list[np.ndarray]  # geom ids of each kind
+    joint_qpos: np.ndarray  # (8,) qpos address of each hand joint, branch order
+    joint_range: np.ndarray  # (8, 2)
+    object_qpos: int  # qpos address of the object's free joint (pos 3 + quat 4)
+    object_qvel: int
+    object_body: int
+    support_mocap: int
+    palm_pos: np.ndarray  # (3,) world position of the palm centre
+    palm_rot: np.ndarray  # (3, 3) world-from-palm rotation
+    touch_adr: np.ndarray  # (3,) sensordata address of each bumper
+    force_adr: np.ndarray  # (8,) sensordata address of each actuator force
+    force_range: np.ndarray  # (8,) actuator force limit, for scaling
+
+
+def build_hand_model(config: HandEnvConfig) -> HandModel:
+    spec = mujoco.MjSpec.from_file(str(assets_dir() / "hand_scene.xml"))
+    spec.option.timestep = config.physics_dt
+    mount = spec.frame("hand_mount")
+    spec.attach(hand_spec(), prefix=HAND_PREFIX, frame=mount)
+    kinds = add_object_kinds(spec, spec.body("object"), config.objects, config.friction)
+    spec.geom("support").friction = [config.friction, 0.005, 0.0001]
+    model = spec.compile()
+    data = mujoco.MjData(model)
+    mujoco.mj_forward(model, data)
+
+    kind_body = np.array([model.body(kind_body_name(k)).id for k in kinds])
+    kind_geoms = [np.flatnonzero(model.geom_bodyid == b) for b in kind_body]
+    joint_ids = [model.joint(HAND_PREFIX + n).id for n in HAND_JOINTS]
+    palm_site = model.site(HAND_PREFIX + "palm_center").id
+    obj_joint = model.joint("object").id
+    return HandModel(
+        model=model,
+        kinds=kinds,
+        kind_body=kind_body,
+        kind_geoms=kind_geoms,
+        joint_qpos=np.array([model.jnt_qposadr[j] for j in joint_ids]),
+        joint_range=np.array([model.jnt_range[j] for j in joint_ids]),
+        object_qpos=int(model.jnt_qposadr[obj_joint]),
+        object_qvel=int(model.jnt_dofadr[obj_joint]),
+        object_body=model.body("object").id,
+        support_mocap=int(model.body_mocapid[model.body("support").id]),
+        palm_pos=data.site_xpos[palm_site].copy(),
+        palm_rot=data.site_xmat[palm_site].reshape(3, 3).copy(),
+        touch_adr=np.array([model.sensor_adr[model.sensor(HAND_PREFIX + n).id] for n in BUMPERS]),
+        force_adr=np.array([model.sensor_adr[model.sensor(f"{HAND_PREFIX}{n}_frc").id] for n in HAND_JOINTS]),
+        force_range=np.array([model.actuator_forcerange[model.actuator(HAND_PREFIX + n).id, 1] for n in HAND_JOINTS]),
+    )

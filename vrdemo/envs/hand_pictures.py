@@ -1,0 +1,37 @@
+"""Pictures of the hand stage for the docs: the expert's grasp of each object type."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from vrdemo.envs.hand_config import HandEnvConfig
+from vrdemo.envs.hand_expert import HandExpert
+from vrdemo.envs.hand_sim import HandBatch
+from vrdemo.envs.objects import PRIMITIVE_TYPES
+from vrdemo.envs.render import SlotRenderer
+
+
+def grasp_picture(out: Path, seed: int = 0, width: int = 360, height: int = 300) -> Path:
+    """One row per camera, one column per object type, after n_grasp - 1 decisions."""
+    from PIL import Image
+
+    config = HandEnvConfig()
+    batch = HandBatch(config, num_envs=len(PRIMITIVE_TYPES), nthread=1)
+    rng = np.random.default_rng(seed)
+    for i, kind in enumerate(PRIMITIVE_TYPES):
+        while (scene := batch.sample_scene(rng)).kind != kind:
+            pass
+        batch.reset(i, scene)
+    expert = HandExpert()
+    expert.reset(batch)
+    obs = batch.observe()
+    for _ in range(config.n_grasp - 1):
+        obs = batch.step(expert.act(batch, obs)).obs
+    renderer = SlotRenderer(batch, width, height)
+    rows = [np.concatenate([renderer.render(i, cam) for i in range(len(PRIMITIVE_TYPES))], axis=1) for cam in ("side", "front")]
+    renderer.close()
+    batch.close()
+    Image.fromarray(np.concatenate(rows, axis=0)).save(out)
+    return out

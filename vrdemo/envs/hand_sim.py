@@ -1,0 +1,426 @@
+"""Batched proximity-grasp simulator: N scenes stepped together by MuJoCo's rollout.
+
+This is the one implementation of the hand stage's physics, actions, observation
+and force test. The gymnasium env (batch of 1) and the vector env (batch of N)
+are thin wrappers around it, so a single env and a batched env step exactly the
+same way.
+
+Each scene has its own copy of the compiled model (object size, mass, friction
+and the active object kind live in the model); all copies share one size
+signature, which is what `mujoco.rollout` needs to step them together on a
+persistent thread pool.
+"""
+
+from __future__ import annotations
+
+import copy
+import os
+from dataclasses import asdict, dataclass, field
+
+import mujoco
+import numpy as np
+from mujoco import rollout
+
+from vrdemo.envs.actions import apply_actions
+from vrdemo.envs.geometry import axis_angle_quat, canonical, quat_angle, quat_conj, quat_mul, quat_to_mat
+from vrdemo.envs.hand_config import HandEnvConfig
+from vrdemo.envs.hand_model import HAND_JOINTS, HandModel, build_hand_model
+from vrdemo.envs.objects import PRIMITIVE_TYPES, ObjectKind
+from vrdemo.config import ConfigError
+
+OBS_SIZE = 38
+NUM_BRANCHES = 8
+GRAVITY = 9.81
+# Observation scales (value / scale, clipped to [-1, 1]); docs/envs.md lists them.
+POSITION_SCALE = 0.15  # m, bounding-box points in the hand frame
+VELOCITY_SCALE = 1.0  # m/s
+ANGULAR_SCALE = 10.0  # rad/s
+TOUCH_THRESHOLD = 1e-3  # N, a bumper reads 1 above it
+FORCE_DIRECTIONS = np.array([[1, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0], [0, 0, 1], [0, 0, -1]], float)
+FORCE_DIRECTION_NAMES = ("+x", "-x", "+y", "-y", "+z", "-z")
+SUPPORT_AWAY = np.array([0.0, 0.0, -1.0])
+STATE_SPEC = mujoco.mjtState.mjSTATE_FULLPHYSICS
+CONTROL_SPEC = mujoco.mjtState.mjSTATE_CTRL | mujoco.mjtState.mjSTATE_XFRC_APPLIED | mujoco.mjtState.mjSTATE_MOCAP_POS
+
+OBS_NAMES = (
+    [f"contact.{f}" for f in ("f1", "f2", "f3")]
+    + [f"joint.{j}" for j in HAND_JOINTS]
+    + [f"force.{j}" for j in HAND_JOINTS]
+    + [f"bbox.p1.{a}" for a in "xyz"]
+    + [f"bbox.p2.{a}" for a in "xyz"]
+    + [f"object.quat.{a}" for a in "wxyz"]
+    + [f"object.vel.{a}" for a in "xyz"]
+    + [f"object.angvel.{a}" for a in "xyz"]
+    + [f"type.{t}" for t in PRIMITIVE_TYPES]
+)
+assert len(OBS_NAMES) == OBS_SIZE
+
+
+@dataclass
+class HandScene:
+    """Everything that defines one episode's initial scene (replayable).
+
+    `position` and `quat` (w, x, y, z) are the object frame's pose in the world
+    of hand_scene.xml; `size` is (cube half side | cylinder radius, half length |
+    sphere radius), zeros for custom objects.
+    """
+
+    kind: str
+    position: list[float]
+    quat: list[float]
+    size: list[float]
+    mass: float
+    friction: float
+    seed: int | None = None
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+    @classmethod
+    def from_dict(cls, data: dict) -> "HandScene":
+        try:
+            scene = cls(
+                kind=str(data["kind"]),
+                position=[float(v) for v in data["position"]],
+                quat=[float(v) for v in data["quat"]],
+                size=[float(v) for v in data.get("size", [0, 0, 0])],
+                mass=float(data["mass"]),
+                friction=float(data["friction"]),
+                seed=None if data.get("seed") is None else int(data["seed"]),
+            )
+        except (KeyError, TypeError, ValueError) as exc:
+            raise ConfigError(f"scene: missing or invalid field ({exc})") from None
+        scene.check()
+        return scene
+
+    def check(self) -> None:
+        if len(self.position) != 3 or len(self.quat) != 4 or len(self.size) != 3:
+            raise ConfigError("scene: position needs 3 values, quat 4, size 3")
+        values = np.array(self.position + self.quat + self.size + [self.mass, self.friction])
+        if not np.all(np.isfinite(values)):
+            raise ConfigError("scene: values must be finite")
+        if self.mass <= 0:
+            raise ConfigError(f"scene: mass must be positive, got {self.mass}")
+        if self.friction <= 0:
+            raise ConfigError(f"scene: friction must be positive, got {self.friction}")
+        if abs(np.linalg.norm(self.quat) - 1) > 1e-3:
+            raise ConfigError(f"scene: quat must be a unit quaternion, got norm {np.linalg.norm(self.quat):.4f}")
+
+
+@dataclass
+class StepResult:
+    obs: np.ndarray  # (N, 38) float32
+    reward: np.ndarray  # (N,) float32
+    terminated: np.ndarray  # (N,) bool
+    success: np.ndarray  # (N,) bool, meaningful where terminated
+    force_test: np.ndarray  # (N, 6) bool, per direction, meaningful where terminated
+    extra: dict = field(default_factory=dict)
+
+
+class HandBatch:
+    """N proximity-grasp scenes stepped together."""
+
+    def __init__(self, config: HandEnvConfig | None = None, num_envs: int = 1, nthread: int | None = None):
+        self.config = config or HandEnvConfig()
+        self.config.validate()
+        self.num_envs = num_envs
+        self.hm: HandModel = build_hand_model(self.config)
+        m = self.hm.model
+        self.models = [copy.copy(m) for _ in range(num_envs)]
+        self.nthread = max(1, min(nthread or os.cpu_count() or 1, num_envs))
+        self._datas = [mujoco.MjData(m) for _ in range(self.nthread)]
+        self._scratch = mujoco.MjData(m)
+        self._rollout = rollout.Rollout(nthread=self.nthread) if self.nthread > 1 else None
+        self.nstate = mujoco.mj_stateSize(m, STATE_SPEC)
+        self.ncontrol = mujoco.mj_stateSize(m, CONTROL_SPEC)
+        self._xfrc_offset = m.nu
+        self._mocap_offset = m.nu + 6 * m.nbody
+        self._qpos0 = 1  # state layout: time, qpos, qvel, act, ...
+        self._qvel0 = 1 + m.nq
+        self.state = np.zeros((num_envs, self.nstate))
+        self.sensor = np.zeros((num_envs, m.nsensordata))
+        self.targets = np.zeros((num_envs, NUM_BRANCHES))
+        self.control = np.zeros((num_envs, self.ncontrol))
+        self.step_count = np.zeros(num_envs, dtype=np.int64)
+        self.kind_index = np.zeros(num_envs, dtype=np.int64)
+        self.type_index = np.zeros(num_envs, dtype=np.int64)
+        self.mass = np.ones(num_envs)
+        self.half_extents = np.ones((num_envs, 3)) * 0.02
+        self.bbox_center = np.zeros((num_envs, 3))
+        self.scenes: list[HandScene | None] = [None] * num_envs
+        self._step_buf_state = np.zeros((num_envs, self.config.substeps, self.nstate))
+        self._step_buf_sensor = np.zeros((num_envs, self.config.substeps, m.nsensordata))
+        self.step_size = self.config.joint_speed * self.config.dt_fixed
+        self.lo = self.hm.joint_range[:, 0]
+        self.hi = self.hm.joint_range[:, 1]
+        self._palm_quat = canonical(_mat_quat(self.hm.palm_rot))
+
+    # ------------------------------------------------------------------ scenes
+    def kind_by_name(self, name: str) -> int:
+        for i, k in enumerate(self.hm.kinds):
+            if k.name == name:
+                return i
+        known = ", ".join(k.name for k in self.hm.kinds)
+        raise ConfigError(f"scene: unknown object kind {name!r}; this env has {known}")
+
+    def sample_scene(self, rng: np.random.Generator, seed: int | None = None) -> HandScene:
+        """Draw a scene from the spawn distribution of the config."""
+        sp = self.config.spawn
+        kind = self.hm.kinds[int(rng.integers(len(self.hm.kinds)))]
+        yaw = rng.uniform(0, 2 * np.pi)
+        quat = axis_angle_quat([0, 0, 1], yaw)
+        size = [0.0, 0.0, 0.0]
+        if kind.name == "cube":
+            h = rng.uniform(*sp.cube_half)
+            size, half = [h, 0, 0], np.array([h, h, h])
+        elif kind.name == "sphere":
+            r = rng.uniform(*sp.sphere_radius)
+            size, half = [r, 0, 0], np.array([r, r, r])
+        elif kind.name == "cylinder":
+            r, hl = rng.uniform(*sp.cylinder_radius), rng.uniform(*sp.cylinder_half_length)
+            size, half = [r, hl, 0], np.array([r, r, hl])
+            if rng.uniform() >= sp.cylinder_upright_prob:
+                quat = quat_mul(quat, axis_angle_quat([1, 0, 0], np.pi / 2))
+        else:
+            half = kind.half_extents
+        center = np.zeros(3) if kind.is_primitive else kind.center
+        corners = _box_corners(center, half) @ quat_to_mat(quat).T
+        top, bottom = corners[:, 2].max(), corners[:, 2].min()
+        gap = rng.uniform(*sp.gap)
+        offset = rng.uniform(-sp.xy_range, sp.xy_range, size=2)
+        pos = self.hm.palm_pos + np.array([offset[0], offset[1], 0.0])
+        pos[2] = self.hm.palm_pos[2] - gap - top
+        del bottom
+        return HandScene(
+            kind=kind.name,
+            position=pos.tolist(),
+            quat=canonical(quat).tolist(),
+            size=list(map(float, size)),
+            mass=float(rng.uniform(*sp.mass)),
+            friction=self.config.friction,
+            seed=seed,
+        )
+
+    def reset(self, index: int, scene: HandScene) -> None:
+        """Put scene `scene` into slot `index` (model and state)."""
+        scene.check()
+        k = self.kind_by_name(scene.kind)
+        kind = self.hm.kinds[k]
+        model = self.models[index]
+        half, center = self._configure_model(model, k, kind, scene)
+        self.kind_index[index] = k
+        self.type_index[index] = kind.type_index
+        self.mass[index] = scene.mass
+        self.half_extents[index] = half
+        self.bbox_center[index] = center
+        self.scenes[index] = scene
+
+        d = self._scratch
+        mujoco.mj_resetData(model, d)
+        targets = np.clip(np.asarray(self.config.initial_targets, float), self.lo, self.hi)
+        d.qpos[self.hm.joint_qpos] = targets
+        oq = self.hm.object_qpos
+        d.qpos[oq : oq + 3] = scene.position
+        d.qpos[oq + 3 : oq + 7] = np.asarray(scene.quat) / np.linalg.norm(scene.quat)
+        corners = _box_corners(center, half) @ quat_to_mat(np.asarray(scene.quat)).T + np.asarray(scene.position)
+        support = np.array([scene.position[0], scene.position[1], corners[:, 2].min()])
+        d.mocap_pos[self.hm.support_mocap] = support
+        d.ctrl[:] = targets
+        mujoco.mj_forward(model, d)
+        mujoco.mj_getState(model, d, self.state[index], STATE_SPEC)
+        self.sensor[index] = d.sensordata
+        self.targets[index] = targets
+        self.control[index] = 0.0
+        self.control[index, : model.nu] = targets
+        self.control[index, self._mocap_offset + 3 * self.hm.support_mocap : self._mocap_offset + 3 * self.hm.support_mocap + 3] = support
+        self.step_count[index] = 0
+
+    def _configure_model(self, model: mujoco.MjModel, k: int, kind: ObjectKind, scene: HandScene) -> tuple[np.ndarray, np.ndarray]:
+        """Activate kind k in `model` with the scene's size, mass and friction."""
+        for j, geoms in enumerate(self.hm.kind_geoms):
+            body = self.hm.kind_body[j]
+            active = j == k
+            model.geom_contype[geoms] = 1 if active else 0
+            model.geom_conaffinity[geoms] = 3 if active else 0
+            model.geom_rgba[geoms, 3] = 1.0 if active else 0.0
+            model.geom_friction[geoms, 0] = scene.friction
+            model.body_mass[body] = scene.mass if active else 1e-6
+            if not active:
+                model.body_inertia[body] = 1e-10
+        body = self.hm.kind_body[k]
+        model.geom_friction[model.geom_bodyid == model.body("support").id, 0] = scene.friction
+        m = scene.mass
+        if kind.is_primitive:
+            g = self.hm.kind_geoms[k][0]
+            if kind.name == "cube":
+                h = scene.size[0]
+                if h <= 0:
+                    raise ConfigError("scene: cube half side must be positive")
+                model.geom_size[g] = [h, h, h]
+                model.geom_rbound[g] = np.sqrt(3) * h
+                model.geom_aabb[g] = [0, 0, 0, h, h, h]
+                model.body_inertia[body] = m * (2 * h) ** 2 / 6
+                half = np.array([h, h, h])
+            elif kind.name == "sphere":
+                r = scene.size[0]
+                if r <= 0:
+                    raise ConfigError("scene: sphere radius must be positive")
+                model.geom_size[g] = [r, 0, 0]
+                model.geom_rbound[g] = r
+                model.geom_aabb[g] = [0, 0, 0, r, r, r]
+                model.body_inertia[body] = 0.4 * m * r * r
+                half = np.array([r, r, r])
+            else:
+                r, hl = scene.size[0], scene.size[1]
+                if r <= 0 or hl <= 0:
+                    raise ConfigError("scene: cylinder radius and half length must be positive")
+                model.geom_size[g] = [r, hl, 0]
+                model.geom_rbound[g] = np.hypot(r, hl)
+                model.geom_aabb[g] = [0, 0, 0, r, r, hl]
+                side = m * (3 * r * r + (2 * hl) ** 2) / 12
+                model.body_inertia[body] = [side, side, 0.5 * m * r * r]
+                half = np.array([r, r, hl])
+            return half, np.zeros(3)
+        model.body_inertia[body] = kind.unit_inertia * m
+        return kind.half_extents.copy(), kind.center.copy()
+
+    # ------------------------------------------------------------------- steps
+    def apply_actions(self, actions: np.ndarray) -> None:
+        """Eq. (1): tau <- clip(tau + d * nu * dt_fixed), d = (0, +1, -1)[a]."""
+        actions = np.asarray(actions)
+        if actions.shape != (self.num_envs, NUM_BRANCHES):
+            raise ValueError(f"actions must have shape ({self.num_envs}, {NUM_BRANCHES}), got {actions.shape}")
+        if actions.min() < 0 or actions.max() > 2:
+            raise ValueError("hand actions are 0 (keep), 1 (increase) or 2 (decrease)")
+        self.targets = apply_actions(self.targets, actions, self.step_size, self.lo, self.hi)
+        if self.config.fingertip_coupling > 0:
+            self.targets[:, 5:8] = np.clip(self.targets[:, 2:5] * self.config.fingertip_coupling, self.lo[5:8], self.hi[5:8])
+        self.control[:, : NUM_BRANCHES] = self.targets
+
+    def step(self, actions: np.ndarray) -> StepResult:
+        self.apply_actions(actions)
+        self._run(np.arange(self.num_envs), self.control[:, None, :], self._step_buf_state, self._step_buf_sensor)
+        self.state[:] = self._step_buf_state[:, -1]
+        self.sensor[:] = self._step_buf_sensor[:, -1]
+        self.step_count += 1
+        n = self.num_envs
+        terminated = self.step_count >= self.config.n_grasp
+        success = np.zeros(n, bool)
+        force_test = np.zeros((n, 6), bool)
+        if terminated.any():
+            idx = np.flatnonzero(terminated)
+            force_test[idx] = self.force_test(idx)
+            success[idx] = force_test[idx].all(axis=1)
+        obs = self.observe()
+        return StepResult(obs, success.astype(np.float32), terminated, success, force_test)
+
+    def force_test(self, idx: np.ndarray) -> np.ndarray:
+        """Support away, then the object's weight along +-x, +-y, +-z in turn (gravity cancelled).
+
+        Returns (len(idx), 6) bools: the object stayed within the displacement and
+        rotation thresholds of its pose at the start of the test, after each direction.
+        """
+        K = self.config.force_test_steps
+        m = self.hm.model
+        pos0 = self.state[idx, self._qpos0 + self.hm.object_qpos : self._qpos0 + self.hm.object_qpos + 3].copy()
+        quat0 = self.state[idx, self._qpos0 + self.hm.object_qpos + 3 : self._qpos0 + self.hm.object_qpos + 7].copy()
+        control = np.repeat(self.control[idx, None, :], 6 * K, axis=1)
+        sm = self._mocap_offset + 3 * self.hm.support_mocap
+        control[:, :, sm : sm + 3] = SUPPORT_AWAY
+        for j, direction in enumerate(FORCE_DIRECTIONS):
+            for row, env in enumerate(idx):
+                body = self.hm.kind_body[self.kind_index[env]]
+                weight = self.mass[env] * GRAVITY
+                x0 = self._xfrc_offset + 6 * body
+                control[row, j * K : (j + 1) * K, x0 : x0 + 3] = weight * (direction + np.array([0, 0, 1.0]))
+        states = np.zeros((len(idx), 6 * K, self.nstate))
+        sensors = np.zeros((len(idx), 6 * K, m.nsensordata))
+        self._run(idx, control, states, sensors)
+        ends = states[:, K - 1 :: K]  # (n, 6, nstate) at the end of each direction
+        oq = self._qpos0 + self.hm.object_qpos
+        disp = np.linalg.norm(ends[:, :, oq : oq + 3] - pos0[:, None], axis=-1)
+        rot = quat_angle(ends[:, :, oq + 3 : oq + 7], quat0[:, None])
+        held = (disp <= self.config.hold_max_displacement) & (rot <= self.config.hold_max_rotation)
+        held = np.logical_and.accumulate(held, axis=1)
+        # Leave the scene as it was at the end of the test (what a renderer shows).
+        self.state[idx] = states[:, -1]
+        self.sensor[idx] = sensors[:, -1]
+        return held
+
+    def _run(self, idx: np.ndarray, control: np.ndarray, state_out: np.ndarray, sensor_out: np.ndarray) -> None:
+        """Step the scenes `idx` for state_out.shape[1] physics steps under `control`."""
+        everyone = len(idx) == self.num_envs
+        models = self.models if everyone else [self.models[i] for i in idx]
+        state0 = self.state if everyone else self.state[idx]
+        nstep = state_out.shape[1]
+        if control.shape[1] != nstep:
+            control = np.broadcast_to(control, (len(idx), nstep, self.ncontrol))
+        control = np.ascontiguousarray(control)
+        # Shapes are right by construction, so skip the wrapper's checks and tiling.
+        run = self._rollout.rollout if self._rollout is not None else rollout.rollout
+        run(
+            models, self._datas, state0, control, control_spec=int(CONTROL_SPEC), skip_checks=True,
+            nstep=nstep, state=state_out, sensordata=sensor_out,
+        )
+
+    # ------------------------------------------------------------- observation
+    def object_pose(self) -> tuple[np.ndarray, np.ndarray]:
+        oq = self._qpos0 + self.hm.object_qpos
+        return self.state[:, oq : oq + 3], self.state[:, oq + 3 : oq + 7]
+
+    def joint_angles(self) -> np.ndarray:
+        return self.state[:, self._qpos0 + self.hm.joint_qpos]
+
+    def observe(self) -> np.ndarray:
+        """The paper's 38 values (section III-D.1), in the hand (palm) frame."""
+        n = self.num_envs
+        pos, quat = self.object_pose()
+        ov = self._qvel0 + self.hm.object_qvel
+        vel, angvel_body = self.state[:, ov : ov + 3], self.state[:, ov + 3 : ov + 6]
+        palm_rot = self.hm.palm_rot
+        rel = (pos - self.hm.palm_pos) @ palm_rot
+        q_local = quat_mul(quat_conj(self._palm_quat)[None], quat)
+        r_local = quat_to_mat(q_local)
+        p1 = rel + np.einsum("nij,nj->ni", r_local, self.bbox_center + self.half_extents)
+        p2 = rel + np.einsum("nij,nj->ni", r_local, self.bbox_center - self.half_extents)
+        joints = np.clip(2 * (self.joint_angles() - self.lo) / (self.hi - self.lo) - 1, -1, 1)
+        obs = np.empty((n, OBS_SIZE), np.float32)
+        obs[:, 0:3] = self.sensor[:, self.hm.touch_adr] > TOUCH_THRESHOLD
+        obs[:, 3:11] = joints
+        obs[:, 11:19] = np.clip(self.sensor[:, self.hm.force_adr] / self.hm.force_range, -1, 1)
+        obs[:, 19:22] = np.clip(p1 / POSITION_SCALE, -1, 1)
+        obs[:, 22:25] = np.clip(p2 / POSITION_SCALE, -1, 1)
+        obs[:, 25:29] = canonical(q_local)
+        obs[:, 29:32] = np.clip((vel @ palm_rot) / VELOCITY_SCALE, -1, 1)
+        obs[:, 32:35] = np.clip(np.einsum("nij,nj->ni", r_local, angvel_body) / ANGULAR_SCALE, -1, 1)
+        obs[:, 35:38] = 0
+        obs[np.arange(n), 35 + self.type_index] = 1
+        return obs
+
+    # --------------------------------------------------------------- rendering
+    def load_into(self, index: int, data: mujoco.MjData) -> mujoco.MjModel:
+        """Write slot `index`'s state into `data` (for rendering); returns its model."""
+        model = self.models[index]
+        mujoco.mj_setState(model, data, self.state[index], STATE_SPEC)
+        sm = self._mocap_offset + 3 * self.hm.support_mocap
+        support = self.control[index, sm : sm + 3]
+        data.mocap_pos[self.hm.support_mocap] = SUPPORT_AWAY if self.step_count[index] >= self.config.n_grasp else support
+        data.ctrl[:] = self.targets[index]
+        mujoco.mj_forward(model, data)
+        return model
+
+    def close(self) -> None:
+        if self._rollout is not None:
+            self._rollout.close()
+            self._rollout = None
+
+
+def _box_corners(center: np.ndarray, half: np.ndarray) -> np.ndarray:
+    signs = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)], float)
+    return center + signs * half
+
+
+def _mat_quat(rot: np.ndarray) -> np.ndarray:
+    q = np.zeros(4)
+    mujoco.mju_mat2Quat(q, np.ascontiguousarray(rot).reshape(9))
+    return q

@@ -1,0 +1,96 @@
+"""Object kinds of the grasp scenes: the three primitives and custom object files.
+
+A custom object is an MJCF file with one body named "object" holding its geoms
+(primitives or meshes) in the object's frame, +z up when it rests on a surface,
+and a `<custom><text name="vrdemo_type" data="cube|cylinder|sphere"/></custom>`
+element naming the primitive type it is reported as in the observation's
+one-hot (the paper's observation has only those three). docs/envs.md has an
+example. Custom objects keep their size; their mass is drawn from the spawn
+range like the primitives', the inertia scaled accordingly.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import mujoco
+import numpy as np
+
+from vrdemo.config import ConfigError
+
+PRIMITIVE_TYPES = ("cube", "cylinder", "sphere")
+
+
+@dataclass
+class ObjectKind:
+    """One kind of object that a scene can activate."""
+
+    name: str  # "cube", "cylinder", "sphere", or the custom file's stem
+    type_index: int  # index into PRIMITIVE_TYPES for the one-hot
+    source: str  # "primitive" or the path of the custom file
+    # For custom objects: fixed geometry measured at load time.
+    half_extents: np.ndarray | None = None  # (3,) bounding-box half sizes in the object frame
+    center: np.ndarray | None = None  # (3,) bounding-box centre in the object frame
+    unit_inertia: np.ndarray | None = None  # (3,) principal inertia per kg
+    inertia_pos: np.ndarray | None = None  # (3,) centre of mass in the object frame
+    inertia_quat: np.ndarray | None = None  # (4,) principal axes in the object frame
+
+    @property
+    def is_primitive(self) -> bool:
+        return self.source == "primitive"
+
+
+def load_custom_object(path: str | Path) -> tuple[mujoco.MjSpec, ObjectKind]:
+    """Read a custom object file; raise ConfigError naming the file on any problem."""
+    path = Path(path)
+    if not path.is_file():
+        raise ConfigError(f"{path}: object file not found")
+    try:
+        spec = mujoco.MjSpec.from_file(str(path))
+    except Exception as exc:  # mujoco raises ValueError with the parser's message
+        raise ConfigError(f"{path}: not a valid MJCF object file: {exc}") from None
+    body = spec.body("object")
+    if body is None:
+        raise ConfigError(f"{path}: needs a body named 'object' holding the object's geoms")
+    text = spec.text("vrdemo_type")
+    if text is None or text.data not in PRIMITIVE_TYPES:
+        raise ConfigError(
+            f"{path}: needs <custom><text name=\"vrdemo_type\" data=\"cube|cylinder|sphere\"/></custom> "
+            "naming the type reported in the observation"
+        )
+    try:
+        model = spec.compile()
+    except Exception as exc:
+        raise ConfigError(f"{path}: does not compile: {exc}") from None
+    data = mujoco.MjData(model)
+    mujoco.mj_forward(model, data)
+    bid = model.body("object").id
+    geoms = [g for g in range(model.ngeom) if model.geom_bodyid[g] == bid]
+    if not geoms:
+        raise ConfigError(f"{path}: body 'object' has no geoms")
+    corners = []
+    signs = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)], float)
+    body_rot = data.xmat[bid].reshape(3, 3)
+    body_pos = data.xpos[bid]
+    for g in geoms:
+        aabb = model.geom_aabb[g]
+        local = aabb[:3] + signs * aabb[3:]
+        world = data.geom_xpos[g] + local @ data.geom_xmat[g].reshape(3, 3).T
+        corners.append((world - body_pos) @ body_rot)
+    corners = np.concatenate(corners)
+    lo, hi = corners.min(0), corners.max(0)
+    mass = float(model.body_mass[bid])
+    if mass <= 0:
+        raise ConfigError(f"{path}: the object's geoms give it no mass")
+    kind = ObjectKind(
+        name=path.stem,
+        type_index=PRIMITIVE_TYPES.index(text.data),
+        source=str(path),
+        half_extents=(hi - lo) / 2,
+        center=(hi + lo) / 2,
+        unit_inertia=model.body_inertia[bid] / mass,
+        inertia_pos=model.body_ipos[bid].copy(),
+        inertia_quat=model.body_iquat[bid].copy(),
+    )
+    return spec, kind

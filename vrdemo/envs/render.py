@@ -1,0 +1,35 @@
+"""Offscreen rendering of simulator slots (MUJOCO_GL=egl renders without a display)."""
+
+from __future__ import annotations
+
+import os
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+import mujoco  # noqa: E402
+import numpy as np  # noqa: E402
+
+
+class SlotRenderer:
+    """Renders slot `index` of a batched simulator (anything with `load_into`)."""
+
+    def __init__(self, sim, width: int = 480, height: int = 360, camera: str = "side"):
+        self.sim = sim
+        self.width, self.height, self.camera = width, height, camera
+        self._data = mujoco.MjData(sim.models[0])
+        self._renderers: dict[int, mujoco.Renderer] = {}
+
+    def render(self, index: int = 0, camera: str | None = None) -> np.ndarray:
+        """An (H, W, 3) uint8 image of slot `index`."""
+        model = self.sim.load_into(index, self._data)
+        key = id(model)
+        if key not in self._renderers:
+            self._renderers[key] = mujoco.Renderer(model, self.height, self.width)
+        renderer = self._renderers[key]
+        renderer.update_scene(self._data, camera=camera or self.camera)
+        return renderer.render().copy()
+
+    def close(self) -> None:
+        for r in self._renderers.values():
+            r.close()
+        self._renderers.clear()

@@ -1,0 +1,39 @@
+"""Progress display for long work: a rich bar with rate and ETA."""
+
+from __future__ import annotations
+
+import contextlib
+from typing import Callable, Iterator
+
+from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
+
+
+@contextlib.contextmanager
+def progress_bar(description: str, total: int | None, unit: str = "it") -> Iterator[Callable[[int], None]]:
+    """Yields advance(n); shows done/total, rate and ETA."""
+    columns = [
+        TextColumn("[bold]{task.description}"),
+        BarColumn(),
+        MofNCompleteColumn(),
+        TextColumn("{task.fields[rate]}"),
+        TimeElapsedColumn(),
+        TextColumn("eta"),
+        TimeRemainingColumn(),
+    ]
+    with Progress(*columns, transient=False) as progress:
+        task = progress.add_task(description, total=total, rate="")
+
+        def advance(n: int = 1) -> None:
+            progress.advance(task, n)
+            speed = progress.tasks[task].speed
+            if speed:
+                progress.update(task, rate=f"{speed:,.0f} {unit}/s")
+
+        yield advance
+
+
+@contextlib.contextmanager
+def rate_bar(description: str, unit: str = "it") -> Iterator[Callable[[int], None]]:
+    """A bar without a known total (rate and elapsed time only)."""
+    with progress_bar(description, None, unit) as advance:
+        yield advance
