@@ -8,11 +8,8 @@ STAMP := $(VENV)/.installed
 DEMO_OUT ?= outputs/demo
 PYTEST_ARGS ?= -n 2
 
-# Python 3.12: python3.12 on PATH, else the newest 3.12 that pyenv has.
-PYTHON312 := $(shell command -v python3.12 2>/dev/null || \
-	( command -v pyenv >/dev/null 2>&1 && v=$$(pyenv versions --bare 2>/dev/null | grep -E '^3\.12(\.[0-9]+)?$$' | sort -V | tail -1) && \
-	  [ -n "$$v" ] && echo "$$(pyenv root)/versions/$$v/bin/python3.12" ) || \
-	( for p in $$HOME/.pyenv/versions/3.12*/bin/python3.12 /usr/local/bin/python3.12; do [ -x "$$p" ] && echo "$$p" && break; done ) )
+# A working Python 3.12 (python3.12 on PATH, else pyenv's): tools/find-python312.
+PYTHON312 := $(shell tools/find-python312)
 
 .PHONY: demo test venv clean system-deps
 

@@ -67,6 +67,7 @@ def bench_env(
     table.add_row("raw MuJoCo, 1 thread (mj_step loop / steps per decision)", f"{result.raw_decisions_per_s:,.0f}")
     table.add_row("env, 1 slot, 1 thread", f"{result.single_env_decisions_per_s:,.0f}")
     table.add_row(f"env, {result.batched_envs} batched, {result.threads} threads", f"{result.batched_decisions_per_s:,.0f}")
+    table.add_row(f"gymnasium SyncVectorEnv of {result.sync_vector_envs} single envs (the alternative)", f"{result.sync_vector_decisions_per_s:,.0f}")
     table.add_row(f"raw x {result.threads} threads (the target's baseline)", f"{result.raw_decisions_per_s * result.threads:,.0f}")
     console.print(table)
     console.print(f"physics steps per decision (force test included): {result.substeps:.2f}")

@@ -31,6 +31,8 @@ class EnvBenchResult:
     batched_envs: int
     threads: int
     batched_decisions_per_s: float
+    sync_vector_envs: int = 0
+    sync_vector_decisions_per_s: float = 0.0  # gymnasium SyncVectorEnv of 1-slot envs, for the choice
 
     @property
     def raw_decisions_per_s(self) -> float:
@@ -125,10 +127,35 @@ def env_rate(config: HandEnvConfig, num_envs: int, nthread: int, seconds: float 
     return decisions / env_time
 
 
+def sync_vector_rate(config: HandEnvConfig, num_envs: int, seconds: float = 3.0, progress=None) -> float:
+    """The alternative to batching: gymnasium's SyncVectorEnv over single envs."""
+    import gymnasium as gym
+
+    from vrdemo.envs.hand_env import ProximityGraspEnv
+
+    env = gym.vector.SyncVectorEnv([lambda: ProximityGraspEnv(config) for _ in range(num_envs)])
+    env.reset(seed=0)
+    rng = np.random.default_rng(0)
+    decisions, env_time = 0, 0.0
+    wall = time.perf_counter()
+    while time.perf_counter() - wall < seconds:
+        actions = rng.integers(0, 3, size=(num_envs, 8))
+        t0 = time.perf_counter()
+        env.step(actions)
+        env_time += time.perf_counter() - t0
+        decisions += num_envs
+        if progress is not None:
+            progress(num_envs)
+    env.close()
+    return decisions / env_time
+
+
 def bench_hand_env(num_envs: int = 64, threads: int | None = None, seconds: float = 3.0, progress=None) -> EnvBenchResult:
     config = HandEnvConfig()
     threads = threads or os.cpu_count() or 1
     raw, steps_per_decision = raw_mujoco_rate(config)
     single = env_rate(config, 1, 1, seconds, progress)
     batched = env_rate(config, num_envs, threads, seconds, progress)
-    return EnvBenchResult("hand", raw, steps_per_decision, single, num_envs, threads, batched)
+    sync_n = min(num_envs, 16)
+    sync = sync_vector_rate(config, sync_n, seconds, progress)
+    return EnvBenchResult("hand", raw, steps_per_decision, single, num_envs, threads, batched, sync_n, sync)
