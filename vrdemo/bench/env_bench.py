@@ -43,16 +43,17 @@ class EnvBenchResult:
         return self.batched_decisions_per_s / (self.raw_decisions_per_s * self.threads)
 
 
-def raw_mujoco_rate(config: HandEnvConfig, episodes: int = 4) -> tuple[float, float]:
+def raw_mujoco_rate(config: HandEnvConfig, episodes: int = 32, seed: int = 1) -> tuple[float, float]:
     """Plain single-thread mj_step loop over the physics of whole expert episodes.
 
-    The same controls (grasp, then the force test's support removal and forces)
+    The scenes are the first `episodes` that env_rate draws (same seed), so both
+    measure the same object mix. The same controls (grasp, then the force test's support removal and forces)
     are recorded from a batch run, then replayed with `mj_step` on a plain
     MjData: the cost of the same physics with no env around it. Returns
     (physics steps per second, physics steps per decision).
     """
     batch = HandBatch(config, num_envs=episodes, nthread=1)
-    rng = np.random.default_rng(2)
+    rng = np.random.default_rng(seed)
     for i in range(episodes):
         batch.reset(i, batch.sample_scene(rng))
     initial = batch.state.copy()
