@@ -189,3 +189,11 @@ def test_render_rgb_array():
     assert frame.shape == (360, 480, 3) and frame.dtype == np.uint8
     assert frame.std() > 5, "the frame shows something"
     env.close()
+
+
+def test_passes_gymnasium_env_checker():
+    from gymnasium.utils.env_checker import check_env
+
+    env = gym.make("vrdemo/ProximityGrasp-v0", render_mode="rgb_array")
+    check_env(env.unwrapped)
+    env.close()
