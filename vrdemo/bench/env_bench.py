@@ -81,8 +81,6 @@ def raw_mujoco_rate(config: HandEnvConfig, episodes: int = 32, seed: int = 1) ->
     batch.step(np.zeros((episodes, 8), np.int64))
     controls.append(recorder["control"])
     batch._run = original
-    model = batch.models[0]
-    data = mujoco.MjData(model)
     steps, elapsed = 0, 0.0
     for i in range(episodes):
         model = batch.models[i]

@@ -185,12 +185,11 @@ class HandBatch:
             half = kind.half_extents
         center = np.zeros(3) if kind.is_primitive else kind.center
         corners = _box_corners(center, half) @ quat_to_mat(quat).T
-        top, bottom = corners[:, 2].max(), corners[:, 2].min()
+        top = corners[:, 2].max()
         gap = rng.uniform(*sp.gap)
         offset = rng.uniform(-sp.xy_range, sp.xy_range, size=2)
         pos = self.hm.palm_pos + np.array([offset[0], offset[1], 0.0])
         pos[2] = self.hm.palm_pos[2] - gap - top
-        del bottom
         return HandScene(
             kind=kind.name,
             position=pos.tolist(),
