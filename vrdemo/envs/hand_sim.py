@@ -154,6 +154,7 @@ class HandBatch:
         self.lo = self.hm.joint_range[:, 0]
         self.hi = self.hm.joint_range[:, 1]
         self._palm_quat = canonical(_mat_quat(self.hm.palm_rot))
+        self._support_geoms = np.flatnonzero(m.geom_bodyid == m.body("support").id)
 
     # ------------------------------------------------------------------ scenes
     def kind_by_name(self, name: str) -> int:
@@ -247,7 +248,7 @@ class HandBatch:
             if not active:
                 model.body_inertia[body] = 1e-10
         body = self.hm.kind_body[k]
-        model.geom_friction[model.geom_bodyid == model.body("support").id, 0] = scene.friction
+        model.geom_friction[self._support_geoms, 0] = scene.friction
         m = scene.mass
         if kind.is_primitive:
             g = self.hm.kind_geoms[k][0]
@@ -326,12 +327,12 @@ class HandBatch:
         control = np.repeat(self.control[idx, None, :], 6 * K, axis=1)
         sm = self._mocap_offset + 3 * self.hm.support_mocap
         control[:, :, sm : sm + 3] = SUPPORT_AWAY
-        for j, direction in enumerate(FORCE_DIRECTIONS):
-            for row, env in enumerate(idx):
-                body = self.hm.kind_body[self.kind_index[env]]
-                weight = self.mass[env] * GRAVITY
-                x0 = self._xfrc_offset + 6 * body
-                control[row, j * K : (j + 1) * K, x0 : x0 + 3] = weight * (direction + np.array([0, 0, 1.0]))
+        # Weight along each direction in turn, plus +weight on z to cancel gravity.
+        forces = (self.mass[idx, None, None] * GRAVITY) * (FORCE_DIRECTIONS + np.array([0, 0, 1.0]))  # (n, 6, 3)
+        forces = np.repeat(forces, K, axis=1)  # (n, 6K, 3)
+        columns = self._xfrc_offset + 6 * self.hm.kind_body[self.kind_index[idx]][:, None] + np.arange(3)  # (n, 3)
+        rows = np.arange(len(idx))[:, None, None]
+        control[rows, np.arange(6 * K)[None, :, None], columns[:, None, :]] = forces
         states = np.zeros((len(idx), 6 * K, self.nstate))
         sensors = np.zeros((len(idx), 6 * K, m.nsensordata))
         self._run(idx, control, states, sensors)
