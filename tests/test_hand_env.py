@@ -7,7 +7,7 @@ from vrdemo.config import ConfigError
 from vrdemo.envs.actions import apply_actions, discretize
 from vrdemo.envs.hand_config import HandEnvConfig
 from vrdemo.envs.hand_env import ProximityGraspEnv, ProximityGraspVectorEnv
-from vrdemo.envs.hand_expert import HandExpert, run_expert
+from vrdemo.envs.hand_expert import run_expert
 from vrdemo.envs.hand_sim import OBS_SIZE, HandBatch, HandScene
 
 

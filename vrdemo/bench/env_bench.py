@@ -58,8 +58,7 @@ def raw_mujoco_rate(config: HandEnvConfig, episodes: int = 32, seed: int = 1) ->
         batch.reset(i, batch.sample_scene(rng))
     initial = batch.state.copy()
     initial_control = batch.control.copy()
-    expert = HandExpert()
-    expert.reset(batch)
+    expert = HandExpert.for_batch(batch)
     obs = batch.observe()
     controls = []
     for _ in range(config.n_grasp):
@@ -101,10 +100,9 @@ def env_rate(config: HandEnvConfig, num_envs: int, nthread: int, seconds: float 
     """Decisions per second of HandBatch driven by the expert, timing only the env."""
     batch = HandBatch(config, num_envs=num_envs, nthread=nthread)
     rng = np.random.default_rng(1)
-    expert = HandExpert()
+    expert = HandExpert.for_batch(batch)
     for i in range(num_envs):
         batch.reset(i, batch.sample_scene(rng))
-    expert.reset(batch)
     obs = batch.observe()
     decisions, env_time = 0, 0.0
     wall = time.perf_counter()
@@ -118,7 +116,7 @@ def env_rate(config: HandEnvConfig, num_envs: int, nthread: int, seconds: float 
         obs = batch.observe() if len(done) else result.obs
         env_time += time.perf_counter() - t0
         if len(done):
-            expert.reset(batch, done)
+            expert.reset(batch.num_envs, done)
         decisions += num_envs
         if progress is not None:
             progress(num_envs)

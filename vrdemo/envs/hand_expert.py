@@ -18,69 +18,81 @@ OPPOSED_SPREAD = np.pi / 2  # F1 and F2 face each other
 
 
 class HandExpert:
-    """Closed-loop scripted grasp for every slot of a HandBatch."""
+    """Closed-loop scripted grasp for a batch of slots, from the 38-value observation alone.
 
-    def __init__(self, squeeze: float = 0.35, distal_close: float = 0.6):
+    Working from the observation (not the simulator's internals) lets the same
+    expert serve the hand stage and, through the lift stage's skill slot, grasp
+    in a scene it was never written for.
+    """
+
+    def __init__(self, lo: np.ndarray, hi: np.ndarray, squeeze: float = 0.35, distal_close: float = 0.6):
+        self.lo, self.hi = np.asarray(lo, float), np.asarray(hi, float)
         self.squeeze = squeeze
         self.distal_close = distal_close
-        self._contact_angle: np.ndarray | None = None
+        self._contact_angle = np.full((0, 3), np.nan)
 
-    def reset(self, batch, index: np.ndarray | None = None) -> None:
-        n = batch.num_envs
-        if self._contact_angle is None or len(self._contact_angle) != n:
-            self._contact_angle = np.full((n, 3), np.nan)
+    @classmethod
+    def for_batch(cls, batch) -> "HandExpert":
+        expert = cls(batch.lo, batch.hi)
+        expert.reset(batch.num_envs)
+        return expert
+
+    def reset(self, num_envs: int, index: np.ndarray | None = None) -> None:
+        """Forget the contacts of slots `index` (all slots when None)."""
+        if len(self._contact_angle) != num_envs:
+            self._contact_angle = np.full((num_envs, 3), np.nan)
         if index is None:
             self._contact_angle[:] = np.nan
         else:
             self._contact_angle[index] = np.nan
 
-    def desired(self, batch, obs: np.ndarray) -> np.ndarray:
-        """Desired joint angles theta (N, 8) in branch order."""
-        if self._contact_angle is None:
-            self.reset(batch)
-        n = batch.num_envs
+    def desired(self, obs: np.ndarray, slots: np.ndarray | None = None) -> np.ndarray:
+        """Desired joint angles theta (n, 8) in branch order for the slots' observations."""
+        slots = np.arange(len(obs)) if slots is None else np.asarray(slots)
+        n = len(obs)
         theta = np.zeros((n, 8))
-        spread, f3_open = self._preshape(batch)
+        spread, f3_open = self._preshape(obs)
         theta[:, 0] = theta[:, 1] = spread
-        joints = batch.joint_angles()
+        joints = self.lo + (obs[:, 3:11] + 1) / 2 * (self.hi - self.lo)
         touching = obs[:, 0:3] > 0.5
-        new = touching & np.isnan(self._contact_angle)
-        self._contact_angle[new] = joints[:, 2:5][new]
-        contact = ~np.isnan(self._contact_angle)
+        contact_angle = self._contact_angle[slots]
+        new = touching & np.isnan(contact_angle)
+        contact_angle[new] = joints[:, 2:5][new]
+        self._contact_angle[slots] = contact_angle
+        contact = ~np.isnan(contact_angle)
         # A finger that touches first waits for the others, so it does not push
         # the object off its support; all squeeze together once all touch.
         needed = contact | np.column_stack([np.zeros((n, 2), bool), f3_open])
         all_touch = needed.all(axis=1, keepdims=True)
-        hold = self._contact_angle + np.where(all_touch, self.squeeze, 0.0)
-        prox = np.where(contact, hold, batch.hi[2:5])
+        hold = contact_angle + np.where(all_touch, self.squeeze, 0.0)
+        prox = np.where(contact, hold, self.hi[2:5])
         prox[:, 2] = np.where(f3_open, np.minimum(prox[:, 2], 0.9), prox[:, 2])
         theta[:, 2:5] = prox
         theta[:, 5:8] = np.where(contact & all_touch, self.distal_close, 0.0)
-        return np.clip(theta, batch.lo, batch.hi)
+        return np.clip(theta, self.lo, self.hi)
 
     def act(self, batch, obs: np.ndarray) -> np.ndarray:
-        return discretize(self.desired(batch, obs), batch.targets, batch.step_size)
+        """Hand-stage actions for every slot of a HandBatch."""
+        return discretize(self.desired(obs), batch.targets, batch.step_size)
 
-    def _preshape(self, batch) -> tuple[np.ndarray, np.ndarray]:
+    @staticmethod
+    def _preshape(obs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Spread per slot, and whether F3 stays back (two-finger pinch across a cylinder)."""
-        n = batch.num_envs
+        n = len(obs)
         spread = np.full(n, TRIPOD_SPREAD)
         f3_open = np.zeros(n, bool)
-        _, quat = batch.object_pose()
-        rot = quat_to_mat(quat)
-        for i in range(n):
-            kind = batch.hm.kinds[batch.kind_index[i]].name
-            if kind == "cube":
-                spread[i] = 0.0
-            elif kind == "cylinder":
-                axis = batch.hm.palm_rot.T @ rot[i][:, 2]  # cylinder axis in the hand frame
-                if abs(axis[2]) > 0.7:
-                    spread[i] = TRIPOD_SPREAD  # standing along the palm normal
-                elif abs(axis[1]) >= abs(axis[0]):
-                    spread[i] = 0.0  # axis across the fingers: wrap all three round it
-                else:
-                    spread[i] = OPPOSED_SPREAD  # axis along F3: pinch with F1 and F2
-                    f3_open[i] = True
+        kind = np.argmax(obs[:, 35:38], axis=1)  # cube, cylinder, sphere
+        spread[kind == 0] = 0.0
+        axis = quat_to_mat(obs[:, 25:29].astype(float))[:, :, 2]  # object z in the hand frame
+        cylinder = kind == 1
+        standing = np.abs(axis[:, 2]) > 0.7
+        across = np.abs(axis[:, 1]) >= np.abs(axis[:, 0])
+        # Standing along the palm normal: tripod; axis across the fingers: wrap all
+        # three round it; axis along F3: pinch with F1 and F2.
+        spread[cylinder & ~standing & across] = 0.0
+        pinch = cylinder & ~standing & ~across
+        spread[pinch] = OPPOSED_SPREAD
+        f3_open[pinch] = True
         return spread, f3_open
 
 
@@ -91,13 +103,13 @@ def run_expert(config, episodes: int, seed: int = 0, num_envs: int = 50, progres
     num_envs = max(1, min(num_envs, episodes))
     batch = HandBatch(config, num_envs=num_envs)
     rng = np.random.default_rng(seed)
-    expert = HandExpert()
+    expert = HandExpert.for_batch(batch)
     outcomes: list[dict] = []
     try:
         while len(outcomes) < episodes:
             for i in range(num_envs):
                 batch.reset(i, batch.sample_scene(rng))
-            expert.reset(batch)
+            expert.reset(num_envs)
             obs = batch.observe()
             while True:
                 result = batch.step(expert.act(batch, obs))

@@ -24,8 +24,7 @@ def grasp_picture(out: Path, seed: int = 0, width: int = 360, height: int = 300)
         while (scene := batch.sample_scene(rng)).kind != kind:
             pass
         batch.reset(i, scene)
-    expert = HandExpert()
-    expert.reset(batch)
+    expert = HandExpert.for_batch(batch)
     obs = batch.observe()
     for _ in range(config.n_grasp - 1):
         obs = batch.step(expert.act(batch, obs)).obs

@@ -376,26 +376,23 @@ class HandBatch:
         n = self.num_envs
         pos, quat = self.object_pose()
         ov = self._qvel0 + self.hm.object_qvel
-        vel, angvel_body = self.state[:, ov : ov + 3], self.state[:, ov + 3 : ov + 6]
-        palm_rot = self.hm.palm_rot
-        rel = (pos - self.hm.palm_pos) @ palm_rot
-        q_local = quat_mul(quat_conj(self._palm_quat)[None], quat)
-        r_local = quat_to_mat(q_local)
-        p1 = rel + np.einsum("nij,nj->ni", r_local, self.bbox_center + self.half_extents)
-        p2 = rel + np.einsum("nij,nj->ni", r_local, self.bbox_center - self.half_extents)
-        joints = np.clip(2 * (self.joint_angles() - self.lo) / (self.hi - self.lo) - 1, -1, 1)
-        obs = np.empty((n, OBS_SIZE), np.float32)
-        obs[:, 0:3] = self.sensor[:, self.hm.touch_adr] > TOUCH_THRESHOLD
-        obs[:, 3:11] = joints
-        obs[:, 11:19] = np.clip(self.sensor[:, self.hm.force_adr] / self.hm.force_range, -1, 1)
-        obs[:, 19:22] = np.clip(p1 / POSITION_SCALE, -1, 1)
-        obs[:, 22:25] = np.clip(p2 / POSITION_SCALE, -1, 1)
-        obs[:, 25:29] = canonical(q_local)
-        obs[:, 29:32] = np.clip((vel @ palm_rot) / VELOCITY_SCALE, -1, 1)
-        obs[:, 32:35] = np.clip(np.einsum("nij,nj->ni", r_local, angvel_body) / ANGULAR_SCALE, -1, 1)
-        obs[:, 35:38] = 0
-        obs[np.arange(n), 35 + self.type_index] = 1
-        return obs
+        return hand_observation(
+            touch=self.sensor[:, self.hm.touch_adr],
+            joints=self.joint_angles(),
+            forces=self.sensor[:, self.hm.force_adr],
+            joint_range=self.hm.joint_range,
+            force_range=self.hm.force_range,
+            palm_pos=np.broadcast_to(self.hm.palm_pos, (n, 3)),
+            palm_rot=np.broadcast_to(self.hm.palm_rot, (n, 3, 3)),
+            palm_quat=np.broadcast_to(self._palm_quat, (n, 4)),
+            object_pos=pos,
+            object_quat=quat,
+            object_vel=self.state[:, ov : ov + 3],
+            object_angvel=self.state[:, ov + 3 : ov + 6],
+            bbox_center=self.bbox_center,
+            half_extents=self.half_extents,
+            type_index=self.type_index,
+        )
 
     # --------------------------------------------------------------- rendering
     def load_into(self, index: int, data: mujoco.MjData) -> mujoco.MjModel:
@@ -413,6 +410,40 @@ class HandBatch:
         if self._rollout is not None:
             self._rollout.close()
             self._rollout = None
+
+
+def hand_observation(
+    touch, joints, forces, joint_range, force_range, palm_pos, palm_rot, palm_quat,
+    object_pos, object_quat, object_vel, object_angvel, bbox_center, half_extents, type_index,
+) -> np.ndarray:
+    """The hand stage's 38 values for n hands, each in its own palm frame.
+
+    Shapes: touch (n, 3) N, joints (n, 8) rad, forces (n, 8) N, palm_pos (n, 3),
+    palm_rot (n, 3, 3) world-from-palm, palm_quat (n, 4), object pose/velocity in
+    the world (angular velocity in the object frame, as MuJoCo's free joint has
+    it), bbox_center/half_extents (n, 3) in the object frame, type_index (n,).
+    The lift stage calls this with the palm wherever the arm has put it, which is
+    how a hand skill sees the lift scene exactly as it saw its own.
+    """
+    n = len(joints)
+    lo, hi = joint_range[:, 0], joint_range[:, 1]
+    rel = np.einsum("nji,nj->ni", palm_rot, object_pos - palm_pos)
+    q_local = quat_mul(quat_conj(palm_quat), object_quat)
+    r_local = quat_to_mat(q_local)
+    p1 = rel + np.einsum("nij,nj->ni", r_local, bbox_center + half_extents)
+    p2 = rel + np.einsum("nij,nj->ni", r_local, bbox_center - half_extents)
+    obs = np.empty((n, OBS_SIZE), np.float32)
+    obs[:, 0:3] = touch > TOUCH_THRESHOLD
+    obs[:, 3:11] = np.clip(2 * (joints - lo) / (hi - lo) - 1, -1, 1)
+    obs[:, 11:19] = np.clip(forces / force_range, -1, 1)
+    obs[:, 19:22] = np.clip(p1 / POSITION_SCALE, -1, 1)
+    obs[:, 22:25] = np.clip(p2 / POSITION_SCALE, -1, 1)
+    obs[:, 25:29] = canonical(q_local)
+    obs[:, 29:32] = np.clip(np.einsum("nji,nj->ni", palm_rot, object_vel) / VELOCITY_SCALE, -1, 1)
+    obs[:, 32:35] = np.clip(np.einsum("nij,nj->ni", r_local, object_angvel) / ANGULAR_SCALE, -1, 1)
+    obs[:, 35:38] = 0
+    obs[np.arange(n), 35 + type_index] = 1
+    return obs
 
 
 def _box_corners(center: np.ndarray, half: np.ndarray) -> np.ndarray:

@@ -82,6 +82,14 @@ class CCDResult:
     iterations: int
 
 
+def _rotate_about(points: np.ndarray, anchor: np.ndarray, axis: np.ndarray, angle: np.ndarray) -> np.ndarray:
+    """Rodrigues: rotate (N, 3) points about the lines (anchor, unit axis) by angle (N,)."""
+    v = points - anchor
+    c, s = np.cos(angle)[:, None], np.sin(angle)[:, None]
+    dot = np.sum(axis * v, axis=1, keepdims=True)
+    return anchor + v * c + np.cross(axis, v) * s + axis * dot * (1 - c)
+
+
 def solve_ccd(
     q0: np.ndarray,
     target: np.ndarray,
@@ -91,27 +99,106 @@ def solve_ccd(
     tolerance: float = 0.002,
     base: np.ndarray | None = None,
     limits: np.ndarray = WAM_LIMITS,
+    tool_frame: int = 7,
+    hint_frame: int | None = None,
+    hint_target: np.ndarray | None = None,
+    hint_weight: float = 0.0,
 ) -> CCDResult:
-    """CCD over `joints` (0-based; the wrist joints not listed keep their angles)."""
+    """CCD over `joints` (0-based; joints not listed keep their angles).
+
+    The tool point is `tool` in frame `tool_frame` (7 = flange). An optional
+    hint pulls the origin of frame `hint_frame` towards `hint_target` with
+    weight `hint_weight` (CCD with several end points: each joint turns by the
+    angle that minimises the weighted sum of squared distances); the lift env
+    uses it to keep the elbow where the wrist can reach the wanted orientation.
+
+    One forward pass per sweep: when joint j turns, frames 0..j do not move, so
+    the moved end points are rotated about joint j's axis instead of recomputed.
+    """
     q = np.array(np.atleast_2d(q0), dtype=float)
-    target = np.atleast_2d(target)
+    n = q.shape[0]
+    target = np.broadcast_to(np.atleast_2d(target), (n, 3))
+    use_hint = hint_frame is not None and hint_weight > 0
+    if use_hint:
+        hint_target = np.broadcast_to(np.atleast_2d(hint_target), (n, 3))
     done = 0
     for done in range(1, iterations + 1):
+        frames = forward_frames(q, base)
+        end = frames[:, tool_frame]
+        effector = end[:, :3, :3] @ tool + end[:, :3, 3]
+        hint = frames[:, hint_frame, :3, 3] if use_hint else None
         for j in reversed(joints):
-            frames = forward_frames(q, base)
-            flange = frames[:, 7]
-            effector = flange[:, :3, :3] @ tool + flange[:, :3, 3]
             anchor = frames[:, j, :3, 3]
             axis = frames[:, j, :3, 2]
-            e = effector - anchor
-            t = target - anchor
-            e -= np.sum(e * axis, axis=1, keepdims=True) * axis
-            t -= np.sum(t * axis, axis=1, keepdims=True) * axis
-            sin = np.sum(axis * np.cross(e, t), axis=1)
-            cos = np.sum(e * t, axis=1)
-            q[:, j] = np.clip(q[:, j] + np.arctan2(sin, cos), limits[j, 0], limits[j, 1])
-        error = np.linalg.norm(end_effector(q, tool, base) - target, axis=1)
-        if np.all(error <= tolerance):
+            sin, cos = _swing_terms(effector, target, anchor, axis, 1.0)
+            if use_hint and j < hint_frame:
+                hs, hc = _swing_terms(hint, hint_target, anchor, axis, hint_weight)
+                sin, cos = sin + hs, cos + hc
+            new = np.clip(q[:, j] + np.arctan2(sin, cos), limits[j, 0], limits[j, 1])
+            turn = new - q[:, j]
+            q[:, j] = new
+            if j < tool_frame:
+                effector = _rotate_about(effector, anchor, axis, turn)
+            if use_hint and j < hint_frame:
+                hint = _rotate_about(hint, anchor, axis, turn)
+        if tolerance > 0 and np.all(np.linalg.norm(effector - target, axis=1) <= tolerance):
             break
-    error = np.linalg.norm(end_effector(q, tool, base) - target, axis=1)
+    frames = forward_frames(q, base)
+    end = frames[:, tool_frame]
+    error = np.linalg.norm(end[:, :3, :3] @ tool + end[:, :3, 3] - target, axis=1)
     return CCDResult(q, error, error <= tolerance, done)
+
+
+def _swing_terms(point, target, anchor, axis, weight):
+    """sin and cos sums of the best turn about `axis` taking `point` towards `target`."""
+    e = point - anchor
+    t = target - anchor
+    e = e - np.sum(e * axis, axis=1, keepdims=True) * axis
+    t = t - np.sum(t * axis, axis=1, keepdims=True) * axis
+    return weight * np.sum(axis * np.cross(e, t), axis=1), weight * np.sum(e * t, axis=1)
+
+
+def solve_wrist(q: np.ndarray, rotation: np.ndarray, base: np.ndarray | None = None, limits: np.ndarray = WAM_LIMITS) -> np.ndarray:
+    """Set J5-J7 so the flange takes `rotation` (N, 3, 3), given J1-J4 of `q`.
+
+    The WAM wrist is spherical: its three axes meet at the origin of frame 5, and
+    frame 4 to frame 7 is Rz(q5) Ry(q6) Rz(q7) (the DH twists of +-pi/2 turn the
+    middle z into a y), i.e. ZYZ Euler angles, solved in closed form. Of the two
+    solutions the one inside the limits and nearest the current wrist is kept;
+    angles are clamped to the limits (the orientation is then the nearest the
+    wrist allows about each axis).
+    """
+    q = np.array(q, dtype=float)
+    r4 = forward_frames(q, base)[:, 4, :3, :3]
+    rel = np.swapaxes(r4, 1, 2) @ rotation
+    q6 = np.arctan2(np.hypot(rel[:, 0, 2], rel[:, 1, 2]), rel[:, 2, 2])
+    q5 = np.arctan2(rel[:, 1, 2], rel[:, 0, 2])
+    q7 = np.arctan2(rel[:, 2, 1], -rel[:, 2, 0])
+    # Near q6 = 0 only q5 + q7 is defined: keep q5 where it was.
+    degenerate = np.abs(np.sin(q6)) < 1e-6
+    total = np.arctan2(rel[:, 1, 0], rel[:, 0, 0])
+    q5 = np.where(degenerate, q[:, 4], q5)
+    q7 = np.where(degenerate, total - q5, q7)
+    candidates = []
+    for sign in (1.0, -1.0):
+        c5 = q5 if sign > 0 else q5 + np.pi
+        c6 = q6 * sign
+        c7 = q7 if sign > 0 else q7 + np.pi
+        c = np.stack([_wrap_into(c5, limits[4], q[:, 4]), c6, _wrap_into(c7, limits[6], q[:, 6])], axis=1)
+        candidates.append(c)
+    best = []
+    for c in candidates:
+        outside = np.sum(np.maximum(limits[4:, 0] - c, 0) + np.maximum(c - limits[4:, 1], 0), axis=1)
+        best.append(outside * 100 + np.sum(np.abs(c - q[:, 4:]), axis=1))
+    pick = np.argmin(np.stack(best), axis=0)
+    wrist = np.where(pick[:, None] == 0, candidates[0], candidates[1])
+    q[:, 4:] = np.clip(wrist, limits[4:, 0], limits[4:, 1])
+    return q
+
+
+def _wrap_into(angle: np.ndarray, limit: np.ndarray, near: np.ndarray) -> np.ndarray:
+    """The angle + 2 pi k inside `limit` (nearest `near` where several are)."""
+    options = angle[:, None] + 2 * np.pi * np.array([-2, -1, 0, 1, 2])
+    inside = (options >= limit[0]) & (options <= limit[1])
+    cost = np.abs(options - near[:, None]) + np.where(inside, 0, 100)
+    return options[np.arange(len(angle)), np.argmin(cost, axis=1)]
