@@ -46,7 +46,7 @@ def main(
 
 @bench_app.command("env")
 def bench_env(
-    stage: str = typer.Option("hand", help="Stage whose env to measure (hand)."),
+    stage: str = typer.Option("hand", help="Stage whose env to measure: hand or lift."),
     envs: int = typer.Option(128, help="Number of batched envs."),
     threads: Optional[int] = typer.Option(None, help="Threads for batched stepping (default: all cores)."),
     seconds: float = typer.Option(4.0, help="Seconds per measurement."),
@@ -54,24 +54,28 @@ def bench_env(
 ) -> None:
     """Decision steps per second: 1 env, N batched envs, and raw MuJoCo on the same model."""
     from vrdemo.bench.env_bench import bench_hand_env
+    from vrdemo.bench.lift_bench import bench_lift_env
     from vrdemo.bench.machine import machine_line
     from vrdemo.progress import rate_bar
 
-    if stage != "hand":
-        _fail(f"bench env: stage {stage!r} has no environment yet (available: hand)")
+    benches = {"hand": bench_hand_env, "lift": bench_lift_env}
+    if stage not in benches:
+        _fail(f"bench env: unknown stage {stage!r} (available: hand, lift)")
+    target = {"hand": 0.70, "lift": 0.60}[stage]
     with rate_bar("stepping", unit="decisions") as advance:
-        result = bench_hand_env(num_envs=envs, threads=threads, seconds=seconds, progress=advance)
+        result = benches[stage](num_envs=envs, threads=threads, seconds=seconds, progress=advance)
     table = Table(title=f"vrdemo bench env --stage {stage}")
     table.add_column("measure")
     table.add_column("decisions/s", justify="right")
     table.add_row("raw MuJoCo, 1 thread (mj_step loop / steps per decision)", f"{result.raw_decisions_per_s:,.0f}")
     table.add_row("env, 1 slot, 1 thread", f"{result.single_env_decisions_per_s:,.0f}")
     table.add_row(f"env, {result.batched_envs} batched, {result.threads} threads", f"{result.batched_decisions_per_s:,.0f}")
-    table.add_row(f"gymnasium SyncVectorEnv of {result.sync_vector_envs} single envs (the alternative)", f"{result.sync_vector_decisions_per_s:,.0f}")
+    if result.sync_vector_envs:
+        table.add_row(f"gymnasium SyncVectorEnv of {result.sync_vector_envs} single envs (the alternative)", f"{result.sync_vector_decisions_per_s:,.0f}")
     table.add_row(f"raw x {result.threads} threads (the target's baseline)", f"{result.raw_decisions_per_s * result.threads:,.0f}")
     console.print(table)
     console.print(f"physics steps per decision (force test included): {result.substeps:.2f}")
-    console.print(f"ratio batched / (raw x threads): [bold]{result.ratio:.2f}[/]  (target >= 0.70)")
+    console.print(f"ratio batched / (raw x threads): [bold]{result.ratio:.2f}[/]  (target >= {target:.2f})")
     console.print(f"machine: {machine_line()}")
     if json_out:
         payload = dict(result.__dict__, ratio=result.ratio, machine=machine_line())

@@ -18,6 +18,12 @@ def register() -> None:
             entry_point="vrdemo.envs.hand_env:ProximityGraspEnv",
             vector_entry_point="vrdemo.envs.hand_env:ProximityGraspVectorEnv",
         )
+    if "vrdemo/GraspAndLift-v0" not in gym.registry:
+        gym.register(
+            id="vrdemo/GraspAndLift-v0",
+            entry_point="vrdemo.envs.lift_env:GraspAndLiftEnv",
+            vector_entry_point="vrdemo.envs.lift_env:GraspAndLiftVectorEnv",
+        )
 
 
 register()

@@ -38,12 +38,38 @@ def quat_to_mat(q: np.ndarray) -> np.ndarray:
 
 
 def mat_to_quat(m: np.ndarray) -> np.ndarray:
-    """Unit quaternion (4,) of one rotation matrix, w >= 0."""
-    import mujoco
+    """Unit quaternions (..., 4), w >= 0, of rotation matrices (..., 3, 3).
 
-    q = np.zeros(4)
-    mujoco.mju_mat2Quat(q, np.ascontiguousarray(m, dtype=float).reshape(9))
-    return canonical(q)
+    Shepperd's method: build the quaternion from whichever of w, x, y, z is
+    largest, which keeps the division well conditioned for every rotation.
+    """
+    m = np.asarray(m, float)
+    shape = m.shape[:-2]
+    m = m.reshape(-1, 3, 3)
+    m00, m11, m22 = m[:, 0, 0], m[:, 1, 1], m[:, 2, 2]
+    trace = m00 + m11 + m22
+    candidates = np.stack([trace, m00, m11, m22], axis=1)
+    pick = np.argmax(candidates, axis=1)
+    q = np.empty((len(m), 4))
+    for k in range(4):
+        sel = pick == k
+        if not sel.any():
+            continue
+        r = m[sel]
+        if k == 0:
+            s = np.sqrt(1.0 + trace[sel]) * 2
+            q[sel] = np.stack([s / 4, (r[:, 2, 1] - r[:, 1, 2]) / s, (r[:, 0, 2] - r[:, 2, 0]) / s, (r[:, 1, 0] - r[:, 0, 1]) / s], 1)
+        elif k == 1:
+            s = np.sqrt(1.0 + r[:, 0, 0] - r[:, 1, 1] - r[:, 2, 2]) * 2
+            q[sel] = np.stack([(r[:, 2, 1] - r[:, 1, 2]) / s, s / 4, (r[:, 0, 1] + r[:, 1, 0]) / s, (r[:, 0, 2] + r[:, 2, 0]) / s], 1)
+        elif k == 2:
+            s = np.sqrt(1.0 + r[:, 1, 1] - r[:, 0, 0] - r[:, 2, 2]) * 2
+            q[sel] = np.stack([(r[:, 0, 2] - r[:, 2, 0]) / s, (r[:, 0, 1] + r[:, 1, 0]) / s, s / 4, (r[:, 1, 2] + r[:, 2, 1]) / s], 1)
+        else:
+            s = np.sqrt(1.0 + r[:, 2, 2] - r[:, 0, 0] - r[:, 1, 1]) * 2
+            q[sel] = np.stack([(r[:, 1, 0] - r[:, 0, 1]) / s, (r[:, 0, 2] + r[:, 2, 0]) / s, (r[:, 1, 2] + r[:, 2, 1]) / s, s / 4], 1)
+    q /= np.linalg.norm(q, axis=1, keepdims=True)
+    return canonical(q).reshape(shape + (4,))
 
 
 def axis_angle_quat(axis: np.ndarray, angle: float | np.ndarray) -> np.ndarray:

@@ -22,7 +22,7 @@ import numpy as np
 from mujoco import rollout
 
 from vrdemo.envs.actions import apply_actions
-from vrdemo.envs.geometry import axis_angle_quat, canonical, quat_angle, quat_conj, quat_mul, quat_to_mat
+from vrdemo.envs.geometry import axis_angle_quat, canonical, mat_to_quat, quat_angle, quat_conj, quat_mul, quat_to_mat
 from vrdemo.envs.hand_config import HandEnvConfig
 from vrdemo.envs.hand_model import HAND_JOINTS, HandModel, build_hand_model
 from vrdemo.envs.objects import PRIMITIVE_TYPES, ObjectKind
@@ -153,7 +153,7 @@ class HandBatch:
         self.step_size = self.config.joint_speed * self.config.dt_fixed
         self.lo = self.hm.joint_range[:, 0]
         self.hi = self.hm.joint_range[:, 1]
-        self._palm_quat = canonical(_mat_quat(self.hm.palm_rot))
+        self._palm_quat = mat_to_quat(self.hm.palm_rot)
         self._support_geoms = np.flatnonzero(m.geom_bodyid == m.body("support").id)
 
     # ------------------------------------------------------------------ scenes
@@ -450,8 +450,3 @@ def _box_corners(center: np.ndarray, half: np.ndarray) -> np.ndarray:
     signs = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)], float)
     return center + signs * half
 
-
-def _mat_quat(rot: np.ndarray) -> np.ndarray:
-    q = np.zeros(4)
-    mujoco.mju_mat2Quat(q, np.ascontiguousarray(rot).reshape(9))
-    return q

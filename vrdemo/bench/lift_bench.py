@@ -1,0 +1,100 @@
+"""`vrdemo bench env --stage lift`: the lift env against raw MuJoCo on the same model.
+
+As for the hand stage (env_bench.py): the raw rate replays, with a plain
+single-thread `mj_step` loop, the physics of whole expert episodes (reach,
+skill grasp, lift, force test) recorded from a batch run; the batched env's
+rate is timed around `LiftBatch.step` alone, which includes the CCD IK, the
+skill's observations and actions, the phases and the observation.
+"""
+
+from __future__ import annotations
+
+import os
+import time
+
+import mujoco
+import numpy as np
+
+from vrdemo.bench.env_bench import EnvBenchResult
+from vrdemo.envs.lift_config import LiftEnvConfig
+from vrdemo.envs.lift_expert import LiftExpert
+from vrdemo.envs.lift_sim import CONTROL_SPEC, STATE_SPEC, LiftBatch
+
+
+def raw_mujoco_rate(config: LiftEnvConfig, episodes: int = 16, seed: int = 1) -> tuple[float, float]:
+    """(physics steps per second, physics steps per decision) of a plain mj_step replay."""
+    batch = LiftBatch(config, num_envs=episodes, nthread=1)
+    rng = np.random.default_rng(seed)
+    for i in range(episodes):
+        batch.reset(i, batch.sample_scene(rng))
+    initial = batch.state.copy()
+    expert = LiftExpert(episodes)
+    controls, running = [], []
+    over = np.zeros(episodes, bool)
+    while not over.all():
+        actions = expert.act(batch)
+        original = batch._run
+        recorded = {}
+
+        def capture():
+            recorded["control"] = batch.control.copy()
+            original()
+
+        batch._run = capture
+        result = batch.step(actions)
+        batch._run = original
+        controls.append(recorded["control"])
+        running.append(~over)
+        over |= result.terminated | result.truncated
+    batch.close()
+    controls, running = np.stack(controls, 1), np.stack(running, 1)  # (episodes, T, ncontrol), (episodes, T)
+    steps, elapsed = 0, 0.0
+    for i in range(episodes):
+        model = batch.models[i]
+        data = mujoco.MjData(model)
+        mujoco.mj_setState(model, data, initial[i], STATE_SPEC)
+        sequence = controls[i, running[i]]
+        start = time.perf_counter()
+        for u in sequence:
+            mujoco.mj_setState(model, data, u, CONTROL_SPEC)
+            for _ in range(config.substeps):
+                mujoco.mj_step(model, data)
+        elapsed += time.perf_counter() - start
+        steps += len(sequence) * config.substeps
+    return steps / elapsed, float(config.substeps)
+
+
+def env_rate(config: LiftEnvConfig, num_envs: int, nthread: int, seconds: float = 3.0, progress=None) -> float:
+    """Decisions per second of LiftBatch driven by the expert, timing only the env."""
+    batch = LiftBatch(config, num_envs=num_envs, nthread=nthread)
+    rng = np.random.default_rng(1)
+    for i in range(num_envs):
+        batch.reset(i, batch.sample_scene(rng))
+    expert = LiftExpert(num_envs)
+    decisions, env_time = 0, 0.0
+    wall = time.perf_counter()
+    while time.perf_counter() - wall < seconds:
+        actions = expert.act(batch)
+        t0 = time.perf_counter()
+        result = batch.step(actions)
+        done = np.flatnonzero(result.terminated | result.truncated)
+        for i in done:
+            batch.reset(i, batch.sample_scene(rng))
+        if len(done):
+            batch.observe()
+        env_time += time.perf_counter() - t0
+        expert.reset(done)
+        decisions += num_envs
+        if progress is not None:
+            progress(num_envs)
+    batch.close()
+    return decisions / env_time
+
+
+def bench_lift_env(num_envs: int = 64, threads: int | None = None, seconds: float = 3.0, progress=None) -> EnvBenchResult:
+    config = LiftEnvConfig()
+    threads = threads or os.cpu_count() or 1
+    raw, steps_per_decision = raw_mujoco_rate(config)
+    single = env_rate(config, 1, 1, seconds, progress)
+    batched = env_rate(config, num_envs, threads, seconds, progress)
+    return EnvBenchResult("lift", raw, steps_per_decision, single, num_envs, threads, batched)

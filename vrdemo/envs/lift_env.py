@@ -1,0 +1,180 @@
+"""Gymnasium front ends of the lift stage: `GraspAndLiftEnv` and its vector env."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium.vector.utils import batch_space
+
+from vrdemo.envs.lift_config import TASKS, LiftEnvConfig
+from vrdemo.envs.lift_sim import (
+    LIFT_ACTION_NAMES, LIFT_BRANCHES, LIFT_OBS_NAMES, LIFT_OBS_SIZE, PHASE_NAMES, REACH, LiftBatch, LiftScene,
+)
+from vrdemo.envs.skill import GraspSkill
+
+
+def observation_space() -> gym.spaces.Box:
+    low = np.full(LIFT_OBS_SIZE, -1.0, np.float32)
+    low[34:36] = 0.0
+    return gym.spaces.Box(low=low, high=np.ones(LIFT_OBS_SIZE, np.float32), dtype=np.float32)
+
+
+def action_space() -> gym.spaces.MultiDiscrete:
+    return gym.spaces.MultiDiscrete(list(LIFT_BRANCHES))
+
+
+def _config(config: LiftEnvConfig | dict | None) -> LiftEnvConfig:
+    from vrdemo.config import from_dict
+
+    if config is None:
+        return LiftEnvConfig()
+    if isinstance(config, dict):
+        return from_dict(LiftEnvConfig, config, "env config")
+    return config
+
+
+def _scene_for(sim: LiftBatch, rng: np.random.Generator, seed: int | None, options: dict | None) -> LiftScene:
+    options = options or {}
+    scene = options.get("scene")
+    if scene is None:
+        task = options.get("task")
+        if task is not None and task not in TASKS:
+            raise ValueError(f"task must be one of {', '.join(TASKS)}, got {task!r}")
+        return sim.sample_scene(rng, seed=seed, task=task)
+    return LiftScene.from_dict(scene) if isinstance(scene, dict) else scene
+
+
+def outcome_info(sim: LiftBatch, i: int, success: bool) -> dict[str, Any]:
+    """What evaluation needs of a finished episode (overall, per-task and p_grasp rates)."""
+    return {
+        "success": bool(success),
+        "task": TASKS[sim.task_index[i]],
+        "activated": bool(sim.activated[i]),
+        "correct_activation": bool(sim.correct[i]),
+        "activation_zone": [z for z, inside in zip(TASKS, sim.activation_zones[i]) if inside],
+        "lifted": bool(sim.lifted[i]),
+        "force_test": sim.held[i].tolist(),
+        "steps": int(sim.step_count[i]),
+    }
+
+
+class GraspAndLiftEnv(gym.Env):
+    """One WAM + BarrettHand episode: reach, activate the grasp skill, lift, force test.
+
+    reset(options={"task": "top" | "side"}) fixes the task; options={"scene": ...}
+    replays an exact scene. `skill` is the grasp skill in the skill slot (skill.py);
+    the scripted hand expert when None. info["agent_control"] says whether the
+    next action will be used: it is False while the skill, the lift and the
+    force test run, when actions are ignored.
+    """
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 50}
+    obs_names = LIFT_OBS_NAMES
+    action_names = LIFT_ACTION_NAMES
+
+    def __init__(self, config: LiftEnvConfig | dict | None = None, render_mode: str | None = None,
+                 camera: str = "overview", skill: GraspSkill | None = None):
+        self.config = _config(config)
+        self.sim = LiftBatch(self.config, num_envs=1, nthread=1, skill=skill)
+        self.observation_space = observation_space()
+        self.action_space = action_space()
+        self.render_mode = render_mode
+        self._camera = camera
+        self._renderer = None
+        self.metadata = dict(self.metadata, render_fps=int(round(1 / self.config.dt_fixed)))
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        super().reset(seed=seed)
+        scene = _scene_for(self.sim, self.np_random, seed, options)
+        self.sim.reset(0, scene)
+        return self.sim.observe()[0], {"scene": scene.to_dict(), "agent_control": True}
+
+    def step(self, action):
+        result = self.sim.step(np.asarray(action, dtype=np.int64).reshape(1, len(LIFT_BRANCHES)))
+        info: dict[str, Any] = {
+            "phase": PHASE_NAMES[self.sim.phase[0]],
+            "agent_control": bool(self.sim.phase[0] == REACH),
+            "ik_target": self.sim.target[0].copy(),
+        }
+        terminated, truncated = bool(result.terminated[0]), bool(result.truncated[0])
+        if terminated or truncated:
+            info.update(outcome_info(self.sim, 0, result.success[0]))
+        return result.obs[0], float(result.reward[0]), terminated, truncated, info
+
+    def render(self):
+        if self.render_mode != "rgb_array":
+            return None
+        if self._renderer is None:
+            from vrdemo.envs.render import SlotRenderer
+
+            self._renderer = SlotRenderer(self.sim, camera=self._camera)
+        return self._renderer.render(0)
+
+    def close(self):
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+        self.sim.close()
+
+
+class GraspAndLiftVectorEnv(gym.vector.VectorEnv):
+    """N lift scenes stepped together by MuJoCo's multithreaded rollout.
+
+    Autoreset is SAME_STEP, as the hand stage's: finished slots are reset inside
+    `step`; infos["final_obs"], infos["_final"] and the outcome arrays
+    (success, task index, activated, correct_activation, lifted) describe them.
+    infos["agent_control"] (N,) is False where the slot's next action will be
+    ignored (skill, lift or test running); a trainer treats that stretch as one
+    macro step.
+    """
+
+    metadata = {"autoreset_mode": gym.vector.AutoresetMode.SAME_STEP}
+
+    def __init__(self, num_envs: int, config: LiftEnvConfig | dict | None = None, nthread: int | None = None,
+                 skill: GraspSkill | None = None):
+        self.config = _config(config)
+        self.sim = LiftBatch(self.config, num_envs=num_envs, nthread=nthread, skill=skill)
+        self.num_envs = num_envs
+        self.single_observation_space = observation_space()
+        self.single_action_space = action_space()
+        self.observation_space = batch_space(self.single_observation_space, num_envs)
+        self.action_space = batch_space(self.single_action_space, num_envs)
+        self._rngs: list[np.random.Generator] = [np.random.default_rng(i) for i in range(num_envs)]
+        self._seeds: list[int | None] = [None] * num_envs
+        self._options: dict = {}
+
+    def reset(self, *, seed: int | list[int] | None = None, options: dict | None = None):
+        if seed is not None:
+            seeds = list(seed) if isinstance(seed, (list, tuple)) else [seed + i for i in range(self.num_envs)]
+            self._rngs = [np.random.default_rng(s) for s in seeds]
+            self._seeds = seeds
+        self._options = {k: v for k, v in (options or {}).items() if k == "task"}
+        scenes = (options or {}).get("scenes")
+        for i in range(self.num_envs):
+            opts = dict(self._options, scene=scenes[i]) if scenes is not None else self._options
+            self.sim.reset(i, _scene_for(self.sim, self._rngs[i], self._seeds[i], opts))
+        return self.sim.observe(), {"agent_control": np.ones(self.num_envs, bool)}
+
+    def step(self, actions):
+        result = self.sim.step(np.asarray(actions, dtype=np.int64))
+        done = result.terminated | result.truncated
+        infos: dict[str, Any] = {}
+        obs = result.obs
+        if done.any():
+            infos["final_obs"] = obs.copy()
+            infos["_final"] = done.copy()
+            infos["success"] = result.success.copy()
+            infos["task"] = self.sim.task_index.copy()
+            infos["activated"] = self.sim.activated.copy()
+            infos["correct_activation"] = self.sim.correct.copy()
+            infos["lifted"] = self.sim.lifted.copy()
+            for i in np.flatnonzero(done):
+                self.sim.reset(i, _scene_for(self.sim, self._rngs[i], None, self._options))
+            obs = self.sim.observe()
+        infos["agent_control"] = self.sim.phase == REACH
+        return obs, result.reward, result.terminated, result.truncated, infos
+
+    def close_extras(self, **kwargs):
+        self.sim.close()
