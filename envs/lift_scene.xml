@@ -25,7 +25,7 @@
   <worldbody>
     <light pos="0.6 -0.6 1.6" dir="-0.3 0.3 -1" diffuse="0.7 0.7 0.7"/>
     <geom name="floor" type="plane" size="1.5 1.5 0.01" material="grid" contype="0" conaffinity="0"/>
-    <camera name="overview" pos="1.55 -1.05 1.05" xyaxes="0.56 0.83 0 -0.35 0.24 0.9"/>
+    <camera name="overview" pos="1.35 -0.95 1.15" xyaxes="0.6 0.8 0 -0.45 0.34 0.83"/>
     <camera name="side" pos="0.55 -1.1 0.45" xyaxes="1 0 0 0 0.12 1"/>
     <camera name="front" pos="1.45 0.0 0.5" xyaxes="0 1 0 -0.2 0 1"/>
     <geom name="pedestal" type="cylinder" size="0.14 0.15" pos="0 0 0.15" rgba="0.2 0.2 0.22 1" contype="0" conaffinity="0"/>

@@ -38,3 +38,16 @@ def test_bench_env_rejects_unknown_stage():
     result = runner.invoke(app, ["bench", "env", "--stage", "nope"])
     assert result.exit_code == 2
     assert "nope" in result.stdout
+
+
+def test_render_lift_writes_pictures(tmp_path):
+    result = runner.invoke(app, ["render", "--stage", "lift", "--out", str(tmp_path)])
+    assert result.exit_code == 0, result.stdout
+    for name in ("lift_zones.png", "lift_grasps.png", "lift_zone_schematic.png"):
+        assert (tmp_path / name).stat().st_size > 10_000
+
+
+def test_render_rejects_unknown_stage(tmp_path):
+    result = runner.invoke(app, ["render", "--stage", "arm", "--out", str(tmp_path)])
+    assert result.exit_code == 2
+    assert "arm" in result.stdout

@@ -2,11 +2,13 @@ import pytest
 
 from vrdemo.config import ConfigError, describe, from_dict, load_yaml, to_dict
 from vrdemo.envs.hand_config import HandEnvConfig
+from vrdemo.envs.lift_config import LiftEnvConfig
 
 
-def test_roundtrip():
-    cfg = HandEnvConfig()
-    again = from_dict(HandEnvConfig, to_dict(cfg))
+@pytest.mark.parametrize("cls", [HandEnvConfig, LiftEnvConfig])
+def test_roundtrip(cls):
+    cfg = cls()
+    again = from_dict(cls, to_dict(cfg))
     assert again == cfg
 
 
@@ -38,6 +40,22 @@ def test_missing_file(tmp_path):
         load_yaml(HandEnvConfig, tmp_path / "absent.yaml")
 
 
-def test_every_field_documented():
-    for key, _default, doc in describe(HandEnvConfig):
+@pytest.mark.parametrize("cls", [HandEnvConfig, LiftEnvConfig])
+def test_every_field_documented(cls):
+    for key, _default, doc in describe(cls):
         assert doc, f"{key} has no documentation"
+
+
+@pytest.mark.parametrize(
+    "data, message",
+    [
+        ({"tasks": ["middle"]}, "tasks"),
+        ({"force_test_seconds": 0.13}, "whole multiple"),
+        ({"workspace_low": [0.9, -0.45, 0.16]}, "below"),
+        ({"spawn": {"radius": [0.04, 0.03]}}, "radius"),
+        ({"n_pos": 0}, "n_pos"),
+    ],
+)
+def test_bad_lift_values(data, message):
+    with pytest.raises(ConfigError, match=message):
+        from_dict(LiftEnvConfig, data, "cfg").validate()

@@ -75,32 +75,53 @@ def bench_env(
     table.add_row(f"raw x {result.threads} threads (the target's baseline)", f"{result.raw_decisions_per_s * result.threads:,.0f}")
     console.print(table)
     console.print(f"physics steps per decision (force test included): {result.substeps:.2f}")
+    ik = None
+    if stage == "lift":
+        from vrdemo.bench.lift_bench import ik_bench
+
+        ik = ik_bench(num_envs=envs)
+        console.print(
+            f"IK (CCD J1-J4 + closed-form wrist, {ik['sweeps']} sweeps): {ik['ms_per_call']:.2f} ms per call for {ik['arms_per_call']} arms; "
+            f"over {ik['decisions']:,} expert decisions the solved palm is {ik['error_median_mm']:.2f} mm (median), "
+            f"{ik['error_p99_mm']:.1f} mm (99th pct) from the target, {ik['within_2mm']:.1%} within 2 mm; "
+            f"palm normal off by <= {ik['normal_error_p99_deg']:.1f} deg (99th pct)"
+        )
     console.print(f"ratio batched / (raw x threads): [bold]{result.ratio:.2f}[/]  (target >= {target:.2f})")
     console.print(f"machine: {machine_line()}")
     if json_out:
-        payload = dict(result.__dict__, ratio=result.ratio, machine=machine_line())
+        payload = dict(result.__dict__, ratio=result.ratio, machine=machine_line(), ik=ik)
         json_out.write_text(json.dumps(payload, indent=2))
 
 
 @app.command("render")
 def render(
-    out: Path = typer.Option(Path("hand_objects.png"), help="PNG to write."),
+    out: Path = typer.Option(Path("."), help="Folder for the PNGs."),
+    stage: str = typer.Option("hand", help="hand: the scripted grasp of each object type; lift: the scene, the grasp zones and the expert's grasps."),
     seed: int = typer.Option(0, help="Seed of the scenes."),
 ) -> None:
-    """Render the scripted expert's grasp of each object type to one PNG."""
+    """Render a stage's scene and its scripted expert to PNG pictures."""
     from vrdemo.envs.hand_pictures import grasp_picture
+    from vrdemo.envs.lift_pictures import lift_picture, zone_schematic, zones_picture
 
+    if stage not in ("hand", "lift"):
+        _fail(f"render: unknown stage {stage!r} (hand or lift)")
+    out.mkdir(parents=True, exist_ok=True)
     try:
-        grasp_picture(out, seed=seed)
+        if stage == "hand":
+            written = [grasp_picture(out / "hand_objects.png", seed=seed)]
+        else:
+            written = [zones_picture(out / "lift_zones.png", seed=seed), lift_picture(out / "lift_grasps.png", seed=seed),
+                       zone_schematic(out / "lift_zone_schematic.png")]
     except ConfigError as exc:
         _fail(str(exc))
-    console.print(f"wrote {out}")
+    console.print("wrote " + ", ".join(map(str, written)))
 
 
 @app.command("demo")
 def demo(
     out: Path = typer.Option(Path("outputs/demo"), help="Folder for the demo's outputs."),
-    episodes: int = typer.Option(150, help="Scripted-expert episodes to run."),
+    episodes: int = typer.Option(150, help="Hand-stage scripted-expert episodes to run."),
+    lift_episodes: int = typer.Option(64, help="Lift-stage scripted-expert episodes to run."),
 ) -> None:
     """Run the pipeline's stages that exist on a small budget and say where the outputs are."""
     from collections import Counter
@@ -108,6 +129,9 @@ def demo(
     from vrdemo.envs.hand_config import HandEnvConfig
     from vrdemo.envs.hand_expert import run_expert
     from vrdemo.envs.hand_pictures import grasp_picture
+    from vrdemo.envs.lift_config import LiftEnvConfig
+    from vrdemo.envs.lift_expert import run_lift_expert
+    from vrdemo.envs.lift_pictures import lift_picture, zones_picture
     from vrdemo.progress import progress_bar
 
     out.mkdir(parents=True, exist_ok=True)
@@ -125,7 +149,27 @@ def demo(
     console.print(table)
     (out / "expert.json").write_text(json.dumps(outcomes, indent=1))
     picture = grasp_picture(out / "hand_objects.png")
-    console.print(f"outputs: {out}/expert.json (episode outcomes), {picture} (the grasps, rendered)")
+
+    console.rule("lift stage: scripted reach expert + scripted grasp skill in vrdemo/GraspAndLift-v0")
+    with progress_bar("expert episodes", lift_episodes, unit="episodes") as advance:
+        lift_outcomes = run_lift_expert(LiftEnvConfig(), lift_episodes, seed=0, num_envs=32, progress=advance)
+    table = Table(title="scripted lift expert")
+    for column in ("task", "episodes", "success", "correct activation", "p_grasp"):
+        table.add_column(column, justify="left" if column == "task" else "right")
+    for task in ("top", "side", "all"):
+        rows = [o for o in lift_outcomes if task in (o["task"], "all")]
+        if not rows:
+            continue
+        wins = sum(o["success"] for o in rows)
+        correct = sum(o["correct"] for o in rows)
+        table.add_row(task, str(len(rows)), f"{wins / len(rows):.1%}", f"{correct / len(rows):.1%}", f"{wins / correct:.1%}" if correct else "-")
+    console.print(table)
+    (out / "lift_expert.json").write_text(json.dumps(lift_outcomes, indent=1))
+    lift_pictures = [zones_picture(out / "lift_zones.png"), lift_picture(out / "lift_grasps.png")]
+    console.print(
+        f"outputs: {out}/expert.json and {out}/lift_expert.json (episode outcomes), {picture}, "
+        + ", ".join(map(str, lift_pictures)) + " (rendered)"
+    )
 
 
 def run() -> None:

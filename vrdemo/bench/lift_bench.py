@@ -98,3 +98,51 @@ def bench_lift_env(num_envs: int = 64, threads: int | None = None, seconds: floa
     single = env_rate(config, 1, 1, seconds, progress)
     batched = env_rate(config, num_envs, threads, seconds, progress)
     return EnvBenchResult("lift", raw, steps_per_decision, single, num_envs, threads, batched)
+
+
+def ik_bench(num_envs: int = 128, episodes_seed: int = 2, repeats: int = 50) -> dict:
+    """The arm IK as the env uses it: accuracy per decision on expert episodes, and cost per call.
+
+    Accuracy: in every decision of 64 expert episodes (both tasks), the distance
+    between the IK target and the palm position of the solved joint angles
+    (forward kinematics of the commanded pose, not the servo's lagging one),
+    and the angle between the wanted and solved palm normals. Cost: one
+    `solve_arm` call for `num_envs` arms with the env's sweeps.
+    """
+    from vrdemo.envs.lift_sim import hand_rotation, palm_pose, solve_arm
+
+    config = LiftEnvConfig()
+    batch = LiftBatch(config, num_envs=64, nthread=1)
+    rng = np.random.default_rng(episodes_seed)
+    for i in range(64):
+        batch.reset(i, batch.sample_scene(rng, task=("top", "side")[i % 2]))
+    expert = LiftExpert(64)
+    errors, angles = [], []
+    over = np.zeros(64, bool)
+    while not over.all():
+        result = batch.step(expert.act(batch))
+        pos, rot = palm_pose(batch.q_cmd)
+        live = ~over
+        errors.append(np.linalg.norm(pos - batch.target, axis=1)[live])
+        wanted = hand_rotation(batch.pitch, batch.yaw)[:, :, 2]
+        angles.append(np.arccos(np.clip(np.sum(rot[:, :, 2] * wanted, axis=1), -1, 1))[live])
+        over |= result.terminated | result.truncated
+    batch.close()
+    errors, angles = np.concatenate(errors), np.concatenate(angles)
+    q = np.tile(batch.q_home, (num_envs, 1))
+    target = palm_pose(q)[0] + rng.normal(scale=0.003, size=(num_envs, 3))
+    pitch, yaw = np.zeros(num_envs), np.zeros(num_envs)
+    start = time.perf_counter()
+    for _ in range(repeats):
+        solve_arm(q, target, pitch, yaw, config.ik_sweeps, config.ik_elbow_weight)
+    per_call = (time.perf_counter() - start) / repeats
+    return {
+        "decisions": int(len(errors)),
+        "error_median_mm": float(np.median(errors) * 1000),
+        "error_p99_mm": float(np.percentile(errors, 99) * 1000),
+        "within_2mm": float(np.mean(errors < 0.002)),
+        "normal_error_p99_deg": float(np.degrees(np.percentile(angles, 99))),
+        "arms_per_call": num_envs,
+        "sweeps": config.ik_sweeps,
+        "ms_per_call": per_call * 1000,
+    }

@@ -28,7 +28,10 @@ PITCH_TOLERANCE = 0.06  # rad
 class LiftExpert:
     """Waypoint follower per slot of a LiftBatch."""
 
-    def __init__(self, num_envs: int):
+    def __init__(self, num_envs: int, approach_task: np.ndarray | None = None):
+        """`approach_task` (N,) of task indices makes it approach for that task instead
+        of the requested one (wrong-zone demonstrations and tests)."""
+        self.approach_task = approach_task
         self.stage = np.zeros(num_envs, np.int64)
         self.approach = np.full(num_envs, np.nan)
         self.last_palm = np.zeros((num_envs, 3))
@@ -44,7 +47,7 @@ class LiftExpert:
         r, h = batch.radius, batch.half_length
         top = pos[:, 2] + h
         n = batch.num_envs
-        side = batch.task_index == 1
+        side = (batch.task_index if self.approach_task is None else self.approach_task) == 1
         approach = np.where(side, self._side_approach(batch, pos, r), 0.0)
         u = np.stack([np.cos(approach), np.sin(approach), np.zeros(n)], axis=1)
         waypoints = np.zeros((n, 3, 3))
