@@ -93,6 +93,65 @@ def bench_env(
         json_out.write_text(json.dumps(payload, indent=2))
 
 
+@app.command("ingest")
+def ingest_command(
+    inputs: list[Path] = typer.Argument(..., help="Raw log files or folders of them (e.g. raw_logs/)."),
+    stage: Optional[str] = typer.Option(None, help="Stage to ingest as (default: the logs' headers say)."),
+    out: Optional[Path] = typer.Option(None, help="Write the new version under this folder instead of the dataset store."),
+    config: Optional[Path] = typer.Option(None, help="Ingest config YAML (retarget mapping, calibration, controller); see datasets/ingest.yaml."),
+    drop_failed: bool = typer.Option(False, "--drop-failed", help="Leave out episodes whose replay failed (default: keep and flag them)."),
+) -> None:
+    """Turn raw Quest logs into a new version of the stage's LeRobot dataset."""
+    from vrdemo.config import load_yaml
+    from vrdemo.ingest.pipeline import IngestConfig, ingest
+    from vrdemo.progress import progress_bar
+
+    if stage is not None and stage not in ("hand", "lift"):
+        _fail(f"--stage must be hand or lift, got {stage!r}")
+    cfg = load_yaml(IngestConfig, config) if config else IngestConfig()
+    with progress_bar("reading logs", None, unit="logs") as advance:
+        report = ingest(inputs, stage=stage, out=out, config=cfg, drop_failed=drop_failed, progress=advance)
+    for warning in report.warnings:
+        console.print(f"[yellow]warning:[/] {warning}", highlight=False)
+    if report.reused:
+        console.print(f"[bold]{report.version}[/] already holds these logs ingested with these parameters; nothing written.")
+        return
+    console.print(
+        f"wrote [bold]{report.version}[/] ({report.stage} stage): {report.episodes} episodes, "
+        f"{report.successes} replayed successfully; {report.frames_in:,} log frames in {report.seconds:.1f} s"
+    )
+    counts = ", ".join(f"{k} {v}" for k, v in report.counts.items() if v)
+    if counts:
+        console.print(f"tracking: {counts}")
+    for path in report.failed:
+        console.print(f"[yellow]replay failed:[/] {path}" + (" (dropped)" if path in report.dropped else " (kept, flagged)"), highlight=False)
+
+
+@app.command("synth")
+def synth_command(
+    stage: str = typer.Option("all", help="hand, lift or all."),
+    out: Path = typer.Option(Path("datasets/samples"), help="Folder that gets hand/ and lift/ sub-folders of raw logs."),
+    seed: int = typer.Option(0, help="Seed of the scenes and of the operator's noise."),
+    hand_per_object: int = typer.Option(5, help="Hand-stage logs per object type."),
+    lift_per_task: int = typer.Option(15, help="Lift-stage logs per task."),
+) -> None:
+    """Write sample raw logs with the scripted operator (what a Quest would have logged)."""
+    from vrdemo.progress import progress_bar
+    from vrdemo.synth.hand import synth_hand_logs
+    from vrdemo.synth.lift import synth_lift_logs
+
+    if stage not in ("hand", "lift", "all"):
+        _fail(f"--stage must be hand, lift or all, got {stage!r}")
+    if stage in ("hand", "all"):
+        with progress_bar("hand-stage logs", 3 * hand_per_object, unit="logs") as advance:
+            paths = synth_hand_logs(out / "hand", per_object=hand_per_object, seed=seed, progress=advance)
+        console.print(f"wrote {len(paths)} hand-stage logs to {out / 'hand'}")
+    if stage in ("lift", "all"):
+        with progress_bar("lift-stage logs", 2 * lift_per_task, unit="logs") as advance:
+            paths = synth_lift_logs(out / "lift", per_task=lift_per_task, seed=seed, progress=advance)
+        console.print(f"wrote {len(paths)} lift-stage logs to {out / 'lift'}")
+
+
 @app.command("render")
 def render(
     out: Path = typer.Option(Path("."), help="Folder for the PNGs."),
@@ -173,9 +232,11 @@ def demo(
 
 
 def run() -> None:
+    from vrdemo.readers.raw_log import LogError
+
     try:
         app()
-    except ConfigError as exc:
+    except (ConfigError, LogError) as exc:
         console.print(f"[bold red]error:[/] {exc}", highlight=False)
         sys.exit(2)
 

@@ -1,0 +1,41 @@
+# vrdemo ingest config (vrdemo ingest --config datasets/ingest.yaml). Every value here is the default;
+# docs/ingest.md explains each. Copy it, change the mapping or add per-operator calibration
+# (retarget.calibration: {index_mcp: [0.1, 1.2], ...}), and pass it.
+retarget:
+  mapping:
+  - robot: f1_spread
+    feature: spread
+    human: [0.05, 0.65]
+    robot_range: null
+  - robot: f2_spread
+    feature: spread
+    human: [0.05, 0.65]
+    robot_range: null
+  - robot: f1_prox
+    feature: index_mcp
+    human: [0.0, 1.4]
+    robot_range: null
+  - robot: f2_prox
+    feature: middle_mcp
+    human: [0.0, 1.4]
+    robot_range: null
+  - robot: f3_prox
+    feature: thumb_mcp
+    human: [0.0, 0.9]
+    robot_range: null
+  - robot: f1_dist
+    feature: index_curl
+    human: [0.0, 2.0]
+    robot_range: null
+  - robot: f2_dist
+    feature: middle_curl
+    human: [0.0, 2.0]
+    robot_range: null
+  - robot: f3_dist
+    feature: thumb_ip
+    human: [0.0, 1.1]
+    robot_range: null
+  calibration: {}
+controller: {scale: 1.0, heading: 0.0, stick_dead_zone: 0.5, grasp_button: primary}
+clock_jump: 0.5
+

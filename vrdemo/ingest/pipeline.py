@@ -1,0 +1,206 @@
+"""`vrdemo ingest`: raw logs -> decision-rate commands -> replay -> a versioned LeRobot dataset."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import platform
+import time
+from dataclasses import dataclass, field as dc_field
+from pathlib import Path
+
+import numpy as np
+
+import vrdemo
+from vrdemo.config import ConfigError, field, to_dict
+from vrdemo.envs.hand_config import HandEnvConfig
+from vrdemo.envs.lift_config import LiftEnvConfig
+from vrdemo.ingest.controller import ControllerConfig
+from vrdemo.ingest.demonstration import Demonstration, from_controller_log, from_hand_log
+from vrdemo.ingest.replay import Episode, replay_hand, replay_lift
+from vrdemo.ingest.retarget import RetargetConfig
+from vrdemo.paths import dataset_store
+from vrdemo.readers import LogError, RawLog, find_logs, read_log
+from vrdemo.store.lerobot_io import write_dataset
+from vrdemo.store.versions import MANIFEST, build_version, find_fingerprint
+
+DATASET_SCHEMA = 1  # bump when the written features change
+
+
+@dataclass
+class IngestConfig:
+    """Parameters of an ingest; all of them enter the dataset's fingerprint."""
+
+    retarget: RetargetConfig = field(factory=RetargetConfig, doc="Human hand -> BarrettHand mapping and calibration.")
+    controller: ControllerConfig = field(factory=ControllerConfig, doc="Controller -> lift commands.")
+    clock_jump: float = field(0.5, doc="A forward gap between frames longer than this (s) is a clock jump and is closed up.")
+    hand_env: HandEnvConfig = field(factory=HandEnvConfig, doc="The hand-stage env the demonstrations are replayed in.")
+    lift_env: LiftEnvConfig = field(factory=LiftEnvConfig, doc="The lift-stage env the demonstrations are replayed in.")
+
+    def validate(self) -> None:
+        if self.clock_jump <= 0:
+            raise ConfigError("clock_jump must be positive")
+
+
+@dataclass
+class IngestReport:
+    stage: str
+    version: Path
+    reused: bool
+    episodes: int
+    successes: int
+    failed: list[str] = dc_field(default_factory=list)  # logs whose replay failed (kept and flagged unless dropped)
+    dropped: list[str] = dc_field(default_factory=list)
+    warnings: list[str] = dc_field(default_factory=list)
+    frames_in: int = 0
+    seconds: float = 0.0
+    counts: dict = dc_field(default_factory=dict)
+
+
+def read_logs(paths: list[Path], progress=None) -> list[RawLog]:
+    logs = []
+    for path in paths:
+        logs.append(read_log(path))
+        if progress is not None:
+            progress(1)
+    return logs
+
+
+def collect(inputs: list[Path]) -> list[Path]:
+    files: list[Path] = []
+    for item in inputs:
+        if item.is_dir():
+            found = find_logs(item)
+            if not found:
+                raise LogError(item, None, "no raw logs in this folder (*.jsonl, *.log, *.logcat, *.txt)")
+            files.extend(found)
+        elif item.exists():
+            files.append(item)
+        else:
+            raise LogError(item, None, "no such file or folder")
+    return files
+
+
+def decide_stage(logs: list[RawLog], override: str | None) -> str:
+    stages = {log.header.stage for log in logs}
+    if override is not None:
+        wrong = [str(log.path) for log in logs if log.header.stage != override]
+        if wrong and len(stages) > 1:
+            raise LogError(wrong[0], 1, f"--stage {override} given, but the logs mix stages ({', '.join(sorted(stages))})")
+        return override
+    if len(stages) > 1:
+        by = {s: next(str(l.path) for l in logs if l.header.stage == s) for s in sorted(stages)}
+        detail = "; ".join(f"{s}: e.g. {p}" for s, p in by.items())
+        raise LogError(logs[0].path.parent, None, f"the logs mix stages ({detail}); ingest one stage at a time")
+    return stages.pop()
+
+
+def fingerprint(stage: str, logs: list[RawLog], config: IngestConfig, drop_failed: bool) -> str:
+    payload = {
+        "schema": DATASET_SCHEMA,
+        "stage": stage,
+        "inputs": sorted(log.sha256 for log in logs),
+        "config": to_dict(config),
+        "drop_failed": drop_failed,
+    }
+    return hashlib.sha256(json.dumps(payload, sort_keys=True).encode()).hexdigest()
+
+
+def demonstrations(logs: list[RawLog], stage: str, config: IngestConfig) -> list[Demonstration]:
+    out = []
+    for log in logs:
+        if stage == "hand":
+            if log.header.input != "hand_tracking":
+                raise LogError(log.path, 1, "the hand stage needs a hand-tracking log")
+            env = config.hand_env
+            out.append(from_hand_log(log, env.dt_fixed, env.n_grasp, config.retarget, config.clock_jump))
+        else:
+            if log.header.input != "controller":
+                raise LogError(log.path, 1, "the lift stage needs a controller log")
+            env = config.lift_env
+            out.append(from_controller_log(log, env.dt_fixed, np.asarray(env.initial_target, float), config.controller, config.clock_jump))
+    return out
+
+
+def episode_metadata(ep: Episode, index: int) -> dict:
+    log = ep.demo.log
+    h = log.header
+    return {
+        "episode_index": index,
+        "source_file": log.path.name,
+        "source_path": str(log.path),
+        "source_sha256": log.sha256,
+        "source_format": log.format,
+        "operator": h.operator,
+        "device": h.device,
+        "hand": h.hand,
+        "skeleton": h.skeleton,
+        "object": ep.info.get("object"),
+        "task": ep.info.get("task"),
+        "scene": ep.scene,
+        "replay_success": ep.success,
+        "frames": len(ep.obs),
+        "held_decisions": int(ep.demo.counts.get("held", 0)),
+        "untracked_frames": int(ep.demo.counts.get("untracked", 0)),
+        "duplicate_frames": int(ep.demo.counts.get("duplicates", 0)),
+        "reordered_frames": int(ep.demo.counts.get("reordered", 0)),
+        "clock_jumps": int(ep.demo.counts.get("clock_jumps", 0)),
+        "outcome": {k: v for k, v in ep.info.items() if k not in ("object", "task")},
+    }
+
+
+def ingest(
+    inputs: list[Path],
+    stage: str | None = None,
+    out: Path | None = None,
+    config: IngestConfig | None = None,
+    drop_failed: bool = False,
+    progress=None,
+) -> IngestReport:
+    """Ingest raw logs into a new dataset version (or find the identical existing one)."""
+    start = time.perf_counter()
+    config = config or IngestConfig()
+    files = collect(inputs)
+    logs = read_logs(files, progress)
+    stage = decide_stage(logs, stage)
+    root = Path(out) if out is not None else dataset_store(stage)
+    digest = fingerprint(stage, logs, config, drop_failed)
+    warnings = [w for log in logs for w in log.warnings]
+    frames_in = sum(len(log.stream.t) for log in logs)
+    existing = find_fingerprint(root, digest)
+    if existing is not None:
+        return IngestReport(stage, existing, True, 0, 0, warnings=warnings, frames_in=frames_in, seconds=time.perf_counter() - start)
+    demos = demonstrations(logs, stage, config)
+    episodes = replay_hand(demos, config.hand_env) if stage == "hand" else replay_lift(demos, config.lift_env)
+    failed = [str(ep.demo.log.path) for ep in episodes if not ep.success]
+    kept = [ep for ep in episodes if ep.success or not drop_failed]
+    if not kept:
+        raise LogError(root, None, "every episode's replay failed and --drop-failed drops them all; nothing to write")
+    meta = [episode_metadata(ep, i) for i, ep in enumerate(kept)]
+    counts = {key: int(sum(ep.demo.counts.get(key, 0) for ep in episodes)) for key in ("held", "untracked", "duplicates", "reordered", "clock_jumps")}
+    manifest = {
+        "fingerprint": digest,
+        "stage": stage,
+        "schema": DATASET_SCHEMA,
+        "created": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+        "code_version": vrdemo.__version__,
+        "python": platform.python_version(),
+        "inputs": [{"file": str(log.path), "sha256": log.sha256, "format": log.format} for log in logs],
+        "parameters": dict(to_dict(config), drop_failed=drop_failed),
+        "episodes": len(kept),
+        "replay_successes": int(sum(ep.success for ep in kept)),
+        "failed_replays": failed,
+        "dropped": [str(ep.demo.log.path) for ep in episodes if ep not in kept],
+        "counts": counts,
+        "warnings": warnings,
+    }
+
+    def build(folder: Path) -> None:
+        write_dataset(folder, stage, kept, meta, robot_type="barrett_hand" if stage == "hand" else "barrett_wam_hand")
+        (folder / "meta" / MANIFEST).write_text(json.dumps(manifest, indent=1))
+
+    version = build_version(root, build)
+    return IngestReport(
+        stage, version, False, len(kept), int(sum(ep.success for ep in kept)), failed,
+        manifest["dropped"], warnings, frames_in, time.perf_counter() - start, counts,
+    )

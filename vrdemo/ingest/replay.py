@@ -1,0 +1,137 @@
+"""Replaying demonstrations in the stage's env: discretize, step, record.
+
+All episodes of an ingest are replayed together in one batched simulator, each
+in the scene its log's header names. Each decision the operator's command is
+discretized against the env's *current* targets (actions.discretize, the
+paper's rule) and applied with eq. (1), exactly as `vrdemo record` does live, so
+the replay reproduces what the operator saw.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from vrdemo.config import ConfigError
+from vrdemo.envs.actions import discretize
+from vrdemo.envs.hand_config import HandEnvConfig
+from vrdemo.envs.hand_sim import HandBatch, HandScene
+from vrdemo.envs.lift_config import LiftEnvConfig
+from vrdemo.envs.lift_sim import REACH, LiftBatch, LiftScene
+from vrdemo.ingest.demonstration import Demonstration
+from vrdemo.readers import LogError
+
+
+@dataclass
+class Episode:
+    demo: Demonstration
+    scene: dict
+    obs: np.ndarray  # (K, O) float32, before each decision
+    action: np.ndarray  # (K, B) int64
+    continuous: np.ndarray  # (K, C) float32: what the operator asked for
+    reward: np.ndarray  # (K,) float32, after each decision
+    done: np.ndarray  # (K,) bool
+    agent_control: np.ndarray  # (K,) bool: the action was used (lift: False while the skill runs)
+    success: bool
+    info: dict = field(default_factory=dict)
+
+
+def build_hand_scene(demo: Demonstration, batch: HandBatch) -> HandScene:
+    try:
+        scene = HandScene.from_dict(demo.log.header.scene)
+        batch.kind_by_name(scene.kind)
+    except ConfigError as exc:
+        raise LogError(demo.log.path, 1, f"header: the scene cannot be built: {exc}") from None
+    return scene
+
+
+def build_lift_scene(demo: Demonstration) -> LiftScene:
+    try:
+        return LiftScene.from_dict(demo.log.header.scene)
+    except ConfigError as exc:
+        raise LogError(demo.log.path, 1, f"header: the scene cannot be built: {exc}") from None
+
+
+def replay_hand(demos: list[Demonstration], config: HandEnvConfig, nthread: int | None = None) -> list[Episode]:
+    n = len(demos)
+    batch = HandBatch(config, num_envs=n, nthread=nthread)
+    try:
+        scenes = [build_hand_scene(d, batch) for d in demos]
+        for i, scene in enumerate(scenes):
+            batch.reset(i, scene)
+        K = config.n_grasp
+        theta = np.stack([d.theta for d in demos])  # (n, K, 8)
+        obs = np.zeros((n, K, 38), np.float32)
+        actions = np.zeros((n, K, 8), np.int64)
+        reward = np.zeros((n, K), np.float32)
+        done = np.zeros((n, K), bool)
+        current = batch.observe()
+        for k in range(K):
+            obs[:, k] = current
+            actions[:, k] = discretize(theta[:, k], batch.targets, batch.step_size)
+            result = batch.step(actions[:, k])
+            reward[:, k], done[:, k] = result.reward, result.terminated
+            current = result.obs
+        success = result.success.copy()
+        force = result.force_test.copy()
+    finally:
+        batch.close()
+    return [
+        Episode(d, scenes[i].to_dict(), obs[i], actions[i], theta[i].astype(np.float32), reward[i], done[i],
+                np.ones(K, bool), bool(success[i]), {"object": scenes[i].kind, "force_test": force[i].tolist()})
+        for i, d in enumerate(demos)
+    ]
+
+
+def replay_lift(demos: list[Demonstration], config: LiftEnvConfig, nthread: int | None = None) -> list[Episode]:
+    n = len(demos)
+    scenes = [build_lift_scene(d) for d in demos]
+    batch = LiftBatch(config, num_envs=n, nthread=nthread)
+    limit = config.n_pos + config.n_grasp + config.lift_steps + 6 * config.force_test_decisions + 1
+    records: list[dict[str, list]] = [{k: [] for k in ("obs", "action", "continuous", "reward", "done", "control")} for _ in range(n)]
+    over = np.zeros(n, bool)
+    success = np.zeros(n, bool)
+    try:
+        for i, scene in enumerate(scenes):
+            batch.reset(i, scene)
+        current = batch.observe()
+        for k in range(limit):
+            if over.all():
+                break
+            control = batch.phase == REACH
+            actions = np.zeros((n, 6), np.int64)
+            continuous = np.zeros((n, 6), np.float32)
+            for i, d in enumerate(demos):
+                j = min(k, d.decisions - 1)  # a log that ends early holds its last command
+                continuous[i] = [*d.controller[j], *d.stick[j], float(d.grasp[j])]
+                if control[i]:
+                    actions[i, :3] = discretize(d.controller[j], batch.target[i], batch.target_step)
+                    actions[i, 3], actions[i, 4] = d.pitch[j], d.yaw[j]
+                    actions[i, 5] = int(d.grasp[j])
+            result = batch.step(actions)
+            ended = result.terminated | result.truncated
+            for i in np.flatnonzero(~over):
+                r = records[i]
+                r["obs"].append(current[i])
+                r["action"].append(actions[i])
+                r["continuous"].append(continuous[i])
+                r["reward"].append(result.reward[i])
+                r["done"].append(ended[i])
+                r["control"].append(control[i])
+            success[ended & ~over] = result.success[ended & ~over]
+            over |= ended
+            current = result.obs
+        outcome = [{"task": scenes[i].task, "activated": bool(batch.activated[i]), "correct_activation": bool(batch.correct[i]),
+                    "lifted": bool(batch.lifted[i]), "force_test": batch.held[i].tolist()} for i in range(n)]
+    finally:
+        batch.close()
+    episodes = []
+    for i, d in enumerate(demos):
+        r = records[i]
+        episodes.append(Episode(
+            d, scenes[i].to_dict(), np.array(r["obs"], np.float32), np.array(r["action"], np.int64),
+            np.array(r["continuous"], np.float32), np.array(r["reward"], np.float32), np.array(r["done"], bool),
+            np.array(r["control"], bool), bool(success[i]), dict(outcome[i], object="cylinder"),
+        ))
+    return episodes

@@ -1,0 +1,228 @@
+"""vrdemo's own raw log: JSON Lines, one header then one record per tracking frame.
+
+The format is specified in docs/raw-log-format.md (version 1). The reader
+checks every line and names file, line and problem on the first error; it
+recovers from what a crash or a full disk leaves (a truncated last line) with a
+warning. The writer is what `vrdemo record` and the scripted operator use: it
+writes aside and renames, so a log appears whole or not at all.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from vrdemo.readers.raw_log import ControllerStream, HandStream, LogError, RawLog, file_sha256, parse_header
+from vrdemo.readers.skeletons import SKELETONS, unity_to_openxr_positions, unity_to_openxr_quats
+
+FORMAT = "vrdemo.raw_log"
+VERSIONS = (1,)
+REORDER_WINDOW = 0.05  # s: frames this much out of order are sorted (network jitter); more is an error
+QUAT_TOLERANCE = 0.01  # | |q| - 1 | above this is not a rotation
+
+
+def is_vrdemo_log(first_line: str) -> bool:
+    try:
+        data = json.loads(first_line)
+    except json.JSONDecodeError:
+        return False
+    return isinstance(data, dict) and data.get("format") == FORMAT
+
+
+def read_jsonl(path: str | Path) -> RawLog:
+    path = Path(path)
+    raw = path.read_bytes()
+    if not raw.strip():
+        raise LogError(path, None, "empty file")
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError:
+        raise LogError(path, None, "not a text file (not UTF-8): not a vrdemo raw log") from None
+    lines = text.split("\n")
+    complete = text.endswith("\n")
+    warnings: list[str] = []
+    records: list[tuple[int, dict]] = []
+    for number, line in enumerate(lines, start=1):
+        if not line.strip():
+            continue
+        try:
+            record = json.loads(line, parse_constant=_reject_constant)
+        except json.JSONDecodeError as exc:
+            last = number == len(lines) and not complete
+            if last and records:
+                warnings.append(f"{path}:{number}: truncated last line ignored")
+                continue
+            if number == 1:
+                raise LogError(path, 1, f"not a vrdemo raw log (the first line is not JSON: {exc.msg})") from None
+            raise LogError(path, number, f"invalid JSON: {exc.msg} at column {exc.colno}") from None
+        except ValueError as exc:
+            raise LogError(path, number, str(exc)) from None
+        if not isinstance(record, dict):
+            raise LogError(path, number, "each line must be a JSON object")
+        records.append((number, record))
+    first_line, first = records[0]
+    if first.get("format") != FORMAT:
+        raise LogError(path, first_line, f"not a vrdemo raw log (the header's format is {first.get('format')!r}, expected {FORMAT!r})")
+    version = first.get("version")
+    if version not in VERSIONS:
+        raise LogError(path, first_line, f"unknown format version {version!r}; this vrdemo reads version {', '.join(map(str, VERSIONS))}")
+    header = parse_header(first, path, first_line, version)
+    frames = records[1:]
+    if not frames:
+        raise LogError(path, None, "the log has a header but no frames")
+    if header.input == "hand_tracking":
+        stream = _hand_stream(frames, header, path)
+    else:
+        stream = _controller_stream(frames, path)
+    stream, counts = order_frames(stream, path)
+    return RawLog(path, file_sha256(path), "vrdemo-jsonl", header, stream, warnings, counts)
+
+
+def _reject_constant(name: str):
+    raise ValueError(f"{name} is not a number (NaN and infinity are not allowed)")
+
+
+def _number(value, path: Path, line: int, what: str) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise LogError(path, line, f"{what} must be a number, got {value!r}")
+    if not math.isfinite(value):
+        raise LogError(path, line, f"{what} is not finite")
+    return float(value)
+
+
+def _vector(value, size: int, path: Path, line: int, what: str) -> list[float]:
+    if not isinstance(value, list) or len(value) != size:
+        raise LogError(path, line, f"{what} must be a list of {size} numbers")
+    return [_number(v, path, line, what) for v in value]
+
+
+def _unit_quat(q: list[float], path: Path, line: int, what: str) -> None:
+    norm = math.sqrt(sum(v * v for v in q))
+    if abs(norm - 1) > QUAT_TOLERANCE:
+        raise LogError(path, line, f"{what}: quaternion is not unit length (norm {norm:.4f})")
+
+
+def _hand_stream(frames: list[tuple[int, dict]], header, path: Path) -> HandStream:
+    joint_count = len(SKELETONS[header.skeleton])
+    t, pos, quat, tracked, lines = [], [], [], [], []
+    for line, rec in frames:
+        if "t" not in rec:
+            raise LogError(path, line, "frame: missing field 't'")
+        joints = rec.get("joints")
+        if not isinstance(joints, list):
+            raise LogError(path, line, "frame: missing field 'joints' (a list of [x, y, z, qx, qy, qz, qw])")
+        if len(joints) != joint_count:
+            raise LogError(path, line, f"frame has {len(joints)} joints; the {header.skeleton} skeleton the header declares has {joint_count}")
+        try:
+            arr = np.asarray(joints, dtype=float)
+        except (TypeError, ValueError):
+            arr = None
+        if arr is None or arr.shape != (joint_count, 7):
+            arr = np.array([_vector(j, 7, path, line, f"joint {i}") for i, j in enumerate(joints)])
+        norms = np.linalg.norm(arr[:, 3:], axis=1)
+        if np.any(np.abs(norms - 1) > QUAT_TOLERANCE):
+            i = int(np.argmax(np.abs(norms - 1) > QUAT_TOLERANCE))
+            raise LogError(path, line, f"joint {i}: quaternion is not unit length (norm {norms[i]:.4f})")
+        flag = rec.get("tracked", True)
+        if isinstance(flag, list):
+            if len(flag) != joint_count or not all(isinstance(f, bool) for f in flag):
+                raise LogError(path, line, f"frame: tracked must be true/false or a list of {joint_count} booleans")
+            flag = all(flag)
+        elif not isinstance(flag, bool):
+            raise LogError(path, line, "frame: tracked must be true or false")
+        t.append(_number(rec["t"], path, line, "t"))
+        pos.append(arr[:, :3])
+        quat.append(arr[:, 3:])
+        tracked.append(flag)
+        lines.append(line)
+    positions, quats = np.array(pos), np.array(quat)
+    return HandStream(np.array(t), positions, quats, np.array(tracked, bool), np.array(lines))
+
+
+def _controller_stream(frames: list[tuple[int, dict]], path: Path) -> ControllerStream:
+    t, pos, quat, tracked, trig, grip, stick, lines = [], [], [], [], [], [], [], []
+    buttons: dict[str, list[bool]] = {}
+    for k, (line, rec) in enumerate(frames):
+        for key in ("t", "pose"):
+            if key not in rec:
+                raise LogError(path, line, f"frame: missing field {key!r}")
+        pose = _vector(rec["pose"], 7, path, line, "pose")
+        _unit_quat(pose[3:], path, line, "pose")
+        flag = rec.get("tracked", True)
+        if not isinstance(flag, bool):
+            raise LogError(path, line, "frame: tracked must be true or false")
+        pressed = rec.get("buttons", {})
+        if not isinstance(pressed, dict) or not all(isinstance(v, bool) for v in pressed.values()):
+            raise LogError(path, line, "frame: buttons must be an object of name: true/false")
+        for name in set(buttons) | set(pressed):
+            buttons.setdefault(name, [False] * k).append(bool(pressed.get(name, False)))
+        t.append(_number(rec["t"], path, line, "t"))
+        pos.append(pose[:3])
+        quat.append(pose[3:])
+        tracked.append(flag)
+        trig.append(_number(rec.get("trigger", 0.0), path, line, "trigger"))
+        grip.append(_number(rec.get("grip", 0.0), path, line, "grip"))
+        stick.append(_vector(rec.get("thumbstick", [0.0, 0.0]), 2, path, line, "thumbstick"))
+        lines.append(line)
+    return ControllerStream(
+        np.array(t), np.array(pos), np.array(quat), np.array(tracked, bool),
+        {name: np.array(v, bool) for name, v in buttons.items()},
+        np.array(trig), np.array(grip), np.array(stick), np.array(lines),
+    )
+
+
+def order_frames(stream, path: Path):
+    """Sort slightly out-of-order frames, drop duplicates; refuse time running backwards.
+
+    Returns the cleaned stream and counts {"reordered": n, "duplicates": n}.
+    """
+    t = stream.t
+    running_max = np.maximum.accumulate(t)
+    back = running_max - t
+    if np.any(back > REORDER_WINDOW):
+        i = int(np.argmax(back > REORDER_WINDOW))
+        raise LogError(path, int(stream.lines[i]), f"timestamps go backwards by {back[i]:.3f} s (from {running_max[i]:.3f} to {t[i]:.3f}); a clock reset splits a recording into two logs")
+    reordered = int(np.sum(back > 0))
+    order = np.argsort(t, kind="stable")
+    t_sorted = t[order]
+    # Of frames with equal timestamps keep the last one written.
+    keep = np.append(t_sorted[1:] != t_sorted[:-1], True)
+    duplicates = int(np.sum(~keep))
+    index = order[keep]
+    cleaned = type(stream)(**{
+        name: ({k: v[index] for k, v in value.items()} if isinstance(value, dict) else value[index])
+        for name, value in stream.__dict__.items()
+    })
+    return cleaned, {"reordered": reordered, "duplicates": duplicates}
+
+
+def openxr_hand(log: RawLog) -> tuple[np.ndarray, np.ndarray]:
+    """The hand stream's positions and quaternions in OpenXR's right-handed frame."""
+    stream = log.stream
+    if log.header.coordinates == "unity":
+        return unity_to_openxr_positions(stream.positions), unity_to_openxr_quats(stream.quats)
+    return stream.positions, stream.quats
+
+
+def write_jsonl(path: str | Path, header: dict, frames: list[dict]) -> Path:
+    """Write a raw log atomically (aside, then renamed into place)."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    header = dict(header, format=FORMAT, version=VERSIONS[-1])
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".part")
+    try:
+        with os.fdopen(fd, "w") as f:
+            f.write(json.dumps(header, separators=(",", ":"), allow_nan=False) + "\n")
+            for frame in frames:
+                f.write(json.dumps(frame, separators=(",", ":"), allow_nan=False) + "\n")
+        os.chmod(tmp, 0o644)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    return path

@@ -1,0 +1,188 @@
+"""oculus_reader's controller stream, as `adb logcat` captures it, plus a sidecar header.
+
+The oculus_reader APK logs one line per frame under the tag `wE9ryARX`:
+
+    r:<16 floats, row-major 4x4> |l:<16 floats> &R,A,B,RTr,RG,RThU,RJ,rightJS x y,rightTrig v,rightGrip v,L,X,...
+
+The transforms are each controller's pose in the headset's tracking space
+(right-handed, +Y up, -Z forward, as OpenXR); a button's token is present while
+it is pressed; `rightJS`/`leftJS` carry the thumbstick, `rightTrig`/`rightGrip`
+the analog values. Newer builds append more `&` fields; one of them may be the
+frame's device time in nanoseconds (`&ts:<ns>`, `&t:<ns>` or a bare integer),
+which vrdemo then prefers to the logcat prefix's millisecond clock.
+
+Accepted line prefixes: `adb logcat`'s default threadtime (`MM-DD HH:MM:SS.mmm
+pid tid I tag: ...`), `-v epoch` (`seconds.mmm pid tid I tag: ...`) and a bare
+payload. The scene and the other header fields come from a sidecar JSON file
+next to the log, `<log name>.header.json` (the same fields as a vrdemo raw
+log's header); docs/raw-log-format.md describes both.
+"""
+
+from __future__ import annotations
+
+import json
+import re
+from datetime import datetime
+from pathlib import Path
+
+import numpy as np
+
+from vrdemo.readers.raw_log import ControllerStream, LogError, RawLog, file_sha256, parse_header
+from vrdemo.readers.jsonl import order_frames
+
+TAG = "wE9ryARX"
+THREADTIME = re.compile(r"^(\d\d)-(\d\d)\s+(\d\d):(\d\d):(\d\d)\.(\d{3})\s")
+EPOCH = re.compile(r"^\s*(\d{9,}\.\d+)\s")
+# oculus_reader's button tokens -> vrdemo's names (primary = A/X, secondary = B/Y).
+BUTTONS = {
+    "right": {"A": "primary", "B": "secondary", "RTr": "trigger", "RG": "grip", "RThU": "thumb_up", "RJ": "stick"},
+    "left": {"X": "primary", "Y": "secondary", "LTr": "trigger", "LG": "grip", "LThU": "thumb_up", "LJ": "stick"},
+}
+ANALOG = {"right": ("rightJS", "rightTrig", "rightGrip"), "left": ("leftJS", "leftTrig", "leftGrip")}
+
+
+def is_logcat(first_lines: list[str]) -> bool:
+    return any(TAG in line for line in first_lines)
+
+
+def sidecar_path(path: Path) -> Path:
+    return path.with_name(path.stem + ".header.json")
+
+
+def read_logcat(path: str | Path) -> RawLog:
+    path = Path(path)
+    side = sidecar_path(path)
+    if not side.exists():
+        raise LogError(path, None, f"an oculus_reader logcat stream needs its sidecar header {side.name} (docs/raw-log-format.md)")
+    try:
+        header_data = json.loads(side.read_text())
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise LogError(side, None, f"invalid JSON in the sidecar header: {exc}") from None
+    if not isinstance(header_data, dict):
+        raise LogError(side, None, "the sidecar header must be a JSON object")
+    header = parse_header(dict(header_data, input="controller"), side, 1, 1)
+    if header.stage != "lift":
+        raise LogError(side, 1, "an oculus_reader controller stream records the lift stage; the header says " + repr(header.stage))
+    side_name = header.hand
+    text = path.read_text(errors="replace")
+    lines = text.split("\n")
+    complete = text.endswith("\n")
+    t, pos, quat, stick, trig, grip, lines_used = [], [], [], [], [], [], []
+    pressed: dict[str, list[bool]] = {name: [] for name in BUTTONS[side_name].values()}
+    warnings: list[str] = []
+    year = datetime.now().year
+    for number, line in enumerate(lines, start=1):
+        if TAG not in line:
+            continue
+        try:
+            stamp, payload = _split_prefix(line, year)
+            frame = _parse_payload(payload, side_name)
+        except ValueError as exc:
+            if number == len(lines) and not complete and t:
+                warnings.append(f"{path}:{number}: truncated last line ignored")
+                continue
+            raise LogError(path, number, str(exc)) from None
+        device_ns = frame.pop("device_ns")
+        time_s = device_ns * 1e-9 if device_ns is not None else stamp
+        if time_s is None:
+            raise LogError(path, number, "no timestamp: neither a logcat time prefix nor a device time field")
+        t.append(time_s)
+        pos.append(frame["position"])
+        quat.append(frame["quat"])
+        stick.append(frame["thumbstick"])
+        trig.append(frame["trigger"])
+        grip.append(frame["grip"])
+        for name in pressed:
+            pressed[name].append(name in frame["buttons"])
+        lines_used.append(number)
+    if not t:
+        raise LogError(path, None, f"no {TAG} lines for the {side_name} controller: not an oculus_reader stream")
+    stream = ControllerStream(
+        np.array(t), np.array(pos), np.array(quat), np.ones(len(t), bool),
+        {k: np.array(v, bool) for k, v in pressed.items()}, np.array(trig), np.array(grip), np.array(stick), np.array(lines_used),
+    )
+    stream, counts = order_frames(stream, path)
+    digest = file_sha256(path)
+    return RawLog(path, digest, "oculus-reader-logcat", header, stream, warnings, counts)
+
+
+def _split_prefix(line: str, year: int) -> tuple[float | None, str]:
+    head, _, payload = line.partition(f"{TAG}:")
+    if not payload:
+        raise ValueError(f"no payload after the {TAG} tag")
+    m = THREADTIME.match(line)
+    if m:
+        month, day, hour, minute, second, ms = map(int, m.groups())
+        stamp = datetime(year, month, day, hour, minute, second).timestamp() + ms / 1000
+        return stamp, payload.strip()
+    m = EPOCH.match(line)
+    if m:
+        return float(m.group(1)), payload.strip()
+    return None, payload.strip()
+
+
+def _parse_payload(payload: str, side: str) -> dict:
+    fields = payload.split("&")
+    if len(fields) < 2:
+        raise ValueError("expected transforms and buttons separated by '&'")
+    poses = {}
+    for part in fields[0].split("|"):
+        key, _, values = part.partition(":")
+        key = key.strip()
+        if key not in ("r", "l"):
+            continue
+        numbers = [v for v in values.split() if v]
+        if len(numbers) != 16:
+            raise ValueError(f"controller {key!r}: expected 16 numbers of a 4x4 transform, got {len(numbers)}")
+        try:
+            matrix = np.array([float(v) for v in numbers]).reshape(4, 4)
+        except ValueError:
+            raise ValueError(f"controller {key!r}: the transform holds something that is not a number") from None
+        if not np.all(np.isfinite(matrix)):
+            raise ValueError(f"controller {key!r}: the transform is not finite")
+        poses[key] = matrix
+    key = side[0]
+    if key not in poses:
+        raise ValueError(f"no pose for the {side} controller ('{key}:')")
+    matrix = poses[key]
+    rotation = matrix[:3, :3]
+    if np.abs(rotation @ rotation.T - np.eye(3)).max() > 0.02:
+        raise ValueError(f"the {side} controller's transform is not a rotation")
+    tokens = [tok.strip() for tok in fields[1].split(",") if tok.strip()]
+    js_name, trig_name, grip_name = ANALOG[side]
+    frame = {"position": matrix[:3, 3], "quat": _quat_xyzw(rotation), "thumbstick": [0.0, 0.0], "trigger": 0.0, "grip": 0.0,
+             "buttons": set(), "device_ns": None}
+    for tok in tokens:
+        name, *values = tok.split()
+        if name in BUTTONS[side] and not values:
+            frame["buttons"].add(BUTTONS[side][name])
+        elif name == js_name:
+            frame["thumbstick"] = _floats(values, 2, tok)
+        elif name == trig_name:
+            frame["trigger"] = _floats(values, 1, tok)[0]
+        elif name == grip_name:
+            frame["grip"] = _floats(values, 1, tok)[0]
+    for extra in fields[2:]:
+        extra = extra.strip()
+        m = re.fullmatch(r"(?:ts|t|timestamp)?[:= ]?(\d{6,})", extra)
+        if m:
+            frame["device_ns"] = int(m.group(1))
+    return frame
+
+
+def _floats(values: list[str], count: int, token: str) -> list[float]:
+    try:
+        out = [float(v) for v in values]
+    except ValueError:
+        raise ValueError(f"{token!r}: not numbers") from None
+    if len(out) != count or not all(np.isfinite(out)):
+        raise ValueError(f"{token!r}: expected {count} finite numbers")
+    return out
+
+
+def _quat_xyzw(rotation: np.ndarray) -> np.ndarray:
+    import mujoco
+
+    q = np.zeros(4)
+    mujoco.mju_mat2Quat(q, np.ascontiguousarray(rotation).reshape(9))
+    return np.array([q[1], q[2], q[3], q[0]])

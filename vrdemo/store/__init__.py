@@ -1,0 +1,1 @@
+"""Versioned stores and the LeRobot dataset format (built on the envs' names)."""

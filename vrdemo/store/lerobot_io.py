@@ -1,0 +1,130 @@
+"""vrdemo's episodes as LeRobot v3.0 datasets, written and read with lerobot itself.
+
+Frame features (per decision): `observation.state` (the stage's observation,
+named), `action` (int64 branches, named), `action.continuous` (what the
+operator asked for: hand theta, or controller target + thumbstick + button),
+`next.reward`, `next.done`, `next.success`, and `agent_control` (False where
+the lift env ignored the action because the skill ran). The task is LeRobot's
+task string. vrdemo's per-episode metadata and the manifest sit beside
+LeRobot's own files in `meta/` (`vrdemo_episodes.jsonl`, `vrdemo_manifest.json`).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import json
+import logging
+import os
+from pathlib import Path
+
+import numpy as np
+
+from vrdemo.envs.hand_sim import OBS_NAMES
+from vrdemo.envs.lift_sim import LIFT_ACTION_NAMES, LIFT_OBS_NAMES
+
+HAND_ACTION_NAMES = ("f1_spread", "f2_spread", "f1_prox", "f2_prox", "f3_prox", "f1_dist", "f2_dist", "f3_dist")
+CONTINUOUS_NAMES = {
+    "hand": tuple(f"theta.{n}" for n in HAND_ACTION_NAMES),
+    "lift": ("controller.x", "controller.y", "controller.z", "thumbstick.x", "thumbstick.y", "grasp_button"),
+}
+OBS = {"hand": tuple(OBS_NAMES), "lift": tuple(LIFT_OBS_NAMES)}
+ACTIONS = {"hand": HAND_ACTION_NAMES, "lift": LIFT_ACTION_NAMES}
+FPS = 50  # 1 / dt_fixed of both stages
+EPISODES_FILE = "vrdemo_episodes.jsonl"
+TASKS = {"hand": "grasp the {object}", "lift": "{task} grasp and lift the cylinder"}
+
+
+def features(stage: str) -> dict:
+    return {
+        "observation.state": {"dtype": "float32", "shape": (len(OBS[stage]),), "names": list(OBS[stage])},
+        "action": {"dtype": "int64", "shape": (len(ACTIONS[stage]),), "names": list(ACTIONS[stage])},
+        "action.continuous": {"dtype": "float32", "shape": (len(CONTINUOUS_NAMES[stage]),), "names": list(CONTINUOUS_NAMES[stage])},
+        "next.reward": {"dtype": "float32", "shape": (1,), "names": None},
+        "next.done": {"dtype": "bool", "shape": (1,), "names": None},
+        "next.success": {"dtype": "bool", "shape": (1,), "names": None},
+        "agent_control": {"dtype": "bool", "shape": (1,), "names": None},
+    }
+
+
+def repo_id(stage: str) -> str:
+    return f"vrdemo/{stage}"
+
+
+@contextlib.contextmanager
+def quiet_lerobot():
+    """lerobot's video back end probes FFmpeg libraries and prints tracebacks when
+    they are missing; vrdemo stores no video in its datasets, so keep that quiet."""
+    previous = logging.root.manager.disable
+    logging.disable(logging.WARNING)
+    sink = io.StringIO()
+    try:
+        with contextlib.redirect_stderr(sink):
+            yield
+    finally:
+        logging.disable(previous)
+
+
+def _lerobot_dataset():
+    os.environ.setdefault("HF_HUB_OFFLINE", "1")
+    with quiet_lerobot():
+        from lerobot.datasets.lerobot_dataset import LeRobotDataset
+    return LeRobotDataset
+
+
+@contextlib.contextmanager
+def _no_image_embedding():
+    """lerobot embeds image bytes row by row (datasets.map) on every save_episode,
+    ~1.8 ms per frame here even when, as in vrdemo's datasets, there are no image
+    features and the step changes nothing; skip it for image-free datasets."""
+    from lerobot.datasets import dataset_writer
+
+    original = dataset_writer.embed_images
+    dataset_writer.embed_images = lambda dataset: dataset
+    try:
+        yield
+    finally:
+        dataset_writer.embed_images = original
+
+
+def write_dataset(root: Path, stage: str, episodes: list, episode_meta: list[dict], robot_type: str) -> None:
+    """Write `episodes` (replay.Episode) to a new LeRobot dataset at `root` (must not exist)."""
+    LeRobotDataset = _lerobot_dataset()
+    with quiet_lerobot(), _no_image_embedding():
+        ds = LeRobotDataset.create(repo_id(stage), fps=FPS, features=features(stage), root=root, robot_type=robot_type, use_videos=False)
+        for ep, meta in zip(episodes, episode_meta):
+            task = TASKS[stage].format(object=ep.info.get("object", "object"), task=ep.info.get("task", ""))
+            last = len(ep.obs) - 1
+            for k in range(len(ep.obs)):
+                ds.add_frame({
+                    "observation.state": ep.obs[k].astype(np.float32),
+                    "action": ep.action[k].astype(np.int64),
+                    "action.continuous": ep.continuous[k].astype(np.float32),
+                    "next.reward": np.array([ep.reward[k]], np.float32),
+                    "next.done": np.array([bool(ep.done[k]) or k == last]),
+                    "next.success": np.array([ep.success and k == last]),
+                    "agent_control": np.array([bool(ep.agent_control[k])]),
+                    "task": task,
+                })
+            ds.save_episode()
+        ds.finalize()
+    with open(root / "meta" / EPISODES_FILE, "w") as f:
+        for meta in episode_meta:
+            f.write(json.dumps(meta) + "\n")
+
+
+def load_dataset(root: Path, stage: str | None = None):
+    """Open a written dataset with lerobot (offline)."""
+    LeRobotDataset = _lerobot_dataset()
+    if stage is None:
+        info = json.loads((Path(root) / "meta" / "info.json").read_text())
+        stage = "lift" if info.get("features", {}).get("action", {}).get("shape", [0])[0] == 6 else "hand"
+    with quiet_lerobot():
+        return LeRobotDataset(repo_id(stage), root=root)
+
+
+def read_episode_meta(root: Path) -> list[dict]:
+    path = Path(root) / "meta" / EPISODES_FILE
+    if not path.is_file():
+        return []
+    return [json.loads(line) for line in path.read_text().splitlines() if line.strip()]

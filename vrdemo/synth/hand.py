@@ -1,0 +1,155 @@
+"""The scripted operator, hand stage: hand-tracking logs of the scripted grasp expert.
+
+It runs the hand stage's expert closed loop, as a person in the headset would
+demonstrate: each decision the expert picks the joint angles it wants, the
+operator's hand takes a pose that retargets to them (the inverse of the
+retargeting: features -> a human hand, human_hand.py), the Quest logs that hand
+at 72 Hz with jitter, tracking noise and dropouts, and the robot follows the
+logged frames through ingest's own resampling, retargeting and discretization.
+So what ingest later replays is exactly what the operator saw; only episodes
+the operator completed are kept (the paper's demonstrations all succeeded).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from vrdemo.envs.actions import discretize
+from vrdemo.envs.geometry import axis_angle_quat, quat_to_mat
+from vrdemo.envs.hand_config import HandEnvConfig
+from vrdemo.envs.hand_expert import HandExpert
+from vrdemo.envs.hand_sim import HandBatch
+from vrdemo.ingest.human_hand import joint_orientations, joints_in_hand_frame, place
+from vrdemo.ingest.retarget import HandRetargeter, RetargetConfig, hand_features
+from vrdemo.readers import write_jsonl
+from vrdemo.readers.skeletons import canonical_positions, from_canonical
+from vrdemo.synth.timing import frame_clock
+
+OPERATOR = "scripted"
+DEVICE = "Meta Quest 3 (scripted operator, vrdemo synth)"
+# The scripted operator's own calibration (ranges it moves through), logged in its headers.
+CALIBRATION = {"index_mcp": [0.05, 1.35], "middle_mcp": [0.05, 1.35], "thumb_mcp": [0.0, 0.85]}
+# Right hand, palm down, fingers forward (-Z), in OpenXR's frame: hand x -> -Z, y -> +Y, z -> +X.
+HAND_BASE = np.array([[0.0, 0.0, 1.0], [0.0, 1.0, 0.0], [-1.0, 0.0, 0.0]])
+WRIST = np.array([0.15, 1.0, -0.35])
+RIGID_NOISE = 0.0015  # m, whole-hand tracking jitter
+JOINT_NOISE = 0.0004  # m, per joint
+DECIMALS = 5  # 10 micrometres
+
+
+class HandOperator:
+    """Turns wanted robot joint angles into logged human hands for one recording."""
+
+    def __init__(self, rng: np.random.Generator, skeleton: str, retargeter: HandRetargeter, decisions: int, dt: float):
+        self.rng = rng
+        self.skeleton = skeleton
+        self.coordinates = "unity" if skeleton == "ovr24" else "openxr"
+        self.retargeter = retargeter
+        self.clock = frame_clock(rng, decisions, dt)
+        self.positions: list[np.ndarray | None] = [None] * len(self.clock.times)
+        self.wobble_axis = rng.normal(size=3)
+        self.phase = rng.uniform(0, 2 * np.pi)
+
+    def _pose(self, times: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        angle = 0.08 * np.sin(1.3 * (times - times[0]) + self.phase)
+        wobble = quat_to_mat(axis_angle_quat(self.wobble_axis, angle))
+        rotation = wobble @ HAND_BASE
+        wrist = WRIST + 0.02 * np.stack([np.sin(0.7 * times), np.sin(0.5 * times + 1), np.cos(0.6 * times)], axis=1)
+        return rotation, wrist
+
+    def log_frames(self, decision: int, theta: np.ndarray, and_later: bool = False) -> None:
+        """Log the frames whose content is for `decision` (and, with and_later, every later one) with a hand wanting `theta`."""
+        idx = np.flatnonzero((self.clock.decision >= decision) if and_later else (self.clock.decision == decision))
+        if len(idx) == 0:
+            return
+        features = np.repeat(self.retargeter.features(theta[None]), len(idx), axis=0)
+        rotation, wrist = self._pose(self.clock.times[idx])
+        joints = place(joints_in_hand_frame(features, "right"), rotation, wrist)
+        rigid = self.rng.normal(0, RIGID_NOISE, (len(idx), 1, 3))
+        layout = from_canonical(joints, self.skeleton, "openxr")
+        layout = layout + rigid + self.rng.normal(0, JOINT_NOISE, layout.shape)
+        if self.coordinates == "unity":
+            layout = layout * np.array([1.0, 1.0, -1.0])
+        layout = np.round(layout, DECIMALS)
+        for j, i in enumerate(idx):
+            self.positions[i] = layout[j]
+
+    def decision_theta(self, decision: int, dt: float) -> np.ndarray:
+        """What ingest will retarget for `decision`: the latest tracked logged frame at or before it."""
+        t_k = self.clock.times[0] + decision * dt
+        usable = np.flatnonzero(self.clock.tracked & (self.clock.times <= t_k + 1e-9) & np.array([p is not None for p in self.positions]))
+        frame = self.positions[usable[-1]][None]
+        joints = canonical_positions(frame, self.skeleton, self.coordinates)
+        return self.retargeter.theta(hand_features(joints, "right"))[0]
+
+    def frames(self) -> list[dict]:
+        out = []
+        back = None
+        for t, tracked, pos in zip(self.clock.times, self.clock.tracked, self.positions):
+            if pos is None:
+                continue
+            openxr = pos * np.array([1.0, 1.0, -1.0]) if self.coordinates == "unity" else pos
+            rotation, _ = self._pose(np.array([t]))
+            back = rotation[0][:, 1]
+            quats = joint_orientations(openxr[None], back[None])[0]
+            if self.coordinates == "unity":
+                quats = quats * np.array([-1.0, -1.0, 1.0, 1.0])
+            joints = np.concatenate([pos, quats], axis=1)
+            joints[:, 3:] /= np.linalg.norm(joints[:, 3:], axis=1, keepdims=True)
+            joints[:, 3:] = np.round(joints[:, 3:], 5)
+            out.append({"t": round(float(t), 6), "joints": joints.tolist(), "tracked": bool(tracked)})
+        return out
+
+
+def synth_hand_logs(out: Path, per_object: int = 5, seed: int = 0, batch_size: int = 12, progress=None) -> list[Path]:
+    """Write `per_object` successful hand-stage recordings per object type into `out`."""
+    config = HandEnvConfig()
+    retargeter = HandRetargeter(RetargetConfig(), calibration=CALIBRATION)
+    skeletons = ("openxr26", "webxr25", "ovr24")
+    rng = np.random.default_rng(seed)
+    batch = HandBatch(config, num_envs=batch_size)
+    kinds = [k.name for k in batch.hm.kinds]
+    written: dict[str, int] = {k: 0 for k in kinds}
+    paths: list[Path] = []
+    attempt = 0
+    try:
+        while min(written.values()) < per_object:
+            scenes = []
+            for i in range(batch_size):
+                scene = batch.sample_scene(rng, seed=int(rng.integers(2**31)))
+                scenes.append(scene)
+                batch.reset(i, scene)
+            operators = [HandOperator(np.random.default_rng([seed, attempt, i]), skeletons[(attempt * batch_size + i) % 3], retargeter,
+                                      config.n_grasp, config.dt_fixed) for i in range(batch_size)]
+            attempt += 1
+            expert = HandExpert.for_batch(batch)
+            obs = batch.observe()
+            for k in range(config.n_grasp):
+                wanted = expert.desired(obs)
+                theta = np.zeros((batch_size, 8))
+                for i, op in enumerate(operators):
+                    op.log_frames(k, wanted[i])
+                    theta[i] = op.decision_theta(k, config.dt_fixed)
+                result = batch.step(discretize(theta, batch.targets, batch.step_size))
+                obs = result.obs
+            for i, op in enumerate(operators):
+                op.log_frames(config.n_grasp, wanted[i], and_later=True)  # the hand holds its last pose in the tail
+            for i, op in enumerate(operators):
+                kind = scenes[i].kind
+                if not result.success[i] or written[kind] >= per_object:
+                    continue
+                name = f"hand_{kind}_{written[kind]:02d}"
+                header = {
+                    "stage": "hand", "input": "hand_tracking", "device": DEVICE, "operator": OPERATOR, "hand": "right",
+                    "skeleton": op.skeleton, "coordinates": op.coordinates, "episode": name,
+                    "recorded_at": "2026-12-12T00:00:00Z", "scene": scenes[i].to_dict(), "calibration": CALIBRATION,
+                }
+                paths.append(write_jsonl(out / f"{name}.jsonl", header, op.frames()))
+                written[kind] += 1
+                if progress is not None:
+                    progress(1)
+    finally:
+        batch.close()
+    return paths
