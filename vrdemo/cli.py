@@ -27,7 +27,7 @@ console = Console()
 
 
 def _fail(message: str) -> None:
-    console.print(f"[bold red]error:[/] {message}", highlight=False)
+    console.print(f"[bold red]error:[/] {message}", highlight=False, soft_wrap=True)  # paths stay whole
     raise typer.Exit(2)
 
 
@@ -108,9 +108,14 @@ def ingest_command(
 
     if stage is not None and stage not in ("hand", "lift"):
         _fail(f"--stage must be hand or lift, got {stage!r}")
-    cfg = load_yaml(IngestConfig, config) if config else IngestConfig()
-    with progress_bar("reading logs", None, unit="logs") as advance:
-        report = ingest(inputs, stage=stage, out=out, config=cfg, drop_failed=drop_failed, progress=advance)
+    from vrdemo.readers import LogError
+
+    try:
+        cfg = load_yaml(IngestConfig, config) if config else IngestConfig()
+        with progress_bar("reading logs", None, unit="logs") as advance:
+            report = ingest(inputs, stage=stage, out=out, config=cfg, drop_failed=drop_failed, progress=advance)
+    except (LogError, ConfigError) as exc:
+        _fail(str(exc))
     for warning in report.warnings:
         console.print(f"[yellow]warning:[/] {warning}", highlight=False)
     if report.reused:
