@@ -51,3 +51,10 @@ def test_render_rejects_unknown_stage(tmp_path):
     result = runner.invoke(app, ["render", "--stage", "arm", "--out", str(tmp_path)])
     assert result.exit_code == 2
     assert "arm" in result.stdout
+
+
+def test_ingest_and_synth_reject_unknown_stages(tmp_path):
+    assert runner.invoke(app, ["ingest", str(tmp_path), "--stage", "arm"]).exit_code == 2
+    assert runner.invoke(app, ["synth", "--stage", "arm", "--out", str(tmp_path)]).exit_code == 2
+    result = runner.invoke(app, ["ingest", str(tmp_path)])
+    assert result.exit_code == 2 and "no raw logs" in result.stdout

@@ -157,6 +157,30 @@ def synth_command(
         console.print(f"wrote {len(paths)} lift-stage logs to {out / 'lift'}")
 
 
+@bench_app.command("ingest")
+def bench_ingest_command(
+    stage: str = typer.Option("hand", help="Stage whose shipped samples to ingest: hand or lift."),
+    repeats: int = typer.Option(3, help="Timed runs (after one warm-up); the fastest is reported."),
+) -> None:
+    """Raw-log frames ingested per second and the real-time factor, with the time of each step."""
+    from vrdemo.bench.ingest_bench import bench_ingest
+    from vrdemo.bench.machine import machine_line
+    from vrdemo.progress import progress_bar
+
+    if stage not in ("hand", "lift"):
+        _fail(f"bench ingest: unknown stage {stage!r} (hand or lift)")
+    with progress_bar("ingest runs", repeats + 1, unit="runs") as advance:
+        result = bench_ingest(stage, repeats, progress=advance)
+    steps = ", ".join(f"{k} {v:.2f} s" for k, v in result["timings"].items())
+    console.print(
+        f"{stage}: {result['logs']} logs, {result['frames']:,} frames ({result['recorded_seconds']:.1f} s recorded) "
+        f"in {result['seconds']:.2f} s: [bold]{result['frames_per_second']:,.0f} frames/s, {result['real_time_factor']:.0f}x real time[/] "
+        f"(target >= 100x for the hand stage)"
+    )
+    console.print(f"steps: {steps}")
+    console.print(f"machine: {machine_line()}")
+
+
 @app.command("render")
 def render(
     out: Path = typer.Option(Path("."), help="Folder for the PNGs."),
@@ -198,7 +222,18 @@ def demo(
     from vrdemo.envs.lift_pictures import lift_picture, zones_picture
     from vrdemo.progress import progress_bar
 
+    from vrdemo.ingest.pipeline import ingest
+    from vrdemo.paths import samples_dir
+
     out.mkdir(parents=True, exist_ok=True)
+    datasets = {}
+    for stage in ("hand", "lift"):
+        console.rule(f"{stage} stage: vrdemo ingest {samples_dir(stage)}")
+        with progress_bar("reading logs", None, unit="logs") as advance:
+            report = ingest([samples_dir(stage)], progress=advance)
+        state = "already there, reused" if report.reused else f"{report.successes}/{report.episodes} episodes replayed successfully in {report.seconds:.1f} s"
+        console.print(f"{report.version}: {state}")
+        datasets[stage] = str(report.version)
     console.rule("hand stage: scripted expert in vrdemo/ProximityGrasp-v0")
     with progress_bar("expert episodes", episodes, unit="episodes") as advance:
         outcomes = run_expert(HandEnvConfig(), episodes, seed=0, progress=advance)
@@ -231,8 +266,8 @@ def demo(
     (out / "lift_expert.json").write_text(json.dumps(lift_outcomes, indent=1))
     lift_pictures = [zones_picture(out / "lift_zones.png"), lift_picture(out / "lift_grasps.png")]
     console.print(
-        f"outputs: {out}/expert.json and {out}/lift_expert.json (episode outcomes), {picture}, "
-        + ", ".join(map(str, lift_pictures)) + " (rendered)"
+        f"outputs: datasets {datasets['hand']} and {datasets['lift']}; {out}/expert.json and {out}/lift_expert.json "
+        f"(episode outcomes); {picture}, " + ", ".join(map(str, lift_pictures)) + " (rendered)"
     )
 
 

@@ -55,6 +55,8 @@ class IngestReport:
     frames_in: int = 0
     seconds: float = 0.0
     counts: dict = dc_field(default_factory=dict)
+    timings: dict = dc_field(default_factory=dict)  # seconds per step: read, retarget, replay, write
+    recorded_seconds: float = 0.0  # total duration of the logs
 
 
 def read_logs(paths: list[Path], progress=None) -> list[RawLog]:
@@ -162,16 +164,23 @@ def ingest(
     config = config or IngestConfig()
     files = collect(inputs)
     logs = read_logs(files, progress)
+    timings = {"read": time.perf_counter() - start}
     stage = decide_stage(logs, stage)
     root = Path(out) if out is not None else dataset_store(stage)
     digest = fingerprint(stage, logs, config, drop_failed)
     warnings = [w for log in logs for w in log.warnings]
     frames_in = sum(len(log.stream.t) for log in logs)
+    recorded = float(sum(log.stream.t[-1] - log.stream.t[0] for log in logs))
     existing = find_fingerprint(root, digest)
     if existing is not None:
-        return IngestReport(stage, existing, True, 0, 0, warnings=warnings, frames_in=frames_in, seconds=time.perf_counter() - start)
+        return IngestReport(stage, existing, True, 0, 0, warnings=warnings, frames_in=frames_in, seconds=time.perf_counter() - start,
+                            recorded_seconds=recorded)
+    mark = time.perf_counter()
     demos = demonstrations(logs, stage, config)
+    timings["retarget"] = time.perf_counter() - mark
+    mark = time.perf_counter()
     episodes = replay_hand(demos, config.hand_env) if stage == "hand" else replay_lift(demos, config.lift_env)
+    timings["replay"] = time.perf_counter() - mark
     failed = [str(ep.demo.log.path) for ep in episodes if not ep.success]
     kept = [ep for ep in episodes if ep.success or not drop_failed]
     if not kept:
@@ -199,8 +208,10 @@ def ingest(
         write_dataset(folder, stage, kept, meta, robot_type="barrett_hand" if stage == "hand" else "barrett_wam_hand")
         (folder / "meta" / MANIFEST).write_text(json.dumps(manifest, indent=1))
 
+    mark = time.perf_counter()
     version = build_version(root, build)
+    timings["write"] = time.perf_counter() - mark
     return IngestReport(
         stage, version, False, len(kept), int(sum(ep.success for ep in kept)), failed,
-        manifest["dropped"], warnings, frames_in, time.perf_counter() - start, counts,
+        manifest["dropped"], warnings, frames_in, time.perf_counter() - start, counts, timings, recorded,
     )

@@ -96,19 +96,23 @@ def replay_lift(demos: list[Demonstration], config: LiftEnvConfig, nthread: int 
         for i, scene in enumerate(scenes):
             batch.reset(i, scene)
         current = batch.observe()
+        # Commands padded to a common length; a log that ends early holds its last command.
+        length = np.array([d.decisions for d in demos])
+        width = int(length.max())
+        pad = lambda get: np.stack([np.concatenate([get(d), np.repeat(get(d)[-1:], width - d.decisions, axis=0)]) for d in demos])
+        target, stick = pad(lambda d: d.controller), pad(lambda d: d.stick)
+        pitch, yaw, grasp = pad(lambda d: d.pitch), pad(lambda d: d.yaw), pad(lambda d: d.grasp)
+        rows = np.arange(n)
         for k in range(limit):
             if over.all():
                 break
+            j = np.minimum(k, length - 1)
             control = batch.phase == REACH
+            continuous = np.concatenate([target[rows, j], stick[rows, j], grasp[rows, j, None]], axis=1).astype(np.float32)
             actions = np.zeros((n, 6), np.int64)
-            continuous = np.zeros((n, 6), np.float32)
-            for i, d in enumerate(demos):
-                j = min(k, d.decisions - 1)  # a log that ends early holds its last command
-                continuous[i] = [*d.controller[j], *d.stick[j], float(d.grasp[j])]
-                if control[i]:
-                    actions[i, :3] = discretize(d.controller[j], batch.target[i], batch.target_step)
-                    actions[i, 3], actions[i, 4] = d.pitch[j], d.yaw[j]
-                    actions[i, 5] = int(d.grasp[j])
+            actions[:, :3] = discretize(target[rows, j], batch.target, batch.target_step)
+            actions[:, 3], actions[:, 4], actions[:, 5] = pitch[rows, j], yaw[rows, j], grasp[rows, j]
+            actions[~control] = 0
             result = batch.step(actions)
             ended = result.terminated | result.truncated
             for i in np.flatnonzero(~over):

@@ -73,24 +73,35 @@ def _lerobot_dataset():
 
 
 @contextlib.contextmanager
-def _no_image_embedding():
-    """lerobot embeds image bytes row by row (datasets.map) on every save_episode,
-    ~1.8 ms per frame here even when, as in vrdemo's datasets, there are no image
-    features and the step changes nothing; skip it for image-free datasets."""
+def _fast_episode_saves():
+    """Two costs of lerobot's save_episode that do nothing for vrdemo's datasets:
+
+    - it embeds image bytes row by row (datasets.map), ~1.8 ms per frame here,
+      although these datasets have no image features;
+    - Hugging Face `datasets` fingerprints every new in-memory episode table by
+      pickling its whole state (~19 ms per episode), a key for its own cache,
+      which an episode about to be written to parquet never uses.
+
+    Both are replaced while vrdemo writes (an identity, a random fingerprint);
+    what lands on disk is the same.
+    """
+    from datasets import arrow_dataset
+    from datasets.fingerprint import generate_random_fingerprint
     from lerobot.datasets import dataset_writer
 
-    original = dataset_writer.embed_images
+    saved = dataset_writer.embed_images, arrow_dataset.generate_fingerprint
     dataset_writer.embed_images = lambda dataset: dataset
+    arrow_dataset.generate_fingerprint = lambda dataset: generate_random_fingerprint()
     try:
         yield
     finally:
-        dataset_writer.embed_images = original
+        dataset_writer.embed_images, arrow_dataset.generate_fingerprint = saved
 
 
 def write_dataset(root: Path, stage: str, episodes: list, episode_meta: list[dict], robot_type: str) -> None:
     """Write `episodes` (replay.Episode) to a new LeRobot dataset at `root` (must not exist)."""
     LeRobotDataset = _lerobot_dataset()
-    with quiet_lerobot(), _no_image_embedding():
+    with quiet_lerobot(), _fast_episode_saves():
         ds = LeRobotDataset.create(repo_id(stage), fps=FPS, features=features(stage), root=root, robot_type=robot_type, use_videos=False)
         for ep, meta in zip(episodes, episode_meta):
             task = TASKS[stage].format(object=ep.info.get("object", "object"), task=ep.info.get("task", ""))
