@@ -5,11 +5,11 @@ retarget:
   mapping:
   - robot: f1_spread
     feature: spread
-    human: [0.05, 0.65]
+    human: [0.0, 0.9]
     robot_range: null
   - robot: f2_spread
     feature: spread
-    human: [0.05, 0.65]
+    human: [0.0, 0.9]
     robot_range: null
   - robot: f1_prox
     feature: index_mcp
@@ -36,6 +36,7 @@ retarget:
     human: [0.0, 1.1]
     robot_range: null
   calibration: {}
+  smoothing: 0.7
 controller: {scale: 1.0, heading: 0.0, stick_dead_zone: 0.5, grasp_button: primary}
 clock_jump: 0.5
 

@@ -15,7 +15,7 @@ import numpy as np
 from vrdemo.config import ConfigError
 from vrdemo.ingest.controller import ControllerConfig, controller_targets, stick_actions
 from vrdemo.ingest.resample import resample
-from vrdemo.ingest.retarget import HandRetargeter, RetargetConfig, hand_features
+from vrdemo.ingest.retarget import HandRetargeter, RetargetConfig, hand_features, smooth_sequence
 from vrdemo.readers import LogError, RawLog
 from vrdemo.readers.jsonl import openxr_hand
 from vrdemo.readers.skeletons import canonical_positions
@@ -62,7 +62,7 @@ def from_hand_log(log: RawLog, dt: float, decisions: int, retarget: RetargetConf
     except ValueError as exc:
         raise LogError(log.path, None, str(exc)) from None
     counts = dict(log.counts, **picked.counts, frames=len(stream.t), beyond_episode=int(np.sum(stream.t > picked.times[-1] + dt)))
-    return Demonstration(log, "hand", decisions, theta=theta[picked.index], counts=counts)
+    return Demonstration(log, "hand", decisions, theta=smooth_sequence(theta[picked.index], retarget.smoothing), counts=counts)
 
 
 def from_controller_log(log: RawLog, dt: float, start_target: np.ndarray, config: ControllerConfig, clock_jump: float) -> Demonstration:

@@ -22,7 +22,7 @@ from vrdemo.ingest.retarget import RetargetConfig
 from vrdemo.paths import dataset_store
 from vrdemo.readers import LogError, RawLog, find_logs, read_log
 from vrdemo.store.lerobot_io import write_dataset
-from vrdemo.store.versions import MANIFEST, build_version, find_fingerprint
+from vrdemo.store.versions import build_version, find_fingerprint, write_manifest
 
 DATASET_SCHEMA = 1  # bump when the written features change
 
@@ -206,7 +206,7 @@ def ingest(
 
     def build(folder: Path) -> None:
         write_dataset(folder, stage, kept, meta, robot_type="barrett_hand" if stage == "hand" else "barrett_wam_hand")
-        (folder / "meta" / MANIFEST).write_text(json.dumps(manifest, indent=1))
+        write_manifest(folder, manifest)
 
     mark = time.perf_counter()
     version = build_version(root, build)

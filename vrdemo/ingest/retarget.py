@@ -52,8 +52,8 @@ class MappingRow:
 
 def default_mapping() -> list[MappingRow]:
     return [
-        MappingRow("f1_spread", "spread", (0.05, 0.65)),
-        MappingRow("f2_spread", "spread", (0.05, 0.65)),
+        MappingRow("f1_spread", "spread", (0.0, 0.9)),
+        MappingRow("f2_spread", "spread", (0.0, 0.9)),
         MappingRow("f1_prox", "index_mcp", (0.0, 1.4)),
         MappingRow("f2_prox", "middle_mcp", (0.0, 1.4)),
         MappingRow("f3_prox", "thumb_mcp", (0.0, 0.9)),
@@ -69,8 +69,11 @@ class RetargetConfig:
 
     mapping: list[MappingRow] = field(factory=default_mapping, doc="One row per BarrettHand joint: which human feature drives it and over which ranges. The spread drives both F1 and F2 spread; the thumb drives F3 (the hand's opposing finger).")
     calibration: dict[str, tuple[float, float]] = field(factory=dict, doc="Per-operator feature ranges {feature: [low, high]} that replace the table's human ranges (a log header's own calibration is applied first, this on top).")
+    smoothing: float = field(0.7, doc="Exponential smoothing of theta at the decision rate: theta_k = s * theta_(k-1) + (1 - s) * retargeted_k. Hand tracking jitters by a few millimetres, which a 4 cm finger bone turns into a few hundredths of a radian, about the dead band of one action step; 0.7 cuts that jitter to about 40% for a lag of about 3 decisions (60 ms). 0 turns it off.")
 
     def validate(self) -> None:
+        if not 0 <= self.smoothing < 1:
+            raise ConfigError(f"smoothing must lie in [0, 1), got {self.smoothing}")
         robots = [row.robot for row in self.mapping]
         if sorted(robots) != sorted(ROBOT_JOINTS):
             raise ConfigError(f"mapping: needs exactly one row per BarrettHand joint ({', '.join(ROBOT_JOINTS)}), got {', '.join(robots)}")
@@ -123,6 +126,22 @@ class HandRetargeter:
             u = (theta[:, j] - self.robot_lo[j]) / (self.robot_hi[j] - self.robot_lo[j])
             out[:, fi] = self.human_lo[j] + u * (self.human_hi[j] - self.human_lo[j])
         return out
+
+
+def smooth(previous: np.ndarray | None, current: np.ndarray, weight: float) -> np.ndarray:
+    """One step of the decision-rate smoothing (RetargetConfig.smoothing); previous None starts it."""
+    if previous is None or weight == 0:
+        return current
+    return weight * previous + (1 - weight) * current
+
+
+def smooth_sequence(theta: np.ndarray, weight: float) -> np.ndarray:
+    """smooth() over (K, 8) decisions in order, as live recording applies it tick by tick."""
+    out = np.empty_like(theta)
+    previous = None
+    for k in range(len(theta)):
+        previous = out[k] = smooth(previous, theta[k], weight)
+    return out
 
 
 def _unit(v: np.ndarray) -> np.ndarray:

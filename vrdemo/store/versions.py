@@ -10,6 +10,7 @@ duplicate. Finished versions are made read-only.
 
 from __future__ import annotations
 
+import hashlib
 import json
 import os
 import re
@@ -44,6 +45,25 @@ def read_manifest(version: Path) -> dict:
         return json.loads(path.read_text())
     except (OSError, json.JSONDecodeError):
         return {}
+
+
+def file_hashes(version: Path) -> dict[str, str]:
+    """sha256 of every file of a version (paths relative to it), the manifest excepted."""
+    out = {}
+    for path in sorted(version.rglob("*")):
+        if path.is_file() and path.name != MANIFEST:
+            digest = hashlib.sha256()
+            with open(path, "rb") as f:
+                for block in iter(lambda: f.read(1 << 20), b""):
+                    digest.update(block)
+            out[path.relative_to(version).as_posix()] = digest.hexdigest()
+    return out
+
+
+def write_manifest(version: Path, manifest: dict) -> None:
+    """Write the manifest last, with the hashes of every other file of the version."""
+    data = dict(manifest, files=file_hashes(version))
+    manifest_path(version).write_text(json.dumps(data, indent=1))
 
 
 def find_fingerprint(root: Path, fingerprint: str) -> Path | None:

@@ -22,7 +22,7 @@ from vrdemo.envs.hand_config import HandEnvConfig
 from vrdemo.envs.hand_expert import HandExpert
 from vrdemo.envs.hand_sim import HandBatch
 from vrdemo.ingest.human_hand import joint_orientations, joints_in_hand_frame, place
-from vrdemo.ingest.retarget import HandRetargeter, RetargetConfig, hand_features
+from vrdemo.ingest.retarget import HandRetargeter, RetargetConfig, hand_features, smooth
 from vrdemo.readers import write_jsonl
 from vrdemo.readers.skeletons import canonical_positions, from_canonical
 from vrdemo.synth.timing import frame_clock
@@ -50,6 +50,7 @@ class HandOperator:
         self.clock = frame_clock(rng, decisions, dt)
         self.positions: list[np.ndarray | None] = [None] * len(self.clock.times)
         self.wobble_axis = rng.normal(size=3)
+        self.smoothed: np.ndarray | None = None
         self.phase = rng.uniform(0, 2 * np.pi)
 
     def _pose(self, times: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -82,7 +83,9 @@ class HandOperator:
         usable = np.flatnonzero(self.clock.tracked & (self.clock.times <= t_k + 1e-9) & np.array([p is not None for p in self.positions]))
         frame = self.positions[usable[-1]][None]
         joints = canonical_positions(frame, self.skeleton, self.coordinates)
-        return self.retargeter.theta(hand_features(joints, "right"))[0]
+        theta = self.retargeter.theta(hand_features(joints, "right"))[0]
+        self.smoothed = smooth(self.smoothed, theta, self.retargeter.config.smoothing)
+        return self.smoothed
 
     def frames(self) -> list[dict]:
         out = []

@@ -1,0 +1,150 @@
+"""Opening a LeRobot v3.0 dataset folder for the toolkit, ours or anyone's.
+
+`open_dataset(path)` reads `meta/info.json`, the episodes table and the frames
+(with pyarrow, straight from the parquet files lerobot wrote) into numpy, plus
+vrdemo's own metadata where present. Every problem (not a folder, not a
+dataset, another format version, a missing meta file, a damaged parquet file)
+becomes a `DatasetError` naming the path and what is wrong.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from vrdemo.store.lerobot_io import EPISODES_FILE
+from vrdemo.store.versions import read_manifest
+
+FORMAT_VERSION = "v3.0"
+
+
+class DatasetError(ValueError):
+    """A dataset cannot be read; the message names the path and the problem."""
+
+
+@dataclass
+class Dataset:
+    root: Path
+    info: dict
+    episodes: dict[str, np.ndarray]  # meta/episodes columns (episode_index, length, dataset_from_index, ...)
+    frames: dict[str, np.ndarray]  # data columns, (N,) or (N, D)
+    tasks: list[str]
+    vrdemo_episodes: list[dict] = field(default_factory=list)  # meta/vrdemo_episodes.jsonl, if ours
+    manifest: dict = field(default_factory=dict)  # meta/vrdemo_manifest.json, if ours
+
+    @property
+    def fps(self) -> int:
+        return int(self.info["fps"])
+
+    @property
+    def features(self) -> dict:
+        return self.info["features"]
+
+    @property
+    def num_frames(self) -> int:
+        return len(self.frames["index"]) if "index" in self.frames else 0
+
+    @property
+    def num_episodes(self) -> int:
+        return len(self.episodes.get("episode_index", []))
+
+    @property
+    def stage(self) -> str | None:
+        if self.manifest.get("stage"):
+            return self.manifest["stage"]
+        names = self.features.get("observation.state", {}).get("names") or []
+        if names and names[0] == "contact.f1":
+            return "hand"
+        if names and names[0] == "bbox.p1.x" and len(names) == 36:
+            return "lift"
+        return None
+
+    def episode_slice(self, episode: int) -> slice:
+        i = int(np.flatnonzero(self.episodes["episode_index"] == episode)[0])
+        return slice(int(self.episodes["dataset_from_index"][i]), int(self.episodes["dataset_to_index"][i]))
+
+    def episode_frames(self, episode: int) -> dict[str, np.ndarray]:
+        s = self.episode_slice(episode)
+        return {k: v[s] for k, v in self.frames.items()}
+
+
+def _read_parquet_files(folder: Path, what: str) -> dict[str, np.ndarray]:
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    files = sorted(folder.rglob("*.parquet"))
+    if not files:
+        raise DatasetError(f"{folder}: no parquet files ({what} missing)")
+    tables = []
+    for path in files:
+        try:
+            tables.append(pq.read_table(path))
+        except (pa.ArrowInvalid, OSError) as exc:
+            raise DatasetError(f"{path}: damaged parquet file ({what}): {exc}") from None
+    try:
+        table = pa.concat_tables(tables, promote_options="default")
+    except pa.ArrowInvalid as exc:
+        raise DatasetError(f"{folder}: parquet files do not share a schema: {exc}") from None
+    out = {}
+    for name in table.column_names:
+        column = table.column(name)
+        if pa.types.is_fixed_size_list(column.type) or pa.types.is_list(column.type):
+            out[name] = np.array(column.to_pylist())
+        else:
+            try:
+                out[name] = column.to_numpy(zero_copy_only=False)
+            except (pa.ArrowInvalid, NotImplementedError):
+                out[name] = np.array(column.to_pylist(), dtype=object)
+    return out
+
+
+def open_dataset(path: str | Path) -> Dataset:
+    root = Path(path)
+    if not root.exists():
+        raise DatasetError(f"{root}: no such folder")
+    if not root.is_dir():
+        raise DatasetError(f"{root}: not a folder (a LeRobot dataset is a folder with meta/ and data/)")
+    info_path = root / "meta" / "info.json"
+    if not info_path.is_file():
+        raise DatasetError(f"{root}: not a LeRobot dataset (meta/info.json missing)")
+    try:
+        info = json.loads(info_path.read_text())
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise DatasetError(f"{info_path}: not valid JSON ({exc})") from None
+    version = info.get("codebase_version")
+    if version != FORMAT_VERSION:
+        raise DatasetError(f"{root}: LeRobot format {version!r}; vrdemo reads {FORMAT_VERSION} (convert it with lerobot's converter first)")
+    for key in ("fps", "features"):
+        if key not in info:
+            raise DatasetError(f"{info_path}: missing {key!r}")
+    episodes = _read_parquet_files(root / "meta" / "episodes", "the episodes table meta/episodes")
+    frames = _read_parquet_files(root / "data", "the frames data/")
+    tasks_path = root / "meta" / "tasks.parquet"
+    if not tasks_path.is_file():
+        raise DatasetError(f"{root}: meta/tasks.parquet missing")
+    tasks = _read_tasks(tasks_path)
+    vrdemo_episodes = []
+    extra = root / "meta" / EPISODES_FILE
+    if extra.is_file():
+        vrdemo_episodes = [json.loads(line) for line in extra.read_text().splitlines() if line.strip()]
+    return Dataset(root, info, episodes, frames, tasks, vrdemo_episodes, read_manifest(root))
+
+
+def _read_tasks(path: Path) -> list[str]:
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    try:
+        table = pq.read_table(path)
+    except (pa.ArrowInvalid, OSError) as exc:
+        raise DatasetError(f"{path}: damaged parquet file (tasks): {exc}") from None
+    data = table.to_pydict()
+    names = data.get("task") or data.get("__index_level_0__") or []
+    index = data.get("task_index", list(range(len(names))))
+    ordered = [""] * (max(index) + 1 if index else 0)
+    for i, name in zip(index, names):
+        ordered[i] = name
+    return ordered
