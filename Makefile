@@ -24,11 +24,19 @@ $(STAMP): pyproject.toml
 	$(PY) -m pip install --quiet -e '.[test]'
 	@touch $(STAMP)
 
-# Offscreen rendering needs an EGL implementation (Mesa works without a GPU).
+# Offscreen rendering needs an EGL implementation (Mesa works without a GPU); the
+# dataset report's test opens it in a real headless browser (Debian's chromium).
+# Both are installed only when missing, and only where apt-get can (as root).
 system-deps:
 	@if ! ldconfig -p 2>/dev/null | grep -q 'libEGL.so.1'; then \
 	  echo "installing Mesa EGL for offscreen rendering"; \
 	  apt-get update -qq && apt-get install -y -qq libegl1 libgl1-mesa-dri libegl-mesa0 >/dev/null; fi
+	@if ! command -v chromium >/dev/null 2>&1 && ! command -v chromium-browser >/dev/null 2>&1; then \
+	  if command -v apt-get >/dev/null 2>&1 && [ "$$(id -u)" = 0 ]; then \
+	    echo "installing chromium for the report's browser test"; \
+	    apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium >/dev/null \
+	      || echo "chromium could not be installed; the browser test will be skipped with that reason" >&2; \
+	  else echo "no chromium and no way to install it here; the browser test will be skipped" >&2; fi; fi
 
 demo: $(STAMP) system-deps
 	$(VENV)/bin/vrdemo demo --out $(DEMO_OUT)

@@ -23,6 +23,8 @@ app = typer.Typer(
 )
 bench_app = typer.Typer(help="Benchmarks; record their results in docs/benchmarks.md.", no_args_is_help=True)
 app.add_typer(bench_app, name="bench")
+edit_app = typer.Typer(help="New dataset versions from existing ones (the inputs are never changed).", no_args_is_help=True)
+app.add_typer(edit_app, name="edit")
 console = Console()
 
 
@@ -130,6 +132,143 @@ def ingest_command(
         console.print(f"tracking: {counts}")
     for path in report.failed:
         console.print(f"[yellow]replay failed:[/] {path}" + (" (dropped)" if path in report.dropped else " (kept, flagged)"), highlight=False)
+
+
+def _dataset_errors():
+    from vrdemo.dataset.loading import DatasetError
+
+    return (DatasetError, ConfigError)
+
+
+@app.command("inspect")
+def inspect_command(
+    dataset: Path = typer.Argument(..., help="A dataset version folder (e.g. datasets/hand/v1), any LeRobot v3.0 dataset."),
+    json_out: bool = typer.Option(False, "--json", help="Print the summary as JSON."),
+) -> None:
+    """A one-screen summary: episodes, tasks, success, action shares, tracking loss, lineage."""
+    from vrdemo.dataset.loading import open_dataset
+    from vrdemo.dataset.summary import render, summarize
+
+    try:
+        summary = summarize(open_dataset(dataset))
+    except _dataset_errors() as exc:
+        _fail(str(exc))
+    if json_out:
+        print(json.dumps(summary, indent=1))
+    else:
+        render(summary, console)
+
+
+@app.command("validate")
+def validate_command(dataset: Path = typer.Argument(..., help="A dataset version folder.")) -> None:
+    """Check a dataset against LeRobot v3.0 and vrdemo's schema; one line per problem."""
+    from vrdemo.dataset.validate import validate
+
+    try:
+        problems = validate(dataset)
+    except _dataset_errors() as exc:
+        _fail(str(exc))
+    if problems:
+        for line in problems:
+            console.print(f"{dataset}: {line}", highlight=False, soft_wrap=True)
+        console.print(f"[bold red]{len(problems)} problem(s)[/]")
+        raise typer.Exit(1)
+    console.print(f"{dataset}: valid")
+
+
+@app.command("viz")
+def viz_command(
+    dataset: Path = typer.Argument(..., help="A dataset version folder."),
+    episode: Optional[list[int]] = typer.Option(None, "--episode", help="Episode(s) to show (default: the first 12)."),
+    out: Path = typer.Option(Path("."), help="Folder for the HTML report."),
+    video: bool = typer.Option(False, "--video", help="Also replay each shown episode in MuJoCo and embed an MP4."),
+) -> None:
+    """Write a self-contained HTML report: overview and per-episode plots (and videos)."""
+    from vrdemo.dataset.report import write_report
+    from vrdemo.progress import progress_bar
+
+    try:
+        with progress_bar("episodes", len(episode) if episode else None, unit="episodes") as advance:
+            path = write_report(dataset, out, episodes=episode or None, video=video, progress=advance)
+    except _dataset_errors() as exc:
+        _fail(str(exc))
+    console.print(f"wrote {path}")
+
+
+def _run_edit(operation, *args) -> None:
+    try:
+        path, reused = operation(*args)
+    except _dataset_errors() as exc:
+        _fail(str(exc))
+    console.print(f"{'found existing' if reused else 'wrote'} {path}")
+
+
+@edit_app.command("filter")
+def edit_filter(
+    dataset: Path = typer.Argument(..., help="The dataset version to filter."),
+    success: bool = typer.Option(False, "--success", help="Keep only episodes whose replay succeeded."),
+    task: Optional[list[str]] = typer.Option(None, "--task", help="Keep these tasks (LeRobot task string, or top/side)."),
+    object_: Optional[list[str]] = typer.Option(None, "--object", help="Keep these objects (cube, cylinder, sphere, ...)."),
+    episode: Optional[list[int]] = typer.Option(None, "--episode", help="Keep these episode indices."),
+    out: Optional[Path] = typer.Option(None, help="Write under this folder instead of the stage's store."),
+) -> None:
+    """Keep some episodes (lerobot's delete_episodes) in a new version."""
+    from vrdemo.dataset.edit import filter_dataset
+
+    _run_edit(filter_dataset, dataset, success, task, object_, episode, out)
+
+
+@edit_app.command("merge")
+def edit_merge(
+    datasets: list[Path] = typer.Argument(..., help="Two or more dataset versions of one stage and schema."),
+    out: Optional[Path] = typer.Option(None, help="Write under this folder instead of the stage's store."),
+) -> None:
+    """Merge datasets (lerobot's merge_datasets) into a new version."""
+    from vrdemo.dataset.edit import merge_datasets
+
+    _run_edit(merge_datasets, datasets, out)
+
+
+@edit_app.command("split")
+def edit_split(
+    dataset: Path = typer.Argument(..., help="The dataset version to split."),
+    val: float = typer.Option(0.2, help="Fraction of episodes for validation."),
+    seed: int = typer.Option(0, help="Seed of the shuffle."),
+    out: Optional[Path] = typer.Option(None, help="Write under this folder instead of the stage's store."),
+) -> None:
+    """Split into train and val versions (seeded; lerobot's split_dataset)."""
+    from vrdemo.dataset.edit import split_dataset
+
+    try:
+        results = split_dataset(dataset, val, seed, out)
+    except _dataset_errors() as exc:
+        _fail(str(exc))
+    for name, (path, reused) in results.items():
+        console.print(f"{name}: {'found existing' if reused else 'wrote'} {path}")
+
+
+@app.command("versions")
+def versions_command(stage: Optional[str] = typer.Option(None, help="hand or lift (default: both).")) -> None:
+    """Dataset and checkpoint versions with their parents, dates, sizes and summaries."""
+    from vrdemo.store.lineage import stage_versions
+
+    stages = [stage] if stage else ["hand", "lift"]
+    if any(s not in ("hand", "lift") for s in stages):
+        _fail(f"--stage must be hand or lift, got {stage!r}")
+    for s in stages:
+        table = Table(title=f"{s} stage")
+        for column in ("kind", "version", "created", "size", "parents", "summary"):
+            table.add_column(column)
+        for v in stage_versions(s):
+            try:
+                shown = v.path.relative_to(Path.cwd())
+            except ValueError:
+                shown = v.path
+            table.add_row(v.kind, str(shown), v.created[:16].replace("T", " "), f"{v.size_bytes / 1e6:.1f} MB", "; ".join(v.parents) or "-", v.summary)
+        if not table.rows:
+            console.print(f"{s} stage: no versions yet")
+        else:
+            console.print(table)
 
 
 @app.command("synth")

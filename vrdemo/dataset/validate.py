@@ -7,7 +7,8 @@ Each problem is one line naming where it is (episode, frame, file). Checks:
 - `index` runs 0..N-1; every episode is one contiguous block whose bounds and
   length match the episodes table; `frame_index` runs 0..len-1 in each;
 - timestamp = frame_index / fps (within lerobot's tolerance, 1e-4 s);
-- the stats in meta/stats.json agree with the data (min, max, mean);
+- the stats in meta/stats.json agree with the data (min, max, mean) for every
+  feature but lerobot's bookkeeping columns (index, episode_index, ...);
 - discrete actions lie inside their branch sizes;
 - vrdemo datasets: the manifest's file hashes match the files, and the
   per-episode metadata has one line per episode.
@@ -24,6 +25,7 @@ from vrdemo.store.lerobot_io import features as vrdemo_features
 from vrdemo.store.versions import file_hashes
 
 TOLERANCE_S = 1e-4
+LEROBOT_META_KEYS = {"index", "episode_index", "task_index", "frame_index", "timestamp"}
 BRANCH_SIZES = {"hand": (3,) * 8, "lift": (3, 3, 3, 3, 3, 2)}
 DTYPES = {"float32": np.floating, "float64": np.floating, "int64": np.integer, "int32": np.integer, "bool": np.bool_}
 
@@ -130,7 +132,9 @@ def _stats(ds: Dataset) -> list[str]:
         return [f"meta/stats.json: not valid JSON ({exc})"]
     out = []
     for name, s in stats.items():
-        if name not in ds.frames or ds.frames[name].dtype == object:
+        # lerobot's own tools keep these bookkeeping columns' stats from the source
+        # dataset on split/filter (dataset_tools.recompute_stats skips them too).
+        if name in LEROBOT_META_KEYS or name not in ds.frames or ds.frames[name].dtype == object:
             continue
         data = ds.frames[name].astype(float).reshape(len(ds.frames[name]), -1)
         for key, value in (("min", data.min(axis=0)), ("max", data.max(axis=0)), ("mean", data.mean(axis=0))):

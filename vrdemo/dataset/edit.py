@@ -1,0 +1,194 @@
+"""`vrdemo edit filter | merge | split`: new dataset versions from existing ones.
+
+Each operation uses lerobot's own dataset tools (`lerobot.datasets.dataset_tools`:
+`delete_episodes` for filter, `merge_datasets` for merge, `split_dataset` with
+explicit, seeded episode lists for split), writes the result into the stage's
+store as a new version (built aside, renamed into place, read-only), carries
+vrdemo's per-episode metadata along (re-indexed), and records the operation, its
+parameters and its parents (path and fingerprint) in the manifest. The inputs are
+never changed; repeating an edit finds the version it made before.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import shutil
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+import vrdemo
+from vrdemo.dataset.loading import Dataset, DatasetError, open_dataset
+from vrdemo.paths import dataset_store
+from vrdemo.store.lerobot_io import EPISODES_FILE, load_dataset, quiet_lerobot
+from vrdemo.store.versions import build_version, find_fingerprint, write_manifest
+
+
+def _fingerprint(operation: str, parameters: dict, parents: list[Dataset]) -> str:
+    payload = {"operation": operation, "parameters": parameters,
+               "parents": [p.manifest.get("fingerprint") or str(p.root.resolve()) for p in parents]}
+    return hashlib.sha256(json.dumps(payload, sort_keys=True).encode()).hexdigest()
+
+
+def _target_root(ds: Dataset, out: Path | None) -> Path:
+    if out is not None:
+        return Path(out)
+    if ds.stage is None:
+        raise DatasetError(f"{ds.root}: not a vrdemo dataset (no stage); give --out for the result")
+    return dataset_store(ds.stage)
+
+
+def _manifest(operation: str, parameters: dict, parents: list[Dataset], fingerprint: str, episodes: list[dict], stage: str | None) -> dict:
+    return {
+        "fingerprint": fingerprint,
+        "stage": stage,
+        "operation": operation,
+        "parameters": parameters,
+        "parents": [str(p.root) for p in parents],
+        "parent_fingerprints": [p.manifest.get("fingerprint") for p in parents],
+        "created": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+        "code_version": vrdemo.__version__,
+        "episodes": len(episodes),
+        "replay_successes": int(sum(bool(m.get("replay_success")) for m in episodes)),
+        # the parents' lineage, so `vrdemo inspect` can still name the source logs
+        "inputs": [i for p in parents for i in p.manifest.get("inputs", [])],
+    }
+
+
+def _finish(folder: Path, episodes: list[dict], manifest: dict) -> None:
+    if episodes:
+        with open(folder / "meta" / EPISODES_FILE, "w") as f:
+            for i, meta in enumerate(episodes):
+                f.write(json.dumps(dict(meta, episode_index=i)) + "\n")
+    write_manifest(folder, manifest)
+
+
+def _copy_tree(source: Path, folder: Path) -> None:
+    shutil.copytree(source, folder)
+    for path in folder.rglob("*"):  # copies of read-only versions must be writable while built
+        path.chmod(path.stat().st_mode | 0o200)
+
+
+def select_episodes(ds: Dataset, success: bool = False, tasks: list[str] | None = None, objects: list[str] | None = None,
+                    episodes: list[int] | None = None) -> list[int]:
+    """The episode indices a filter keeps."""
+    keep = []
+    for i, e in enumerate(int(x) for x in ds.episodes["episode_index"]):
+        meta = ds.vrdemo_episodes[i] if i < len(ds.vrdemo_episodes) else {}
+        frames = ds.episode_frames(e)
+        task = ds.tasks[int(frames["task_index"][0])] if "task_index" in frames and len(frames["task_index"]) else ""
+        if episodes is not None and e not in episodes:
+            continue
+        if success:
+            ok = meta.get("replay_success")
+            if ok is None and "next.success" in frames:
+                ok = bool(np.any(frames["next.success"]))
+            if not ok:
+                continue
+        if tasks and not any(t in (task, meta.get("task")) for t in tasks):
+            continue
+        if objects and meta.get("object") not in objects:
+            continue
+        keep.append(e)
+    return keep
+
+
+def filter_dataset(path, success: bool = False, tasks: list[str] | None = None, objects: list[str] | None = None,
+                   episodes: list[int] | None = None, out: Path | None = None) -> tuple[Path, bool]:
+    ds = open_dataset(path)
+    keep = select_episodes(ds, success, tasks, objects, episodes)
+    if not keep:
+        raise DatasetError(f"{ds.root}: the filter keeps no episode")
+    parameters = {"success": success, "tasks": tasks, "objects": objects, "episodes": episodes}
+    digest = _fingerprint("filter", parameters, [ds])
+    root = _target_root(ds, out)
+    existing = find_fingerprint(root, digest)
+    if existing is not None:
+        return existing, True
+    all_episodes = [int(e) for e in ds.episodes["episode_index"]]
+    drop = [e for e in all_episodes if e not in keep]
+    kept_meta = [ds.vrdemo_episodes[e] for e in keep] if ds.vrdemo_episodes else []
+
+    def build(folder: Path) -> None:
+        if drop:
+            from lerobot.datasets.dataset_tools import delete_episodes
+
+            with quiet_lerobot():
+                delete_episodes(load_dataset(ds.root, ds.stage or "dataset"), drop, output_dir=folder, repo_id=f"vrdemo/{ds.stage or 'dataset'}")
+        else:
+            _copy_tree(ds.root, folder)
+        _finish(folder, kept_meta, _manifest("filter", parameters, [ds], digest, kept_meta, ds.stage))
+
+    return build_version(root, build), False
+
+
+def merge_datasets(paths: list, out: Path | None = None) -> tuple[Path, bool]:
+    parents = [open_dataset(p) for p in paths]
+    if len(parents) < 2:
+        raise DatasetError("merge needs at least two datasets")
+    first = parents[0]
+    for other in parents[1:]:
+        if other.fps != first.fps:
+            raise DatasetError(f"{other.root}: fps {other.fps}, but {first.root} has {first.fps}; merge needs one fps")
+        mine = {k: (v["dtype"], tuple(v["shape"])) for k, v in first.features.items()}
+        theirs = {k: (v["dtype"], tuple(v["shape"])) for k, v in other.features.items()}
+        if mine != theirs:
+            diff = sorted(set(mine.items()) ^ set(theirs.items()), key=str)
+            raise DatasetError(f"{other.root}: its features differ from {first.root}'s ({diff[0][0]}: {diff[0][1]}); merge needs one schema")
+        if other.stage != first.stage:
+            raise DatasetError(f"{other.root}: stage {other.stage}, but {first.root} is {first.stage}")
+    digest = _fingerprint("merge", {}, parents)
+    root = _target_root(first, out)
+    existing = find_fingerprint(root, digest)
+    if existing is not None:
+        return existing, True
+    metas = [m for p in parents for m in (p.vrdemo_episodes or [])]
+
+    def build(folder: Path) -> None:
+        from lerobot.datasets.dataset_tools import merge_datasets as lerobot_merge
+
+        with quiet_lerobot():
+            lerobot_merge([load_dataset(p.root, p.stage or "dataset") for p in parents], output_repo_id=f"vrdemo/{first.stage or 'dataset'}", output_dir=folder)
+        _finish(folder, metas, _manifest("merge", {}, parents, digest, metas, first.stage))
+
+    return build_version(root, build), False
+
+
+def split_episodes(count: int, val_fraction: float, seed: int) -> tuple[list[int], list[int]]:
+    if not 0 < val_fraction < 1:
+        raise DatasetError(f"the validation fraction must lie in (0, 1), got {val_fraction}")
+    order = np.random.default_rng(seed).permutation(count)
+    n_val = max(1, int(round(count * val_fraction)))
+    if n_val >= count:
+        raise DatasetError(f"a split of {count} episodes with fraction {val_fraction} leaves no training episode")
+    return sorted(int(e) for e in order[n_val:]), sorted(int(e) for e in order[:n_val])
+
+
+def split_dataset(path, val_fraction: float = 0.2, seed: int = 0, out: Path | None = None) -> dict[str, tuple[Path, bool]]:
+    """Two new versions, train and val, from a seeded shuffle of the episodes."""
+    ds = open_dataset(path)
+    train, val = split_episodes(ds.num_episodes, val_fraction, seed)
+    root = _target_root(ds, out)
+    results = {}
+    for name, chosen in (("train", train), ("val", val)):
+        parameters = {"part": name, "val_fraction": val_fraction, "seed": seed, "episodes": chosen}
+        digest = _fingerprint("split", parameters, [ds])
+        existing = find_fingerprint(root, digest)
+        if existing is not None:
+            results[name] = (existing, True)
+            continue
+        metas = [ds.vrdemo_episodes[e] for e in chosen] if ds.vrdemo_episodes else []
+
+        def build(folder: Path, chosen=chosen, name=name, parameters=parameters, digest=digest, metas=metas) -> None:
+            from lerobot.datasets.dataset_tools import split_dataset as lerobot_split
+
+            with tempfile.TemporaryDirectory(dir=folder.parent) as tmp, quiet_lerobot():
+                lerobot_split(load_dataset(ds.root, ds.stage or "dataset"), {name: chosen}, output_dir=Path(tmp))
+                Path(tmp, name).rename(folder)
+            _finish(folder, metas, _manifest("split", parameters, [ds], digest, metas, ds.stage))
+
+        results[name] = (build_version(root, build), False)
+    return results

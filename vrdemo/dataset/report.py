@@ -1,0 +1,362 @@
+"""`vrdemo viz`: a self-contained HTML report of a dataset (one file, opens offline).
+
+Plots are matplotlib PNGs embedded as data URIs; `--video` replays episodes in
+the MuJoCo env offscreen and embeds H.264 MP4s (PyAV) with a step/action overlay.
+For vrdemo datasets each episode shows the operator's target theta against the
+robot's target tau per joint (hand) or the controller against the IK target
+(lift), the action raster, fingertip contacts and the object's height, and the
+force test's outcome; for other LeRobot datasets, the action and state over time.
+"""
+
+from __future__ import annotations
+
+import base64
+import html
+import io
+import json
+from pathlib import Path
+
+import numpy as np
+
+from vrdemo.dataset.loading import Dataset, open_dataset
+from vrdemo.dataset.summary import summarize
+
+MAX_DEFAULT_EPISODES = 12
+HAND_INITIAL = np.array([0.0, 0.0, 0.3, 0.3, 0.3, 0.0, 0.0, 0.0])
+HAND_LIMITS = np.array([3.1416, 3.1416, 2.44, 2.44, 2.44, 0.84, 0.84, 0.84])
+ACTION_COLOURS = ["#e8e8e8", "#2b8cbe", "#e34a33"]  # keep, increase, decrease
+
+
+def _plt():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _png(fig) -> str:
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=90, bbox_inches="tight")
+    _plt().close(fig)
+    return "data:image/png;base64," + base64.b64encode(buf.getvalue()).decode()
+
+
+def _hand_tau(ds: Dataset, actions: np.ndarray) -> np.ndarray:
+    """The robot's joint targets, rebuilt from the actions with eq. (1)."""
+    params = ds.manifest.get("parameters", {}).get("hand_env", {})
+    initial = np.asarray(params.get("initial_targets", HAND_INITIAL), float)
+    step = float(params.get("joint_speed", 2.0)) * float(params.get("dt_fixed", 0.02))
+    tau = np.empty((len(actions), 8))
+    current = np.clip(initial, 0, HAND_LIMITS)
+    direction = np.array([0.0, 1.0, -1.0])
+    for k, a in enumerate(actions):
+        tau[k] = current  # the target the decision was made against
+        current = np.clip(current + direction[a] * step, 0, HAND_LIMITS)
+    return tau
+
+
+def _raster(ax, actions: np.ndarray, names: list[str], dt: float, bottom: bool = False) -> None:
+    from matplotlib.colors import ListedColormap
+
+    ax.imshow(actions.T, aspect="auto", interpolation="nearest", cmap=ListedColormap(ACTION_COLOURS), vmin=0, vmax=2,
+              extent=(0, len(actions) * dt, len(names) - 0.5, -0.5))
+    ax.set_yticks(range(len(names)))
+    ax.set_yticklabels(names, fontsize=7)
+    if bottom:
+        ax.set_xlabel("time (s)")
+    ax.set_title("actions (grey keep, blue increase, red decrease)", fontsize=9)
+
+
+def hand_episode_plots(ds: Dataset, episode: int) -> list[tuple[str, str]]:
+    plt = _plt()
+    f = ds.episode_frames(episode)
+    dt = 1 / ds.fps
+    actions = f["action"].astype(int)
+    t = np.arange(len(actions)) * dt
+    theta = f.get("action.continuous")
+    tau = _hand_tau(ds, actions)
+    names = ds.features["action"].get("names") or [f"joint {i}" for i in range(8)]
+    fig, axes = plt.subplots(2, 4, figsize=(11, 4.2), sharex=True)
+    for j, ax in enumerate(axes.ravel()):
+        ax.plot(t, tau[:, j], label="robot target τ", color="#2b8cbe")
+        if theta is not None:
+            ax.plot(t, theta[:, j], "--", label="operator θ", color="#e6550d")
+        ax.set_title(names[j], fontsize=9)
+        ax.set_ylim(-0.05, HAND_LIMITS[j] + 0.05)
+    axes[0, 0].legend(fontsize=7)
+    for ax in axes[1]:
+        ax.set_xlabel("time (s)")
+    fig.suptitle("operator's retargeted θ vs the robot's target τ (rad)", fontsize=10)
+    plots = [("θ vs τ per joint", _png(fig))]
+    obs = f["observation.state"]
+    fig, (a1, a2, a3) = plt.subplots(3, 1, figsize=(11, 5.2), sharex=True, gridspec_kw={"height_ratios": [2.2, 1, 1.2]})
+    _raster(a1, actions, names, dt)
+    for i in range(3):
+        a2.step(t, obs[:, i] + 1.1 * i, where="post", label=f"F{i + 1}")
+    a2.set_yticks([0.5, 1.6, 2.7])
+    a2.set_yticklabels(["F1", "F2", "F3"], fontsize=7)
+    a2.set_title("fingertip contacts", fontsize=9)
+    distance = (obs[:, 21] + obs[:, 24]) / 2 * 0.15  # palm-frame z of the box centre (the palm normal points at it)
+    a3.plot(t, distance * 100, color="#31a354")
+    a3.set_ylabel("cm", fontsize=8)
+    a3.set_title("object centre in front of the palm (drops in the force test show as jumps)", fontsize=9)
+    a3.set_xlabel("time (s)")
+    plots.append(("actions, contacts, object", _png(fig)))
+    return plots
+
+
+def lift_episode_plots(ds: Dataset, episode: int) -> list[tuple[str, str]]:
+    plt = _plt()
+    f = ds.episode_frames(episode)
+    dt = 1 / ds.fps
+    obs = f["observation.state"]
+    actions = f["action"].astype(int)
+    t = np.arange(len(actions)) * dt
+    control = f.get("agent_control", np.ones(len(t), bool)).astype(bool).reshape(-1)
+    cont = f.get("action.continuous")
+    fig, axes = plt.subplots(1, 4, figsize=(12, 2.8))
+    for j, axis in enumerate("xyz"):
+        ax = axes[j]
+        ax.plot(t, obs[:, 25 + j], label="IK target", color="#2b8cbe")
+        if cont is not None:
+            ax.plot(t[control], cont[control, j], "--", label="controller", color="#e6550d")
+        ax.plot(t, obs[:, 18 + j], ":", label="palm", color="#444")
+        ax.set_title(f"{axis} (m)", fontsize=9)
+        _shade_skill(ax, t, control)
+    axes[0].legend(fontsize=7)
+    axes[3].plot(t, obs[:, 17] * 90, label="pitch (deg)")
+    axes[3].plot(t, obs[:, 16] * 180, label="yaw (deg)")
+    axes[3].legend(fontsize=7)
+    axes[3].set_title("hand pitch, yaw", fontsize=9)
+    _shade_skill(axes[3], t, control)
+    fig.suptitle("controller vs IK target (shaded: the grasp skill, lift and force test run)", fontsize=10, y=1.05)
+    plots = [("controller vs IK target", _png(fig))]
+    fig, (a1, a2) = plt.subplots(2, 1, figsize=(11, 3.8), sharex=True, gridspec_kw={"height_ratios": [1.6, 1]})
+    names = ds.features["action"].get("names") or [f"branch {i}" for i in range(actions.shape[1])]
+    _raster(a1, actions, names, dt)
+    a2.plot(t, (obs[:, 2] + obs[:, 5]) / 2 * 100, color="#31a354")
+    a2.set_ylabel("cm", fontsize=8)
+    a2.set_title("object centre's height", fontsize=9)
+    a2.set_xlabel("time (s)")
+    _shade_skill(a2, t, control)
+    plots.append(("actions, object height", _png(fig)))
+    return plots
+
+
+def _shade_skill(ax, t, control) -> None:
+    if (~control).any():
+        start = t[np.argmax(~control)]
+        ax.axvspan(start, t[-1], color="#fee391", alpha=0.4, lw=0)
+
+
+def generic_episode_plots(ds: Dataset, episode: int) -> list[tuple[str, str]]:
+    plt = _plt()
+    f = ds.episode_frames(episode)
+    t = f["timestamp"].astype(float)
+    plots = []
+    for key in ("action", "observation.state"):
+        if key not in f or f[key].dtype == object:
+            continue
+        data = f[key].reshape(len(t), -1)[:, :12]
+        fig, ax = plt.subplots(figsize=(11, 3))
+        for j in range(data.shape[1]):
+            ax.plot(t, data[:, j], lw=1)
+        ax.set_title(f"{key} (first {data.shape[1]} dimensions)", fontsize=9)
+        ax.set_xlabel("time (s)")
+        plots.append((key, _png(fig)))
+    return plots
+
+
+def overview_plots(ds: Dataset, summary: dict) -> list[tuple[str, str]]:
+    plt = _plt()
+    plots = []
+    success = summary.get("success") or {}
+    groups = success.get("by_object") or success.get("by_task") or {}
+    actions = summary.get("actions") or {}
+    fig, axes = plt.subplots(1, 3, figsize=(12, 3))
+    lengths = ds.episodes.get("length", np.array([]))
+    axes[0].hist(lengths, bins=min(20, max(len(lengths), 1)), color="#9ecae1")
+    axes[0].set_title("episode lengths (frames)", fontsize=9)
+    if groups:
+        keys = list(groups)
+        rates = [groups[k]["successes"] / max(groups[k]["episodes"], 1) for k in keys]
+        axes[1].bar(range(len(keys)), rates, color="#31a354")
+        axes[1].set_xticks(range(len(keys)))
+        axes[1].set_xticklabels(keys, fontsize=7, rotation=20)
+        axes[1].set_ylim(0, 1.05)
+        axes[1].set_title("replay success", fontsize=9)
+    else:
+        axes[1].axis("off")
+    if actions.get("kind") == "discrete":
+        names = list(actions["branches"])
+        bottom = np.zeros(len(names))
+        for label, colour in zip(("keep", "increase", "decrease"), ACTION_COLOURS):
+            share = np.array([actions["branches"][n].get(label, 0) for n in names])
+            axes[2].barh(range(len(names)), share, left=bottom, color=colour, label=label, edgecolor="#999", lw=0.3)
+            bottom += share
+        axes[2].set_yticks(range(len(names)))
+        axes[2].set_yticklabels(names, fontsize=7)
+        axes[2].invert_yaxis()
+        axes[2].legend(fontsize=7, loc="lower right")
+        axes[2].set_title("action shares per branch", fontsize=9)
+    else:
+        axes[2].axis("off")
+    plots.append(("overview", _png(fig)))
+    return plots
+
+
+def episode_video(ds: Dataset, episode: int, width: int = 400, height: int = 300) -> str | None:
+    """Replay `episode` in its env from the recorded scene and actions; an MP4 data URI."""
+    meta = ds.vrdemo_episodes[episode] if episode < len(ds.vrdemo_episodes) else None
+    if meta is None or ds.stage not in ("hand", "lift"):
+        return None
+    from vrdemo.envs.render import SlotRenderer
+
+    f = ds.episode_frames(episode)
+    actions = f["action"].astype(np.int64)
+    if ds.stage == "hand":
+        from vrdemo.envs.hand_sim import HandBatch, HandScene
+
+        sim = HandBatch(num_envs=1, nthread=1)
+        sim.reset(0, HandScene.from_dict(meta["scene"]))
+        camera = "side"
+    else:
+        from vrdemo.envs.lift_sim import LiftBatch, LiftScene
+
+        sim = LiftBatch(num_envs=1, nthread=1)
+        sim.reset(0, LiftScene.from_dict(meta["scene"]))
+        camera = "side"
+    renderer = SlotRenderer(sim, width, height, camera=camera)
+    frames = []
+    try:
+        for k, a in enumerate(actions):
+            frames.append(_overlay(renderer.render(0), f"step {k}  action {' '.join(map(str, a))}"))
+            sim.step(a[None])
+        frames.append(_overlay(renderer.render(0), f"end: {'success' if meta.get('replay_success') else 'failure'}"))
+    finally:
+        renderer.close()
+        sim.close()
+    return "data:video/mp4;base64," + base64.b64encode(_encode_mp4(frames, ds.fps)).decode()
+
+
+def _overlay(image: np.ndarray, text: str) -> np.ndarray:
+    from PIL import Image, ImageDraw
+
+    img = Image.fromarray(image)
+    draw = ImageDraw.Draw(img)
+    draw.rectangle((0, 0, img.width, 18), fill=(0, 0, 0))
+    draw.text((6, 3), text, fill=(255, 255, 255))
+    return np.asarray(img)
+
+
+def _encode_mp4(frames: list[np.ndarray], fps: int) -> bytes:
+    import av
+
+    buf = io.BytesIO()
+    with av.open(buf, mode="w", format="mp4") as container:
+        stream = container.add_stream("libx264", rate=fps)
+        stream.width, stream.height = frames[0].shape[1], frames[0].shape[0]
+        stream.pix_fmt = "yuv420p"
+        stream.options = {"crf": "28", "preset": "veryfast"}
+        for image in frames:
+            for packet in stream.encode(av.VideoFrame.from_ndarray(image, format="rgb24")):
+                container.mux(packet)
+        for packet in stream.encode():
+            container.mux(packet)
+    return buf.getvalue()
+
+
+PAGE = """<!doctype html>
+<html lang="en"><head><meta charset="utf-8"><title>{title}</title>
+<style>
+body {{ font-family: system-ui, sans-serif; margin: 24px; color: #222; max-width: 1200px; }}
+table {{ border-collapse: collapse; margin: 8px 0 16px; font-size: 14px; }}
+td, th {{ border: 1px solid #ccc; padding: 3px 8px; text-align: left; }}
+img {{ max-width: 100%; }} h2 {{ border-bottom: 1px solid #ddd; padding-bottom: 4px; }}
+.ok {{ color: #2ca25f; }} .fail {{ color: #de2d26; }} .small {{ color: #666; font-size: 13px; }}
+</style></head><body>
+<h1>{title}</h1>
+<p class="small">vrdemo viz, {path}</p>
+{body}
+<script>
+// Marks the page once every plot has decoded, so a headless browser can check it.
+window.addEventListener("load", () => {{
+  const images = Array.from(document.images);
+  const ok = images.filter(i => i.complete && i.naturalWidth > 0).length;
+  document.body.setAttribute("data-images", String(images.length));
+  document.body.setAttribute("data-images-ok", String(ok));
+}});
+</script>
+</body></html>
+"""
+
+
+def _table(rows: list[tuple[str, str]]) -> str:
+    return "<table>" + "".join(f"<tr><th>{html.escape(k)}</th><td>{html.escape(str(v))}</td></tr>" for k, v in rows) + "</table>"
+
+
+def write_report(path, out: Path | None = None, episodes: list[int] | None = None, video: bool = False, progress=None) -> Path:
+    ds = open_dataset(path)
+    summary = summarize(ds)
+    out = Path(out or ".")
+    out.mkdir(parents=True, exist_ok=True)
+    name = f"{ds.stage or 'dataset'}_{ds.root.name}_report.html"
+    available = [int(e) for e in ds.episodes["episode_index"]]
+    if episodes:
+        missing = [e for e in episodes if e not in available]
+        if missing:
+            from vrdemo.dataset.loading import DatasetError
+
+            raise DatasetError(f"{ds.root}: no episode {missing[0]} (it has {available[0]}..{available[-1]})")
+        chosen = episodes
+    else:
+        chosen = available[:MAX_DEFAULT_EPISODES]
+    success = summary.get("success", {}).get("overall")
+    rows = [
+        ("stage / version", f"{summary.get('stage') or 'unknown'} / {summary['version']}"),
+        ("episodes / frames", f"{summary['episodes']} / {summary['frames']} ({summary['duration_s']:.1f} s at {summary['fps']} fps)"),
+        ("tasks", ", ".join(f"{t} ×{n}" for t, n in summary["tasks"].items())),
+    ]
+    if success:
+        rows.append(("replay success", f"{success['successes']}/{success['episodes']}"))
+    if summary.get("tracking"):
+        rows.append(("tracking loss", ", ".join(f"{k.replace('_', ' ')} {v}" for k, v in summary["tracking"].items())))
+    if summary.get("actions", {}).get("kind") == "discrete":
+        rows.append(("idle decisions (all branches keep)", f"{summary['actions']['idle_ratio']:.0%}"))
+    body = ["<h2>Overview</h2>", _table(rows)]
+    body += [f'<img alt="{html.escape(t)}" src="{src}">' for t, src in overview_plots(ds, summary)]
+    lineage = summary.get("lineage")
+    if lineage:
+        body.append("<details><summary>lineage</summary><pre>" + html.escape(json.dumps(lineage, indent=1)) + "</pre></details>")
+    if len(chosen) < len(available):
+        body.append(f"<p class='small'>Episodes {chosen[0]}–{chosen[-1]} of {len(available)} shown; `vrdemo viz --episode N` shows others.</p>")
+    plotter = {"hand": hand_episode_plots, "lift": lift_episode_plots}.get(ds.stage or "", generic_episode_plots)
+    for e in chosen:
+        meta = ds.vrdemo_episodes[e] if e < len(ds.vrdemo_episodes) else {}
+        outcome = meta.get("replay_success")
+        badge = "" if outcome is None else (' <span class="ok">success</span>' if outcome else ' <span class="fail">failure</span>')
+        body.append(f"<h2 id='episode-{e}'>Episode {e}{badge}</h2>")
+        if meta:
+            info = [("source", f"{meta.get('source_file')} (sha256 {str(meta.get('source_sha256'))[:12]}…)"),
+                    ("object / task", f"{meta.get('object')} / {meta.get('task') or '-'}"),
+                    ("operator / device", f"{meta.get('operator')} / {meta.get('device')}"),
+                    ("frames, held decisions, untracked frames", f"{meta.get('frames')}, {meta.get('held_decisions')}, {meta.get('untracked_frames')}")]
+            force = (meta.get("outcome") or {}).get("force_test")
+            if force is not None:
+                info.append(("force test (+x −x +y −y +z −z)", " ".join("held" if f else "lost" for f in force)))
+            body.append(_table(info))
+        body += [f'<img alt="{html.escape(t)}" src="{src}">' for t, src in plotter(ds, e)]
+        if video:
+            clip = episode_video(ds, e)
+            if clip:
+                body.append(f'<video controls width="400" src="{clip}"></video>')
+        if progress is not None:
+            progress(1)
+    page = PAGE.format(title=html.escape(f"{ds.stage or 'dataset'} {ds.root.name}"), path=html.escape(str(ds.root)), body="\n".join(body))
+    target = out / name
+    tmp = target.with_name("." + target.name + ".part")
+    tmp.write_text(page)
+    tmp.replace(target)
+    return target
