@@ -364,8 +364,13 @@ def demo(
     from vrdemo.ingest.pipeline import ingest
     from vrdemo.paths import samples_dir
 
+    from vrdemo.dataset.loading import open_dataset
+    from vrdemo.dataset.report import write_report
+    from vrdemo.dataset.summary import render, summarize
+
     out.mkdir(parents=True, exist_ok=True)
     datasets = {}
+    reports = []
     for stage in ("hand", "lift"):
         console.rule(f"{stage} stage: vrdemo ingest {samples_dir(stage)}")
         with progress_bar("reading logs", None, unit="logs") as advance:
@@ -373,6 +378,9 @@ def demo(
         state = "already there, reused" if report.reused else f"{report.successes}/{report.episodes} episodes replayed successfully in {report.seconds:.1f} s"
         console.print(f"{report.version}: {state}")
         datasets[stage] = str(report.version)
+        console.rule(f"vrdemo inspect {report.version}")
+        render(summarize(open_dataset(report.version)), console)
+        reports.append(write_report(report.version, out, episodes=[0, 1, 2]))
     console.rule("hand stage: scripted expert in vrdemo/ProximityGrasp-v0")
     with progress_bar("expert episodes", episodes, unit="episodes") as advance:
         outcomes = run_expert(HandEnvConfig(), episodes, seed=0, progress=advance)
@@ -405,7 +413,8 @@ def demo(
     (out / "lift_expert.json").write_text(json.dumps(lift_outcomes, indent=1))
     lift_pictures = [zones_picture(out / "lift_zones.png"), lift_picture(out / "lift_grasps.png")]
     console.print(
-        f"outputs: datasets {datasets['hand']} and {datasets['lift']}; {out}/expert.json and {out}/lift_expert.json "
+        f"outputs: datasets {datasets['hand']} and {datasets['lift']}; reports {', '.join(map(str, reports))}; "
+        f"{out}/expert.json and {out}/lift_expert.json "
         f"(episode outcomes); {picture}, " + ", ".join(map(str, lift_pictures)) + " (rendered)"
     )
 
