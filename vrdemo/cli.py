@@ -271,6 +271,101 @@ def versions_command(stage: Optional[str] = typer.Option(None, help="hand or lif
             console.print(table)
 
 
+def _train_config(stage: str, config: Optional[Path], steps, envs, seed, algorithm, bc_strength):
+    from vrdemo.config import load_yaml, replace
+    from vrdemo.paths import PROJECT_ROOT
+    from vrdemo.policies.config import TrainConfig
+
+    path = config or PROJECT_ROOT / "policies" / f"{stage}.yaml"
+    cfg = load_yaml(TrainConfig, path) if path.is_file() else TrainConfig(stage=stage)
+    if cfg.stage != stage:
+        raise ConfigError(f"{path}: a config for the {cfg.stage} stage, not {stage}")
+    changes = {k: v for k, v in (("max_steps", steps), ("num_envs", envs), ("seed", seed), ("algorithm", algorithm)) if v is not None}
+    cfg = replace(cfg, **changes)
+    if bc_strength is not None:
+        cfg.bc.strength = bc_strength
+    return cfg
+
+
+def _run_training(cfg, dataset, skill, resume, run_name) -> None:
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
+
+    from vrdemo.policies.run import train_stage
+
+    columns = [TextColumn("[bold]training"), BarColumn(), MofNCompleteColumn(), TextColumn("{task.fields[info]}"),
+               TimeElapsedColumn(), TextColumn("eta"), TimeRemainingColumn()]
+    try:
+        with Progress(*columns) as bar:
+            task = bar.add_task("train", total=cfg.max_steps, info="")
+
+            def progress(n: int, row: dict) -> None:
+                bar.advance(task, n)
+                speed = bar.tasks[task].speed or 0
+                bar.update(task, info=f"{speed:,.0f} steps/s  success {row['env/success_recent']:.0%}  "
+                                      f"episodes {int(row['env/episodes']):,}")
+
+            report = train_stage(cfg, dataset=dataset, skill=skill, resume=resume, progress=progress, run_name=run_name)
+    except (ConfigError,) + _dataset_errors() as exc:
+        _fail(str(exc))
+    if report.pretrain:
+        p = report.pretrain
+        console.print(f"BC pretraining: action accuracy {p.get('pretrain/train_accuracy', 0):.1%} on {p.get('pretrain/episodes')} demo episodes, "
+                      f"{p.get('pretrain/val_accuracy', float('nan')):.1%} on {p.get('pretrain/val_episodes')} held out")
+    groups = ", ".join(f"{k} {v:.1%}" for k, v in report.eval_by_group.items())
+    console.print(f"evaluation: {report.eval_success:.1%} success ({groups}) after {report.steps:,} steps in {report.wall_s / 60:.1f} min")
+    console.print(f"wrote [bold]{report.version}[/] (run log and checkpoint: {report.run_dir}; tensorboard --logdir {report.run_dir / 'tensorboard'})")
+
+
+@app.command("train")
+def train_command(
+    stage: str = typer.Option("hand", help="Stage to train (hand; the lift stage is `vrdemo finetune`)."),
+    dataset: Optional[Path] = typer.Option(None, help="Demonstrations (default: the stage's newest dataset version)."),
+    config: Optional[Path] = typer.Option(None, help="Training config YAML (default: policies/<stage>.yaml)."),
+    steps: Optional[int] = typer.Option(None, help="Environment steps (overrides max_steps)."),
+    envs: Optional[int] = typer.Option(None, help="Batched environments (overrides num_envs)."),
+    seed: Optional[int] = typer.Option(None, help="Seed (overrides the config's)."),
+    algorithm: Optional[str] = typer.Option(None, help="ppo, ppo+bc, ppo+gail or ppo+gail+bc."),
+    bc_strength: Optional[float] = typer.Option(None, help="BC strength during PPO (the paper's ablation: 0.1, 0.2, 0.3)."),
+    resume: Optional[str] = typer.Option(None, help="Continue a killed run: its folder under runs/, or 'last'."),
+    run: Optional[str] = typer.Option(None, help="Name of the run folder (default: algorithm, seed and time)."),
+) -> None:
+    """BC pretraining, then PPO + GAIL + annealed BC; writes policies/<stage>/vN/ with <stage>.pt."""
+    if stage not in ("hand", "lift"):
+        _fail(f"--stage must be hand or lift, got {stage!r}")
+    try:
+        cfg = _train_config(stage, config, steps, envs, seed, algorithm, bc_strength)
+    except ConfigError as exc:
+        _fail(str(exc))
+    _run_training(cfg, dataset, None, resume, run)
+
+
+@app.command("finetune")
+def finetune_command(
+    skill: Path = typer.Option(..., help="The hand skill: policies/hand/vN/hand.pt."),
+    stage: str = typer.Option("lift", help="Stage to train (lift)."),
+    dataset: Optional[Path] = typer.Option(None, help="Demonstrations (default: the stage's newest dataset version)."),
+    config: Optional[Path] = typer.Option(None, help="Training config YAML (default: policies/lift.yaml)."),
+    steps: Optional[int] = typer.Option(None, help="Environment steps (overrides max_steps)."),
+    envs: Optional[int] = typer.Option(None, help="Batched environments (overrides num_envs)."),
+    seed: Optional[int] = typer.Option(None, help="Seed (overrides the config's)."),
+    algorithm: Optional[str] = typer.Option(None, help="ppo, ppo+bc, ppo+gail or ppo+gail+bc."),
+    bc_strength: Optional[float] = typer.Option(None, help="BC strength during PPO."),
+    resume: Optional[str] = typer.Option(None, help="Continue a killed run: its folder under runs/, or 'last'."),
+    run: Optional[str] = typer.Option(None, help="Name of the run folder."),
+) -> None:
+    """Train the lift stage with a frozen hand skill in the env's skill slot."""
+    if stage != "lift":
+        _fail("finetune trains the lift stage on a hand skill; use --stage lift")
+    try:
+        from vrdemo.policies.checkpoint import load_policy
+
+        load_policy(skill, stage="hand")  # a wrong or foreign file fails here, before anything starts
+        cfg = _train_config(stage, config, steps, envs, seed, algorithm, bc_strength)
+    except ConfigError as exc:
+        _fail(str(exc))
+    _run_training(cfg, dataset, skill, resume, run)
+
+
 @app.command("synth")
 def synth_command(
     stage: str = typer.Option("all", help="hand, lift or all."),

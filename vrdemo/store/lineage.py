@@ -53,8 +53,7 @@ def describe_version(kind: str, version: Path) -> VersionInfo:
             parents = [f"{len(inputs)} raw logs in {', '.join(folders)}"] if inputs else []
             summary = f"ingest: {m.get('episodes', '?')} episodes, {m.get('replay_successes', '?')} replayed successfully"
     else:
-        parents = [p for p in (m.get("dataset"), m.get("skill")) if p]
-        parents += list(m.get("parents", []))
+        parents = list(m.get("parents") or [p for p in (m.get("dataset"), m.get("skill")) if p])
         summary = m.get("summary") or f"{m.get('algorithm', 'policy')}: {m.get('steps', '?')} steps"
     return VersionInfo(kind, version, m.get("created", "?"), _size(version), parents, summary)
 

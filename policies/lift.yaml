@@ -1,0 +1,17 @@
+# Lift stage (grasp and lift) training: the paper's section III-E.5 (3 x 512, no LSTM) with the hand stage's
+# hyperparameters. Every key is documented in vrdemo/policies/config.py; `vrdemo finetune --stage lift --skill ...` reads this.
+stage: lift
+algorithm: ppo+gail+bc
+max_steps: 2000000
+num_envs: 64
+seed: 0
+checkpoint_every: 200000
+eval_episodes: 200
+network: {hidden_units: 512, num_layers: 3, lstm: false, memory_size: 128, sequence_length: 64,
+  normalize: false}
+ppo: {batch_size: 128, buffer_size: 16000, learning_rate: 0.0001, beta: 0.01, epsilon: 0.2,
+  lambd: 0.95, num_epoch: 3, time_horizon: 64, gamma: 0.995, schedule: linear, max_grad_norm: 0.5}
+gail: {strength: 0.01, gamma: 0.99, hidden_units: 128, learning_rate: 0.0003, use_actions: false,
+  gradient_penalty: 10.0}
+bc: {strength: 0.1, steps: 0, num_epoch: 3, batch_size: 128}
+pretrain: {epochs: 200, learning_rate: 0.001, val_fraction: 0.2}

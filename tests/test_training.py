@@ -1,0 +1,238 @@
+import pickle
+
+import numpy as np
+import pytest
+import torch
+from typer.testing import CliRunner
+
+from vrdemo.cli import app
+from vrdemo.config import ConfigError, from_dict
+from vrdemo.ingest.pipeline import ingest
+from vrdemo.paths import samples_dir
+from vrdemo.policies.algorithms import bc_loss, gail_update
+from vrdemo.policies.buffer import Rollout, gae, to_sequences
+from vrdemo.policies.checkpoint import load_policy, save_policy
+from vrdemo.policies.config import TrainConfig
+from vrdemo.policies.demos import load_demos
+from vrdemo.policies.networks import Discriminator
+from vrdemo.policies.stage_env import StepOutcome
+from vrdemo.policies.trainer import Trainer, evaluate
+
+runner = CliRunner()
+
+
+@pytest.fixture(scope="module")
+def hand_demos(tmp_path_factory):
+    root = tmp_path_factory.mktemp("demos")
+    return load_demos(ingest([samples_dir("hand")], out=root / "hand").version, "hand")
+
+
+def small(stage="hand", **changes) -> TrainConfig:
+    data = {"stage": stage, "max_steps": 4096, "num_envs": 16, "checkpoint_every": 10**9, "eval_episodes": 20,
+            "ppo": {"buffer_size": 1024, "time_horizon": 32, "batch_size": 64}, "network": {"sequence_length": 32},
+            "pretrain": {"epochs": 0}}
+    for k, v in changes.items():
+        if isinstance(v, dict):
+            data.setdefault(k, {}).update(v)
+        else:
+            data[k] = v
+    return from_dict(TrainConfig, data)
+
+
+class SignEnv:
+    """A tiny env: observe x in [-1, 1]; branch 0 should be 1 when x > 0, else 2; 8-step episodes, reward 1/8 per hit."""
+
+    stage = "toy"
+    branches = (3,)
+    obs_dim = 2
+
+    def __init__(self, num_envs=16, seed=0):
+        self.num_envs = num_envs
+        self.rng = np.random.default_rng(seed)
+        self.t = np.zeros(num_envs, int)
+        self.obs = self._draw(num_envs)
+
+    def _draw(self, n):
+        return np.column_stack([self.rng.uniform(-1, 1, n), np.zeros(n)]).astype(np.float32)
+
+    def control(self):
+        return np.ones(self.num_envs, bool)
+
+    def step(self, actions):
+        want = np.where(self.obs[:, 0] > 0, 1, 2)
+        reward = (actions[:, 0] == want).astype(np.float32) / 8
+        self.t += 1
+        done = self.t >= 8
+        self.t[done] = 0
+        self.obs = self._draw(self.num_envs)
+        return StepOutcome(self.obs, reward, done, done, reward > 0, self.control())
+
+    def close(self):
+        pass
+
+
+def test_ppo_improves_a_tiny_env():
+    cfg = small(algorithm="ppo", max_steps=16_384, network={"lstm": False, "hidden_units": 32}, ppo={"learning_rate": 3e-3, "buffer_size": 2048, "batch_size": 256})
+    trainer = Trainer(cfg, None, env=SignEnv())
+
+    def hit_rate():
+        env = SignEnv(256, seed=7)
+        logits, _, _ = trainer.net(torch.from_numpy(env.obs)[:, None])
+        return float(((logits[:, 0].argmax(-1).numpy() == np.where(env.obs[:, 0] > 0, 1, 2))).mean())
+
+    before = hit_rate()
+    trainer.train()
+    assert before < 0.7 and hit_rate() > 0.95, (before, hit_rate())
+
+
+def test_bc_imitates_the_scripted_expert(hand_demos):
+    cfg = small(pretrain={"epochs": 40, "val_fraction": 0.2})
+    trainer = Trainer(cfg, hand_demos)
+    report = trainer.pretrain()
+    assert report["pretrain/train_loss"] < 0.5 * report["pretrain/first_loss"]
+    assert report["pretrain/train_accuracy"] > 0.8 and report["pretrain/val_accuracy"] > 0.7
+    outcomes = evaluate(trainer.net, "hand", 48, seed=5, num_envs=48)
+    trainer.close()
+    assert np.mean([o["success"] for o in outcomes]) >= 0.6  # BC alone on 15 demonstrations
+
+
+def test_gail_discriminator_separates_expert_from_random(hand_demos):
+    disc = Discriminator(38, (3,) * 8, 128, use_actions=False)
+    opt = torch.optim.Adam(disc.parameters(), lr=3e-4)
+    gen = torch.Generator().manual_seed(0)
+    expert_obs, expert_actions = hand_demos.frames()
+    for _ in range(300):
+        idx = torch.randint(0, len(expert_obs), (128,), generator=gen)
+        random_obs = torch.rand(128, 38, generator=gen) * 2 - 1
+        info = gail_update(disc, opt, random_obs, expert_actions[idx], expert_obs[idx], expert_actions[idx], 10.0, gen)
+    assert info["gail/accuracy"] > 0.9
+
+
+def test_bc_strength_anneals_to_zero_at_its_step(hand_demos):
+    trainer = Trainer(small(max_steps=10_000, bc={"strength": 0.2, "steps": 4000}), hand_demos)
+    for steps, expected in ((0, 0.2), (2000, 0.1), (4000, 0.0), (9000, 0.0)):
+        trainer.state.steps = steps
+        assert trainer.bc_strength() == pytest.approx(expected)
+    trainer.close()
+
+
+def _rollout(T=6, N=2):
+    rng = np.random.default_rng(0)
+    dones = np.zeros((T, N), bool)
+    dones[2, 0] = True  # env 0's episode ends after step 2
+    return Rollout(
+        obs=rng.normal(size=(T, N, 3)).astype(np.float32), actions=np.zeros((T, N, 1), np.int64), logp=np.zeros((T, N), np.float32),
+        values=np.full((T, N, 1), 0.5, np.float32), rewards=np.zeros((T, N, 1), np.float32), dones=dones,
+        control=np.ones((T, N), bool), next_values=np.full((N, 1), 0.5, np.float32),
+        start_h=np.ones((N, 4), np.float32), start_c=np.ones((N, 4), np.float32),
+    )
+
+
+def test_gae_by_hand():
+    r = _rollout(T=3, N=1)
+    r.rewards[2, 0, 0] = 1.0
+    r.dones[:] = False
+    r.dones[2, 0] = True
+    returns, adv = gae(r, [0.9], 0.5)
+    # step 2 ends the episode: delta = 1 - 0.5; step 1: delta = 0 + 0.9*0.5 - 0.5, adv = delta + 0.9*0.5*adv2
+    assert adv[2, 0, 0] == pytest.approx(0.5)
+    assert adv[1, 0, 0] == pytest.approx(-0.05 + 0.45 * 0.5)
+    assert returns[2, 0, 0] == pytest.approx(1.0)
+
+
+def test_macro_steps_are_not_discounted():
+    r = _rollout(T=4, N=1)
+    r.dones[:] = False
+    r.dones[3, 0] = True
+    r.rewards[3, 0, 0] = 1.0
+    r.values[:] = 0.0
+    r.control[1:, 0] = False  # the agent activated at step 0; the skill runs steps 1-3
+    returns, _ = gae(r, [0.5], 1.0)
+    assert returns[0, 0, 0] == pytest.approx(0.5)  # one discount, for the one decision, not 0.5 ** 4
+
+
+def test_sequences_keep_episode_boundaries():
+    r = _rollout()
+    returns, adv = gae(r, [0.99], 0.95)
+    seq = to_sequences(r, returns, adv)
+    assert seq.obs.shape[0] == 3  # env 0: steps 0-2 and 3-5; env 1: 0-5
+    assert seq.value_mask.sum(1).tolist() == [3, 3, 6]
+    np.testing.assert_array_equal(seq.obs[1, :3], r.obs[3:6, 0])  # the second piece starts at the new episode
+    assert np.all(seq.h0[0] == 1) and np.all(seq.h0[1] == 0) and np.all(seq.h0[2] == 1)  # zero memory at an episode start
+
+
+def test_resume_after_a_kill_matches_an_uninterrupted_run(hand_demos, tmp_path):
+    cfg = small(max_steps=1024 * 3)
+    straight = Trainer(cfg, hand_demos)
+    straight.train(stop_after_updates=2)
+    interrupted = Trainer(cfg, hand_demos)
+    interrupted.train(stop_after_updates=1)
+    interrupted.save(tmp_path / "checkpoint.pt")
+    interrupted.close()
+    del interrupted  # the process "dies" here
+    resumed = Trainer(cfg, hand_demos)
+    resumed.load(tmp_path / "checkpoint.pt")
+    resumed.train(stop_after_updates=1)
+    assert resumed.state.steps == straight.state.steps
+    for (name, a), b in zip(straight.net.state_dict().items(), resumed.net.state_dict().values()):
+        assert torch.equal(a, b), name
+    for a, b in zip(straight.disc.parameters(), resumed.disc.parameters()):
+        assert torch.equal(a, b)
+    straight.close()
+    resumed.close()
+
+
+def test_policy_files_load_safely_and_refuse_the_wrong_stage(hand_demos, tmp_path):
+    trainer = Trainer(small(), hand_demos)
+    save_policy(tmp_path / "hand.pt", trainer.net, "hand", 38, {"note": "test"})
+    net, meta = load_policy(tmp_path / "hand.pt", stage="hand")
+    assert meta["note"] == "test" and net.recurrent
+    with pytest.raises(ConfigError, match="hand-stage policy, but a lift-stage one"):
+        load_policy(tmp_path / "hand.pt", stage="lift")
+
+    class Payload:
+        def __reduce__(self):
+            return (print, ("this must never run",))
+
+    torch.save({"format": "vrdemo.policy", "evil": Payload()}, tmp_path / "evil.pt")
+    with pytest.raises(ConfigError, match="refused"):
+        load_policy(tmp_path / "evil.pt")
+    (tmp_path / "notes.pt").write_bytes(pickle.dumps({"x": 1}))
+    with pytest.raises(ConfigError, match="not a PyTorch checkpoint"):
+        load_policy(tmp_path / "notes.pt")
+    trainer.close()
+
+
+def test_lift_run_refuses_a_skill_of_the_wrong_stage(tmp_path):
+    lift = Trainer(small("lift", algorithm="ppo", network={"lstm": False}), None)
+    save_policy(tmp_path / "lift.pt", lift.net, "lift", 36, {})
+    lift.close()
+    result = runner.invoke(app, ["finetune", "--skill", str(tmp_path / "lift.pt"), "--steps", "10"])
+    assert result.exit_code == 2 and "a lift-stage policy, but a hand-stage one is needed" in result.stdout
+
+
+def test_train_command_writes_a_version(temporary_store):
+    ingest([samples_dir("hand")])
+    result = runner.invoke(app, ["train", "--steps", "2048", "--envs", "16", "--run", "t1", "--config", str(_tiny_config(temporary_store))])
+    assert result.exit_code == 0, result.stdout
+    version = temporary_store / "policies" / "hand" / "v1"
+    for name in ("hand.pt", "config.yaml", "metrics.json", "vrdemo_manifest.json", "training_curve.png"):
+        assert (version / name).is_file(), name
+    assert any((version / "tensorboard").iterdir())
+    _, meta = load_policy(version / "hand.pt", stage="hand")
+    assert meta["dataset"].endswith("datasets/hand/v1") and meta["dataset_fingerprint"]
+    again = runner.invoke(app, ["train", "--resume", "last", "--steps", "2048", "--envs", "16", "--config", str(_tiny_config(temporary_store))])
+    assert again.exit_code == 0, again.stdout  # resuming a finished run only re-evaluates and writes v2
+    assert (temporary_store / "policies" / "hand" / "v2" / "hand.pt").is_file()
+
+
+def _tiny_config(root):
+    import yaml
+
+    from vrdemo.config import to_dict
+
+    cfg = small(pretrain={"epochs": 5}, eval_episodes=16)
+    path = root / "tiny.yaml"
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(yaml.safe_dump(to_dict(cfg)))
+    return path

@@ -1,0 +1,118 @@
+"""Training configuration: one dataclass per part, every default documented here.
+
+Values follow the paper (section III-D.5: batch 128, buffer 16000, lr 1e-4,
+beta 0.01, gamma 0.995, GAIL strength 0.01, BC strength 0.1 annealed) and, where
+the paper is silent, ML-Agents' defaults (its Training-Configuration-File page),
+so a run here is the paper's run. `policies/hand.yaml` and `policies/lift.yaml`
+are the stage configs; `vrdemo train --config` loads any such YAML.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from vrdemo.config import ConfigError, field
+
+ALGORITHMS = ("ppo", "ppo+bc", "ppo+gail", "ppo+gail+bc")
+
+
+@dataclass
+class NetworkConfig:
+    hidden_units: int = field(128, doc="Units per fully connected layer (ML-Agents hidden_units; the paper: 128 hand, 512 lift).")
+    num_layers: int = field(2, doc="Fully connected layers (the paper: 2 hand, 3 lift).")
+    lstm: bool = field(True, doc="An LSTM after the fully connected layers (the paper: yes for the hand, no for the lift, where it failed to learn).")
+    memory_size: int = field(128, doc="ML-Agents memory_size: LSTM hidden + cell state, so the LSTM's hidden size is memory_size / 2 = 64.")
+    sequence_length: int = field(64, doc="Steps per training sequence of the LSTM (ML-Agents sequence_length).")
+    normalize: bool = field(False, doc="Running mean/std normalisation of the observation (ML-Agents normalize, default false; the observations are already scaled to [-1, 1]).")
+
+    def validate(self) -> None:
+        if self.hidden_units < 1 or self.num_layers < 1:
+            raise ConfigError("network: hidden_units and num_layers must be at least 1")
+        if self.lstm and (self.memory_size < 2 or self.memory_size % 2):
+            raise ConfigError("network: memory_size must be an even number >= 2")
+        if self.sequence_length < 1:
+            raise ConfigError("network: sequence_length must be at least 1")
+
+
+@dataclass
+class PPOConfig:
+    batch_size: int = field(128, doc="Experiences per gradient step (the paper). With an LSTM, batch_size / sequence_length sequences.")
+    buffer_size: int = field(16000, doc="Experiences collected before each update (the paper).")
+    learning_rate: float = field(1e-4, doc="Adam learning rate (the paper).")
+    beta: float = field(0.01, doc="Entropy bonus weight (the paper).")
+    epsilon: float = field(0.2, doc="PPO clip range (ML-Agents default).")
+    lambd: float = field(0.95, doc="GAE lambda (ML-Agents default).")
+    num_epoch: int = field(3, doc="Passes over the buffer per update (ML-Agents default).")
+    time_horizon: int = field(64, doc="Steps after which a trajectory is cut and bootstrapped with the value estimate (ML-Agents default 64).")
+    gamma: float = field(0.995, doc="Discount of the extrinsic (force test) reward (the paper).")
+    schedule: str = field("linear", doc="learning rate, beta and epsilon decay to 0 linearly over max_steps (ML-Agents' linear schedule; 'constant' keeps them).")
+    max_grad_norm: float = field(0.5, doc="Gradient clipping (ML-Agents clips at 0.5).")
+
+    def validate(self) -> None:
+        if self.batch_size < 1 or self.buffer_size < self.batch_size:
+            raise ConfigError("ppo: need 1 <= batch_size <= buffer_size")
+        if self.schedule not in ("linear", "constant"):
+            raise ConfigError(f"ppo: schedule must be linear or constant, got {self.schedule!r}")
+        if not 0 < self.gamma <= 1 or not 0 <= self.lambd <= 1:
+            raise ConfigError("ppo: gamma must lie in (0, 1], lambd in [0, 1]")
+
+
+@dataclass
+class GAILConfig:
+    strength: float = field(0.01, doc="Weight of the GAIL reward -log(1 - D(s)) (the paper).")
+    gamma: float = field(0.99, doc="Discount of the GAIL reward signal (ML-Agents' GAIL default; its own value head).")
+    hidden_units: int = field(128, doc="Discriminator width (2 layers).")
+    learning_rate: float = field(3e-4, doc="Discriminator Adam learning rate (ML-Agents default).")
+    use_actions: bool = field(False, doc="Also show the discriminator the actions (ML-Agents default: observations only).")
+    gradient_penalty: float = field(10.0, doc="Weight of the gradient penalty on interpolated samples (ML-Agents' value).")
+
+
+@dataclass
+class BCConfig:
+    strength: float = field(0.1, doc="Weight of the BC update during PPO (the paper: 0.1; its ablation 0.2, 0.3): a separate Adam step at learning_rate x strength after each PPO update (ML-Agents).")
+    steps: int = field(0, doc="Environment steps over which the strength anneals linearly to 0; 0 means max_steps. (The paper annealed over 10M and stopped at 7M.)")
+    num_epoch: int = field(3, doc="Passes over the demonstrations per BC update (ML-Agents: PPO's num_epoch).")
+    batch_size: int = field(128, doc="Demonstration experiences per BC step (ML-Agents: PPO's batch_size).")
+
+
+@dataclass
+class PretrainConfig:
+    epochs: int = field(200, doc="BC pretraining passes over the demonstrations before PPO (the issue's addition; 0 skips it).")
+    learning_rate: float = field(1e-3, doc="Adam learning rate of the pretraining.")
+    val_fraction: float = field(0.2, doc="Demonstration episodes held out to report the pretraining's accuracy (they are still used during PPO's BC).")
+
+
+@dataclass
+class TrainConfig:
+    """A whole training run (docs/training.md)."""
+
+    stage: str = field("hand", doc="hand or lift.")
+    algorithm: str = field("ppo+gail+bc", doc="Which parts run: ppo, ppo+bc, ppo+gail, ppo+gail+bc (the paper's ablation).")
+    max_steps: int = field(2_000_000, doc="Environment steps of the run (the paper: 7M of a 10M schedule for the hand; 40-50M for the lift).")
+    num_envs: int = field(64, doc="Scenes stepped together in the batched simulator.")
+    seed: int = field(0, doc="Seed of the network, the scenes and the sampling.")
+    checkpoint_every: int = field(200_000, doc="Environment steps between checkpoints (atomic; --resume starts from the last).")
+    eval_episodes: int = field(200, doc="Episodes of the evaluation run after training (the paper's test size).")
+    network: NetworkConfig = field(factory=NetworkConfig, doc="Policy network.")
+    ppo: PPOConfig = field(factory=PPOConfig, doc="PPO.")
+    gail: GAILConfig = field(factory=GAILConfig, doc="GAIL.")
+    bc: BCConfig = field(factory=BCConfig, doc="BC during PPO.")
+    pretrain: PretrainConfig = field(factory=PretrainConfig, doc="BC pretraining.")
+
+    @property
+    def uses_gail(self) -> bool:
+        return "gail" in self.algorithm
+
+    @property
+    def uses_bc(self) -> bool:
+        return self.algorithm.endswith("+bc")
+
+    def validate(self) -> None:
+        if self.stage not in ("hand", "lift"):
+            raise ConfigError(f"stage must be hand or lift, got {self.stage!r}")
+        if self.algorithm not in ALGORITHMS:
+            raise ConfigError(f"algorithm must be one of {', '.join(ALGORITHMS)}, got {self.algorithm!r}")
+        if self.max_steps < 1 or self.num_envs < 1:
+            raise ConfigError("max_steps and num_envs must be at least 1")
+        self.network.validate()
+        self.ppo.validate()

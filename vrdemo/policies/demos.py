@@ -1,0 +1,58 @@
+"""Demonstrations from a stage's LeRobot dataset, as tensors for BC and GAIL."""
+
+from __future__ import annotations
+
+import hashlib
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from vrdemo.config import ConfigError
+from vrdemo.dataset.loading import open_dataset
+
+
+@dataclass
+class Demos:
+    obs: torch.Tensor  # (E, L, D) episodes padded to the longest
+    actions: torch.Tensor  # (E, L, B)
+    mask: torch.Tensor  # (E, L) a real agent decision (not padding, not a skill step)
+    source: str  # dataset path
+    fingerprint: str  # the dataset manifest's fingerprint (or a hash of its data files)
+
+    @property
+    def episodes(self) -> int:
+        return int(self.obs.shape[0])
+
+    def frames(self) -> tuple[torch.Tensor, torch.Tensor]:
+        """All decision frames flattened: obs (F, D), actions (F, B)."""
+        m = self.mask.reshape(-1)
+        return self.obs.reshape(-1, self.obs.shape[-1])[m], self.actions.reshape(-1, self.actions.shape[-1])[m]
+
+    def subset(self, index: list[int]) -> "Demos":
+        return Demos(self.obs[index], self.actions[index], self.mask[index], self.source, self.fingerprint)
+
+
+def load_demos(path: str | Path, stage: str) -> Demos:
+    ds = open_dataset(path)
+    if ds.stage is not None and ds.stage != stage:
+        raise ConfigError(f"{path}: a {ds.stage}-stage dataset, not {stage}")
+    obs_dim = {"hand": 38, "lift": 36}[stage]
+    if ds.features.get("observation.state", {}).get("shape", [0])[0] != obs_dim:
+        raise ConfigError(f"{path}: observation.state is not the {stage} stage's {obs_dim} values")
+    episodes = [int(e) for e in ds.episodes["episode_index"]]
+    length = max(int(n) for n in ds.episodes["length"])
+    E, B = len(episodes), ds.frames["action"].reshape(ds.num_frames, -1).shape[1]
+    obs = np.zeros((E, length, obs_dim), np.float32)
+    actions = np.zeros((E, length, B), np.int64)
+    mask = np.zeros((E, length), bool)
+    for k, e in enumerate(episodes):
+        f = ds.episode_frames(e)
+        n = len(f["index"])
+        obs[k, :n] = f["observation.state"]
+        actions[k, :n] = f["action"].reshape(n, -1)
+        control = f.get("agent_control")
+        mask[k, :n] = True if control is None else control.reshape(n).astype(bool)
+    fingerprint = ds.manifest.get("fingerprint") or hashlib.sha256(obs.tobytes() + actions.tobytes()).hexdigest()
+    return Demos(torch.from_numpy(obs), torch.from_numpy(actions), torch.from_numpy(mask), str(path), fingerprint)

@@ -1,0 +1,127 @@
+"""The policy network (actor and critics share a body) and the GAIL discriminator.
+
+Shapes: observations (B, T, D) go through `num_layers` x `hidden_units` SiLU
+layers (ML-Agents' Swish), then optionally an LSTM of hidden size
+memory_size / 2, then one categorical head per action branch (logits
+concatenated, (B, T, sum(branches))) and one value head per reward signal
+((B, T, S)). The LSTM state is (h, c), each (1, B, memory_size / 2).
+"""
+
+from __future__ import annotations
+
+import torch
+from torch import nn
+
+from vrdemo.policies.config import NetworkConfig
+
+
+class RunningNorm(nn.Module):
+    """Running mean/std of the observation (ML-Agents normalize); identity when off."""
+
+    def __init__(self, dim: int, enabled: bool):
+        super().__init__()
+        self.enabled = enabled
+        self.register_buffer("mean", torch.zeros(dim))
+        self.register_buffer("var", torch.ones(dim))
+        self.register_buffer("count", torch.zeros(()))
+
+    @torch.no_grad()
+    def update(self, x: torch.Tensor) -> None:
+        if not self.enabled:
+            return
+        x = x.reshape(-1, x.shape[-1])
+        n = x.shape[0]
+        total = self.count + n
+        delta = x.mean(0) - self.mean
+        new_mean = self.mean + delta * n / total
+        m2 = self.var * self.count + x.var(0, unbiased=False) * n + delta**2 * self.count * n / total
+        self.mean.copy_(new_mean)
+        self.var.copy_(m2 / total)
+        self.count.copy_(total)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        if not self.enabled:
+            return x
+        return torch.clamp((x - self.mean) / torch.sqrt(self.var + 1e-8), -5, 5)
+
+
+class PolicyNet(nn.Module):
+    def __init__(self, obs_dim: int, branches: tuple[int, ...], config: NetworkConfig, signals: int):
+        super().__init__()
+        self.branches = tuple(branches)
+        self.config = config
+        self.norm = RunningNorm(obs_dim, config.normalize)
+        layers: list[nn.Module] = []
+        width = obs_dim
+        for _ in range(config.num_layers):
+            layers += [nn.Linear(width, config.hidden_units), nn.SiLU()]
+            width = config.hidden_units
+        self.body = nn.Sequential(*layers)
+        self.lstm = nn.LSTM(width, config.memory_size // 2, batch_first=True) if config.lstm else None
+        out = config.memory_size // 2 if config.lstm else width
+        self.policy_head = nn.Linear(out, sum(self.branches))
+        self.value_head = nn.Linear(out, signals)
+        nn.init.orthogonal_(self.policy_head.weight, 0.01)
+        nn.init.zeros_(self.policy_head.bias)
+
+    @property
+    def recurrent(self) -> bool:
+        return self.lstm is not None
+
+    def initial_state(self, batch: int) -> tuple[torch.Tensor, torch.Tensor] | None:
+        if self.lstm is None:
+            return None
+        h = torch.zeros(1, batch, self.lstm.hidden_size)
+        return h, h.clone()
+
+    def forward(self, obs: torch.Tensor, state=None):
+        """obs (B, T, D) -> logits (B, T, A), values (B, T, S), next state."""
+        x = self.body(self.norm(obs))
+        if self.lstm is not None:
+            if state is None:
+                state = self.initial_state(obs.shape[0])
+            x, state = self.lstm(x, state)
+        return self.policy_head(x), self.value_head(x), state
+
+    def split(self, logits: torch.Tensor) -> list[torch.Tensor]:
+        return list(torch.split(logits, self.branches, dim=-1))
+
+
+def sample_actions(net: PolicyNet, logits: torch.Tensor, generator: torch.Generator | None, greedy: bool = False) -> torch.Tensor:
+    """(..., branches) int64 actions, one categorical draw per branch."""
+    parts = net.split(logits)
+    if greedy:
+        return torch.stack([p.argmax(-1) for p in parts], -1)
+    flat = [torch.multinomial(torch.softmax(p.reshape(-1, p.shape[-1]), -1), 1, generator=generator).reshape(p.shape[:-1]) for p in parts]
+    return torch.stack(flat, -1)
+
+
+def log_prob_entropy(net: PolicyNet, logits: torch.Tensor, actions: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """Summed over branches: log pi(a|s) (...,) and entropy (...,)."""
+    logp = torch.zeros(logits.shape[:-1])
+    entropy = torch.zeros(logits.shape[:-1])
+    for j, part in enumerate(net.split(logits)):
+        log_soft = torch.log_softmax(part, -1)
+        logp = logp + log_soft.gather(-1, actions[..., j : j + 1]).squeeze(-1)
+        entropy = entropy - (log_soft.exp() * log_soft).sum(-1)
+    return logp, entropy
+
+
+class Discriminator(nn.Module):
+    """GAIL's D(s[, a]): 2 x hidden SiLU layers, one logit (expert = 1)."""
+
+    def __init__(self, obs_dim: int, branches: tuple[int, ...], hidden: int, use_actions: bool):
+        super().__init__()
+        self.branches = tuple(branches)
+        self.use_actions = use_actions
+        width = obs_dim + (sum(branches) if use_actions else 0)
+        self.net = nn.Sequential(nn.Linear(width, hidden), nn.SiLU(), nn.Linear(hidden, hidden), nn.SiLU(), nn.Linear(hidden, 1))
+
+    def inputs(self, obs: torch.Tensor, actions: torch.Tensor | None) -> torch.Tensor:
+        if not self.use_actions:
+            return obs
+        onehots = [nn.functional.one_hot(actions[..., j], n).float() for j, n in enumerate(self.branches)]
+        return torch.cat([obs, *onehots], -1)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return self.net(x).squeeze(-1)

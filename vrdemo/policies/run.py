@@ -1,0 +1,165 @@
+"""A whole training run: demos, trainer, checkpoints, evaluation, and the new policy version.
+
+`runs/<stage>/<run>/` holds what a run writes while it trains (TensorBoard
+events, `checkpoint.pt` for --resume); when it finishes, `policies/<stage>/vN/`
+is built aside and renamed into place with the policy file (`hand.pt` /
+`lift.pt`), the resolved config, the metrics and curves, and a manifest naming
+the dataset (path and fingerprint) and, for the lift stage, the skill file's
+sha256 as a parent.
+"""
+
+from __future__ import annotations
+
+import json
+import shutil
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+import vrdemo
+from vrdemo.config import ConfigError, to_dict
+from vrdemo.paths import dataset_store, policy_store, store_root
+from vrdemo.policies.checkpoint import save_policy
+from vrdemo.policies.config import TrainConfig
+from vrdemo.policies.demos import load_demos
+from vrdemo.policies.trainer import Trainer, evaluate
+from vrdemo.store.versions import build_version, versions
+
+EVAL_SEED = 1241  # the first of the paper's test seeds
+
+
+@dataclass
+class RunReport:
+    version: Path
+    run_dir: Path
+    steps: int
+    wall_s: float
+    pretrain: dict
+    eval_success: float
+    eval_by_group: dict
+
+
+def latest_dataset(stage: str) -> Path:
+    found = versions(dataset_store(stage))
+    if not found:
+        raise ConfigError(f"no {stage}-stage dataset in {dataset_store(stage)}; run `vrdemo ingest datasets/samples/{stage}` first, or pass --dataset")
+    return found[-1]
+
+
+def runs_root(stage: str) -> Path:
+    return store_root() / "runs" / stage
+
+
+def resolve_run(stage: str, resume: str) -> Path:
+    if resume == "last":
+        root = runs_root(stage)
+        candidates = sorted((p for p in root.iterdir() if (p / "checkpoint.pt").is_file()), key=lambda p: p.stat().st_mtime) if root.is_dir() else []
+        if not candidates:
+            raise ConfigError(f"no {stage}-stage run with a checkpoint under {root} to resume")
+        return candidates[-1]
+    path = Path(resume)
+    if not (path / "checkpoint.pt").is_file():
+        raise ConfigError(f"{path}: no checkpoint.pt to resume from")
+    return path
+
+
+def _groups(outcomes: list[dict], key: str) -> dict:
+    out = {}
+    for value in sorted({o[key] for o in outcomes}):
+        rows = [o["success"] for o in outcomes if o[key] == value]
+        out[value] = float(np.mean(rows))
+    return out
+
+
+def train_stage(config: TrainConfig, dataset: Path | None = None, skill: Path | None = None, resume: str | None = None,
+                progress=None, run_name: str | None = None) -> RunReport:
+    stage = config.stage
+    if stage == "lift" and skill is None:
+        raise ConfigError("the lift stage needs a hand skill: --skill policies/hand/vN/hand.pt")
+    if resume:
+        run_dir = resolve_run(stage, resume)
+        saved = yaml.safe_load((run_dir / "config.yaml").read_text())
+        if saved["train"] != to_dict(config):
+            raise ConfigError(f"{run_dir}: it was started with another config; resume it with the same options (see its config.yaml)")
+        dataset = Path(saved["dataset"]) if saved.get("dataset") else None
+        skill = Path(saved["skill"]) if saved.get("skill") else None
+    else:
+        dataset = Path(dataset) if dataset else (latest_dataset(stage) if config.algorithm != "ppo" or config.pretrain.epochs > 0 else None)
+        run_dir = runs_root(stage) / (run_name or f"{config.algorithm.replace('+', '-')}-seed{config.seed}-{time.strftime('%Y%m%d-%H%M%S')}")
+        run_dir.mkdir(parents=True, exist_ok=False)
+        (run_dir / "config.yaml").write_text(yaml.safe_dump({"train": to_dict(config), "dataset": str(dataset) if dataset else None,
+                                                             "skill": str(skill) if skill else None}, sort_keys=False))
+    demos = load_demos(dataset, stage) if dataset else None
+    slot_skill = eval_skill = None
+    if stage == "lift":
+        from vrdemo.policies.skill import PolicySkill
+
+        slot_skill = PolicySkill(skill, config.num_envs, seed=config.seed)
+        eval_skill = PolicySkill(skill, 50, seed=EVAL_SEED)
+    trainer = Trainer(config, demos, skill=slot_skill, log_dir=run_dir / "tensorboard")
+    try:
+        if resume:
+            trainer.load(run_dir / "checkpoint.pt")
+        else:
+            trainer.pretrain()
+        trainer.train(checkpoint=run_dir / "checkpoint.pt", progress=progress)
+        trainer.save(run_dir / "checkpoint.pt")
+        outcomes = evaluate(trainer.net, stage, config.eval_episodes, EVAL_SEED, skill=eval_skill)
+    finally:
+        trainer.close()
+    key = "object" if stage == "hand" else "task"
+    success = float(np.mean([o["success"] for o in outcomes]))
+    groups = _groups(outcomes, key)
+    metrics = {"pretrain": trainer.pretrain_report, "history": trainer.state.history, "steps": trainer.state.steps,
+               "wall_s": trainer.state.wall, "eval": {"seed": EVAL_SEED, "episodes": len(outcomes), "success": success, f"by_{key}": groups}}
+    if stage == "lift":
+        correct = [o for o in outcomes if o["correct_activation"]]
+        metrics["eval"]["correct_activation"] = len(correct) / max(len(outcomes), 1)
+        metrics["eval"]["p_grasp"] = float(np.mean([o["success"] for o in correct])) if correct else 0.0
+    meta = {"algorithm": config.algorithm, "steps": trainer.state.steps, "dataset": str(dataset) if dataset else None,
+            "dataset_fingerprint": demos.fingerprint if demos else None, "skill": str(skill) if skill else None,
+            "skill_sha256": slot_skill.sha256 if slot_skill else None, "code_version": vrdemo.__version__,
+            "config": to_dict(config), "eval_success": success}
+    summary = f"{config.algorithm}, {trainer.state.steps:,} steps, {trainer.state.wall / 60:.1f} min: {success:.1%} success ({len(outcomes)} episodes, seed {EVAL_SEED})"
+
+    def build(folder: Path) -> None:
+        folder.mkdir(parents=True)
+        save_policy(folder / f"{stage}.pt", trainer.net, stage, trainer.env.obs_dim, meta)
+        (folder / "config.yaml").write_text(yaml.safe_dump(to_dict(config), sort_keys=False))
+        (folder / "metrics.json").write_text(json.dumps(metrics, indent=1))
+        if (run_dir / "tensorboard").is_dir():
+            shutil.copytree(run_dir / "tensorboard", folder / "tensorboard")
+        _curve(metrics, folder / "training_curve.png", config)
+        manifest = dict(meta, created=time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()), run=str(run_dir), summary=summary,
+                        parents=[p for p in (meta["dataset"], meta["skill"]) if p])
+        (folder / "vrdemo_manifest.json").write_text(json.dumps(manifest, indent=1))
+
+    version = build_version(policy_store(stage), build)
+    return RunReport(version, run_dir, trainer.state.steps, trainer.state.wall, trainer.pretrain_report, success, groups)
+
+
+def _curve(metrics: dict, path: Path, config: TrainConfig) -> None:
+    """Success of recent training episodes against steps (the paper's Fig. 5 / 7 style)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    history = metrics["history"]
+    if not history:
+        return
+    steps = [h["steps"] for h in history]
+    fig, ax = plt.subplots(figsize=(6, 3.2), dpi=110)
+    ax.plot(steps, [h.get("env/success_recent", 0) for h in history], label="success (last 200 training episodes)")
+    if any("schedule/bc_strength" in h for h in history):
+        ax.plot(steps, [h.get("schedule/bc_strength", 0) / max(config.bc.strength, 1e-9) for h in history], ":", label="BC strength (relative)")
+    ax.set_xlabel("environment steps")
+    ax.set_ylim(0, 1.02)
+    ax.set_title(f"{config.stage} stage, {config.algorithm}", fontsize=10)
+    ax.legend(fontsize=7, loc="lower right")
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)

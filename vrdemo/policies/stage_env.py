@@ -1,0 +1,114 @@
+"""The batched simulators as the trainer sees them: N slots, auto-reset, seeded.
+
+Both stages step all slots in one call (HandBatch / LiftBatch). `control` (N,)
+says whether each slot's current observation is a decision the agent makes; in
+the lift stage it is False while the grasp skill, the lift and the force test
+run, and the trainer treats that stretch as one macro step. The whole state
+(simulator arrays and the scene generators) can be saved and restored, so a
+resumed run continues exactly.
+"""
+
+from __future__ import annotations
+
+import copy
+from dataclasses import dataclass
+
+import numpy as np
+
+from vrdemo.envs.hand_config import HandEnvConfig
+from vrdemo.envs.hand_sim import HandBatch
+from vrdemo.envs.lift_config import LiftEnvConfig
+from vrdemo.envs.lift_sim import LIFT_BRANCHES, REACH, LiftBatch
+
+HAND_BRANCHES = (3,) * 8
+
+
+@dataclass
+class StepOutcome:
+    obs: np.ndarray  # (N, D) after the step (reset slots: the new episode's first observation)
+    reward: np.ndarray  # (N,)
+    done: np.ndarray  # (N,) the episode ended (terminated or truncated)
+    terminated: np.ndarray  # (N,) ended by the task (no bootstrap); done & ~terminated is a time limit
+    success: np.ndarray  # (N,) outcome where done
+    control: np.ndarray  # (N,) the returned observation is an agent decision
+
+
+class StageEnv:
+    """N slots of a stage's simulator with same-step auto-reset."""
+
+    def __init__(self, stage: str, num_envs: int, seed: int, env_config=None, skill=None, nthread: int | None = None):
+        self.stage = stage
+        self.num_envs = num_envs
+        if stage == "hand":
+            self.sim = HandBatch(env_config or HandEnvConfig(), num_envs=num_envs, nthread=nthread)
+            self.branches = HAND_BRANCHES
+            self.obs_dim = 38
+        else:
+            self.sim = LiftBatch(env_config or LiftEnvConfig(), num_envs=num_envs, nthread=nthread, skill=skill)
+            self.branches = LIFT_BRANCHES
+            self.obs_dim = 36
+        self.rngs = [np.random.default_rng([seed, i]) for i in range(num_envs)]
+        self.episode_index = np.zeros(num_envs, np.int64)
+        for i in range(num_envs):
+            self.sim.reset(i, self.sim.sample_scene(self.rngs[i]))
+        self.obs = self.sim.observe()
+
+    def control(self) -> np.ndarray:
+        if self.stage == "hand":
+            return np.ones(self.num_envs, bool)
+        return self.sim.phase == REACH
+
+    def step(self, actions: np.ndarray) -> StepOutcome:
+        result = self.sim.step(actions)
+        if self.stage == "hand":
+            done = result.terminated.copy()
+            terminated = done.copy()
+        else:
+            done = result.terminated | result.truncated
+            terminated = result.terminated.copy()
+        success = result.success.copy()
+        reward = result.reward.astype(np.float32)
+        obs = result.obs
+        if done.any():
+            for i in np.flatnonzero(done):
+                self.sim.reset(i, self.sim.sample_scene(self.rngs[i]))
+                self.episode_index[i] += 1
+            obs = self.sim.observe()
+        self.obs = obs
+        return StepOutcome(obs, reward, done, terminated, success, self.control())
+
+    # ------------------------------------------------------------- resume
+    def get_state(self) -> dict:
+        sim = self.sim
+        keys = ["state", "sensor", "control", "step_count"]
+        keys += ["targets", "kind_index", "type_index", "mass", "half_extents", "bbox_center"] if self.stage == "hand" else [
+            "target", "pitch", "yaw", "q_cmd", "hand_targets", "phase", "phase_step", "reach_steps", "task_index", "activated",
+            "correct", "activation_zones", "lifted", "held", "radius", "half_length", "mass", "object_start", "test_pos",
+            "test_quat", "_palm_prev_pos", "_palm_prev_quat"]
+        arrays = {k: np.array(getattr(sim, k)).copy() for k in keys}
+        skill = getattr(sim, "skill", None)
+        extra = {}
+        if skill is not None and hasattr(skill, "get_state"):
+            extra = skill.get_state()
+        return {"arrays": arrays, "scenes": [s.to_dict() if s is not None else None for s in sim.scenes],
+                "rngs": [r.bit_generator.state for r in self.rngs], "episode_index": self.episode_index.copy(), "skill": extra}
+
+    def set_state(self, state: dict) -> None:
+        from vrdemo.envs.hand_sim import HandScene
+        from vrdemo.envs.lift_sim import LiftScene
+
+        scene_cls = HandScene if self.stage == "hand" else LiftScene
+        for i, scene in enumerate(state["scenes"]):
+            self.sim.reset(i, scene_cls.from_dict(scene))  # rebuilds the per-slot models
+        for k, v in state["arrays"].items():
+            setattr(self.sim, k, copy.deepcopy(np.asarray(v)))
+        for r, s in zip(self.rngs, state["rngs"]):
+            r.bit_generator.state = s
+        self.episode_index = np.asarray(state["episode_index"]).copy()
+        skill = getattr(self.sim, "skill", None)
+        if skill is not None and hasattr(skill, "set_state") and state.get("skill"):
+            skill.set_state(state["skill"])
+        self.obs = self.sim.observe()
+
+    def close(self) -> None:
+        self.sim.close()

@@ -1,0 +1,363 @@
+"""The training loop: BC pretraining, then PPO with GAIL and annealed BC (ML-Agents' recipe).
+
+Read top to bottom, one update:
+
+1. rollouts: `time_horizon` steps of all N slots, actions sampled from the
+   policy (LSTM state carried per slot, zeroed at episode starts);
+2. rewards per signal: the env's (force test) and, with GAIL, strength *
+   -log(1 - D(s)); GAE per signal with its own gamma, advantages averaged;
+   repeat until `buffer_size` experiences, normalise the advantages;
+3. PPO: `num_epoch` passes of minibatches of `batch_size` experiences
+   (batch_size / sequence_length sequences for the LSTM); the GAIL
+   discriminator takes a step on each minibatch against as many expert frames;
+4. BC (ML-Agents' semantics): a separate Adam step set at learning_rate x
+   strength, strength annealed linearly to 0, `num_epoch` passes over the demos;
+5. schedules: learning rate, epsilon and beta decay linearly (to ML-Agents'
+   floors 1e-10, 0.1 and 1e-5) over max_steps.
+
+Everything random draws from generators whose states the checkpoint keeps, so
+`--resume` continues a killed run exactly as if it had not stopped.
+"""
+
+from __future__ import annotations
+
+import collections
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from vrdemo.config import to_dict
+from vrdemo.policies.algorithms import bc_epochs, bc_loss, gail_reward, gail_update, ppo_loss
+from vrdemo.policies.buffer import Rollout, Sequences, concat, gae, to_sequences
+from vrdemo.policies.checkpoint import load_training_state, save_training_state
+from vrdemo.policies.config import TrainConfig
+from vrdemo.policies.demos import Demos
+from vrdemo.policies.networks import Discriminator, PolicyNet, log_prob_entropy, sample_actions
+from vrdemo.policies.stage_env import StageEnv
+
+FLOORS = {"learning_rate": 1e-10, "epsilon": 0.1, "beta": 1e-5}
+
+
+@dataclass
+class TrainState:
+    steps: int = 0
+    updates: int = 0
+    episodes: int = 0
+    recent: collections.deque = field(default_factory=lambda: collections.deque(maxlen=200))  # recent episode successes
+    history: list = field(default_factory=list)  # one row per update: steps, success, losses, wall time
+    wall: float = 0.0
+
+
+def decayed(initial: float, floor: float, steps: int, max_steps: int, schedule: str) -> float:
+    if schedule == "constant":
+        return initial
+    return max(floor, initial * (1.0 - steps / max_steps))
+
+
+class Trainer:
+    def __init__(self, config: TrainConfig, demos: Demos | None, env_config=None, skill=None, log_dir: Path | None = None, env=None):
+        if (config.uses_gail or config.uses_bc or config.pretrain.epochs > 0) and demos is None and config.algorithm != "ppo":
+            raise ValueError(f"algorithm {config.algorithm} needs demonstrations")
+        self.config = config
+        self.demos = demos
+        # The networks are small: one torch thread is fastest and leaves the cores
+        # to MuJoCo's rollout threads (measured: 2 torch threads made updates slower).
+        torch.set_num_threads(1)
+        torch.manual_seed(config.seed)
+        self.generator = torch.Generator().manual_seed(config.seed)
+        self.rng = np.random.default_rng([config.seed, 99])
+        # `env`: anything with StageEnv's interface (the tests pass a tiny one).
+        self.env = env if env is not None else StageEnv(config.stage, config.num_envs, config.seed, env_config, skill)
+        self.signals = 2 if config.uses_gail else 1
+        self.gammas = [config.ppo.gamma] + ([config.gail.gamma] if config.uses_gail else [])
+        self.net = PolicyNet(self.env.obs_dim, self.env.branches, config.network, self.signals)
+        self.optimizer = torch.optim.Adam(self.net.parameters(), lr=config.ppo.learning_rate)
+        self.disc = self.disc_optimizer = None
+        if config.uses_gail:
+            self.disc = Discriminator(self.env.obs_dim, self.env.branches, config.gail.hidden_units, config.gail.use_actions)
+            self.disc_optimizer = torch.optim.Adam(self.disc.parameters(), lr=config.gail.learning_rate)
+            self.expert_obs, self.expert_actions = demos.frames()
+        self.bc_optimizer = torch.optim.Adam(self.net.parameters(), lr=config.ppo.learning_rate * config.bc.strength) if config.uses_bc else None
+        self.state = TrainState()
+        self.lstm_state = self.net.initial_state(config.num_envs)
+        self.pretrain_report: dict = {}
+        self.writer = None
+        if log_dir is not None:
+            from torch.utils.tensorboard import SummaryWriter
+
+            self.writer = SummaryWriter(str(log_dir))
+
+    # ----------------------------------------------------------- pretraining
+    def pretrain(self) -> dict:
+        """BC on the demonstrations before PPO; accuracy on held-out episodes."""
+        cfg = self.config.pretrain
+        if self.demos is None or cfg.epochs <= 0:
+            return {}
+        order = self.rng.permutation(self.demos.episodes)
+        n_val = int(round(self.demos.episodes * cfg.val_fraction)) if self.demos.episodes > 2 else 0
+        val, train = sorted(order[:n_val].tolist()), sorted(order[n_val:].tolist())
+        train_demos = self.demos.subset(train)
+        optimizer = torch.optim.Adam(self.net.parameters(), lr=cfg.learning_rate)
+        per_batch = max(1, self.config.ppo.batch_size // max(int(self.demos.mask.shape[1]), 1)) if self.net.recurrent else train_demos.episodes
+        first_loss = None
+        for epoch in range(cfg.epochs):
+            loss = bc_epochs(self.net, optimizer, train_demos, 1, per_batch, self.generator)
+            first_loss = loss if first_loss is None else first_loss
+        with torch.no_grad():
+            train_loss, train_acc = bc_loss(self.net, train_demos.obs, train_demos.actions, train_demos.mask)
+            report = {"pretrain/first_loss": first_loss, "pretrain/train_loss": train_loss.item(), "pretrain/train_accuracy": train_acc.item(),
+                      "pretrain/episodes": len(train), "pretrain/val_episodes": len(val)}
+            if val:
+                v = self.demos.subset(val)
+                val_loss, val_acc = bc_loss(self.net, v.obs, v.actions, v.mask)
+                report.update({"pretrain/val_loss": val_loss.item(), "pretrain/val_accuracy": val_acc.item()})
+        self.pretrain_report = report
+        self._log(report, 0)
+        return report
+
+    # --------------------------------------------------------------- rollouts
+    @torch.no_grad()
+    def _rollout(self) -> Rollout:
+        T, N = self.config.ppo.time_horizon, self.config.num_envs
+        env, net = self.env, self.net
+        D, B, S = env.obs_dim, len(env.branches), self.signals
+        obs = np.zeros((T, N, D), np.float32)
+        actions = np.zeros((T, N, B), np.int64)
+        logp = np.zeros((T, N), np.float32)
+        values = np.zeros((T, N, S), np.float32)
+        rewards = np.zeros((T, N, S), np.float32)
+        dones = np.zeros((T, N), bool)
+        control = np.zeros((T, N), bool)
+        start = None if self.lstm_state is None else (self.lstm_state[0][0].numpy().copy(), self.lstm_state[1][0].numpy().copy())
+        control_now = env.control()
+        for t in range(T):
+            obs[t] = env.obs
+            control[t] = control_now
+            x = torch.from_numpy(obs[t])[:, None]
+            logits, v, self.lstm_state = net(x, self.lstm_state)
+            a = sample_actions(net, logits[:, 0], self.generator)
+            lp, _ = log_prob_entropy(net, logits[:, 0], a)
+            actions[t], logp[t], values[t] = a.numpy(), lp.numpy(), v[:, 0].numpy()
+            out = env.step(actions[t])
+            rewards[t, :, 0] = out.reward
+            dones[t] = out.done
+            control_now = out.control
+            if out.done.any():
+                self._episodes_finished(out.success[out.done])
+                if self.lstm_state is not None:
+                    mask = torch.from_numpy(~out.done).float()[None, :, None]
+                    self.lstm_state = (self.lstm_state[0] * mask, self.lstm_state[1] * mask)
+        _, next_v, _ = net(torch.from_numpy(env.obs)[:, None], self.lstm_state)
+        if self.config.uses_gail:
+            rewards[:, :, 1] = gail_reward(self.disc, torch.from_numpy(obs), torch.from_numpy(actions), self.config.gail.strength).numpy() * control
+        self.state.steps += T * N
+        return Rollout(obs, actions, logp, values, rewards, dones, control, next_v[:, 0].numpy(), *(start or (None, None)))
+
+    def _episodes_finished(self, successes: np.ndarray) -> None:
+        self.state.episodes += len(successes)
+        self.state.recent.extend(bool(s) for s in successes)
+
+    # ----------------------------------------------------------------- update
+    def _collect(self) -> Sequences:
+        parts, gathered = [], 0
+        rewards_gail = []
+        while gathered < self.config.ppo.buffer_size:
+            rollout = self._rollout()
+            returns, advantages = gae(rollout, self.gammas, self.config.ppo.lambd)
+            parts.append(to_sequences(rollout, returns, advantages))
+            gathered += rollout.dones.size
+            if self.config.uses_gail:
+                rewards_gail.append(rollout.rewards[:, :, 1].mean())
+        batch = concat(parts)
+        valid = batch.policy_mask
+        mean, std = batch.advantages[valid].mean(), batch.advantages[valid].std()
+        batch.advantages = ((batch.advantages - mean) / (std + 1e-10)).astype(np.float32)
+        self._gail_reward_mean = float(np.mean(rewards_gail)) if rewards_gail else 0.0
+        if not self.net.recurrent:
+            batch = _flatten(batch)
+        return batch
+
+    def _minibatches(self, batch: Sequences) -> list[np.ndarray]:
+        P, L = batch.value_mask.shape
+        per = max(1, self.config.ppo.batch_size // L) if L > 1 else self.config.ppo.batch_size
+        order = self.rng.permutation(P)
+        return [order[i : i + per] for i in range(0, P, per)]
+
+    def update(self) -> dict:
+        cfg = self.config
+        batch = self._collect()
+        steps = self.state.steps
+        lr = decayed(cfg.ppo.learning_rate, FLOORS["learning_rate"], steps, cfg.max_steps, cfg.ppo.schedule)
+        epsilon = decayed(cfg.ppo.epsilon, FLOORS["epsilon"], steps, cfg.max_steps, cfg.ppo.schedule)
+        beta = decayed(cfg.ppo.beta, FLOORS["beta"], steps, cfg.max_steps, cfg.ppo.schedule)
+        for group in self.optimizer.param_groups:
+            group["lr"] = lr
+        self.net.norm.update(torch.from_numpy(batch.obs[batch.value_mask]))
+        logs: dict[str, list[float]] = collections.defaultdict(list)
+        for _ in range(cfg.ppo.num_epoch):
+            for index in self._minibatches(batch):
+                loss, info = ppo_loss(self.net, batch, index, epsilon, beta)
+                self.optimizer.zero_grad()
+                loss.backward()
+                torch.nn.utils.clip_grad_norm_(self.net.parameters(), cfg.ppo.max_grad_norm)
+                self.optimizer.step()
+                for k, v in info.items():
+                    logs[k].append(v)
+                if self.disc is not None:
+                    mask = batch.policy_mask[index]
+                    policy_obs = torch.from_numpy(batch.obs[index][mask])
+                    policy_actions = torch.from_numpy(batch.actions[index][mask])
+                    if len(policy_obs):
+                        pick = torch.from_numpy(self.rng.integers(0, len(self.expert_obs), len(policy_obs)))
+                        info = gail_update(self.disc, self.disc_optimizer, policy_obs, policy_actions, self.expert_obs[pick],
+                                           self.expert_actions[pick], cfg.gail.gradient_penalty, self.generator)
+                        for k, v in info.items():
+                            logs[k].append(v)
+        strength = self.bc_strength()
+        if self.bc_optimizer is not None and strength > 0:
+            for group in self.bc_optimizer.param_groups:
+                group["lr"] = lr * strength
+            per = max(1, cfg.bc.batch_size // int(self.demos.mask.shape[1])) if self.net.recurrent else self.demos.episodes
+            logs["loss/bc"].append(bc_epochs(self.net, self.bc_optimizer, self.demos, cfg.bc.num_epoch, per, self.generator))
+        self.state.updates += 1
+        row = {k: float(np.mean(v)) for k, v in logs.items()}
+        row.update({"schedule/learning_rate": lr, "schedule/epsilon": epsilon, "schedule/beta": beta, "schedule/bc_strength": strength,
+                    "env/success_recent": self.success_rate(), "env/episodes": self.state.episodes})
+        if self.disc is not None:
+            row["reward/gail"] = self._gail_reward_mean
+        return row
+
+    def bc_strength(self) -> float:
+        cfg = self.config
+        if not cfg.uses_bc:
+            return 0.0
+        horizon = cfg.bc.steps or cfg.max_steps
+        return cfg.bc.strength * max(0.0, 1.0 - self.state.steps / horizon)
+
+    def success_rate(self) -> float:
+        return float(np.mean(self.state.recent)) if self.state.recent else 0.0
+
+    # ------------------------------------------------------------------- loop
+    def train(self, checkpoint: Path | None = None, progress=None, stop_after_updates: int | None = None) -> TrainState:
+        cfg = self.config
+        next_checkpoint = (self.state.steps // cfg.checkpoint_every + 1) * cfg.checkpoint_every
+        done_updates = 0
+        while self.state.steps < cfg.max_steps:
+            started = time.perf_counter()
+            before = self.state.steps
+            row = self.update()
+            self.state.wall += time.perf_counter() - started
+            row.update({"steps": self.state.steps, "wall_s": self.state.wall})
+            self.state.history.append(row)
+            self._log(row, self.state.steps)
+            if progress is not None:
+                progress(self.state.steps - before, row)
+            if checkpoint is not None and self.state.steps >= next_checkpoint:
+                self.save(checkpoint)
+                next_checkpoint += cfg.checkpoint_every
+            done_updates += 1
+            if stop_after_updates is not None and done_updates >= stop_after_updates:
+                break
+        if self.writer is not None:
+            self.writer.flush()
+        return self.state
+
+    def _log(self, row: dict, step: int) -> None:
+        if self.writer is None:
+            return
+        for k, v in row.items():
+            if isinstance(v, (int, float)) and k not in ("steps",):
+                self.writer.add_scalar(k, v, step)
+
+    # ----------------------------------------------------------------- resume
+    def save(self, path: Path) -> None:
+        state = {
+            "config": to_dict(self.config),
+            "net": self.net.state_dict(),
+            "optimizer": self.optimizer.state_dict(),
+            "disc": self.disc.state_dict() if self.disc is not None else {},
+            "disc_optimizer": self.disc_optimizer.state_dict() if self.disc_optimizer is not None else {},
+            "bc_optimizer": self.bc_optimizer.state_dict() if self.bc_optimizer is not None else {},
+            "generator": self.generator.get_state(),
+            "rng": self.rng.bit_generator.state,
+            "torch_rng": torch.get_rng_state(),
+            "lstm": list(self.lstm_state) if self.lstm_state is not None else [],
+            "env": self.env.get_state(),
+            "train": {"steps": self.state.steps, "updates": self.state.updates, "episodes": self.state.episodes,
+                      "recent": [bool(x) for x in self.state.recent], "history": self.state.history, "wall": self.state.wall},
+            "pretrain": self.pretrain_report,
+        }
+        save_training_state(path, state)
+
+    def load(self, path: Path) -> None:
+        state = load_training_state(path)
+        self.net.load_state_dict(state["net"])
+        self.optimizer.load_state_dict(state["optimizer"])
+        if self.disc is not None:
+            self.disc.load_state_dict(state["disc"])
+            self.disc_optimizer.load_state_dict(state["disc_optimizer"])
+        if self.bc_optimizer is not None:
+            self.bc_optimizer.load_state_dict(state["bc_optimizer"])
+        self.generator.set_state(state["generator"])
+        self.rng.bit_generator.state = state["rng"]
+        torch.set_rng_state(state["torch_rng"])
+        self.lstm_state = tuple(state["lstm"]) if state["lstm"] else None
+        self.env.set_state(state["env"])
+        t = state["train"]
+        self.state = TrainState(t["steps"], t["updates"], t["episodes"], collections.deque(t["recent"], maxlen=200), list(t["history"]), t["wall"])
+        self.pretrain_report = state.get("pretrain", {})
+
+    def close(self) -> None:
+        self.env.close()
+        if self.writer is not None:
+            self.writer.close()
+
+
+def _flatten(batch: Sequences) -> Sequences:
+    """Sequences of length 1 for the MLP policy (every valid step its own sample)."""
+    keep = batch.value_mask
+    pick = lambda a: a[keep][:, None]
+    return Sequences(pick(batch.obs), pick(batch.actions), pick(batch.logp), pick(batch.values), pick(batch.returns),
+                     pick(batch.advantages), pick(batch.policy_mask), pick(batch.value_mask), None, None)
+
+
+@torch.no_grad()
+def evaluate(net: PolicyNet, stage: str, episodes: int, seed: int, num_envs: int = 50, env_config=None, skill=None, greedy: bool = False) -> list[dict]:
+    """Run `episodes` episodes with the policy; one outcome per episode (the scene's seed included)."""
+    num_envs = max(1, min(num_envs, episodes))
+    env = StageEnv(stage, num_envs, seed, env_config, skill)
+    generator = torch.Generator().manual_seed(seed)
+    state = net.initial_state(num_envs)
+    outcomes: list[dict] = []
+    scenes = [s.to_dict() for s in env.sim.scenes]
+    try:
+        while len(outcomes) < episodes:
+            logits, _, state = net(torch.from_numpy(env.obs)[:, None], state)
+            actions = sample_actions(net, logits[:, 0], generator, greedy).numpy()
+            control = env.control()
+            actions[~control] = 0
+            info = _episode_info(env)
+            out = env.step(actions)
+            for i in np.flatnonzero(out.done):
+                if len(outcomes) < episodes:
+                    outcomes.append(dict(info[i], success=bool(out.success[i]), scene=scenes[i]))
+                scenes[i] = env.sim.scenes[i].to_dict()
+            if state is not None and out.done.any():
+                mask = torch.from_numpy(~out.done).float()[None, :, None]
+                state = (state[0] * mask, state[1] * mask)
+    finally:
+        env.close()
+    return outcomes
+
+
+def _episode_info(env: StageEnv) -> list[dict]:
+    sim = env.sim
+    if env.stage == "hand":
+        return [{"object": sim.scenes[i].kind} for i in range(env.num_envs)]
+    from vrdemo.envs.lift_config import TASKS
+
+    return [{"task": TASKS[sim.task_index[i]], "activated": bool(sim.activated[i]), "correct_activation": bool(sim.correct[i])}
+            for i in range(env.num_envs)]
