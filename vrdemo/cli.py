@@ -415,6 +415,44 @@ def bench_ingest_command(
     console.print(f"machine: {machine_line()}")
 
 
+@bench_app.command("train")
+def bench_train_command(
+    envs: int = typer.Option(64, help="Batched environments of vrdemo's loop."),
+    updates: int = typer.Option(3, help="Timed PPO updates of 16,000 steps (after one warm-up)."),
+    sb3: bool = typer.Option(True, help="Also time SB3 RecurrentPPO (needs pip install -e '.[bench]')."),
+    dataset: Optional[Path] = typer.Option(None, help="Demonstrations for GAIL and BC (default: the newest hand dataset)."),
+) -> None:
+    """Steps/s of the training loop, of the env alone, and of SB3 RecurrentPPO, in one run."""
+    from vrdemo.bench.env_bench import env_rate
+    from vrdemo.bench.machine import machine_line
+    from vrdemo.bench.train_bench import sb3_recurrent_rate, vrdemo_loop_rate
+    from vrdemo.envs.hand_config import HandEnvConfig
+    from vrdemo.policies.run import latest_dataset
+    from vrdemo.progress import progress_bar
+
+    try:
+        demos = dataset or latest_dataset("hand")
+    except ConfigError as exc:
+        _fail(str(exc))
+    with progress_bar("updates", updates, unit="updates") as advance:
+        loop = vrdemo_loop_rate(envs, updates, demos, progress=advance)
+    import os
+
+    env_only = env_rate(HandEnvConfig(), envs, os.cpu_count() or 1, seconds=4.0)
+    console.print(f"vrdemo loop ({envs} envs, ppo+gail+bc, LSTM): [bold]{loop['steps_per_s']:,.0f} steps/s[/] "
+                  f"({loop['steps']:,} steps in {loop['seconds']:.1f} s: rollout {loop['rollout_s']:.1f} s, update {loop['update_s']:.1f} s)")
+    console.print(f"env alone ({envs} batched): {env_only:,.0f} decisions/s; loop / env = [bold]{loop['steps_per_s'] / env_only:.2f}[/] (target >= 0.50)")
+    if sb3:
+        with console.status("SB3 RecurrentPPO (2 subprocess envs, one update of 16,000 steps)"):
+            ref = sb3_recurrent_rate()
+        if "error" in ref:
+            console.print(f"[yellow]SB3 skipped:[/] {ref['error']}")
+        else:
+            console.print(f"SB3 RecurrentPPO: {ref['steps_per_s']:,.0f} steps/s ({ref['steps']:,} steps in {ref['seconds']:.1f} s); "
+                          f"vrdemo / SB3 = [bold]{loop['steps_per_s'] / ref['steps_per_s']:.1f}x[/] (target >= 10x)")
+    console.print(f"machine: {machine_line()}")
+
+
 @app.command("render")
 def render(
     out: Path = typer.Option(Path("."), help="Folder for the PNGs."),

@@ -87,8 +87,20 @@ class PolicyNet(nn.Module):
         return list(torch.split(logits, self.branches, dim=-1))
 
 
+def _uniform_branches(net: PolicyNet) -> int | None:
+    sizes = set(net.branches)
+    return sizes.pop() if len(sizes) == 1 else None
+
+
 def sample_actions(net: PolicyNet, logits: torch.Tensor, generator: torch.Generator | None, greedy: bool = False) -> torch.Tensor:
-    """(..., branches) int64 actions, one categorical draw per branch."""
+    """(..., branches) int64 actions, one categorical draw per branch (Gumbel-max: one draw for all branches)."""
+    size = _uniform_branches(net)
+    if size is not None:
+        grouped = logits.reshape(*logits.shape[:-1], len(net.branches), size)
+        if greedy:
+            return grouped.argmax(-1)
+        u = torch.rand(grouped.shape, generator=generator).clamp_(1e-12, 1.0)
+        return (grouped - torch.log(-torch.log(u))).argmax(-1)
     parts = net.split(logits)
     if greedy:
         return torch.stack([p.argmax(-1) for p in parts], -1)
@@ -98,6 +110,12 @@ def sample_actions(net: PolicyNet, logits: torch.Tensor, generator: torch.Genera
 
 def log_prob_entropy(net: PolicyNet, logits: torch.Tensor, actions: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
     """Summed over branches: log pi(a|s) (...,) and entropy (...,)."""
+    size = _uniform_branches(net)
+    if size is not None:
+        log_soft = torch.log_softmax(logits.reshape(*logits.shape[:-1], len(net.branches), size), -1)
+        logp = log_soft.gather(-1, actions.unsqueeze(-1)).squeeze(-1).sum(-1)
+        entropy = -(log_soft.exp() * log_soft).sum((-1, -2))
+        return logp, entropy
     logp = torch.zeros(logits.shape[:-1])
     entropy = torch.zeros(logits.shape[:-1])
     for j, part in enumerate(net.split(logits)):

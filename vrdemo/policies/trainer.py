@@ -74,13 +74,13 @@ class Trainer:
         self.signals = 2 if config.uses_gail else 1
         self.gammas = [config.ppo.gamma] + ([config.gail.gamma] if config.uses_gail else [])
         self.net = PolicyNet(self.env.obs_dim, self.env.branches, config.network, self.signals)
-        self.optimizer = torch.optim.Adam(self.net.parameters(), lr=config.ppo.learning_rate)
+        self.optimizer = torch.optim.Adam(self.net.parameters(), lr=config.ppo.learning_rate, foreach=True)
         self.disc = self.disc_optimizer = None
         if config.uses_gail:
             self.disc = Discriminator(self.env.obs_dim, self.env.branches, config.gail.hidden_units, config.gail.use_actions)
-            self.disc_optimizer = torch.optim.Adam(self.disc.parameters(), lr=config.gail.learning_rate)
+            self.disc_optimizer = torch.optim.Adam(self.disc.parameters(), lr=config.gail.learning_rate, foreach=True)
             self.expert_obs, self.expert_actions = demos.frames()
-        self.bc_optimizer = torch.optim.Adam(self.net.parameters(), lr=config.ppo.learning_rate * config.bc.strength) if config.uses_bc else None
+        self.bc_optimizer = torch.optim.Adam(self.net.parameters(), lr=config.ppo.learning_rate * config.bc.strength, foreach=True) if config.uses_bc else None
         self.state = TrainState()
         self.lstm_state = self.net.initial_state(config.num_envs)
         self.pretrain_report: dict = {}
@@ -96,6 +96,7 @@ class Trainer:
         cfg = self.config.pretrain
         if self.demos is None or cfg.epochs <= 0:
             return {}
+        started = time.perf_counter()
         order = self.rng.permutation(self.demos.episodes)
         n_val = int(round(self.demos.episodes * cfg.val_fraction)) if self.demos.episodes > 2 else 0
         val, train = sorted(order[:n_val].tolist()), sorted(order[n_val:].tolist())
@@ -109,7 +110,7 @@ class Trainer:
         with torch.no_grad():
             train_loss, train_acc = bc_loss(self.net, train_demos.obs, train_demos.actions, train_demos.mask)
             report = {"pretrain/first_loss": first_loss, "pretrain/train_loss": train_loss.item(), "pretrain/train_accuracy": train_acc.item(),
-                      "pretrain/episodes": len(train), "pretrain/val_episodes": len(val)}
+                      "pretrain/episodes": len(train), "pretrain/val_episodes": len(val), "pretrain/seconds": time.perf_counter() - started}
             if val:
                 v = self.demos.subset(val)
                 val_loss, val_acc = bc_loss(self.net, v.obs, v.actions, v.mask)
@@ -181,10 +182,21 @@ class Trainer:
         return batch
 
     def _minibatches(self, batch: Sequences) -> list[np.ndarray]:
-        P, L = batch.value_mask.shape
-        per = max(1, self.config.ppo.batch_size // L) if L > 1 else self.config.ppo.batch_size
+        """Shuffled groups of sequences holding about batch_size experiences each
+        (ML-Agents counts a batch in experiences; sequences cut at episode ends are short)."""
+        P = batch.value_mask.shape[0]
         order = self.rng.permutation(P)
-        return [order[i : i + per] for i in range(0, P, per)]
+        lengths = batch.value_mask.sum(1)[order]
+        groups, current, count = [], [], 0
+        for index, length in zip(order, lengths):
+            current.append(index)
+            count += int(length)
+            if count >= self.config.ppo.batch_size:
+                groups.append(np.array(current))
+                current, count = [], 0
+        if current:
+            groups.append(np.array(current))
+        return groups
 
     def update(self) -> dict:
         cfg = self.config
