@@ -301,7 +301,8 @@ def _run_training(cfg, dataset, skill, resume, run_name) -> None:
             def progress(n: int, row: dict) -> None:
                 bar.advance(task, n)
                 speed = bar.tasks[task].speed or 0
-                bar.update(task, info=f"{speed:,.0f} steps/s  success {row['env/success_recent']:.0%}  "
+                gail = f"  gail reward {row['reward/gail']:.4f}" if "reward/gail" in row else ""
+                bar.update(task, info=f"{speed:,.0f} steps/s  mean reward (= success) {row['env/success_recent']:.2f}{gail}  "
                                       f"episodes {int(row['env/episodes']):,}")
 
             report = train_stage(cfg, dataset=dataset, skill=skill, resume=resume, progress=progress, run_name=run_name)
