@@ -367,6 +367,73 @@ def finetune_command(
     _run_training(cfg, dataset, skill, resume, run)
 
 
+@app.command("eval")
+def eval_command(
+    policy: Path = typer.Option(..., help="A policy version folder (policies/hand/vN) or its .pt file."),
+    stage: str = typer.Option("hand", help="hand or lift."),
+    episodes: int = typer.Option(200, help="Episodes per seed (the paper: 200)."),
+    seeds: Optional[list[int]] = typer.Option(None, "--seeds", help="Seeds of the tests (default: the paper's 1241 824 3567)."),
+    objects: Optional[list[str]] = typer.Option(None, "--objects", help="Hand stage: object kinds (cube, cylinder, sphere), object .xml files, or 'novel' (bottle, donut, hammer)."),
+    friction: Optional[float] = typer.Option(None, help="Object friction (the paper's novel-object test: 0.6)."),
+    skill: Optional[Path] = typer.Option(None, help="Lift stage: the hand skill (default: the one the policy was trained with)."),
+    video: int = typer.Option(0, "--video", help="Also render this many scenes to MP4: failed ones first, then the first test's first scenes; each file names its outcome."),
+    out: Optional[Path] = typer.Option(None, help="Folder for eval.md, eval.json and videos (default: outputs/eval/<stage>-<version>)."),
+) -> None:
+    """The paper's test: success mean +- std over seeds, per object or task; failed scenes kept for replay."""
+    from vrdemo.evaluation.protocol import PAPER_SEEDS, novel_object_paths, run_eval, write_report_files
+    from vrdemo.progress import progress_bar
+
+    if stage not in ("hand", "lift"):
+        _fail(f"--stage must be hand or lift, got {stage!r}")
+    kinds = None
+    if objects:
+        kinds = []
+        for item in objects:
+            for part in item.split(","):
+                kinds += novel_object_paths() if part == "novel" else [part]
+    seeds = seeds or list(PAPER_SEEDS)
+    try:
+        with progress_bar("seeds", len(seeds), unit="tests") as advance:
+            report = run_eval(stage, policy, episodes, seeds, kinds, friction, skill, progress=advance)
+    except ConfigError as exc:
+        _fail(str(exc))
+    name = policy.name if policy.is_dir() else policy.parent.name
+    folder = out or Path("outputs") / "eval" / f"{stage}-{name}"
+    md, js = write_report_files(report, folder)
+    table = Table(title=f"{stage} stage, {episodes} episodes x seeds {' '.join(map(str, seeds))}")
+    for column in ["all", *report.groups, *report.extra]:
+        table.add_column(column, justify="right")
+    table.add_row(*[f"{100 * m:.1f}% ± {100 * s:.1f}" for m, s in [report.overall, *report.groups.values(), *report.extra.values()]])
+    console.print(table)
+    console.print(f"{len(report.failures)} failed episodes, their scenes in {js} (replay: reset(options={{'scene': ...}}))")
+    if video:
+        from vrdemo.evaluation.videos import render_episodes
+        from vrdemo.policies.checkpoint import load_policy
+
+        net, meta = load_policy(report.policy, stage=stage)
+        failed = [f["scene"] for f in report.failures][: (video + 1) // 2]
+        chosen = failed + _first_scenes(report)[: video - len(failed)]
+        lift_skill = None
+        if stage == "lift":
+            from vrdemo.policies.skill import PolicySkill
+
+            lift_skill = PolicySkill(skill or meta["skill"], 1, seed=0)
+        paths = render_episodes(net, stage, chosen, folder / "videos", skill=lift_skill)
+        console.print(f"videos: {', '.join(str(p) for p in paths)}")
+    console.print(f"wrote {md} and {js}")
+
+
+def _first_scenes(report) -> list[dict]:
+    """The first scenes the first seed's test drew (most of them successes; each video names its outcome)."""
+    from vrdemo.policies.stage_env import StageEnv
+
+    env = StageEnv(report.stage, 8, report.seeds[0])
+    try:
+        return [s.to_dict() for s in env.sim.scenes]
+    finally:
+        env.close()
+
+
 @app.command("synth")
 def synth_command(
     stage: str = typer.Option("all", help="hand, lift or all."),

@@ -1,0 +1,57 @@
+import json
+
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from vrdemo.cli import app
+from vrdemo.config import ConfigError, from_dict
+from vrdemo.envs.hand_config import HandEnvConfig
+from vrdemo.envs.hand_sim import HandBatch, HandScene
+from vrdemo.evaluation.protocol import novel_object_paths, run_eval
+from vrdemo.policies.checkpoint import save_policy
+from vrdemo.policies.config import NetworkConfig
+from vrdemo.policies.networks import PolicyNet
+
+runner = CliRunner()
+
+
+@pytest.fixture()
+def hand_policy(tmp_path):
+    import torch
+
+    torch.manual_seed(0)
+    net = PolicyNet(38, (3,) * 8, NetworkConfig(), 1)
+    save_policy(tmp_path / "hand.pt", net, "hand", 38, {"note": "untrained"})
+    return tmp_path / "hand.pt"
+
+
+def test_eval_reports_mean_std_over_seeds_and_keeps_failed_scenes(hand_policy, tmp_path):
+    report = run_eval("hand", hand_policy, episodes=12, seeds=(1, 2))
+    assert len(report.per_seed) == 2 and set(report.groups) == {"cube", "cylinder", "sphere"}
+    rates = [r["success"] for r in report.per_seed]
+    assert report.overall == pytest.approx((np.mean(rates), np.std(rates)))
+    assert len(report.failures) == sum(round((1 - r) * 12) for r in rates)
+    scene = HandScene.from_dict(report.failures[0]["scene"])  # a failure can be replayed exactly
+    batch = HandBatch(HandEnvConfig(), num_envs=1)
+    batch.reset(0, scene)
+    batch.close()
+    result = runner.invoke(app, ["eval", "--policy", str(hand_policy), "--episodes", "6", "--seeds", "3", "--out", str(tmp_path / "e")])
+    assert result.exit_code == 0, result.stdout
+    data = json.loads((tmp_path / "e" / "eval.json").read_text())
+    assert data["seeds"] == [3] and data["episodes"] == 6
+    assert "| all | cube |" in (tmp_path / "e" / "eval.md").read_text()  # 6 episodes need not draw every kind
+
+
+def test_novel_objects_and_friction(hand_policy):
+    report = run_eval("hand", hand_policy, episodes=9, seeds=(4,), objects=novel_object_paths(), friction=0.6)
+    assert set(report.groups) <= {"bottle", "donut", "hammer"} and report.groups
+    cfg = from_dict(HandEnvConfig, {"objects": novel_object_paths(), "friction": 0.6})
+    batch = HandBatch(cfg, num_envs=1)
+    assert [k.name for k in batch.hm.kinds] == ["bottle", "donut", "hammer"]
+    batch.close()
+
+
+def test_eval_refuses_a_policy_of_the_other_stage(hand_policy):
+    with pytest.raises(ConfigError, match="hand-stage policy"):
+        run_eval("lift", hand_policy, episodes=2, seeds=(1,))

@@ -1,0 +1,1 @@
+"""Evaluation: the paper's test protocol, over seeds, and videos of evaluated scenes."""

@@ -1,0 +1,131 @@
+"""`vrdemo eval`: the paper's test protocol (section IV) for a trained policy.
+
+A test is `episodes` episodes (200) with sampled actions; it is repeated with
+each seed (1241, 824, 3567) and reported as mean +- std over the seeds, overall
+and per object type (hand) or per task (lift, with the correct-activation rate
+and p_grasp = successes / correct activations). Every failed episode's scene is
+kept, so it can be replayed exactly (`reset(options={"scene": ...})`).
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from vrdemo.envs.hand_config import HandEnvConfig
+from vrdemo.envs.lift_config import LiftEnvConfig
+from vrdemo.paths import assets_dir
+from vrdemo.policies.checkpoint import load_policy
+from vrdemo.policies.trainer import evaluate
+
+PAPER_SEEDS = (1241, 824, 3567)
+NOVEL_OBJECTS = ("bottle", "donut", "hammer")
+
+
+def novel_object_paths() -> list[str]:
+    return [str(assets_dir() / "objects" / f"{name}.xml") for name in NOVEL_OBJECTS]
+
+
+@dataclass
+class EvalReport:
+    stage: str
+    policy: str
+    seeds: list[int]
+    episodes: int
+    overall: tuple[float, float]  # mean, std over seeds
+    groups: dict[str, tuple[float, float]]  # per object / task
+    extra: dict[str, tuple[float, float]] = field(default_factory=dict)  # lift: correct activation, p_grasp
+    per_seed: list[dict] = field(default_factory=list)
+    failures: list[dict] = field(default_factory=list)  # seed, episode, scene
+
+    def to_dict(self) -> dict:
+        return {"stage": self.stage, "policy": self.policy, "seeds": self.seeds, "episodes": self.episodes,
+                "overall": self.overall, "groups": self.groups, "extra": self.extra, "per_seed": self.per_seed, "failures": self.failures}
+
+    def markdown(self) -> str:
+        key = "object" if self.stage == "hand" else "task"
+        head = ["all"] + list(self.groups) + list(self.extra)
+        cells = [_pm(self.overall)] + [_pm(v) for v in self.groups.values()] + [_pm(v) for v in self.extra.values()]
+        return "\n".join([
+            f"Policy `{self.policy}`, {self.episodes} episodes × seeds {', '.join(map(str, self.seeds))} (mean ± std over seeds; columns per {key})",
+            "",
+            "| " + " | ".join(head) + " |",
+            "|" + "---|" * len(head),
+            "| " + " | ".join(cells) + " |",
+        ])
+
+
+def _pm(value: tuple[float, float]) -> str:
+    return f"{100 * value[0]:.1f}% ± {100 * value[1]:.1f}"
+
+
+def _mean_std(values: list[float]) -> tuple[float, float]:
+    return float(np.mean(values)), float(np.std(values)) if len(values) > 1 else 0.0
+
+
+def policy_file(path: str | Path, stage: str) -> Path:
+    path = Path(path)
+    return path / f"{stage}.pt" if path.is_dir() else path
+
+
+def run_eval(stage: str, policy: str | Path, episodes: int = 200, seeds=PAPER_SEEDS, objects: list[str] | None = None,
+             friction: float | None = None, skill: str | Path | None = None, progress=None) -> EvalReport:
+    path = policy_file(policy, stage)
+    net, meta = load_policy(path, stage=stage)
+    env_config = None
+    lift_skill_path = None
+    if stage == "hand":
+        env_config = HandEnvConfig()
+        if objects:
+            env_config.objects = list(objects)
+        if friction is not None:
+            env_config.friction = friction
+        env_config.validate()
+    else:
+        env_config = LiftEnvConfig()
+        if friction is not None:
+            env_config.friction = friction
+        lift_skill_path = skill or meta.get("skill")
+        if not lift_skill_path:
+            from vrdemo.config import ConfigError
+
+            raise ConfigError(f"{path}: names no hand skill; pass --skill policies/hand/vN/hand.pt")
+    per_seed, failures = [], []
+    for seed in seeds:
+        skill_obj = None
+        if stage == "lift":
+            from vrdemo.policies.skill import PolicySkill
+
+            skill_obj = PolicySkill(lift_skill_path, 50, seed=seed)
+        outcomes = evaluate(net, stage, episodes, seed, env_config=env_config, skill=skill_obj)
+        key = "object" if stage == "hand" else "task"
+        row = {"seed": seed, "success": float(np.mean([o["success"] for o in outcomes]))}
+        row["groups"] = {g: float(np.mean([o["success"] for o in outcomes if o[key] == g])) for g in sorted({o[key] for o in outcomes})}
+        if stage == "lift":
+            correct = [o for o in outcomes if o["correct_activation"]]
+            row["correct_activation"] = len(correct) / len(outcomes)
+            row["p_grasp"] = float(np.mean([o["success"] for o in correct])) if correct else 0.0
+        per_seed.append(row)
+        failures += [{"seed": seed, "episode": i, key: o[key], "scene": o["scene"]} for i, o in enumerate(outcomes) if not o["success"]]
+        if progress is not None:
+            progress(1)
+    groups = sorted({g for r in per_seed for g in r["groups"]})
+    report = EvalReport(
+        stage, str(path), list(seeds), episodes, _mean_std([r["success"] for r in per_seed]),
+        {g: _mean_std([r["groups"].get(g, 0.0) for r in per_seed]) for g in groups}, per_seed=per_seed, failures=failures,
+    )
+    if stage == "lift":
+        report.extra = {"correct activation": _mean_std([r["correct_activation"] for r in per_seed]),
+                        "p_grasp": _mean_std([r["p_grasp"] for r in per_seed])}
+    return report
+
+
+def write_report_files(report: EvalReport, out: Path) -> tuple[Path, Path]:
+    out.mkdir(parents=True, exist_ok=True)
+    md, js = out / "eval.md", out / "eval.json"
+    md.write_text(report.markdown() + "\n")
+    js.write_text(json.dumps(report.to_dict(), indent=1))
+    return md, js
