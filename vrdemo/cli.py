@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import sys
+import time
 from pathlib import Path
 from typing import Optional
 
@@ -308,6 +309,9 @@ def _run_training(cfg, dataset, skill, resume, run_name) -> None:
             report = train_stage(cfg, dataset=dataset, skill=skill, resume=resume, progress=progress, run_name=run_name)
     except (ConfigError,) + _dataset_errors() as exc:
         _fail(str(exc))
+    if report.reused:
+        console.print(f"[bold]{report.version}[/] was trained with this config, data, skill and code already: {report.eval_success:.1%} success; nothing trained")
+        return
     if report.pretrain:
         p = report.pretrain
         console.print(f"BC pretraining: action accuracy {p.get('pretrain/train_accuracy', 0):.1%} on {p.get('pretrain/episodes')} demo episodes, "
@@ -550,8 +554,11 @@ def demo(
     out: Path = typer.Option(Path("outputs/demo"), help="Folder for the demo's outputs."),
     episodes: int = typer.Option(150, help="Hand-stage scripted-expert episodes to run."),
     lift_episodes: int = typer.Option(64, help="Lift-stage scripted-expert episodes to run."),
+    hand_steps: int = typer.Option(131_072, help="Training steps of the hand policy (policies/hand.yaml otherwise)."),
+    lift_steps: int = typer.Option(65_536, help="Training steps of the lift policy (the paper needed 40M; this only shows the loop)."),
+    eval_episodes: int = typer.Option(100, help="Evaluation episodes per seed (the paper: 200)."),
 ) -> None:
-    """Run the pipeline's stages that exist on a small budget and say where the outputs are."""
+    """The whole pipeline on the shipped samples with a small budget; says where the outputs are."""
     from collections import Counter
 
     from vrdemo.envs.hand_config import HandEnvConfig
@@ -613,10 +620,34 @@ def demo(
     console.print(table)
     (out / "lift_expert.json").write_text(json.dumps(lift_outcomes, indent=1))
     lift_pictures = [zones_picture(out / "lift_zones.png"), lift_picture(out / "lift_grasps.png")]
+
+    from vrdemo.evaluation.pipeline_report import write_pipeline_report
+    from vrdemo.evaluation.protocol import PAPER_SEEDS, run_eval, write_report_files
+    from vrdemo.policies.run import train_stage
+
+    runs, evals = {}, {}
+    for stage, steps in (("hand", hand_steps), ("lift", lift_steps)):
+        console.rule(f"vrdemo {'train' if stage == 'hand' else 'finetune'} --stage {stage} --steps {steps:,}")
+        cfg = _train_config(stage, None, steps, None, None, None, None)
+        cfg.eval_episodes = eval_episodes
+        skill = runs["hand"].version / "hand.pt" if stage == "lift" else None
+        with progress_bar(f"{stage} training", steps, unit="steps") as advance:
+            report = train_stage(cfg, dataset=Path(datasets[stage]), skill=skill, progress=lambda n, row: advance(n),
+                                 run_name=f"demo-{time.strftime('%Y%m%d-%H%M%S')}")
+        runs[stage] = report
+        state = "reused (trained before with this config and data)" if report.reused else f"{report.wall_s / 60:.1f} min"
+        console.print(f"{report.version}: {report.eval_success:.1%} success at seed 1241 ({state})")
+        console.rule(f"vrdemo eval --stage {stage} --policy {report.version} --episodes {eval_episodes}")
+        with progress_bar("seeds", len(PAPER_SEEDS), unit="tests") as advance:
+            evals[f"{stage} stage"] = run_eval(stage, report.version, eval_episodes, PAPER_SEEDS, progress=advance)
+        write_report_files(evals[f"{stage} stage"], out / f"eval_{stage}")
+        console.print(evals[f"{stage} stage"].markdown())
+    index = write_pipeline_report(out, datasets, reports, runs, evals)
     console.print(
-        f"outputs: datasets {datasets['hand']} and {datasets['lift']}; reports {', '.join(map(str, reports))}; "
-        f"{out}/expert.json and {out}/lift_expert.json "
-        f"(episode outcomes); {picture}, " + ", ".join(map(str, lift_pictures)) + " (rendered)"
+        f"outputs: [bold]{index}[/] (the whole run: training curves, evaluation tables); datasets {datasets['hand']} and "
+        f"{datasets['lift']}; dataset reports {', '.join(map(str, reports))}; policies {runs['hand'].version} and "
+        f"{runs['lift'].version}; {out}/eval_hand and {out}/eval_lift; {out}/expert.json and {out}/lift_expert.json; "
+        f"{picture}, " + ", ".join(map(str, lift_pictures))
     )
 
 

@@ -10,6 +10,7 @@ sha256 as a parent.
 
 from __future__ import annotations
 
+import hashlib
 import json
 import shutil
 import time
@@ -26,7 +27,7 @@ from vrdemo.policies.checkpoint import save_policy
 from vrdemo.policies.config import TrainConfig
 from vrdemo.policies.demos import load_demos
 from vrdemo.policies.trainer import Trainer, evaluate
-from vrdemo.store.versions import build_version, versions
+from vrdemo.store.versions import build_version, find_fingerprint, versions
 
 EVAL_SEED = 1241  # the first of the paper's test seeds
 
@@ -40,6 +41,7 @@ class RunReport:
     pretrain: dict
     eval_success: float
     eval_by_group: dict
+    reused: bool = False
 
 
 def latest_dataset(stage: str) -> Path:
@@ -93,6 +95,22 @@ def train_stage(config: TrainConfig, dataset: Path | None = None, skill: Path | 
         (run_dir / "config.yaml").write_text(yaml.safe_dump({"train": to_dict(config), "dataset": str(dataset) if dataset else None,
                                                              "skill": str(skill) if skill else None}, sort_keys=False))
     demos = load_demos(dataset, stage) if dataset else None
+    skill_sha = None
+    if skill is not None:
+        from vrdemo.policies.skill import file_sha256
+
+        skill_sha = file_sha256(skill)
+    # Training is deterministic (tested by --resume): the same config, data, skill and code
+    # find the version they made before instead of training it again.
+    fingerprint = hashlib.sha256(json.dumps({"config": to_dict(config), "dataset": demos.fingerprint if demos else None,
+                                             "skill": skill_sha, "code": vrdemo.__version__}, sort_keys=True).encode()).hexdigest()
+    existing = find_fingerprint(policy_store(stage), fingerprint) if not resume else None
+    if existing is not None:
+        metrics = json.loads((existing / "metrics.json").read_text())
+        shutil.rmtree(run_dir, ignore_errors=True)
+        key = "object" if stage == "hand" else "task"
+        return RunReport(existing, run_dir, metrics["steps"], metrics["wall_s"], metrics["pretrain"], metrics["eval"]["success"],
+                         metrics["eval"].get(f"by_{key}", {}), reused=True)
     slot_skill = eval_skill = None
     if stage == "lift":
         from vrdemo.policies.skill import PolicySkill
@@ -119,7 +137,7 @@ def train_stage(config: TrainConfig, dataset: Path | None = None, skill: Path | 
         correct = [o for o in outcomes if o["correct_activation"]]
         metrics["eval"]["correct_activation"] = len(correct) / max(len(outcomes), 1)
         metrics["eval"]["p_grasp"] = float(np.mean([o["success"] for o in correct])) if correct else 0.0
-    meta = {"algorithm": config.algorithm, "steps": trainer.state.steps, "dataset": str(dataset) if dataset else None,
+    meta = {"fingerprint": fingerprint, "algorithm": config.algorithm, "steps": trainer.state.steps, "dataset": str(dataset) if dataset else None,
             "dataset_fingerprint": demos.fingerprint if demos else None, "skill": str(skill) if skill else None,
             "skill_sha256": slot_skill.sha256 if slot_skill else None, "code_version": vrdemo.__version__,
             "config": to_dict(config), "eval_success": success}

@@ -38,7 +38,10 @@ def manifest_path(version: Path) -> Path:
 
 
 def read_manifest(version: Path) -> dict:
+    """A version's manifest: `meta/` for datasets (beside LeRobot's files), the root for checkpoints."""
     path = manifest_path(version)
+    if not path.is_file():
+        path = version / MANIFEST
     if not path.is_file():
         return {}
     try:
