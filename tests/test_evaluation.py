@@ -55,3 +55,25 @@ def test_novel_objects_and_friction(hand_policy):
 def test_eval_refuses_a_policy_of_the_other_stage(hand_policy):
     with pytest.raises(ConfigError, match="hand-stage policy"):
         run_eval("lift", hand_policy, episodes=2, seeds=(1,))
+
+
+def test_table1_runs_every_combination_and_puts_the_paper_beside(temporary_store, tmp_path):
+    from vrdemo.evaluation.table1 import COMBINATIONS, combination_config, run_table1
+    from vrdemo.ingest.pipeline import ingest
+    from vrdemo.paths import samples_dir
+    from vrdemo.policies.config import TrainConfig
+
+    base = from_dict(TrainConfig, {"max_steps": 1024, "num_envs": 16, "eval_episodes": 8, "ppo": {"buffer_size": 1024, "time_horizon": 32},
+                                   "network": {"sequence_length": 32}, "pretrain": {"epochs": 2}})
+    ppo = combination_config(base, "ppo", 0.1, True)
+    assert ppo.pretrain.epochs == 0 and base.pretrain.epochs == 2  # no BC, no pretraining; the base is untouched
+    assert combination_config(base, "ppo+gail+bc", 0.3, False).network.lstm is False and base.network.lstm
+    data = ingest([samples_dir("hand")]).version
+    only = ["PPO", "PPO+GAIL+BC (0.1), no LSTM"]
+    rows = run_table1(base, data, tmp_path / "t1", episodes=4, seeds=(1, 2), only=only)
+    assert [r.name for r in rows] == only
+    text = (tmp_path / "t1" / "table1.md").read_text()
+    assert "| PPO | " in text and "(60.8%)" in text and "(82.0%)" in text
+    assert (tmp_path / "t1" / "table1_curves.png").stat().st_size > 5_000
+    again = run_table1(base, data, tmp_path / "t2", episodes=4, seeds=(1, 2), only=["PPO"])  # resumes: reuses the version
+    assert again[0].version == rows[0].version

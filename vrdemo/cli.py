@@ -24,6 +24,8 @@ app = typer.Typer(
 )
 bench_app = typer.Typer(help="Benchmarks; record their results in docs/benchmarks.md.", no_args_is_help=True)
 app.add_typer(bench_app, name="bench")
+experiment_app = typer.Typer(help="The paper's experiments, end to end.", no_args_is_help=True)
+app.add_typer(experiment_app, name="experiment")
 edit_app = typer.Typer(help="New dataset versions from existing ones (the inputs are never changed).", no_args_is_help=True)
 app.add_typer(edit_app, name="edit")
 console = Console()
@@ -436,6 +438,31 @@ def _first_scenes(report) -> list[dict]:
         return [s.to_dict() for s in env.sim.scenes]
     finally:
         env.close()
+
+
+@experiment_app.command("table1")
+def experiment_table1(
+    steps: Optional[int] = typer.Option(None, help="Training steps per combination (default: policies/hand.yaml's max_steps)."),
+    episodes: int = typer.Option(200, help="Evaluation episodes per seed."),
+    dataset: Optional[Path] = typer.Option(None, help="Demonstrations (default: the newest hand dataset)."),
+    out: Path = typer.Option(Path("outputs/table1"), help="Folder for table1.md, table1.json and table1_curves.png."),
+    only: Optional[list[str]] = typer.Option(None, "--only", help="Run only these rows (their names as in the table)."),
+) -> None:
+    """Train and evaluate the paper's Table I combinations; the paper's numbers beside ours."""
+    from vrdemo.evaluation.table1 import COMBINATIONS, run_table1
+    from vrdemo.policies.run import latest_dataset
+    from vrdemo.progress import progress_bar
+
+    try:
+        base = _train_config("hand", None, steps, None, None, None, None)
+        data = dataset or latest_dataset("hand")
+        rows = [c for c in COMBINATIONS if not only or c[0] in only]
+        with progress_bar("combinations", len(rows), unit="runs") as advance:
+            run_table1(base, data, out, episodes, progress=advance, only=only)
+    except (ConfigError,) + _dataset_errors() as exc:
+        _fail(str(exc))
+    console.print((out / "table1.md").read_text())
+    console.print(f"wrote {out / 'table1.md'}, {out / 'table1.json'} and {out / 'table1_curves.png'}")
 
 
 @app.command("synth")

@@ -91,9 +91,6 @@ def train_stage(config: TrainConfig, dataset: Path | None = None, skill: Path | 
     else:
         dataset = Path(dataset) if dataset else (latest_dataset(stage) if config.algorithm != "ppo" or config.pretrain.epochs > 0 else None)
         run_dir = runs_root(stage) / (run_name or f"{config.algorithm.replace('+', '-')}-seed{config.seed}-{time.strftime('%Y%m%d-%H%M%S')}")
-        run_dir.mkdir(parents=True, exist_ok=False)
-        (run_dir / "config.yaml").write_text(yaml.safe_dump({"train": to_dict(config), "dataset": str(dataset) if dataset else None,
-                                                             "skill": str(skill) if skill else None}, sort_keys=False))
     demos = load_demos(dataset, stage) if dataset else None
     skill_sha = None
     if skill is not None:
@@ -107,10 +104,16 @@ def train_stage(config: TrainConfig, dataset: Path | None = None, skill: Path | 
     existing = find_fingerprint(policy_store(stage), fingerprint) if not resume else None
     if existing is not None:
         metrics = json.loads((existing / "metrics.json").read_text())
-        shutil.rmtree(run_dir, ignore_errors=True)
         key = "object" if stage == "hand" else "task"
         return RunReport(existing, run_dir, metrics["steps"], metrics["wall_s"], metrics["pretrain"], metrics["eval"]["success"],
                          metrics["eval"].get(f"by_{key}", {}), reused=True)
+    if not resume:
+        if (run_dir / "checkpoint.pt").is_file():
+            raise ConfigError(f"{run_dir} holds an unfinished run; continue it with --resume {run_dir} (or pick another --run name)")
+        shutil.rmtree(run_dir, ignore_errors=True)  # a run that died before its first checkpoint
+        run_dir.mkdir(parents=True)
+        (run_dir / "config.yaml").write_text(yaml.safe_dump({"train": to_dict(config), "dataset": str(dataset) if dataset else None,
+                                                             "skill": str(skill) if skill else None}, sort_keys=False))
     slot_skill = eval_skill = None
     if stage == "lift":
         from vrdemo.policies.skill import PolicySkill
