@@ -164,12 +164,13 @@ class Trainer:
     # ----------------------------------------------------------------- update
     def _collect(self) -> Sequences:
         parts, gathered = [], 0
-        rewards_gail = []
+        rewards_gail, rewards_env = [], []
         while gathered < self.config.ppo.buffer_size:
             rollout = self._rollout()
             returns, advantages = gae(rollout, self.gammas, self.config.ppo.lambd)
             parts.append(to_sequences(rollout, returns, advantages))
             gathered += rollout.dones.size
+            rewards_env.append(rollout.rewards[:, :, 0].sum() / max(rollout.dones.sum(), 1))
             if self.config.uses_gail:
                 rewards_gail.append(rollout.rewards[:, :, 1].mean())
         batch = concat(parts)
@@ -177,6 +178,7 @@ class Trainer:
         mean, std = batch.advantages[valid].mean(), batch.advantages[valid].std()
         batch.advantages = ((batch.advantages - mean) / (std + 1e-10)).astype(np.float32)
         self._gail_reward_mean = float(np.mean(rewards_gail)) if rewards_gail else 0.0
+        self._env_reward_per_episode = float(np.mean(rewards_env))
         if not self.net.recurrent:
             batch = _flatten(batch)
         return batch
@@ -238,6 +240,7 @@ class Trainer:
         row = {k: float(np.mean(v)) for k, v in logs.items()}
         row.update({"schedule/learning_rate": lr, "schedule/epsilon": epsilon, "schedule/beta": beta, "schedule/bc_strength": strength,
                     "env/success_recent": self.success_rate(), "env/episodes": self.state.episodes})
+        row["reward/extrinsic_per_episode"] = self._env_reward_per_episode
         if self.disc is not None:
             row["reward/gail"] = self._gail_reward_mean
         return row
