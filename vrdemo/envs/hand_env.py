@@ -10,6 +10,7 @@ from gymnasium.vector.utils import batch_space
 
 from vrdemo.envs.hand_config import HandEnvConfig
 from vrdemo.envs.hand_sim import FORCE_DIRECTION_NAMES, NUM_BRANCHES, OBS_NAMES, OBS_SIZE, HandBatch, HandScene
+from vrdemo.envs.render import SingleSlotRendering
 
 
 def observation_space() -> gym.spaces.Box:
@@ -33,7 +34,7 @@ def _config(config: HandEnvConfig | dict | None) -> HandEnvConfig:
     return config
 
 
-class ProximityGraspEnv(gym.Env):
+class ProximityGraspEnv(SingleSlotRendering, gym.Env):
     """One BarrettHand grasp episode: n_grasp decisions, then the force test.
 
     reset(options={"scene": HandScene | dict}) replays an exact scene; otherwise
@@ -70,21 +71,6 @@ class ProximityGraspEnv(gym.Env):
             info["success"] = bool(result.success[0])
             info["force_test"] = dict(zip(FORCE_DIRECTION_NAMES, map(bool, result.force_test[0])))
         return result.obs[0], float(result.reward[0]), bool(result.terminated[0]), False, info
-
-    def render(self):
-        if self.render_mode != "rgb_array":
-            return None
-        if self._renderer is None:
-            from vrdemo.envs.render import SlotRenderer
-
-            self._renderer = SlotRenderer(self.sim, camera=self._camera)
-        return self._renderer.render(0)
-
-    def close(self):
-        if self._renderer is not None:
-            self._renderer.close()
-            self._renderer = None
-        self.sim.close()
 
 
 class ProximityGraspVectorEnv(gym.vector.VectorEnv):

@@ -13,6 +13,7 @@ from vrdemo.envs.lift_sim import (
     LIFT_ACTION_NAMES, LIFT_BRANCHES, LIFT_OBS_NAMES, LIFT_OBS_SIZE, PHASE_NAMES, REACH, LiftBatch, LiftScene,
 )
 from vrdemo.envs.skill import GraspSkill
+from vrdemo.envs.render import SingleSlotRendering
 
 
 def observation_space() -> gym.spaces.Box:
@@ -60,7 +61,7 @@ def outcome_info(sim: LiftBatch, i: int, success: bool) -> dict[str, Any]:
     }
 
 
-class GraspAndLiftEnv(gym.Env):
+class GraspAndLiftEnv(SingleSlotRendering, gym.Env):
     """One WAM + BarrettHand episode: reach, activate the grasp skill, lift, force test.
 
     reset(options={"task": "top" | "side"}) fixes the task; options={"scene": ...}
@@ -102,21 +103,6 @@ class GraspAndLiftEnv(gym.Env):
         if terminated or truncated:
             info.update(outcome_info(self.sim, 0, result.success[0]))
         return result.obs[0], float(result.reward[0]), terminated, truncated, info
-
-    def render(self):
-        if self.render_mode != "rgb_array":
-            return None
-        if self._renderer is None:
-            from vrdemo.envs.render import SlotRenderer
-
-            self._renderer = SlotRenderer(self.sim, camera=self._camera)
-        return self._renderer.render(0)
-
-    def close(self):
-        if self._renderer is not None:
-            self._renderer.close()
-            self._renderer = None
-        self.sim.close()
 
 
 class GraspAndLiftVectorEnv(gym.vector.VectorEnv):

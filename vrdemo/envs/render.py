@@ -33,3 +33,22 @@ class SlotRenderer:
         for r in self._renderers.values():
             r.close()
         self._renderers.clear()
+
+
+class SingleSlotRendering:
+    """render() and close() of the batch-of-one gymnasium envs (they set sim, render_mode, _camera)."""
+
+    _renderer: SlotRenderer | None = None
+
+    def render(self):
+        if self.render_mode != "rgb_array":
+            return None
+        if self._renderer is None:
+            self._renderer = SlotRenderer(self.sim, camera=self._camera)
+        return self._renderer.render(0)
+
+    def close(self):
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+        self.sim.close()
