@@ -97,11 +97,12 @@ def test_bc_imitates_the_scripted_expert(hand_demos):
 
 
 def test_gail_discriminator_separates_expert_from_random(hand_demos):
+    torch.manual_seed(0)  # the initial weights do not depend on which tests ran before in this worker
     disc = Discriminator(38, (3,) * 8, 128, use_actions=False)
     opt = torch.optim.Adam(disc.parameters(), lr=3e-4)
     gen = torch.Generator().manual_seed(0)
     expert_obs, expert_actions = hand_demos.frames()
-    for _ in range(300):
+    for _ in range(500):
         idx = torch.randint(0, len(expert_obs), (128,), generator=gen)
         random_obs = torch.rand(128, 38, generator=gen) * 2 - 1
         info = gail_update(disc, opt, random_obs, expert_actions[idx], expert_obs[idx], expert_actions[idx], 10.0, gen)

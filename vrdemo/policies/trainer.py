@@ -102,7 +102,7 @@ class Trainer:
         val, train = sorted(order[:n_val].tolist()), sorted(order[n_val:].tolist())
         train_demos = self.demos.subset(train)
         optimizer = torch.optim.Adam(self.net.parameters(), lr=cfg.learning_rate)
-        per_batch = max(1, self.config.ppo.batch_size // max(int(self.demos.mask.shape[1]), 1)) if self.net.recurrent else train_demos.episodes
+        per_batch = self._episodes_per_batch(self.config.ppo.batch_size)
         first_loss = None
         for epoch in range(cfg.epochs):
             loss = bc_epochs(self.net, optimizer, train_demos, 1, per_batch, self.generator)
@@ -234,7 +234,7 @@ class Trainer:
         if self.bc_optimizer is not None and strength > 0:
             for group in self.bc_optimizer.param_groups:
                 group["lr"] = lr * strength
-            per = max(1, cfg.bc.batch_size // int(self.demos.mask.shape[1])) if self.net.recurrent else self.demos.episodes
+            per = self._episodes_per_batch(cfg.bc.batch_size)
             logs["loss/bc"].append(bc_epochs(self.net, self.bc_optimizer, self.demos, cfg.bc.num_epoch, per, self.generator))
         self.state.updates += 1
         row = {k: float(np.mean(v)) for k, v in logs.items()}
@@ -244,6 +244,11 @@ class Trainer:
         if self.disc is not None:
             row["reward/gail"] = self._gail_reward_mean
         return row
+
+    def _episodes_per_batch(self, batch_size: int) -> int:
+        """Demonstration episodes per BC step: about batch_size decisions (ML-Agents' BC batch)."""
+        per_episode = float(self.demos.mask.sum()) / max(self.demos.episodes, 1)
+        return max(1, int(batch_size // max(per_episode, 1.0)))
 
     def bc_strength(self) -> float:
         cfg = self.config
