@@ -50,7 +50,7 @@ def _manifest(operation: str, parameters: dict, parents: list[Dataset], fingerpr
         "parents": [str(p.root) for p in parents],
         "parent_fingerprints": [p.manifest.get("fingerprint") for p in parents],
         "created": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
-        "code_version": vrdemo.__version__,
+        "code_version": vrdemo.code_revision(),
         "episodes": len(episodes),
         "replay_successes": int(sum(bool(m.get("replay_success")) for m in episodes)),
         # the parents' lineage, so `vrdemo inspect` can still name the source logs

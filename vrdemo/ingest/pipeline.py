@@ -192,7 +192,7 @@ def ingest(
         "stage": stage,
         "schema": DATASET_SCHEMA,
         "created": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
-        "code_version": vrdemo.__version__,
+        "code_version": vrdemo.code_revision(),
         "python": platform.python_version(),
         "inputs": [{"file": str(log.path), "sha256": log.sha256, "format": log.format} for log in logs],
         "parameters": dict(to_dict(config), drop_failed=drop_failed),

@@ -100,7 +100,7 @@ def train_stage(config: TrainConfig, dataset: Path | None = None, skill: Path | 
     # Training is deterministic (tested by --resume): the same config, data, skill and code
     # find the version they made before instead of training it again.
     fingerprint = hashlib.sha256(json.dumps({"config": to_dict(config), "dataset": demos.fingerprint if demos else None,
-                                             "skill": skill_sha, "code": vrdemo.__version__}, sort_keys=True).encode()).hexdigest()
+                                             "skill": skill_sha, "code": vrdemo.code_revision()}, sort_keys=True).encode()).hexdigest()
     existing = find_fingerprint(policy_store(stage), fingerprint) if not resume else None
     if existing is not None:
         metrics = json.loads((existing / "metrics.json").read_text())
@@ -142,7 +142,7 @@ def train_stage(config: TrainConfig, dataset: Path | None = None, skill: Path | 
         metrics["eval"]["p_grasp"] = float(np.mean([o["success"] for o in correct])) if correct else 0.0
     meta = {"fingerprint": fingerprint, "algorithm": config.algorithm, "steps": trainer.state.steps, "dataset": str(dataset) if dataset else None,
             "dataset_fingerprint": demos.fingerprint if demos else None, "skill": str(skill) if skill else None,
-            "skill_sha256": slot_skill.sha256 if slot_skill else None, "code_version": vrdemo.__version__,
+            "skill_sha256": slot_skill.sha256 if slot_skill else None, "code_version": vrdemo.code_revision(),
             "config": to_dict(config), "eval_success": success}
     summary = f"{config.algorithm}, {trainer.state.steps:,} steps, {trainer.state.wall / 60:.1f} min: {success:.1%} success ({len(outcomes)} episodes, seed {EVAL_SEED})"
 
