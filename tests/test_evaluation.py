@@ -58,7 +58,7 @@ def test_eval_refuses_a_policy_of_the_other_stage(hand_policy):
 
 
 def test_table1_runs_every_combination_and_puts_the_paper_beside(temporary_store, tmp_path):
-    from vrdemo.evaluation.table1 import COMBINATIONS, combination_config, run_table1
+    from vrdemo.evaluation.table1 import combination_config, run_table1
     from vrdemo.ingest.pipeline import ingest
     from vrdemo.paths import samples_dir
     from vrdemo.policies.config import TrainConfig

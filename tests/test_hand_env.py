@@ -8,7 +8,7 @@ from vrdemo.envs.actions import apply_actions, discretize
 from vrdemo.envs.hand_config import HandEnvConfig
 from vrdemo.envs.hand_env import ProximityGraspEnv, ProximityGraspVectorEnv
 from vrdemo.envs.hand_expert import run_expert
-from vrdemo.envs.hand_sim import OBS_SIZE, HandBatch, HandScene
+from vrdemo.envs.hand_sim import OBS_SIZE, HandBatch
 
 
 def test_registered_lazily_and_spaces():

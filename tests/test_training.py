@@ -9,7 +9,7 @@ from vrdemo.cli import app
 from vrdemo.config import ConfigError, from_dict
 from vrdemo.ingest.pipeline import ingest
 from vrdemo.paths import samples_dir
-from vrdemo.policies.algorithms import bc_loss, gail_update
+from vrdemo.policies.algorithms import gail_update
 from vrdemo.policies.buffer import Rollout, gae, to_sequences
 from vrdemo.policies.checkpoint import load_policy, save_policy
 from vrdemo.policies.config import TrainConfig

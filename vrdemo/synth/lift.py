@@ -26,7 +26,7 @@ from vrdemo.ingest.controller import ControllerConfig, controller_targets, stick
 from vrdemo.readers import write_jsonl
 from vrdemo.readers.logcat import TAG
 from vrdemo.synth.hand import DEVICE, OPERATOR
-from vrdemo.synth.timing import QUEST_HZ, frame_clock
+from vrdemo.synth.timing import frame_clock
 
 LEAD = 1.5  # steps the controller is held ahead of the target on a moving axis
 NOISE = 0.0003  # m
