@@ -59,3 +59,22 @@ def test_every_field_documented(cls):
 def test_bad_lift_values(data, message):
     with pytest.raises(ConfigError, match=message):
         from_dict(LiftEnvConfig, data, "cfg").validate()
+
+
+@pytest.mark.parametrize("cls, doc", [
+    (HandEnvConfig, "docs/envs.md"),
+    (LiftEnvConfig, "docs/envs.md"),
+    ("vrdemo.policies.config:TrainConfig", "docs/training.md"),
+])
+def test_docs_list_every_default(cls, doc):
+    """The config tables in the docs say what the code's defaults are."""
+    import importlib
+
+    from vrdemo.paths import PROJECT_ROOT
+
+    if isinstance(cls, str):
+        module, name = cls.split(":")
+        cls = getattr(importlib.import_module(module), name)
+    text = (PROJECT_ROOT / doc).read_text()
+    missing = [key for key, default, _ in describe(cls) if f"| `{key}` | `{default}` |" not in text]
+    assert not missing, f"{doc} is out of date for {missing}"
