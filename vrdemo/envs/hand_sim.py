@@ -26,6 +26,7 @@ from vrdemo.envs.geometry import axis_angle_quat, canonical, mat_to_quat, quat_a
 from vrdemo.envs.hand_config import HandEnvConfig
 from vrdemo.envs.hand_model import HAND_JOINTS, HandModel, build_hand_model
 from vrdemo.envs.objects import PRIMITIVE_TYPES, ObjectKind
+from vrdemo.envs.scene_checks import check_scene_values
 from vrdemo.config import ConfigError
 
 OBS_SIZE = 38
@@ -94,17 +95,9 @@ class HandScene:
         return scene
 
     def check(self) -> None:
-        if len(self.position) != 3 or len(self.quat) != 4 or len(self.size) != 3:
-            raise ConfigError("scene: position needs 3 values, quat 4, size 3")
-        values = np.array(self.position + self.quat + self.size + [self.mass, self.friction])
-        if not np.all(np.isfinite(values)):
-            raise ConfigError("scene: values must be finite")
-        if self.mass <= 0:
-            raise ConfigError(f"scene: mass must be positive, got {self.mass}")
-        if self.friction <= 0:
-            raise ConfigError(f"scene: friction must be positive, got {self.friction}")
-        if abs(np.linalg.norm(self.quat) - 1) > 1e-3:
-            raise ConfigError(f"scene: quat must be a unit quaternion, got norm {np.linalg.norm(self.quat):.4f}")
+        if len(self.size) != 3:
+            raise ConfigError("scene: size needs 3 values")
+        check_scene_values(self.position, self.quat, {"mass": self.mass, "friction": self.friction}, self.size)
 
 
 @dataclass

@@ -35,6 +35,7 @@ from vrdemo.envs.hand_sim import FORCE_DIRECTIONS, GRAVITY, hand_observation
 from vrdemo.envs.lift_config import TASKS, LiftEnvConfig
 from vrdemo.envs.lift_model import ARM_BASE, TABLE_TOP, TOOL_IN_FLANGE, LiftModel, build_lift_model
 from vrdemo.envs.objects import PRIMITIVE_TYPES
+from vrdemo.envs.scene_checks import check_scene_values
 from vrdemo.envs.skill import GraspSkill, ScriptedGraspSkill
 from vrdemo.envs.wam_kinematics import SHOULDER_HEIGHT, forward_frames, solve_ccd, solve_wrist
 
@@ -108,16 +109,8 @@ class LiftScene:
     def check(self) -> None:
         if self.task not in TASKS:
             raise ConfigError(f"scene: task must be one of {', '.join(TASKS)}, got {self.task!r}")
-        if len(self.position) != 3 or len(self.quat) != 4:
-            raise ConfigError("scene: position needs 3 values, quat 4")
-        values = np.array(self.position + self.quat + [self.radius, self.half_length, self.mass, self.friction])
-        if not np.all(np.isfinite(values)):
-            raise ConfigError("scene: values must be finite")
-        for name in ("radius", "half_length", "mass", "friction"):
-            if getattr(self, name) <= 0:
-                raise ConfigError(f"scene: {name} must be positive, got {getattr(self, name)}")
-        if abs(np.linalg.norm(self.quat) - 1) > 1e-3:
-            raise ConfigError(f"scene: quat must be a unit quaternion, got norm {np.linalg.norm(self.quat):.4f}")
+        check_scene_values(self.position, self.quat, {"radius": self.radius, "half_length": self.half_length, "mass": self.mass,
+                                                      "friction": self.friction})
 
 
 @dataclass
