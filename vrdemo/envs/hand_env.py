@@ -49,10 +49,7 @@ class ProximityGraspEnv(SingleSlotRendering, gym.Env):
         self.sim = HandBatch(self.config, num_envs=1, nthread=1)
         self.observation_space = observation_space()
         self.action_space = action_space()
-        self.render_mode = render_mode
-        self._camera = camera
-        self._renderer = None
-        self.metadata = dict(self.metadata, render_fps=int(round(1 / self.config.dt_fixed)))
+        self._init_rendering(render_mode, camera, self.config.dt_fixed)
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)

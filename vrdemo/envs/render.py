@@ -40,6 +40,12 @@ class SingleSlotRendering:
 
     _renderer: SlotRenderer | None = None
 
+    def _init_rendering(self, render_mode: str | None, camera: str, dt_fixed: float) -> None:
+        self.render_mode = render_mode
+        self._camera = camera
+        self._renderer = None
+        self.metadata = dict(self.metadata, render_fps=int(round(1 / dt_fixed)))
+
     def render(self):
         if self.render_mode != "rgb_array":
             return None
