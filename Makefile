@@ -11,7 +11,10 @@ PYTEST_ARGS ?= -n 2
 # A working Python 3.12 (python3.12 on PATH, else pyenv's): tools/find-python312.
 PYTHON312 := $(shell tools/find-python312)
 
-.PHONY: demo test venv clean system-deps
+WEB := vrdemo/record/web
+WEB_STAMP := $(WEB)/dist/.built
+
+.PHONY: demo test venv clean system-deps web
 
 venv: $(STAMP)
 
@@ -38,12 +41,21 @@ system-deps:
 	      || echo "chromium could not be installed; the browser test will be skipped with that reason" >&2; \
 	  else echo "no chromium and no way to install it here; the browser test will be skipped" >&2; fi; fi
 
-demo: $(STAMP) system-deps
+# The WebXR page of `vrdemo record`: three.js (+ Meta's iwer emulator for tests) bundled with
+# esbuild from the lock file. Needs Node.js 20 and npm (the npm registry at set-up only).
+web: $(WEB_STAMP)
+
+$(WEB_STAMP): $(WEB)/package.json $(WEB)/package-lock.json $(wildcard $(WEB)/src/*.js)
+	@command -v npm >/dev/null 2>&1 || { echo "vrdemo record's web app needs Node.js 20 and npm to build (https://nodejs.org); install them and rerun" >&2; exit 1; }
+	cd $(WEB) && npm ci --no-audit --no-fund --loglevel=error && npm run --silent build
+	@touch $@
+
+demo: $(STAMP) system-deps web
 	$(VENV)/bin/vrdemo demo --out $(DEMO_OUT)
 
-test: $(STAMP) system-deps
+test: $(STAMP) system-deps web
 	@set +e; $(PY) -m pytest $(PYTEST_ARGS); rc=$$?; \
 	if [ $$rc -eq 5 ]; then echo "pytest collected no tests: that is a failure here" >&2; exit 1; fi; exit $$rc
 
 clean:
-	rm -rf $(VENV) outputs .pytest_cache
+	rm -rf $(VENV) outputs .pytest_cache $(WEB)/node_modules $(WEB)/dist

@@ -514,6 +514,28 @@ def bench_ingest_command(
     console.print(f"machine: {machine_line()}")
 
 
+@bench_app.command("record")
+def bench_record_command(
+    stage: str = typer.Option("hand", help="Stage to record: hand or lift."),
+    episodes: int = typer.Option(3, help="Sample logs fed through the server at their own pace."),
+) -> None:
+    """Input-to-render latency of `vrdemo record` on localhost (round trip and the server's share)."""
+    from vrdemo.bench.machine import machine_line
+    from vrdemo.bench.record_bench import bench_record
+    from vrdemo.progress import progress_bar
+
+    if stage not in ("hand", "lift"):
+        _fail(f"bench record: unknown stage {stage!r} (hand or lift)")
+    with progress_bar("episodes", episodes, unit="episodes") as advance:
+        result = bench_record(stage, episodes, progress=advance)
+    for key, label in (("server_ms", "server (frame in -> state out)"), ("round_trip_ms", "round trip (frame sent -> state received)")):
+        p = result[key]
+        console.print(f"{label}: p50 {p['p50']:.1f} ms, p95 {p['p95']:.1f} ms, p99 {p['p99']:.1f} ms, max {p['max']:.1f} ms")
+    console.print(f"{result['episodes']} episodes, {result['frames']:,} frames at 72 Hz, {result['successes']} successes, "
+                  f"{result['dropped_backlog']} frames dropped from the backlog (target: server p95 < 30 ms)")
+    console.print(f"machine: {machine_line()}")
+
+
 @bench_app.command("train")
 def bench_train_command(
     envs: int = typer.Option(64, help="Batched environments of vrdemo's loop."),
@@ -550,6 +572,86 @@ def bench_train_command(
             console.print(f"SB3 RecurrentPPO: {ref['steps_per_s']:,.0f} steps/s ({ref['steps']:,} steps in {ref['seconds']:.1f} s); "
                           f"vrdemo / SB3 = [bold]{loop['steps_per_s'] / ref['steps_per_s']:.1f}x[/] (target >= 10x)")
     console.print(f"machine: {machine_line()}")
+
+
+@app.command("record")
+def record_command(
+    stage: str = typer.Option("hand", help="hand (hand tracking drives the BarrettHand) or lift (a controller drives the arm)."),
+    port: int = typer.Option(8765, help="Port of the page and its WebSocket."),
+    out: Path = typer.Option(Path("raw_logs"), help="Folder for the raw logs, one per episode."),
+    operator: str = typer.Option("operator", help="Operator name written into the logs."),
+    hand: str = typer.Option("right", help="The driving hand / controller: left or right."),
+    seed: int = typer.Option(0, help="Seed of the scene draws (episode i: seed + i)."),
+    scenes: Optional[Path] = typer.Option(None, help="Scenes to record in order: a JSON/YAML list, or a folder of raw logs."),
+    lan: bool = typer.Option(False, "--lan", help="Serve on the local network with HTTPS (self-signed certificate) instead of localhost only."),
+    host: Optional[str] = typer.Option(None, help="Bind address (default 127.0.0.1; 0.0.0.0 with --lan)."),
+    calibration: Optional[Path] = typer.Option(None, help="YAML of this operator's hand feature ranges {feature: [low, high]}, written into every log header."),
+    config: Optional[Path] = typer.Option(None, help="Ingest config YAML (retarget mapping, calibration, controller) the live robot follows; ingest the logs with the same one."),
+) -> None:
+    """Record demonstrations live from a Quest Browser (WebXR): serve the page, drive the env, write raw logs."""
+    import asyncio
+    import signal
+
+    from vrdemo.config import load_yaml
+    from vrdemo.ingest.pipeline import IngestConfig
+    from vrdemo.readers import LogError
+    from vrdemo.record.config import RecordConfig
+    from vrdemo.record.server import WEB_ROOT, RecordServer, start_server
+    from vrdemo.record.session import RecordSession
+
+    try:
+        ranges = {}
+        if calibration is not None:
+            import yaml
+
+            if not calibration.is_file():
+                raise ConfigError(f"{calibration}: no such calibration file")
+            ranges = yaml.safe_load(calibration.read_text()) or {}
+            if not isinstance(ranges, dict):
+                raise ConfigError(f"{calibration}: expected a mapping of feature: [low, high]")
+            ranges = {str(k): tuple(float(x) for x in v) for k, v in ranges.items()}
+        settings = RecordConfig(stage=stage, port=port, out=str(out), operator=operator, hand=hand, seed=seed, calibration=ranges,
+                                scenes=str(scenes) if scenes else None, https=lan, host=host or ("0.0.0.0" if lan else "127.0.0.1"))
+        ingest_config = load_yaml(IngestConfig, config) if config else IngestConfig()
+        session = RecordSession(settings, ingest_config)
+    except (ConfigError, LogError) as exc:
+        _fail(str(exc))
+    if not (WEB_ROOT / "dist" / "app.js").is_file():
+        _fail(f"the web app is not built ({WEB_ROOT / 'dist'} is missing): run `make web` (needs Node.js 20 and npm)")
+    context, address = None, "localhost"
+    if settings.https:
+        from vrdemo.record.tls import ensure_certificate, lan_address, server_context
+
+        address = lan_address()
+        folder = Path(settings.cert_dir) if settings.cert_dir else Path.home() / ".cache" / "vrdemo" / "record"
+        try:
+            context = server_context(*ensure_certificate(folder, address))
+        except (RuntimeError, OSError) as exc:
+            _fail(f"HTTPS certificate: {exc}")
+
+    async def serve() -> None:
+        server = RecordServer(settings, session)
+        try:
+            runner, bound = await start_server(server, settings.host, settings.port, context)
+        except OSError as exc:
+            _fail(f"cannot listen on {settings.host}:{settings.port}: {exc.strerror or exc}")
+        console.print(f"[bold]vrdemo record[/]: {stage} stage, operator {operator}, logs to [bold]{out}/[/]")
+        if context is None:
+            console.print(f"  headset over USB:  [bold]adb reverse tcp:{bound} tcp:{bound}[/], then open [bold]http://localhost:{bound}[/] in the Quest Browser", soft_wrap=True)
+            console.print(f"  this computer:     http://localhost:{bound}  (watch, or ?emulate=quest3 for an emulated headset)", soft_wrap=True)
+        else:
+            console.print(f"  headset on the LAN: open [bold]https://{address}:{bound}[/] in the Quest Browser and accept the self-signed certificate", soft_wrap=True)
+        console.print("  Ctrl-C stops; then: " + f"[bold]vrdemo ingest {out}[/]", soft_wrap=True)
+        stop = asyncio.Event()
+        for signum in (signal.SIGINT, signal.SIGTERM):
+            asyncio.get_running_loop().add_signal_handler(signum, stop.set)
+        try:
+            await stop.wait()
+        finally:
+            await runner.cleanup()
+
+    asyncio.run(serve())
+    console.print(f"saved {len(session.saved)} episodes to {out}/" + (f", {len(session.discarded)} discarded (in {out}/discarded/)" if session.discarded else ""))
 
 
 @app.command("render")

@@ -124,6 +124,19 @@ def demonstrations(logs: list[RawLog], stage: str, config: IngestConfig) -> list
     return out
 
 
+def live_mismatches(episodes: list[Episode]) -> list[str]:
+    """Logs written by `vrdemo record` carry what the operator saw (`live_outcome`); a replay that
+    ends differently means the env or the ingest parameters changed since the recording."""
+    out = []
+    for ep in episodes:
+        live = ep.demo.log.header.extra.get("live_outcome")
+        if isinstance(live, dict) and "success" in live and bool(live["success"]) != ep.success:
+            seen = "succeeded" if live["success"] else "failed"
+            out.append(f"{ep.demo.log.path}: the operator saw this episode {seen} live, its replay {'succeeded' if ep.success else 'failed'} "
+                       "(the env or the ingest parameters differ from the recording's)")
+    return out
+
+
 def episode_metadata(ep: Episode, index: int) -> dict:
     log = ep.demo.log
     h = log.header
@@ -182,6 +195,7 @@ def ingest(
     episodes = replay_hand(demos, config.hand_env) if stage == "hand" else replay_lift(demos, config.lift_env)
     timings["replay"] = time.perf_counter() - mark
     failed = [str(ep.demo.log.path) for ep in episodes if not ep.success]
+    warnings += live_mismatches(episodes)
     kept = [ep for ep in episodes if ep.success or not drop_failed]
     if not kept:
         raise LogError(root, None, "every episode's replay failed and --drop-failed drops them all; nothing to write")

@@ -53,6 +53,22 @@ def build_lift_scene(demo: Demonstration) -> LiftScene:
         raise LogError(demo.log.path, 1, f"header: the scene cannot be built: {exc}") from None
 
 
+def hand_actions(batch: HandBatch, theta: np.ndarray) -> np.ndarray:
+    """(N, 8) commanded theta -> the decision's (N, 8) actions against the current targets."""
+    return discretize(theta, batch.targets, batch.step_size)
+
+
+def lift_actions(batch: LiftBatch, target: np.ndarray, pitch: np.ndarray, yaw: np.ndarray, grasp: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The decision's (N, 6) actions from the controller's commands, and where the agent has control
+    (the reach phase; the env ignores actions while the skill runs, so they are recorded as 0)."""
+    control = batch.phase == REACH
+    actions = np.zeros((len(target), 6), np.int64)
+    actions[:, :3] = discretize(target, batch.target, batch.target_step)
+    actions[:, 3], actions[:, 4], actions[:, 5] = pitch, yaw, grasp
+    actions[~control] = 0
+    return actions, control
+
+
 def replay_hand(demos: list[Demonstration], config: HandEnvConfig, nthread: int | None = None) -> list[Episode]:
     n = len(demos)
     batch = HandBatch(config, num_envs=n, nthread=nthread)
@@ -69,7 +85,7 @@ def replay_hand(demos: list[Demonstration], config: HandEnvConfig, nthread: int 
         current = batch.observe()
         for k in range(K):
             obs[:, k] = current
-            actions[:, k] = discretize(theta[:, k], batch.targets, batch.step_size)
+            actions[:, k] = hand_actions(batch, theta[:, k])
             result = batch.step(actions[:, k])
             reward[:, k], done[:, k] = result.reward, result.terminated
             current = result.obs
@@ -107,12 +123,8 @@ def replay_lift(demos: list[Demonstration], config: LiftEnvConfig, nthread: int 
             if over.all():
                 break
             j = np.minimum(k, length - 1)
-            control = batch.phase == REACH
             continuous = np.concatenate([target[rows, j], stick[rows, j], grasp[rows, j, None]], axis=1).astype(np.float32)
-            actions = np.zeros((n, 6), np.int64)
-            actions[:, :3] = discretize(target[rows, j], batch.target, batch.target_step)
-            actions[:, 3], actions[:, 4], actions[:, 5] = pitch[rows, j], yaw[rows, j], grasp[rows, j]
-            actions[~control] = 0
+            actions, control = lift_actions(batch, target[rows, j], pitch[rows, j], yaw[rows, j], grasp[rows, j])
             result = batch.step(actions)
             ended = result.terminated | result.truncated
             for i in np.flatnonzero(~over):

@@ -107,72 +107,83 @@ def _unit_quat(q: list[float], path: Path, line: int, what: str) -> None:
         raise LogError(path, line, f"{what}: quaternion is not unit length (norm {norm:.4f})")
 
 
+def parse_hand_frame(rec: dict, skeleton: str, path: Path, line: int) -> tuple[float, np.ndarray, bool]:
+    """One hand-tracking record -> (t, (J, 7) joint poses, all tracked); `vrdemo record` checks live frames with it."""
+    joint_count = len(SKELETONS[skeleton])
+    if "t" not in rec:
+        raise LogError(path, line, "frame: missing field 't'")
+    joints = rec.get("joints")
+    if not isinstance(joints, list):
+        raise LogError(path, line, "frame: missing field 'joints' (a list of [x, y, z, qx, qy, qz, qw])")
+    if len(joints) != joint_count:
+        raise LogError(path, line, f"frame has {len(joints)} joints; the {skeleton} skeleton the header declares has {joint_count}")
+    try:
+        arr = np.asarray(joints, dtype=float)
+    except (TypeError, ValueError):
+        arr = None
+    if arr is None or arr.shape != (joint_count, 7) or not np.all(np.isfinite(arr)):
+        arr = np.array([_vector(j, 7, path, line, f"joint {i}") for i, j in enumerate(joints)])
+    norms = np.linalg.norm(arr[:, 3:], axis=1)
+    if np.any(np.abs(norms - 1) > QUAT_TOLERANCE):
+        i = int(np.argmax(np.abs(norms - 1) > QUAT_TOLERANCE))
+        raise LogError(path, line, f"joint {i}: quaternion is not unit length (norm {norms[i]:.4f})")
+    flag = rec.get("tracked", True)
+    if isinstance(flag, list):
+        if len(flag) != joint_count or not all(isinstance(f, bool) for f in flag):
+            raise LogError(path, line, f"frame: tracked must be true/false or a list of {joint_count} booleans")
+        flag = all(flag)
+    elif not isinstance(flag, bool):
+        raise LogError(path, line, "frame: tracked must be true or false")
+    return _number(rec["t"], path, line, "t"), arr, flag
+
+
 def _hand_stream(frames: list[tuple[int, dict]], header, path: Path) -> HandStream:
-    joint_count = len(SKELETONS[header.skeleton])
-    t, pos, quat, tracked, lines = [], [], [], [], []
-    for line, rec in frames:
-        if "t" not in rec:
-            raise LogError(path, line, "frame: missing field 't'")
-        joints = rec.get("joints")
-        if not isinstance(joints, list):
-            raise LogError(path, line, "frame: missing field 'joints' (a list of [x, y, z, qx, qy, qz, qw])")
-        if len(joints) != joint_count:
-            raise LogError(path, line, f"frame has {len(joints)} joints; the {header.skeleton} skeleton the header declares has {joint_count}")
-        try:
-            arr = np.asarray(joints, dtype=float)
-        except (TypeError, ValueError):
-            arr = None
-        if arr is None or arr.shape != (joint_count, 7):
-            arr = np.array([_vector(j, 7, path, line, f"joint {i}") for i, j in enumerate(joints)])
-        norms = np.linalg.norm(arr[:, 3:], axis=1)
-        if np.any(np.abs(norms - 1) > QUAT_TOLERANCE):
-            i = int(np.argmax(np.abs(norms - 1) > QUAT_TOLERANCE))
-            raise LogError(path, line, f"joint {i}: quaternion is not unit length (norm {norms[i]:.4f})")
-        flag = rec.get("tracked", True)
-        if isinstance(flag, list):
-            if len(flag) != joint_count or not all(isinstance(f, bool) for f in flag):
-                raise LogError(path, line, f"frame: tracked must be true/false or a list of {joint_count} booleans")
-            flag = all(flag)
-        elif not isinstance(flag, bool):
-            raise LogError(path, line, "frame: tracked must be true or false")
-        t.append(_number(rec["t"], path, line, "t"))
-        pos.append(arr[:, :3])
-        quat.append(arr[:, 3:])
-        tracked.append(flag)
-        lines.append(line)
-    positions, quats = np.array(pos), np.array(quat)
-    return HandStream(np.array(t), positions, quats, np.array(tracked, bool), np.array(lines))
+    parsed = [parse_hand_frame(rec, header.skeleton, path, line) for line, rec in frames]
+    return hand_stream(parsed, [line for line, _ in frames])
+
+
+def hand_stream(parsed: list[tuple[float, np.ndarray, bool]], lines: list[int]) -> HandStream:
+    """The stream of parsed hand frames (parse_hand_frame), in the order given."""
+    poses = np.array([arr for _, arr, _ in parsed])
+    return HandStream(np.array([t for t, _, _ in parsed]), poses[:, :, :3], poses[:, :, 3:],
+                      np.array([flag for _, _, flag in parsed], bool), np.asarray(lines))
+
+
+def parse_controller_frame(rec: dict, path: Path, line: int) -> dict:
+    """One controller record -> its checked values (t, pose, tracked, buttons, trigger, grip, thumbstick)."""
+    for key in ("t", "pose"):
+        if key not in rec:
+            raise LogError(path, line, f"frame: missing field {key!r}")
+    pose = _vector(rec["pose"], 7, path, line, "pose")
+    _unit_quat(pose[3:], path, line, "pose")
+    flag = rec.get("tracked", True)
+    if not isinstance(flag, bool):
+        raise LogError(path, line, "frame: tracked must be true or false")
+    pressed = rec.get("buttons", {})
+    if not isinstance(pressed, dict) or not all(isinstance(v, bool) for v in pressed.values()):
+        raise LogError(path, line, "frame: buttons must be an object of name: true/false")
+    return {
+        "t": _number(rec["t"], path, line, "t"), "pose": pose, "tracked": flag, "buttons": pressed,
+        "trigger": _number(rec.get("trigger", 0.0), path, line, "trigger"),
+        "grip": _number(rec.get("grip", 0.0), path, line, "grip"),
+        "thumbstick": _vector(rec.get("thumbstick", [0.0, 0.0]), 2, path, line, "thumbstick"),
+    }
 
 
 def _controller_stream(frames: list[tuple[int, dict]], path: Path) -> ControllerStream:
-    t, pos, quat, tracked, trig, grip, stick, lines = [], [], [], [], [], [], [], []
-    buttons: dict[str, list[bool]] = {}
-    for k, (line, rec) in enumerate(frames):
-        for key in ("t", "pose"):
-            if key not in rec:
-                raise LogError(path, line, f"frame: missing field {key!r}")
-        pose = _vector(rec["pose"], 7, path, line, "pose")
-        _unit_quat(pose[3:], path, line, "pose")
-        flag = rec.get("tracked", True)
-        if not isinstance(flag, bool):
-            raise LogError(path, line, "frame: tracked must be true or false")
-        pressed = rec.get("buttons", {})
-        if not isinstance(pressed, dict) or not all(isinstance(v, bool) for v in pressed.values()):
-            raise LogError(path, line, "frame: buttons must be an object of name: true/false")
-        for name in set(buttons) | set(pressed):
-            buttons.setdefault(name, [False] * k).append(bool(pressed.get(name, False)))
-        t.append(_number(rec["t"], path, line, "t"))
-        pos.append(pose[:3])
-        quat.append(pose[3:])
-        tracked.append(flag)
-        trig.append(_number(rec.get("trigger", 0.0), path, line, "trigger"))
-        grip.append(_number(rec.get("grip", 0.0), path, line, "grip"))
-        stick.append(_vector(rec.get("thumbstick", [0.0, 0.0]), 2, path, line, "thumbstick"))
-        lines.append(line)
+    parsed = [parse_controller_frame(rec, path, line) for line, rec in frames]
+    return controller_stream(parsed, [line for line, _ in frames])
+
+
+def controller_stream(parsed: list[dict], lines: list[int]) -> ControllerStream:
+    """The stream of parsed controller frames (parse_controller_frame); a button never named is never pressed."""
+    names = sorted({name for p in parsed for name in p["buttons"]})
     return ControllerStream(
-        np.array(t), np.array(pos), np.array(quat), np.array(tracked, bool),
-        {name: np.array(v, bool) for name, v in buttons.items()},
-        np.array(trig), np.array(grip), np.array(stick), np.array(lines),
+        np.array([p["t"] for p in parsed]), np.array([p["pose"][:3] for p in parsed]), np.array([p["pose"][3:] for p in parsed]),
+        np.array([p["tracked"] for p in parsed], bool),
+        {name: np.array([bool(p["buttons"].get(name, False)) for p in parsed], bool) for name in names},
+        np.array([p["trigger"] for p in parsed]), np.array([p["grip"] for p in parsed]),
+        np.array([p["thumbstick"] for p in parsed]), np.asarray(lines),
     )
 
 

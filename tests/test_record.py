@@ -1,0 +1,253 @@
+"""`vrdemo record`: the live engine, the WebSocket protocol, bad input, and a headless browser."""
+
+from __future__ import annotations
+
+import asyncio
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+from websockets.sync.client import connect
+
+from vrdemo.ingest.pipeline import IngestConfig, ingest
+from vrdemo.paths import samples_dir
+from vrdemo.readers import find_logs, read_log
+from vrdemo.record.config import RecordConfig
+from vrdemo.record.feed import ServerThread, feed, log_frames
+from vrdemo.record.live import LiveEpisode, new_batch
+from vrdemo.record.server import RecordServer
+from vrdemo.store.lerobot_io import load_dataset
+
+HAND_LOG = samples_dir("hand") / "hand_cube_00.jsonl"  # a webxr25 sample, as the Quest Browser sends
+LIFT_LOG = samples_dir("lift") / "lift_top_00.jsonl"
+
+
+def _actions(version: Path) -> np.ndarray:
+    return np.stack([np.asarray(a) for a in load_dataset(version).hf_dataset["action"]])
+
+
+def _scene_file(tmp_path: Path, log: Path) -> str:
+    header, _ = log_frames(log)
+    path = tmp_path / f"{log.stem}_scene.json"
+    path.write_text(json.dumps([header["scene"]]))
+    return str(path)
+
+
+@pytest.mark.parametrize("log", [HAND_LOG, LIFT_LOG], ids=["hand", "lift"])
+def test_live_episode_is_what_ingest_replays(log, tmp_path):
+    """The live engine steps exactly the decisions ingest's replay of its log steps."""
+    header, frames = log_frames(log)
+    stage = header["stage"]
+    config = IngestConfig()
+    fields = {k: v for k, v in header.items() if k not in ("format", "version", "scene", "stage", "skeleton", "coordinates")}
+    fields.update(coordinates="openxr", **({"skeleton": "webxr25"} if stage == "hand" else {}))
+    episode = LiveEpisode(stage, new_batch(stage, config), header["scene"], fields, config)
+    k = 0
+    while episode.outcome is None:  # a headset keeps sending after the demonstration's last frame
+        frame = dict(frames[min(k, len(frames) - 1)])
+        if k >= len(frames):
+            frame["t"] = frames[-1]["t"] + (k - len(frames) + 1) / 72
+        episode.add_frame(frame)
+        k += 1
+        assert k < 5000
+    assert episode.outcome.success  # the scripted operator's demonstrations succeed
+    written = episode.write(tmp_path / "raw")
+    assert json.loads(written.read_text().splitlines()[0])["live_outcome"]["success"] is True
+    report = ingest([written.parent], out=tmp_path / "ds")
+    assert report.successes == 1 and report.warnings == []
+    replayed = _actions(report.version)
+    live = np.stack(episode.actions)
+    assert replayed.shape == live.shape and np.array_equal(replayed, live)
+
+
+def test_stale_and_repeated_frames_are_dropped_and_counted(tmp_path):
+    header, frames = log_frames(HAND_LOG)
+    config = IngestConfig()
+    fields = {"input": "hand_tracking", "device": "test", "operator": "t", "hand": "right", "skeleton": "webxr25", "episode": "e1"}
+    episode = LiveEpisode("hand", new_batch("hand", config), header["scene"], fields, config)
+    for frame in frames[:10]:
+        episode.add_frame(frame)
+    episode.add_frame(frames[5])  # late
+    episode.add_frame(frames[9])  # repeated
+    assert episode.stale == 2 and len(episode.records) == 10
+    assert episode.decided == int((frames[9]["t"] - frames[0]["t"]) / 0.02 + 1e-9) + 1
+
+
+@pytest.mark.parametrize("log", [HAND_LOG, LIFT_LOG], ids=["hand", "lift"])
+def test_protocol_client_gets_a_log_that_ingests_to_the_same_actions(log, tmp_path):
+    header, frames = log_frames(log)
+    frames = _in_order(frames)
+    stage = header["stage"]
+    config = RecordConfig(stage=stage, out=str(tmp_path / "raw"), scenes=_scene_file(tmp_path, log), operator="tester",
+                          calibration={k: tuple(v) for k, v in header.get("calibration", {}).items()})
+    with ServerThread(config) as running:
+        result = asyncio.run(feed(running.ws_url, frames, stage, pace=None))
+        assert running.server.stats.dropped_backlog == 0
+    assert result.outcome is not None and result.outcome["success"]
+    assert result.scene["stage"] == stage and len(result.scene["geoms"]) > 10
+    recorded = find_logs(tmp_path / "raw")
+    assert len(recorded) == 1
+    log_read = read_log(recorded[0])
+    assert log_read.header.operator == "tester" and log_read.header.scene == header["scene"]
+    assert (log_read.header.skeleton == "webxr25") == (stage == "hand")
+    original = ingest([log], out=tmp_path / "original")
+    again = ingest(recorded, out=tmp_path / "recorded")
+    assert again.successes == original.successes == 1
+    a, b = _actions(original.version), _actions(again.version)
+    n = min(len(a), len(b))  # the recording goes on past the log's end while the lift skill and test run
+    assert n >= len(a) - 1 and np.array_equal(a[:n], b[:n])
+    if stage == "hand":
+        assert log_read.header.calibration == header["calibration"]
+
+
+def _in_order(frames: list[dict]) -> list[dict]:
+    """The frames as a browser sends them over TCP: in time order, once each (the samples carry the
+    reordered and repeated frames of other transports, which the reader sorts and ingest counts)."""
+    latest = {}
+    for frame in frames:
+        latest[frame["t"]] = frame  # the reader keeps the last of equal timestamps
+    return [latest[t] for t in sorted(latest)]
+
+
+def _hello(ws, stage="hand", role="operator"):
+    """The welcome, after the scene and state every client gets first; notices go to welcome["notices"]."""
+    ws.send(json.dumps({"type": "hello", "stage": stage, "role": role}))
+    messages = [json.loads(ws.recv(timeout=10)) for _ in range(3)]
+    while messages[-1]["type"] != "state":
+        messages.append(json.loads(ws.recv(timeout=10)))
+    kinds = [m["type"] for m in messages if m["type"] != "notice"]
+    assert kinds == ["welcome", "scene", "state"]
+    return dict(messages[0], notices=[m["message"] for m in messages if m["type"] == "notice"])
+
+
+def _until(ws, predicate, limit=50):
+    for _ in range(limit):
+        message = json.loads(ws.recv(timeout=10))
+        if predicate(message):
+            return message
+    raise AssertionError("no such message")
+
+
+def test_bad_messages_get_notices_and_the_connection_stays(tmp_path):
+    _, frames = log_frames(HAND_LOG)
+    config = RecordConfig(stage="hand", out=str(tmp_path / "raw"), max_message_bytes=8192)
+    with ServerThread(config) as running, connect(running.ws_url) as ws:
+        assert running.server.config.host == "127.0.0.1"
+        assert _hello(ws)["role"] == "operator"
+        ws.send("{not json")
+        assert "not JSON" in _until(ws, lambda m: m["type"] == "notice")["message"]
+        ws.send(json.dumps({"type": "frame", "padding": "x" * 9000}))
+        assert "over the limit of 8192" in _until(ws, lambda m: m["type"] == "notice")["message"]
+        ws.send(json.dumps([1, 2]))
+        assert "JSON object with a 'type'" in _until(ws, lambda m: m["type"] == "notice")["message"]
+        ws.send(json.dumps({"type": "teleport"}))
+        assert "unknown message type" in _until(ws, lambda m: m["type"] == "notice")["message"]
+        ws.send(json.dumps({"type": "control", "action": "start"}))
+        _until(ws, lambda m: m["type"] == "notice" and m["message"].startswith("recording"))
+        bad = dict(frames[0], joints=frames[0]["joints"][:24], type="frame")
+        ws.send(json.dumps(bad))
+        assert "24 joints" in _until(ws, lambda m: m["type"] == "notice")["message"]
+        nan = json.dumps(dict(frames[0], type="frame")).replace(str(frames[0]["joints"][3][0]), "NaN", 1)
+        ws.send(nan)
+        assert "frame ignored" in _until(ws, lambda m: m["type"] == "notice")["message"]
+        ws.send(json.dumps(dict(frames[0], type="frame")))  # a good frame still works
+        state = _until(ws, lambda m: m["type"] == "state" and m.get("input_t") == frames[0]["t"])
+        assert state["state"] == "recording"
+        assert running.server.stats.refused >= 5
+
+
+def test_stage_mismatch_is_refused(tmp_path):
+    with ServerThread(RecordConfig(stage="lift", out=str(tmp_path / "raw"))) as running, connect(running.ws_url) as ws:
+        ws.send(json.dumps({"type": "hello", "stage": "hand"}))
+        notice = json.loads(ws.recv(timeout=10))
+        assert notice["level"] == "error" and "records the lift stage" in notice["message"] and "--stage hand" in notice["message"]
+        with pytest.raises(Exception):
+            ws.recv(timeout=10)
+        assert ws.close_code == 4001
+
+
+def test_second_client_watches_and_a_disconnect_mid_episode_is_kept_as_discarded(tmp_path):
+    _, frames = log_frames(HAND_LOG)
+    out = tmp_path / "raw"
+    with ServerThread(RecordConfig(stage="hand", out=str(out))) as running:
+        with connect(running.ws_url) as operator, connect(running.ws_url) as second:
+            _hello(operator)
+            welcome = _hello(second)
+            assert welcome["role"] == "spectator" and any("you are watching" in n for n in welcome["notices"])
+            second.send(json.dumps({"type": "control", "action": "start"}))
+            assert "spectators cannot" in _until(second, lambda m: m["type"] == "notice" and "spectator" in m["message"])["message"]
+            operator.send(json.dumps({"type": "control", "action": "start"}))
+            for frame in frames[:30]:
+                operator.send(json.dumps(dict(frame, type="frame")))
+            _until(operator, lambda m: m["type"] == "state" and m.get("input_t") == frames[29]["t"])
+            # the spectator sees the same episode running
+            assert _until(second, lambda m: m["type"] == "state" and m["state"] == "recording")["decision"] >= 0
+        # the operator is gone mid-episode (the spectator too); the server keeps the partial episode aside
+        for _ in range(100):
+            if list((out / "discarded").glob("*.discarded")):
+                break
+            asyncio.run(asyncio.sleep(0.05))
+        kept = list((out / "discarded").glob("*.jsonl.discarded"))
+        assert len(kept) == 1
+        header = json.loads(kept[0].read_text().splitlines()[0])
+        assert "disconnected" in header["discarded"] and "live_outcome" not in header
+        assert find_logs(out) == []  # never read as a valid log
+        assert running.server.session.state == "idle"
+
+
+def test_input_backlog_drops_oldest_frames_never_controls(tmp_path):
+    server = RecordServer(RecordConfig(stage="hand", out=str(tmp_path), input_backlog=4))
+
+    class Fake:
+        pass
+
+    channel = Fake()
+    server.operator = channel
+    server._receive(channel, {"type": "control", "action": "start"})
+    for i in range(10):
+        server._receive(channel, {"type": "frame", "t": float(i)})
+    server._receive(channel, {"type": "control", "action": "discard"})
+    kinds = [item.kind for item in server.queue]
+    assert kinds == ["control", "frame", "frame", "frame", "frame", "control"]
+    assert [item.data["t"] for item in server.queue if item.kind == "frame"] == [6.0, 7.0, 8.0, 9.0]
+    assert server.stats.dropped_backlog == 6
+    server.session.close()
+
+
+def test_emulated_quest_records_a_grasp_in_headless_chromium(tmp_path):
+    from PIL import Image
+
+    from vrdemo.record.browser import Browser, find_chromium
+    from vrdemo.record.server import WEB_ROOT
+
+    assert (WEB_ROOT / "dist" / "emulate.js").is_file(), "the web app is not built: make web"
+    if find_chromium() is None:
+        pytest.skip("no chromium on this machine and the set-up could not install one (make system-deps)")
+    out = tmp_path / "raw"
+    with ServerThread(RecordConfig(stage="hand", out=str(out))) as running, Browser() as browser:
+        browser.open(running.url + "/?emulate=quest3")
+        assert browser.wait_for("window.vrdemo && window.vrdemo.ready.then(() => true)", 60)
+        assert browser.evaluate("window.vrdemo.enterVR().then(() => window.vrdemo.xr)")
+        browser.wait_for("window.vrdemo.framesSent > 5", 60)
+        # the free (left) hand's pinch starts the episode, as on a headset
+        browser.evaluate("vrdemoEmulator.hands.left.setPinchValueImmediate(1), true")
+        browser.wait_for("window.vrdemo.state.state === 'recording'", 30)
+        browser.evaluate("vrdemoEmulator.hands.left.setPinchValueImmediate(0), true")
+        # close the driving hand over half a second
+        browser.evaluate("(async () => { for (let i = 0; i <= 10; i++) { vrdemoEmulator.hands.right.setPinchValueImmediate(i / 10);"
+                         " await new Promise(r => setTimeout(r, 50)); } return true; })()")
+        shot = browser.screenshot(tmp_path / "record.png")
+        outcome = json.loads(browser.wait_for("window.vrdemo.state.state === 'done' && JSON.stringify(window.vrdemo.state.outcome)", 60))
+        assert outcome["decisions"] == 80
+    logs = find_logs(out)
+    assert len(logs) == 1 and read_log(logs[0]).header.skeleton == "webxr25"
+    frames = log_frames(logs[0])[1]
+    assert len(frames) >= 20 and len(frames[0]["joints"]) == 25 and len(frames[0]["radii"]) == 25
+    report = ingest(logs, out=tmp_path / "ds")
+    assert report.episodes == 1 and report.warnings == []  # the replay ends as the operator saw it
+    assert bool(report.successes) == outcome["success"]
+    image = np.asarray(Image.open(shot).convert("RGB")).astype(int)
+    background = np.array([0x2A, 0x2F, 0x36])
+    drawn = np.abs(image - background).sum(axis=2) > 30
+    assert drawn.mean() > 0.05  # the robot hand, the object, the ghost hands and the table are drawn

@@ -1,0 +1,51 @@
+"""`vrdemo record`'s settings (docs/record.md): one typed dataclass, every default documented here."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+from vrdemo.config import ConfigError, field
+from vrdemo.ingest.retarget import FEATURES
+from vrdemo.readers.raw_log import HANDS, SAFE_NAME, STAGES
+
+
+@dataclass
+class RecordConfig:
+    stage: str = field("hand", doc="hand (hand tracking drives the BarrettHand) or lift (a controller drives the WAM's end effector).")
+    host: str = field("127.0.0.1", doc="Address the server binds to. Localhost by default: over USB `adb reverse` reaches it; --lan binds 0.0.0.0.")
+    port: int = field(8765, doc="TCP port of the page and its WebSocket.")
+    https: bool = field(False, doc="Serve HTTPS with a self-signed certificate (WebXR needs a secure context; http://localhost is one, a LAN address is not).")
+    cert_dir: str | None = field(None, doc="Where the self-signed certificate is kept; ~/.cache/vrdemo/record when null.")
+    out: str = field("raw_logs", doc="Folder the raw logs are written to, one file per episode (partial episodes go to its discarded/ folder).")
+    operator: str = field("operator", doc="Operator name written into every log header (letters, digits, . _ -).")
+    hand: str = field("right", doc="Hand stage: the tracked hand that drives the robot (the other hand's pinch starts/ends episodes). Lift: the controller that drives the arm.")
+    calibration: dict[str, tuple[float, float]] = field(factory=dict, doc="This operator's feature ranges {feature: [low, high]} (docs/ingest.md), written into every log header so ingest applies them too; empty: the mapping table's typical ranges.")
+    seed: int = field(0, doc="Seed of the scene draws from the env's spawn distribution (episode i uses seed + i).")
+    scenes: str | None = field(None, doc="Optional list of scenes to record instead of random draws: a JSON/YAML list of scene objects, or a folder of raw logs whose headers' scenes are replayed in order.")
+    max_message_bytes: int = field(65536, doc="Messages larger than this are refused (with a notice; the connection stays).")
+    input_backlog: int = field(8, doc="Frames waiting to be processed beyond this are dropped oldest first and counted, so a slow moment never queues input without bound.")
+    state_rate: float = field(90.0, doc="Upper bound (Hz) on the state messages sent back; the newest state replaces an unsent one.")
+
+    def validate(self) -> None:
+        if self.stage not in STAGES:
+            raise ConfigError(f"stage must be one of {', '.join(STAGES)}, got {self.stage!r}")
+        if not SAFE_NAME.match(self.operator):
+            raise ConfigError(f"operator {self.operator!r} is not a safe name (letters, digits, . _ -; at most 64)")
+        if self.hand not in HANDS:
+            raise ConfigError(f"hand must be left or right, got {self.hand!r}")
+        for name, (low, high) in self.calibration.items():
+            if name not in FEATURES:
+                raise ConfigError(f"calibration: unknown feature {name!r}; features: {', '.join(FEATURES)}")
+            if not high > low:
+                raise ConfigError(f"calibration: {name}: range must rise, got {[low, high]}")
+        if not 0 < self.port < 65536:
+            raise ConfigError(f"port must lie in 1..65535, got {self.port}")
+        if self.max_message_bytes < 4096:
+            raise ConfigError("max_message_bytes must be at least 4096 (a 25-joint frame is about 2 KB)")
+        if self.input_backlog < 1 or self.state_rate <= 0:
+            raise ConfigError("input_backlog must be >= 1 and state_rate > 0")
+
+    @property
+    def out_path(self) -> Path:
+        return Path(self.out)

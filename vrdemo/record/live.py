@@ -1,0 +1,198 @@
+"""One live episode: headset frames in, env decisions out, the raw log kept.
+
+Live recording runs the very code ingest runs, on the frames received so far:
+the reader's per-frame checks (readers.jsonl), the demonstration builder
+(ingest.demonstration: resample, retarget, smoothing / controller mapping) and
+the per-decision discretization of replay (ingest.replay). Decisions are
+clocked by the *device's* frame times, as ingest's resampling is: decision k
+(at t_0 + k dt_fixed) is stepped as soon as a frame later than t_k has arrived,
+because from then on its sample-and-hold input cannot change. That is why
+`vrdemo ingest` of a recorded log reproduces what the operator saw, and why a
+slow network delays the robot but never changes what it does.
+
+Frames that arrive with a time at or before the last one (stale or repeated)
+are dropped and counted, not logged: the log holds what the robot followed.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from vrdemo.envs.hand_sim import HandBatch, HandScene
+from vrdemo.envs.lift_sim import LiftBatch, LiftScene, REACH, GRASP, LIFT, TEST
+from vrdemo.ingest.demonstration import from_controller_log, from_hand_log
+from vrdemo.ingest.pipeline import IngestConfig
+from vrdemo.ingest.replay import hand_actions, lift_actions
+from vrdemo.ingest.resample import close_clock_jumps
+from vrdemo.readers import LogError, RawLog
+from vrdemo.readers.jsonl import controller_stream, hand_stream, parse_controller_frame, parse_hand_frame, write_jsonl
+from vrdemo.readers.raw_log import parse_header
+
+SKELETON = "webxr25"  # what WebXR's XRHand gives
+PHASE_NAMES = {REACH: "reach", GRASP: "grasp (skill)", LIFT: "lift", TEST: "force test"}
+
+
+@dataclass
+class Outcome:
+    """What the operator saw at the end of an episode (also written into the log's header)."""
+
+    success: bool
+    decisions: int
+    detail: dict = field(default_factory=dict)
+
+    def to_dict(self) -> dict:
+        return {"success": self.success, "decisions": self.decisions, **self.detail}
+
+
+class LiveEpisode:
+    """An episode being recorded in `batch` slot 0 (a HandBatch or LiftBatch of one)."""
+
+    def __init__(self, stage: str, batch, scene: dict, header: dict, config: IngestConfig):
+        self.stage, self.batch, self.config = stage, batch, config
+        self.header = dict(header, stage=stage, scene=scene)
+        self.name = str(self.header["episode"])
+        self.path = Path(f"{self.name}.jsonl")  # names problems in messages; the log is written elsewhere
+        self.parsed_header = parse_header(dict(self.header, format="vrdemo.raw_log", version=1), self.path, 1, 1)
+        self.records: list[dict] = []
+        self._t: list[float] = []
+        self._values: list = []
+        self._tracked: list[bool] = []
+        self.stale = 0
+        self.decided = 0
+        self.outcome: Outcome | None = None
+        self.actions: list[np.ndarray] = []
+        self.step_seconds: list[float] = []
+        if stage == "hand":
+            batch.reset(0, HandScene.from_dict(scene))
+            self.limit = config.hand_env.n_grasp
+        else:
+            batch.reset(0, LiftScene.from_dict(scene))
+            c = config.lift_env
+            self.limit = c.n_pos + c.n_grasp + c.lift_steps + 6 * c.force_test_decisions + 1
+
+    # ------------------------------------------------------------------ input
+    def add_frame(self, record: dict) -> int:
+        """Take one frame record (raw log format); step every decision it completes. Returns how many."""
+        if self.outcome is not None:
+            return 0
+        line = len(self.records) + 2  # the line it will have in the log
+        if self.stage == "hand":
+            t, poses, tracked = parse_hand_frame(record, SKELETON, self.path, line)
+            value = poses
+        else:
+            value = parse_controller_frame(record, self.path, line)
+            t, tracked = value["t"], value["tracked"]
+        if self._t and t <= self._t[-1]:
+            self.stale += 1
+            return 0
+        self.records.append(record)
+        self._t.append(t)
+        self._values.append(value)
+        self._tracked.append(tracked)
+        return self._step_ready()
+
+    def _available(self) -> int:
+        """Decisions whose input is final: those at or before the latest frame (on the gap-closed clock)."""
+        closed, _ = close_clock_jumps(np.asarray(self._t), self.config.clock_jump)
+        return int(math.floor((closed[-1] - closed[0]) / self._dt + 1e-9)) + 1
+
+    @property
+    def _dt(self) -> float:
+        return self.config.hand_env.dt_fixed if self.stage == "hand" else self.config.lift_env.dt_fixed
+
+    def _log_so_far(self) -> RawLog:
+        lines = list(range(2, len(self._t) + 2))
+        if self.stage == "hand":
+            stream = hand_stream([(t, poses, tracked) for t, poses, tracked in zip(self._t, self._values, self._tracked)], lines)
+        else:
+            stream = controller_stream(self._values, lines)
+        return RawLog(self.path, "", "vrdemo-jsonl", self.parsed_header, stream, [], {"reordered": 0, "duplicates": 0})
+
+    def _step_ready(self) -> int:
+        ready = min(self._available(), self.limit)
+        if ready <= self.decided:
+            return 0
+        if not any(self._tracked):
+            return 0  # nothing to follow yet; the robot holds still
+        c = self.config
+        log = self._log_so_far()
+        stepped = 0
+        if self.stage == "hand":
+            demo = from_hand_log(log, c.hand_env.dt_fixed, c.hand_env.n_grasp, c.retarget, c.clock_jump)
+            for k in range(self.decided, ready):
+                start = time.perf_counter()
+                actions = hand_actions(self.batch, demo.theta[k][None])
+                result = self.batch.step(actions)
+                self.step_seconds.append(time.perf_counter() - start)
+                self.actions.append(actions[0])
+                stepped += 1
+                if result.terminated[0]:
+                    self.outcome = Outcome(bool(result.success[0]), k + 1, {"object": self.header["scene"]["kind"], "force_test": result.force_test[0].tolist()})
+                    break
+        else:
+            demo = from_controller_log(log, c.lift_env.dt_fixed, np.asarray(c.lift_env.initial_target, float), c.controller, c.clock_jump)
+            b = self.batch
+            for k in range(self.decided, min(ready, demo.decisions)):
+                start = time.perf_counter()
+                actions, _ = lift_actions(b, demo.controller[k][None], demo.pitch[k:k + 1], demo.yaw[k:k + 1], demo.grasp[k:k + 1])
+                result = b.step(actions)
+                self.step_seconds.append(time.perf_counter() - start)
+                self.actions.append(actions[0])
+                stepped += 1
+                if result.terminated[0] or result.truncated[0] or k + 1 >= self.limit:
+                    self.outcome = Outcome(bool(result.success[0]), k + 1, {
+                        "task": self.header["scene"]["task"], "activated": bool(b.activated[0]),
+                        "correct_activation": bool(b.correct[0]), "lifted": bool(b.lifted[0]), "force_test": b.held[0].tolist()})
+                    break
+        self.decided += stepped
+        return stepped
+
+    # ----------------------------------------------------------------- status
+    @property
+    def status(self) -> str:
+        if self.outcome is not None:
+            return "success" if self.outcome.success else "fail"
+        if not self.records:
+            return "waiting"
+        if self.stage == "lift":
+            return PHASE_NAMES.get(int(self.batch.phase[0]), "running")
+        return "grasping"
+
+    def progress(self) -> float:
+        return min(1.0, self.decided / self.limit)
+
+    # ----------------------------------------------------------------- output
+    def log_header(self, discarded: str | None = None) -> dict:
+        header = dict(self.header, recorder="vrdemo record", stale_frames_dropped=self.stale)
+        if self.outcome is not None:
+            header["live_outcome"] = self.outcome.to_dict()
+        if discarded is not None:
+            header["discarded"] = discarded
+        return header
+
+    def write(self, folder: Path) -> Path:
+        """The finished episode as a raw log in `folder` (atomically)."""
+        if self.outcome is None:
+            raise RuntimeError("the episode has not ended")
+        return write_jsonl(Path(folder) / f"{self.name}.jsonl", self.log_header(), self.records)
+
+    def write_discarded(self, folder: Path, reason: str) -> Path | None:
+        """Keep a partial episode aside (`discarded/NAME.jsonl.discarded`): ingest never reads it as a log."""
+        if not self.records:
+            return None
+        return write_jsonl(Path(folder) / "discarded" / f"{self.name}.jsonl.discarded", self.log_header(reason), self.records)
+
+
+def new_batch(stage: str, config: IngestConfig):
+    """The one-slot simulator a live session steps (the same classes replay uses)."""
+    if stage == "hand":
+        return HandBatch(config.hand_env, num_envs=1, nthread=1)
+    return LiftBatch(config.lift_env, num_envs=1, nthread=1)
+
+
+__all__ = ["LiveEpisode", "Outcome", "new_batch", "LogError", "SKELETON"]

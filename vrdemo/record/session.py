@@ -1,0 +1,169 @@
+"""A recording session without the network: scenes, episode control, logs written.
+
+States: `idle` (a scene is shown; the operator gets ready), `recording` (frames
+drive the robot), `done` (the outcome is shown; the log is on disk). One control,
+`toggle` (the free hand's pinch, or the controller's B button), moves on by the
+state: idle -> start, recording -> discard (kept aside, never as a valid log),
+done -> next scene. `start`, `discard`, `next` and `retry` name them directly.
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import mujoco
+
+from vrdemo.envs.hand_sim import HandScene
+from vrdemo.envs.lift_sim import LiftScene
+from vrdemo.ingest.controller import robot_from_tracking
+from vrdemo.ingest.pipeline import IngestConfig
+from vrdemo.readers.raw_log import SAFE_NAME
+from vrdemo.record.config import RecordConfig
+from vrdemo.record.geometry import describe_geoms, geom_poses, visible_geoms
+from vrdemo.record.live import SKELETON, LiveEpisode, new_batch
+from vrdemo.record.scenes import SceneSource, load_scene_list
+
+CONTROLS = ("toggle", "start", "discard", "next", "retry")
+
+
+class RecordSession:
+    def __init__(self, config: RecordConfig, ingest_config: IngestConfig | None = None):
+        config.validate()
+        self.config = config
+        self.stage = config.stage
+        self.ingest_config = ingest_config or IngestConfig()
+        self.batch = new_batch(self.stage, self.ingest_config)
+        scenes = load_scene_list(config.scenes, self.stage) if config.scenes else None
+        self.scenes = SceneSource(self.stage, self.batch, config.seed, scenes)
+        self.stamp = time.strftime("%Y%m%d-%H%M%S")
+        self.scene_index = 0
+        self.state = "idle"
+        self.device = "Meta Quest (WebXR)"
+        self.episode: LiveEpisode | None = None
+        self.saved: list[Path] = []
+        self.discarded: list[Path] = []
+        self.last_outcome: dict | None = None
+        self._data = mujoco.MjData(self.batch.models[0])
+        self._show_scene()
+
+    # ---------------------------------------------------------------- scenes
+    def _show_scene(self) -> None:
+        self.scene = self.scenes.scene(self.scene_index)
+        self.batch.reset(0, (HandScene if self.stage == "hand" else LiftScene).from_dict(self.scene))
+        self.geoms = visible_geoms(self.batch.models[0])
+        self.episode = None
+        self.state = "idle"
+
+    @property
+    def episode_name(self) -> str:
+        name = f"{self.stage}-{self.stamp}-{self.scene_index:03d}-{self.config.operator}"[:64]
+        assert SAFE_NAME.match(name)
+        return name
+
+    def anchor(self) -> list[float]:
+        """The robot point the page puts at the operator's hand/controller: palm centre, or the arm's start target."""
+        if self.stage == "hand":
+            return self.batch.hm.palm_pos.tolist()
+        return list(self.ingest_config.lift_env.initial_target)
+
+    def xr_from_robot(self) -> list[list[float]]:
+        rotation = robot_from_tracking(self.ingest_config.controller) / self.ingest_config.controller.scale
+        return rotation.T.tolist()
+
+    # --------------------------------------------------------------- control
+    def control(self, action: str) -> str:
+        """Apply an episode control; returns what happened, in words."""
+        if action not in CONTROLS:
+            raise ValueError(f"unknown control {action!r}; controls: {', '.join(CONTROLS)}")
+        if action == "toggle":
+            action = {"idle": "start", "recording": "discard", "done": "next"}[self.state]
+        if action == "start":
+            if self.state != "idle":
+                return f"cannot start: the session is {self.state}"
+            self.episode = LiveEpisode(self.stage, self.batch, self.scene, self._header(), self.ingest_config)
+            self.state = "recording"
+            return f"recording {self.episode.name}"
+        if action == "discard":
+            if self.state != "recording":
+                return "nothing to discard"
+            return self.abandon("discarded by the operator")
+        if action == "retry":
+            if self.state == "recording":
+                self.abandon("discarded by the operator (retry)")
+            self._show_scene()
+            return "same scene again"
+        # next
+        if self.state == "recording":
+            self.abandon("discarded by the operator (next scene)")
+        self.scene_index += 1
+        self._show_scene()
+        return f"scene {self.scene_index}"
+
+    def abandon(self, reason: str) -> str:
+        """End a running episode without a valid log (kept under discarded/ for a look)."""
+        episode = self.episode
+        if self.state != "recording" or episode is None:
+            return "no episode running"
+        path = episode.write_discarded(self.config.out_path, reason)
+        if path is not None:
+            self.discarded.append(path)
+        self._show_scene()
+        return f"{reason}: kept aside as {path}" if path else f"{reason} (no frames yet)"
+
+    def _header(self) -> dict:
+        header = {
+            "input": "hand_tracking" if self.stage == "hand" else "controller",
+            "device": self.device,
+            "operator": self.config.operator,
+            "hand": self.config.hand,
+            "coordinates": "openxr",
+            "episode": self.episode_name,
+            "recorded_at": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+        }
+        if self.stage == "hand":
+            header["skeleton"] = SKELETON
+            if self.config.calibration:
+                header["calibration"] = {k: list(v) for k, v in self.config.calibration.items()}
+        else:
+            header["controller_frame"] = "tracking_origin"
+        return header
+
+    # ----------------------------------------------------------------- input
+    def frame(self, record: dict) -> int:
+        """A frame from the operator; only a recording episode uses it. Returns decisions stepped."""
+        if self.state != "recording" or self.episode is None:
+            return 0
+        stepped = self.episode.add_frame(record)
+        if self.episode.outcome is not None:
+            self.saved.append(self.episode.write(self.config.out_path))
+            self.last_outcome = dict(self.episode.outcome.to_dict(), episode=self.episode.name, path=str(self.saved[-1]))
+            self.state = "done"
+        return stepped
+
+    # --------------------------------------------------------------- outputs
+    def scene_message(self) -> dict:
+        return {"type": "scene", "stage": self.stage, "index": self.scene_index, "episode": self.episode_name,
+                "scene": self.scene, "geoms": describe_geoms(self.batch.models[0], self.geoms),
+                "anchor": self.anchor(), "xr_from_robot": self.xr_from_robot(), "hand": self.config.hand}
+
+    def state_message(self) -> dict:
+        self.batch.load_into(0, self._data)
+        ep = self.episode
+        status = {"idle": "ready", "done": (self.last_outcome or {}).get("success") and "success" or "fail"}.get(self.state)
+        if self.state == "recording" and ep is not None:
+            status = ep.status
+        return {
+            "type": "state", "state": self.state, "status": status, "episode": self.episode_name,
+            "decision": ep.decided if ep else 0, "progress": round(ep.progress(), 3) if ep else 0.0,
+            "poses": geom_poses(self._data, self.geoms), "saved": len(self.saved), "discarded": len(self.discarded),
+            "outcome": self.last_outcome if self.state == "done" else None,
+        }
+
+    def close(self) -> None:
+        if self.state == "recording":
+            self.abandon("the server stopped")
+        self.batch.close()
+
+
+__all__ = ["RecordSession", "CONTROLS"]
