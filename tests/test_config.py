@@ -65,6 +65,7 @@ def test_bad_lift_values(data, message):
     (HandEnvConfig, "docs/envs.md"),
     (LiftEnvConfig, "docs/envs.md"),
     ("vrdemo.policies.config:TrainConfig", "docs/training.md"),
+    ("vrdemo.record.config:RecordConfig", "docs/record.md"),
 ])
 def test_docs_list_every_default(cls, doc):
     """The config tables in the docs say what the code's defaults are."""

@@ -251,3 +251,32 @@ def test_emulated_quest_records_a_grasp_in_headless_chromium(tmp_path):
     background = np.array([0x2A, 0x2F, 0x36])
     drawn = np.abs(image - background).sum(axis=2) > 30
     assert drawn.mean() > 0.05  # the robot hand, the object, the ghost hands and the table are drawn
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--operator", "../alice"], "not a safe name"),
+    (["--stage", "arm"], "stage must be one of hand, lift"),
+    (["--hand", "middle"], "hand must be left or right"),
+    (["--scenes", "missing.json"], "no such scene list"),
+])
+def test_record_command_refuses_bad_settings(args, message, tmp_path):
+    from typer.testing import CliRunner
+
+    from vrdemo.cli import app
+
+    result = CliRunner().invoke(app, ["record", "--out", str(tmp_path / "raw"), *args])
+    assert result.exit_code == 2 and message in result.stdout, result.stdout
+    assert not (tmp_path / "raw").exists()
+
+
+def test_scene_list_from_a_folder_of_logs_is_recorded_in_order(tmp_path):
+    from vrdemo.record.session import RecordSession
+
+    session = RecordSession(RecordConfig(stage="lift", out=str(tmp_path), scenes=str(samples_dir("lift"))))
+    first = read_log(find_logs(samples_dir("lift"))[0]).header.scene
+    assert session.scene == first
+    assert session.control("next") == "scene 1" and session.scene != first
+    assert session.control("toggle").startswith("recording") and session.state == "recording"
+    assert "discarded by the operator" in session.control("toggle") and session.state == "idle"
+    assert session.discarded == []  # no frame yet: nothing to keep
+    session.close()

@@ -530,9 +530,9 @@ def bench_record_command(
         result = bench_record(stage, episodes, progress=advance)
     for key, label in (("server_ms", "server (frame in -> state out)"), ("round_trip_ms", "round trip (frame sent -> state received)")):
         p = result[key]
-        console.print(f"{label}: p50 {p['p50']:.1f} ms, p95 {p['p95']:.1f} ms, p99 {p['p99']:.1f} ms, max {p['max']:.1f} ms")
+        console.print(f"{label}: p50 {p['p50']:.1f} ms, p95 {p['p95']:.1f} ms, p99 {p['p99']:.1f} ms, max {p['max']:.1f} ms", soft_wrap=True)
     console.print(f"{result['episodes']} episodes, {result['frames']:,} frames at 72 Hz, {result['successes']} successes, "
-                  f"{result['dropped_backlog']} frames dropped from the backlog (target: server p95 < 30 ms)")
+                  f"{result['dropped_backlog']} frames dropped from the backlog (target: server p95 < 30 ms)", soft_wrap=True)
     console.print(f"machine: {machine_line()}")
 
 

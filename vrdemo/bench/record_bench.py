@@ -28,14 +28,16 @@ def _percentiles(values) -> dict:
 
 
 def bench_record(stage: str = "hand", episodes: int = 3, progress=None) -> dict:
-    logs = [p for p in find_logs(samples_dir(stage)) if p.suffix == ".jsonl"][:episodes]
+    # What a Quest Browser sends: WebXR's 25 joints (hand) or the controller records.
+    logs = [p for p in find_logs(samples_dir(stage)) if p.suffix == ".jsonl" and log_frames(p)[0].get("skeleton", "webxr25") == "webxr25"][:episodes]
     round_trip, server, frames, outcomes, dropped = [], [], 0, [], 0
     with tempfile.TemporaryDirectory() as tmp:
         for i, path in enumerate(logs):
             header, records = log_frames(path)
             scenes = Path(tmp) / f"scene{i}.json"
             scenes.write_text(json.dumps([header["scene"]]))
-            config = RecordConfig(stage=stage, out=str(Path(tmp) / "raw"), scenes=str(scenes), operator="bench")
+            calibration = {k: tuple(v) for k, v in header.get("calibration", {}).items()}
+            config = RecordConfig(stage=stage, out=str(Path(tmp) / "raw"), scenes=str(scenes), operator="bench", calibration=calibration)
             with ServerThread(config) as running:
                 result = asyncio.run(feed(running.ws_url, records, stage, pace=1.0))
                 server += running.server.stats.latency_ms

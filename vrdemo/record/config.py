@@ -25,7 +25,6 @@ class RecordConfig:
     scenes: str | None = field(None, doc="Optional list of scenes to record instead of random draws: a JSON/YAML list of scene objects, or a folder of raw logs whose headers' scenes are replayed in order.")
     max_message_bytes: int = field(65536, doc="Messages larger than this are refused (with a notice; the connection stays).")
     input_backlog: int = field(8, doc="Frames waiting to be processed beyond this are dropped oldest first and counted, so a slow moment never queues input without bound.")
-    state_rate: float = field(90.0, doc="Upper bound (Hz) on the state messages sent back; the newest state replaces an unsent one.")
 
     def validate(self) -> None:
         if self.stage not in STAGES:
@@ -43,8 +42,8 @@ class RecordConfig:
             raise ConfigError(f"port must lie in 1..65535, got {self.port}")
         if self.max_message_bytes < 4096:
             raise ConfigError("max_message_bytes must be at least 4096 (a 25-joint frame is about 2 KB)")
-        if self.input_backlog < 1 or self.state_rate <= 0:
-            raise ConfigError("input_backlog must be >= 1 and state_rate > 0")
+        if self.input_backlog < 1:
+            raise ConfigError("input_backlog must be at least 1")
 
     @property
     def out_path(self) -> Path:

@@ -194,7 +194,7 @@ export function start({ emulated = false } = {}) {
   const lastJoints = {};
   const pinching = { left: false, right: false };
   const pressed = {};
-  const wrist = new THREE.Vector3();
+  const palm = new THREE.Vector3();
 
   const link = new Link(onMessage, () => { el('status').textContent = 'disconnected from the server'; });
   link.opened.then(() => link.send({ type: 'hello', stage: params.get('stage') || undefined, role: params.get('role') || 'operator', device: navigator.userAgent }));
@@ -292,8 +292,9 @@ export function start({ emulated = false } = {}) {
         return [round(p.x, 5), round(p.y, 5), round(p.z, 5), round(q.x, 5), round(q.y, 5), round(q.z, 5), round(q.w, 5)];
       });
       lastJoints.radii = Array.from(radiiBuffer, (r) => round(r, 4));
-      wrist.set(poseBuffer[12], poseBuffer[13], poseBuffer[14]);
-      placeRobot(wrist);
+      // the palm's centre: halfway from the wrist (joint 0) to the middle finger's knuckle (joint 11)
+      palm.set(poseBuffer[12] + poseBuffer[16 * 11 + 12], poseBuffer[13] + poseBuffer[16 * 11 + 13], poseBuffer[14] + poseBuffer[16 * 11 + 14]).multiplyScalar(0.5);
+      placeRobot(palm);
     }
     if (!lastJoints.value) return; // nothing tracked yet
     link.sendFrame({ type: 'frame', t: round(time / 1000, 6), joints: lastJoints.value, radii: lastJoints.radii, tracked: valid });
