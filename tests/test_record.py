@@ -280,3 +280,28 @@ def test_scene_list_from_a_folder_of_logs_is_recorded_in_order(tmp_path):
     assert "discarded by the operator" in session.control("toggle") and session.state == "idle"
     assert session.discarded == []  # no frame yet: nothing to keep
     session.close()
+
+
+def test_emulated_quest_controllers_drive_the_lift_stage(tmp_path):
+    from vrdemo.record.browser import Browser, find_chromium
+
+    if find_chromium() is None:
+        pytest.skip("no chromium on this machine and the set-up could not install one (make system-deps)")
+    out = tmp_path / "raw"
+    with ServerThread(RecordConfig(stage="lift", out=str(out))) as running, Browser() as browser:
+        browser.open(running.url + "/?emulate=quest3&input=controller")
+        assert browser.wait_for("window.vrdemo && window.vrdemo.ready.then(() => window.vrdemo.stage)", 60) == "lift"
+        browser.evaluate("window.vrdemo.enterVR().then(() => true)")
+        browser.wait_for("window.vrdemo.framesSent > 5", 60)
+        pad = "vrdemoEmulator.controllers.right"
+        browser.evaluate(f"{pad}.updateButtonValue('b-button', 1), true")  # B starts
+        browser.wait_for("window.vrdemo.state.state === 'recording'", 30)
+        browser.evaluate(f"{pad}.updateButtonValue('b-button', 0), {pad}.updateButtonValue('a-button', 1), true")  # A: grasp now
+        outcome = json.loads(browser.wait_for("window.vrdemo.state.state === 'done' && JSON.stringify(window.vrdemo.state.outcome)", 90))
+    assert outcome["activated"] and not outcome["correct_activation"]  # activated at the start pose, far from the cylinder
+    logs = find_logs(out)
+    assert len(logs) == 1
+    log = read_log(logs[0])
+    assert log.header.input == "controller" and log.stream.buttons["primary"].any()
+    report = ingest(logs, out=tmp_path / "ds")
+    assert report.episodes == 1 and report.successes == 0 and report.warnings == []
