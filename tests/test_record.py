@@ -305,3 +305,17 @@ def test_emulated_quest_controllers_drive_the_lift_stage(tmp_path):
     assert log.header.input == "controller" and log.stream.buttons["primary"].any()
     report = ingest(logs, out=tmp_path / "ds")
     assert report.episodes == 1 and report.successes == 0 and report.warnings == []
+
+
+def test_a_log_that_cannot_be_written_is_reported_and_the_server_keeps_serving(tmp_path):
+    blocker = tmp_path / "not_a_folder"
+    blocker.write_text("a file where the output folder should be")
+    header, frames = log_frames(HAND_LOG)
+    config = RecordConfig(stage="hand", out=str(blocker), scenes=_scene_file(tmp_path, HAND_LOG))
+    with ServerThread(config) as running:
+        result = asyncio.run(feed(running.ws_url, frames, "hand", pace=None, timeout=20))
+        errors = [n["message"] for n in result.notices if n["level"] == "error"]
+        assert errors and "could not process a frame" in errors[0]
+        with connect(running.ws_url) as ws:  # still answering
+            assert _hello(ws)["role"] == "operator"
+    assert blocker.read_text().startswith("a file")

@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import asyncio
 import json
+import logging
 import time
 from collections import deque
 from dataclasses import dataclass, field
@@ -223,11 +224,15 @@ class RecordServer:
             scene_before = (self.session.scene_index, self.session.state)
             while self.queue:
                 item = self.queue.popleft()
-                if item.kind == "frame":
-                    last_frame = item
-                    self._frame(item)
-                else:
-                    self._control(item)
+                try:
+                    if item.kind == "frame":
+                        last_frame = item
+                        self._frame(item)
+                    else:
+                        self._control(item)
+                except Exception as exc:  # noqa: BLE001 - e.g. the disk is full: say so, keep serving
+                    logging.getLogger("vrdemo.record").exception("processing a %s failed", item.kind)
+                    self._broadcast(_notice("error", f"the server could not process a {item.kind}: {type(exc).__name__}: {exc}"))
             if self.operator is None and last_frame is None:
                 continue
             if (self.session.scene_index, self.session.state) != scene_before and self.session.state == "idle":

@@ -136,9 +136,10 @@ class RecordSession:
             return 0
         stepped = self.episode.add_frame(record)
         if self.episode.outcome is not None:
-            self.saved.append(self.episode.write(self.config.out_path))
-            self.last_outcome = dict(self.episode.outcome.to_dict(), episode=self.episode.name, path=str(self.saved[-1]))
             self.state = "done"
+            self.last_outcome = dict(self.episode.outcome.to_dict(), episode=self.episode.name, path=None)
+            self.saved.append(self.episode.write(self.config.out_path))  # an OSError reaches the caller; the episode is over
+            self.last_outcome["path"] = str(self.saved[-1])
         return stepped
 
     # --------------------------------------------------------------- outputs
