@@ -310,3 +310,11 @@ def test_synth_is_deterministic(tmp_path):
     assert [p.name for p in a] == [p.name for p in b]
     for x, y in zip(a, b):
         assert x.read_bytes() == y.read_bytes()
+
+
+def test_synth_logcat_clock_never_writes_second_60():
+    from vrdemo.synth.lift import logcat_clock
+
+    assert logcat_clock(59.9996) == "00:01:00.000"
+    assert logcat_clock(3599.9999) == "01:00:00.000"
+    assert logcat_clock(4962.8170) == "01:22:42.817"

@@ -170,6 +170,13 @@ def _write_jsonl(path: Path, header: dict, op: ControllerOperator, keep: np.ndar
     return write_jsonl(path, header, frames)
 
 
+def logcat_clock(t: float) -> str:
+    """HH:MM:SS.mmm of logcat's threadtime prefix; rounded to whole milliseconds first, so 59.9996 s
+    becomes the next minute rather than second 60."""
+    ms = int(round(t * 1000))
+    return f"{ms // 3_600_000 % 24:02d}:{ms // 60_000 % 60:02d}:{ms // 1000 % 60:02d}.{ms % 1000:03d}"
+
+
 def _write_logcat(path: Path, header: dict, op: ControllerOperator, keep: np.ndarray) -> Path:
     """oculus_reader's stream (newer build: with a device-time field), untracked frames left out."""
     from vrdemo.envs.geometry import quat_to_mat
@@ -190,7 +197,7 @@ def _write_logcat(path: Path, header: dict, op: ControllerOperator, keep: np.nda
         sx, sy = op.stick[i]
         fields = ",".join(["R", *buttons, f"rightJS {sx:.4f} {sy:.4f}", "rightTrig 0.0", "rightGrip 0.0", "L", "leftJS 0.0 0.0", "leftTrig 0.0", "leftGrip 0.0"])
         t = op.clock.times[i]
-        stamp = f"12-12 {int(t // 3600) % 24:02d}:{int(t // 60) % 60:02d}:{t % 60:06.3f}"
+        stamp = f"12-12 {logcat_clock(t)}"
         r = " ".join(f"{v:.5f}" for v in matrix.ravel())
         lw = " ".join(f"{v:.5f}" for v in left.ravel())
         lines.append(f"{stamp}  4321  4390 I {TAG}: r:{r} |l:{lw} &{fields}&ts:{int(round(t * 1e9))}")
