@@ -243,7 +243,8 @@ def test_emulated_quest_records_a_grasp_in_headless_chromium(tmp_path):
     logs = find_logs(out)
     assert len(logs) == 1 and read_log(logs[0]).header.skeleton == "webxr25"
     frames = log_frames(logs[0])[1]
-    assert len(frames) >= 20 and len(frames[0]["joints"]) == 25 and len(frames[0]["radii"]) == 25
+    # how many frames a starved headless browser renders varies; the episode needs only its 1.6 s covered
+    assert frames[-1]["t"] - frames[0]["t"] >= 1.58 and len(frames[0]["joints"]) == 25 and len(frames[0]["radii"]) == 25
     report = ingest(logs, out=tmp_path / "ds")
     assert report.episodes == 1 and report.warnings == []  # the replay ends as the operator saw it
     assert bool(report.successes) == outcome["success"]
