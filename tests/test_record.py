@@ -244,7 +244,7 @@ def test_emulated_quest_records_a_grasp_in_headless_chromium(tmp_path):
     assert len(logs) == 1 and read_log(logs[0]).header.skeleton == "webxr25"
     frames = log_frames(logs[0])[1]
     # how many frames a starved headless browser renders varies; the episode needs only its 1.6 s covered
-    assert frames[-1]["t"] - frames[0]["t"] >= 1.58 and len(frames[0]["joints"]) == 25 and len(frames[0]["radii"]) == 25
+    assert frames[-1]["t"] - frames[0]["t"] >= 1.58 - 1e-6 and len(frames[0]["joints"]) == 25 and len(frames[0]["radii"]) == 25
     report = ingest(logs, out=tmp_path / "ds")
     assert report.episodes == 1 and report.warnings == []  # the replay ends as the operator saw it
     assert bool(report.successes) == outcome["success"]
