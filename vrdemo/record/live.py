@@ -29,7 +29,7 @@ from vrdemo.ingest.demonstration import from_controller_log, from_hand_log
 from vrdemo.ingest.pipeline import IngestConfig
 from vrdemo.ingest.replay import hand_actions, lift_actions
 from vrdemo.ingest.resample import close_clock_jumps
-from vrdemo.readers import LogError, RawLog
+from vrdemo.readers import RawLog
 from vrdemo.readers.jsonl import controller_stream, hand_stream, parse_controller_frame, parse_hand_frame, write_jsonl
 from vrdemo.readers.raw_log import parse_header
 
@@ -195,4 +195,4 @@ def new_batch(stage: str, config: IngestConfig):
     return LiftBatch(config.lift_env, num_envs=1, nthread=1)
 
 
-__all__ = ["LiveEpisode", "Outcome", "new_batch", "LogError", "SKELETON"]
+__all__ = ["LiveEpisode", "Outcome", "new_batch", "SKELETON"]
