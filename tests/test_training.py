@@ -9,7 +9,7 @@ from vrdemo.cli import app
 from vrdemo.config import ConfigError, from_dict
 from vrdemo.ingest.pipeline import ingest
 from vrdemo.paths import samples_dir
-from vrdemo.policies.algorithms import gail_update
+from vrdemo.policies.algorithms import bc_epochs, gail_update
 from vrdemo.policies.buffer import Rollout, gae, to_sequences
 from vrdemo.policies.checkpoint import load_policy, save_policy
 from vrdemo.policies.config import TrainConfig
@@ -107,6 +107,23 @@ def test_gail_discriminator_separates_expert_from_random(hand_demos):
         random_obs = torch.rand(128, 38, generator=gen) * 2 - 1
         info = gail_update(disc, opt, random_obs, expert_actions[idx], expert_obs[idx], expert_actions[idx], 10.0, gen)
     assert info["gail/accuracy"] > 0.9
+
+
+def test_bc_without_memory_trains_on_decisions_and_caps_a_pass(hand_demos):
+    flat = hand_demos.decisions()
+    obs, actions = hand_demos.frames()
+    assert flat.obs.shape == (len(obs), 1, 38) and torch.equal(flat.frames()[0], obs) and torch.equal(flat.frames()[1], actions)
+    trainer = Trainer(small(network={"lstm": False}, bc={"batch_size": 64, "samples_per_update": 256}), hand_demos)
+    assert trainer.bc_demos.episodes == len(obs) and trainer._episodes_per_batch(64) == 64
+    steps = []
+    step = trainer.bc_optimizer.step
+    trainer.bc_optimizer.step = lambda *a, **k: (steps.append(1), step(*a, **k))
+    bc_epochs(trainer.net, trainer.bc_optimizer, trainer.bc_demos, 3, 64, trainer.generator, trainer._episodes_per_batch(256))
+    assert len(steps) == 3 * 4  # 256 of the demonstrations' decisions per pass, 64 per step
+    steps.clear()
+    bc_epochs(trainer.net, trainer.bc_optimizer, trainer.bc_demos, 1, 64, trainer.generator)
+    assert len(steps) == -(-len(obs) // 64)  # uncapped: every decision once
+    trainer.close()
 
 
 def test_bc_strength_anneals_to_zero_at_its_step(hand_demos):

@@ -40,13 +40,15 @@ def bc_loss(net: PolicyNet, obs: torch.Tensor, actions: torch.Tensor, mask: torc
 
 
 def bc_epochs(net: PolicyNet, optimizer: torch.optim.Optimizer, demos: Demos, epochs: int, episodes_per_batch: int,
-              generator: torch.Generator) -> float:
-    """`epochs` passes over the demonstration episodes; the last pass's mean loss."""
+              generator: torch.Generator, episodes_per_pass: int = 0) -> float:
+    """`epochs` passes over the demonstration episodes (or over `episodes_per_pass` of them, drawn afresh
+    each pass, when that is positive); the last pass's mean loss."""
     mean = 0.0
+    count = min(episodes_per_pass, demos.episodes) if episodes_per_pass > 0 else demos.episodes
     for _ in range(epochs):
-        order = torch.randperm(demos.episodes, generator=generator)
+        order = torch.randperm(demos.episodes, generator=generator)[:count]
         losses = []
-        for start in range(0, demos.episodes, episodes_per_batch):
+        for start in range(0, count, episodes_per_batch):
             idx = order[start : start + episodes_per_batch]
             loss, _ = bc_loss(net, demos.obs[idx], demos.actions[idx], demos.mask[idx])
             optimizer.zero_grad()

@@ -73,6 +73,7 @@ class BCConfig:
     steps: int = field(0, doc="Environment steps over which the strength anneals linearly to 0; 0 means max_steps. (The paper annealed over 10M and stopped at 7M.)")
     num_epoch: int = field(3, doc="Passes over the demonstrations per BC update (ML-Agents: PPO's num_epoch).")
     batch_size: int = field(128, doc="Demonstration experiences per BC step (ML-Agents: PPO's batch_size).")
+    samples_per_update: int = field(0, doc="At most this many demonstration experiences per pass (ML-Agents' samples_per_update); 0 means all. Caps BC's cost when the demonstrations are many.")
 
 
 @dataclass
@@ -114,5 +115,7 @@ class TrainConfig:
             raise ConfigError(f"algorithm must be one of {', '.join(ALGORITHMS)}, got {self.algorithm!r}")
         if self.max_steps < 1 or self.num_envs < 1:
             raise ConfigError("max_steps and num_envs must be at least 1")
+        if self.bc.samples_per_update < 0:
+            raise ConfigError("bc: samples_per_update must be 0 (all) or positive")
         self.network.validate()
         self.ppo.validate()

@@ -33,6 +33,12 @@ class Demos:
     def subset(self, index: list[int]) -> "Demos":
         return Demos(self.obs[index], self.actions[index], self.mask[index], self.source, self.fingerprint)
 
+    def decisions(self) -> "Demos":
+        """Every decision as an episode of its own: (F, 1, D). A policy without memory needs no
+        episode context, and BC batches then hold exactly batch_size experiences, no padding."""
+        obs, actions = self.frames()
+        return Demos(obs[:, None], actions[:, None], torch.ones(len(obs), 1, dtype=torch.bool), self.source, self.fingerprint)
+
 
 def load_demos(path: str | Path, stage: str) -> Demos:
     ds = open_dataset(path)

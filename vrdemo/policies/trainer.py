@@ -11,7 +11,8 @@ Read top to bottom, one update:
    (batch_size / sequence_length sequences for the LSTM); the GAIL
    discriminator takes a step on each minibatch against as many expert frames;
 4. BC (ML-Agents' semantics): a separate Adam step set at learning_rate x
-   strength, strength annealed linearly to 0, `num_epoch` passes over the demos;
+   strength, strength annealed linearly to 0, `num_epoch` passes over the demos
+   (or over `samples_per_update` experiences of them);
 5. schedules: learning rate, epsilon and beta decay linearly (to ML-Agents'
    floors 1e-10, 0.1 and 1e-5) over max_steps.
 
@@ -80,6 +81,7 @@ class Trainer:
             self.disc = Discriminator(self.env.obs_dim, self.env.branches, config.gail.hidden_units, config.gail.use_actions)
             self.disc_optimizer = torch.optim.Adam(self.disc.parameters(), lr=config.gail.learning_rate, foreach=True)
             self.expert_obs, self.expert_actions = demos.frames()
+        self.bc_demos = self._bc_view(demos) if demos is not None else None
         self.bc_optimizer = torch.optim.Adam(self.net.parameters(), lr=config.ppo.learning_rate * config.bc.strength, foreach=True) if config.uses_bc else None
         self.state = TrainState()
         self.lstm_state = self.net.initial_state(config.num_envs)
@@ -100,7 +102,7 @@ class Trainer:
         order = self.rng.permutation(self.demos.episodes)
         n_val = int(round(self.demos.episodes * cfg.val_fraction)) if self.demos.episodes > 2 else 0
         val, train = sorted(order[:n_val].tolist()), sorted(order[n_val:].tolist())
-        train_demos = self.demos.subset(train)
+        train_demos = self._bc_view(self.demos.subset(train))
         optimizer = torch.optim.Adam(self.net.parameters(), lr=cfg.learning_rate)
         per_batch = self._episodes_per_batch(self.config.ppo.batch_size)
         first_loss = None
@@ -235,7 +237,8 @@ class Trainer:
             for group in self.bc_optimizer.param_groups:
                 group["lr"] = lr * strength
             per = self._episodes_per_batch(cfg.bc.batch_size)
-            logs["loss/bc"].append(bc_epochs(self.net, self.bc_optimizer, self.demos, cfg.bc.num_epoch, per, self.generator))
+            per_pass = self._episodes_per_batch(cfg.bc.samples_per_update) if cfg.bc.samples_per_update else 0
+            logs["loss/bc"].append(bc_epochs(self.net, self.bc_optimizer, self.bc_demos, cfg.bc.num_epoch, per, self.generator, per_pass))
         self.state.updates += 1
         row = {k: float(np.mean(v)) for k, v in logs.items()}
         row.update({"schedule/learning_rate": lr, "schedule/epsilon": epsilon, "schedule/beta": beta, "schedule/bc_strength": strength,
@@ -245,9 +248,13 @@ class Trainer:
             row["reward/gail"] = self._gail_reward_mean
         return row
 
+    def _bc_view(self, demos: Demos) -> Demos:
+        """What BC trains on: whole episodes for a recurrent policy, single decisions otherwise."""
+        return demos if self.net.recurrent else demos.decisions()
+
     def _episodes_per_batch(self, batch_size: int) -> int:
-        """Demonstration episodes per BC step: about batch_size decisions (ML-Agents' BC batch)."""
-        per_episode = float(self.demos.mask.sum()) / max(self.demos.episodes, 1)
+        """BC episodes holding about batch_size decisions (ML-Agents counts BC in experiences)."""
+        per_episode = float(self.bc_demos.mask.sum()) / max(self.bc_demos.episodes, 1)
         return max(1, int(batch_size // max(per_episode, 1.0)))
 
     def bc_strength(self) -> float:
