@@ -1,9 +1,9 @@
-# Lift stage from many demonstrations (about 1,000; docs/results.md): policies/lift.yaml with BC capped at
-# ML-Agents' samples_per_update (one PPO buffer's worth per pass) and shorter pretraining, since both otherwise
-# scale with the demonstrations; 3M steps. `vrdemo finetune --config policies/lift-many-demos.yaml --skill ...`
+# Lift stage from many demonstrations (about 1,000; docs/results.md): policies/lift.yaml with 20 pretraining
+# epochs instead of 200 (its cost grows with the demonstrations; 20 already fit) and 2.5M steps.
+# `vrdemo finetune --config policies/lift-many-demos.yaml --skill policies/hand/vN/hand.pt --dataset ...`
 stage: lift
 algorithm: ppo+gail+bc
-max_steps: 3000000
+max_steps: 2500000
 num_envs: 64
 seed: 0
 checkpoint_every: 200000
@@ -14,5 +14,5 @@ ppo: {batch_size: 128, buffer_size: 16000, learning_rate: 0.0001, beta: 0.01, ep
   lambd: 0.95, num_epoch: 3, time_horizon: 64, gamma: 0.995, schedule: linear, max_grad_norm: 0.5}
 gail: {strength: 0.01, gamma: 0.99, hidden_units: 128, learning_rate: 0.0003, use_actions: false,
   gradient_penalty: 10.0}
-bc: {strength: 0.1, steps: 0, num_epoch: 3, batch_size: 128, samples_per_update: 16000}
+bc: {strength: 0.1, steps: 0, num_epoch: 3, batch_size: 128}
 pretrain: {epochs: 20, learning_rate: 0.001, val_fraction: 0.2}

@@ -27,9 +27,16 @@ def progress_bar(description: str, total: int | None, unit: str = "it") -> Itera
             progress.advance(task, n)
             speed = progress.tasks[task].speed
             if speed:
-                progress.update(task, rate=f"{speed:,.0f} {unit}/s")
+                progress.update(task, rate=rate_text(speed, unit))
 
         yield advance
+
+
+def rate_text(per_second: float, unit: str) -> str:
+    """'1,793 steps/s'; below one per second, '2.9 s/seed' (a slow rate would read as 0/s)."""
+    if per_second >= 1:
+        return f"{per_second:,.0f} {unit}/s"
+    return f"{1 / per_second:,.1f} s/{unit.removesuffix('s')}"
 
 
 @contextlib.contextmanager
