@@ -79,3 +79,14 @@ def test_docs_list_every_default(cls, doc):
     text = (PROJECT_ROOT / doc).read_text()
     missing = [key for key, default, _ in describe(cls) if f"| `{key}` | `{default}` |" not in text]
     assert not missing, f"{doc} is out of date for {missing}"
+
+
+@pytest.mark.parametrize("name", ["hand.yaml", "lift.yaml", "lift-many-demos.yaml"])
+def test_shipped_training_configs_load_and_validate(name):
+    from pathlib import Path
+
+    from vrdemo.policies.config import TrainConfig
+
+    config = load_yaml(TrainConfig, Path(__file__).parents[1] / "policies" / name)
+    config.validate()
+    assert config.stage == name.split(".")[0].split("-")[0]
