@@ -77,3 +77,20 @@ def test_table1_runs_every_combination_and_puts_the_paper_beside(temporary_store
     assert (tmp_path / "t1" / "table1_curves.png").stat().st_size > 5_000
     again = run_table1(base, data, tmp_path / "t2", episodes=4, seeds=(1, 2), only=["PPO"])  # resumes: reuses the version
     assert again[0].version == rows[0].version
+
+
+def test_videos_are_named_by_the_outcome_they_show(hand_policy, tmp_path):
+    import av
+
+    from vrdemo.evaluation.videos import render_episodes
+    from vrdemo.policies.checkpoint import load_policy
+
+    net, _ = load_policy(hand_policy, stage="hand")
+    scene = run_eval("hand", hand_policy, episodes=4, seeds=(1,)).failures[0]["scene"]
+    videos = render_episodes(net, "hand", [scene, scene], tmp_path, wanted=[False, True], attempts=2)
+    # An untrained hand fails: the first asks for that and gets it at once; the second asks
+    # for a success, tries twice, and is still named by the failure it shows.
+    assert [(v.success, v.attempts) for v in videos] == [(False, 1), (False, 2)]
+    assert [v.path.name for v in videos] == ["hand_00_failure.mp4", "hand_01_failure.mp4"]
+    with av.open(str(videos[0].path)) as container:
+        assert sum(1 for _ in container.decode(video=0)) > 10

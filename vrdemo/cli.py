@@ -424,8 +424,13 @@ def eval_command(
             from vrdemo.policies.skill import PolicySkill
 
             lift_skill = PolicySkill(skill or meta["skill"], 1, seed=0)
-        paths = render_episodes(net, stage, chosen, folder / "videos", skill=lift_skill)
-        console.print(f"videos: {', '.join(str(p) for p in paths)}")
+        wanted = [False] * len(failed) + [True] * (len(chosen) - len(failed))
+        videos = render_episodes(net, stage, chosen, folder / "videos", skill=lift_skill, wanted=wanted)
+        console.print(f"videos: {', '.join(str(v.path) for v in videos)}")
+        for v in videos:
+            if v.success != v.wanted:
+                console.print(f"  {v.path.name}: no {'success' if v.wanted else 'failure'} in {v.attempts} rollouts of this scene "
+                              "(actions are sampled); it shows the last")
     console.print(f"wrote {md} and {js}")
 
 

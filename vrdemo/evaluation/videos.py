@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -11,46 +12,73 @@ from vrdemo.dataset.report import _encode_mp4, _overlay
 from vrdemo.policies.networks import sample_actions
 
 
+@dataclass
+class RenderedEpisode:
+    path: Path
+    success: bool
+    wanted: bool | None  # the outcome asked for (None: any)
+    attempts: int  # rollouts it took to show it
+
+
 @torch.no_grad()
-def render_episodes(net, stage: str, scenes: list[dict], out: Path, seed: int = 0, env_config=None, skill=None) -> list[Path]:
-    """One MP4 per scene: the policy acting in it (sampled actions, seeded), outcome in the last frame."""
-    from vrdemo.envs.render import SlotRenderer
+def render_episodes(net, stage: str, scenes: list[dict], out: Path, seed: int = 0, env_config=None, skill=None,
+                    wanted: list[bool | None] | None = None, attempts: int = 5) -> list[RenderedEpisode]:
+    """One MP4 per scene: the policy acting in it (sampled actions, seeded), outcome in the last frame.
 
+    The evaluation's own episode cannot be replayed frame for frame (its actions were sampled
+    from one generator across the whole batch), so where `wanted` asks for an outcome (an
+    evaluation's failure, say), the scene is rolled out again, up to `attempts` times, until
+    it shows that outcome; the file is named by what it shows, never by what was asked.
+    """
     out.mkdir(parents=True, exist_ok=True)
-    paths = []
+    wanted = wanted or [None] * len(scenes)
     generator = torch.Generator().manual_seed(seed)
-    for k, scene in enumerate(scenes):
-        if stage == "hand":
-            from vrdemo.envs.hand_sim import HandBatch, HandScene
-
-            sim = HandBatch(env_config, num_envs=1, nthread=1)
-            sim.reset(0, HandScene.from_dict(scene))
-        else:
-            from vrdemo.envs.lift_sim import REACH, LiftBatch, LiftScene
-
-            sim = LiftBatch(env_config, num_envs=1, nthread=1, skill=skill)
-            sim.reset(0, LiftScene.from_dict(scene))
-        renderer = SlotRenderer(sim, 400, 300, camera="side")
-        state = net.initial_state(1)
-        frames, obs, success = [], sim.observe(), False
-        try:
-            for step in range(2000):
-                logits, _, state = net(torch.from_numpy(obs)[:, None], state)
-                action = sample_actions(net, logits[:, 0], generator).numpy()
-                if stage == "lift" and sim.phase[0] != REACH:
-                    action[:] = 0
-                frames.append(_overlay(renderer.render(0), f"{stage} step {step}  action {' '.join(map(str, action[0]))}"))
-                result = sim.step(action)
-                obs = result.obs
-                ended = result.terminated[0] or (getattr(result, "truncated", np.zeros(1, bool))[0])
-                if ended:
-                    success = bool(result.success[0])
-                    break
-            frames.append(_overlay(renderer.render(0), "success" if success else "failure"))
-        finally:
-            renderer.close()
-            sim.close()
+    rendered = []
+    for k, (scene, want) in enumerate(zip(scenes, wanted)):
+        for attempt in range(1, attempts + 1):
+            frames, success = _rollout(net, stage, scene, generator, env_config, skill)
+            if want is None or success == want:
+                break
         path = out / f"{stage}_{k:02d}_{'success' if success else 'failure'}.mp4"
         path.write_bytes(_encode_mp4(frames, 50))
-        paths.append(path)
-    return paths
+        rendered.append(RenderedEpisode(path, success, want, attempt))
+    return rendered
+
+
+def _rollout(net, stage: str, scene: dict, generator: torch.Generator, env_config, skill) -> tuple[list[np.ndarray], bool]:
+    from vrdemo.envs.render import SlotRenderer
+
+    if stage == "hand":
+        from vrdemo.envs.hand_sim import HandBatch, HandScene
+
+        sim = HandBatch(env_config, num_envs=1, nthread=1)
+        sim.reset(0, HandScene.from_dict(scene))
+        reach = None
+    else:
+        from vrdemo.envs.lift_sim import REACH, LiftBatch, LiftScene
+
+        reach = REACH  # the policy acts only while reaching; the skill and the lift run themselves
+
+        sim = LiftBatch(env_config, num_envs=1, nthread=1, skill=skill)
+        sim.reset(0, LiftScene.from_dict(scene))
+    renderer = SlotRenderer(sim, 400, 300, camera="side")
+    state = net.initial_state(1)
+    frames, obs, success = [], sim.observe(), False
+    try:
+        for step in range(2000):
+            logits, _, state = net(torch.from_numpy(obs)[:, None], state)
+            action = sample_actions(net, logits[:, 0], generator).numpy()
+            if reach is not None and sim.phase[0] != reach:
+                action[:] = 0
+            frames.append(_overlay(renderer.render(0), f"{stage} step {step}  action {' '.join(map(str, action[0]))}"))
+            result = sim.step(action)
+            obs = result.obs
+            ended = result.terminated[0] or (getattr(result, "truncated", np.zeros(1, bool))[0])
+            if ended:
+                success = bool(result.success[0])
+                break
+        frames.append(_overlay(renderer.render(0), "success" if success else "failure"))
+    finally:
+        renderer.close()
+        sim.close()
+    return frames, success
