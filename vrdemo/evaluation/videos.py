@@ -57,10 +57,9 @@ def _rollout(net, stage: str, scene: dict, generator: torch.Generator, env_confi
     else:
         from vrdemo.envs.lift_sim import REACH, LiftBatch, LiftScene
 
-        reach = REACH  # the policy acts only while reaching; the skill and the lift run themselves
-
         sim = LiftBatch(env_config, num_envs=1, nthread=1, skill=skill)
         sim.reset(0, LiftScene.from_dict(scene))
+        reach = REACH  # the policy acts only while reaching; the skill and the lift run themselves
     renderer = SlotRenderer(sim, 400, 300, camera="side")
     state = net.initial_state(1)
     frames, obs, success = [], sim.observe(), False
