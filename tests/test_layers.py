@@ -8,7 +8,7 @@ import vrdemo
 # Bottom up (the developers' guide): readers and envs; stores; ingest and dataset tools;
 # the scripted operator and policies; evaluation and record; benchmarks; the CLI.
 LAYERS = {
-    "config": 0, "paths": 0, "progress": 0,
+    "config": 0, "paths": 0, "progress": 0, "webguard": 0,
     "readers": 1, "envs": 1,
     "store": 2,
     "ingest": 3, "dataset": 3,
