@@ -25,7 +25,7 @@ from vrdemo.readers import LogError
 
 @dataclass
 class Episode:
-    demo: Demonstration
+    demo: Demonstration | None  # None for episodes augment generated
     scene: dict
     obs: np.ndarray  # (K, O) float32, before each decision
     action: np.ndarray  # (K, B) int64
@@ -70,84 +70,113 @@ def lift_actions(batch: LiftBatch, target: np.ndarray, pitch: np.ndarray, yaw: n
 
 
 def replay_hand(demos: list[Demonstration], config: HandEnvConfig, nthread: int | None = None) -> list[Episode]:
-    n = len(demos)
-    batch = HandBatch(config, num_envs=n, nthread=nthread)
+    batch = HandBatch(config, num_envs=len(demos), nthread=nthread)
     try:
         scenes = [build_hand_scene(d, batch) for d in demos]
-        for i, scene in enumerate(scenes):
-            batch.reset(i, scene)
-        K = config.n_grasp
-        theta = np.stack([d.theta for d in demos])  # (n, K, 8)
-        obs = np.zeros((n, K, 38), np.float32)
-        actions = np.zeros((n, K, 8), np.int64)
-        reward = np.zeros((n, K), np.float32)
-        done = np.zeros((n, K), bool)
-        current = batch.observe()
-        for k in range(K):
-            obs[:, k] = current
-            actions[:, k] = hand_actions(batch, theta[:, k])
-            result = batch.step(actions[:, k])
-            reward[:, k], done[:, k] = result.reward, result.terminated
-            current = result.obs
-        success = result.success.copy()
-        force = result.force_test.copy()
+        episodes = run_hand_commands(batch, scenes, np.stack([d.theta for d in demos]))
     finally:
         batch.close()
+    for ep, d in zip(episodes, demos):
+        ep.demo = d
+    return episodes
+
+
+def run_hand_commands(batch: HandBatch, scenes: list[HandScene], theta: np.ndarray) -> list[Episode]:
+    """Each slot of `batch` runs its scene with its (n_grasp, 8) commanded theta, discretized
+    decision by decision against the env's current targets (ingest, record and augment alike)."""
+    n, K = len(scenes), batch.config.n_grasp
+    for i in range(batch.num_envs):
+        batch.reset(i, scenes[i] if i < n else scenes[0])
+    obs = np.zeros((n, K, 38), np.float32)
+    actions = np.zeros((n, K, 8), np.int64)
+    reward = np.zeros((n, K), np.float32)
+    done = np.zeros((n, K), bool)
+    current = batch.observe()[:n]
+    for k in range(K):
+        obs[:, k] = current
+        actions[:, k] = hand_actions(batch, _pad_rows(theta[:, k], batch.num_envs))[:n]
+        result = batch.step(_pad_rows(actions[:, k], batch.num_envs))
+        reward[:, k], done[:, k] = result.reward[:n], result.terminated[:n]
+        current = result.obs[:n]
     return [
-        Episode(d, scenes[i].to_dict(), obs[i], actions[i], theta[i].astype(np.float32), reward[i], done[i],
-                np.ones(K, bool), bool(success[i]), {"object": scenes[i].kind, "force_test": force[i].tolist()})
-        for i, d in enumerate(demos)
+        Episode(None, scenes[i].to_dict(), obs[i], actions[i], theta[i].astype(np.float32), reward[i], done[i],
+                np.ones(K, bool), bool(result.success[i]), {"object": scenes[i].kind, "force_test": result.force_test[i].tolist()})
+        for i in range(n)
     ]
 
 
+def _pad_rows(values: np.ndarray, rows: int) -> np.ndarray:
+    """A batch larger than the scenes it runs (the last round of augment) steps its idle slots with
+    copies of row 0; their outcomes are never read."""
+    if len(values) == rows:
+        return values
+    return np.concatenate([values, np.repeat(values[:1], rows - len(values), axis=0)])
+
+
 def replay_lift(demos: list[Demonstration], config: LiftEnvConfig, nthread: int | None = None) -> list[Episode]:
-    n = len(demos)
     scenes = [build_lift_scene(d) for d in demos]
-    batch = LiftBatch(config, num_envs=n, nthread=nthread)
+    # Commands padded to a common length; a log that ends early holds its last command.
+    length = np.array([d.decisions for d in demos])
+    width = int(length.max())
+    pad = lambda get: np.stack([np.concatenate([get(d), np.repeat(get(d)[-1:], width - d.decisions, axis=0)]) for d in demos])
+    target, stick = pad(lambda d: d.controller), pad(lambda d: d.stick)
+    pitch, yaw, grasp = pad(lambda d: d.pitch), pad(lambda d: d.yaw), pad(lambda d: d.grasp)
+    rows = np.arange(len(demos))
+
+    def decide(k: int, batch: LiftBatch) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        j = np.minimum(k, length - 1)
+        continuous = np.concatenate([target[rows, j], stick[rows, j], grasp[rows, j, None]], axis=1).astype(np.float32)
+        actions, control = lift_actions(batch, target[rows, j], pitch[rows, j], yaw[rows, j], grasp[rows, j])
+        return actions, continuous, control
+
+    batch = LiftBatch(config, num_envs=len(demos), nthread=nthread)
+    try:
+        episodes = run_lift_commands(batch, scenes, decide)
+    finally:
+        batch.close()
+    for ep, d in zip(episodes, demos):
+        ep.demo = d
+    return episodes
+
+
+def run_lift_commands(batch: LiftBatch, scenes: list[LiftScene], decide) -> list[Episode]:
+    """Each slot of `batch` runs its scene to the end of its episode; `decide(k, batch)` gives the
+    decision's (N, 6) actions, (N, 6) continuous commands and (N,) agent-control flags."""
+    n = batch.num_envs
+    config = batch.config
     limit = config.n_pos + config.n_grasp + config.lift_steps + 6 * config.force_test_decisions + 1
     records: list[dict[str, list]] = [{k: [] for k in ("obs", "action", "continuous", "reward", "done", "control")} for _ in range(n)]
     over = np.zeros(n, bool)
     success = np.zeros(n, bool)
-    try:
-        for i, scene in enumerate(scenes):
-            batch.reset(i, scene)
-        current = batch.observe()
-        # Commands padded to a common length; a log that ends early holds its last command.
-        length = np.array([d.decisions for d in demos])
-        width = int(length.max())
-        pad = lambda get: np.stack([np.concatenate([get(d), np.repeat(get(d)[-1:], width - d.decisions, axis=0)]) for d in demos])
-        target, stick = pad(lambda d: d.controller), pad(lambda d: d.stick)
-        pitch, yaw, grasp = pad(lambda d: d.pitch), pad(lambda d: d.yaw), pad(lambda d: d.grasp)
-        rows = np.arange(n)
-        for k in range(limit):
-            if over.all():
-                break
-            j = np.minimum(k, length - 1)
-            continuous = np.concatenate([target[rows, j], stick[rows, j], grasp[rows, j, None]], axis=1).astype(np.float32)
-            actions, control = lift_actions(batch, target[rows, j], pitch[rows, j], yaw[rows, j], grasp[rows, j])
-            result = batch.step(actions)
-            ended = result.terminated | result.truncated
-            for i in np.flatnonzero(~over):
-                r = records[i]
-                r["obs"].append(current[i])
-                r["action"].append(actions[i])
-                r["continuous"].append(continuous[i])
-                r["reward"].append(result.reward[i])
-                r["done"].append(ended[i])
-                r["control"].append(control[i])
-            success[ended & ~over] = result.success[ended & ~over]
-            over |= ended
-            current = result.obs
-        outcome = [{"task": scenes[i].task, "activated": bool(batch.activated[i]), "correct_activation": bool(batch.correct[i]),
-                    "lifted": bool(batch.lifted[i]), "force_test": batch.held[i].tolist()} for i in range(n)]
-    finally:
-        batch.close()
+    for i in range(n):
+        batch.reset(i, scenes[i] if i < len(scenes) else scenes[0])
+    over[len(scenes):] = True
+    current = batch.observe()
+    for k in range(limit):
+        if over.all():
+            break
+        actions, continuous, control = decide(k, batch)
+        result = batch.step(actions)
+        ended = result.terminated | result.truncated
+        for i in np.flatnonzero(~over):
+            r = records[i]
+            r["obs"].append(current[i])
+            r["action"].append(actions[i])
+            r["continuous"].append(continuous[i])
+            r["reward"].append(result.reward[i])
+            r["done"].append(ended[i])
+            r["control"].append(control[i])
+        success[ended & ~over] = result.success[ended & ~over]
+        over |= ended
+        current = result.obs
     episodes = []
-    for i, d in enumerate(demos):
+    for i, scene in enumerate(scenes):
         r = records[i]
+        outcome = {"task": scene.task, "activated": bool(batch.activated[i]), "correct_activation": bool(batch.correct[i]),
+                   "lifted": bool(batch.lifted[i]), "force_test": batch.held[i].tolist()}
         episodes.append(Episode(
-            d, scenes[i].to_dict(), np.array(r["obs"], np.float32), np.array(r["action"], np.int64),
+            None, scene.to_dict(), np.array(r["obs"], np.float32), np.array(r["action"], np.int64),
             np.array(r["continuous"], np.float32), np.array(r["reward"], np.float32), np.array(r["done"], bool),
-            np.array(r["control"], bool), bool(success[i]), dict(outcome[i], object="cylinder"),
+            np.array(r["control"], bool), bool(success[i]), dict(outcome, object="cylinder"),
         ))
     return episodes
