@@ -198,6 +198,26 @@ def viz_command(
     console.print(f"wrote {path}")
 
 
+@app.command("quality")
+def quality_command(
+    dataset: Path = typer.Argument(..., help="A dataset version folder, any LeRobot v3.0 dataset."),
+    json_out: bool = typer.Option(False, "--json", help="Print the scores, ranking and outliers as JSON."),
+    top: Optional[int] = typer.Option(None, help="Show only the worst N episodes in the table."),
+) -> None:
+    """Score every episode (idle, flicker, tracking loss, replay, outliers), rank them, print the filter that drops the outliers."""
+    from vrdemo.dataset.loading import open_dataset
+    from vrdemo.dataset.quality import assess, render
+
+    try:
+        result = assess(open_dataset(dataset))
+    except _dataset_errors() as exc:
+        _fail(str(exc))
+    if json_out:
+        print(json.dumps(result, indent=1))
+    else:
+        render(result, console, top)
+
+
 def _run_edit(operation, *args) -> None:
     try:
         path, reused = operation(*args)
@@ -213,12 +233,13 @@ def edit_filter(
     task: Optional[list[str]] = typer.Option(None, "--task", help="Keep these tasks (LeRobot task string, or top/side)."),
     object_: Optional[list[str]] = typer.Option(None, "--object", help="Keep these objects (cube, cylinder, sphere, ...)."),
     episode: Optional[list[int]] = typer.Option(None, "--episode", help="Keep these episode indices."),
+    drop: Optional[list[int]] = typer.Option(None, "--drop", help="Drop these episode indices (what `vrdemo quality` prints)."),
     out: Optional[Path] = typer.Option(None, help="Write under this folder instead of the stage's store."),
 ) -> None:
     """Keep some episodes (lerobot's delete_episodes) in a new version."""
     from vrdemo.dataset.edit import filter_dataset
 
-    _run_edit(filter_dataset, dataset, success, task, object_, episode, out)
+    _run_edit(filter_dataset, dataset, success, task, object_, episode, out, drop)
 
 
 @edit_app.command("merge")
@@ -590,11 +611,15 @@ def record_command(
     scenes: Optional[Path] = typer.Option(None, help="Scenes to record in order: a JSON/YAML list, or a folder of raw logs."),
     lan: bool = typer.Option(False, "--lan", help="Serve on the local network with HTTPS (self-signed certificate) instead of localhost only."),
     host: Optional[str] = typer.Option(None, help="Bind address (default 127.0.0.1; 0.0.0.0 with --lan)."),
+    token: Optional[str] = typer.Option(None, help="Session token the page needs (at least 16 URL-safe characters); default: a random one, in the printed URLs."),
+    no_token: bool = typer.Option(False, "--no-token", help="No token: the origin check alone. Localhost only; refused with --lan."),
+    allow_origin: Optional[list[str]] = typer.Option(None, "--allow-origin", help="Also let a page from this origin (http(s)://host[:port]) connect, with the token; repeatable."),
     calibration: Optional[Path] = typer.Option(None, help="YAML of this operator's hand feature ranges {feature: [low, high]}, written into every log header."),
     config: Optional[Path] = typer.Option(None, help="Ingest config YAML (retarget mapping, calibration, controller) the live robot follows; ingest the logs with the same one."),
 ) -> None:
     """Record demonstrations live from a Quest Browser (WebXR): serve the page, drive the env, write raw logs."""
     import asyncio
+    import logging
     import signal
 
     from vrdemo.config import load_yaml
@@ -616,7 +641,8 @@ def record_command(
                 raise ConfigError(f"{calibration}: expected a mapping of feature: [low, high]")
             ranges = {str(k): tuple(float(x) for x in v) for k, v in ranges.items()}
         settings = RecordConfig(stage=stage, port=port, out=str(out), operator=operator, hand=hand, seed=seed, calibration=ranges,
-                                scenes=str(scenes) if scenes else None, https=lan, host=host or ("0.0.0.0" if lan else "127.0.0.1"))
+                                scenes=str(scenes) if scenes else None, https=lan, host=host or ("0.0.0.0" if lan else "127.0.0.1"),
+                                token="" if no_token else token, allow_origins=list(allow_origin or []))
         ingest_config = load_yaml(IngestConfig, config) if config else IngestConfig()
         session = RecordSession(settings, ingest_config)
     except (ConfigError, LogError) as exc:
@@ -625,7 +651,8 @@ def record_command(
         _fail(f"the web app is not built ({WEB_ROOT / 'dist'} is missing): run `make web` (needs Node.js 20 and npm)")
     context, address = None, "localhost"
     if settings.https:
-        from vrdemo.record.tls import ensure_certificate, lan_address, server_context
+        from vrdemo.record.tls import ensure_certificate, server_context
+        from vrdemo.webguard import lan_address
 
         address = lan_address()
         folder = Path(settings.cert_dir) if settings.cert_dir else Path.home() / ".cache" / "vrdemo" / "record"
@@ -633,6 +660,9 @@ def record_command(
             context = server_context(*ensure_certificate(folder, address))
         except (RuntimeError, OSError) as exc:
             _fail(f"HTTPS certificate: {exc}")
+
+    # refusals (a foreign page, a missing token) are warnings, shown with the origin they came from
+    logging.basicConfig(level=logging.WARNING, format="%(asctime)s %(name)s: %(message)s")
 
     async def serve() -> None:
         server = RecordServer(settings, session)
@@ -642,10 +672,14 @@ def record_command(
             _fail(f"cannot listen on {settings.host}:{settings.port}: {exc.strerror or exc}")
         console.print(f"[bold]vrdemo record[/]: {stage} stage, operator {operator}, logs to [bold]{out}/[/]")
         if context is None:
-            console.print(f"  headset over USB:  [bold]adb reverse tcp:{bound} tcp:{bound}[/], then open [bold]http://localhost:{bound}[/] in the Quest Browser", soft_wrap=True)
-            console.print(f"  this computer:     http://localhost:{bound}  (watch, or ?emulate=quest3 for an emulated headset)", soft_wrap=True)
+            page = server.page_url("localhost", bound)
+            console.print(f"  headset over USB:  [bold]adb reverse tcp:{bound} tcp:{bound}[/], then open [bold]{page}[/] in the Quest Browser", soft_wrap=True)
+            console.print(f"  this computer:     {page}  (a second tab watches)", soft_wrap=True)
+            console.print(f"  emulated headset:  {server.page_url('localhost', bound, emulate='quest3')}", soft_wrap=True)
         else:
-            console.print(f"  headset on the LAN: open [bold]https://{address}:{bound}[/] in the Quest Browser and accept the self-signed certificate", soft_wrap=True)
+            console.print(f"  headset on the LAN: open [bold]{server.page_url(address, bound)}[/] in the Quest Browser and accept the self-signed certificate", soft_wrap=True)
+        if server.guard.token:
+            console.print("  The token in these URLs is this session's key: only a page holding it can record.", soft_wrap=True)
         console.print("  Ctrl-C stops; then: " + f"[bold]vrdemo ingest {out}[/]", soft_wrap=True)
         stop = asyncio.Event()
         for signum in (signal.SIGINT, signal.SIGTERM):

@@ -73,14 +73,20 @@ def _copy_tree(source: Path, folder: Path) -> None:
 
 
 def select_episodes(ds: Dataset, success: bool = False, tasks: list[str] | None = None, objects: list[str] | None = None,
-                    episodes: list[int] | None = None) -> list[int]:
+                    episodes: list[int] | None = None, drop: list[int] | None = None) -> list[int]:
     """The episode indices a filter keeps."""
+    known = {int(x) for x in ds.episodes["episode_index"]}
+    unknown = sorted(set(episodes or []) - known) + sorted(set(drop or []) - known)
+    if unknown:
+        raise DatasetError(f"{ds.root}: no episode {unknown[0]} (it has episodes 0..{ds.num_episodes - 1})")
     keep = []
     for i, e in enumerate(int(x) for x in ds.episodes["episode_index"]):
         meta = ds.vrdemo_episodes[i] if i < len(ds.vrdemo_episodes) else {}
         frames = ds.episode_frames(e)
         task = ds.tasks[int(frames["task_index"][0])] if "task_index" in frames and len(frames["task_index"]) else ""
         if episodes is not None and e not in episodes:
+            continue
+        if drop and e in drop:
             continue
         if success:
             ok = meta.get("replay_success")
@@ -97,12 +103,14 @@ def select_episodes(ds: Dataset, success: bool = False, tasks: list[str] | None 
 
 
 def filter_dataset(path, success: bool = False, tasks: list[str] | None = None, objects: list[str] | None = None,
-                   episodes: list[int] | None = None, out: Path | None = None) -> tuple[Path, bool]:
+                   episodes: list[int] | None = None, out: Path | None = None, drop: list[int] | None = None) -> tuple[Path, bool]:
     ds = open_dataset(path)
-    keep = select_episodes(ds, success, tasks, objects, episodes)
+    keep = select_episodes(ds, success, tasks, objects, episodes, drop)
     if not keep:
         raise DatasetError(f"{ds.root}: the filter keeps no episode")
     parameters = {"success": success, "tasks": tasks, "objects": objects, "episodes": episodes}
+    if drop:  # only when given, so earlier filters keep their fingerprints
+        parameters["drop"] = sorted(drop)
     digest = _fingerprint("filter", parameters, [ds])
     root = _target_root(ds, out)
     existing = find_fingerprint(root, digest)

@@ -161,6 +161,7 @@ def episode_metadata(ep: Episode, index: int) -> dict:
         "reordered_frames": int(ep.demo.counts.get("reordered", 0)),
         "clock_jumps": int(ep.demo.counts.get("clock_jumps", 0)),
         "outcome": {k: v for k, v in ep.info.items() if k not in ("object", "task")},
+        "live_outcome": h.extra.get("live_outcome"),  # what `vrdemo record` showed the operator (vrdemo quality compares)
     }
 
 
