@@ -4,10 +4,14 @@ from __future__ import annotations
 
 import asyncio
 import json
+import logging
+import urllib.error
+import urllib.request
 from pathlib import Path
 
 import numpy as np
 import pytest
+from websockets.exceptions import InvalidStatus
 from websockets.sync.client import connect
 
 from vrdemo.ingest.pipeline import IngestConfig, ingest
@@ -167,14 +171,115 @@ def test_stage_mismatch_is_refused(tmp_path):
         assert ws.close_code == 4001
 
 
+def _refused(url: str, **options) -> int:
+    """The HTTP status a WebSocket handshake is refused with (it must be refused)."""
+    with pytest.raises(InvalidStatus) as refused:
+        connect(url, open_timeout=10, **options)
+    return refused.value.response.status_code
+
+
+def _server_log(caplog) -> str:
+    """What the server's side logged: the test's own clients (websockets, the DevTools link) log their requests."""
+    return "\n".join(r.getMessage() for r in caplog.records if not r.name.startswith("websockets"))
+
+
+def _status(url: str) -> int:
+    try:
+        with urllib.request.urlopen(url, timeout=10) as response:
+            return response.status
+    except urllib.error.HTTPError as exc:
+        return exc.code
+
+
+def test_a_foreign_page_is_refused_at_the_handshake_and_records_nothing(tmp_path, caplog):
+    """Issue 21's attack: a page of another origin opens /ws (with the token even) to say hello as the operator."""
+    out = tmp_path / "raw"
+    with ServerThread(RecordConfig(stage="hand", out=str(out))) as running:
+        bare = running.ws_url.split("?")[0]
+        with caplog.at_level(logging.WARNING, logger="vrdemo.record"):
+            assert _refused(running.ws_url, origin="http://evil.example") == 403
+            assert _refused(bare, origin="http://evil.example") == 403
+            assert _refused(running.ws_url, origin=f"http://localhost:{running.port + 1}") == 403  # another local app
+            assert _refused(running.ws_url, origin="null") == 403  # a sandboxed frame, a file:// page
+        assert "origin 'http://evil.example'" in caplog.text and "/ws" in caplog.text
+        server = running.server
+        assert server.guard.refused["origin"] == 4 and server.channels == [] and server.operator is None
+        assert server.stats.frames == 0 and server.session.state == "idle"
+        with connect(running.ws_url, origin=f"http://localhost:{running.port}") as ws:  # its own page still drives
+            assert _hello(ws)["role"] == "operator"
+    assert [p for p in out.rglob("*") if p.is_file()] == []  # no episode, not even a discarded one
+
+
+def test_no_token_or_a_wrong_token_is_refused(tmp_path, caplog):
+    with ServerThread(RecordConfig(stage="hand", out=str(tmp_path / "raw"))) as running:
+        token = running.server.guard.token
+        wrong = ("A" if token[0] != "A" else "B") + token[1:]
+        bare = running.ws_url.split("?")[0]
+        own = f"http://127.0.0.1:{running.port}"
+        with caplog.at_level(logging.DEBUG):
+            assert _refused(bare, origin=own) == 401
+            assert _refused(f"{bare}?token={wrong}", origin=own) == 401
+            assert _refused(f"{bare}?token=", origin=own) == 401
+            pages = {path: _status(running.url + path) for path in
+                     ["/", f"/?token={wrong}", "/status.json", f"/status.json?token={wrong}", f"/?token={token}", f"/status.json?token={token}", "/app.js"]}
+        assert list(pages.values()) == [401, 401, 401, 401, 200, 200, 200], pages  # the built script holds no secret
+        assert running.server.guard.refused["token"] == 7
+        assert running.server.channels == [] and running.server.operator is None
+    logged = _server_log(caplog)
+    assert "a wrong token" in logged and "no token" in logged
+    assert wrong not in logged and token not in logged
+
+
+def test_record_command_prints_the_token_in_its_urls_and_never_logs_it(tmp_path):
+    import os
+    import re
+    import signal
+    import socket
+    import subprocess
+    import sys
+    from urllib.parse import parse_qs, urlsplit
+
+    with socket.socket() as probe:
+        probe.bind(("127.0.0.1", 0))
+        port = probe.getsockname()[1]
+    out = tmp_path / "raw"
+    command = [sys.executable, "-m", "vrdemo.cli", "record", "--port", str(port), "--out", str(out)]
+    process = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=dict(os.environ, PYTHONUNBUFFERED="1"))
+    try:
+        printed = ""
+        for line in process.stdout:
+            printed += line
+            if "Ctrl-C stops" in line:
+                break
+        urls = re.findall(r"http://localhost:\d+/\?\S+", printed)
+        assert len(urls) == 3, printed  # USB, this computer, the emulated headset
+        token = parse_qs(urlsplit(urls[0]).query)["token"][0]
+        assert len(token) == 32 and all(parse_qs(urlsplit(u).query)["token"] == [token] for u in urls)
+        assert parse_qs(urlsplit(urls[2]).query)["emulate"] == ["quest3"]
+        assert _status(urls[2]) == 200
+        own = f"http://localhost:{port}"
+        with connect(f"ws://127.0.0.1:{port}/ws?token={token}", origin=own) as ws:
+            assert _hello(ws)["role"] == "operator"
+        assert _refused(f"ws://127.0.0.1:{port}/ws?token={token}", origin="http://evil.example") == 403
+        assert _refused(f"ws://127.0.0.1:{port}/ws?token=x{token}", origin=own) == 401
+    finally:
+        process.send_signal(signal.SIGINT)
+        rest, errors = process.communicate(timeout=60)
+    assert process.returncode == 0, errors
+    assert "origin 'http://evil.example'" in errors and "a wrong token" in errors  # the server's log output
+    assert token not in errors and token not in rest
+
+
 def test_second_client_watches_and_a_disconnect_mid_episode_is_kept_as_discarded(tmp_path):
     _, frames = log_frames(HAND_LOG)
     out = tmp_path / "raw"
     with ServerThread(RecordConfig(stage="hand", out=str(out))) as running:
         with connect(running.ws_url) as operator, connect(running.ws_url) as second:
             _hello(operator)
-            welcome = _hello(second)
+            welcome = _hello(second)  # it holds the token: it may watch
             assert welcome["role"] == "spectator" and any("you are watching" in n for n in welcome["notices"])
+            assert _refused(running.ws_url.split("?")[0]) == 401  # without the token it may not even watch
+            assert running.server.operator is not None and len(running.server.channels) == 2
             second.send(json.dumps({"type": "control", "action": "start"}))
             assert "spectators cannot" in _until(second, lambda m: m["type"] == "notice" and "spectator" in m["message"])["message"]
             operator.send(json.dumps({"type": "control", "action": "start"}))
@@ -215,7 +320,7 @@ def test_input_backlog_drops_oldest_frames_never_controls(tmp_path):
     server.session.close()
 
 
-def test_emulated_quest_records_a_grasp_in_headless_chromium(tmp_path):
+def test_emulated_quest_records_a_grasp_in_headless_chromium(tmp_path, caplog):
     from PIL import Image
 
     from vrdemo.record.browser import Browser, find_chromium
@@ -225,8 +330,12 @@ def test_emulated_quest_records_a_grasp_in_headless_chromium(tmp_path):
     if find_chromium() is None:
         pytest.skip("no chromium on this machine and the set-up could not install one (make system-deps)")
     out = tmp_path / "raw"
+    caplog.set_level(logging.DEBUG)
     with ServerThread(RecordConfig(stage="hand", out=str(out))) as running, Browser() as browser:
-        browser.open(running.url + "/?emulate=quest3")
+        token = running.server.guard.token
+        page = running.page_url("localhost", emulate="quest3")  # as `vrdemo record` prints it
+        assert f"?token={token}&emulate=quest3" in page
+        browser.open(page)
         assert browser.wait_for("window.vrdemo && window.vrdemo.ready.then(() => true)", 60)
         assert browser.evaluate("window.vrdemo.enterVR().then(() => window.vrdemo.xr)")
         browser.wait_for("window.vrdemo.framesSent > 5", 60)
@@ -252,6 +361,10 @@ def test_emulated_quest_records_a_grasp_in_headless_chromium(tmp_path):
     background = np.array([0x2A, 0x2F, 0x36])
     drawn = np.abs(image - background).sum(axis=2) > 30
     assert drawn.mean() > 0.05  # the robot hand, the object, the ghost hands and the table are drawn
+    written = [p.read_text() for p in out.rglob("*") if p.is_file()]
+    assert written and not any(token in text for text in written)  # the session's key is not in the data
+    logged = _server_log(caplog)
+    assert logged and token not in logged
 
 
 @pytest.mark.parametrize("args, message", [
@@ -259,6 +372,10 @@ def test_emulated_quest_records_a_grasp_in_headless_chromium(tmp_path):
     (["--stage", "arm"], "stage must be one of hand, lift"),
     (["--hand", "middle"], "hand must be left or right"),
     (["--scenes", "missing.json"], "no such scene list"),
+    (["--lan", "--no-token"], "needs a session token"),
+    (["--host", "0.0.0.0", "--no-token"], "needs a session token"),
+    (["--token", "too-short"], "at least 16 characters"),
+    (["--allow-origin", "evil.example"], "is not an origin"),
 ])
 def test_record_command_refuses_bad_settings(args, message, tmp_path):
     from typer.testing import CliRunner
@@ -290,7 +407,7 @@ def test_emulated_quest_controllers_drive_the_lift_stage(tmp_path):
         pytest.skip("no chromium on this machine and the set-up could not install one (make system-deps)")
     out = tmp_path / "raw"
     with ServerThread(RecordConfig(stage="lift", out=str(out))) as running, Browser() as browser:
-        browser.open(running.url + "/?emulate=quest3&input=controller")
+        browser.open(running.page_url(emulate="quest3", input="controller"))
         assert browser.wait_for("window.vrdemo && window.vrdemo.ready.then(() => window.vrdemo.stage)", 60) == "lift"
         browser.evaluate("window.vrdemo.enterVR().then(() => true)")
         browser.wait_for("window.vrdemo.framesSent > 5", 60)

@@ -271,6 +271,20 @@ def edit_split(
         console.print(f"{name}: {'found existing' if reused else 'wrote'} {path}")
 
 
+@edit_app.command("trim")
+def edit_trim(
+    dataset: Path = typer.Argument(..., help="The dataset version to trim (not the hand stage: its episodes are n_grasp long)."),
+    idle_lead: bool = typer.Option(False, "--idle-lead", help="Cut the idle decisions before the first move."),
+    idle_tail: bool = typer.Option(False, "--idle-tail", help="Cut the idle decisions after the last move (lift: before the activation)."),
+    episodes: Optional[list[int]] = typer.Option(None, "--episodes", help="Trim only these episodes (default: all)."),
+    out: Optional[Path] = typer.Option(None, help="Write under this folder instead of the stage's store."),
+) -> None:
+    """Cut idle lead-in and tail decisions (an operator's hesitation) in a new version."""
+    from vrdemo.dataset.edit import trim_dataset
+
+    _run_edit(trim_dataset, dataset, idle_lead, idle_tail, episodes, out)
+
+
 @app.command("versions")
 def versions_command(stage: Optional[str] = typer.Option(None, help="hand or lift (default: both).")) -> None:
     """Dataset and checkpoint versions with their parents, dates, sizes and summaries."""

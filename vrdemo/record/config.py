@@ -8,6 +8,7 @@ from pathlib import Path
 from vrdemo.config import ConfigError, field
 from vrdemo.ingest.retarget import FEATURES
 from vrdemo.readers.raw_log import HANDS, SAFE_NAME, STAGES
+from vrdemo.webguard import normalize_origin, token_problem, token_required
 
 
 @dataclass
@@ -23,6 +24,8 @@ class RecordConfig:
     calibration: dict[str, tuple[float, float]] = field(factory=dict, doc="This operator's feature ranges {feature: [low, high]} (docs/ingest.md), written into every log header so ingest applies them too; empty: the mapping table's typical ranges.")
     seed: int = field(0, doc="Seed of the scene draws from the env's spawn distribution (episode i uses seed + i).")
     scenes: str | None = field(None, doc="Optional list of scenes to record instead of random draws: a JSON/YAML list of scene objects, or a folder of raw logs whose headers' scenes are replayed in order.")
+    token: str | None = field(None, doc="Session token the page, its API and the WebSocket require (it is in the printed URLs; never logged). Null: a fresh random one at every start; '' (--no-token): none, the origin check alone, only on a loopback host.")
+    allow_origins: list[str] = field(factory=list, doc="Page origins allowed besides the server's own (--allow-origin), e.g. https://quest.local:8765; each still needs the token.")
     max_message_bytes: int = field(65536, doc="Messages larger than this are refused (with a notice; the connection stays).")
     input_backlog: int = field(8, doc="Frames waiting to be processed beyond this are dropped oldest first and counted, so a slow moment never queues input without bound.")
 
@@ -40,6 +43,18 @@ class RecordConfig:
                 raise ConfigError(f"calibration: {name}: range must rise, got {[low, high]}")
         if not 0 < self.port < 65536:
             raise ConfigError(f"port must lie in 1..65535, got {self.port}")
+        if self.token == "" and token_required(self.host):
+            raise ConfigError(f"a server on {self.host} (--lan, or a --host other machines reach) needs a session token: drop --no-token "
+                              "(a random token is made and printed) or give one with --token")
+        if self.token:
+            problem = token_problem(self.token)
+            if problem is not None:
+                raise ConfigError(f"token: {problem}")
+        for origin in self.allow_origins:
+            try:
+                normalize_origin(origin)
+            except ValueError as exc:
+                raise ConfigError(f"allow_origins: {exc}") from None
         if self.max_message_bytes < 4096:
             raise ConfigError("max_message_bytes must be at least 4096 (a 25-joint frame is about 2 KB)")
         if self.input_backlog < 1:

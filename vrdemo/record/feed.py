@@ -20,6 +20,7 @@ import aiohttp
 
 from vrdemo.record.config import RecordConfig
 from vrdemo.record.server import RecordServer, start_server
+from vrdemo.webguard import url_with_token
 
 
 @dataclass
@@ -135,6 +136,10 @@ class ServerThread:
     def url(self) -> str:
         return f"http://127.0.0.1:{self.port}"
 
+    def page_url(self, host: str = "127.0.0.1", **params: str) -> str:
+        """The page's URL as `vrdemo record` prints it (with the token); `params` join its query."""
+        return self.server.page_url(host, self.port, **params)
+
     @property
     def ws_url(self) -> str:
-        return f"ws://127.0.0.1:{self.port}/ws"
+        return url_with_token(f"ws://127.0.0.1:{self.port}/ws", self.server.guard.token)

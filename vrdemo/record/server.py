@@ -10,7 +10,9 @@ Protocol (JSON text messages, version 1; docs/record.md):
                     {"type": "state", status, poses, input_t, server_ms, ...}  after input is processed
                     {"type": "notice", "level": "info" | "warning" | "error", "message": "..."}
 
-One operator at a time; later clients watch (spectators). Frames wait in a short
+Only the server's own page may connect, and only with the session token (vrdemo.webguard):
+a WebSocket handshake from another origin gets 403, one without the token 401, before any
+message. The first authenticated operator drives; later clients watch (spectators). Frames wait in a short
 queue; beyond `input_backlog` the oldest are dropped and counted, and each
 client gets only the newest state (an unsent one is replaced), so neither input
 nor output queues without bound. Controls are never dropped and keep their order.
@@ -31,9 +33,11 @@ from aiohttp import WSMsgType, web
 from vrdemo.readers import LogError
 from vrdemo.record.config import RecordConfig
 from vrdemo.record.session import RecordSession
+from vrdemo.webguard import Guard, local_hosts, new_token, url_with_token
 
 PROTOCOL = 1
 WEB_ROOT = Path(__file__).parent / "web"
+SCRIPTS = ("app.js", "emulate.js")  # the built bundle: served without the token (no secret in it); the origin is still checked
 
 
 @dataclass
@@ -80,10 +84,18 @@ class RecordServer:
         self.work = asyncio.Event()
         self.stats = Stats()
         self._processor: asyncio.Task | None = None
+        token = new_token() if config.token is None else (config.token or None)
+        self.guard = Guard(token=token, public={f"/{name}" for name in SCRIPTS}, logger="vrdemo.record")
+        self.scheme = "http"
+
+    def page_url(self, host: str, port: int, **params: str) -> str:
+        """The page's address, with the token: what the command prints and the browser opens."""
+        return url_with_token(f"{self.scheme}://{host}:{port}/", self.guard.token, **params)
 
     # ------------------------------------------------------------------ app
     def app(self) -> web.Application:
         app = web.Application()
+        self.guard.install(app)
         app.router.add_get("/", self.index)
         app.router.add_get("/ws", self.websocket)
         app.router.add_get("/status.json", self.status)
@@ -103,7 +115,8 @@ class RecordServer:
         self.session.close()
 
     async def index(self, request: web.Request) -> web.Response:
-        return web.FileResponse(WEB_ROOT / "index.html", headers={"Cache-Control": "no-cache"})
+        # the token is in this page's URL: keep it out of caches and of any Referer
+        return web.FileResponse(WEB_ROOT / "index.html", headers={"Cache-Control": "no-store", "Referrer-Policy": "no-referrer"})
 
     async def script(self, request: web.Request) -> web.StreamResponse:
         path = WEB_ROOT / "dist" / request.match_info["name"]
@@ -291,9 +304,13 @@ def _notice(level: str, message: str) -> dict:
 
 
 async def start_server(server: RecordServer, host: str, port: int, ssl_context=None) -> tuple[web.AppRunner, int]:
-    """Start serving (port 0 picks a free one); returns the runner and the port."""
+    """Start serving (port 0 picks a free one); returns the runner and the port. Pages are
+    allowed from the origins the server is reached by on that port (and config.allow_origins)."""
     runner = web.AppRunner(server.app(), access_log=None)
     await runner.setup()
     site = web.TCPSite(runner, host, port, ssl_context=ssl_context)
     await site.start()
-    return runner, site._server.sockets[0].getsockname()[1]
+    bound = site._server.sockets[0].getsockname()[1]
+    server.scheme = "https" if ssl_context is not None else "http"
+    server.guard.serve_at(server.scheme, bound, local_hosts(host), extra=server.config.allow_origins)
+    return runner, bound

@@ -9,22 +9,9 @@ the operator to accept it the first time.
 from __future__ import annotations
 
 import shutil
-import socket
 import ssl
 import subprocess
 from pathlib import Path
-
-
-def lan_address() -> str:
-    """This machine's address on the local network (no packet is sent)."""
-    probe = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    try:
-        probe.connect(("10.255.255.255", 1))
-        return probe.getsockname()[0]
-    except OSError:
-        return "127.0.0.1"
-    finally:
-        probe.close()
 
 
 def ensure_certificate(folder: Path, address: str) -> tuple[Path, Path]:

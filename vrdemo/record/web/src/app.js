@@ -18,10 +18,13 @@ function round(v, digits) {
   return Math.round(v * f) / f;
 }
 
+// The session token comes in the page's own URL (the one `vrdemo record` prints); the server
+// refuses the WebSocket without it, and any page that is not its own.
 class Link {
-  constructor(onMessage, onClose) {
+  constructor(token, onMessage, onClose) {
     const scheme = location.protocol === 'https:' ? 'wss' : 'ws';
-    this.ws = new WebSocket(`${scheme}://${location.host}/ws`);
+    const query = token ? `?token=${encodeURIComponent(token)}` : '';
+    this.ws = new WebSocket(`${scheme}://${location.host}/ws${query}`);
     this.ws.onmessage = (event) => onMessage(JSON.parse(event.data));
     this.ws.onclose = onClose;
     this.opened = new Promise((resolve) => { this.ws.onopen = resolve; });
@@ -196,7 +199,16 @@ export function start({ emulated = false } = {}) {
   const pressed = {};
   const palm = new THREE.Vector3();
 
-  const link = new Link(onMessage, () => { el('status').textContent = 'disconnected from the server'; });
+  const token = params.get('token');
+  const link = new Link(token, onMessage, () => {
+    el('status').textContent = api.role ? 'disconnected from the server' : 'the server refused this page';
+    // a refused handshake says nothing to a page; these are the two reasons a served page is refused
+    if (!api.role) {
+      el('help').textContent = token
+        ? 'Open the exact URL `vrdemo record` printed: another address for this computer is another origin (or start it with --allow-origin), and a restarted server has a new token.'
+        : 'This address has no ?token=...: open the URL `vrdemo record` printed, token included.';
+    }
+  });
   link.opened.then(() => link.send({ type: 'hello', stage: params.get('stage') || undefined, role: params.get('role') || 'operator', device: navigator.userAgent }));
 
   function onMessage(msg) {
