@@ -114,3 +114,9 @@ def test_small_pieces():
 def test_quality_names_an_unknown_dataset(tmp_path):
     result = runner.invoke(app, ["quality", str(tmp_path / "nope")])
     assert result.exit_code == 2 and "no such folder" in result.stdout
+
+
+def test_the_lift_tail_is_the_hesitation_before_the_activation():
+    idle = np.array([True, True, False, False, True, True, True, False])  # the last decision activates
+    assert idle_runs(idle, activated=True) == (2, 3)
+    assert idle_runs(np.array([True, True, False]), activated=True) == (2, 0)

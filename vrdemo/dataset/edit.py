@@ -1,8 +1,10 @@
-"""`vrdemo edit filter | merge | split`: new dataset versions from existing ones.
+"""`vrdemo edit filter | merge | split | trim`: new dataset versions from existing ones.
 
 Each operation uses lerobot's own dataset tools (`lerobot.datasets.dataset_tools`:
 `delete_episodes` for filter, `merge_datasets` for merge, `split_dataset` with
-explicit, seeded episode lists for split), writes the result into the stage's
+explicit, seeded episode lists for split; lerobot has no trim, so trim writes
+the kept frames again through `LeRobotDataset.add_frame`, which renumbers
+frames and timestamps and recomputes the stats), writes the result into the stage's
 store as a new version (built aside, renamed into place, read-only), carries
 vrdemo's per-episode metadata along (re-indexed), and records the operation, its
 parameters and its parents (path and fingerprint) in the manifest. The inputs are
@@ -200,3 +202,111 @@ def split_dataset(path, val_fraction: float = 0.2, seed: int = 0, out: Path | No
 
         results[name] = (build_version(root, build), False)
     return results
+
+
+LEROBOT_COLUMNS = {"index", "episode_index", "frame_index", "timestamp", "task_index"}
+
+
+def idle_trim(ds: Dataset, episode: int, lead: bool, tail: bool, scale: np.ndarray | None) -> tuple[np.ndarray, int, int]:
+    """Which frames of `episode` stay: (keep mask, idle decisions cut at the start, at the end).
+
+    The tail is the idle run after the last move of the agent-controlled part;
+    the frames after that part (the lift's grasp skill, lift and force test)
+    stay. In the lift stage the last agent-controlled decision is the
+    activation, so what goes is the operator's hesitation just before it.
+    """
+    from vrdemo.dataset.quality import idle_mask, idle_runs
+
+    f = ds.episode_frames(episode)
+    n = len(f["index"])
+    action = f["action"].reshape(n, -1)
+    control = f.get("agent_control", np.ones(n, bool)).astype(bool).reshape(-1)
+    controlled = np.flatnonzero(control)
+    continuous = not np.issubdtype(action.dtype, np.integer)
+    idle = idle_mask(action[controlled].astype(float) if continuous else action[controlled], continuous, scale, 0.005)
+    activated = ds.stage == "lift" and not control.all()
+    head, end = idle_runs(idle, activated)
+    last = len(idle) - 1 if activated and len(idle) and not idle[-1] else len(idle)  # the tail ends before this decision
+    keep = np.ones(n, bool)
+    if head == len(idle):  # never moves: all of it is lead-in and tail at once
+        keep[controlled] = False
+        return keep, head, 0
+    if lead:
+        keep[controlled[:head]] = False
+    if tail:
+        keep[controlled[last - end:last]] = False
+    return keep, (head if lead else 0), (end if tail else 0)
+
+
+def trim_dataset(path, lead: bool = True, tail: bool = True, episodes: list[int] | None = None, out: Path | None = None) -> tuple[Path, bool]:
+    """A new version with idle lead-in and/or tail decisions cut from the chosen episodes."""
+    ds = open_dataset(path)
+    if not (lead or tail):
+        raise DatasetError("trim: say what to cut, --idle-lead and/or --idle-tail")
+    if ds.stage == "hand":
+        raise DatasetError(f"{ds.root}: the hand stage's episodes are n_grasp decisions long by definition (the env always runs "
+                           "n_grasp, the time limit is part of the task), so trimming them would make episodes the env never produces")
+    action = ds.frames.get("action")
+    if action is None or action.dtype == object:
+        raise DatasetError(f"{ds.root}: trim needs an 'action' feature of numbers")
+    unsupported = [k for k, v in ds.features.items() if v.get("dtype") in ("image", "video")]
+    if unsupported:
+        raise DatasetError(f"{ds.root}: trim rewrites the frames and does not handle image or video features ({unsupported[0]})")
+    known = [int(e) for e in ds.episodes["episode_index"]]
+    chosen = known if episodes is None else sorted(set(episodes))
+    missing = sorted(set(chosen) - set(known))
+    if missing:
+        raise DatasetError(f"{ds.root}: no episode {missing[0]} (it has episodes 0..{ds.num_episodes - 1})")
+    scale = None
+    if not np.issubdtype(action.dtype, np.integer):
+        flat = action.reshape(len(action), -1).astype(float)
+        scale = np.maximum(flat.max(axis=0) - flat.min(axis=0), 1e-12)
+    cuts = {}
+    for e in chosen:
+        keep, head, end = idle_trim(ds, e, lead, tail, scale)
+        length = len(keep)
+        if not keep.any():
+            raise DatasetError(f"{ds.root}: episode {e} is idle throughout ({length} decisions); trimming it would leave it empty "
+                               f"(drop it with `vrdemo edit filter {ds.root} --drop {e}`)")
+        cuts[e] = (keep, head, end)
+    parameters = {"idle_lead": lead, "idle_tail": tail, "episodes": episodes}
+    digest = _fingerprint("trim", parameters, [ds])
+    root = _target_root(ds, out)
+    existing = find_fingerprint(root, digest)
+    if existing is not None:
+        return existing, True
+    metas = []
+    for i, e in enumerate(known):
+        meta = dict(ds.vrdemo_episodes[i]) if i < len(ds.vrdemo_episodes) else None
+        if meta is not None and e in cuts:
+            keep, head, end = cuts[e]
+            meta.update(frames=int(keep.sum()), trimmed={"lead": head, "tail": end})
+        if meta is not None:
+            metas.append(meta)
+
+    def build(folder: Path) -> None:
+        _write_trimmed(ds, folder, cuts)
+        _finish(folder, metas, dict(_manifest("trim", parameters, [ds], digest, metas, ds.stage),
+                                    trimmed={str(e): {"lead": h, "tail": t} for e, (_, h, t) in cuts.items()}))
+
+    return build_version(root, build), False
+
+
+def _write_trimmed(ds: Dataset, folder: Path, cuts: dict[int, tuple[np.ndarray, int, int]]) -> None:
+    """Write every episode again through lerobot, less the cut decisions (new indices, timestamps, stats)."""
+    from vrdemo.store.lerobot_io import _fast_episode_saves, _lerobot_dataset
+
+    features = {k: dict(v, shape=tuple(v["shape"])) for k, v in ds.features.items() if k not in LEROBOT_COLUMNS}
+    LeRobotDataset = _lerobot_dataset()
+    with quiet_lerobot(), _fast_episode_saves():
+        out = LeRobotDataset.create(ds.info.get("repo_id") or f"vrdemo/{ds.stage or 'dataset'}", fps=ds.fps, features=features, root=folder,
+                                    robot_type=ds.info.get("robot_type"), use_videos=False)
+        for e in (int(x) for x in ds.episodes["episode_index"]):
+            s = ds.episode_slice(e)
+            keep = cuts[e][0] if e in cuts else np.ones(s.stop - s.start, bool)
+            for row in s.start + np.flatnonzero(keep):
+                frame = {k: np.asarray(ds.frames[k][row], dtype=v["dtype"]).reshape(v["shape"]) for k, v in features.items()}
+                frame["task"] = ds.tasks[int(ds.frames["task_index"][row])] if "task_index" in ds.frames else ""
+                out.add_frame(frame)
+            out.save_episode()
+        out.finalize()

@@ -5,7 +5,8 @@ Scores (docs/datasets.md explains each):
 - idle share, idle lead-in and idle tail: decisions where every branch keeps
   (discrete actions) or the action moved less than `idle_fraction` of its
   range (continuous), over agent-controlled decisions; lead-in and tail count
-  the idle decisions before the first and after the last move;
+  the idle decisions before the first and after the last move (lift: before
+  the activation, which ends the operator's control);
 - flicker: increase <-> decrease reversals per second of agent control, per
   branch (consecutive non-keep actions of opposite direction; keeps between
   them do not break a reversal), or, for continuous actions, sign reversals of
@@ -76,8 +77,15 @@ def idle_mask(action: np.ndarray, continuous: bool, scale: np.ndarray | None = N
     return np.all(change <= idle_fraction * scale, axis=1)
 
 
-def idle_runs(idle: np.ndarray) -> tuple[int, int]:
-    """Idle decisions before the first and after the last non-idle one (all of them if none moves)."""
+def idle_runs(idle: np.ndarray, activated: bool = False) -> tuple[int, int]:
+    """Idle decisions before the first and after the last non-idle one (all of them if none moves).
+
+    `activated`: the last decision is the lift's grasp activation, which ends the
+    reach; the tail is then the idle run just before it (the operator's hesitation).
+    """
+    if activated and len(idle) and not idle[-1]:
+        reach = idle[:-1]
+        return idle_runs(reach) if (~reach).any() else (len(reach), 0)
     moving = np.flatnonzero(~idle)
     if len(moving) == 0:
         return len(idle), len(idle)
@@ -161,7 +169,7 @@ def episode_scores(ds: Dataset, episode: int, config: QualityConfig, scale: np.n
         controlled = action[control]
         continuous = not np.issubdtype(action.dtype, np.integer)
         idle = idle_mask(controlled.astype(float) if continuous else controlled, continuous, scale, config.idle_fraction)
-        lead, tail = idle_runs(idle)
+        lead, tail = idle_runs(idle, activated=ds.stage == "lift" and not control.all())
         seconds = max(len(controlled) * dt, dt)
         names = ds.features["action"].get("names")
         names = list(names) if isinstance(names, list) and len(names) == action.shape[1] else [f"action[{j}]" for j in range(action.shape[1])]
