@@ -139,3 +139,23 @@ def test_origins_hosts_and_tokens():
     assert webguard.tokens_match(token, token) and not webguard.tokens_match(None, token) and not webguard.tokens_match(token[:-1], token)
     assert webguard.url_with_token("http://localhost:1/", token, emulate="quest3") == f"http://localhost:1/?token={token}&emulate=quest3"
     assert webguard.url_with_token("http://localhost:1/", None) == "http://localhost:1/"
+
+
+def test_the_token_is_compared_in_constant_time(monkeypatch):
+    import hmac
+
+    compared, original = [], hmac.compare_digest
+
+    def spy(a, b):
+        compared.append((a, b))
+        return original(a, b)
+
+    monkeypatch.setattr(webguard.hmac, "compare_digest", spy)
+    token = webguard.new_token()
+    guard = webguard.Guard(token=token)
+
+    async def scenario(client, own):
+        return (await client.get("/", params={"token": "guess" * 4})).status, (await client.get("/", params={"token": token})).status
+
+    assert _serve(guard, scenario) == (401, 200)
+    assert compared == [(b"guess" * 4, token.encode()), (token.encode(), token.encode())]
