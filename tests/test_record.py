@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import asyncio
+import contextlib
 import json
 import logging
 import urllib.error
@@ -400,6 +401,26 @@ def test_scene_list_from_a_folder_of_logs_is_recorded_in_order(tmp_path):
     session.close()
 
 
+@contextlib.contextmanager
+def _other_site(folder: Path):
+    """A page on another local port: another origin, as any web page in the operator's browser is."""
+    import functools
+    import http.server
+    import threading
+
+    class Quiet(http.server.SimpleHTTPRequestHandler):
+        def log_message(self, *args) -> None:
+            pass
+
+    (folder / "other.html").write_text("<!doctype html><title>another site</title>")
+    with http.server.ThreadingHTTPServer(("127.0.0.1", 0), functools.partial(Quiet, directory=str(folder))) as site:
+        threading.Thread(target=site.serve_forever, daemon=True).start()
+        try:
+            yield f"http://127.0.0.1:{site.server_address[1]}/other.html"
+        finally:
+            site.shutdown()
+
+
 def test_emulated_quest_controllers_drive_the_lift_stage(tmp_path):
     from vrdemo.record.browser import Browser, find_chromium
 
@@ -416,6 +437,13 @@ def test_emulated_quest_controllers_drive_the_lift_stage(tmp_path):
         browser.wait_for("window.vrdemo.state.state === 'recording'", 30)
         browser.evaluate(f"{pad}.updateButtonValue('b-button', 0), {pad}.updateButtonValue('a-button', 1), true")  # A: grasp now
         outcome = json.loads(browser.wait_for("window.vrdemo.state.state === 'done' && JSON.stringify(window.vrdemo.state.outcome)", 90))
+        # another site's page, in a real browser, holding the token even: refused at the handshake
+        with _other_site(tmp_path) as other:
+            browser.open(other)
+            browser.wait_for(f"location.href === {json.dumps(other)}", 10)
+            opened = browser.evaluate(f"new Promise((done) => {{ const ws = new WebSocket({json.dumps(running.ws_url)});"
+                                      " ws.onopen = () => done('open'); ws.onerror = () => done('refused'); })")
+        assert opened == "refused" and running.server.guard.refused["origin"] == 1
     assert outcome["activated"] and not outcome["correct_activation"]  # activated at the start pose, far from the cylinder
     logs = find_logs(out)
     assert len(logs) == 1

@@ -38,6 +38,7 @@ from vrdemo.webguard import Guard, local_hosts, new_token, url_with_token
 PROTOCOL = 1
 WEB_ROOT = Path(__file__).parent / "web"
 SCRIPTS = ("app.js", "emulate.js")  # the built bundle: served without the token (no secret in it); the origin is still checked
+PUBLIC = {f"/{name}" for name in SCRIPTS} | {"/favicon.ico"}  # a browser asks for the icon without the query: a quiet 404
 
 
 @dataclass
@@ -85,7 +86,7 @@ class RecordServer:
         self.stats = Stats()
         self._processor: asyncio.Task | None = None
         token = new_token() if config.token is None else (config.token or None)
-        self.guard = Guard(token=token, public={f"/{name}" for name in SCRIPTS}, logger="vrdemo.record")
+        self.guard = Guard(token=token, public=PUBLIC, logger="vrdemo.record")
         self.scheme = "http"
 
     def page_url(self, host: str, port: int, **params: str) -> str:
