@@ -13,9 +13,12 @@ axes, metres:
   frame each, one second apart (the captures are single frames; their times are
   not recorded, so the frame times are ours); the header's `poses` names each frame.
 - grasp motions (`leap_*.jsonl`, openxr26): the segment of a Leap recording from
-  0.25 s before Leap's own grab or pinch strength first passes 0.1 to 1.9 s later
-  (or the recording's end), every second frame (55-57 Hz), in a hand-stage scene
-  with an object that suits the grasp (drawn from the env's spawn ranges).
+  0.25 s before Leap's own grab or pinch strength passes 0.1 to 0.5 s after it
+  reaches 0.9 (closed and held), or to the release if that comes sooner (the last
+  frame before it falls back below 0.9), at most 1.9 s, every second frame
+  (55-57 Hz), in a hand-stage scene with an object that suits the grasp (drawn from
+  the env's spawn ranges). Ingest holds a log's last frame to the episode's end, as
+  an operator holds the grasp.
 
 Nothing is smoothed, interpolated or noised; what a capture lacks (orientations,
 Leap's wrist in older recordings) is filled in and listed in the header's `filled`.
@@ -46,7 +49,7 @@ LEAP_MOTIONS = {
     "pinch-57fps": [("pinch", "pinch", "cube", 0)],
     "brian": [("pinch1", "pinch", "sphere", 0), ("pinch2", "pinch", "cube", 1)],
 }
-SEGMENT_LEAD, SEGMENT_SECONDS = 0.25, 1.9
+SEGMENT_LEAD, SEGMENT_SECONDS, RELEASE, HOLD = 0.25, 1.9, 0.9, 0.5
 
 
 def _quats_xyzw(rotations: np.ndarray) -> np.ndarray:
@@ -95,8 +98,13 @@ def leap_motion(out: Path, recording: Path, source: dict, batch: HandBatch) -> l
         rising = np.flatnonzero((strength[1:] > 0.1) & (strength[:-1] <= 0.1)) + 1
         if strength[0] > 0.1:
             rising = np.concatenate([[0], rising])
-        start_t = track.t[rising[which]] - SEGMENT_LEAD
-        pick = np.flatnonzero((track.t >= start_t) & (track.t <= start_t + SEGMENT_SECONDS))[::2]
+        rise = rising[which]
+        falling = np.flatnonzero(strength[rise:] < RELEASE) + rise
+        falling = falling[falling > rise + np.argmax(strength[rise:] >= RELEASE)]
+        closed_t = track.t[rise + np.argmax(strength[rise:] >= RELEASE)]
+        end_t = min(track.t[falling[0] - 1] if len(falling) else track.t[-1], closed_t + HOLD)
+        start_t = track.t[rise] - SEGMENT_LEAD
+        pick = np.flatnonzero((track.t >= start_t) & (track.t <= min(end_t, start_t + SEGMENT_SECONDS)))[::2]
         names = tuple(OPENXR26)
         canonical = {**track.joints, "palm": track.palm}
         positions = np.stack([canonical[n][pick] for n in names], axis=1)
@@ -106,7 +114,9 @@ def leap_motion(out: Path, recording: Path, source: dict, batch: HandBatch) -> l
         h = header("leap_" + stem.split("-")[0], "right", "openxr26", name, "Leap Motion controller (LeapJS Playback recording)", scene,
                    source=dict(source, file=recording.name, metadata=meta), grasp=signal,
                    segment={"from_s": round(float(track.t[pick[0]] - track.t[0]), 3), "to_s": round(float(track.t[pick[-1]] - track.t[0]), 3),
-                            "rule": f"{SEGMENT_LEAD} s before Leap's {signal}Strength first passes 0.1, {SEGMENT_SECONDS} s, every second frame"},
+                            "rule": f"from {SEGMENT_LEAD} s before Leap's {signal}Strength passes 0.1 to {HOLD} s after it reaches {RELEASE} "
+                                    f"(or the release, when it falls back below {RELEASE}, if sooner), "
+                                    f"at most {SEGMENT_SECONDS} s, every second frame"},
                    filled=track.filled + ["joint orientations from the positions (not recorded)", "PALM: Leap's palmPosition"])
         written.append(write_jsonl(out / f"{name}.jsonl", h, _frames(track.t[pick] - track.t[pick[0]], positions, quats)))
     return written

@@ -15,10 +15,10 @@ import numpy as np
 from vrdemo.config import ConfigError
 from vrdemo.ingest.controller import ControllerConfig, controller_targets, stick_actions
 from vrdemo.ingest.resample import resample
-from vrdemo.ingest.retarget import HandRetargeter, RetargetConfig, hand_features, smooth_sequence
+from vrdemo.ingest.retarget import ROTATION_JOINTS, HandRetargeter, RetargetConfig, method_features, smooth_sequence
 from vrdemo.readers import LogError, RawLog
 from vrdemo.readers.jsonl import openxr_hand
-from vrdemo.readers.skeletons import canonical_positions
+from vrdemo.readers.skeletons import canonical_positions, joint_index
 
 
 @dataclass
@@ -33,15 +33,30 @@ class Demonstration:
     grasp: np.ndarray | None = None  # lift: (K,) bool
     stick: np.ndarray | None = None  # lift: (K, 2) thumbstick x, y
     counts: dict = field(default_factory=dict)
+    method: str | None = None  # hand: the retargeting method that read the log (retarget.METHODS)
 
 
-def hand_theta(log: RawLog, retarget: RetargetConfig) -> np.ndarray:
-    """(T, 8) theta of every frame of a hand-tracking log."""
-    positions, _ = openxr_hand(log)
+def hand_theta(log: RawLog, retarget: RetargetConfig, calibration: dict | None = None) -> tuple[np.ndarray, str]:
+    """(T, 8) theta of every frame of a hand-tracking log, and the retargeting method that read it.
+
+    `calibration` (feature ranges) replaces the header's own where given."""
+    method = retarget.method_for(log.header)
+    features = log_features(log, method)
+    retargeter = HandRetargeter(retarget, calibration=_calibration(log) if calibration is None else calibration, method=method)
+    return retargeter.theta(features), method
+
+
+def log_features(log: RawLog, method: str) -> np.ndarray:
+    """(T, 7) the features `method` maps, of every frame of a hand-tracking log."""
+    positions, quats = openxr_hand(log)
     joints = canonical_positions(positions, log.header.skeleton, "openxr")
-    features = hand_features(joints, log.header.hand)
-    retargeter = HandRetargeter(retarget, calibration=_calibration(log))
-    return retargeter.theta(features)
+    rotations = None
+    if method == "joint_rotations":
+        if log.header.skeleton not in ("openxr26", "webxr25"):
+            raise LogError(log.path, None, f"the joint_rotations method reads OpenXR joint axes; a {log.header.skeleton} log has its runtime's own")
+        index = joint_index(log.header.skeleton)
+        rotations = {name: quats[:, index[name]] for name in ROTATION_JOINTS}
+    return method_features(method, joints, rotations, log.header.hand)
 
 
 def _calibration(log: RawLog) -> dict:
@@ -55,14 +70,14 @@ def _calibration(log: RawLog) -> dict:
 def from_hand_log(log: RawLog, dt: float, decisions: int, retarget: RetargetConfig, clock_jump: float) -> Demonstration:
     stream = log.stream
     try:
-        theta = hand_theta(log, retarget)
+        theta, method = hand_theta(log, retarget)
         picked = resample(stream.t, stream.tracked, dt, decisions, clock_jump)
     except ConfigError as exc:
         raise LogError(log.path, None, str(exc)) from None
     except ValueError as exc:
         raise LogError(log.path, None, str(exc)) from None
     counts = dict(log.counts, **picked.counts, frames=len(stream.t), beyond_episode=int(np.sum(stream.t > picked.times[-1] + dt)))
-    return Demonstration(log, "hand", decisions, theta=smooth_sequence(theta[picked.index], retarget.smoothing), counts=counts)
+    return Demonstration(log, "hand", decisions, theta=smooth_sequence(theta[picked.index], retarget.smoothing), counts=counts, method=method)
 
 
 def from_controller_log(log: RawLog, dt: float, start_target: np.ndarray, config: ControllerConfig, clock_jump: float) -> Demonstration:

@@ -150,6 +150,7 @@ def episode_metadata(ep: Episode, index: int) -> dict:
         "device": h.device,
         "hand": h.hand,
         "skeleton": h.skeleton,
+        "retarget_method": ep.demo.method,
         "object": ep.info.get("object"),
         "task": ep.info.get("task"),
         "scene": ep.scene,
@@ -216,6 +217,7 @@ def ingest(
         "failed_replays": failed,
         "dropped": [str(ep.demo.log.path) for ep in episodes if ep not in kept],
         "counts": counts,
+        "retarget_methods": {m: sum(ep.demo.method == m for ep in kept) for m in sorted({ep.demo.method for ep in kept} - {None})},
         "warnings": warnings,
     }
 

@@ -24,6 +24,21 @@ header may carry its own (`calibration`), a config file may override them.
 
 The inverse (theta -> features) serves the scripted operator, which must produce
 human motion that retargets to what the expert wanted.
+
+Three methods (RetargetConfig.method; docs/ingest.md compares them on real hands):
+
+  joint_angles     the seven features above (mapping 1). Every shipped sample was
+                   written by inverting it, so logs of vrdemo synth's scripted
+                   operator are read with it.
+  anatomical       features built for people (mapping 2, the default for every
+                   other log): finger closure = MCP + PIP + DIP (a hook grip
+                   closes the finger), thumb opposition from where the thumb tip
+                   lies against the index knuckle (the thumb's base joints sit in
+                   different places in every skeleton, its tip does not), spread
+                   above a relaxed hand's natural fan.
+  joint_rotations  the paper's reading (its Fig. 4): joint rotation angles, each
+                   joint's orientation relative to its parent's, from the logged
+                   quaternions (OpenXR joint axes: openxr26 and webxr25 logs).
 """
 
 from __future__ import annotations
@@ -35,6 +50,13 @@ import numpy as np
 from vrdemo.config import ConfigError, field
 
 FEATURES = ("spread", "index_mcp", "middle_mcp", "index_curl", "middle_curl", "thumb_mcp", "thumb_ip")
+ANATOMICAL_FEATURES = ("spread", "index_closure", "middle_closure", "index_curl", "middle_curl", "thumb_opposition", "thumb_curl")
+ROTATION_FEATURES = ("spread_rot", "index_mcp_rot", "middle_mcp_rot", "index_curl_rot", "middle_curl_rot", "thumb_mcp_rot", "thumb_ip_rot")
+METHOD_FEATURES = {"joint_angles": FEATURES, "anatomical": ANATOMICAL_FEATURES, "joint_rotations": ROTATION_FEATURES}
+METHODS = tuple(METHOD_FEATURES)
+ALL_FEATURES = tuple(dict.fromkeys(FEATURES + ANATOMICAL_FEATURES + ROTATION_FEATURES))
+# Logs that name no method: the scripted operator's were written by inverting mapping 1.
+SYNTH_DEVICE_MARK = "vrdemo synth"
 ROBOT_JOINTS = ("f1_spread", "f2_spread", "f1_prox", "f2_prox", "f3_prox", "f1_dist", "f2_dist", "f3_dist")
 ROBOT_RANGES = {"f1_spread": (0.0, 3.1416), "f2_spread": (0.0, 3.1416), "f1_prox": (0.0, 2.44), "f2_prox": (0.0, 2.44),
                 "f3_prox": (0.0, 2.44), "f1_dist": (0.0, 0.84), "f2_dist": (0.0, 0.84), "f3_dist": (0.0, 0.84)}
@@ -63,45 +85,93 @@ def default_mapping() -> list[MappingRow]:
     ]
 
 
+def default_anatomical_mapping() -> list[MappingRow]:
+    return [
+        MappingRow("f1_spread", "spread", (0.3, 0.9)),
+        MappingRow("f2_spread", "spread", (0.3, 0.9)),
+        MappingRow("f1_prox", "index_closure", (0.6, 3.4)),
+        MappingRow("f2_prox", "middle_closure", (0.6, 3.4)),
+        MappingRow("f3_prox", "thumb_opposition", (0.0, 0.35)),
+        MappingRow("f1_dist", "index_curl", (0.2, 2.0)),
+        MappingRow("f2_dist", "middle_curl", (0.2, 2.0)),
+        MappingRow("f3_dist", "thumb_curl", (0.3, 1.6)),
+    ]
+
+
+def default_rotation_mapping() -> list[MappingRow]:
+    return [MappingRow(row.robot, ROTATION_FEATURES[FEATURES.index(row.feature)], row.human) for row in default_mapping()]
+
+
 @dataclass
 class RetargetConfig:
     """Human hand -> BarrettHand mapping (docs/ingest.md)."""
 
-    mapping: list[MappingRow] = field(factory=default_mapping, doc="One row per BarrettHand joint: which human feature drives it and over which ranges. The spread drives both F1 and F2 spread; the thumb drives F3 (the hand's opposing finger).")
+    method: str = field("auto", doc="joint_angles (mapping 1, the shipped samples'), anatomical (mapping 2, built for people), joint_rotations (the paper's joint rotation angles, from the logged orientations) or auto: a log header's retarget_method, else joint_angles for logs of vrdemo synth's scripted operator (written by inverting mapping 1) and anatomical for every other log.")
+    mapping: list[MappingRow] = field(factory=default_mapping, doc="joint_angles: one row per BarrettHand joint, which human feature drives it and over which ranges. The spread drives both F1 and F2 spread; the thumb drives F3 (the hand's opposing finger).")
+    anatomical: list[MappingRow] = field(factory=default_anatomical_mapping, doc="anatomical: the same table over ANATOMICAL_FEATURES. Closures and curls in rad, thumb_opposition in palm lengths, spread rises from a relaxed hand's natural fan (0.3 rad).")
+    joint_rotations: list[MappingRow] = field(factory=default_rotation_mapping, doc="joint_rotations: the same table over ROTATION_FEATURES (joint rotation angles, rad).")
     calibration: dict[str, tuple[float, float]] = field(factory=dict, doc="Per-operator feature ranges {feature: [low, high]} that replace the table's human ranges (a log header's own calibration is applied first, this on top).")
     smoothing: float = field(0.7, doc="Exponential smoothing of theta at the decision rate: theta_k = s * theta_(k-1) + (1 - s) * retargeted_k. Hand tracking jitters by a few millimetres, which a 4 cm finger bone turns into a few hundredths of a radian, about the dead band of one action step; 0.7 cuts that jitter to about 40% for a lag of about 3 decisions (60 ms). 0 turns it off.")
 
     def validate(self) -> None:
         if not 0 <= self.smoothing < 1:
             raise ConfigError(f"smoothing must lie in [0, 1), got {self.smoothing}")
-        robots = [row.robot for row in self.mapping]
-        if sorted(robots) != sorted(ROBOT_JOINTS):
-            raise ConfigError(f"mapping: needs exactly one row per BarrettHand joint ({', '.join(ROBOT_JOINTS)}), got {', '.join(robots)}")
-        for row in self.mapping:
-            if row.feature not in FEATURES:
-                raise ConfigError(f"mapping: {row.robot}: unknown feature {row.feature!r}; features: {', '.join(FEATURES)}")
-            if row.human[1] <= row.human[0]:
-                raise ConfigError(f"mapping: {row.robot}: human range must rise, got {list(row.human)}")
+        if self.method not in ("auto", *METHODS):
+            raise ConfigError(f"method must be auto or one of {', '.join(METHODS)}, got {self.method!r}")
+        for method in METHODS:
+            key = self.table_key(method)
+            rows = self.table(method)
+            robots = [row.robot for row in rows]
+            if sorted(robots) != sorted(ROBOT_JOINTS):
+                raise ConfigError(f"{key}: needs exactly one row per BarrettHand joint ({', '.join(ROBOT_JOINTS)}), got {', '.join(robots)}")
+            for row in rows:
+                if row.feature not in METHOD_FEATURES[method]:
+                    raise ConfigError(f"{key}: {row.robot}: unknown feature {row.feature!r}; features: {', '.join(METHOD_FEATURES[method])}")
+                if row.human[1] <= row.human[0]:
+                    raise ConfigError(f"{key}: {row.robot}: human range must rise, got {list(row.human)}")
         for name, (lo, hi) in self.calibration.items():
-            if name not in FEATURES:
-                raise ConfigError(f"calibration: unknown feature {name!r}; features: {', '.join(FEATURES)}")
+            if name not in ALL_FEATURES:
+                raise ConfigError(f"calibration: unknown feature {name!r}; features: {', '.join(ALL_FEATURES)}")
             if hi <= lo:
                 raise ConfigError(f"calibration: {name}: range must rise, got {[lo, hi]}")
+
+    @staticmethod
+    def table_key(method: str) -> str:
+        return "mapping" if method == "joint_angles" else method
+
+    def table(self, method: str) -> list[MappingRow]:
+        return getattr(self, self.table_key(method))
+
+    def method_for(self, header) -> str:
+        """The method that reads a log with this header (LogHeader): see `method`."""
+        if self.method != "auto":
+            return self.method
+        named = header.extra.get("retarget_method")
+        if named is not None:
+            if named not in METHODS:
+                raise ConfigError(f"header: retarget_method must be one of {', '.join(METHODS)}, got {named!r}")
+            return named
+        return "joint_angles" if SYNTH_DEVICE_MARK in header.device else "anatomical"
 
 
 class HandRetargeter:
     """Features <-> theta with one operator's calibration applied."""
 
-    def __init__(self, config: RetargetConfig | None = None, calibration: dict | None = None):
+    def __init__(self, config: RetargetConfig | None = None, calibration: dict | None = None, method: str = "joint_angles"):
         self.config = config or RetargetConfig()
         self.config.validate()
+        if method not in METHODS:
+            raise ConfigError(f"method must be one of {', '.join(METHODS)}, got {method!r}")
+        self.method = method
+        features = METHOD_FEATURES[method]
         ranges = {**{k: tuple(v) for k, v in (calibration or {}).items()}, **self.config.calibration}
         for name, value in ranges.items():
-            if name not in FEATURES or len(value) != 2 or not value[1] > value[0]:
+            if name not in ALL_FEATURES or len(value) != 2 or not value[1] > value[0]:
                 raise ConfigError(f"calibration: bad range for {name!r}: {value!r}")
         order = {name: i for i, name in enumerate(ROBOT_JOINTS)}
-        rows = sorted(self.config.mapping, key=lambda r: order[r.robot])
-        self.feature_index = np.array([FEATURES.index(r.feature) for r in rows])
+        rows = sorted(self.config.table(method), key=lambda r: order[r.robot])
+        self.feature_index = np.array([features.index(r.feature) for r in rows])
+        self.n_features = len(features)
         self.human_lo = np.array([ranges.get(r.feature, r.human)[0] for r in rows])
         self.human_hi = np.array([ranges.get(r.feature, r.human)[1] for r in rows])
         robot = [r.robot_range or ROBOT_RANGES[r.robot] for r in rows]
@@ -117,7 +187,7 @@ class HandRetargeter:
     def features(self, theta: np.ndarray) -> np.ndarray:
         """(T, 8) theta -> (T, 7) features that map back onto it (the first row of each feature)."""
         theta = np.atleast_2d(theta)
-        out = np.zeros((len(theta), len(FEATURES)))
+        out = np.zeros((len(theta), self.n_features))
         done = set()
         for j, fi in enumerate(self.feature_index):
             if fi in done:
@@ -164,6 +234,14 @@ def hand_frame(joints: dict[str, np.ndarray], hand: str) -> np.ndarray:
     return np.stack([x, y, z], axis=-1)
 
 
+def knuckle_angles(joints: dict[str, np.ndarray], frame: np.ndarray, finger: str) -> tuple[np.ndarray, np.ndarray]:
+    """(T,) flexion below the palm plane and abduction (in it) of a finger's proximal bone."""
+    d = np.einsum("tji,tj->ti", frame, joints[f"{finger}_intermediate"] - joints[f"{finger}_proximal"])
+    flex = np.arctan2(-d[:, 1], np.hypot(d[:, 0], d[:, 2]))
+    abduction = np.arctan2(d[:, 2], d[:, 0])
+    return flex, abduction
+
+
 def hand_features(joints: dict[str, np.ndarray], hand: str) -> np.ndarray:
     """(T, 7) features (FEATURES order) from canonical joint positions (T, 3) each."""
     frame = hand_frame(joints, hand)
@@ -173,10 +251,7 @@ def hand_features(joints: dict[str, np.ndarray], hand: str) -> np.ndarray:
         return np.einsum("tji,tj->ti", frame, v)
 
     def flex_and_abduction(finger):
-        d = local(joints[f"{finger}_intermediate"] - joints[f"{finger}_proximal"])
-        flex = np.arctan2(-d[:, 1], np.hypot(d[:, 0], d[:, 2]))
-        abduction = np.arctan2(d[:, 2], d[:, 0])
-        return flex, abduction
+        return knuckle_angles(joints, frame, finger)
 
     def curl(finger):
         p, i, d, t = (joints[f"{finger}_{j}"] for j in ("proximal", "intermediate", "distal", "tip"))
@@ -195,3 +270,105 @@ def hand_features(joints: dict[str, np.ndarray], hand: str) -> np.ndarray:
         _angle(p - m, d - p),
         _angle(d - p, t - d),
     ], axis=1)
+
+
+def _segment_distance(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    ab = b - a
+    s = np.clip(np.sum((p - a) * ab, axis=-1) / np.maximum(np.sum(ab * ab, axis=-1), 1e-12), 0.0, 1.0)
+    return np.linalg.norm(p - (a + s[:, None] * ab), axis=-1)
+
+
+def thumb_tip_in_palm_lengths(joints: dict[str, np.ndarray], hand: str) -> np.ndarray:
+    """(T, 3) the thumb tip relative to the index knuckle, in the hand frame, in palm lengths
+    (wrist to middle knuckle), the lateral axis turned so +z points to the little finger on either hand."""
+    frame = hand_frame(joints, hand)
+    side = 1.0 if hand == "right" else -1.0
+    palm = np.linalg.norm(joints["middle_proximal"] - joints["wrist"], axis=-1, keepdims=True)
+    tip = np.einsum("tji,tj->ti", frame, joints["thumb_tip"] - joints["index_proximal"]) / palm
+    return tip * np.array([1.0, 1.0, side])
+
+
+SPREAD_REST = 0.3  # rad: a relaxed hand's natural fan of index and little finger
+
+
+# thumb_opposition: the tip's swing past the index knuckle towards the little finger, plus half
+# of its depth below the palm beyond this many palm lengths (a relaxed thumb hangs that low).
+THUMB_REST_DEPTH = 0.35
+
+
+def anatomical_features(joints: dict[str, np.ndarray], hand: str) -> np.ndarray:
+    """(T, 7) ANATOMICAL_FEATURES from canonical joint positions (T, 3) each.
+
+    Closure sums the knuckle's flexion below the palm plane and the PIP and DIP
+    bends, so a hook grip (knuckles straight, fingers curled) closes as much as a
+    fist's knuckles do. The thumb's opposition uses only its tip, the knuckles and
+    the wrist: skeletons disagree on where the thumb's base joints sit (Leap's
+    thumb has a zero-length metacarpal, OVR adds a trapezium), never on the tip.
+    """
+    v1 = hand_features(joints, hand)
+    spread, index_mcp, middle_mcp, index_curl, middle_curl, thumb_mcp, thumb_ip = v1.T
+    # A finger bent down at its knuckle shows the palm plane only a short shadow of its
+    # proximal bone, whose fan angle is then noise: weigh the spread by that shadow.
+    little_mcp, _ = knuckle_angles(joints, hand_frame(joints, hand), "little")
+    shadow = np.clip(np.cos(index_mcp) * np.cos(little_mcp), 0.0, 1.0) ** 2
+    spread = SPREAD_REST + (spread - SPREAD_REST) * shadow
+    tip = thumb_tip_in_palm_lengths(joints, hand)
+    opposition = tip[:, 2] + 0.5 * np.maximum(0.0, -tip[:, 1] - THUMB_REST_DEPTH)
+    return np.stack([spread, index_mcp + index_curl, middle_mcp + middle_curl, index_curl, middle_curl,
+                     opposition, thumb_mcp + thumb_ip], axis=1)
+
+
+def _xyzw_to_matrix(q: np.ndarray) -> np.ndarray:
+    from vrdemo.envs.geometry import quat_to_mat  # w, x, y, z
+
+    return quat_to_mat(np.concatenate([q[..., 3:], q[..., :3]], axis=-1))
+
+
+def rotation_features(quats: dict[str, np.ndarray], hand: str) -> np.ndarray:
+    """(T, 7) ROTATION_FEATURES: the paper's reading, joint rotation angles from orientations.
+
+    `quats` maps canonical joints (metacarpals included) to (T, 4) x, y, z, w in
+    OpenXR's joint axes (+Z along the bone away from the tip, +Y out of the back of
+    the hand, +X = Y x Z). Each joint's rotation relative to its parent joint is
+    read about two axes: flexion (the bone turning palmwards about X) and
+    abduction (about Y, towards the little finger positive on either hand).
+    """
+    side = 1.0 if hand == "right" else -1.0
+    rot = {name: _xyzw_to_matrix(q) for name, q in quats.items()}
+
+    def relative(parent, child):
+        r = np.einsum("tji,tjk->tik", rot[parent], rot[child])
+        towards_tip = -r[:, :, 2]
+        flexion = np.arctan2(-towards_tip[:, 1], -towards_tip[:, 2])
+        abduction = side * np.arctan2(towards_tip[:, 0], -towards_tip[:, 2])
+        return flexion, abduction
+
+    index_mcp, index_abd = relative("index_metacarpal", "index_proximal")
+    middle_mcp, _ = relative("middle_metacarpal", "middle_proximal")
+    _, little_abd = relative("little_metacarpal", "little_proximal")
+
+    def curl(finger):
+        return relative(f"{finger}_proximal", f"{finger}_intermediate")[0] + relative(f"{finger}_intermediate", f"{finger}_distal")[0]
+
+    return np.stack([
+        little_abd - index_abd, index_mcp, middle_mcp, curl("index"), curl("middle"),
+        relative("thumb_metacarpal", "thumb_proximal")[0], relative("thumb_proximal", "thumb_distal")[0],
+    ], axis=1)
+
+
+ROTATION_JOINTS = (
+    "thumb_metacarpal", "thumb_proximal", "thumb_distal",
+    *[f"{f}_{j}" for f in ("index", "middle", "little") for j in ("metacarpal", "proximal")],
+    *[f"{f}_{j}" for f in ("index", "middle") for j in ("intermediate", "distal")],
+)
+
+
+def method_features(method: str, joints: dict[str, np.ndarray], quats: dict[str, np.ndarray] | None, hand: str) -> np.ndarray:
+    """(T, 7) the features `method` maps (METHOD_FEATURES[method] order)."""
+    if method == "joint_angles":
+        return hand_features(joints, hand)
+    if method == "anatomical":
+        return anatomical_features(joints, hand)
+    if quats is None:
+        raise ConfigError("the joint_rotations method reads joint orientations in OpenXR's joint axes (openxr26 or webxr25 logs)")
+    return rotation_features(quats, hand)
