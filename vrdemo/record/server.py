@@ -12,9 +12,9 @@ Protocol (JSON text messages, version 1; docs/record.md):
 
 Only the server's own page may connect, and only with the session token (vrdemo.webguard):
 a WebSocket handshake from another origin gets 403, one without the token 401, before any
-message. The first authenticated operator drives; later clients watch (spectators). Frames wait in a short
-queue; beyond `input_backlog` the oldest are dropped and counted, and each
-client gets only the newest state (an unsent one is replaced), so neither input
+message. The first authenticated operator drives; later clients watch (spectators).
+Frames wait in a short queue; beyond `input_backlog` the oldest are dropped and counted,
+and each client gets only the newest state (an unsent one is replaced), so neither input
 nor output queues without bound. Controls are never dropped and keep their order.
 """
 
