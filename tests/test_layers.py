@@ -12,7 +12,7 @@ LAYERS = {
     "readers": 1, "envs": 1,
     "store": 2,
     "ingest": 3, "dataset": 3,
-    "synth": 4, "policies": 4,
+    "synth": 4, "policies": 4, "augment": 4,
     "evaluation": 5, "record": 5,
     "bench": 6,
     "cli": 7,

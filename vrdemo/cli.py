@@ -137,6 +137,27 @@ def ingest_command(
         console.print(f"[yellow]replay failed:[/] {path}" + (" (dropped)" if path in report.dropped else " (kept, flagged)"), highlight=False)
 
 
+@app.command("calibrate")
+def calibrate_command(
+    logs: list[Path] = typer.Argument(..., help="One hand-tracking log per pose: flat, fist, spread, pinch, thumb_across (header calibration_pose, or the pose in the file name)."),
+    operator: str = typer.Option(..., help="Whose hand: the calibration file's name, which ingest finds by it."),
+    out: Path = typer.Option(Path("calibrations"), help="Folder to write <operator>.yaml into (ingest's retarget.calibration_dir)."),
+) -> None:
+    """Measure an operator's hand from recorded calibration poses; ingest applies it by name."""
+    from vrdemo.ingest.calibration import calibrate, write_calibration
+    from vrdemo.ingest.pipeline import collect, read_logs
+    from vrdemo.readers import LogError
+
+    try:
+        calibration = calibrate(read_logs(collect(logs)), operator)
+        path = write_calibration(out, calibration)
+    except (LogError, ConfigError) as exc:
+        _fail(str(exc))
+    console.print(f"wrote [bold]{path}[/] ({calibration['hand']} hand)")
+    for name, (low, high) in calibration["ranges"].items():
+        console.print(f"  {name:17s} {low:7.3f} .. {high:7.3f}")
+
+
 def _dataset_errors():
     from vrdemo.dataset.loading import DatasetError
 
@@ -283,6 +304,57 @@ def edit_trim(
     from vrdemo.dataset.edit import trim_dataset
 
     _run_edit(trim_dataset, dataset, idle_lead, idle_tail, episodes, out)
+
+
+@app.command("augment")
+def augment_command(
+    dataset: Path = typer.Argument(..., help="A dataset version folder (e.g. datasets/lift/v1)."),
+    per_demo: Optional[int] = typer.Option(None, "--per-demo", help="Accepted episodes wanted per source episode (default 32)."),
+    total: Optional[int] = typer.Option(None, "--total", help="Accepted episodes wanted in all, spread over the source episodes."),
+    seed: Optional[int] = typer.Option(None, help="Seed of the scene draws (default 0)."),
+    out: Optional[Path] = typer.Option(None, help="Write the new version under this folder instead of the dataset store."),
+    config: Optional[Path] = typer.Option(None, help="Augment config YAML (every key: docs/datasets.md)."),
+    skip_failed: bool = typer.Option(False, "--skip-failed", help="Leave out source episodes whose replay failed instead of refusing."),
+) -> None:
+    """Many physically checked demonstrations from a person's few: each re-anchored to new scenes, replayed, kept if it succeeds."""
+    from vrdemo.augment import AugmentConfig, augment
+    from vrdemo.config import load_yaml, replace
+    from vrdemo.dataset.loading import DatasetError
+    from vrdemo.progress import progress_bar
+
+    if per_demo is not None and total is not None:
+        _fail("give --per-demo or --total, not both")
+    try:
+        cfg = load_yaml(AugmentConfig, config) if config else AugmentConfig()
+        changes = {"skip_failed": skip_failed or cfg.skip_failed}
+        if seed is not None:
+            changes["seed"] = seed
+        if per_demo is not None:
+            changes.update(per_demo=per_demo, total=0)
+        if total is not None:
+            changes["total"] = total
+        cfg = replace(cfg, **changes)
+        cfg.validate()
+        with progress_bar("accepted", None, unit="episodes") as advance:
+            report = augment(dataset, cfg, out=out, progress=advance)
+    except (DatasetError, ConfigError) as exc:
+        _fail(str(exc))
+    if report.reused:
+        console.print(f"[bold]{report.version}[/] already holds this augmentation (same source, parameters and seed); nothing written.")
+        return
+    table = Table(title=f"augmentation of {dataset}")
+    for column in ("episode", "task", "accepted", "attempts", "acceptance", "rejections"):
+        table.add_column(column, justify="right" if column in ("episode", "accepted", "attempts", "acceptance") else "left")
+    for s in report.sources:
+        reasons = s.unusable or ", ".join(f"{k} {v}" for k, v in s.reasons.most_common()) or "-"
+        table.add_row(str(s.episode), s.task, f"{s.accepted}/{s.wanted}", str(s.attempts), f"{s.rate:.0%}", reasons)
+    console.print(table)
+    empty = [str(s.episode) for s in report.sources if s.accepted == 0]
+    if empty:
+        console.print(f"[yellow]warning:[/] no augmentation accepted for source episode(s) {', '.join(empty)}", highlight=False)
+    rate = report.generated / report.seconds * 60 if report.seconds else 0.0
+    console.print(f"wrote [bold]{report.version}[/] ({report.stage} stage): {report.episodes} episodes, {report.generated} generated "
+                  f"from {len(report.sources)} sources ({report.replayed} replayed) in {report.seconds:.1f} s, {rate:,.0f} accepted/min")
 
 
 @app.command("versions")

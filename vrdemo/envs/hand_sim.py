@@ -157,10 +157,13 @@ class HandBatch:
         known = ", ".join(k.name for k in self.hm.kinds)
         raise ConfigError(f"scene: unknown object kind {name!r}; this env has {known}")
 
-    def sample_scene(self, rng: np.random.Generator, seed: int | None = None) -> HandScene:
-        """Draw a scene from the spawn distribution of the config."""
+    def sample_scene(self, rng: np.random.Generator, seed: int | None = None, kind: str | None = None) -> HandScene:
+        """Draw a scene from the spawn distribution of the config (of one object kind, if given)."""
         sp = self.config.spawn
-        kind = self.hm.kinds[int(rng.integers(len(self.hm.kinds)))]
+        if kind is None:
+            kind = self.hm.kinds[int(rng.integers(len(self.hm.kinds)))]
+        else:
+            kind = self.hm.kinds[self.kind_by_name(kind)]
         yaw = rng.uniform(0, 2 * np.pi)
         quat = axis_angle_quat([0, 0, 1], yaw)
         size = [0.0, 0.0, 0.0]

@@ -1,0 +1,188 @@
+"""Lift-stage augmentation: a person's reach, re-anchored to a new cylinder, checked in physics.
+
+After MimicGen (Mandlekar et al., CoRL 2023): a demonstration is an approach
+followed by an object-centric segment (the last part of the reach, within
+`segment_distance` of the activation pose). For a new scene the segment is
+moved with the object, so the hand meets the new cylinder exactly as the
+person's met theirs:
+
+  top grasp   the segment moves with the cylinder's top face (its centre on
+              the table moves by the change in x, y; the face by twice the
+              change in half height);
+  side grasp  it moves with the cylinder's axis, and outwards along the
+              approach by the change in radius, at the same height above the
+              centre.
+
+The IK target moves on a lattice of one action step per axis, so the move is
+rounded to whole steps and the new cylinder is shifted by the remainder
+(at most half a step, 2.5 mm, per axis): the hand-object relation of the
+segment is then reproduced exactly, not approximately. The approach is the
+person's own, with the extra steps the move needs spread evenly over the
+decisions where an axis was idle or moving the other way (appended before the
+segment where those do not suffice). The wrist's pitch and yaw actions are the
+person's. With the demonstration's own scene the move is zero and the episode
+is the demonstration, action for action. Every candidate is replayed in the
+batched env with the env's grasp skill; only successes are kept.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from vrdemo.envs.actions import DIRECTION
+from vrdemo.envs.lift_config import LiftEnvConfig
+from vrdemo.envs.lift_model import TABLE_TOP
+from vrdemo.envs.lift_sim import LiftBatch, LiftScene
+
+GRASP_BRANCH = 5
+
+
+@dataclass
+class LiftSource:
+    """What augmentation needs of one demonstrated lift episode."""
+
+    index: int  # episode index in the source dataset
+    scene: LiftScene
+    actions: np.ndarray  # (A + 1, 6) the reach: A moves, then the activation
+    targets: np.ndarray  # (A + 1, 3) the IK target before each of those decisions
+    segment_start: int  # first decision of the object-centric segment
+
+    @property
+    def activation(self) -> int:
+        return len(self.actions) - 1
+
+
+class SourceError(ValueError):
+    """A source episode augmentation cannot use; the message says why."""
+
+
+def lift_source(index: int, scene: LiftScene, actions: np.ndarray, control: np.ndarray, config: LiftEnvConfig,
+                segment_distance: float) -> LiftSource:
+    """The reach of a recorded episode (actions where the agent had control, up to the activation)."""
+    reach = np.asarray(actions)[np.asarray(control, bool)]
+    grasp = np.flatnonzero(reach[:, GRASP_BRANCH] == 1)
+    if len(grasp) == 0:
+        raise SourceError("the episode never activates the grasp")
+    reach = reach[: grasp[0] + 1]
+    step = config.target_speed * config.dt_fixed
+    lo, hi = np.asarray(config.workspace_low), np.asarray(config.workspace_high)
+    targets = np.empty((len(reach), 3))
+    targets[0] = config.initial_target
+    for k in range(len(reach) - 1):
+        targets[k + 1] = np.clip(targets[k] + DIRECTION[reach[k, :3]] * step, lo, hi)
+    far = np.flatnonzero(np.linalg.norm(targets - targets[-1], axis=1) > segment_distance)
+    return LiftSource(index, scene, reach.astype(np.int64), targets, int(far[-1] + 1) if len(far) else 0)
+
+
+@dataclass
+class LiftCandidate:
+    source: LiftSource
+    scene: LiftScene
+    actions: np.ndarray  # (A', 6) the new reach, activation last
+    move: np.ndarray  # (3,) IK-target move of the segment, in whole steps (m)
+    added_decisions: int  # decisions appended to the approach
+
+
+def segment_move(source: LiftSource, scene: LiftScene) -> np.ndarray:
+    """The (unrounded) move of the object-centric segment from the source's cylinder to `scene`'s."""
+    old = source.scene
+    move = np.zeros(3)
+    move[:2] = np.subtract(scene.position[:2], old.position[:2])
+    if scene.task == "top":
+        move[2] = 2 * (scene.half_length - old.half_length)
+    else:
+        out = source.targets[-1][:2] - np.asarray(old.position[:2])
+        norm = np.linalg.norm(out)
+        if norm > 1e-9:
+            move[:2] += (scene.radius - old.radius) * out / norm
+        move[2] = scene.position[2] - old.position[2]
+    return move
+
+
+def snap_scene(source: LiftSource, scene: LiftScene, step: float) -> tuple[LiftScene, np.ndarray]:
+    """Round the segment's move to whole IK steps and shift the cylinder by the remainder."""
+    move = segment_move(source, scene)
+    rounded = np.round(move / step) * step
+    position = list(scene.position)
+    position[0] += float(rounded[0] - move[0])
+    position[1] += float(rounded[1] - move[1])
+    half_length = scene.half_length
+    if scene.task == "top":
+        half_length = source.scene.half_length + rounded[2] / 2
+        position[2] = TABLE_TOP + half_length
+    snapped = LiftScene(scene.task, position, list(scene.quat), scene.radius, float(half_length), scene.mass, scene.friction, scene.seed)
+    return snapped, rounded
+
+
+def spread_steps(axis_moves: np.ndarray, extra: int) -> tuple[np.ndarray, int]:
+    """Add `extra` (signed) whole steps to one axis's approach moves (values in -1, 0, 1).
+
+    Each decision can take one more step in the wanted direction if it was idle
+    or moving the other way; the steps are spread evenly over those decisions,
+    and what they cannot hold is returned as steps still to append.
+    """
+    moves = axis_moves.copy()
+    if extra == 0:
+        return moves, 0
+    sign = int(np.sign(extra))
+    room = np.flatnonzero(moves != sign)
+    take = min(abs(extra), len(room))
+    if take:
+        chosen = room[np.round(np.linspace(0, len(room) - 1, take)).astype(int)] if take < len(room) else room
+        moves[chosen] += sign
+    return moves, (abs(extra) - take) * sign
+
+
+def transform(source: LiftSource, scene: LiftScene, config: LiftEnvConfig) -> LiftCandidate:
+    """The new reach for `scene` (already snapped by snap_scene's rule when drawn by `candidates`)."""
+    step = config.target_speed * config.dt_fixed
+    snapped, move = snap_scene(source, scene, step)
+    steps = np.round(move / step).astype(int)
+    s = source.segment_start
+    approach = DIRECTION[source.actions[:s, :3]].astype(int)  # (s, 3) in -1, 0, 1
+    left = np.zeros(3, int)
+    for axis in range(3):
+        approach[:, axis], left[axis] = spread_steps(approach[:, axis], int(steps[axis]))
+    tail = int(np.abs(left).max())
+    appended = np.zeros((tail, 3), int)
+    for axis in range(3):
+        appended[: abs(left[axis]), axis] = np.sign(left[axis])
+    moves = np.concatenate([approach, appended])
+    head = np.zeros((len(moves), 6), np.int64)
+    head[:, :3] = np.select([moves == 1, moves == -1], [1, 2], 0)
+    head[:s, 3:5] = source.actions[:s, 3:5]
+    actions = np.concatenate([head, source.actions[s:]])
+    return LiftCandidate(source, snapped, actions, move, tail)
+
+
+def reject_reason(candidate: LiftCandidate, config: LiftEnvConfig) -> str | None:
+    """Why a candidate cannot be replayed as planned, before any physics (None: it can)."""
+    if len(candidate.actions) > config.n_pos:
+        return "reach longer than n_pos"
+    step = config.target_speed * config.dt_fixed
+    lo, hi = np.asarray(config.workspace_low), np.asarray(config.workspace_high)
+    path = config.initial_target + np.cumsum(DIRECTION[candidate.actions[:-1, :3]] * step, axis=0)
+    if np.any(path < lo - 1e-9) or np.any(path > hi + 1e-9):
+        return "IK target leaves the workspace"
+    sp = config.spawn
+    x, y, _ = candidate.scene.position
+    if not (sp.x[0] <= x <= sp.x[1] and sp.y[0] <= y <= sp.y[1]):
+        return "cylinder outside the spawn area"
+    if not sp.half_length[0] <= candidate.scene.half_length <= sp.half_length[1]:
+        return "cylinder height outside the spawn range"
+    return None
+
+
+def draw_scene(batch: LiftBatch, rng: np.random.Generator, task: str) -> LiftScene:
+    return batch.sample_scene(rng, seed=int(rng.integers(2**31)), task=task)
+
+
+def padded_actions(candidates: list[LiftCandidate], slots: int) -> np.ndarray:
+    """(slots, L, 6) every candidate's reach, zeros after it (the env ignores actions once the skill runs)."""
+    width = max(len(c.actions) for c in candidates)
+    out = np.zeros((slots, width, 6), np.int64)
+    for i, c in enumerate(candidates):
+        out[i, : len(c.actions)] = c.actions
+    return out
