@@ -42,6 +42,8 @@ def hand_theta(log: RawLog, retarget: RetargetConfig, calibration: dict | None =
     `calibration` (feature ranges) replaces the header's own where given."""
     method = retarget.method_for(log.header)
     features = log_features(log, method)
+    if calibration is None:
+        calibration = _operator_calibration(log, retarget)
     retargeter = HandRetargeter(retarget, calibration=_calibration(log) if calibration is None else calibration, method=method)
     return retargeter.theta(features), method
 
@@ -57,6 +59,14 @@ def log_features(log: RawLog, method: str) -> np.ndarray:
         index = joint_index(log.header.skeleton)
         rotations = {name: quats[:, index[name]] for name in ROTATION_JOINTS}
     return method_features(method, joints, rotations, log.header.hand)
+
+
+def _operator_calibration(log: RawLog, retarget: RetargetConfig) -> dict | None:
+    """The ranges of the operator calibration a log's header or the config names, if any."""
+    from vrdemo.ingest.calibration import load_calibration  # it reads poses with log_features
+
+    name = log.header.extra.get("operator_calibration") or retarget.operator_calibration
+    return None if name is None else load_calibration(retarget.calibration_dir, str(name), log.header.hand)
 
 
 def _calibration(log: RawLog) -> dict:

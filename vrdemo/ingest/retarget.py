@@ -111,6 +111,8 @@ class RetargetConfig:
     anatomical: list[MappingRow] = field(factory=default_anatomical_mapping, doc="anatomical: the same table over ANATOMICAL_FEATURES. Closures and curls in rad, thumb_opposition in palm lengths, spread rises from a relaxed hand's natural fan (0.3 rad).")
     joint_rotations: list[MappingRow] = field(factory=default_rotation_mapping, doc="joint_rotations: the same table over ROTATION_FEATURES (joint rotation angles, rad).")
     calibration: dict[str, tuple[float, float]] = field(factory=dict, doc="Per-operator feature ranges {feature: [low, high]} that replace the table's human ranges (a log header's own calibration is applied first, this on top).")
+    operator_calibration: str | None = field(None, doc="Apply this operator's calibration file (vrdemo calibrate) to every log; a log header's operator_calibration names one for its own log. Its ranges replace the header's calibration; `calibration` above still applies on top.")
+    calibration_dir: str = field("calibrations", doc="Folder of operator calibration files (<operator>.yaml), relative to where ingest runs.")
     smoothing: float = field(0.7, doc="Exponential smoothing of theta at the decision rate: theta_k = s * theta_(k-1) + (1 - s) * retargeted_k. Hand tracking jitters by a few millimetres, which a 4 cm finger bone turns into a few hundredths of a radian, about the dead band of one action step; 0.7 cuts that jitter to about 40% for a lag of about 3 decisions (60 ms). 0 turns it off.")
 
     def validate(self) -> None:

@@ -1,0 +1,93 @@
+"""Operator calibration (`vrdemo calibrate`, vrdemo/ingest/calibration.py) on real hands' poses."""
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from vrdemo.cli import app
+from vrdemo.config import ConfigError
+from vrdemo.ingest.calibration import calibrate, load_calibration, write_calibration
+from vrdemo.ingest.demonstration import hand_theta
+from vrdemo.ingest.retarget import ROBOT_JOINTS, RetargetConfig
+from vrdemo.readers import read_log
+
+CORPUS = Path(__file__).parent / "data" / "real_hands"
+# the corpus' captured poses that are the calibration poses (ASL 4: the thumb folded across the palm)
+POSES = {"flat": "flat", "fist": "asl s", "spread": "flare", "pinch": "pinch", "thumb_across": "asl 4"}
+F1 = ROBOT_JOINTS.index("f1_prox")
+
+
+def pose_logs(folder: Path, side: str = "right", swap: dict | None = None) -> list[Path]:
+    """One log per calibration pose, each the corpus frame of that captured pose (Stewart Smith's hand)."""
+    lines = (CORPUS / f"handyjs_{side}_poses.jsonl").read_text().splitlines()
+    header = json.loads(lines[0])
+    names = header["poses"]
+    paths = []
+    for pose, captured in POSES.items():
+        captured = (swap or {}).get(pose, captured)
+        frame = json.loads(lines[1 + names.index(captured)])
+        h = dict(header, calibration_pose=pose, poses=[captured], episode=f"calibration_{pose}")
+        path = folder / f"{side}_{pose}.jsonl"
+        path.write_text(json.dumps(h) + "\n" + json.dumps(dict(frame, t=0.0)) + "\n" + json.dumps(dict(frame, t=0.014)) + "\n")
+        paths.append(path)
+    return paths
+
+
+def test_calibration_round_trip(tmp_path):
+    logs = [read_log(p) for p in pose_logs(tmp_path)]
+    calibration = calibrate(logs, "stewdio")
+    path = write_calibration(tmp_path / "calibrations", calibration)
+    assert path.name == "stewdio.yaml"
+    ranges = load_calibration(tmp_path / "calibrations", "stewdio", "right")
+    assert ranges == {k: tuple(v) for k, v in calibration["ranges"].items()}
+    # ingest applies it by name: the operator's flat hand maps to open, their fist to closed
+    config = RetargetConfig(method="anatomical", operator_calibration="stewdio", calibration_dir=str(tmp_path / "calibrations"))
+    by_pose = {log.header.extra["calibration_pose"]: hand_theta(log, config)[0][0] for log in logs}
+    assert by_pose["flat"][F1] == pytest.approx(0.0, abs=1e-3)
+    assert by_pose["fist"][F1] == pytest.approx(2.44, abs=1e-3)
+    # and differs from the typical operator's ranges
+    plain = hand_theta(logs[1], RetargetConfig(method="anatomical"))[0][0]
+    assert not np.allclose(plain, by_pose["fist"])
+
+
+def test_calibrate_command_writes_the_file(tmp_path):
+    result = CliRunner().invoke(app, ["calibrate", *map(str, pose_logs(tmp_path)), "--operator", "stewdio", "--out", str(tmp_path / "cal")])
+    assert result.exit_code == 0, result.output
+    assert (tmp_path / "cal" / "stewdio.yaml").is_file() and "index_closure" in result.output
+
+
+@pytest.mark.parametrize(
+    "swap, expect",
+    [
+        ({"fist": "flat"}, "the fist is not closed"),
+        ({"spread": "flat"}, "spread spans"),
+    ],
+)
+def test_implausible_calibrations_are_refused(tmp_path, swap, expect):
+    logs = [read_log(p) for p in pose_logs(tmp_path, swap=swap)]
+    with pytest.raises(ConfigError, match=expect):
+        calibrate(logs, "stewdio")
+
+
+def test_wrong_hand_is_refused(tmp_path):
+    (tmp_path / "r").mkdir()
+    (tmp_path / "l").mkdir()
+    right, left = pose_logs(tmp_path / "r"), pose_logs(tmp_path / "l", "left")
+    mixed = [read_log(p) for p in right[:2] + left[2:]]
+    with pytest.raises(ConfigError, match="different hands"):
+        calibrate(mixed, "stewdio")
+    write_calibration(tmp_path / "cal", calibrate([read_log(p) for p in right], "stewdio"))
+    with pytest.raises(ConfigError, match="calibrated on the right hand, the log tracks the left hand"):
+        load_calibration(tmp_path / "cal", "stewdio", "left")
+    result = CliRunner().invoke(app, ["calibrate", *map(str, right[:2] + left[2:]), "--operator", "stewdio", "--out", str(tmp_path / "x")])
+    assert result.exit_code == 2 and "different hands" in result.output
+
+
+def test_a_missing_calibration_is_named(tmp_path):
+    log = read_log(pose_logs(tmp_path)[0])
+    config = RetargetConfig(operator_calibration="nobody", calibration_dir=str(tmp_path))
+    with pytest.raises(ConfigError, match="no calibration for operator 'nobody'"):
+        hand_theta(log, config)
