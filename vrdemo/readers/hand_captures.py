@@ -1,7 +1,7 @@
 """Readers of other programs' hand captures, turned into vrdemo's canonical WebXR joints.
 
 Three public formats of real human hands (tools/make_real_hands.py converts them
-into raw logs; shared/real_hands-style corpora such as tests/data/real_hands/):
+into raw logs, tests/data/real_hands/):
 
 - Leap Motion recordings of LeapJS Playback (`.json`, or `.json.lz`: LZString's
   base64 form, which needs the optional `lzstring` package): frames of hands and
