@@ -72,7 +72,7 @@ def policy_file(path: str | Path, stage: str) -> Path:
 
 
 def run_eval(stage: str, policy: str | Path, episodes: int = 200, seeds=PAPER_SEEDS, objects: list[str] | None = None,
-             friction: float | None = None, skill: str | Path | None = None, progress=None) -> EvalReport:
+             friction: float | None = None, skill: str | Path | None = None, progress=None, threads: int | None = None) -> EvalReport:
     path = policy_file(policy, stage)
     net, meta = load_policy(path, stage=stage)
     env_config = None
@@ -100,7 +100,7 @@ def run_eval(stage: str, policy: str | Path, episodes: int = 200, seeds=PAPER_SE
             from vrdemo.policies.skill import PolicySkill
 
             skill_obj = PolicySkill(lift_skill_path, 50, seed=seed)
-        outcomes = evaluate(net, stage, episodes, seed, env_config=env_config, skill=skill_obj)
+        outcomes = evaluate(net, stage, episodes, seed, env_config=env_config, skill=skill_obj, nthread=threads)
         key = "object" if stage == "hand" else "task"
         row = {"seed": seed, "success": float(np.mean([o["success"] for o in outcomes]))}
         row["groups"] = {g: float(np.mean([o["success"] for o in outcomes if o[key] == g])) for g in sorted({o[key] for o in outcomes})}

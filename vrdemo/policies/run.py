@@ -44,6 +44,14 @@ class RunReport:
     reused: bool = False
 
 
+class UnfinishedRun(ConfigError):
+    """A new run was asked for in a folder that holds a killed run's checkpoint (continue it with resume=run_dir)."""
+
+    def __init__(self, message: str, run_dir: Path):
+        super().__init__(message)
+        self.run_dir = run_dir
+
+
 def latest_dataset(stage: str) -> Path:
     found = versions(dataset_store(stage))
     if not found:
@@ -77,7 +85,8 @@ def _groups(outcomes: list[dict], key: str) -> dict:
 
 
 def train_stage(config: TrainConfig, dataset: Path | None = None, skill: Path | None = None, resume: str | None = None,
-                progress=None, run_name: str | None = None) -> RunReport:
+                progress=None, run_name: str | None = None, threads: int | None = None) -> RunReport:
+    """`threads`: MuJoCo threads of the training and evaluation envs (default: all cores; results do not depend on it)."""
     stage = config.stage
     if stage == "lift" and skill is None:
         raise ConfigError("the lift stage needs a hand skill: --skill policies/hand/vN/hand.pt")
@@ -109,7 +118,7 @@ def train_stage(config: TrainConfig, dataset: Path | None = None, skill: Path | 
                          metrics["eval"].get(f"by_{key}", {}), reused=True)
     if not resume:
         if (run_dir / "checkpoint.pt").is_file():
-            raise ConfigError(f"{run_dir} holds an unfinished run; continue it with --resume {run_dir} (or pick another --run name)")
+            raise UnfinishedRun(f"{run_dir} holds an unfinished run; continue it with --resume {run_dir} (or pick another --run name)", run_dir)
         shutil.rmtree(run_dir, ignore_errors=True)  # a run that died before its first checkpoint
         run_dir.mkdir(parents=True)
         (run_dir / "config.yaml").write_text(yaml.safe_dump({"train": to_dict(config), "dataset": str(dataset) if dataset else None,
@@ -120,7 +129,7 @@ def train_stage(config: TrainConfig, dataset: Path | None = None, skill: Path | 
 
         slot_skill = PolicySkill(skill, config.num_envs, seed=config.seed)
         eval_skill = PolicySkill(skill, 50, seed=EVAL_SEED)
-    trainer = Trainer(config, demos, skill=slot_skill, log_dir=run_dir / "tensorboard")
+    trainer = Trainer(config, demos, skill=slot_skill, log_dir=run_dir / "tensorboard", nthread=threads)
     try:
         if resume:
             trainer.load(run_dir / "checkpoint.pt")
@@ -128,7 +137,7 @@ def train_stage(config: TrainConfig, dataset: Path | None = None, skill: Path | 
             trainer.pretrain()
         trainer.train(checkpoint=run_dir / "checkpoint.pt", progress=progress)
         trainer.save(run_dir / "checkpoint.pt")
-        outcomes = evaluate(trainer.net, stage, config.eval_episodes, EVAL_SEED, skill=eval_skill)
+        outcomes = evaluate(trainer.net, stage, config.eval_episodes, EVAL_SEED, skill=eval_skill, nthread=threads)
     finally:
         trainer.close()
     key = "object" if stage == "hand" else "task"

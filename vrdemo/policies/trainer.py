@@ -59,7 +59,8 @@ def decayed(initial: float, floor: float, steps: int, max_steps: int, schedule: 
 
 
 class Trainer:
-    def __init__(self, config: TrainConfig, demos: Demos | None, env_config=None, skill=None, log_dir: Path | None = None, env=None):
+    def __init__(self, config: TrainConfig, demos: Demos | None, env_config=None, skill=None, log_dir: Path | None = None, env=None,
+                 nthread: int | None = None):
         if (config.uses_gail or config.uses_bc or config.pretrain.epochs > 0) and demos is None and config.algorithm != "ppo":
             raise ValueError(f"algorithm {config.algorithm} needs demonstrations")
         self.config = config
@@ -71,7 +72,8 @@ class Trainer:
         self.generator = torch.Generator().manual_seed(config.seed)
         self.rng = np.random.default_rng([config.seed, 99])
         # `env`: anything with StageEnv's interface (the tests pass a tiny one).
-        self.env = env if env is not None else StageEnv(config.stage, config.num_envs, config.seed, env_config, skill)
+        # `nthread`: MuJoCo's rollout threads (default: all cores; an experiment's trial uses the CPUs it was given).
+        self.env = env if env is not None else StageEnv(config.stage, config.num_envs, config.seed, env_config, skill, nthread)
         self.signals = 2 if config.uses_gail else 1
         self.gammas = [config.ppo.gamma] + ([config.gail.gamma] if config.uses_gail else [])
         self.net = PolicyNet(self.env.obs_dim, self.env.branches, config.network, self.signals)
@@ -352,10 +354,11 @@ def _flatten(batch: Sequences) -> Sequences:
 
 
 @torch.no_grad()
-def evaluate(net: PolicyNet, stage: str, episodes: int, seed: int, num_envs: int = 50, env_config=None, skill=None, greedy: bool = False) -> list[dict]:
+def evaluate(net: PolicyNet, stage: str, episodes: int, seed: int, num_envs: int = 50, env_config=None, skill=None, greedy: bool = False,
+             nthread: int | None = None) -> list[dict]:
     """Run `episodes` episodes with the policy; one outcome per episode (the scene's seed included)."""
     num_envs = max(1, min(num_envs, episodes))
-    env = StageEnv(stage, num_envs, seed, env_config, skill)
+    env = StageEnv(stage, num_envs, seed, env_config, skill, nthread)
     generator = torch.Generator().manual_seed(seed)
     state = net.initial_state(num_envs)
     outcomes: list[dict] = []
