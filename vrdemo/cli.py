@@ -606,23 +606,31 @@ def synth_command(
 def bench_ingest_command(
     stage: str = typer.Option("hand", help="Stage whose shipped samples to ingest: hand or lift."),
     repeats: int = typer.Option(3, help="Timed runs (after one warm-up); the fastest is reported."),
+    log_seconds: float = typer.Option(12.0, help="Length of the realistic hand logs (the paper's demonstrations took ~12 s)."),
+    session_frames: int = typer.Option(100_000, help="Frames of the long session log whose reading is timed (100,000: 23 min at 72 Hz)."),
 ) -> None:
-    """Raw-log frames ingested per second and the real-time factor, with the time of each step."""
-    from vrdemo.bench.ingest_bench import bench_ingest
+    """Raw-log frames read and ingested per second and the real-time factor: samples, realistic-length logs, a long session log."""
+    from vrdemo.bench.ingest_bench import bench_ingest, bench_realistic, bench_session_read
     from vrdemo.bench.machine import machine_line
     from vrdemo.progress import progress_bar
 
     if stage not in ("hand", "lift"):
         _fail(f"bench ingest: unknown stage {stage!r} (hand or lift)")
-    with progress_bar("ingest runs", repeats + 1, unit="runs") as advance:
-        result = bench_ingest(stage, repeats, progress=advance)
-    steps = ", ".join(f"{k} {v:.2f} s" for k, v in result["timings"].items())
+    with progress_bar("ingest runs", 2 * (repeats + 1) + repeats, unit="runs") as advance:
+        runs = [(f"{stage} samples", bench_ingest(stage, repeats, progress=advance)),
+                (f"hand, {log_seconds:g} s logs", bench_realistic(log_seconds, repeats, progress=advance))]
+        session = bench_session_read(session_frames, repeats, progress=advance)
+    for label, result in runs:
+        steps = ", ".join(f"{k} {v:.2f} s" for k, v in result["timings"].items())
+        console.print(
+            f"{label}: {result['logs']} logs, {result['frames']:,} frames ({result['recorded_seconds']:.1f} s recorded) "
+            f"in {result['seconds']:.2f} s: [bold]{result['frames_per_second']:,.0f} frames/s, {result['real_time_factor']:.0f}x real time[/] "
+            f"({steps})", soft_wrap=True)
     console.print(
-        f"{stage}: {result['logs']} logs, {result['frames']:,} frames ({result['recorded_seconds']:.1f} s recorded) "
-        f"in {result['seconds']:.2f} s: [bold]{result['frames_per_second']:,.0f} frames/s, {result['real_time_factor']:.0f}x real time[/] "
-        f"(target >= 100x for the hand stage)"
-    )
-    console.print(f"steps: {steps}")
+        f"session log read: {session['frames']:,} frames ({session['megabytes']:.0f} MB, {session['recorded_seconds'] / 60:.1f} min recorded) "
+        f"in {session['seconds']:.2f} s: [bold]{session['frames_per_second']:,.0f} frames/s, {session['real_time_factor']:.0f}x real time[/]; "
+        f"{session['episodes_split']} of {session['episodes_marked']} marked episodes split out", soft_wrap=True)
+    console.print("targets: reading >= 30,000 frames/s; whole ingest of realistic-length hand logs >= 100x real time")
     console.print(f"machine: {machine_line()}")
 
 

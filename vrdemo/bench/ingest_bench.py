@@ -1,39 +1,130 @@
-"""`vrdemo bench ingest`: raw-log frames ingested per second, against real time.
+"""`vrdemo bench ingest`: raw-log frames read and ingested per second, against real time.
 
-Ingests the shipped samples of a stage into a temporary store, `repeats` times
-(after one warm-up that pays the imports), and reports frames per second of
-raw log and the real-time factor (the logs' recorded duration / ingest time),
-with the time of each step: read (parse + checks), retarget (+ resample),
-replay (discretize + MuJoCo), write (LeRobot dataset + manifest, atomically).
+Three measurements:
+
+- **samples**: ingests the shipped samples of a stage into a temporary store,
+  `repeats` times (after one warm-up that pays the imports), and reports frames
+  per second of raw log and the real-time factor (the logs' recorded duration /
+  ingest time), with the time of each step: read (parse + checks), retarget
+  (+ resample), replay (discretize + MuJoCo), write (LeRobot dataset + manifest);
+- **realistic**: the same for hand logs of a realistic length (`seconds` each,
+  the paper's demonstrations took about 12 s): each sample's frames, then the
+  hand held in its last pose at 72 Hz to the length asked (ingest uses the first
+  n_grasp decisions of each, and reads and retargets all of it);
+- **session**: reading one long session log (`session_frames` hand-tracking
+  frames, the samples one after another between episode_start / episode_end
+  markers, docs/raw-log-format.md): frames per second of `read_log` alone, and
+  the episodes it splits into.
 """
 
 from __future__ import annotations
 
+import json
 import tempfile
+import time
 from pathlib import Path
 
-from vrdemo.ingest.pipeline import ingest
+from vrdemo.ingest.pipeline import episode_logs, ingest
 from vrdemo.paths import samples_dir
+from vrdemo.readers import find_logs, read_log, write_jsonl
+
+QUEST_HZ = 72.0
 
 
-def bench_ingest(stage: str = "hand", repeats: int = 3, progress=None) -> dict:
+def _sample(path: Path) -> tuple[dict, list[dict]]:
+    lines = path.read_text().splitlines()
+    return json.loads(lines[0]), [json.loads(line) for line in lines[1:] if line.strip()]
+
+
+def realistic_logs(out: Path, seconds: float = 12.0) -> list[Path]:
+    """The hand samples lengthened to `seconds`: the hand holds its last logged pose, at 72 Hz."""
+    paths = []
+    for source in find_logs(samples_dir("hand")):
+        header, frames = _sample(source)
+        last = frames[-1]
+        t0, t = frames[0]["t"], last["t"]
+        longer = list(frames)
+        while t - t0 < seconds:
+            t += 1 / QUEST_HZ
+            longer.append(dict(last, t=round(t, 6)))
+        paths.append(write_jsonl(out / source.name, header, longer))
+    return paths
+
+
+def session_log(path: Path, frames_wanted: int, sources: list[Path] | None = None, gap: int = 36) -> tuple[Path, int]:
+    """One session log of at least `frames_wanted` hand frames: the samples of one skeleton in turn,
+    each between episode_start (its scene, a name) and episode_end, `gap` frames of the hand at rest
+    between episodes. Returns the path and the number of episodes."""
+    sources = sources or [p for p in find_logs(samples_dir("hand")) if _sample(p)[0]["skeleton"] == "webxr25"]
+    samples = [_sample(p) for p in sources]
+    header = dict(samples[0][0], episode="session")
+    lines: list[dict] = []
+    t = 100.0
+    count = episodes = 0
+    while count < frames_wanted:
+        head, frames = samples[episodes % len(samples)]
+        name = f"{head['episode']}-{episodes:04d}"
+        lines.append({"marker": "episode_start", "t": round(t, 6), "episode": name, "scene": head["scene"]})
+        shift = t - frames[0]["t"]
+        for f in frames:
+            lines.append(dict(f, t=round(f["t"] + shift, 6)))
+        t = lines[-1]["t"]
+        lines.append({"marker": "episode_end", "t": round(t, 6)})
+        for _ in range(gap):
+            t += 1 / QUEST_HZ
+            lines.append(dict(frames[-1], t=round(t, 6)))
+        count += len(frames) + gap
+        episodes += 1
+        t += 1 / QUEST_HZ
+    write_jsonl(path, header, lines)
+    return path, episodes
+
+
+def _ingest_runs(inputs: list[Path], folder: Path, repeats: int, progress=None) -> dict:
     runs = []
-    with tempfile.TemporaryDirectory() as tmp:
-        for i in range(repeats + 1):
-            report = ingest([samples_dir(stage)], out=Path(tmp) / f"run{i}")
-            if progress is not None:
-                progress(1)
-            if i > 0:
-                runs.append(report)
-    seconds = min(r.seconds for r in runs)
+    for i in range(repeats + 1):
+        report = ingest(inputs, out=folder / f"run{i}")
+        if progress is not None:
+            progress(1)
+        if i > 0:
+            runs.append(report)
     best = min(runs, key=lambda r: r.seconds)
     return {
-        "stage": stage,
         "logs": best.episodes,
         "frames": best.frames_in,
         "recorded_seconds": best.recorded_seconds,
-        "seconds": seconds,
-        "frames_per_second": best.frames_in / seconds,
-        "real_time_factor": best.recorded_seconds / seconds,
+        "seconds": best.seconds,
+        "frames_per_second": best.frames_in / best.seconds,
+        "real_time_factor": best.recorded_seconds / best.seconds,
         "timings": best.timings,
     }
+
+
+def bench_ingest(stage: str = "hand", repeats: int = 3, progress=None) -> dict:
+    with tempfile.TemporaryDirectory() as tmp:
+        return dict(_ingest_runs([samples_dir(stage)], Path(tmp), repeats, progress), stage=stage)
+
+
+def bench_realistic(seconds: float = 12.0, repeats: int = 3, progress=None) -> dict:
+    with tempfile.TemporaryDirectory() as tmp:
+        logs = realistic_logs(Path(tmp) / "logs", seconds)
+        return dict(_ingest_runs([Path(tmp) / "logs"], Path(tmp), repeats, progress), stage="hand", log_seconds=seconds, count=len(logs))
+
+
+def bench_session_read(frames: int = 100_000, repeats: int = 3, progress=None) -> dict:
+    with tempfile.TemporaryDirectory() as tmp:
+        path, episodes = session_log(Path(tmp) / "session.jsonl", frames)
+        times = []
+        for _ in range(repeats):
+            start = time.perf_counter()
+            log = read_log(path)
+            times.append(time.perf_counter() - start)
+            if progress is not None:
+                progress(1)
+        split = episode_logs([log])
+        size = path.stat().st_size
+    seconds = min(times)
+    n = len(log.stream.t)
+    recorded = float(log.stream.t[-1] - log.stream.t[0])
+    return {"frames": n, "megabytes": size / 1e6, "recorded_seconds": recorded, "seconds": seconds, "frames_per_second": n / seconds,
+            "real_time_factor": recorded / seconds, "episodes_marked": episodes, "episodes_split": len(split)}

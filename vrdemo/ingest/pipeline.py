@@ -68,6 +68,19 @@ def read_logs(paths: list[Path], progress=None) -> list[RawLog]:
     return logs
 
 
+def source_name(log: RawLog) -> str:
+    """The file, and for an episode of a session log its name after a '#'."""
+    return f"{log.path}#{log.header.episode}" if "session" in log.header.extra else str(log.path)
+
+
+def episode_logs(logs: list[RawLog]) -> list[RawLog]:
+    """One log per episode: a session log (episode_start / episode_end markers) splits into its episodes."""
+    out = []
+    for log in logs:
+        out.extend(log.episodes if log.episodes is not None else [log])
+    return out
+
+
 def collect(inputs: list[Path]) -> list[Path]:
     files: list[Path] = []
     for item in inputs:
@@ -132,7 +145,7 @@ def live_mismatches(episodes: list[Episode]) -> list[str]:
         live = ep.demo.log.header.extra.get("live_outcome")
         if isinstance(live, dict) and "success" in live and bool(live["success"]) != ep.success:
             seen = "succeeded" if live["success"] else "failed"
-            out.append(f"{ep.demo.log.path}: the operator saw this episode {seen} live, its replay {'succeeded' if ep.success else 'failed'} "
+            out.append(f"{source_name(ep.demo.log)}: the operator saw this episode {seen} live, its replay {'succeeded' if ep.success else 'failed'} "
                        "(the env or the ingest parameters differ from the recording's)")
     return out
 
@@ -163,6 +176,7 @@ def episode_metadata(ep: Episode, index: int) -> dict:
         "clock_jumps": int(ep.demo.counts.get("clock_jumps", 0)),
         "outcome": {k: v for k, v in ep.info.items() if k not in ("object", "task")},
         "live_outcome": h.extra.get("live_outcome"),  # what `vrdemo record` showed the operator (vrdemo quality compares)
+        "session": h.extra.get("session"),  # a session log's file, episode number and lines, else None
     }
 
 
@@ -178,14 +192,17 @@ def ingest(
     start = time.perf_counter()
     config = config or IngestConfig()
     files = collect(inputs)
-    logs = read_logs(files, progress)
+    whole = read_logs(files, progress)
     timings = {"read": time.perf_counter() - start}
-    stage = decide_stage(logs, stage)
+    stage = decide_stage(whole, stage)
+    logs = episode_logs(whole)
+    if not logs:
+        raise LogError(files[0], None, "no complete episode in these logs (every episode_start lacks its episode_end)")
     root = Path(out) if out is not None else dataset_store(stage)
-    digest = fingerprint(stage, logs, config, drop_failed)
-    warnings = [w for log in logs for w in log.warnings]
-    frames_in = sum(len(log.stream.t) for log in logs)
-    recorded = float(sum(log.stream.t[-1] - log.stream.t[0] for log in logs))
+    digest = fingerprint(stage, whole, config, drop_failed)
+    warnings = [w for log in whole for w in log.warnings]
+    frames_in = sum(len(log.stream.t) for log in whole)
+    recorded = float(sum(log.stream.t[-1] - log.stream.t[0] for log in whole))
     existing = find_fingerprint(root, digest)
     if existing is not None:
         return IngestReport(stage, existing, True, 0, 0, warnings=warnings, frames_in=frames_in, seconds=time.perf_counter() - start,
@@ -196,7 +213,7 @@ def ingest(
     mark = time.perf_counter()
     episodes = replay_hand(demos, config.hand_env) if stage == "hand" else replay_lift(demos, config.lift_env)
     timings["replay"] = time.perf_counter() - mark
-    failed = [str(ep.demo.log.path) for ep in episodes if not ep.success]
+    failed = [source_name(ep.demo.log) for ep in episodes if not ep.success]
     warnings += live_mismatches(episodes)
     kept = [ep for ep in episodes if ep.success or not drop_failed]
     if not kept:
@@ -210,12 +227,12 @@ def ingest(
         "created": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
         "code_version": vrdemo.code_revision(),
         "python": platform.python_version(),
-        "inputs": [{"file": str(log.path), "sha256": log.sha256, "format": log.format} for log in logs],
+        "inputs": [{"file": str(log.path), "sha256": log.sha256, "format": log.format} for log in whole],
         "parameters": dict(to_dict(config), drop_failed=drop_failed),
         "episodes": len(kept),
         "replay_successes": int(sum(ep.success for ep in kept)),
         "failed_replays": failed,
-        "dropped": [str(ep.demo.log.path) for ep in episodes if ep not in kept],
+        "dropped": [source_name(ep.demo.log) for ep in episodes if ep not in kept],
         "counts": counts,
         "retarget_methods": {m: sum(ep.demo.method == m for ep in kept) for m in sorted({ep.demo.method for ep in kept} - {None})},
         "warnings": warnings,

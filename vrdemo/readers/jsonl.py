@@ -3,27 +3,38 @@
 The format is specified in docs/raw-log-format.md (version 1). The reader
 checks every line and names file, line and problem on the first error; it
 recovers from what a crash or a full disk leaves (a truncated last line) with a
-warning. The writer is what `vrdemo record` and the scripted operator use: it
+warning. Speed (a session log holds 100,000 frames): orjson parses each line
+with the cyclic garbage collector paused, and hand frames are checked in arrays;
+a line orjson refuses, or a log that fails any array check, is read again the
+slow way (the standard library, frame by frame), so every message is what it
+was. A session log's episode_start / episode_end markers split it into episodes
+(`RawLog.episodes`). The writer is what `vrdemo record` and the scripted operator use: it
 writes aside and renames, so a log appears whole or not at all.
 """
 
 from __future__ import annotations
 
+import dataclasses
+import gc
 import json
 import math
 import os
 import tempfile
+from itertools import chain
 from pathlib import Path
 
 import numpy as np
+import orjson
 
-from vrdemo.readers.raw_log import ControllerStream, HandStream, LogError, RawLog, file_sha256, parse_header
+from vrdemo.readers.raw_log import SAFE_NAME, ControllerStream, HandStream, LogError, RawLog, file_sha256, parse_header
 from vrdemo.readers.skeletons import SKELETONS, unity_to_openxr_positions, unity_to_openxr_quats
 
 FORMAT = "vrdemo.raw_log"
 VERSIONS = (1,)
 REORDER_WINDOW = 0.05  # s: frames this much out of order are sorted (network jitter); more is an error
 QUAT_TOLERANCE = 0.01  # | |q| - 1 | above this is not a rotation
+MARKER = "marker"  # a session log's episode_start / episode_end lines (docs/raw-log-format.md)
+MARKERS = ("episode_start", "episode_end")
 
 
 def is_vrdemo_log(first_line: str) -> bool:
@@ -35,36 +46,27 @@ def is_vrdemo_log(first_line: str) -> bool:
 
 
 def read_jsonl(path: str | Path) -> RawLog:
-    path = Path(path)
+    # A long log is millions of small lists and floats on their way into arrays: the cyclic
+    # collector would walk them again and again (most of the time it took), so it waits.
+    collecting = gc.isenabled()
+    gc.disable()
+    try:
+        return _read_jsonl(Path(path))
+    finally:
+        if collecting:
+            gc.enable()
+
+
+def _read_jsonl(path: Path) -> RawLog:
     raw = path.read_bytes()
     if not raw.strip():
         raise LogError(path, None, "empty file")
     try:
-        text = raw.decode("utf-8")
+        raw.decode("utf-8")
     except UnicodeDecodeError:
         raise LogError(path, None, "not a text file (not UTF-8): not a vrdemo raw log") from None
-    lines = text.split("\n")
-    complete = text.endswith("\n")
     warnings: list[str] = []
-    records: list[tuple[int, dict]] = []
-    for number, line in enumerate(lines, start=1):
-        if not line.strip():
-            continue
-        try:
-            record = json.loads(line, parse_constant=_reject_constant)
-        except json.JSONDecodeError as exc:
-            last = number == len(lines) and not complete
-            if last and records:
-                warnings.append(f"{path}:{number}: truncated last line ignored")
-                continue
-            if number == 1:
-                raise LogError(path, 1, f"not a vrdemo raw log (the first line is not JSON: {exc.msg})") from None
-            raise LogError(path, number, f"invalid JSON: {exc.msg} at column {exc.colno}") from None
-        except ValueError as exc:
-            raise LogError(path, number, str(exc)) from None
-        if not isinstance(record, dict):
-            raise LogError(path, number, "each line must be a JSON object")
-        records.append((number, record))
+    records = _parse_lines(raw.split(b"\n"), raw.endswith(b"\n"), path, warnings)
     first_line, first = records[0]
     if first.get("format") != FORMAT:
         raise LogError(path, first_line, f"not a vrdemo raw log (the header's format is {first.get('format')!r}, expected {FORMAT!r})")
@@ -72,15 +74,96 @@ def read_jsonl(path: str | Path) -> RawLog:
     if version not in VERSIONS:
         raise LogError(path, first_line, f"unknown format version {version!r}; this vrdemo reads version {', '.join(map(str, VERSIONS))}")
     header = parse_header(first, path, first_line, version)
-    frames = records[1:]
+    frames = [(n, r) for n, r in records[1:] if MARKER not in r]
+    markers = [(n, r) for n, r in records[1:] if MARKER in r]
     if not frames:
         raise LogError(path, None, "the log has a header but no frames")
-    if header.input == "hand_tracking":
-        stream = _hand_stream(frames, header, path)
-    else:
-        stream = _controller_stream(frames, path)
-    stream, counts = order_frames(stream, path)
-    return RawLog(path, file_sha256(path), "vrdemo-jsonl", header, stream, warnings, counts)
+    make = (lambda part: _hand_stream(part, header, path)) if header.input == "hand_tracking" else (lambda part: _controller_stream(part, path))
+    stream, counts = order_frames(make(frames), path)
+    log = RawLog(path, file_sha256(path), "vrdemo-jsonl", header, stream, warnings, counts)
+    if markers:
+        log.episodes = session_episodes(log, frames, _pair_markers(markers, path, warnings), make)
+    return log
+
+
+def _parse_lines(lines: list[bytes], complete: bool, path: Path, warnings: list[str]) -> list[tuple[int, dict]]:
+    """(line number, record) of every non-blank line. orjson parses; a line it refuses is parsed
+    again by the standard library, whose message (or acceptance) is what the log gets."""
+    records: list[tuple[int, dict]] = []
+    for number, line in enumerate(lines, start=1):
+        try:
+            record = orjson.loads(line)
+        except orjson.JSONDecodeError:
+            if not line.strip():
+                continue
+            record = _parse_line_slowly(line, number, len(lines), complete, bool(records), path, warnings)
+            if record is None:
+                continue
+        if not isinstance(record, dict):
+            raise LogError(path, number, "each line must be a JSON object")
+        records.append((number, record))
+    return records
+
+
+def _parse_line_slowly(line: bytes, number: int, count: int, complete: bool, have_records: bool, path: Path, warnings: list[str]) -> dict | None:
+    try:
+        return json.loads(line.decode("utf-8"), parse_constant=_reject_constant)
+    except json.JSONDecodeError as exc:
+        if number == count and not complete and have_records:
+            warnings.append(f"{path}:{number}: truncated last line ignored")
+            return None
+        if number == 1:
+            raise LogError(path, 1, f"not a vrdemo raw log (the first line is not JSON: {exc.msg})") from None
+        raise LogError(path, number, f"invalid JSON: {exc.msg} at column {exc.colno}") from None
+    except ValueError as exc:
+        raise LogError(path, number, str(exc)) from None
+
+
+def _pair_markers(markers: list[tuple[int, dict]], path: Path, warnings: list[str]) -> list[tuple[int, dict, int, dict]]:
+    """(start line, start marker, end line, end marker) of each episode of a session log."""
+    pairs = []
+    open_at: tuple[int, dict] | None = None
+    for line, m in markers:
+        kind = m[MARKER]
+        if kind not in MARKERS:
+            raise LogError(path, line, f"marker must be one of {', '.join(MARKERS)}, got {kind!r}")
+        episode = m.get("episode")
+        if episode is not None and not SAFE_NAME.match(str(episode)):
+            raise LogError(path, line, f"{kind}: episode {episode!r} is not a safe name (letters, digits, . _ -; at most 64)")
+        for key in ("scene", "live_outcome"):
+            if key in m and not isinstance(m[key], dict):
+                raise LogError(path, line, f"{kind}: {key} must be an object")
+        if kind == "episode_start":
+            if open_at is not None:
+                raise LogError(path, line, f"episode_start while the episode started at line {open_at[0]} is still open (end it with episode_end first)")
+            open_at = (line, m)
+        else:
+            if open_at is None:
+                raise LogError(path, line, "episode_end without an episode_start before it")
+            pairs.append((*open_at, line, m))
+            open_at = None
+    if open_at is not None:
+        warnings.append(f"{path}:{open_at[0]}: the episode started here has no episode_end (the recording stopped); left out")
+    return pairs
+
+
+def session_episodes(log: RawLog, frames: list[tuple[int, dict]], pairs: list[tuple[int, dict, int, dict]], make) -> list[RawLog]:
+    """A session log's episodes: the frames written between each episode_start and its episode_end,
+    each with the session's header, the marker's scene and episode name, and the end marker's live outcome."""
+    lines = np.array([n for n, _ in frames])
+    out = []
+    for i, (first, start, last, end) in enumerate(pairs):
+        chosen = np.flatnonzero((lines > first) & (lines < last))
+        if len(chosen) == 0:
+            raise LogError(log.path, first, "this episode (up to its episode_end) holds no frames")
+        extra = dict(log.header.extra, session={"file": str(log.path), "episode": i, "lines": [first, last]})
+        if "live_outcome" in end:
+            extra["live_outcome"] = end["live_outcome"]
+        name = str(start.get("episode") or f"{log.header.episode or log.path.stem}-{i:03d}")
+        header = dataclasses.replace(log.header, scene=start.get("scene", log.header.scene), episode=name, extra=extra)
+        stream, counts = order_frames(make([frames[j] for j in chosen]), log.path)
+        out.append(RawLog(log.path, log.sha256, log.format, header, stream, [], counts))
+    return out
 
 
 def _reject_constant(name: str):
@@ -138,8 +221,41 @@ def parse_hand_frame(rec: dict, skeleton: str, path: Path, line: int) -> tuple[f
 
 
 def _hand_stream(frames: list[tuple[int, dict]], header, path: Path) -> HandStream:
+    """Checked in arrays; a log that fails any check is read again frame by frame
+    (parse_hand_frame), so its message names the first bad line exactly as before."""
+    stream = _hand_arrays(frames, len(SKELETONS[header.skeleton]))
+    if stream is not None:
+        return stream
     parsed = [parse_hand_frame(rec, header.skeleton, path, line) for line, rec in frames]
     return hand_stream(parsed, [line for line, _ in frames])
+
+
+def _hand_arrays(frames: list[tuple[int, dict]], joint_count: int) -> HandStream | None:
+    """The hand stream of well-formed frames, checked in arrays; None at the first doubt."""
+    records = [r for _, r in frames]
+    times = [r.get("t") for r in records]
+    joints = [r.get("joints") for r in records]
+    if not set(map(type, times)) <= {float, int} or set(map(type, joints)) != {list} or set(map(len, joints)) != {joint_count}:
+        return None
+    rows = list(chain.from_iterable(joints))
+    if set(map(type, rows)) != {list} or set(map(len, rows)) != {7}:
+        return None
+    try:
+        values = np.fromiter(chain.from_iterable(rows), float, count=7 * len(rows))
+    except (TypeError, ValueError):
+        return None
+    poses = values.reshape(len(records), joint_count, 7)
+    t = np.array(times, float)
+    if not (np.all(np.isfinite(poses)) and np.all(np.isfinite(t))):
+        return None
+    if np.any(np.abs(np.linalg.norm(poses[:, :, 3:], axis=2) - 1) > QUAT_TOLERANCE):
+        return None
+    flags = [r.get("tracked", True) for r in records]
+    if not all(type(f) is bool for f in flags):
+        if not all(type(f) is bool or (type(f) is list and len(f) == joint_count and all(type(x) is bool for x in f)) for f in flags):
+            return None
+        flags = [f if type(f) is bool else all(f) for f in flags]
+    return HandStream(t, poses[:, :, :3], poses[:, :, 3:], np.array(flags, bool), np.array([n for n, _ in frames]))
 
 
 def hand_stream(parsed: list[tuple[float, np.ndarray, bool]], lines: list[int]) -> HandStream:
