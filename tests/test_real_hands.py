@@ -5,6 +5,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from vrdemo.envs.hand_config import HandEnvConfig
+from vrdemo.envs.hand_sim import HandBatch
 from vrdemo.ingest.demonstration import hand_theta
 from vrdemo.ingest.pipeline import IngestConfig, demonstrations, read_logs
 from vrdemo.ingest.replay import replay_hand
@@ -85,17 +87,28 @@ def test_the_mapping_1_reading_misses_what_mapping_2_gets():
     assert max(relaxed) - min(relaxed) > 0.3
 
 
-@pytest.fixture(scope="module")
-def grasp_replays():
+def replay_successes(method: str, scene_seed: int | None = None) -> list[bool]:
+    """Each real grasp replayed in its header's scene, or in the env's draw `scene_seed` of the same object kind."""
     logs = read_logs(GRASPS)
-    out = {}
-    for method in ("anatomical", "joint_angles"):
-        config = IngestConfig(retarget=RetargetConfig(method=method))
-        out[method] = [ep.success for ep in replay_hand(demonstrations(logs, "hand", config), config.hand_env)]
-    return out
+    if scene_seed is not None:
+        batch = HandBatch(HandEnvConfig(), num_envs=1)
+        try:
+            for log in logs:
+                log.header.scene = batch.sample_scene(np.random.default_rng(scene_seed), seed=0, kind=log.header.scene["kind"]).to_dict()
+        finally:
+            batch.close()
+    config = IngestConfig(retarget=RetargetConfig(method=method))
+    return [ep.success for ep in replay_hand(demonstrations(logs, "hand", config), config.hand_env)]
 
 
-def test_real_grasps_replayed_hold_their_object(grasp_replays):
-    # issue #17 asks for >= 75% (5 of 6); measured: 3 of 6 (docs/ingest.md says which and why)
-    assert sum(grasp_replays["anatomical"]) >= 3
-    assert sum(grasp_replays["anatomical"]) > sum(grasp_replays["joint_angles"])
+def test_real_grasps_replayed_hold_their_object():
+    anatomical, mapping_1 = replay_successes("anatomical"), replay_successes("joint_angles")
+    assert np.mean(anatomical) >= 0.75, anatomical  # measured: 5 of 6 (docs/ingest.md)
+    assert sum(anatomical) > sum(mapping_1)
+
+
+def test_real_grasps_hold_in_other_scenes_too():
+    # three more draws of each grasp's object: measured 12 of 18 (mapping 1: 3 of 18)
+    anatomical = [s for seed in (1, 2, 3) for s in replay_successes("anatomical", seed)]
+    mapping_1 = [s for seed in (1, 2, 3) for s in replay_successes("joint_angles", seed)]
+    assert np.mean(anatomical) >= 0.6 and sum(anatomical) >= 2 * sum(mapping_1), (anatomical, mapping_1)

@@ -16,8 +16,8 @@ axes, metres:
   0.25 s before Leap's own grab or pinch strength passes 0.1 to 0.5 s after it
   reaches 0.9 (closed and held), or to the release if that comes sooner (the last
   frame before it falls back below 0.9), at most 1.9 s, every second frame
-  (55-57 Hz), in a hand-stage scene with an object that suits the grasp (drawn from
-  the env's spawn ranges). Ingest holds a log's last frame to the episode's end, as
+  (55-57 Hz), in a hand-stage scene with an object that suits the grasp (a cylinder or
+  cube for a grab, a cube for a pinch: the env's first draw of that kind). Ingest holds a log's last frame to the episode's end, as
   an operator holds the grasp.
 
 Nothing is smoothed, interpolated or noised; what a capture lacks (orientations,
@@ -42,12 +42,14 @@ from vrdemo.readers.skeletons import OPENXR26, WEBXR25
 
 POSE_SCENE = {"kind": "cube", "position": [0.0, 0.0, 0.0], "quat": [1.0, 0.0, 0.0, 0.0], "size": [0.03, 0.0, 0.0],
               "mass": 0.1, "friction": 1.0, "seed": None}
-# Leap recording -> (event, Leap strength that marks the grasp, object kind) for each grasping motion in it.
+# Leap recording -> (event, Leap strength that marks the grasp, object kind, which rise of the strength) for each
+# grasping motion in it. The object suits the grasp: a whole-hand grab wraps a cylinder or a cube; a two-finger
+# pinch needs parallel faces for its two fingertips, a cube. Each is the env's first draw of that kind (seed 0).
 LEAP_MOTIONS = {
     "grab": [("grab1", "grab", "cylinder", 0), ("grab2", "grab", "cube", 1)],
-    "pinch": [("pinch", "pinch", "sphere", 0)],
+    "pinch": [("pinch", "pinch", "cube", 0)],
     "pinch-57fps": [("pinch", "pinch", "cube", 0)],
-    "brian": [("pinch1", "pinch", "sphere", 0), ("pinch2", "pinch", "cube", 1)],
+    "brian": [("pinch1", "pinch", "cube", 0), ("pinch2", "pinch", "cube", 1)],
 }
 SEGMENT_LEAD, SEGMENT_SECONDS, RELEASE, HOLD = 0.25, 1.9, 0.9, 0.5
 
@@ -109,7 +111,7 @@ def leap_motion(out: Path, recording: Path, source: dict, batch: HandBatch) -> l
         canonical = {**track.joints, "palm": track.palm}
         positions = np.stack([canonical[n][pick] for n in names], axis=1)
         quats = joint_orientations(positions, _back_of_hand(positions, "right", names))
-        scene = batch.sample_scene(np.random.default_rng([len(written), which, len(stem)]), seed=0, kind=kind).to_dict()
+        scene = batch.sample_scene(np.random.default_rng(0), seed=0, kind=kind).to_dict()
         name = f"leap_{stem.replace('-', '_')}_{event}"
         h = header("leap_" + stem.split("-")[0], "right", "openxr26", name, "Leap Motion controller (LeapJS Playback recording)", scene,
                    source=dict(source, file=recording.name, metadata=meta), grasp=signal,

@@ -298,6 +298,19 @@ SPREAD_REST = 0.3  # rad: a relaxed hand's natural fan of index and little finge
 THUMB_REST_DEPTH = 0.35
 
 
+THUMB_TOUCH_REACH = 0.3  # palm lengths: a thumb tip this far from the index and middle fingertips touches nothing
+THUMB_TOUCH_WEIGHT = 0.35  # a touch adds as much opposition as the table's whole range
+
+
+def thumb_touch(joints: dict[str, np.ndarray]) -> np.ndarray:
+    """(T,) 0..1: how close the thumb tip is to the index or middle finger's last bone (1: touching),
+    the approach of a pinch, which a thumb that meets the index below its knuckle (as Leap's do)
+    shows better than where the tip lies."""
+    palm = np.linalg.norm(joints["middle_proximal"] - joints["wrist"], axis=-1)
+    gap = np.min([_segment_distance(joints["thumb_tip"], joints[f"{f}_distal"], joints[f"{f}_tip"]) for f in ("index", "middle")], axis=0)
+    return np.clip(1.0 - gap / (THUMB_TOUCH_REACH * palm), 0.0, 1.0)
+
+
 def anatomical_features(joints: dict[str, np.ndarray], hand: str) -> np.ndarray:
     """(T, 7) ANATOMICAL_FEATURES from canonical joint positions (T, 3) each.
 
@@ -315,7 +328,8 @@ def anatomical_features(joints: dict[str, np.ndarray], hand: str) -> np.ndarray:
     shadow = np.clip(np.cos(index_mcp) * np.cos(little_mcp), 0.0, 1.0) ** 2
     spread = SPREAD_REST + (spread - SPREAD_REST) * shadow
     tip = thumb_tip_in_palm_lengths(joints, hand)
-    opposition = tip[:, 2] + 0.5 * np.maximum(0.0, -tip[:, 1] - THUMB_REST_DEPTH)
+    opposition = (tip[:, 2] + 0.5 * np.maximum(0.0, -tip[:, 1] - THUMB_REST_DEPTH)
+                  + THUMB_TOUCH_WEIGHT * thumb_touch(joints))
     return np.stack([spread, index_mcp + index_curl, middle_mcp + middle_curl, index_curl, middle_curl,
                      opposition, thumb_mcp + thumb_ip], axis=1)
 
