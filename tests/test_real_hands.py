@@ -1,10 +1,12 @@
 """Retargeting on real human hands (tests/data/real_hands/, SOURCES.md there): the targets of issue #17."""
 
+import json
 from pathlib import Path
 
 import numpy as np
 import pytest
 
+from vrdemo.config import ConfigError
 from vrdemo.envs.hand_config import HandEnvConfig
 from vrdemo.envs.hand_sim import HandBatch
 from vrdemo.ingest.demonstration import hand_theta
@@ -112,3 +114,29 @@ def test_real_grasps_hold_in_other_scenes_too():
     anatomical = [s for seed in (1, 2, 3) for s in replay_successes("anatomical", seed)]
     mapping_1 = [s for seed in (1, 2, 3) for s in replay_successes("joint_angles", seed)]
     assert np.mean(anatomical) >= 0.6 and sum(anatomical) >= 2 * sum(mapping_1), (anatomical, mapping_1)
+
+
+def test_which_method_reads_a_log(tmp_path):
+    from vrdemo.paths import samples_dir
+    from vrdemo.readers import LogError
+
+    sample = read_log(next(samples_dir("hand").glob("*.jsonl")))
+    config = RetargetConfig()
+    assert config.method_for(sample.header) == "joint_angles"  # the scripted operator's samples: mapping 1, which wrote them
+    real = read_log(GRASPS[0])
+    assert config.method_for(real.header) == "anatomical"
+    assert RetargetConfig(method="joint_rotations").method_for(sample.header) == "joint_rotations"
+    lines = GRASPS[0].read_text().splitlines()
+    header = json.loads(lines[0])
+    for value, expect in (("joint_rotations", "joint_rotations"), ("nonsense", None)):
+        path = tmp_path / f"{value}.jsonl"
+        path.write_text("\n".join([json.dumps(dict(header, retarget_method=value))] + lines[1:]) + "\n")
+        log = read_log(path)
+        if expect:
+            assert hand_theta(log, config)[1] == expect
+        else:
+            with pytest.raises(ConfigError, match="retarget_method must be one of"):
+                config.method_for(log.header)
+    ovr = next(p for p in samples_dir("hand").glob("*.jsonl") if read_log(p).header.skeleton == "ovr24")
+    with pytest.raises(LogError, match="joint_rotations method reads OpenXR joint axes"):
+        hand_theta(read_log(ovr), RetargetConfig(method="joint_rotations"))
