@@ -108,6 +108,7 @@ class AugmentReport:
     generated: int
     seconds: float = 0.0
     replayed: int = 0  # candidates stepped in physics
+    timings: dict = dc_field(default_factory=dict)  # seconds: generate (draw + replay), write
 
     @property
     def attempts(self) -> int:
@@ -195,10 +196,12 @@ def augment(dataset: str | Path, config: AugmentConfig | None = None, out: Path 
     if not usable:
         raise DatasetError(f"{ds.root}: no source episode replayed successfully; nothing to augment")
     wanted = wanted_per_source(len(usable), config)
+    mark = time.perf_counter()
     if sources.stage == "lift":
         reports, generated, replayed = _augment_lift(sources, usable, wanted, lift_env, config, progress)
     else:
         reports, generated, replayed = _augment_hand(sources, usable, wanted, hand_env, config, progress)
+    timings = {"generate": time.perf_counter() - mark}
     kept = [sources.episode(i) for i in usable] if config.keep_sources else []
     meta = [dict(sources.meta(i), augmented=False, source_episode=sources.indices[i]) for i in usable] if config.keep_sources else []
     for ep, m in generated:
@@ -228,8 +231,10 @@ def augment(dataset: str | Path, config: AugmentConfig | None = None, out: Path 
         write_dataset(folder, sources.stage, kept, meta, robot_type="barrett_hand" if sources.stage == "hand" else "barrett_wam_hand")
         write_manifest(folder, manifest)
 
+    mark = time.perf_counter()
     version = build_version(root, build)
-    return AugmentReport(sources.stage, version, False, reports, len(kept), len(generated), time.perf_counter() - start, replayed)
+    timings["write"] = time.perf_counter() - mark
+    return AugmentReport(sources.stage, version, False, reports, len(kept), len(generated), time.perf_counter() - start, replayed, timings)
 
 
 def _rounds(reports: list[SourceReport], config: AugmentConfig, draw, replay, describe, progress) -> tuple[list, int]:

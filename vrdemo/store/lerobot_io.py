@@ -80,22 +80,38 @@ def _fast_episode_saves():
       although these datasets have no image features;
     - Hugging Face `datasets` fingerprints every new in-memory episode table by
       pickling its whole state (~19 ms per episode), a key for its own cache,
-      which an episode about to be written to parquet never uses.
+      which an episode about to be written to parquet never uses;
+    - it looks every frame's task up in a pandas index (~0.16 ms a frame, 37 ms
+      for a 230-frame lift episode), though an episode has one task.
 
-    Both are replaced while vrdemo writes (an identity, a random fingerprint);
-    what lands on disk is the same.
+    The first two are replaced while vrdemo writes (an identity, a random
+    fingerprint), the lookup is remembered per task (a task's index never
+    changes once given); what lands on disk is the same.
     """
     from datasets import arrow_dataset
     from datasets.fingerprint import generate_random_fingerprint
     from lerobot.datasets import dataset_writer
+    from lerobot.datasets.dataset_metadata import LeRobotDatasetMetadata
 
-    saved = dataset_writer.embed_images, arrow_dataset.generate_fingerprint
+    saved = dataset_writer.embed_images, arrow_dataset.generate_fingerprint, LeRobotDatasetMetadata.get_task_index
+    lookup = saved[2]
+
+    def remembered_task_index(meta, task):
+        memo = meta.__dict__.setdefault("_vrdemo_task_index", {})
+        if task not in memo:
+            index = lookup(meta, task)
+            if index is None:
+                return None
+            memo[task] = index
+        return memo[task]
+
     dataset_writer.embed_images = lambda dataset: dataset
     arrow_dataset.generate_fingerprint = lambda dataset: generate_random_fingerprint()
+    LeRobotDatasetMetadata.get_task_index = remembered_task_index
     try:
         yield
     finally:
-        dataset_writer.embed_images, arrow_dataset.generate_fingerprint = saved
+        dataset_writer.embed_images, arrow_dataset.generate_fingerprint, LeRobotDatasetMetadata.get_task_index = saved
 
 
 def write_dataset(root: Path, stage: str, episodes: list, episode_meta: list[dict], robot_type: str) -> None:
