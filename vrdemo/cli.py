@@ -10,6 +10,7 @@ from typing import Optional
 
 import typer
 from rich.console import Console
+from typer.core import TyperGroup
 from rich.table import Table
 
 import vrdemo
@@ -28,6 +29,20 @@ experiment_app = typer.Typer(help="The paper's experiments, end to end.", no_arg
 app.add_typer(experiment_app, name="experiment")
 edit_app = typer.Typer(help="New dataset versions from existing ones (the inputs are never changed).", no_args_is_help=True)
 app.add_typer(edit_app, name="edit")
+
+
+class _VizGroup(TyperGroup):
+    """`vrdemo viz DATASET` is still the report (`viz report`); `vrdemo viz serve DATASET` is the web app."""
+
+    def parse_args(self, ctx, args):
+        if args and args[0] not in self.commands and args[0] not in ("--help", "-h"):
+            args = ["report", *args]
+        return super().parse_args(ctx, args)
+
+
+viz_app = typer.Typer(cls=_VizGroup, help="Look at a dataset: an HTML report (default) or a local web app over all episodes (serve).",
+                      no_args_is_help=True)
+app.add_typer(viz_app, name="viz")
 console = Console()
 
 
@@ -200,7 +215,7 @@ def validate_command(dataset: Path = typer.Argument(..., help="A dataset version
     console.print(f"{dataset}: valid")
 
 
-@app.command("viz")
+@viz_app.command("report")
 def viz_command(
     dataset: Path = typer.Argument(..., help="A dataset version folder."),
     episode: Optional[list[int]] = typer.Option(None, "--episode", help="Episode(s) to show (default: the first 12)."),
@@ -237,6 +252,43 @@ def quality_command(
         print(json.dumps(result, indent=1))
     else:
         render(result, console, top)
+
+
+@viz_app.command("serve")
+def viz_serve_command(
+    dataset: Path = typer.Argument(..., help="A dataset version folder."),
+    port: int = typer.Option(8766, help="Port on localhost (0: any free one)."),
+) -> None:
+    """A local web app over every episode: sortable quality scores, plots, 3D replay, flags, a filtered version in one click."""
+    import asyncio
+    import signal
+
+    from vrdemo.dataset.serve import BUNDLE, VizServer, start_server
+
+    try:
+        server = VizServer(dataset)
+    except _dataset_errors() as exc:
+        _fail(str(exc))
+    if not BUNDLE.is_file():
+        _fail(f"the web app is not built ({BUNDLE} is missing): run `make web` (needs Node.js 20 and npm)")
+
+    async def serve() -> None:
+        try:
+            runner, bound = await start_server(server, "127.0.0.1", port)
+        except OSError as exc:
+            _fail(f"cannot listen on 127.0.0.1:{port}: {exc.strerror or exc} (another program has the port? give --port)")
+        console.print(f"[bold]vrdemo viz serve[/]: {server.ds.root}, {server.ds.num_episodes} episodes; flags go to {server.flags_file}", soft_wrap=True)
+        console.print(f"  open [bold]{server.url(bound)}[/]  (this computer only; the token in the URL is the session's key)", soft_wrap=True)
+        console.print("  Ctrl-C stops", soft_wrap=True)
+        stop = asyncio.Event()
+        for signum in (signal.SIGINT, signal.SIGTERM):
+            asyncio.get_running_loop().add_signal_handler(signum, stop.set)
+        try:
+            await stop.wait()
+        finally:
+            await runner.cleanup()
+
+    asyncio.run(serve())
 
 
 def _run_edit(operation, *args) -> None:
@@ -894,6 +946,7 @@ def demo(
     lift_episodes: int = typer.Option(64, help="Lift-stage scripted-expert episodes to run."),
     hand_steps: int = typer.Option(131_072, help="Training steps of the hand policy (policies/hand.yaml otherwise)."),
     lift_steps: int = typer.Option(65_536, help="Training steps of the lift policy (the paper needed 40M; this only shows the loop)."),
+    lift_augment: int = typer.Option(300, help="Augmented lift demonstrations made from the 30 samples before the lift is trained (0: train on the 30)."),
     eval_episodes: int = typer.Option(100, help="Evaluation episodes per seed (the paper: 200)."),
 ) -> None:
     """The whole pipeline on the shipped samples with a small budget; says where the outputs are."""
@@ -927,6 +980,15 @@ def demo(
         console.rule(f"vrdemo inspect {report.version}")
         render(summarize(open_dataset(report.version)), console)
         reports.append(write_report(report.version, out, episodes=[0, 1, 2]))
+    if lift_augment:
+        from vrdemo.augment import AugmentConfig, augment
+
+        console.rule(f"lift stage: vrdemo augment {datasets['lift']} --total {lift_augment}")
+        with progress_bar("accepted", lift_augment, unit="episodes") as advance:
+            augmented = augment(datasets["lift"], AugmentConfig(total=lift_augment), progress=advance)
+        state = "already there, reused" if augmented.reused else f"{augmented.generated} generated in {augmented.seconds:.1f} s"
+        console.print(f"{augmented.version}: {state}")
+        datasets["lift"] = str(augmented.version)
     console.rule("hand stage: scripted expert in vrdemo/ProximityGrasp-v0")
     with progress_bar("expert episodes", episodes, unit="episodes") as advance:
         outcomes = run_expert(HandEnvConfig(), episodes, seed=0, progress=advance)
@@ -966,7 +1028,11 @@ def demo(
     runs, evals = {}, {}
     for stage, steps in (("hand", hand_steps), ("lift", lift_steps)):
         console.rule(f"vrdemo {'train' if stage == 'hand' else 'finetune'} --stage {stage} --steps {steps:,}")
-        cfg = _train_config(stage, None, steps, None, None, None, None)
+        from vrdemo.paths import PROJECT_ROOT
+
+        # Many (augmented) demonstrations: the lift config made for them (20 pretraining epochs, not 200).
+        many = PROJECT_ROOT / "policies" / "lift-many-demos.yaml" if stage == "lift" and lift_augment else None
+        cfg = _train_config(stage, many, steps, None, None, None, None)
         cfg.eval_episodes = eval_episodes
         skill = runs["hand"].version / "hand.pt" if stage == "lift" else None
         with progress_bar(f"{stage} training", steps, unit="steps") as advance:
