@@ -105,8 +105,17 @@ def select_episodes(ds: Dataset, success: bool = False, tasks: list[str] | None 
 
 
 def filter_dataset(path, success: bool = False, tasks: list[str] | None = None, objects: list[str] | None = None,
-                   episodes: list[int] | None = None, out: Path | None = None, drop: list[int] | None = None) -> tuple[Path, bool]:
+                   episodes: list[int] | None = None, out: Path | None = None, drop: list[int] | None = None,
+                   flags: Path | None = None) -> tuple[Path, bool]:
+    """`flags`: a flag file of this version (flags.py, written by `vrdemo viz serve`); its episodes are dropped."""
     ds = open_dataset(path)
+    if flags is not None:
+        from vrdemo.dataset.flags import read_flags
+
+        flagged = read_flags(flags, ds)
+        if not flagged:
+            raise DatasetError(f"{flags}: flags no episode; nothing to drop")
+        drop = sorted(set(drop or []) | set(flagged))
     keep = select_episodes(ds, success, tasks, objects, episodes, drop)
     if not keep:
         raise DatasetError(f"{ds.root}: the filter keeps no episode")

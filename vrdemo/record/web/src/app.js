@@ -84,7 +84,7 @@ class RobotScene {
   }
 }
 
-function makeGeom(spec) {
+export function makeGeom(spec) {
   const [a, b, c] = spec.size;
   let geometry;
   let alongZ = false;

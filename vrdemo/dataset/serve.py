@@ -1,0 +1,212 @@
+"""`vrdemo viz serve`: a local web app over every episode of a dataset version.
+
+A table of all episodes sortable by every quality score (quality.py), and per
+episode the report's plots (report.py: theta vs tau, the action raster, the
+contacts, the object's motion) and a 3D replay (the episode stepped again in
+its MuJoCo env from the recorded scene and actions; the page draws the geoms
+with the record page's three.js code) with a frame slider. Episodes are flagged
+with a reason into a flag file beside the version (flags.py; the version itself
+never changes), and one click writes a new version without them (the same
+`filter_dataset` as `vrdemo edit filter --flags FILE`).
+
+It writes new versions, so it takes the record server's protection (vrdemo.webguard):
+bound to localhost, only its own page (same origin) may call it, and every call but
+the script needs the session token of the printed URL.
+
+API (JSON): GET /api/dataset, GET /api/episodes/{e}/plots, GET /api/episodes/{e}/replay,
+POST /api/flags {episode, reason} (an empty reason unflags), POST /api/filter.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import html
+import json
+from pathlib import Path
+
+import mujoco
+import numpy as np
+from aiohttp import web
+
+from vrdemo.dataset import report
+from vrdemo.dataset.edit import filter_dataset
+from vrdemo.dataset.flags import flag, flags_path, read_flags, write_flags
+from vrdemo.dataset.loading import Dataset, DatasetError, open_dataset
+from vrdemo.dataset.quality import assess
+from vrdemo.webguard import Guard, local_hosts, new_token, url_with_token
+
+WEB = Path(__file__).parent / "web"
+BUNDLE = Path(__file__).parents[1] / "record" / "web" / "dist" / "viz.js"  # built by `make web` with the record page's three.js
+PUBLIC = {"/viz.js", "/favicon.ico"}
+SCORES = ("rank", "episode", "duration_s", "idle_share", "idle_lead_s", "idle_tail_s", "flicker_per_s", "held_decisions",
+          "untracked_frames", "tracking_loss", "path_length", "activation_distance", "replay_success", "live_success", "reasons")
+GEOM_TYPES = {int(mujoco.mjtGeom.mjGEOM_PLANE): "plane", int(mujoco.mjtGeom.mjGEOM_SPHERE): "sphere",
+              int(mujoco.mjtGeom.mjGEOM_CAPSULE): "capsule", int(mujoco.mjtGeom.mjGEOM_ELLIPSOID): "ellipsoid",
+              int(mujoco.mjtGeom.mjGEOM_CYLINDER): "cylinder", int(mujoco.mjtGeom.mjGEOM_BOX): "box"}
+
+
+def replay_poses(ds: Dataset, episode: int) -> dict:
+    """Step `episode` again from its scene and actions; the visible geoms and their poses before each
+    decision and after the last ({"geoms", "poses": (K+1, G, 7) x y z qw qx qy qz})."""
+    position = int(np.flatnonzero(ds.episodes["episode_index"] == episode)[0])
+    meta = ds.vrdemo_episodes[position] if position < len(ds.vrdemo_episodes) else None
+    if meta is None or ds.stage not in ("hand", "lift") or "scene" not in meta:
+        raise DatasetError(f"{ds.root}: episode {episode} has no recorded scene to replay (not a vrdemo dataset)")
+    if ds.stage == "hand":
+        from vrdemo.envs.hand_sim import HandBatch as Batch, HandScene as Scene
+    else:
+        from vrdemo.envs.lift_sim import LiftBatch as Batch, LiftScene as Scene
+    sim = Batch(num_envs=1, nthread=1)
+    try:
+        sim.reset(0, Scene.from_dict(meta["scene"]))
+        model = sim.models[0]
+        data = mujoco.MjData(model)
+        # The geoms the record page draws: visible ones (the hand stage hides the unused objects).
+        geoms = np.array([g for g in range(model.ngeom) if model.geom_rgba[g, 3] > 0 and int(model.geom_type[g]) in GEOM_TYPES], int)
+        poses = []
+        quat = np.empty(4)
+
+        def snapshot() -> None:
+            sim.load_into(0, data)
+            rows = []
+            for g in geoms:
+                mujoco.mju_mat2Quat(quat, data.geom_xmat[g])
+                rows.append([*np.round(data.geom_xpos[g], 4), *np.round(quat, 4)])
+            poses.append(rows)
+
+        for action in ds.episode_frames(episode)["action"].astype(np.int64):
+            snapshot()
+            sim.step(action[None])
+        snapshot()
+        described = [{"type": GEOM_TYPES[int(model.geom_type[g])], "size": np.round(model.geom_size[g], 5).tolist(),
+                      "rgba": np.round(model.geom_rgba[g], 3).tolist(),
+                      "name": mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_GEOM, int(g)) or ""} for g in geoms]
+    finally:
+        sim.close()
+    return {"episode": episode, "fps": ds.fps, "geoms": described, "poses": np.asarray(poses, float).tolist()}
+
+
+def episode_plots(ds: Dataset, episode: int) -> list[dict]:
+    make = {"hand": report.hand_episode_plots, "lift": report.lift_episode_plots}.get(ds.stage or "", report.generic_episode_plots)
+    return [{"title": title, "src": src} for title, src in make(ds, episode)]
+
+
+class VizServer:
+    def __init__(self, path, token: str | None = None):
+        self.ds = open_dataset(path)
+        self.quality = assess(self.ds)
+        self.flags_file = flags_path(self.ds)
+        self.flags = read_flags(self.flags_file, self.ds) if self.flags_file.exists() else {}
+        self.guard = Guard(token=token or new_token(), public=PUBLIC, logger="vrdemo.viz")
+        self._cache: dict[tuple[str, int], object] = {}
+        self._lock = asyncio.Lock()  # one replay or plot at a time: MuJoCo and matplotlib on 2 cores
+
+    def url(self, port: int, host: str = "localhost") -> str:
+        return url_with_token(f"http://{host}:{port}/", self.guard.token)
+
+    def app(self) -> web.Application:
+        app = web.Application(client_max_size=64 * 1024)
+        self.guard.install(app)
+        app.router.add_get("/", self.page)
+        app.router.add_get("/viz.js", self.script)
+        app.router.add_get("/api/dataset", self.dataset)
+        app.router.add_get("/api/episodes/{episode:\\d+}/plots", self.plots)
+        app.router.add_get("/api/episodes/{episode:\\d+}/replay", self.replay)
+        app.router.add_post("/api/flags", self.set_flag)
+        app.router.add_post("/api/filter", self.filter)
+        return app
+
+    async def page(self, request: web.Request) -> web.Response:
+        text = (WEB / "viz.html").read_text().replace("{{title}}", html.escape(str(self.ds.root)))
+        return web.Response(text=text, content_type="text/html", headers={"Cache-Control": "no-cache"})
+
+    async def script(self, request: web.Request) -> web.StreamResponse:
+        if not BUNDLE.is_file():
+            message = f"// vrdemo viz serve: the web app is not built ({BUNDLE} is missing). Run `make web` (Node.js 20 + npm).\n"
+            return web.Response(text=message + f"document.body.innerText = {json.dumps(message)};", content_type="application/javascript", status=503)
+        return web.FileResponse(BUNDLE, headers={"Cache-Control": "no-cache"})
+
+    def _rows(self) -> list[dict]:
+        rows = []
+        for r in sorted(self.quality["ranking"], key=lambda r: r["episode"]):
+            row = {k: r.get(k) for k in SCORES}
+            row["flag"] = self.flags.get(r["episode"], {}).get("reason")
+            rows.append(row)
+        return rows
+
+    async def dataset(self, request: web.Request) -> web.Response:
+        ds = self.ds
+        return web.json_response({"path": str(ds.root), "stage": ds.stage, "fps": ds.fps, "episodes": self._rows(),
+                                  "flags_file": str(self.flags_file), "replay": ds.stage in ("hand", "lift") and bool(ds.vrdemo_episodes)})
+
+    def _episode(self, request: web.Request) -> int:
+        episode = int(request.match_info["episode"])
+        if episode not in {int(e) for e in self.ds.episodes["episode_index"]}:
+            raise web.HTTPNotFound(text=f"{self.ds.root} has no episode {episode} (0..{self.ds.num_episodes - 1})\n")
+        return episode
+
+    async def _cached(self, kind: str, episode: int, make):
+        key = (kind, episode)
+        async with self._lock:
+            if key not in self._cache:
+                self._cache[key] = await asyncio.to_thread(make, self.ds, episode)
+        return self._cache[key]
+
+    async def plots(self, request: web.Request) -> web.Response:
+        episode = self._episode(request)
+        return web.json_response({"episode": episode, "plots": await self._cached("plots", episode, episode_plots)})
+
+    async def replay(self, request: web.Request) -> web.Response:
+        episode = self._episode(request)
+        try:
+            return web.json_response(await self._cached("replay", episode, replay_poses))
+        except DatasetError as exc:
+            raise web.HTTPNotFound(text=f"{exc}\n") from None
+
+    async def _body(self, request: web.Request) -> dict:
+        try:
+            body = await request.json()
+        except (json.JSONDecodeError, UnicodeDecodeError):
+            raise web.HTTPBadRequest(text="the body must be JSON\n") from None
+        if not isinstance(body, dict):
+            raise web.HTTPBadRequest(text="the body must be a JSON object\n")
+        return body
+
+    async def set_flag(self, request: web.Request) -> web.Response:
+        body = await self._body(request)
+        episode, reason = body.get("episode"), body.get("reason", "")
+        if not isinstance(episode, int) or isinstance(episode, bool) or episode not in {int(e) for e in self.ds.episodes["episode_index"]}:
+            raise web.HTTPBadRequest(text=f"episode must be one of {self.ds.root}'s episode numbers (0..{self.ds.num_episodes - 1})\n")
+        if not isinstance(reason, str):
+            raise web.HTTPBadRequest(text="reason must be a string (empty to unflag)\n")
+        flags = flag(self.flags, episode, reason)
+        await asyncio.to_thread(write_flags, self.flags_file, self.ds, flags)
+        self.flags = flags
+        return web.json_response({"flags": {str(e): v for e, v in flags.items()}, "flags_file": str(self.flags_file)})
+
+    async def filter(self, request: web.Request) -> web.Response:
+        if not self.flags:
+            raise web.HTTPBadRequest(text="flag at least one episode first\n")
+        async with self._lock:
+            try:
+                path, reused = await asyncio.to_thread(filter_dataset, self.ds.root, flags=self.flags_file)
+            except DatasetError as exc:
+                raise web.HTTPBadRequest(text=f"{exc}\n") from None
+        kept = [e for e in (int(x) for x in self.ds.episodes["episode_index"]) if e not in self.flags]
+        return web.json_response({"path": str(path), "reused": reused, "kept": kept, "dropped": sorted(self.flags),
+                                  "command": f"vrdemo edit filter {self.ds.root} --flags {self.flags_file}"})
+
+
+async def start_server(server: VizServer, host: str = "127.0.0.1", port: int = 8766) -> tuple[web.AppRunner, int]:
+    """Start serving (port 0 picks a free one); only pages of this server's origin may call it."""
+    runner = web.AppRunner(server.app(), access_log=None)
+    await runner.setup()
+    site = web.TCPSite(runner, host, port)
+    try:
+        await site.start()
+    except OSError:
+        await runner.cleanup()
+        raise
+    bound = site._server.sockets[0].getsockname()[1]
+    server.guard.serve_at("http", bound, local_hosts(host))
+    return runner, bound
