@@ -712,17 +712,25 @@ def synth_command(
     seed: int = typer.Option(0, help="Seed of the scenes and of the operator's noise."),
     hand_per_object: int = typer.Option(5, help="Hand-stage logs per object type."),
     lift_per_task: int = typer.Option(15, help="Lift-stage logs per task."),
+    operator: str = typer.Option("scripted", help="Hand stage: scripted (poses made by inverting mapping 1, the shipped samples') or human (an anatomical hand with human timing, docs/ingest.md)."),
 ) -> None:
     """Write sample raw logs with the scripted operator (what a Quest would have logged)."""
     from vrdemo.progress import progress_bar
-    from vrdemo.synth.hand import synth_hand_logs
+    from vrdemo.synth.hand import synth_hand_logs, synth_human_hand_logs
     from vrdemo.synth.lift import synth_lift_logs
 
     if stage not in ("hand", "lift", "all"):
         _fail(f"--stage must be hand, lift or all, got {stage!r}")
+    if operator not in ("scripted", "human"):
+        _fail(f"--operator must be scripted or human, got {operator!r}")
     if stage in ("hand", "all"):
         with progress_bar("hand-stage logs", 3 * hand_per_object, unit="logs") as advance:
-            paths = synth_hand_logs(out / "hand", per_object=hand_per_object, seed=seed, progress=advance)
+            if operator == "human":
+                paths, held = synth_human_hand_logs(out / "hand", per_object=hand_per_object, seed=seed, progress=advance)
+                made, kept = sum(v[0] for v in held.values()), sum(v[1] for v in held.values())
+                console.print(f"human-like operator: {kept} of {made} recordings held their object in ingest's replay")
+            else:
+                paths = synth_hand_logs(out / "hand", per_object=hand_per_object, seed=seed, progress=advance)
         console.print(f"wrote {len(paths)} hand-stage logs to {out / 'hand'}")
     if stage in ("lift", "all"):
         with progress_bar("lift-stage logs", 2 * lift_per_task, unit="logs") as advance:

@@ -12,6 +12,11 @@ the operator completed are kept (the paper's demonstrations all succeeded).
 
 from __future__ import annotations
 
+import json
+import os
+import shutil
+import tempfile
+from dataclasses import asdict
 from pathlib import Path
 
 import numpy as np
@@ -22,9 +27,12 @@ from vrdemo.envs.hand_config import HandEnvConfig
 from vrdemo.envs.hand_expert import HandExpert
 from vrdemo.envs.hand_sim import HandBatch
 from vrdemo.ingest.human_hand import joint_orientations, joints_in_hand_frame, place
+from vrdemo.ingest.pipeline import IngestConfig, demonstrations
+from vrdemo.ingest.replay import replay_hand
 from vrdemo.ingest.retarget import HandRetargeter, RetargetConfig, hand_features, smooth
-from vrdemo.readers import write_jsonl
+from vrdemo.readers import read_log, write_jsonl
 from vrdemo.readers.skeletons import canonical_positions, from_canonical
+from vrdemo.synth.human import GraspPlan, HandAnatomy, hand_joints
 from vrdemo.synth.timing import frame_clock
 
 OPERATOR = "scripted"
@@ -66,8 +74,12 @@ class HandOperator:
         if len(idx) == 0:
             return
         features = np.repeat(self.retargeter.features(theta[None]), len(idx), axis=0)
+        self.log_hand(idx, joints_in_hand_frame(features, "right"))
+
+    def log_hand(self, idx: np.ndarray, hand_frame_joints: dict[str, np.ndarray]) -> None:
+        """Log frames `idx` of a right hand given in its own frame: placed by the wrist's motion, tracked with noise."""
         rotation, wrist = self._pose(self.clock.times[idx])
-        joints = place(joints_in_hand_frame(features, "right"), rotation, wrist)
+        joints = place(hand_frame_joints, rotation, wrist)
         rigid = self.rng.normal(0, RIGID_NOISE, (len(idx), 1, 3))
         layout = from_canonical(joints, self.skeleton, "openxr")
         layout = layout + rigid + self.rng.normal(0, JOINT_NOISE, layout.shape)
@@ -156,3 +168,74 @@ def synth_hand_logs(out: Path, per_object: int = 5, seed: int = 0, batch_size: i
     finally:
         batch.close()
     return paths
+
+
+HUMAN_DEVICE = "Meta Quest 3 (human-like operator, vrdemo synth)"
+
+
+def synth_human_hand_logs(out: Path, per_object: int = 5, seed: int = 0, batch_size: int = 12, operators: int = 4,
+                          progress=None) -> tuple[list[Path], dict[str, list[int]]]:
+    """Write `per_object` recordings per object type of the human-like operator (human.py) whose replay holds the object.
+
+    `operators` people, each with a hand of their own, take turns. Their logs name
+    the anatomical retargeting (`retarget_method`), which ingest then applies to a
+    hand that was never shaped by it; success is ingest's own replay. Returns the
+    paths and, per object type, [recordings made, whose replay held the object].
+    """
+    config = HandEnvConfig()
+    ingest_config = IngestConfig()
+    skeletons = ("openxr26", "webxr25", "ovr24")
+    rng = np.random.default_rng(seed)
+    people = [HandAnatomy.draw(np.random.default_rng([seed, 1000 + k])) for k in range(operators)]
+    batch = HandBatch(config, num_envs=batch_size)
+    kinds = [k.name for k in batch.hm.kinds]
+    written: dict[str, int] = {k: 0 for k in kinds}
+    paths: list[Path] = []
+    made = 0
+    held: dict[str, list[int]] = {k: [0, 0] for k in kinds}
+    out.mkdir(parents=True, exist_ok=True)
+    aside = Path(tempfile.mkdtemp(dir=out, prefix=".human-"))
+    try:
+        while min(written.values()) < per_object:
+            drafts = []
+            for i in range(batch_size):
+                scene = batch.sample_scene(rng, seed=int(rng.integers(2**31)))
+                batch.reset(i, scene)
+                wanted_spread, _ = HandExpert._preshape(batch.observe()[i:i + 1])
+                person = made % operators
+                op_rng = np.random.default_rng([seed, made])
+                plan = GraspPlan.draw(op_rng, float(wanted_spread[0]))
+                op = HandOperator(op_rng, skeletons[made % 3], None, config.n_grasp, config.dt_fixed)
+                t = op.clock.times - op.clock.times[0]
+                anatomy = people[person]
+                op.log_hand(np.arange(len(t)), hand_joints(anatomy, plan.grip(t), plan.fan_at(t), plan.opposition(t, anatomy)))
+                header = {
+                    "stage": "hand", "input": "hand_tracking", "device": HUMAN_DEVICE, "operator": f"human{person + 1:02d}",
+                    "hand": "right", "skeleton": op.skeleton, "coordinates": op.coordinates, "episode": f"draft{made:05d}",
+                    "recorded_at": "2026-12-16T00:00:00Z", "scene": scene.to_dict(), "retarget_method": "anatomical",
+                    "operator_anatomy": asdict(anatomy), "grasp_plan": asdict(plan),
+                }
+                drafts.append(write_jsonl(aside / f"draft{made:05d}.jsonl", header, op.frames()))
+                made += 1
+            logs = [read_log(p) for p in drafts]
+            episodes = replay_hand(demonstrations(logs, "hand", ingest_config), ingest_config.hand_env)
+            for path, log, ep in zip(drafts, logs, episodes):
+                kind = log.header.scene["kind"]
+                held[kind][0] += 1
+                held[kind][1] += int(ep.success)
+                if not ep.success or written[kind] >= per_object:
+                    continue
+                name = f"hand_human_{kind}_{written[kind]:02d}"
+                lines = path.read_text().split("\n", 1)
+                header = json.loads(lines[0])
+                header["episode"] = name
+                (aside / f"{name}.jsonl").write_text(json.dumps(header, separators=(",", ":")) + "\n" + lines[1])
+                os.replace(aside / f"{name}.jsonl", out / f"{name}.jsonl")
+                paths.append(out / f"{name}.jsonl")
+                written[kind] += 1
+                if progress is not None:
+                    progress(1)
+    finally:
+        batch.close()
+        shutil.rmtree(aside, ignore_errors=True)
+    return paths, held
