@@ -16,6 +16,7 @@ from websockets.exceptions import InvalidStatus
 from websockets.sync.client import connect
 
 from vrdemo.ingest.pipeline import IngestConfig, ingest
+from vrdemo.ingest.retarget import RetargetConfig
 from vrdemo.paths import samples_dir
 from vrdemo.readers import find_logs, read_log
 from vrdemo.record.config import RecordConfig
@@ -96,7 +97,9 @@ def test_protocol_client_gets_a_log_that_ingests_to_the_same_actions(log, tmp_pa
     log_read = read_log(recorded[0])
     assert log_read.header.operator == "tester" and log_read.header.scene == header["scene"]
     assert (log_read.header.skeleton == "webxr25") == (stage == "hand")
-    original = ingest([log], out=tmp_path / "original")
+    # the recorded log names the retargeting its live robot used (the samples' own is mapping 1): read the original so too
+    method = log_read.header.extra.get("retarget_method", "auto")
+    original = ingest([log], out=tmp_path / "original", config=IngestConfig(retarget=RetargetConfig(method=method)))
     again = ingest(recorded, out=tmp_path / "recorded")
     assert again.successes == original.successes == 1
     a, b = _actions(original.version), _actions(again.version)

@@ -6,7 +6,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from vrdemo.config import ConfigError, field
-from vrdemo.ingest.retarget import FEATURES
+from vrdemo.ingest.retarget import ALL_FEATURES
 from vrdemo.readers.raw_log import HANDS, SAFE_NAME, STAGES
 from vrdemo.webguard import normalize_origin, token_problem, token_required
 
@@ -37,8 +37,8 @@ class RecordConfig:
         if self.hand not in HANDS:
             raise ConfigError(f"hand must be left or right, got {self.hand!r}")
         for name, (low, high) in self.calibration.items():
-            if name not in FEATURES:
-                raise ConfigError(f"calibration: unknown feature {name!r}; features: {', '.join(FEATURES)}")
+            if name not in ALL_FEATURES:
+                raise ConfigError(f"calibration: unknown feature {name!r}; features: {', '.join(ALL_FEATURES)}")
             if not high > low:
                 raise ConfigError(f"calibration: {name}: range must rise, got {[low, high]}")
         if not 0 < self.port < 65536:

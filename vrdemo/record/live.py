@@ -58,6 +58,10 @@ class LiveEpisode:
         self.name = str(self.header["episode"])
         self.path = Path(f"{self.name}.jsonl")  # names problems in messages; the log is written elsewhere
         self.parsed_header = parse_header(dict(self.header, format="vrdemo.raw_log", version=1), self.path, 1, 1)
+        if stage == "hand" and "retarget_method" not in self.header:
+            # the log names how its hand was retargeted live, so ingest reads it so whatever its defaults become
+            self.header["retarget_method"] = config.retarget.method_for(self.parsed_header)
+            self.parsed_header = parse_header(dict(self.header, format="vrdemo.raw_log", version=1), self.path, 1, 1)
         self.records: list[dict] = []
         self._t: list[float] = []
         self._values: list = []
