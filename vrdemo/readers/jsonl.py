@@ -78,11 +78,11 @@ def _read_jsonl(path: Path) -> RawLog:
     markers = [(n, r) for n, r in records[1:] if MARKER in r]
     if not frames:
         raise LogError(path, None, "the log has a header but no frames")
-    make = (lambda part: _hand_stream(part, header, path)) if header.input == "hand_tracking" else (lambda part: _controller_stream(part, path))
-    stream, counts = order_frames(make(frames), path)
+    unordered = _hand_stream(frames, header, path) if header.input == "hand_tracking" else _controller_stream(frames, path)
+    stream, counts = order_frames(unordered, path)
     log = RawLog(path, file_sha256(path), "vrdemo-jsonl", header, stream, warnings, counts)
     if markers:
-        log.episodes = session_episodes(log, frames, _pair_markers(markers, path, warnings), make)
+        log.episodes = session_episodes(log, unordered, _pair_markers(markers, path, warnings))
     return log
 
 
@@ -147,13 +147,13 @@ def _pair_markers(markers: list[tuple[int, dict]], path: Path, warnings: list[st
     return pairs
 
 
-def session_episodes(log: RawLog, frames: list[tuple[int, dict]], pairs: list[tuple[int, dict, int, dict]], make) -> list[RawLog]:
-    """A session log's episodes: the frames written between each episode_start and its episode_end,
-    each with the session's header, the marker's scene and episode name, and the end marker's live outcome."""
-    lines = np.array([n for n, _ in frames])
+def session_episodes(log: RawLog, unordered, pairs: list[tuple[int, dict, int, dict]]) -> list[RawLog]:
+    """A session log's episodes: the frames written between each episode_start and its episode_end
+    (`unordered`: the log's stream in line order), each with the session's header, the marker's
+    scene and episode name, and the end marker's live outcome."""
     out = []
     for i, (first, start, last, end) in enumerate(pairs):
-        chosen = np.flatnonzero((lines > first) & (lines < last))
+        chosen = np.flatnonzero((unordered.lines > first) & (unordered.lines < last))
         if len(chosen) == 0:
             raise LogError(log.path, first, "this episode (up to its episode_end) holds no frames")
         extra = dict(log.header.extra, session={"file": str(log.path), "episode": i, "lines": [first, last]})
@@ -161,7 +161,7 @@ def session_episodes(log: RawLog, frames: list[tuple[int, dict]], pairs: list[tu
             extra["live_outcome"] = end["live_outcome"]
         name = str(start.get("episode") or f"{log.header.episode or log.path.stem}-{i:03d}")
         header = dataclasses.replace(log.header, scene=start.get("scene", log.header.scene), episode=name, extra=extra)
-        stream, counts = order_frames(make([frames[j] for j in chosen]), log.path)
+        stream, counts = order_frames(take(unordered, chosen), log.path)
         out.append(RawLog(log.path, log.sha256, log.format, header, stream, [], counts))
     return out
 
@@ -314,18 +314,23 @@ def order_frames(stream, path: Path):
     if np.any(back > REORDER_WINDOW):
         i = int(np.argmax(back > REORDER_WINDOW))
         raise LogError(path, int(stream.lines[i]), f"timestamps go backwards by {back[i]:.3f} s (from {running_max[i]:.3f} to {t[i]:.3f}); a clock reset splits a recording into two logs")
+    if len(t) < 2 or np.all(t[1:] > t[:-1]):
+        return stream, {"reordered": 0, "duplicates": 0}  # the usual log: in order, nothing to copy
     reordered = int(np.sum(back > 0))
     order = np.argsort(t, kind="stable")
     t_sorted = t[order]
     # Of frames with equal timestamps keep the last one written.
     keep = np.append(t_sorted[1:] != t_sorted[:-1], True)
     duplicates = int(np.sum(~keep))
-    index = order[keep]
-    cleaned = type(stream)(**{
+    return take(stream, order[keep]), {"reordered": reordered, "duplicates": duplicates}
+
+
+def take(stream, index: np.ndarray):
+    """The frames `index` of a stream (a HandStream or ControllerStream), as a stream of the same kind."""
+    return type(stream)(**{
         name: ({k: v[index] for k, v in value.items()} if isinstance(value, dict) else value[index])
         for name, value in stream.__dict__.items()
     })
-    return cleaned, {"reordered": reordered, "duplicates": duplicates}
 
 
 def openxr_hand(log: RawLog) -> tuple[np.ndarray, np.ndarray]:
