@@ -185,17 +185,23 @@ def inspect_command(
     json_out: bool = typer.Option(False, "--json", help="Print the summary as JSON."),
 ) -> None:
     """A one-screen summary: episodes, tasks, success, action shares, tracking loss, lineage."""
-    from vrdemo.dataset.loading import open_dataset
     from vrdemo.dataset.summary import render, summarize
 
+    _dataset_report(dataset, summarize, lambda summary: render(summary, console), json_out)
+
+
+def _dataset_report(dataset: Path, make, show, json_out: bool) -> None:
+    """Open a dataset, compute `make(ds)`, and print it as JSON or with `show`."""
+    from vrdemo.dataset.loading import open_dataset
+
     try:
-        summary = summarize(open_dataset(dataset))
+        result = make(open_dataset(dataset))
     except _dataset_errors() as exc:
         _fail(str(exc))
     if json_out:
-        print(json.dumps(summary, indent=1))
+        print(json.dumps(result, indent=1))
     else:
-        render(summary, console)
+        show(result)
 
 
 @app.command("validate")
@@ -241,17 +247,9 @@ def quality_command(
     top: Optional[int] = typer.Option(None, help="Show only the worst N episodes in the table."),
 ) -> None:
     """Score every episode (idle, flicker, tracking loss, replay, outliers), rank them, print the filter that drops the outliers."""
-    from vrdemo.dataset.loading import open_dataset
     from vrdemo.dataset.quality import assess, render
 
-    try:
-        result = assess(open_dataset(dataset))
-    except _dataset_errors() as exc:
-        _fail(str(exc))
-    if json_out:
-        print(json.dumps(result, indent=1))
-    else:
-        render(result, console, top)
+    _dataset_report(dataset, assess, lambda result: render(result, console, top), json_out)
 
 
 @viz_app.command("serve")
