@@ -91,3 +91,32 @@ def test_a_missing_calibration_is_named(tmp_path):
     config = RetargetConfig(operator_calibration="nobody", calibration_dir=str(tmp_path))
     with pytest.raises(ConfigError, match="no calibration for operator 'nobody'"):
         hand_theta(log, config)
+
+
+def test_record_calibrate_walks_the_poses_and_writes_the_calibration(tmp_path):
+    from vrdemo.record.config import RecordConfig
+    from vrdemo.record.session import RecordSession
+
+    config = RecordConfig(stage="hand", out=str(tmp_path / "raw"), operator="stewdio", calibrate=True,
+                          calibration_dir=str(tmp_path / "calibrations"), token="")
+    session = RecordSession(config)
+    frames = {json.loads(p.read_text().splitlines()[0])["calibration_pose"]: json.loads(p.read_text().splitlines()[1])
+              for p in pose_logs(tmp_path)}
+    try:
+        for k, pose in enumerate(("flat", "fist", "spread", "pinch", "thumb_across")):
+            assert session.episode_name == f"calibrate-{pose}-stewdio"  # what the page shows the operator
+            session.control("start")
+            step = 0
+            while session.state == "recording" and step < 400:
+                session.frame(dict(frames[pose], t=round(10.0 + step / 72, 6)))
+                step += 1
+            assert session.state == "done"
+            outcome = session.last_outcome["calibration"]
+            assert ("path" in outcome) == (k == 4), outcome
+            session.control("next")
+    finally:
+        session.close()
+    written = load_calibration(tmp_path / "calibrations", "stewdio", "right")
+    from_logs = calibrate([read_log(p) for p in sorted((tmp_path / "calibrations" / "stewdio").glob("*.jsonl"))], "stewdio")
+    assert written == {k: tuple(v) for k, v in from_logs["ranges"].items()}
+    assert not (tmp_path / "raw").exists() or not list((tmp_path / "raw").rglob("*.jsonl"))  # no demonstrations among them

@@ -844,6 +844,7 @@ def record_command(
     allow_origin: Optional[list[str]] = typer.Option(None, "--allow-origin", help="Also let a page from this origin (http(s)://host[:port]) connect, with the token; repeatable."),
     calibration: Optional[Path] = typer.Option(None, help="YAML of this operator's hand feature ranges {feature: [low, high]}, written into every log header."),
     config: Optional[Path] = typer.Option(None, help="Ingest config YAML (retarget mapping, calibration, controller) the live robot follows; ingest the logs with the same one."),
+    calibrate: bool = typer.Option(False, "--calibrate", help="Hand stage: walk through the calibration poses (flat, fist, spread, pinch, thumb_across) instead, and write calibrations/<operator>.yaml."),
 ) -> None:
     """Record demonstrations live from a Quest Browser (WebXR): serve the page, drive the env, write raw logs."""
     import asyncio
@@ -870,7 +871,7 @@ def record_command(
             ranges = {str(k): tuple(float(x) for x in v) for k, v in ranges.items()}
         settings = RecordConfig(stage=stage, port=port, out=str(out), operator=operator, hand=hand, seed=seed, calibration=ranges,
                                 scenes=str(scenes) if scenes else None, https=lan, host=host or ("0.0.0.0" if lan else "127.0.0.1"),
-                                token="" if no_token else token, allow_origins=list(allow_origin or []))
+                                token="" if no_token else token, allow_origins=list(allow_origin or []), calibrate=calibrate)
         ingest_config = load_yaml(IngestConfig, config) if config else IngestConfig()
         session = RecordSession(settings, ingest_config)
     except (ConfigError, LogError) as exc:

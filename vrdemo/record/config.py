@@ -22,6 +22,8 @@ class RecordConfig:
     operator: str = field("operator", doc="Operator name written into every log header (letters, digits, . _ -).")
     hand: str = field("right", doc="Hand stage: the tracked hand that drives the robot (the other hand's pinch starts/ends episodes). Lift: the controller that drives the arm.")
     calibration: dict[str, tuple[float, float]] = field(factory=dict, doc="This operator's feature ranges {feature: [low, high]} (docs/ingest.md), written into every log header so ingest applies them too; empty: the mapping table's typical ranges.")
+    calibrate: bool = field(False, doc="Hand stage: walk the operator through the calibration poses (flat, fist, spread, pinch, thumb_across; the episode's name says which) instead of recording demonstrations, the robot following live; each pose's log goes to <calibration_dir>/<operator>/, and once all five are in, <calibration_dir>/<operator>.yaml (what vrdemo calibrate makes of them).")
+    calibration_dir: str = field("calibrations", doc="Where --calibrate writes the operator's calibration (ingest's retarget.calibration_dir).")
     seed: int = field(0, doc="Seed of the scene draws from the env's spawn distribution (episode i uses seed + i).")
     scenes: str | None = field(None, doc="Optional list of scenes to record instead of random draws: a JSON/YAML list of scene objects, or a folder of raw logs whose headers' scenes are replayed in order.")
     token: str | None = field(None, doc="Session token the page, its API and the WebSocket require (it is in the printed URLs; never logged). Null: a fresh random one at every start; '' (--no-token): none, the origin check alone, only on a loopback host.")
@@ -34,6 +36,8 @@ class RecordConfig:
             raise ConfigError(f"stage must be one of {', '.join(STAGES)}, got {self.stage!r}")
         if not SAFE_NAME.match(self.operator):
             raise ConfigError(f"operator {self.operator!r} is not a safe name (letters, digits, . _ -; at most 64)")
+        if self.calibrate and self.stage != "hand":
+            raise ConfigError("calibrate: only the hand stage is calibrated (hand tracking)")
         if self.hand not in HANDS:
             raise ConfigError(f"hand must be left or right, got {self.hand!r}")
         for name, (low, high) in self.calibration.items():

@@ -5,6 +5,8 @@ drive the robot), `done` (the outcome is shown; the log is on disk). One control
 `toggle` (the free hand's pinch, or the controller's B button), moves on by the
 state: idle -> start, recording -> discard (kept aside, never as a valid log),
 done -> next scene. `start`, `discard`, `next` and `retry` name them directly.
+With `calibrate`, the episodes are the calibration poses in turn (each episode's
+name says which) and the operator's calibration is written once all are in.
 """
 
 from __future__ import annotations
@@ -16,8 +18,12 @@ import mujoco
 
 from vrdemo.envs.hand_sim import HandScene
 from vrdemo.envs.lift_sim import LiftScene
+from vrdemo.config import ConfigError
+from vrdemo.ingest.calibration import POSES as CALIBRATION_POSES
+from vrdemo.ingest.calibration import calibrate, write_calibration
 from vrdemo.ingest.controller import robot_from_tracking
 from vrdemo.ingest.pipeline import IngestConfig
+from vrdemo.readers import LogError, read_log
 from vrdemo.readers.raw_log import SAFE_NAME
 from vrdemo.record.config import RecordConfig
 from vrdemo.record.geometry import describe_geoms, geom_poses, visible_geoms
@@ -56,7 +62,14 @@ class RecordSession:
         self.state = "idle"
 
     @property
+    def calibration_pose(self) -> str | None:
+        """In a calibration walk, the pose this episode records (one per scene, the last one repeats)."""
+        return CALIBRATION_POSES[min(self.scene_index, len(CALIBRATION_POSES) - 1)] if self.config.calibrate else None
+
+    @property
     def episode_name(self) -> str:
+        if self.config.calibrate:
+            return f"calibrate-{self.calibration_pose}-{self.config.operator}"[:64]
         name = f"{self.stage}-{self.stamp}-{self.scene_index:03d}-{self.config.operator}"[:64]
         assert SAFE_NAME.match(name)
         return name
@@ -125,6 +138,8 @@ class RecordSession:
             header["skeleton"] = SKELETON
             if self.config.calibration:
                 header["calibration"] = {k: list(v) for k, v in self.config.calibration.items()}
+            if self.config.calibrate:
+                header["calibration_pose"] = self.calibration_pose
         else:
             header["controller_frame"] = "tracking_origin"
         return header
@@ -138,9 +153,26 @@ class RecordSession:
         if self.episode.outcome is not None:
             self.state = "done"
             self.last_outcome = dict(self.episode.outcome.to_dict(), episode=self.episode.name, path=None)
-            self.saved.append(self.episode.write(self.config.out_path))  # an OSError reaches the caller; the episode is over
+            folder = Path(self.config.calibration_dir) / self.config.operator if self.config.calibrate else self.config.out_path
+            self.saved.append(self.episode.write(folder))  # an OSError reaches the caller; the episode is over
             self.last_outcome["path"] = str(self.saved[-1])
+            if self.config.calibrate:
+                self.last_outcome["calibration"] = self._calibrate()
         return stepped
+
+    def _calibrate(self) -> dict:
+        """Once every pose has a log: the operator's calibration file, or what is wrong with the poses."""
+        latest = {}
+        for path in self.saved:
+            latest[path.stem.split("-")[1]] = path  # calibrate-<pose>-<operator>: a pose recorded again replaces the last
+        missing = [p for p in CALIBRATION_POSES if p not in latest]
+        if missing:
+            return {"missing": missing}
+        try:
+            calibration = calibrate([read_log(latest[p]) for p in CALIBRATION_POSES], self.config.operator)
+        except (ConfigError, LogError) as exc:
+            return {"error": str(exc)}
+        return {"path": str(write_calibration(self.config.calibration_dir, calibration)), "ranges": calibration["ranges"]}
 
     # --------------------------------------------------------------- outputs
     def scene_message(self) -> dict:
