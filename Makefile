@@ -24,7 +24,7 @@ $(STAMP): pyproject.toml
 	  echo "Install it, e.g. 'pyenv install 3.12' or your distribution's python3.12 package, then rerun." >&2; exit 1; fi
 	@[ -x $(PY) ] || { echo "creating $(VENV) with $(PYTHON312)"; $(PYTHON312) -m venv $(VENV); }
 	$(PY) -m pip install --quiet --upgrade pip
-	$(PY) -m pip install --quiet -e '.[test]'
+	$(PY) -m pip install --quiet -e '.[test,ray]'
 	@touch $(STAMP)
 
 # Offscreen rendering needs an EGL implementation (Mesa works without a GPU); the

@@ -44,3 +44,20 @@ def rate_bar(description: str, unit: str = "it") -> Iterator[Callable[[int], Non
     """A bar without a known total (rate and elapsed time only)."""
     with progress_bar(description, None, unit) as advance:
         yield advance
+
+
+@contextlib.contextmanager
+def status_bar(description: str, total: int, unit: str = "it") -> Iterator[Callable[[int, str], None]]:
+    """Yields update(completed, info): for work whose progress is read, not counted (trials on Ray); rate and ETA."""
+    columns = [TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(), TextColumn("{task.fields[rate]}"),
+               TextColumn("{task.fields[info]}"), TimeElapsedColumn(), TextColumn("eta"), TimeRemainingColumn()]
+    with Progress(*columns, transient=False) as progress:
+        task = progress.add_task(description, total=total, rate="", info="")
+
+        def update(completed: int, info: str) -> None:
+            progress.update(task, completed=completed, info=info)
+            speed = progress.tasks[task].speed
+            if speed:
+                progress.update(task, rate=rate_text(speed, unit))
+
+        yield update

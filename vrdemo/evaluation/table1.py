@@ -1,26 +1,25 @@
 """`vrdemo experiment table1`: the paper's ablation of the hand stage (Table I, Fig. 5).
 
 Trains the six combinations (PPO, PPO+GAIL, PPO+BC 0.1, PPO+GAIL+BC 0.1/0.2/0.3)
-and PPO+GAIL+BC 0.1 without the LSTM, evaluates each with the paper's protocol,
-and writes a table in Table I's layout with the paper's numbers beside ours and
-the training curves as one PNG. BC pretraining belongs to BC: the combinations
-without BC start from scratch, as the paper's did. Each combination is its own
-policy version; one already trained with the same config, data and code is found
-and reused, so an interrupted experiment resumes where it stopped. The runs go one
-after another: each already uses both cores (MuJoCo's rollout threads).
+and PPO+GAIL+BC 0.1 without the LSTM, each with K training seeds, evaluates each
+run with the paper's protocol, and writes a table in Table I's layout with the
+paper's numbers beside ours (with K > 1: mean ± std over the training seeds, each
+seed's figure beside), one JSON file with every trial, and the training curves as
+one PNG. BC pretraining belongs to BC: the combinations without BC start from
+scratch, as the paper's did. The runs are the trials of an experiment
+(`experiment.py`), run on Ray (`experiment_ray.py`): as many at once as the cores
+allow, each its own policy version, the finished ones skipped when it runs again.
 """
 
 from __future__ import annotations
 
 import copy
-import json
-from dataclasses import dataclass
 from pathlib import Path
 
-from vrdemo.evaluation.protocol import PAPER_SEEDS, run_eval
+from vrdemo.evaluation.experiment import Row, Trial, curves, failures_text, per_seed_text, pm, run_experiment
+from vrdemo.evaluation.protocol import PAPER_SEEDS
+from vrdemo.paths import store_root
 from vrdemo.policies.config import NetworkConfig, TrainConfig
-from vrdemo.config import ConfigError
-from vrdemo.policies.run import runs_root, train_stage
 
 PAPER = {  # Table I (all, spheres, cubes, cylinders) and the no-LSTM variant (all only)
     "PPO+GAIL+BC (0.1)": (88.5, 78.9, 92.0, 96.4),
@@ -42,15 +41,6 @@ COMBINATIONS = [
 ]
 
 
-@dataclass
-class Row:
-    name: str
-    version: str
-    minutes: float
-    overall: tuple[float, float]
-    groups: dict
-
-
 def combination_config(base: TrainConfig, algorithm: str, bc_strength: float, lstm: bool) -> TrainConfig:
     cfg = copy.deepcopy(base)  # nested configs too: each combination gets its own
     cfg.algorithm = algorithm
@@ -63,63 +53,48 @@ def combination_config(base: TrainConfig, algorithm: str, bc_strength: float, ls
     return cfg
 
 
-def run_table1(base: TrainConfig, dataset: Path, out: Path, episodes: int = 200, seeds=PAPER_SEEDS, progress=None, only: list[str] | None = None) -> list[Row]:
-    rows = []
+def table1_trials(base: TrainConfig, dataset: Path, episodes: int = 200, seeds=PAPER_SEEDS, only: list[str] | None = None,
+                  train_seeds: int = 1) -> list[Trial]:
+    """Every combination (or those in `only`) x training seeds base.seed, base.seed + 1, ..."""
+    trials = []
     for name, algorithm, strength, lstm in COMBINATIONS:
         if only and name not in only:
             continue
-        cfg = combination_config(base, algorithm, strength, lstm)
-        name_of_run = f"table1-{algorithm.replace('+', '-')}-bc{strength}-{'lstm' if lstm else 'mlp'}-s{cfg.seed}-{cfg.max_steps}"
-        try:
-            run = train_stage(cfg, dataset=dataset, run_name=name_of_run)
-        except ConfigError as exc:
-            if "unfinished run" not in str(exc):
-                raise
-            run = train_stage(cfg, dataset=dataset, resume=str(runs_root("hand") / name_of_run))  # the experiment was interrupted here
-        report = run_eval("hand", run.version, episodes, seeds)
-        rows.append(Row(name, str(run.version), run.wall_s / 60, report.overall, report.groups))
-        if progress is not None:
-            progress(1)
+        for offset in range(train_seeds):
+            cfg = combination_config(base, algorithm, strength, lstm)
+            cfg.seed = base.seed + offset
+            trials.append(Trial("table1", name, cfg, str(dataset), None, episodes, tuple(seeds)))
+    return trials
+
+
+def run_table1(base: TrainConfig, dataset: Path, out: Path, episodes: int = 200, seeds=PAPER_SEEDS, on_status=None,
+               only: list[str] | None = None, train_seeds: int = 1, runner=None, store: Path | None = None) -> list[Row]:
+    """Run the trials (default: on an embedded local Ray) and write table1.md, table1.json and table1_curves.png."""
+    from vrdemo.evaluation.experiment_ray import RayRunner
+
+    trials = table1_trials(base, dataset, episodes, seeds, only, train_seeds)
+    store = Path(store or store_root()).resolve()
     out.mkdir(parents=True, exist_ok=True)
-    (out / "table1.md").write_text(markdown(rows, episodes, seeds))
-    (out / "table1.json").write_text(json.dumps([r.__dict__ for r in rows], indent=1))
-    curves(rows, out / "table1_curves.png")
+    outcomes, rows = run_experiment("table1", trials, store, runner or RayRunner(), out / "table1.json", on_status)
+    (out / "table1.md").write_text(markdown(rows, episodes, seeds, train_seeds) + failures_text(outcomes))
+    curves(rows, out / "table1_curves.png", "hand stage: the paper's combinations")
     return rows
 
 
-def _pm(v: tuple[float, float] | None) -> str:
-    return "—" if v is None else f"{100 * v[0]:.1f}% ± {100 * v[1]:.1f}"
-
-
-def markdown(rows: list[Row], episodes: int, seeds) -> str:
-    lines = [f"Hand stage, {episodes} episodes × seeds {', '.join(map(str, seeds))} (ours: mean ± std over seeds; the paper's in parentheses)", "",
-             "| Training | all objects | spheres | cubes | cylinders | minutes | version |", "|---|---|---|---|---|---|---|"]
+def markdown(rows: list[Row], episodes: int, seeds, train_seeds: int = 1) -> str:
+    spread = "mean ± std over test seeds" if train_seeds == 1 else f"mean ± std over {train_seeds} training seeds of each one's mean over the test seeds"
+    by_seed = train_seeds > 1
+    lines = [f"Hand stage, {episodes} episodes × test seeds {', '.join(map(str, seeds))} (ours: {spread}; the paper's in parentheses)", "",
+             "| Training | all objects | spheres | cubes | cylinders |" + (" per training seed |" if by_seed else "") + " minutes | version |",
+             "|---|---|---|---|---|" + ("---|" if by_seed else "") + "---|---|"]
     for r in rows:
-        paper = PAPER[r.name]
-        cells = [f"{_pm(r.overall)} ({paper[0]}%)"]
+        paper = PAPER[r.group]
+        cells = [f"{pm(r.overall)} ({paper[0]}%)"]
         for j, key in enumerate(("sphere", "cube", "cylinder"), start=1):
             ours = r.groups.get(key)
-            cells.append(f"{_pm(ours)} ({paper[j]}%)" if paper[j] is not None else _pm(ours))
-        lines.append(f"| {r.name} | " + " | ".join(cells) + f" | {r.minutes:.1f} | `{r.version}` |")
+            cells.append(f"{pm(ours)} ({paper[j]}%)" if paper[j] is not None else pm(ours))
+        if by_seed:
+            cells.append(per_seed_text(r) + (f" ({r.failed} failed)" if r.failed else ""))
+        versions = ", ".join(f"`{v}`" for v in r.versions) or "—"
+        lines.append(f"| {r.group} | " + " | ".join(cells) + f" | {r.minutes:.1f} | {versions} |")
     return "\n".join(lines) + "\n"
-
-
-def curves(rows: list[Row], path: Path) -> None:
-    """Success of recent training episodes against steps for every combination (the paper's Fig. 5)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, ax = plt.subplots(figsize=(7, 3.8), dpi=110)
-    for r in rows:
-        history = json.loads((Path(r.version) / "metrics.json").read_text())["history"]
-        ax.plot([h["steps"] for h in history], [h.get("env/success_recent", 0) for h in history], label=r.name)
-    ax.set_xlabel("environment steps")
-    ax.set_ylabel("success (last 200 episodes)")
-    ax.set_ylim(0, 1.02)
-    ax.legend(fontsize=6, loc="lower right")
-    ax.set_title("hand stage: the paper's combinations", fontsize=10)
-    fig.tight_layout()
-    fig.savefig(path)
-    plt.close(fig)
