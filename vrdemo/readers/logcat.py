@@ -21,6 +21,7 @@ log's header); docs/raw-log-format.md describes both.
 from __future__ import annotations
 
 import json
+import math
 import re
 from datetime import datetime
 from pathlib import Path
@@ -67,7 +68,7 @@ def read_logcat(path: str | Path) -> RawLog:
     text = path.read_text(errors="replace")
     lines = text.split("\n")
     complete = text.endswith("\n")
-    t, pos, quat, stick, trig, grip, lines_used = [], [], [], [], [], [], []
+    t, pose, stick, trig, grip, lines_used = [], [], [], [], [], []
     pressed: dict[str, list[bool]] = {name: [] for name in BUTTONS[side_name].values()}
     warnings: list[str] = []
     year = datetime.now().year
@@ -81,14 +82,15 @@ def read_logcat(path: str | Path) -> RawLog:
             if number == len(lines) and not complete and t:
                 warnings.append(f"{path}:{number}: truncated last line ignored")
                 continue
+            _first_non_rotation(pose, lines_used, side_name, path)
             raise LogError(path, number, str(exc)) from None
         device_ns = frame.pop("device_ns")
         time_s = device_ns * 1e-9 if device_ns is not None else stamp
         if time_s is None:
+            _first_non_rotation(pose, lines_used, side_name, path)  # an earlier line's problem comes first
             raise LogError(path, number, "no timestamp: neither a logcat time prefix nor a device time field")
         t.append(time_s)
-        pos.append(frame["position"])
-        quat.append(frame["quat"])
+        pose.append(frame["matrix"])
         stick.append(frame["thumbstick"])
         trig.append(frame["trigger"])
         grip.append(frame["grip"])
@@ -97,8 +99,17 @@ def read_logcat(path: str | Path) -> RawLog:
         lines_used.append(number)
     if not t:
         raise LogError(path, None, f"no {TAG} lines for the {side_name} controller: not an oculus_reader stream")
+    matrices = np.array(pose).reshape(-1, 4, 4)
+    bad = _non_rotations(matrices)
+    if len(bad) and lines_used[bad[0]] == len(lines) and not complete and len(t) > 1:
+        warnings.append(f"{path}:{lines_used[-1]}: truncated last line ignored")  # what a crash mid-line leaves
+        keep = slice(0, -1)
+        t, matrices, stick, trig, grip, lines_used = t[keep], matrices[keep], stick[keep], trig[keep], grip[keep], lines_used[keep]
+        pressed = {k: v[keep] for k, v in pressed.items()}
+    else:
+        _first_non_rotation(pose, lines_used, side_name, path)
     stream = ControllerStream(
-        np.array(t), np.array(pos), np.array(quat), np.ones(len(t), bool),
+        np.array(t), matrices[:, :3, 3], _quats_xyzw(matrices[:, :3, :3]), np.ones(len(t), bool),
         {k: np.array(v, bool) for k, v in pressed.items()}, np.array(trig), np.array(grip), np.array(stick), np.array(lines_used),
     )
     stream, counts = order_frames(stream, path)
@@ -135,23 +146,19 @@ def _parse_payload(payload: str, side: str) -> dict:
         if len(numbers) != 16:
             raise ValueError(f"controller {key!r}: expected 16 numbers of a 4x4 transform, got {len(numbers)}")
         try:
-            matrix = np.array([float(v) for v in numbers]).reshape(4, 4)
+            matrix = [float(v) for v in numbers]
         except ValueError:
             raise ValueError(f"controller {key!r}: the transform holds something that is not a number") from None
-        if not np.all(np.isfinite(matrix)):
+        if not all(map(math.isfinite, matrix)):
             raise ValueError(f"controller {key!r}: the transform is not finite")
         poses[key] = matrix
     key = side[0]
     if key not in poses:
         raise ValueError(f"no pose for the {side} controller ('{key}:')")
-    matrix = poses[key]
-    rotation = matrix[:3, :3]
-    if np.abs(rotation @ rotation.T - np.eye(3)).max() > 0.02:
-        raise ValueError(f"the {side} controller's transform is not a rotation")
     tokens = [tok.strip() for tok in fields[1].split(",") if tok.strip()]
     js_name, trig_name, grip_name = ANALOG[side]
-    frame = {"position": matrix[:3, 3], "quat": _quat_xyzw(rotation), "thumbstick": [0.0, 0.0], "trigger": 0.0, "grip": 0.0,
-             "buttons": set(), "device_ns": None}
+    # The matrix (row-major 4x4) is checked for a rotation and turned into a pose for all frames at once.
+    frame = {"matrix": poses[key], "thumbstick": [0.0, 0.0], "trigger": 0.0, "grip": 0.0, "buttons": set(), "device_ns": None}
     for tok in tokens:
         name, *values = tok.split()
         if name in BUTTONS[side] and not values:
@@ -180,9 +187,28 @@ def _floats(values: list[str], count: int, token: str) -> list[float]:
     return out
 
 
-def _quat_xyzw(rotation: np.ndarray) -> np.ndarray:
+def _non_rotations(matrices: np.ndarray) -> np.ndarray:
+    """Indices of the (T, 4, 4) transforms whose 3x3 part is not a rotation."""
+    rotation = matrices[:, :3, :3]
+    error = np.abs(rotation @ np.swapaxes(rotation, 1, 2) - np.eye(3)).max(axis=(1, 2))
+    return np.flatnonzero(error > 0.02)
+
+
+def _first_non_rotation(pose: list, lines_used: list[int], side: str, path: Path) -> None:
+    """Raise for the first frame read so far whose transform is not a rotation (the frames are checked together)."""
+    if not pose:
+        return
+    bad = _non_rotations(np.array(pose).reshape(-1, 4, 4))
+    if len(bad):
+        raise LogError(path, lines_used[bad[0]], f"the {side} controller's transform is not a rotation")
+
+
+def _quats_xyzw(rotations: np.ndarray) -> np.ndarray:
     import mujoco
 
+    out = np.empty((len(rotations), 4))
     q = np.zeros(4)
-    mujoco.mju_mat2Quat(q, np.ascontiguousarray(rotation).reshape(9))
-    return np.array([q[1], q[2], q[3], q[0]])
+    for i, rotation in enumerate(rotations):
+        mujoco.mju_mat2Quat(q, np.ascontiguousarray(rotation).reshape(9))
+        out[i] = q[1], q[2], q[3], q[0]
+    return out
