@@ -140,3 +140,21 @@ def test_which_method_reads_a_log(tmp_path):
     ovr = next(p for p in samples_dir("hand").glob("*.jsonl") if read_log(p).header.skeleton == "ovr24")
     with pytest.raises(LogError, match="joint_rotations method reads OpenXR joint axes"):
         hand_theta(read_log(ovr), RetargetConfig(method="joint_rotations"))
+
+
+def test_the_dataset_names_the_method_of_each_episode(tmp_path, temporary_store):
+    from vrdemo.ingest.pipeline import ingest
+    from vrdemo.paths import samples_dir
+    from vrdemo.store.lerobot_io import read_episode_meta
+    from vrdemo.store.versions import read_manifest
+
+    sample = next(samples_dir("hand").glob("*.jsonl"))
+    (tmp_path / "logs").mkdir()
+    for path in (sample, GRASPS[0]):
+        (tmp_path / "logs" / path.name).write_bytes(path.read_bytes())
+    report = ingest([tmp_path / "logs"], out=tmp_path / "ds")
+    by_file = {m["source_file"]: m["retarget_method"] for m in read_episode_meta(report.version)}
+    assert by_file == {sample.name: "joint_angles", GRASPS[0].name: "anatomical"}
+    manifest = read_manifest(report.version)
+    assert manifest["retarget_methods"] == {"anatomical": 1, "joint_angles": 1}
+    assert manifest["parameters"]["retarget"]["method"] == "auto"
