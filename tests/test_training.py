@@ -196,8 +196,50 @@ def test_resume_after_a_kill_matches_an_uninterrupted_run(hand_demos, tmp_path):
         assert torch.equal(a, b), name
     for a, b in zip(straight.disc.parameters(), resumed.disc.parameters()):
         assert torch.equal(a, b)
+    assert _numbers(resumed.state.history) == _numbers(straight.state.history)  # the diagnostics resume exactly too
+    assert "policy/approx_kl" in resumed.state.history[-1]
     straight.close()
     resumed.close()
+
+
+def _numbers(history: list[dict]) -> list[dict]:
+    """A run's per-update rows without the wall-clock times."""
+    return [{k: v for k, v in row.items() if k != "wall_s"} for row in history]
+
+
+def _tiny_run(demos, diagnostics: bool) -> Trainer:
+    cfg = small(max_steps=2048, num_envs=2, ppo={"buffer_size": 512, "time_horizon": 32}, pretrain={"epochs": 2})
+    trainer = Trainer(cfg, demos, diagnostics=diagnostics)
+    trainer.pretrain()
+    trainer.train()
+    trainer.close()
+    return trainer
+
+
+def test_diagnostics_leave_training_bit_identical(hand_demos):
+    """Approximate KL, clip fraction, explained variance... are read, never written: the same run without them
+    ends with the same weights, optimizer moments and per-update numbers."""
+    seen, blind = _tiny_run(hand_demos, True), _tiny_run(hand_demos, False)
+    for mine, theirs in ((seen.net, blind.net), (seen.disc, blind.disc)):
+        for (name, a), b in zip(mine.state_dict().items(), theirs.state_dict().values()):
+            assert torch.equal(a, b), name
+    for mine, theirs in ((seen.optimizer, blind.optimizer), (seen.disc_optimizer, blind.disc_optimizer), (seen.bc_optimizer, blind.bc_optimizer)):
+        for a, b in zip(mine.state_dict()["state"].values(), theirs.state_dict()["state"].values()):
+            assert all(torch.equal(a[k], b[k]) for k in a)
+    assert torch.equal(seen.generator.get_state(), blind.generator.get_state())
+    assert seen.rng.bit_generator.state == blind.rng.bit_generator.state
+    rows_seen, rows_blind = _numbers(seen.state.history), _numbers(blind.state.history)
+    assert len(rows_seen) == 4 and [{k: r[k] for k in b} for r, b in zip(rows_seen, rows_blind)] == rows_blind
+    added = set(rows_seen[-1]) - set(rows_blind[-1])
+    assert added >= {"policy/approx_kl", "policy/clip_fraction", "value/explained_variance_extrinsic", "value/explained_variance_gail",
+                     "advantage/mean_gail", "advantage/std_extrinsic", "value/loss_gail", "schedule/bc_learning_rate", *(f"policy/entropy_branch{j}" for j in range(8))}
+    for row in rows_seen:
+        assert all(np.isfinite(row[k]) for k in added), row
+        assert row["policy/approx_kl"] >= 0 and 0 <= row["policy/clip_fraction"] <= 1
+        assert all(0 < row[f"policy/entropy_branch{j}"] <= np.log(3) + 1e-6 for j in range(8))
+        assert row["value/explained_variance_gail"] <= 1 and row["advantage/std_gail"] > 0
+        assert 0 <= row["gail/accuracy_policy"] <= 1 and 0 <= row["gail/accuracy_expert"] <= 1
+    assert sum(rows_seen[0][f"policy/entropy_branch{j}"] for j in range(8)) == pytest.approx(rows_seen[0]["policy/entropy"], rel=1e-5)
 
 
 def test_policy_files_load_safely_and_refuse_the_wrong_stage(hand_demos, tmp_path):

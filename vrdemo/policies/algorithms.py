@@ -7,6 +7,8 @@ the masked steps.
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
 import torch
 from torch import nn
@@ -85,12 +87,25 @@ def gail_update(disc: Discriminator, optimizer: torch.optim.Optimizer, policy_ob
     optimizer.zero_grad()
     total.backward()
     optimizer.step()
-    accuracy = 0.5 * ((d_expert > 0.5).float().mean() + (d_policy < 0.5).float().mean())
-    return {"gail/loss": loss.item(), "gail/accuracy": accuracy.item(), "gail/expert_d": d_expert.mean().item(), "gail/policy_d": d_policy.mean().item()}
+    with torch.no_grad():
+        expert_right, policy_right = (d_expert > 0.5).float().mean(), (d_policy < 0.5).float().mean()
+    return {"gail/loss": loss.item(), "gail/accuracy": (0.5 * (expert_right + policy_right)).item(), "gail/accuracy_expert": expert_right.item(),
+            "gail/accuracy_policy": policy_right.item(), "gail/expert_d": d_expert.mean().item(), "gail/policy_d": d_policy.mean().item()}
 
 
 # -------------------------------------------------------------------------- PPO
-def ppo_loss(net: PolicyNet, batch: Sequences, index: np.ndarray, epsilon: float, beta: float) -> tuple[torch.Tensor, dict]:
+class PPOTerms(NamedTuple):
+    """The loss's intermediate tensors, detached, for the diagnostics (vrdemo/policies/diagnostics.py)."""
+
+    logits: torch.Tensor  # (P, L, A)
+    logp: torch.Tensor  # (P, L) under the current parameters
+    old_logp: torch.Tensor  # (P, L) when the rollout sampled
+    policy_mask: torch.Tensor
+    value_losses: torch.Tensor  # (P, L, S) clipped value loss per signal
+    value_mask: torch.Tensor
+
+
+def ppo_loss(net: PolicyNet, batch: Sequences, index: np.ndarray, epsilon: float, beta: float) -> tuple[torch.Tensor, dict, PPOTerms]:
     """Clipped surrogate + clipped value loss per signal (averaged) - beta * entropy."""
     obs = torch.from_numpy(batch.obs[index])
     state = None
@@ -102,14 +117,16 @@ def ppo_loss(net: PolicyNet, batch: Sequences, index: np.ndarray, epsilon: float
     policy_mask = torch.from_numpy(batch.policy_mask[index])
     value_mask = torch.from_numpy(batch.value_mask[index])
     advantages = torch.from_numpy(batch.advantages[index])
-    ratio = torch.exp(logp - torch.from_numpy(batch.logp[index]))
+    old_logp = torch.from_numpy(batch.logp[index])
+    ratio = torch.exp(logp - old_logp)
     surrogate = torch.min(ratio * advantages, torch.clamp(ratio, 1 - epsilon, 1 + epsilon) * advantages)
     policy_loss = -masked_mean(surrogate, policy_mask)
     old_values = torch.from_numpy(batch.values[index])
     returns = torch.from_numpy(batch.returns[index])
     clipped = old_values + torch.clamp(values - old_values, -epsilon, epsilon)
-    value_loss = torch.max((returns - values) ** 2, (returns - clipped) ** 2).mean(-1)  # averaged over signals
-    value_loss = masked_mean(value_loss, value_mask)
+    value_losses = torch.max((returns - values) ** 2, (returns - clipped) ** 2)
+    value_loss = masked_mean(value_losses.mean(-1), value_mask)  # averaged over signals
     entropy_mean = masked_mean(entropy, policy_mask)
     loss = policy_loss + 0.5 * value_loss - beta * entropy_mean
-    return loss, {"loss/policy": policy_loss.item(), "loss/value": value_loss.item(), "policy/entropy": entropy_mean.item()}
+    terms = PPOTerms(logits.detach(), logp.detach(), old_logp, policy_mask, value_losses.detach(), value_mask)
+    return loss, {"loss/policy": policy_loss.item(), "loss/value": value_loss.item(), "policy/entropy": entropy_mean.item()}, terms

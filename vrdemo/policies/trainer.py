@@ -36,6 +36,7 @@ from vrdemo.policies.buffer import Rollout, Sequences, concat, gae, to_sequences
 from vrdemo.policies.checkpoint import load_training_state, save_training_state
 from vrdemo.policies.config import TrainConfig
 from vrdemo.policies.demos import Demos
+from vrdemo.policies.diagnostics import buffer_stats, policy_step
 from vrdemo.policies.networks import Discriminator, PolicyNet, log_prob_entropy, sample_actions
 from vrdemo.policies.stage_env import StageEnv
 
@@ -60,11 +61,12 @@ def decayed(initial: float, floor: float, steps: int, max_steps: int, schedule: 
 
 class Trainer:
     def __init__(self, config: TrainConfig, demos: Demos | None, env_config=None, skill=None, log_dir: Path | None = None, env=None,
-                 nthread: int | None = None):
+                 nthread: int | None = None, diagnostics: bool = True):
         if (config.uses_gail or config.uses_bc or config.pretrain.epochs > 0) and demos is None and config.algorithm != "ppo":
             raise ValueError(f"algorithm {config.algorithm} needs demonstrations")
         self.config = config
         self.demos = demos
+        self.diagnostics = diagnostics  # per-update KL, clip fraction, explained variance...: read-only, training is the same without
         # The networks are small: one torch thread is fastest and leaves the cores
         # to MuJoCo's rollout threads (measured: 2 torch threads made updates slower).
         torch.set_num_threads(1)
@@ -217,11 +219,13 @@ class Trainer:
         logs: dict[str, list[float]] = collections.defaultdict(list)
         for _ in range(cfg.ppo.num_epoch):
             for index in self._minibatches(batch):
-                loss, info = ppo_loss(self.net, batch, index, epsilon, beta)
+                loss, info, terms = ppo_loss(self.net, batch, index, epsilon, beta)
                 self.optimizer.zero_grad()
                 loss.backward()
                 torch.nn.utils.clip_grad_norm_(self.net.parameters(), cfg.ppo.max_grad_norm)
                 self.optimizer.step()
+                if self.diagnostics:
+                    info.update(policy_step(*terms, epsilon, self.net.branches))
                 for k, v in info.items():
                     logs[k].append(v)
                 if self.disc is not None:
@@ -245,6 +249,10 @@ class Trainer:
         row = {k: float(np.mean(v)) for k, v in logs.items()}
         row.update({"schedule/learning_rate": lr, "schedule/epsilon": epsilon, "schedule/beta": beta, "schedule/bc_strength": strength,
                     "env/success_recent": self.success_rate(), "env/episodes": self.state.episodes})
+        if self.diagnostics:
+            row.update(buffer_stats(batch))
+            if self.bc_optimizer is not None:
+                row["schedule/bc_learning_rate"] = lr * strength
         row["reward/extrinsic_per_episode"] = self._env_reward_per_episode
         if self.disc is not None:
             row["reward/gail"] = self._gail_reward_mean

@@ -1,0 +1,60 @@
+"""What an update did, for reading a run that does not learn (docs/training.md, "Diagnostics").
+
+Per PPO minibatch (`policy_step`): CleanRL's approximate KL, the mean of
+(r - 1) - log r over the decisions (>= 0, 0 when the policy did not move); the
+clip fraction, the share of decisions whose joint ratio left [1 - eps, 1 + eps];
+the entropy of each action branch; the clipped value loss of each reward signal.
+Per update buffer (`buffer_stats`): explained variance of each signal's value
+estimate, 1 - Var(G - V) / Var(G) over the experiences (1 is perfect, 0 no
+better than a constant, negative worse), and the mean and spread of each
+signal's advantage G - V before the signals are averaged and normalised.
+
+Every function reads tensors the update already computed, under no_grad, draws
+no random numbers and writes no parameter: a run with diagnostics is
+bit-identical to one without (tests/test_training.py).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+
+from vrdemo.policies.buffer import Sequences
+
+SIGNALS = ("extrinsic", "gail")  # reward signals in their value-head order
+
+
+def _masked_mean(x: torch.Tensor, mask: torch.Tensor) -> float:
+    mask = mask.float()
+    return float((x * mask).sum() / mask.sum().clamp(min=1.0))
+
+
+@torch.no_grad()
+def policy_step(logits: torch.Tensor, logp: torch.Tensor, old_logp: torch.Tensor, policy_mask: torch.Tensor,
+                value_losses: torch.Tensor, value_mask: torch.Tensor, epsilon: float, branches: tuple[int, ...]) -> dict:
+    """logits (P, L, A); logp, old_logp, masks (P, L); value_losses (P, L, S) before the mean over signals."""
+    log_ratio = logp - old_logp
+    ratio = torch.exp(log_ratio)
+    row = {"policy/approx_kl": _masked_mean((ratio - 1) - log_ratio, policy_mask),
+           "policy/clip_fraction": _masked_mean(((ratio - 1).abs() > epsilon).float(), policy_mask)}
+    for j, part in enumerate(torch.split(logits, branches, dim=-1)):
+        log_soft = torch.log_softmax(part, -1)
+        row[f"policy/entropy_branch{j}"] = _masked_mean(-(log_soft.exp() * log_soft).sum(-1), policy_mask)
+    for s in range(value_losses.shape[-1]):
+        row[f"value/loss_{SIGNALS[s]}"] = _masked_mean(value_losses[..., s], value_mask)
+    return row
+
+
+def buffer_stats(batch: Sequences) -> dict:
+    """Explained variance and advantage mean/std per signal over the update's experiences."""
+    valid = batch.value_mask
+    returns, values = batch.returns[valid].astype(np.float64), batch.values[valid].astype(np.float64)  # (n, S)
+    row = {}
+    for s in range(returns.shape[-1]):
+        spread = returns[:, s].var()
+        # Constant returns (no reward seen yet) explain nothing either way: report 0, not NaN.
+        row[f"value/explained_variance_{SIGNALS[s]}"] = float(1.0 - (returns[:, s] - values[:, s]).var() / spread) if spread > 0 else 0.0
+        advantage = returns[:, s] - values[:, s]
+        row[f"advantage/mean_{SIGNALS[s]}"] = float(advantage.mean())
+        row[f"advantage/std_{SIGNALS[s]}"] = float(advantage.std())
+    return row
