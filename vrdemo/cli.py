@@ -761,10 +761,11 @@ def bench_ingest_command(
         console.print(
             f"{label}: {result['logs']} logs, {result['frames']:,} frames ({result['recorded_seconds']:.1f} s recorded) "
             f"in {result['seconds']:.2f} s: [bold]{result['frames_per_second']:,.0f} frames/s, {result['real_time_factor']:.0f}x real time[/] "
-            f"({steps})", soft_wrap=True)
+            f"({steps}; {result['cpu_seconds']:.2f} CPU-s)", soft_wrap=True)
     console.print(
         f"session log read: {session['frames']:,} frames ({session['megabytes']:.0f} MB, {session['recorded_seconds'] / 60:.1f} min recorded) "
-        f"in {session['seconds']:.2f} s: [bold]{session['frames_per_second']:,.0f} frames/s, {session['real_time_factor']:.0f}x real time[/]; "
+        f"in {session['seconds']:.2f} s: [bold]{session['frames_per_second']:,.0f} frames/s, {session['real_time_factor']:.0f}x real time[/] "
+        f"({session['frames_per_cpu_second']:,.0f} frames per CPU-second); "
         f"{session['episodes_split']} of {session['episodes_marked']} marked episodes split out", soft_wrap=True)
     console.print("targets: reading >= 30,000 frames/s; whole ingest of realistic-length hand logs >= 100x real time")
     console.print(f"machine: {machine_line()}")

@@ -81,19 +81,24 @@ def session_log(path: Path, frames_wanted: int, sources: list[Path] | None = Non
 
 
 def _ingest_runs(inputs: list[Path], folder: Path, repeats: int, progress=None) -> dict:
+    """The fastest of `repeats` ingests (after a warm-up), with the CPU time it took: on shared
+    cores the wall time depends on the other jobs, the CPU time much less."""
     runs = []
     for i in range(repeats + 1):
+        cpu = time.process_time()
         report = ingest(inputs, out=folder / f"run{i}")
+        cpu = time.process_time() - cpu
         if progress is not None:
             progress(1)
         if i > 0:
-            runs.append(report)
-    best = min(runs, key=lambda r: r.seconds)
+            runs.append((report, cpu))
+    best, cpu = min(runs, key=lambda r: r[0].seconds)
     return {
         "logs": best.episodes,
         "frames": best.frames_in,
         "recorded_seconds": best.recorded_seconds,
         "seconds": best.seconds,
+        "cpu_seconds": cpu,
         "frames_per_second": best.frames_in / best.seconds,
         "real_time_factor": best.recorded_seconds / best.seconds,
         "timings": best.timings,
@@ -114,11 +119,12 @@ def bench_realistic(seconds: float = 12.0, repeats: int = 3, progress=None) -> d
 def bench_session_read(frames: int = 100_000, repeats: int = 3, progress=None) -> dict:
     with tempfile.TemporaryDirectory() as tmp:
         path, episodes = session_log(Path(tmp) / "session.jsonl", frames)
-        times = []
+        times, cpu = [], []
         for _ in range(repeats):
-            start = time.perf_counter()
+            start, start_cpu = time.perf_counter(), time.process_time()
             log = read_log(path)
             times.append(time.perf_counter() - start)
+            cpu.append(time.process_time() - start_cpu)
             if progress is not None:
                 progress(1)
         split = episode_logs([log])
@@ -127,4 +133,5 @@ def bench_session_read(frames: int = 100_000, repeats: int = 3, progress=None) -
     n = len(log.stream.t)
     recorded = float(log.stream.t[-1] - log.stream.t[0])
     return {"frames": n, "megabytes": size / 1e6, "recorded_seconds": recorded, "seconds": seconds, "frames_per_second": n / seconds,
-            "real_time_factor": recorded / seconds, "episodes_marked": episodes, "episodes_split": len(split)}
+            "real_time_factor": recorded / seconds, "cpu_seconds": min(cpu), "frames_per_cpu_second": n / min(cpu),
+            "episodes_marked": episodes, "episodes_split": len(split)}

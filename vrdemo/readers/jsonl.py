@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import dataclasses
 import gc
+import hashlib
 import json
 import math
 import os
@@ -26,7 +27,7 @@ from pathlib import Path
 import numpy as np
 import orjson
 
-from vrdemo.readers.raw_log import SAFE_NAME, ControllerStream, HandStream, LogError, RawLog, file_sha256, parse_header
+from vrdemo.readers.raw_log import SAFE_NAME, ControllerStream, HandStream, LogError, RawLog, parse_header
 from vrdemo.readers.skeletons import SKELETONS, unity_to_openxr_positions, unity_to_openxr_quats
 
 FORMAT = "vrdemo.raw_log"
@@ -62,7 +63,8 @@ def _read_jsonl(path: Path) -> RawLog:
     if not raw.strip():
         raise LogError(path, None, "empty file")
     try:
-        raw.decode("utf-8")
+        if not raw.isascii():  # the usual log is ASCII: nothing to decode
+            raw.decode("utf-8")
     except UnicodeDecodeError:
         raise LogError(path, None, "not a text file (not UTF-8): not a vrdemo raw log") from None
     warnings: list[str] = []
@@ -80,7 +82,7 @@ def _read_jsonl(path: Path) -> RawLog:
         raise LogError(path, None, "the log has a header but no frames")
     unordered = _hand_stream(frames, header, path) if header.input == "hand_tracking" else _controller_stream(frames, path)
     stream, counts = order_frames(unordered, path)
-    log = RawLog(path, file_sha256(path), "vrdemo-jsonl", header, stream, warnings, counts)
+    log = RawLog(path, hashlib.sha256(raw).hexdigest(), "vrdemo-jsonl", header, stream, warnings, counts)
     if markers:
         log.episodes = session_episodes(log, unordered, _pair_markers(markers, path, warnings))
     return log
