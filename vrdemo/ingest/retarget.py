@@ -48,6 +48,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from vrdemo.config import ConfigError, field
+from vrdemo.envs.geometry import quat_to_mat
 
 FEATURES = ("spread", "index_mcp", "middle_mcp", "index_curl", "middle_curl", "thumb_mcp", "thumb_ip")
 ANATOMICAL_FEATURES = ("spread", "index_closure", "middle_closure", "index_curl", "middle_curl", "thumb_opposition", "thumb_curl")
@@ -291,13 +292,10 @@ def thumb_tip_in_palm_lengths(joints: dict[str, np.ndarray], hand: str) -> np.nd
 
 
 SPREAD_REST = 0.3  # rad: a relaxed hand's natural fan of index and little finger
-
-
 # thumb_opposition: the tip's swing past the index knuckle towards the little finger, plus half
-# of its depth below the palm beyond this many palm lengths (a relaxed thumb hangs that low).
+# of its depth below the palm beyond this many palm lengths (a relaxed thumb hangs that low),
+# plus its touch of the index or middle fingertip.
 THUMB_REST_DEPTH = 0.35
-
-
 THUMB_TOUCH_REACH = 0.3  # palm lengths: a thumb tip this far from the index and middle fingertips touches nothing
 THUMB_TOUCH_WEIGHT = 0.35  # a touch adds as much opposition as the table's whole range
 
@@ -335,9 +333,7 @@ def anatomical_features(joints: dict[str, np.ndarray], hand: str) -> np.ndarray:
 
 
 def _xyzw_to_matrix(q: np.ndarray) -> np.ndarray:
-    from vrdemo.envs.geometry import quat_to_mat  # w, x, y, z
-
-    return quat_to_mat(np.concatenate([q[..., 3:], q[..., :3]], axis=-1))
+    return quat_to_mat(np.concatenate([q[..., 3:], q[..., :3]], axis=-1))  # it takes w, x, y, z
 
 
 def rotation_features(quats: dict[str, np.ndarray], hand: str) -> np.ndarray:
