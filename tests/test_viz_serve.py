@@ -61,6 +61,15 @@ def _status(url, headers=None):
         return exc.code
 
 
+def _post(url, body):
+    request = urllib.request.Request(url, data=json.dumps(body).encode(), headers={"Content-Type": "application/json"}, method="POST")
+    try:
+        with urllib.request.urlopen(request, timeout=60) as response:
+            return response.status, response.read().decode().strip()
+    except urllib.error.HTTPError as exc:
+        return exc.code, exc.read().decode().strip()
+
+
 def _canvas(path):
     from PIL import Image
 
@@ -113,7 +122,8 @@ def test_the_page_lists_scrubs_flags_and_writes_the_filtered_version(hand, tmp_p
     assert again.exit_code == 0 and "found existing" in again.stdout  # the command line makes the same version
 
 
-def test_foreign_pages_and_missing_tokens_are_refused(hand):
+def test_foreign_pages_and_missing_tokens_are_refused(tmp_path):
+    hand = ingest([samples_dir("hand") / "hand_cube_00.jsonl", samples_dir("hand") / "hand_cube_01.jsonl"], out=tmp_path / "two").version
     with VizThread(hand) as running:
         base = f"http://127.0.0.1:{running.port}"
         token = running.server.guard.token
@@ -122,6 +132,10 @@ def test_foreign_pages_and_missing_tokens_are_refused(hand):
         assert _status(f"{base}/api/dataset?token={token}", {"Origin": "http://evil.example"}) == 403
         assert _status(f"{base}/api/dataset?token={token}", {"Origin": f"http://localhost:{running.port}"}) == 200
         assert _status(f"{base}/api/episodes/99/plots?token={token}") == 404
+        assert _post(f"{base}/api/filter?token={token}", {}) == (400, "flag at least one episode first")
+        assert _post(f"{base}/api/flags?token={token}", {"episode": 99, "reason": "x"})[0] == 400
+        assert _post(f"{base}/api/flags", {"episode": 1, "reason": "x"})[0] == 401
+        assert not (hand.parent / f"{hand.name}.flags.json").exists()  # nothing refused was written
 
 
 def test_bad_input_gets_a_clear_message(hand, tmp_path):
