@@ -22,8 +22,8 @@ Scores (docs/datasets.md explains each):
 
 Outliers are episodes with an absolute reason (replay failed, live and replay
 disagree, tracking loss above `max_tracking_loss`, an activation outside the
-zone) or a score beyond `outlier_z` robust standard deviations from the
-dataset's median (idle share, idle lead-in/tail, flicker and tracking loss on
+zone) or a score beyond `outlier_z` robust standard deviations (at least
+MIN_SPREAD) from the dataset's median (idle share, idle lead-in/tail, flicker and tracking loss on
 the high side, duration and path length on both sides; only with at least
 `min_episodes` episodes). Episodes rank by their number of reasons, then by
 the sum of their positive robust z-scores.
@@ -47,6 +47,11 @@ DISTRIBUTION_SCORES = {  # score -> which side of the median is bad
     "idle_share": "high", "idle_lead_s": "high", "idle_tail_s": "high", "flicker_per_s": "high",
     "tracking_loss": "high", "duration_s": "both", "path_length": "both",
 }
+# The smallest spread a score's distribution is given: a dataset whose episodes nearly agree
+# (scripted ones do) would otherwise make a difference of a decision or two an outlier.
+MIN_SPREAD = {"idle_share": 0.02, "idle_lead_s": 0.05, "idle_tail_s": 0.05, "flicker_per_s": 0.25, "tracking_loss": 0.02,
+              "duration_s": 0.05}
+MIN_RELATIVE_SPREAD = 0.02  # path length: 2% of the median
 
 
 @dataclass
@@ -201,12 +206,14 @@ def episode_scores(ds: Dataset, episode: int, config: QualityConfig, scale: np.n
     return out
 
 
-def robust_z(values: np.ndarray) -> np.ndarray:
-    """(x - median) / (1.4826 MAD); the mean absolute deviation stands in where the MAD is 0."""
+def robust_z(values: np.ndarray, min_spread: float = 0.0) -> np.ndarray:
+    """(x - median) / (1.4826 MAD); the mean absolute deviation (x 1.2533) stands in where the MAD
+    is 0, and the spread is at least `min_spread`."""
     median = np.median(values)
     spread = 1.4826 * np.median(np.abs(values - median))
     if spread == 0:
         spread = 1.2533 * np.mean(np.abs(values - median))
+    spread = max(spread, min_spread)
     if spread == 0:
         return np.zeros_like(values)
     return (values - median) / spread
@@ -248,8 +255,8 @@ def assess(ds: Dataset, config: QualityConfig | None = None) -> dict:
             if len(present) < config.min_episodes:
                 continue
             values = np.array([r[score] for r in present], float)
-            z = robust_z(values)
             median = float(np.median(values))
+            z = robust_z(values, MIN_SPREAD.get(score, MIN_RELATIVE_SPREAD * abs(median)))
             for r, v, zi in zip(present, values, z):
                 r.setdefault("z", {})[score] = float(zi)
                 bad = zi > config.outlier_z if side == "high" else abs(zi) > config.outlier_z
