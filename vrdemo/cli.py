@@ -831,6 +831,34 @@ def bench_train_command(
     console.print(f"machine: {machine_line()}")
 
 
+@bench_app.command("experiment")
+def bench_experiment_command(
+    trials: int = typer.Option(4, min=1, help="Small hand-stage trials (training seeds 0, 1, ...)."),
+    steps: int = typer.Option(16384, min=2048, help="Training steps per trial."),
+    envs: int = typer.Option(16, min=1, help="Batched environments per trial."),
+    dataset: Optional[Path] = typer.Option(None, help="Demonstrations (default: the newest hand dataset)."),
+) -> None:
+    """Wall time of trials on an embedded Ray (a core each, side by side) against the same trials one after another (all cores each)."""
+    from vrdemo.bench.experiment_bench import bench_experiment
+    from vrdemo.bench.machine import machine_line
+    from vrdemo.policies.run import latest_dataset
+    from vrdemo.progress import progress_bar
+
+    try:
+        data = dataset or latest_dataset("hand")
+        with progress_bar("trials (by hand, in one process, on Ray)", 3 * trials, unit="trials") as advance:
+            result = bench_experiment(data, trials, steps, envs, progress=advance)
+    except (ConfigError,) + _dataset_errors() as exc:
+        _fail(str(exc))
+    console.print(f"{trials} trials x {steps:,} steps, {envs} envs, one after another with {result['cores']} threads each: "
+                  f"`vrdemo train` + `vrdemo eval` {result['hand_s']:.1f} s (cores {result['hand_busy']:.0%} busy), "
+                  f"in one process {result['serial_s']:.1f} s ({result['serial_busy']:.0%})", soft_wrap=True)
+    console.print(f"embedded Ray, 1 thread each, {result['peak_running']} at once: {result['ray_s']:.1f} s (cores {result['ray_busy']:.0%} busy)")
+    console.print(f"Ray / by hand = [bold]{result['ratio']:.3f}[/] (target <= 1.05); Ray / one process = {result['ratio_in_process']:.3f}; "
+                  f"same figures: {result['same_figures']}" + (f"; failed: {result['failed']}" if result["failed"] else ""))
+    console.print(f"machine: {machine_line()}")
+
+
 @app.command("record")
 def record_command(
     stage: str = typer.Option("hand", help="hand (hand tracking drives the BarrettHand) or lift (a controller drives the arm)."),
