@@ -281,6 +281,12 @@ def test_train_command_writes_a_version(temporary_store):
     assert any((version / "tensorboard").iterdir())
     _, meta = load_policy(version / "hand.pt", stage="hand")
     assert meta["dataset"].endswith("datasets/hand/v1") and meta["dataset_fingerprint"]
+    import yaml
+
+    saved = temporary_store / "runs" / "hand" / "t1" / "config.yaml"
+    written = yaml.safe_load(saved.read_text())
+    del written["train"]["ppo"]["ratio_clip"], written["train"]["bc"]["loss_reduction"]  # as a run from before these options
+    saved.write_text(yaml.safe_dump(written))
     again = runner.invoke(app, ["train", "--resume", "last", "--steps", "2048", "--envs", "16", "--config", str(_tiny_config(temporary_store))])
     assert again.exit_code == 0, again.stdout  # resuming a finished run only re-evaluates and writes v2
     assert (temporary_store / "policies" / "hand" / "v2" / "hand.pt").is_file()

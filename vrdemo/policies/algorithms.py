@@ -15,7 +15,7 @@ from torch import nn
 
 from vrdemo.policies.buffer import Sequences
 from vrdemo.policies.demos import Demos
-from vrdemo.policies.networks import Discriminator, PolicyNet, log_prob_entropy
+from vrdemo.policies.networks import Discriminator, PolicyNet, branch_log_probs, log_prob_entropy
 
 EPS = 1e-7
 
@@ -26,8 +26,8 @@ def masked_mean(x: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
 
 
 # --------------------------------------------------------------------------- BC
-def bc_loss(net: PolicyNet, obs: torch.Tensor, actions: torch.Tensor, mask: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-    """Cross-entropy summed over branches (ML-Agents' BC), and per-branch accuracy.
+def bc_loss(net: PolicyNet, obs: torch.Tensor, actions: torch.Tensor, mask: torch.Tensor, reduction: str = "sum") -> tuple[torch.Tensor, torch.Tensor]:
+    """Cross-entropy summed (or, `reduction` "mean", as ML-Agents averaged) over branches, and per-branch accuracy.
 
     obs (E, L, D): whole demonstration episodes from a zero LSTM state, so the
     recurrent policy sees each demonstration as it unfolded.
@@ -38,13 +38,15 @@ def bc_loss(net: PolicyNet, obs: torch.Tensor, actions: torch.Tensor, mask: torc
     for j, part in enumerate(net.split(logits)):
         loss = loss + nn.functional.cross_entropy(part.reshape(-1, part.shape[-1]), actions[..., j].reshape(-1), reduction="none").reshape(obs.shape[:2])
         correct = correct + (part.argmax(-1) == actions[..., j]).float()
+    if reduction == "mean":
+        loss = loss / len(net.branches)
     return masked_mean(loss, mask), masked_mean(correct / len(net.branches), mask)
 
 
 def bc_epochs(net: PolicyNet, optimizer: torch.optim.Optimizer, demos: Demos, epochs: int, episodes_per_batch: int,
-              generator: torch.Generator, episodes_per_pass: int = 0) -> float:
+              generator: torch.Generator, episodes_per_pass: int = 0, max_grad_norm: float = 0.5, reduction: str = "sum") -> float:
     """`epochs` passes over the demonstration episodes (or over `episodes_per_pass` of them, drawn afresh
-    each pass, when that is positive); the last pass's mean loss."""
+    each pass, when that is positive); the last pass's mean loss. `max_grad_norm` 0: no clipping (ML-Agents)."""
     mean = 0.0
     count = min(episodes_per_pass, demos.episodes) if episodes_per_pass > 0 else demos.episodes
     for _ in range(epochs):
@@ -52,10 +54,11 @@ def bc_epochs(net: PolicyNet, optimizer: torch.optim.Optimizer, demos: Demos, ep
         losses = []
         for start in range(0, count, episodes_per_batch):
             idx = order[start : start + episodes_per_batch]
-            loss, _ = bc_loss(net, demos.obs[idx], demos.actions[idx], demos.mask[idx])
+            loss, _ = bc_loss(net, demos.obs[idx], demos.actions[idx], demos.mask[idx], reduction)
             optimizer.zero_grad()
             loss.backward()
-            nn.utils.clip_grad_norm_(net.parameters(), 0.5)
+            if max_grad_norm > 0:
+                nn.utils.clip_grad_norm_(net.parameters(), max_grad_norm)
             optimizer.step()
             losses.append(loss.item())
         mean = float(np.mean(losses))
@@ -70,20 +73,27 @@ def gail_reward(disc: Discriminator, obs: torch.Tensor, actions: torch.Tensor | 
     return -torch.log(1.0 - d + EPS) * strength
 
 
+def gradient_penalty(disc: Discriminator, policy_in: torch.Tensor, expert_in: torch.Tensor, generator: torch.Generator,
+                     on: str = "logit", interpolation: str = "per_sample") -> torch.Tensor:
+    """mean((|grad_x f(x)| - 1)^2) at x = alpha * expert + (1 - alpha) * policy, f the logit or (ML-Agents) sigmoid(logit);
+    alpha one per sample or (ML-Agents) one per element."""
+    alpha = torch.rand(policy_in.shape if interpolation == "per_element" else (policy_in.shape[0], 1), generator=generator)
+    mixed = (alpha * expert_in + (1 - alpha) * policy_in).requires_grad_(True)
+    out = disc(mixed) if on == "logit" else torch.sigmoid(disc(mixed))
+    grad = torch.autograd.grad(out.sum(), mixed, create_graph=True)[0]
+    return ((torch.sqrt((grad**2).sum(-1) + EPS) - 1) ** 2).mean()
+
+
 def gail_update(disc: Discriminator, optimizer: torch.optim.Optimizer, policy_obs: torch.Tensor, policy_actions: torch.Tensor,
-                expert_obs: torch.Tensor, expert_actions: torch.Tensor, penalty: float, generator: torch.Generator) -> dict:
+                expert_obs: torch.Tensor, expert_actions: torch.Tensor, penalty: float, generator: torch.Generator,
+                penalty_on: str = "logit", penalty_interpolation: str = "per_sample") -> dict:
     """One discriminator step: binary cross-entropy (expert 1, policy 0) + gradient penalty."""
     policy_in = disc.inputs(policy_obs, policy_actions)
     expert_in = disc.inputs(expert_obs, expert_actions)
     d_policy = torch.sigmoid(disc(policy_in))
     d_expert = torch.sigmoid(disc(expert_in))
     loss = -(torch.log(d_expert + EPS) + torch.log(1.0 - d_policy + EPS)).mean()
-    # ML-Agents' penalty: interpolate expert and policy inputs, push |grad D| towards 1.
-    alpha = torch.rand(policy_in.shape[0], 1, generator=generator)
-    mixed = (alpha * expert_in + (1 - alpha) * policy_in).requires_grad_(True)
-    grad = torch.autograd.grad(disc(mixed).sum(), mixed, create_graph=True)[0]
-    gradient_penalty = ((torch.sqrt((grad**2).sum(-1) + EPS) - 1) ** 2).mean()
-    total = loss + penalty * gradient_penalty
+    total = loss + penalty * gradient_penalty(disc, policy_in, expert_in, generator, penalty_on, penalty_interpolation)
     optimizer.zero_grad()
     total.backward()
     optimizer.step()
@@ -94,6 +104,12 @@ def gail_update(disc: Discriminator, optimizer: torch.optim.Optimizer, policy_ob
 
 
 # -------------------------------------------------------------------------- PPO
+def clipped_surrogate(log_ratio: torch.Tensor, advantages: torch.Tensor, epsilon: float) -> torch.Tensor:
+    """PPO's min(r A, clip(r, 1 - eps, 1 + eps) A), r = exp(log_ratio), elementwise."""
+    ratio = torch.exp(log_ratio)
+    return torch.min(ratio * advantages, torch.clamp(ratio, 1 - epsilon, 1 + epsilon) * advantages)
+
+
 class PPOTerms(NamedTuple):
     """The loss's intermediate tensors, detached, for the diagnostics (vrdemo/policies/diagnostics.py)."""
 
@@ -105,8 +121,12 @@ class PPOTerms(NamedTuple):
     value_mask: torch.Tensor
 
 
-def ppo_loss(net: PolicyNet, batch: Sequences, index: np.ndarray, epsilon: float, beta: float) -> tuple[torch.Tensor, dict, PPOTerms]:
-    """Clipped surrogate + clipped value loss per signal (averaged) - beta * entropy."""
+def ppo_loss(net: PolicyNet, batch: Sequences, index: np.ndarray, epsilon: float, beta: float,
+             ratio_clip: str = "joint") -> tuple[torch.Tensor, dict, PPOTerms]:
+    """Clipped surrogate + clipped value loss per signal (averaged) - beta * entropy.
+
+    `ratio_clip` "joint": one ratio pi(a|s) / pi_old(a|s) over all branches; "per_branch" (ML-Agents): one
+    ratio per branch, each clipped, the surrogate averaged over the branches."""
     obs = torch.from_numpy(batch.obs[index])
     state = None
     if batch.h0 is not None:
@@ -118,8 +138,11 @@ def ppo_loss(net: PolicyNet, batch: Sequences, index: np.ndarray, epsilon: float
     value_mask = torch.from_numpy(batch.value_mask[index])
     advantages = torch.from_numpy(batch.advantages[index])
     old_logp = torch.from_numpy(batch.logp[index])
-    ratio = torch.exp(logp - old_logp)
-    surrogate = torch.min(ratio * advantages, torch.clamp(ratio, 1 - epsilon, 1 + epsilon) * advantages)
+    if ratio_clip == "per_branch":
+        log_ratio = branch_log_probs(net, logits, actions) - torch.from_numpy(batch.logp_branches[index])
+        surrogate = clipped_surrogate(log_ratio, advantages[..., None], epsilon).mean(-1)
+    else:
+        surrogate = clipped_surrogate(logp - old_logp, advantages, epsilon)
     policy_loss = -masked_mean(surrogate, policy_mask)
     old_values = torch.from_numpy(batch.values[index])
     returns = torch.from_numpy(batch.returns[index])

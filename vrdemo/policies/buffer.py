@@ -36,6 +36,7 @@ class Rollout:
     next_values: np.ndarray  # (N, S) value of the observation after the last step
     start_h: np.ndarray | None  # (N, H) LSTM state at the rollout's first step
     start_c: np.ndarray | None
+    logp_branches: np.ndarray | None = None  # (T, N, B) per-branch log-probabilities (ppo.ratio_clip: per_branch)
 
 
 def gae(rollout: Rollout, gammas: list[float], lambd: float) -> tuple[np.ndarray, np.ndarray]:
@@ -76,6 +77,7 @@ class Sequences:
     value_mask: np.ndarray  # (P, L) not padding
     h0: np.ndarray | None  # (P, H)
     c0: np.ndarray | None
+    logp_branches: np.ndarray | None = None  # (P, L, B), with ppo.ratio_clip: per_branch
 
     @property
     def steps(self) -> int:
@@ -114,7 +116,7 @@ def to_sequences(rollout: Rollout, returns: np.ndarray, advantages: np.ndarray) 
     return Sequences(
         obs=pad(rollout.obs), actions=pad(rollout.actions), logp=pad(rollout.logp.astype(np.float32)),
         values=pad(rollout.values), returns=pad(returns), advantages=pad(adv), policy_mask=pad(rollout.control) & mask,
-        value_mask=mask, h0=h0, c0=c0,
+        value_mask=mask, h0=h0, c0=c0, logp_branches=None if rollout.logp_branches is None else pad(rollout.logp_branches),
     )
 
 

@@ -24,6 +24,7 @@ class NetworkConfig:
     memory_size: int = field(128, doc="ML-Agents memory_size: LSTM hidden + cell state, so the LSTM's hidden size is memory_size / 2 = 64.")
     sequence_length: int = field(64, doc="Steps per training sequence of the LSTM (ML-Agents sequence_length).")
     normalize: bool = field(False, doc="Running mean/std normalisation of the observation (ML-Agents normalize, default false; the observations are already scaled to [-1, 1]).")
+    init: str = field("torch", doc="Initial weights: 'torch' (PyTorch's defaults, policy head orthogonal x 0.01) or 'mlagents' (ML-Agents' layers.py: Kaiming-normal body, Xavier LSTM with forget-gate bias +1, policy heads x 0.1, Xavier value heads; the discriminator likewise).")
 
     def validate(self) -> None:
         if self.hidden_units < 1 or self.num_layers < 1:
@@ -32,6 +33,7 @@ class NetworkConfig:
             raise ConfigError("network: memory_size must be an even number >= 2")
         if self.sequence_length < 1:
             raise ConfigError("network: sequence_length must be at least 1")
+        _one_of("network.init", self.init, ("torch", "mlagents"))
 
 
 @dataclass
@@ -45,14 +47,18 @@ class PPOConfig:
     num_epoch: int = field(3, doc="Passes over the buffer per update (ML-Agents default).")
     time_horizon: int = field(64, doc="Steps after which a trajectory is cut and bootstrapped with the value estimate (ML-Agents default 64).")
     gamma: float = field(0.995, doc="Discount of the extrinsic (force test) reward (the paper).")
-    schedule: str = field("linear", doc="learning rate, beta and epsilon decay to 0 linearly over max_steps (ML-Agents' linear schedule; 'constant' keeps them).")
-    max_grad_norm: float = field(0.5, doc="Gradient clipping (ML-Agents clips at 0.5).")
+    schedule: str = field("linear", doc="'linear': learning rate, beta and epsilon decay as initial x (1 - t/T), held at their floors 1e-10, 0.1, 1e-5; 'linear_to_floor': ML-Agents' (initial - floor) x (1 - t/T) + floor; 'constant' keeps them.")
+    schedule_steps: int = field(0, doc="T of the schedules in environment steps; 0 means max_steps (ML-Agents: max_steps; the paper's 10M schedule stopped at 7M is schedule_steps 10M, max_steps 7M).")
+    max_grad_norm: float = field(0.5, doc="Gradient-norm clipping of the PPO step; 0 turns it off (ML-Agents does not clip).")
+    ratio_clip: str = field("joint", doc="'joint': one probability ratio over all branches, clipped; 'per_branch': ML-Agents' ratio per action branch, each clipped, the surrogate averaged over branches.")
 
     def validate(self) -> None:
         if self.batch_size < 1 or self.buffer_size < self.batch_size:
             raise ConfigError("ppo: need 1 <= batch_size <= buffer_size")
-        if self.schedule not in ("linear", "constant"):
-            raise ConfigError(f"ppo: schedule must be linear or constant, got {self.schedule!r}")
+        _one_of("ppo.schedule", self.schedule, ("linear", "linear_to_floor", "constant"))
+        _one_of("ppo.ratio_clip", self.ratio_clip, ("joint", "per_branch"))
+        if self.schedule_steps < 0 or self.max_grad_norm < 0:
+            raise ConfigError("ppo: schedule_steps and max_grad_norm must be 0 or positive")
         if not 0 < self.gamma <= 1 or not 0 <= self.lambd <= 1:
             raise ConfigError("ppo: gamma must lie in (0, 1], lambd in [0, 1]")
 
@@ -65,6 +71,12 @@ class GAILConfig:
     learning_rate: float = field(3e-4, doc="Discriminator Adam learning rate (ML-Agents default).")
     use_actions: bool = field(False, doc="Also show the discriminator the actions (ML-Agents default: observations only).")
     gradient_penalty: float = field(10.0, doc="Weight of the gradient penalty on interpolated samples (ML-Agents' value).")
+    penalty_on: str = field("logit", doc="What the gradient penalty differentiates: the discriminator's 'logit' or, as ML-Agents, its 'sigmoid' output D.")
+    penalty_interpolation: str = field("per_sample", doc="Interpolation of expert and policy inputs: one alpha 'per_sample' or, as ML-Agents, 'per_element'.")
+
+    def validate(self) -> None:
+        _one_of("gail.penalty_on", self.penalty_on, ("logit", "sigmoid"))
+        _one_of("gail.penalty_interpolation", self.penalty_interpolation, ("per_sample", "per_element"))
 
 
 @dataclass
@@ -74,6 +86,15 @@ class BCConfig:
     num_epoch: int = field(3, doc="Passes over the demonstrations per BC update (ML-Agents: PPO's num_epoch).")
     batch_size: int = field(128, doc="Demonstration experiences per BC step (ML-Agents: PPO's batch_size).")
     samples_per_update: int = field(0, doc="At most this many demonstration experiences per pass (ML-Agents' samples_per_update); 0 means all. Caps BC's cost when the demonstrations are many.")
+    learning_rate_schedule: str = field("decayed_ppo", doc="'decayed_ppo': PPO's decayed learning rate x the annealed strength; 'mlagents': PPO's initial rate x strength, decayed linearly to 1e-10 over bc.steps, constant when bc.steps is 0 (ML-Agents' BCModule).")
+    loss_reduction: str = field("sum", doc="Cross-entropy 'sum' or (ML-Agents) 'mean' over the action branches.")
+    max_grad_norm: float = field(0.5, doc="Gradient-norm clipping of the BC step; 0 turns it off (ML-Agents does not clip).")
+
+    def validate(self) -> None:
+        if self.samples_per_update < 0 or self.max_grad_norm < 0:
+            raise ConfigError("bc: samples_per_update and max_grad_norm must be 0 or positive")
+        _one_of("bc.learning_rate_schedule", self.learning_rate_schedule, ("decayed_ppo", "mlagents"))
+        _one_of("bc.loss_reduction", self.loss_reduction, ("sum", "mean"))
 
 
 @dataclass
@@ -115,7 +136,12 @@ class TrainConfig:
             raise ConfigError(f"algorithm must be one of {', '.join(ALGORITHMS)}, got {self.algorithm!r}")
         if self.max_steps < 1 or self.num_envs < 1:
             raise ConfigError("max_steps and num_envs must be at least 1")
-        if self.bc.samples_per_update < 0:
-            raise ConfigError("bc: samples_per_update must be 0 (all) or positive")
         self.network.validate()
         self.ppo.validate()
+        self.gail.validate()
+        self.bc.validate()
+
+
+def _one_of(key: str, value: str, allowed: tuple[str, ...]) -> None:
+    if value not in allowed:
+        raise ConfigError(f"{key} must be one of {', '.join(allowed)}, got {value!r}")

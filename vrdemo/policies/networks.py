@@ -61,8 +61,37 @@ class PolicyNet(nn.Module):
         out = config.memory_size // 2 if config.lstm else width
         self.policy_head = nn.Linear(out, sum(self.branches))
         self.value_head = nn.Linear(out, signals)
-        nn.init.orthogonal_(self.policy_head.weight, 0.01)
+        if config.init == "mlagents":
+            self._init_like_mlagents()
+        else:
+            nn.init.orthogonal_(self.policy_head.weight, 0.01)
+            nn.init.zeros_(self.policy_head.bias)
+
+    @torch.no_grad()
+    def _init_like_mlagents(self) -> None:
+        """ML-Agents' layers.py: body Kaiming-normal (linear gain), LSTM Xavier per gate with forget bias +1
+        in both bias vectors, each branch's logits Kaiming-normal x 0.1, each value head Xavier; biases 0."""
+        for layer in self.body:
+            if isinstance(layer, nn.Linear):
+                _kaiming_linear(layer.weight, 1.0)
+                nn.init.zeros_(layer.bias)
+        if self.lstm is not None:
+            H = self.lstm.hidden_size
+            for name, param in self.lstm.named_parameters():
+                for gate in range(4):
+                    block = param[gate * H : (gate + 1) * H]
+                    if "weight" in name:
+                        nn.init.xavier_uniform_(block)
+                    else:
+                        block.fill_(1.0 if gate == 1 else 0.0)  # PyTorch's gate order i, f, g, o
+        start = 0
+        for size in self.branches:
+            _kaiming_linear(self.policy_head.weight[start : start + size], 0.1)
+            start += size
+        for s in range(self.value_head.out_features):
+            nn.init.xavier_uniform_(self.value_head.weight[s : s + 1])
         nn.init.zeros_(self.policy_head.bias)
+        nn.init.zeros_(self.value_head.bias)
 
     @property
     def recurrent(self) -> bool:
@@ -108,6 +137,12 @@ def sample_actions(net: PolicyNet, logits: torch.Tensor, generator: torch.Genera
     return torch.stack(flat, -1)
 
 
+def branch_log_probs(net: PolicyNet, logits: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
+    """log pi_j(a_j|s) per branch: (..., branches)."""
+    return torch.stack([torch.log_softmax(part, -1).gather(-1, actions[..., j : j + 1]).squeeze(-1)
+                        for j, part in enumerate(net.split(logits))], -1)
+
+
 def log_prob_entropy(net: PolicyNet, logits: torch.Tensor, actions: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
     """Summed over branches: log pi(a|s) (...,) and entropy (...,)."""
     size = _uniform_branches(net)
@@ -125,15 +160,29 @@ def log_prob_entropy(net: PolicyNet, logits: torch.Tensor, actions: torch.Tensor
     return logp, entropy
 
 
+def _kaiming_linear(weight: torch.Tensor, gain: float) -> None:
+    nn.init.kaiming_normal_(weight, nonlinearity="linear")
+    weight.mul_(gain)
+
+
 class Discriminator(nn.Module):
     """GAIL's D(s[, a]): 2 x hidden SiLU layers, one logit (expert = 1)."""
 
-    def __init__(self, obs_dim: int, branches: tuple[int, ...], hidden: int, use_actions: bool):
+    def __init__(self, obs_dim: int, branches: tuple[int, ...], hidden: int, use_actions: bool, init: str = "torch"):
         super().__init__()
         self.branches = tuple(branches)
         self.use_actions = use_actions
         width = obs_dim + (sum(branches) if use_actions else 0)
         self.net = nn.Sequential(nn.Linear(width, hidden), nn.SiLU(), nn.Linear(hidden, hidden), nn.SiLU(), nn.Linear(hidden, 1))
+        if init == "mlagents":  # its encoder Kaiming-normal, its estimator Xavier x 0.2 (gail_reward_provider.py)
+            with torch.no_grad():
+                layers = [m for m in self.net if isinstance(m, nn.Linear)]
+                for layer in layers[:-1]:
+                    _kaiming_linear(layer.weight, 1.0)
+                nn.init.xavier_uniform_(layers[-1].weight)
+                layers[-1].weight.mul_(0.2)
+                for layer in layers:
+                    nn.init.zeros_(layer.bias)
 
     def inputs(self, obs: torch.Tensor, actions: torch.Tensor | None) -> torch.Tensor:
         if not self.use_actions:

@@ -21,7 +21,7 @@ import numpy as np
 import yaml
 
 import vrdemo
-from vrdemo.config import ConfigError, to_dict
+from vrdemo.config import ConfigError, from_dict, to_dict
 from vrdemo.paths import dataset_store, policy_store, store_root
 from vrdemo.policies.checkpoint import save_policy
 from vrdemo.policies.config import TrainConfig
@@ -93,7 +93,8 @@ def train_stage(config: TrainConfig, dataset: Path | None = None, skill: Path | 
     if resume:
         run_dir = resolve_run(stage, resume)
         saved = yaml.safe_load((run_dir / "config.yaml").read_text())
-        if saved["train"] != to_dict(config):
+        # Read through the dataclass, so a run saved before a config field existed resumes with that field's default.
+        if to_dict(from_dict(TrainConfig, saved["train"], str(run_dir / "config.yaml"))) != to_dict(config):
             raise ConfigError(f"{run_dir}: it was started with another config; resume it with the same options (see its config.yaml)")
         dataset = Path(saved["dataset"]) if saved.get("dataset") else None
         skill = Path(saved["skill"]) if saved.get("skill") else None

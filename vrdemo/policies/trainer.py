@@ -14,7 +14,10 @@ Read top to bottom, one update:
    strength, strength annealed linearly to 0, `num_epoch` passes over the demos
    (or over `samples_per_update` experiences of them);
 5. schedules: learning rate, epsilon and beta decay linearly (to ML-Agents'
-   floors 1e-10, 0.1 and 1e-5) over max_steps.
+   floors 1e-10, 0.1 and 1e-5) over max_steps (or ppo.schedule_steps).
+
+Where ML-Agents' source does otherwise (docs/training.md, "ML-Agents vs vrdemo"),
+the config has an option for its behaviour; the defaults are ours.
 
 Everything random draws from generators whose states the checkpoint keeps, so
 `--resume` continues a killed run exactly as if it had not stopped.
@@ -37,7 +40,7 @@ from vrdemo.policies.checkpoint import load_training_state, save_training_state
 from vrdemo.policies.config import TrainConfig
 from vrdemo.policies.demos import Demos
 from vrdemo.policies.diagnostics import buffer_stats, policy_step
-from vrdemo.policies.networks import Discriminator, PolicyNet, log_prob_entropy, sample_actions
+from vrdemo.policies.networks import Discriminator, PolicyNet, branch_log_probs, log_prob_entropy, sample_actions
 from vrdemo.policies.stage_env import StageEnv
 
 FLOORS = {"learning_rate": 1e-10, "epsilon": 0.1, "beta": 1e-5}
@@ -54,8 +57,11 @@ class TrainState:
 
 
 def decayed(initial: float, floor: float, steps: int, max_steps: int, schedule: str) -> float:
+    """'linear': initial (1 - t/T) held at the floor; 'linear_to_floor': ML-Agents' polynomial_decay (power 1)."""
     if schedule == "constant":
         return initial
+    if schedule == "linear_to_floor":
+        return (initial - floor) * (1.0 - min(steps, max_steps) / max_steps) + floor
     return max(floor, initial * (1.0 - steps / max_steps))
 
 
@@ -79,10 +85,11 @@ class Trainer:
         self.signals = 2 if config.uses_gail else 1
         self.gammas = [config.ppo.gamma] + ([config.gail.gamma] if config.uses_gail else [])
         self.net = PolicyNet(self.env.obs_dim, self.env.branches, config.network, self.signals)
+        self.per_branch = config.ppo.ratio_clip == "per_branch"
         self.optimizer = torch.optim.Adam(self.net.parameters(), lr=config.ppo.learning_rate, foreach=True)
         self.disc = self.disc_optimizer = None
         if config.uses_gail:
-            self.disc = Discriminator(self.env.obs_dim, self.env.branches, config.gail.hidden_units, config.gail.use_actions)
+            self.disc = Discriminator(self.env.obs_dim, self.env.branches, config.gail.hidden_units, config.gail.use_actions, config.network.init)
             self.disc_optimizer = torch.optim.Adam(self.disc.parameters(), lr=config.gail.learning_rate, foreach=True)
             self.expert_obs, self.expert_actions = demos.frames()
         self.bc_demos = self._bc_view(demos) if demos is not None else None
@@ -134,6 +141,7 @@ class Trainer:
         obs = np.zeros((T, N, D), np.float32)
         actions = np.zeros((T, N, B), np.int64)
         logp = np.zeros((T, N), np.float32)
+        logp_branches = np.zeros((T, N, B), np.float32) if self.per_branch else None
         values = np.zeros((T, N, S), np.float32)
         rewards = np.zeros((T, N, S), np.float32)
         dones = np.zeros((T, N), bool)
@@ -148,6 +156,8 @@ class Trainer:
             a = sample_actions(net, logits[:, 0], self.generator)
             lp, _ = log_prob_entropy(net, logits[:, 0], a)
             actions[t], logp[t], values[t] = a.numpy(), lp.numpy(), v[:, 0].numpy()
+            if logp_branches is not None:
+                logp_branches[t] = branch_log_probs(net, logits[:, 0], a).numpy()
             out = env.step(actions[t])
             rewards[t, :, 0] = out.reward
             dones[t] = out.done
@@ -161,7 +171,7 @@ class Trainer:
         if self.config.uses_gail:
             rewards[:, :, 1] = gail_reward(self.disc, torch.from_numpy(obs), torch.from_numpy(actions), self.config.gail.strength).numpy() * control
         self.state.steps += T * N
-        return Rollout(obs, actions, logp, values, rewards, dones, control, next_v[:, 0].numpy(), *(start or (None, None)))
+        return Rollout(obs, actions, logp, values, rewards, dones, control, next_v[:, 0].numpy(), *(start or (None, None)), logp_branches)
 
     def _episodes_finished(self, successes: np.ndarray) -> None:
         self.state.episodes += len(successes)
@@ -209,20 +219,21 @@ class Trainer:
     def update(self) -> dict:
         cfg = self.config
         batch = self._collect()
-        steps = self.state.steps
-        lr = decayed(cfg.ppo.learning_rate, FLOORS["learning_rate"], steps, cfg.max_steps, cfg.ppo.schedule)
-        epsilon = decayed(cfg.ppo.epsilon, FLOORS["epsilon"], steps, cfg.max_steps, cfg.ppo.schedule)
-        beta = decayed(cfg.ppo.beta, FLOORS["beta"], steps, cfg.max_steps, cfg.ppo.schedule)
+        steps, horizon = self.state.steps, cfg.ppo.schedule_steps or cfg.max_steps
+        lr = decayed(cfg.ppo.learning_rate, FLOORS["learning_rate"], steps, horizon, cfg.ppo.schedule)
+        epsilon = decayed(cfg.ppo.epsilon, FLOORS["epsilon"], steps, horizon, cfg.ppo.schedule)
+        beta = decayed(cfg.ppo.beta, FLOORS["beta"], steps, horizon, cfg.ppo.schedule)
         for group in self.optimizer.param_groups:
             group["lr"] = lr
         self.net.norm.update(torch.from_numpy(batch.obs[batch.value_mask]))
         logs: dict[str, list[float]] = collections.defaultdict(list)
         for _ in range(cfg.ppo.num_epoch):
             for index in self._minibatches(batch):
-                loss, info, terms = ppo_loss(self.net, batch, index, epsilon, beta)
+                loss, info, terms = ppo_loss(self.net, batch, index, epsilon, beta, cfg.ppo.ratio_clip)
                 self.optimizer.zero_grad()
                 loss.backward()
-                torch.nn.utils.clip_grad_norm_(self.net.parameters(), cfg.ppo.max_grad_norm)
+                if cfg.ppo.max_grad_norm > 0:
+                    torch.nn.utils.clip_grad_norm_(self.net.parameters(), cfg.ppo.max_grad_norm)
                 self.optimizer.step()
                 if self.diagnostics:
                     info.update(policy_step(*terms, epsilon, self.net.branches))
@@ -235,16 +246,20 @@ class Trainer:
                     if len(policy_obs):
                         pick = torch.from_numpy(self.rng.integers(0, len(self.expert_obs), len(policy_obs)))
                         info = gail_update(self.disc, self.disc_optimizer, policy_obs, policy_actions, self.expert_obs[pick],
-                                           self.expert_actions[pick], cfg.gail.gradient_penalty, self.generator)
+                                           self.expert_actions[pick], cfg.gail.gradient_penalty, self.generator,
+                                           cfg.gail.penalty_on, cfg.gail.penalty_interpolation)
                         for k, v in info.items():
                             logs[k].append(v)
         strength = self.bc_strength()
-        if self.bc_optimizer is not None and strength > 0:
+        bc_lr = self.bc_learning_rate(lr)
+        # ML-Agents stops BC once its rate is down to the floor; ours once the strength is 0.
+        if self.bc_optimizer is not None and bc_lr > (FLOORS["learning_rate"] if cfg.bc.learning_rate_schedule == "mlagents" else 0.0):
             for group in self.bc_optimizer.param_groups:
-                group["lr"] = lr * strength
+                group["lr"] = bc_lr
             per = self._episodes_per_batch(cfg.bc.batch_size)
             per_pass = self._episodes_per_batch(cfg.bc.samples_per_update) if cfg.bc.samples_per_update else 0
-            logs["loss/bc"].append(bc_epochs(self.net, self.bc_optimizer, self.bc_demos, cfg.bc.num_epoch, per, self.generator, per_pass))
+            logs["loss/bc"].append(bc_epochs(self.net, self.bc_optimizer, self.bc_demos, cfg.bc.num_epoch, per, self.generator, per_pass,
+                                             cfg.bc.max_grad_norm, cfg.bc.loss_reduction))
         self.state.updates += 1
         row = {k: float(np.mean(v)) for k, v in logs.items()}
         row.update({"schedule/learning_rate": lr, "schedule/epsilon": epsilon, "schedule/beta": beta, "schedule/bc_strength": strength,
@@ -252,7 +267,7 @@ class Trainer:
         if self.diagnostics:
             row.update(buffer_stats(batch))
             if self.bc_optimizer is not None:
-                row["schedule/bc_learning_rate"] = lr * strength
+                row["schedule/bc_learning_rate"] = bc_lr
         row["reward/extrinsic_per_episode"] = self._env_reward_per_episode
         if self.disc is not None:
             row["reward/gail"] = self._gail_reward_mean
@@ -273,6 +288,19 @@ class Trainer:
             return 0.0
         horizon = cfg.bc.steps or cfg.max_steps
         return cfg.bc.strength * max(0.0, 1.0 - self.state.steps / horizon)
+
+    def bc_learning_rate(self, ppo_lr: float) -> float:
+        """'decayed_ppo': this update's PPO rate x the annealed strength; 'mlagents': PPO's initial rate x strength,
+        decayed linearly to 1e-10 over bc.steps (constant when bc.steps is 0), as ML-Agents' BCModule."""
+        cfg = self.config
+        if not cfg.uses_bc:
+            return 0.0
+        if cfg.bc.learning_rate_schedule == "decayed_ppo":
+            return ppo_lr * self.bc_strength()
+        initial = cfg.ppo.learning_rate * cfg.bc.strength
+        if cfg.bc.steps == 0:
+            return initial
+        return decayed(initial, FLOORS["learning_rate"], self.state.steps, cfg.bc.steps, "linear_to_floor")
 
     def success_rate(self) -> float:
         return float(np.mean(self.state.recent)) if self.state.recent else 0.0
@@ -358,7 +386,8 @@ def _flatten(batch: Sequences) -> Sequences:
     keep = batch.value_mask
     pick = lambda a: a[keep][:, None]
     return Sequences(pick(batch.obs), pick(batch.actions), pick(batch.logp), pick(batch.values), pick(batch.returns),
-                     pick(batch.advantages), pick(batch.policy_mask), pick(batch.value_mask), None, None)
+                     pick(batch.advantages), pick(batch.policy_mask), pick(batch.value_mask), None, None,
+                     None if batch.logp_branches is None else pick(batch.logp_branches))
 
 
 @torch.no_grad()

@@ -1,0 +1,253 @@
+"""ML-Agents' behaviours as options (docs/training.md, "ML-Agents vs vrdemo"), each by a hand-computed case."""
+
+import math
+
+import numpy as np
+import pytest
+import torch
+from torch import nn
+
+from vrdemo.config import ConfigError, from_dict
+from vrdemo.ingest.pipeline import ingest
+from vrdemo.paths import samples_dir
+from vrdemo.policies.algorithms import bc_epochs, bc_loss, clipped_surrogate, gradient_penalty
+from vrdemo.policies.config import NetworkConfig, TrainConfig
+from vrdemo.policies.demos import load_demos
+from vrdemo.policies.networks import Discriminator, PolicyNet
+from vrdemo.policies.stage_env import StepOutcome
+from vrdemo.policies.trainer import Trainer, decayed
+
+
+@pytest.fixture(scope="module")
+def hand_demos(tmp_path_factory):
+    root = tmp_path_factory.mktemp("demos")
+    return load_demos(ingest([samples_dir("hand")], out=root / "hand").version, "hand")
+
+
+def config(**changes) -> TrainConfig:
+    data = {"stage": "hand", "max_steps": 4096, "num_envs": 4, "checkpoint_every": 10**9,
+            "ppo": {"buffer_size": 64, "time_horizon": 8, "batch_size": 16}, "network": {"sequence_length": 8, "hidden_units": 16},
+            "pretrain": {"epochs": 0}}
+    for k, v in changes.items():
+        if isinstance(v, dict):
+            data.setdefault(k, {}).update(v)
+        else:
+            data[k] = v
+    return from_dict(TrainConfig, data)
+
+
+class TwoBranchEnv:
+    """Observe a coin; two branches (2 and 3 actions), 4-step episodes, reward when branch 0 copies the coin."""
+
+    stage = "toy"
+    branches = (2, 3)
+    obs_dim = 2
+
+    def __init__(self, num_envs=4):
+        self.num_envs = num_envs
+        self.rng = np.random.default_rng(0)
+        self.t = np.zeros(num_envs, int)
+        self.obs = self._draw()
+
+    def _draw(self):
+        coin = self.rng.integers(0, 2, self.num_envs)
+        return np.column_stack([coin, 1 - coin]).astype(np.float32)
+
+    def control(self):
+        return np.ones(self.num_envs, bool)
+
+    def step(self, actions):
+        reward = (actions[:, 0] == self.obs[:, 0]).astype(np.float32)
+        self.t += 1
+        done = self.t >= 4
+        self.t[done] = 0
+        self.obs = self._draw()
+        return StepOutcome(self.obs, reward, done, done, reward > 0, self.control())
+
+    def close(self):
+        pass
+
+
+# ------------------------------------------------------------------ 1. ratio clipping
+def test_two_branch_ratio_clip_by_hand():
+    """Old probabilities 0.5 and 0.5, new 0.7 and 0.4, advantage 1, epsilon 0.2.
+    Joint: r = 0.28 / 0.25 = 1.12, inside the clip: 1.12. Per branch (ML-Agents): r = 1.4 -> 1.2 and r = 0.8 -> 0.8,
+    their mean 1.0; the clipped branch passes no gradient."""
+    new = torch.tensor([math.log(0.7), math.log(0.4)], requires_grad=True)
+    old = torch.tensor([math.log(0.5), math.log(0.5)])
+    advantage = torch.tensor(1.0)
+    joint = clipped_surrogate(new.sum() - old.sum(), advantage, 0.2)
+    assert joint.item() == pytest.approx(1.12)
+    per_branch = clipped_surrogate(new - old, advantage[None], 0.2).mean(-1)
+    assert per_branch.item() == pytest.approx(1.0)
+    (grad,) = torch.autograd.grad(per_branch, new)
+    assert grad[0].item() == 0.0 and grad[1].item() == pytest.approx(0.8 / 2)
+    negative = clipped_surrogate(new - old, -advantage[None], 0.2)  # A < 0: the min keeps the unclipped 1.4 and the clipped 0.8
+    assert negative.tolist() == pytest.approx([-1.4, -0.8])
+
+
+def test_per_branch_log_probs_reach_the_update():
+    for lstm in (True, False):
+        trainer = Trainer(config(algorithm="ppo", ppo={"ratio_clip": "per_branch"}, network={"lstm": lstm}), None, env=TwoBranchEnv())
+        batch = trainer._collect()
+        valid = batch.value_mask
+        assert batch.logp_branches.shape == batch.actions.shape
+        np.testing.assert_allclose(batch.logp_branches[valid].sum(-1), batch.logp[valid], atol=1e-5)
+        row = trainer.update()
+        assert np.isfinite(row["loss/policy"]) and row["policy/clip_fraction"] >= 0
+        trainer.close()
+
+
+# --------------------------------------------------------------------- 3. schedules
+def test_epsilon_lr_beta_at_half_the_schedule():
+    """ML-Agents: (initial - floor)(1 - t/T) + floor; ours: max(floor, initial (1 - t/T))."""
+    assert decayed(0.2, 0.1, 5_000_000, 10_000_000, "linear_to_floor") == pytest.approx(0.15)
+    assert decayed(0.2, 0.1, 5_000_000, 10_000_000, "linear") == pytest.approx(0.1)
+    assert decayed(0.01, 1e-5, 5_000_000, 10_000_000, "linear_to_floor") == pytest.approx(0.005005)
+    assert decayed(1e-4, 1e-10, 5_000_000, 10_000_000, "linear_to_floor") == pytest.approx(5.00000005e-5)
+    assert decayed(0.2, 0.1, 12_000_000, 10_000_000, "linear_to_floor") == pytest.approx(0.1)  # held past T
+    assert decayed(0.2, 0.1, 5_000_000, 10_000_000, "constant") == 0.2
+
+
+def test_schedule_steps_set_the_horizon():
+    """The paper: annealed over 10M, stopped at 7M; here T = 4 x max_steps, read after one 64-step update."""
+    trainer = Trainer(config(algorithm="ppo", max_steps=128, ppo={"schedule": "linear_to_floor", "schedule_steps": 256}), None, env=TwoBranchEnv())
+    row = trainer.update()
+    assert row["schedule/epsilon"] == pytest.approx((0.2 - 0.1) * (1 - 64 / 256) + 0.1)
+    trainer.close()
+
+
+# --------------------------------------------------------------------------- 4. BC
+def test_bc_learning_rate_at_a_given_step(hand_demos):
+    """At 5M steps of a 7M run, BC annealed over 10M, PPO rate 1e-4, strength 0.1.
+    ML-Agents: (1e-4 x 0.1 - 1e-10)(1 - 5/10) + 1e-10; ours: 1e-4 (1 - 5/7) x 0.1 (1 - 5/10)."""
+    ours = Trainer(config(max_steps=7_000_000, num_envs=2, bc={"steps": 10_000_000}), hand_demos)
+    theirs = Trainer(config(max_steps=7_000_000, num_envs=2, bc={"steps": 10_000_000, "learning_rate_schedule": "mlagents"}), hand_demos)
+    for trainer in (ours, theirs):
+        trainer.state.steps = 5_000_000
+    ppo_lr = decayed(1e-4, 1e-10, 5_000_000, 7_000_000, "linear")
+    assert ours.bc_learning_rate(ppo_lr) == pytest.approx(1e-4 * (2 / 7) * 0.05)
+    assert theirs.bc_learning_rate(ppo_lr) == pytest.approx((1e-5 - 1e-10) * 0.5 + 1e-10)
+    theirs.config.bc.steps = 0  # ML-Agents: no annealing steps means a constant rate
+    assert theirs.bc_learning_rate(ppo_lr) == pytest.approx(1e-5)
+    ours.close()
+    theirs.close()
+
+
+def _two_branch_net() -> PolicyNet:
+    net = PolicyNet(2, (2, 3), NetworkConfig(hidden_units=4, num_layers=1, lstm=False), 1)
+    with torch.no_grad():
+        net.policy_head.weight.zero_()
+        net.policy_head.bias.copy_(torch.tensor([0.0, math.log(3), 0.0, 0.0, 0.0]))  # p = (1/4, 3/4) and (1/3, 1/3, 1/3)
+    return net
+
+
+def test_bc_loss_summed_or_averaged_over_branches_by_hand():
+    """Expert actions (0, 2): cross-entropies ln 4 and ln 3; summed ln 12, ML-Agents' mean ln 12 / 2."""
+    net = _two_branch_net()
+    obs, actions, mask = torch.zeros(1, 1, 2), torch.tensor([[[0, 2]]]), torch.ones(1, 1, dtype=torch.bool)
+    assert bc_loss(net, obs, actions, mask)[0].item() == pytest.approx(math.log(12))
+    assert bc_loss(net, obs, actions, mask, "mean")[0].item() == pytest.approx(math.log(12) / 2)
+
+
+def test_bc_never_moves_the_value_head(hand_demos):
+    """ML-Agents' BC optimises the actor only; with our shared network the value head gets no BC gradient,
+    so BC over all parameters already leaves it alone."""
+    trainer = Trainer(config(num_envs=2), hand_demos)
+    value_before = [p.clone() for p in trainer.net.value_head.parameters()]
+    body_before = [p.clone() for p in trainer.net.body.parameters()]
+    bc_epochs(trainer.net, trainer.bc_optimizer, trainer.bc_demos, 1, 4, trainer.generator)
+    assert all(torch.equal(a, b) for a, b in zip(value_before, trainer.net.value_head.parameters()))
+    assert not all(torch.equal(a, b) for a, b in zip(body_before, trainer.net.body.parameters()))
+    trainer.close()
+
+
+# ------------------------------------------------------------- 7. gradient clipping
+@pytest.mark.parametrize("norm, clipped", [(0.5, True), (0.0, False)])
+def test_gradient_clipping_can_be_turned_off(hand_demos, monkeypatch, norm, clipped):
+    calls = []
+    clip = torch.nn.utils.clip_grad_norm_
+    monkeypatch.setattr(torch.nn.utils, "clip_grad_norm_", lambda params, value: (calls.append(value), clip(params, value))[1])
+    trainer = Trainer(config(algorithm="ppo", ppo={"max_grad_norm": norm}), None, env=TwoBranchEnv())
+    trainer.update()
+    assert bool(calls) == clipped and all(c == norm for c in calls)
+    trainer.close()
+    calls.clear()
+    net = PolicyNet(38, (3,) * 8, NetworkConfig(lstm=False, hidden_units=8, num_layers=1), 1)
+    bc_epochs(net, torch.optim.Adam(net.parameters()), hand_demos.decisions(), 1, 512, torch.Generator().manual_seed(0), 512, norm)
+    assert bool(calls) == clipped  # BC's step likewise
+
+
+# ------------------------------------------------------------ 5. gradient penalty
+def _one_layer_discriminator() -> Discriminator:
+    disc = Discriminator(2, (3,), 4, use_actions=False)
+    disc.net = nn.Linear(2, 1)
+    with torch.no_grad():
+        disc.net.weight.copy_(torch.tensor([[3.0, 4.0]]))
+        disc.net.bias.zero_()
+    return disc
+
+
+def test_gradient_penalty_on_a_one_layer_discriminator_by_hand():
+    """f = w.x with w = (3, 4): |grad logit| = 5 everywhere, penalty (5 - 1)^2 = 16. On the sigmoid (ML-Agents) at x = 0:
+    |grad| = sigma'(0) |w| = 5 / 4, penalty (1.25 - 1)^2 = 0.0625."""
+    disc = _one_layer_discriminator()
+    gen = torch.Generator().manual_seed(0)
+    policy, expert = torch.randn(6, 2, generator=gen), torch.randn(6, 2, generator=gen)
+    assert gradient_penalty(disc, policy, expert, gen).item() == pytest.approx(16.0)
+    assert gradient_penalty(disc, policy, expert, gen, interpolation="per_element").item() == pytest.approx(16.0)
+    zero = torch.zeros(6, 2)
+    assert gradient_penalty(disc, zero, zero, gen, on="sigmoid").item() == pytest.approx(0.0625, rel=1e-5)
+    assert gradient_penalty(disc, zero, zero, gen, on="sigmoid", interpolation="per_element").item() == pytest.approx(0.0625, rel=1e-5)
+
+
+def test_per_element_interpolation_draws_one_alpha_per_input():
+    """One alpha per element (ML-Agents' torch.rand(input.shape)) puts a mixed point off the segment between the two."""
+    disc = _one_layer_discriminator()
+    seen = []
+    disc.forward = lambda x: (seen.append(x.detach().clone()), nn.Linear.forward(disc.net, x).squeeze(-1))[1]
+    policy, expert = torch.zeros(200, 2), torch.ones(200, 2)
+    gradient_penalty(disc, policy, expert, torch.Generator().manual_seed(0), interpolation="per_sample")
+    gradient_penalty(disc, policy, expert, torch.Generator().manual_seed(0), interpolation="per_element")
+    per_sample, per_element = seen
+    assert torch.equal(per_sample[:, 0], per_sample[:, 1])  # on the diagonal: one alpha for both coordinates
+    assert (per_element[:, 0] - per_element[:, 1]).abs().mean() > 0.2  # E|a - b| = 1/3 for independent uniforms
+
+
+# ---------------------------------------------------------------- 8. initialisation
+def test_mlagents_initialisation():
+    torch.manual_seed(0)
+    net = PolicyNet(38, (3,) * 8, NetworkConfig(init="mlagents", hidden_units=128), 2)
+    H = net.lstm.hidden_size
+    for name in ("bias_ih_l0", "bias_hh_l0"):  # forget gate + 1 in both bias vectors, like lstm_layer
+        bias = getattr(net.lstm, name)
+        assert torch.all(bias[H : 2 * H] == 1.0) and torch.all(bias[:H] == 0) and torch.all(bias[2 * H :] == 0)
+    first = net.body[0].weight
+    assert first.std().item() == pytest.approx(1 / math.sqrt(38), rel=0.05)  # Kaiming normal, linear gain
+    assert net.policy_head.weight.std().item() == pytest.approx(0.1 / math.sqrt(H), rel=0.1)
+    bound = math.sqrt(6 / (H + 1))  # Xavier uniform of a (1, H) value head
+    assert net.value_head.weight.abs().max().item() <= bound and net.value_head.weight.abs().max().item() > 0.8 * bound
+    assert torch.all(net.policy_head.bias == 0) and torch.all(net.body[0].bias == 0)
+    weights_ih = net.lstm.weight_ih_l0
+    assert weights_ih.abs().max().item() <= math.sqrt(6 / (H + 128))  # Xavier uniform per (H, in) gate block
+    disc = Discriminator(38, (3,) * 8, 128, False, init="mlagents")
+    assert disc.net[-1].weight.abs().max().item() <= 0.2 * math.sqrt(6 / 129)
+    torch.manual_seed(0)
+    default = PolicyNet(38, (3,) * 8, NetworkConfig(), 2)
+    assert not torch.all(default.lstm.bias_ih_l0[H : 2 * H] == 1.0)  # the default stays PyTorch's
+
+
+# ------------------------------------------------------------------------ config
+@pytest.mark.parametrize("changes, key", [
+    ({"ppo": {"ratio_clip": "branch"}}, "ppo.ratio_clip"),
+    ({"ppo": {"schedule": "cosine"}}, "ppo.schedule"),
+    ({"ppo": {"max_grad_norm": -1.0}}, "max_grad_norm"),
+    ({"bc": {"learning_rate_schedule": "ppo"}}, "bc.learning_rate_schedule"),
+    ({"bc": {"loss_reduction": "max"}}, "bc.loss_reduction"),
+    ({"gail": {"penalty_on": "input"}}, "gail.penalty_on"),
+    ({"gail": {"penalty_interpolation": "per_batch"}}, "gail.penalty_interpolation"),
+    ({"network": {"init": "xavier"}}, "network.init"),
+])
+def test_unknown_option_values_are_refused_by_name(changes, key):
+    with pytest.raises(ConfigError, match=key):
+        config(**changes).validate()
