@@ -251,3 +251,15 @@ def test_training_seeds_aggregate_to_mean_and_std_of_each_seeds_mean():
     text = table1_markdown([a, b], 200, (1241, 824, 3567), train_seeds=2)
     assert "| PPO | 85.0% ± 5.0 (60.8%) |" in text and "s0 80.0%, s1 90.0%" in text and "per training seed" in text
     assert "s0 50.0% (1 failed)" in text
+
+
+def test_the_shipped_grid_loads_and_the_docs_name_every_grid_file_key():
+    import dataclasses
+
+    from vrdemo.evaluation.experiment_sweep import SweepConfig
+    from vrdemo.paths import PROJECT_ROOT
+
+    sweep, base = load_sweep(PROJECT_ROOT / "policies" / "sweep-lr.yaml")
+    assert sweep.train_seeds == 3 and base.stage == "hand" and sweep.grid["ppo.learning_rate"] == [0.0001, 0.0003]
+    docs = (PROJECT_ROOT / "docs" / "experiments.md").read_text()
+    assert all(f"| `{f.name}` |" in docs for f in dataclasses.fields(SweepConfig))

@@ -71,7 +71,7 @@ def check_grid(grid: dict[str, Any], base: TrainConfig, where: str) -> None:
             raise ConfigError(f"{where}: grid key {key!r} cannot be swept here: {NOT_IN_GRID[key]}")
         if key not in known:
             near = difflib.get_close_matches(key, known, n=3)
-            hint = f"; did you mean {', '.join(near)}?" if near else "; the keys are listed in docs/training.md"
+            hint = f"; did you mean {', '.join(near)}?" if near else f"; the keys (vrdemo/policies/config.py): {', '.join(known)}"
             raise ConfigError(f"{where}: grid key {key!r} is not a training config key{hint}")
         if not isinstance(values, list):
             raise ConfigError(f"{where}: grid key {key!r}: expected a list of values, got {values!r}")
