@@ -14,7 +14,7 @@ PYTHON312 := $(shell tools/find-python312)
 WEB := vrdemo/record/web
 WEB_STAMP := $(WEB)/dist/.built
 
-.PHONY: demo test venv clean system-deps web
+.PHONY: demo test test-corpus venv clean system-deps web
 
 venv: $(STAMP)
 
@@ -56,6 +56,13 @@ demo: $(STAMP) system-deps web
 test: $(STAMP) system-deps web
 	@set +e; $(PY) -m pytest $(PYTEST_ARGS); rc=$$?; \
 	if [ $$rc -eq 5 ]; then echo "pytest collected no tests: that is a failure here" >&2; exit 1; fi; exit $$rc
+
+# The tests on the corpus of real human hands (not committed; tests/corpus.py says where
+# they look for it, docs/ingest.md how to build it): never part of `make test`.
+test-corpus: $(STAMP) system-deps
+	@$(PY) tests/corpus.py
+	@set +e; $(PY) -m pytest -m corpus $(PYTEST_ARGS); rc=$$?; \
+	if [ $$rc -eq 5 ]; then echo "pytest collected no corpus tests: that is a failure here" >&2; exit 1; fi; exit $$rc
 
 clean:
 	rm -rf $(VENV) outputs .pytest_cache $(WEB)/node_modules $(WEB)/dist

@@ -19,3 +19,19 @@ def one_torch_thread():
     import torch
 
     torch.set_num_threads(1)
+
+
+def pytest_runtest_setup(item):
+    """A test marked `corpus` fails, saying where it looked, when the corpus of real hands is not found (tests/corpus.py)."""
+    if item.get_closest_marker("corpus") is not None:
+        from corpus import require_real_hands
+
+        require_real_hands()
+
+
+@pytest.fixture(scope="session")
+def real_hands():
+    """The folder of the corpus of real hands (tests/corpus.py); for tests marked `corpus`."""
+    from corpus import require_real_hands
+
+    return require_real_hands()

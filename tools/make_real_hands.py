@@ -1,10 +1,12 @@
-"""Build the corpus of real human hands (tests/data/real_hands/) from public captures.
+"""Build the corpus of real human hands (tests/data/real_hands/, not committed) from public captures.
 
     .venv/bin/python tools/make_real_hands.py --leap DIR --handy DIR --handy-work DIR [--out tests/data/real_hands]
 
 DIR are checkouts of leapmotion/leapjs-playback (plus leapmotion/leapjs-plugins for
-finger-tap), stewdio/handy.js and AdaRoseCannon/handy-work (tests/data/real_hands/SOURCES.md
-names their commits and licences). Reading `.json.lz` recordings needs `pip install lzstring`.
+finger-tap), stewdio/handy.js and AdaRoseCannon/handy-work (docs/real-hands-sources.md
+names their commits and licences; docs/ingest.md the steps). Reading `.json.lz` recordings
+needs `pip install lzstring`. A copy of docs/real-hands-sources.md goes beside the logs as
+SOURCES.md.
 
 What it writes, all vrdemo raw logs (docs/raw-log-format.md), right-handed OpenXR
 axes, metres:
@@ -27,7 +29,10 @@ Leap's wrist in older recordings) is filled in and listed in the header's `fille
 from __future__ import annotations
 
 import argparse
+import os
+import shutil
 import sys
+import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -52,6 +57,7 @@ LEAP_MOTIONS = {
     "brian": [("pinch1", "pinch", "cube", 0), ("pinch2", "pinch", "cube", 1)],
 }
 SEGMENT_LEAD, SEGMENT_SECONDS, RELEASE, HOLD = 0.25, 1.9, 0.9, 0.5
+SOURCES = Path(__file__).resolve().parents[1] / "docs" / "real-hands-sources.md"
 
 
 def _quats_xyzw(rotations: np.ndarray) -> np.ndarray:
@@ -124,6 +130,16 @@ def leap_motion(out: Path, recording: Path, source: dict, batch: HandBatch) -> l
     return written
 
 
+def copy_sources(out: Path) -> Path:
+    """docs/real-hands-sources.md beside the logs as SOURCES.md (written aside, then renamed), so the corpus says where it comes from."""
+    fd, tmp = tempfile.mkstemp(dir=out, prefix=".SOURCES.md.", suffix=".part")
+    os.close(fd)
+    shutil.copyfile(SOURCES, tmp)
+    os.chmod(tmp, 0o644)
+    os.replace(tmp, out / "SOURCES.md")
+    return out / "SOURCES.md"
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--leap", type=Path, required=True, help="folder of LeapJS Playback recordings (*.json.lz or *.json)")
@@ -155,6 +171,7 @@ def main(argv: list[str] | None = None) -> int:
             written += leap_motion(args.out, found[0], leap_src, batch)
     finally:
         batch.close()
+    written.append(copy_sources(args.out))
     for path in written:
         print(f"{path}  {path.stat().st_size / 1024:.0f} KiB")
     return 0
