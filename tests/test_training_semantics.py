@@ -64,6 +64,13 @@ class TwoBranchEnv:
         self.obs = self._draw()
         return StepOutcome(self.obs, reward, done, done, reward > 0, self.control())
 
+    def get_state(self):
+        return {"rng": self.rng.bit_generator.state, "t": self.t.copy(), "obs": self.obs.copy()}
+
+    def set_state(self, state):
+        self.rng.bit_generator.state = state["rng"]
+        self.t, self.obs = state["t"].copy(), state["obs"].copy()
+
     def close(self):
         pass
 
@@ -96,6 +103,47 @@ def test_per_branch_log_probs_reach_the_update():
         row = trainer.update()
         assert np.isfinite(row["loss/policy"]) and row["policy/clip_fraction"] >= 0
         trainer.close()
+
+
+# ---------------------------------------------------------------- 2. separate critic
+def test_separate_critic_has_its_own_body_and_memory():
+    torch.manual_seed(0)
+    net = PolicyNet(2, (2, 3), NetworkConfig(hidden_units=8, memory_size=8, critic="separate"), 2)
+    H = net.lstm.hidden_size
+    obs = torch.randn(3, 5, 2)
+    logits, values, (h, c) = net(obs)
+    assert h.shape == (1, 3, 2 * H) and values.shape == (3, 5, 2)
+    actor_only, (h_actor, _) = net.lstm(net.body(obs))
+    assert torch.allclose(net.policy_head(actor_only), logits) and torch.allclose(h_actor, h[..., :H])  # the actor's half is the actor's LSTM
+    with torch.no_grad():
+        for p in (*net.critic_body.parameters(), *net.critic_lstm.parameters()):
+            p.add_(0.5)
+    logits_after, values_after, (h_after, _) = net(obs)
+    assert torch.equal(logits_after, logits) and torch.equal(h_after[..., :H], h[..., :H])  # the critic's weights never reach the policy
+    assert not torch.allclose(values_after, values)
+    values_after.sum().backward()
+    assert all(p.grad is None for p in (*net.body.parameters(), *net.lstm.parameters(), *net.policy_head.parameters()))
+    flat = PolicyNet(2, (2, 3), NetworkConfig(hidden_units=8, lstm=False, critic="separate"), 1)
+    assert flat.initial_state(3) is None and flat(torch.randn(3, 1, 2))[1].shape == (3, 1, 1)
+
+
+def test_resume_with_a_separate_critic_is_exact(tmp_path):
+    """The critic's parameters and Adam moments, and its memories in the running LSTM state, come back."""
+    cfg = config(algorithm="ppo", max_steps=64 * 3, network={"critic": "separate"})
+    straight = Trainer(cfg, None, env=TwoBranchEnv())
+    straight.train(stop_after_updates=2)
+    interrupted = Trainer(cfg, None, env=TwoBranchEnv())
+    interrupted.train(stop_after_updates=1)
+    interrupted.save(tmp_path / "checkpoint.pt")
+    resumed = Trainer(cfg, None, env=TwoBranchEnv())
+    resumed.load(tmp_path / "checkpoint.pt")
+    resumed.train(stop_after_updates=1)
+    for (name, a), b in zip(straight.net.state_dict().items(), resumed.net.state_dict().values()):
+        assert torch.equal(a, b), name
+    assert any(name.startswith("critic_lstm") for name in straight.net.state_dict())
+    assert all(torch.equal(a, b) for a, b in zip(straight.lstm_state, resumed.lstm_state))
+    rows = [[{k: v for k, v in r.items() if k != "wall_s"} for r in t.state.history] for t in (straight, resumed)]
+    assert rows[0] == rows[1]
 
 
 # --------------------------------------------------------------------- 3. schedules
@@ -230,6 +278,8 @@ def test_mlagents_initialisation():
     assert torch.all(net.policy_head.bias == 0) and torch.all(net.body[0].bias == 0)
     weights_ih = net.lstm.weight_ih_l0
     assert weights_ih.abs().max().item() <= math.sqrt(6 / (H + 128))  # Xavier uniform per (H, in) gate block
+    separate = PolicyNet(38, (3,) * 8, NetworkConfig(init="mlagents", critic="separate"), 2)
+    assert torch.all(separate.critic_lstm.bias_hh_l0[H : 2 * H] == 1.0) and torch.all(separate.critic_body[0].bias == 0)
     disc = Discriminator(38, (3,) * 8, 128, False, init="mlagents")
     assert disc.net[-1].weight.abs().max().item() <= 0.2 * math.sqrt(6 / 129)
     torch.manual_seed(0)
@@ -247,6 +297,7 @@ def test_mlagents_initialisation():
     ({"gail": {"penalty_on": "input"}}, "gail.penalty_on"),
     ({"gail": {"penalty_interpolation": "per_batch"}}, "gail.penalty_interpolation"),
     ({"network": {"init": "xavier"}}, "network.init"),
+    ({"network": {"critic": "own"}}, "network.critic"),
 ])
 def test_unknown_option_values_are_refused_by_name(changes, key):
     with pytest.raises(ConfigError, match=key):

@@ -24,6 +24,7 @@ class NetworkConfig:
     memory_size: int = field(128, doc="ML-Agents memory_size: LSTM hidden + cell state, so the LSTM's hidden size is memory_size / 2 = 64.")
     sequence_length: int = field(64, doc="Steps per training sequence of the LSTM (ML-Agents sequence_length).")
     normalize: bool = field(False, doc="Running mean/std normalisation of the observation (ML-Agents normalize, default false; the observations are already scaled to [-1, 1]).")
+    critic: str = field("shared", doc="'shared': the value heads on the policy's body and LSTM; 'separate' (ML-Agents' PPO default, shared_critic false): their own body and LSTM of the same shape, with their own memory.")
     init: str = field("torch", doc="Initial weights: 'torch' (PyTorch's defaults, policy head orthogonal x 0.01) or 'mlagents' (ML-Agents' layers.py: Kaiming-normal body, Xavier LSTM with forget-gate bias +1, policy heads x 0.1, Xavier value heads; the discriminator likewise).")
 
     def validate(self) -> None:
@@ -34,6 +35,7 @@ class NetworkConfig:
         if self.sequence_length < 1:
             raise ConfigError("network: sequence_length must be at least 1")
         _one_of("network.init", self.init, ("torch", "mlagents"))
+        _one_of("network.critic", self.critic, ("shared", "separate"))
 
 
 @dataclass

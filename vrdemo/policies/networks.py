@@ -1,10 +1,15 @@
-"""The policy network (actor and critics share a body) and the GAIL discriminator.
+"""The policy network (actor and critics share a body, or each has its own) and the GAIL discriminator.
 
 Shapes: observations (B, T, D) go through `num_layers` x `hidden_units` SiLU
 layers (ML-Agents' Swish), then optionally an LSTM of hidden size
 memory_size / 2, then one categorical head per action branch (logits
 concatenated, (B, T, sum(branches))) and one value head per reward signal
 ((B, T, S)). The LSTM state is (h, c), each (1, B, memory_size / 2).
+
+With `network.critic: separate` (ML-Agents' default) the value heads sit on a
+second body and LSTM of the same shape; the state is then the actor's and the
+critic's memories side by side, (1, B, memory_size), so rollouts, sequences
+and checkpoints carry both without knowing.
 """
 
 from __future__ import annotations
@@ -51,16 +56,16 @@ class PolicyNet(nn.Module):
         self.branches = tuple(branches)
         self.config = config
         self.norm = RunningNorm(obs_dim, config.normalize)
-        layers: list[nn.Module] = []
-        width = obs_dim
-        for _ in range(config.num_layers):
-            layers += [nn.Linear(width, config.hidden_units), nn.SiLU()]
-            width = config.hidden_units
-        self.body = nn.Sequential(*layers)
+        self.body = _body(obs_dim, config)
+        width = config.hidden_units
         self.lstm = nn.LSTM(width, config.memory_size // 2, batch_first=True) if config.lstm else None
         out = config.memory_size // 2 if config.lstm else width
         self.policy_head = nn.Linear(out, sum(self.branches))
         self.value_head = nn.Linear(out, signals)
+        self.critic_body = self.critic_lstm = None
+        if config.critic == "separate":
+            self.critic_body = _body(obs_dim, config)
+            self.critic_lstm = nn.LSTM(width, config.memory_size // 2, batch_first=True) if config.lstm else None
         if config.init == "mlagents":
             self._init_like_mlagents()
         else:
@@ -71,13 +76,16 @@ class PolicyNet(nn.Module):
     def _init_like_mlagents(self) -> None:
         """ML-Agents' layers.py: body Kaiming-normal (linear gain), LSTM Xavier per gate with forget bias +1
         in both bias vectors, each branch's logits Kaiming-normal x 0.1, each value head Xavier; biases 0."""
-        for layer in self.body:
-            if isinstance(layer, nn.Linear):
-                _kaiming_linear(layer.weight, 1.0)
-                nn.init.zeros_(layer.bias)
-        if self.lstm is not None:
-            H = self.lstm.hidden_size
-            for name, param in self.lstm.named_parameters():
+        for body in (self.body, self.critic_body):
+            for layer in body or ():
+                if isinstance(layer, nn.Linear):
+                    _kaiming_linear(layer.weight, 1.0)
+                    nn.init.zeros_(layer.bias)
+        for lstm in (self.lstm, self.critic_lstm):
+            if lstm is None:
+                continue
+            H = lstm.hidden_size
+            for name, param in lstm.named_parameters():
                 for gate in range(4):
                     block = param[gate * H : (gate + 1) * H]
                     if "weight" in name:
@@ -100,17 +108,32 @@ class PolicyNet(nn.Module):
     def initial_state(self, batch: int) -> tuple[torch.Tensor, torch.Tensor] | None:
         if self.lstm is None:
             return None
-        h = torch.zeros(1, batch, self.lstm.hidden_size)
+        h = torch.zeros(1, batch, self.lstm.hidden_size * (2 if self.critic_lstm is not None else 1))
         return h, h.clone()
 
     def forward(self, obs: torch.Tensor, state=None):
         """obs (B, T, D) -> logits (B, T, A), values (B, T, S), next state."""
+        if self.critic_body is not None:
+            return self._forward_separate(obs, state)
         x = self.body(self.norm(obs))
         if self.lstm is not None:
             if state is None:
                 state = self.initial_state(obs.shape[0])
             x, state = self.lstm(x, state)
         return self.policy_head(x), self.value_head(x), state
+
+    def _forward_separate(self, obs: torch.Tensor, state):
+        x = self.norm(obs)
+        actor, critic = self.body(x), self.critic_body(x)
+        if self.lstm is not None:
+            if state is None:
+                state = self.initial_state(obs.shape[0])
+            H = self.lstm.hidden_size
+            (h, c) = state
+            actor, (h_actor, c_actor) = self.lstm(actor, (h[..., :H].contiguous(), c[..., :H].contiguous()))
+            critic, (h_critic, c_critic) = self.critic_lstm(critic, (h[..., H:].contiguous(), c[..., H:].contiguous()))
+            state = (torch.cat([h_actor, h_critic], -1), torch.cat([c_actor, c_critic], -1))
+        return self.policy_head(actor), self.value_head(critic), state
 
     def split(self, logits: torch.Tensor) -> list[torch.Tensor]:
         return list(torch.split(logits, self.branches, dim=-1))
@@ -158,6 +181,15 @@ def log_prob_entropy(net: PolicyNet, logits: torch.Tensor, actions: torch.Tensor
         logp = logp + log_soft.gather(-1, actions[..., j : j + 1]).squeeze(-1)
         entropy = entropy - (log_soft.exp() * log_soft).sum(-1)
     return logp, entropy
+
+
+def _body(obs_dim: int, config: NetworkConfig) -> nn.Sequential:
+    layers: list[nn.Module] = []
+    width = obs_dim
+    for _ in range(config.num_layers):
+        layers += [nn.Linear(width, config.hidden_units), nn.SiLU()]
+        width = config.hidden_units
+    return nn.Sequential(*layers)
 
 
 def _kaiming_linear(weight: torch.Tensor, gain: float) -> None:
