@@ -229,37 +229,12 @@ class Trainer:
         logs: dict[str, list[float]] = collections.defaultdict(list)
         for _ in range(cfg.ppo.num_epoch):
             for index in self._minibatches(batch):
-                loss, info, terms = ppo_loss(self.net, batch, index, epsilon, beta, cfg.ppo.ratio_clip)
-                self.optimizer.zero_grad()
-                loss.backward()
-                if cfg.ppo.max_grad_norm > 0:
-                    torch.nn.utils.clip_grad_norm_(self.net.parameters(), cfg.ppo.max_grad_norm)
-                self.optimizer.step()
-                if self.diagnostics:
-                    info.update(policy_step(*terms, epsilon, self.net.branches))
-                for k, v in info.items():
-                    logs[k].append(v)
+                self._ppo_step(batch, index, epsilon, beta, logs)
                 if self.disc is not None:
-                    mask = batch.policy_mask[index]
-                    policy_obs = torch.from_numpy(batch.obs[index][mask])
-                    policy_actions = torch.from_numpy(batch.actions[index][mask])
-                    if len(policy_obs):
-                        pick = torch.from_numpy(self.rng.integers(0, len(self.expert_obs), len(policy_obs)))
-                        info = gail_update(self.disc, self.disc_optimizer, policy_obs, policy_actions, self.expert_obs[pick],
-                                           self.expert_actions[pick], cfg.gail.gradient_penalty, self.generator,
-                                           cfg.gail.penalty_on, cfg.gail.penalty_interpolation)
-                        for k, v in info.items():
-                            logs[k].append(v)
+                    self._gail_step(batch, index, logs)
         strength = self.bc_strength()
         bc_lr = self.bc_learning_rate(lr)
-        # ML-Agents stops BC once its rate is down to the floor; ours once the strength is 0.
-        if self.bc_optimizer is not None and bc_lr > (FLOORS["learning_rate"] if cfg.bc.learning_rate_schedule == "mlagents" else 0.0):
-            for group in self.bc_optimizer.param_groups:
-                group["lr"] = bc_lr
-            per = self._episodes_per_batch(cfg.bc.batch_size)
-            per_pass = self._episodes_per_batch(cfg.bc.samples_per_update) if cfg.bc.samples_per_update else 0
-            logs["loss/bc"].append(bc_epochs(self.net, self.bc_optimizer, self.bc_demos, cfg.bc.num_epoch, per, self.generator, per_pass,
-                                             cfg.bc.max_grad_norm, cfg.bc.loss_reduction))
+        self._bc_step(bc_lr, logs)
         self.state.updates += 1
         row = {k: float(np.mean(v)) for k, v in logs.items()}
         row.update({"schedule/learning_rate": lr, "schedule/epsilon": epsilon, "schedule/beta": beta, "schedule/bc_strength": strength,
@@ -272,6 +247,46 @@ class Trainer:
         if self.disc is not None:
             row["reward/gail"] = self._gail_reward_mean
         return row
+
+    def _ppo_step(self, batch: Sequences, index: np.ndarray, epsilon: float, beta: float, logs: dict) -> None:
+        cfg = self.config.ppo
+        loss, info, terms = ppo_loss(self.net, batch, index, epsilon, beta, cfg.ratio_clip)
+        self.optimizer.zero_grad()
+        loss.backward()
+        if cfg.max_grad_norm > 0:
+            torch.nn.utils.clip_grad_norm_(self.net.parameters(), cfg.max_grad_norm)
+        self.optimizer.step()
+        if self.diagnostics:
+            info.update(policy_step(*terms, epsilon, self.net.branches))
+        for k, v in info.items():
+            logs[k].append(v)
+
+    def _gail_step(self, batch: Sequences, index: np.ndarray, logs: dict) -> None:
+        """One discriminator step on the minibatch's decisions against as many expert frames."""
+        cfg = self.config.gail
+        mask = batch.policy_mask[index]
+        policy_obs = torch.from_numpy(batch.obs[index][mask])
+        policy_actions = torch.from_numpy(batch.actions[index][mask])
+        if not len(policy_obs):
+            return
+        pick = torch.from_numpy(self.rng.integers(0, len(self.expert_obs), len(policy_obs)))
+        info = gail_update(self.disc, self.disc_optimizer, policy_obs, policy_actions, self.expert_obs[pick], self.expert_actions[pick],
+                           cfg.gradient_penalty, self.generator, cfg.penalty_on, cfg.penalty_interpolation)
+        for k, v in info.items():
+            logs[k].append(v)
+
+    def _bc_step(self, bc_lr: float, logs: dict) -> None:
+        """BC's passes over the demonstrations at `bc_lr`."""
+        cfg = self.config.bc
+        # ML-Agents stops BC once its rate is down to the floor; ours once the strength is 0.
+        if self.bc_optimizer is None or bc_lr <= (FLOORS["learning_rate"] if cfg.learning_rate_schedule == "mlagents" else 0.0):
+            return
+        for group in self.bc_optimizer.param_groups:
+            group["lr"] = bc_lr
+        per = self._episodes_per_batch(cfg.batch_size)
+        per_pass = self._episodes_per_batch(cfg.samples_per_update) if cfg.samples_per_update else 0
+        logs["loss/bc"].append(bc_epochs(self.net, self.bc_optimizer, self.bc_demos, cfg.num_epoch, per, self.generator, per_pass,
+                                         cfg.max_grad_norm, cfg.loss_reduction))
 
     def _bc_view(self, demos: Demos) -> Demos:
         """What BC trains on: whole episodes for a recurrent policy, single decisions otherwise."""
