@@ -70,8 +70,9 @@ def test_the_printed_filter_drops_the_outliers(known, temporary_store):
     assert made.exit_code == 0, made.stdout
     kept = open_dataset(temporary_store / "datasets" / "hand" / "v1")
     assert [m["source_file"] for m in kept.vrdemo_episodes] == ["ep4.jsonl", "ep5.jsonl"]
-    table = runner.invoke(app, ["quality", str(known)], env={"COLUMNS": "250"})
-    assert table.exit_code == 0 and "replay failed" in table.stdout and "vrdemo edit filter" in table.stdout
+    table = runner.invoke(app, ["quality", str(known)])
+    text = " ".join(table.stdout.split())  # the table wraps to the terminal's width
+    assert table.exit_code == 0 and "episode 3: replay failed; the operator saw it succeed live" in text and data["filter_command"] in text
 
 
 def test_quality_of_a_dataset_from_elsewhere(tmp_path):

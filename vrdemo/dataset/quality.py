@@ -305,6 +305,9 @@ def render(result: dict, console, top: int | None = None) -> None:
     console.print(table)
     if not result["judged_against_distribution"]:
         console.print(f"(fewer than {result['config']['min_episodes']} episodes: only absolute reasons mark outliers)")
+    for r in result["ranking"]:
+        if r["outlier"]:
+            console.print(f"episode {r['episode']}: {'; '.join(r['reasons'])}", highlight=False, soft_wrap=True)
     if result["filter_command"]:
         console.print(f"{len(result['outliers'])} outlier(s); a version without them:")
         console.print(result["filter_command"], highlight=False, soft_wrap=True, markup=False)
