@@ -100,6 +100,9 @@ def test_the_page_lists_scrubs_flags_and_writes_the_filtered_version(hand, tmp_p
         start = _canvas(browser.screenshot(tmp_path / "frame0.png"))
         browser.evaluate("(() => { const s = document.getElementById('frame'); s.value = 80; s.dispatchEvent(new Event('input')); return true; })()")
         assert browser.evaluate("window.vizdemo.frame") == 80
+        browser.evaluate("document.dispatchEvent(new KeyboardEvent('keydown', {key: 'ArrowLeft', shiftKey: true})), true")
+        assert browser.evaluate("window.vizdemo.frame") == 70  # Shift+← steps back ten frames
+        browser.evaluate("(() => { const s = document.getElementById('frame'); s.value = 80; s.dispatchEvent(new Event('input')); return true; })()")
         assert "frame 80 / 80" in browser.evaluate("document.getElementById('frame-label').textContent")
         end = _canvas(browser.screenshot(tmp_path / "frame80.png"))
         assert np.abs(start - end).sum(axis=2).__gt__(30).mean() > 0.001  # the fingers closed in the 3D view

@@ -176,6 +176,12 @@ async function main(state) {
   state.showFrame = showFrame;
   state.select = select;
   slider.oninput = () => showFrame(Number(slider.value));
+  // ← → step a frame (Shift: ten) while an episode's replay is shown and no text field has the keys
+  document.addEventListener('keydown', (event) => {
+    if (!state.replay || event.target.tagName === 'INPUT' && event.target.type === 'text') return;
+    const step = { ArrowRight: 1, ArrowLeft: -1 }[event.key];
+    if (step) { showFrame(replay.frame + step * (event.shiftKey ? 10 : 1)); event.preventDefault(); }
+  });
   document.getElementById('play').onclick = () => {
     if (state.playing) { clearInterval(state.playing); state.playing = null; return; }
     state.playing = setInterval(() => {
