@@ -5,8 +5,9 @@ import pytest
 import torch
 from typer.testing import CliRunner
 
+from tiny_training import train_config
 from vrdemo.cli import app
-from vrdemo.config import ConfigError, from_dict
+from vrdemo.config import ConfigError
 from vrdemo.ingest.pipeline import ingest
 from vrdemo.paths import samples_dir
 from vrdemo.policies.algorithms import bc_epochs, gail_update
@@ -28,15 +29,9 @@ def hand_demos(tmp_path_factory):
 
 
 def small(stage="hand", **changes) -> TrainConfig:
-    data = {"stage": stage, "max_steps": 4096, "num_envs": 16, "checkpoint_every": 10**9, "eval_episodes": 20,
-            "ppo": {"buffer_size": 1024, "time_horizon": 32, "batch_size": 64}, "network": {"sequence_length": 32},
-            "pretrain": {"epochs": 0}}
-    for k, v in changes.items():
-        if isinstance(v, dict):
-            data.setdefault(k, {}).update(v)
-        else:
-            data[k] = v
-    return from_dict(TrainConfig, data)
+    return train_config({"stage": stage, "max_steps": 4096, "num_envs": 16, "checkpoint_every": 10**9, "eval_episodes": 20,
+                         "ppo": {"buffer_size": 1024, "time_horizon": 32, "batch_size": 64}, "network": {"sequence_length": 32},
+                         "pretrain": {"epochs": 0}}, **changes)
 
 
 class SignEnv:

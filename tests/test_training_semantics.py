@@ -7,7 +7,8 @@ import pytest
 import torch
 from torch import nn
 
-from vrdemo.config import ConfigError, from_dict
+from tiny_training import train_config
+from vrdemo.config import ConfigError
 from vrdemo.ingest.pipeline import ingest
 from vrdemo.paths import samples_dir
 from vrdemo.policies.algorithms import bc_epochs, bc_loss, clipped_surrogate, gradient_penalty
@@ -25,15 +26,9 @@ def hand_demos(tmp_path_factory):
 
 
 def config(**changes) -> TrainConfig:
-    data = {"stage": "hand", "max_steps": 4096, "num_envs": 4, "checkpoint_every": 10**9,
-            "ppo": {"buffer_size": 64, "time_horizon": 8, "batch_size": 16}, "network": {"sequence_length": 8, "hidden_units": 16},
-            "pretrain": {"epochs": 0}}
-    for k, v in changes.items():
-        if isinstance(v, dict):
-            data.setdefault(k, {}).update(v)
-        else:
-            data[k] = v
-    return from_dict(TrainConfig, data)
+    return train_config({"stage": "hand", "max_steps": 4096, "num_envs": 4, "checkpoint_every": 10**9,
+                         "ppo": {"buffer_size": 64, "time_horizon": 8, "batch_size": 16}, "network": {"sequence_length": 8, "hidden_units": 16},
+                         "pretrain": {"epochs": 0}}, **changes)
 
 
 class TwoBranchEnv:
