@@ -43,6 +43,16 @@ def _target_root(ds: Dataset, out: Path | None) -> Path:
     return dataset_store(ds.stage)
 
 
+def _new_version(operation: str, parameters: dict, parents: list[Dataset], out: Path | None, build) -> tuple[Path, bool]:
+    """The version `build(folder, fingerprint)` writes, or (True) the one the same edit wrote before."""
+    digest = _fingerprint(operation, parameters, parents)
+    root = _target_root(parents[0], out)
+    existing = find_fingerprint(root, digest)
+    if existing is not None:
+        return existing, True
+    return build_version(root, lambda folder: build(folder, digest)), False
+
+
 def _manifest(operation: str, parameters: dict, parents: list[Dataset], fingerprint: str, episodes: list[dict], stage: str | None) -> dict:
     return {
         "fingerprint": fingerprint,
@@ -122,16 +132,10 @@ def filter_dataset(path, success: bool = False, tasks: list[str] | None = None, 
     parameters = {"success": success, "tasks": tasks, "objects": objects, "episodes": episodes}
     if drop:  # only when given, so earlier filters keep their fingerprints
         parameters["drop"] = sorted(drop)
-    digest = _fingerprint("filter", parameters, [ds])
-    root = _target_root(ds, out)
-    existing = find_fingerprint(root, digest)
-    if existing is not None:
-        return existing, True
-    all_episodes = [int(e) for e in ds.episodes["episode_index"]]
-    drop = [e for e in all_episodes if e not in keep]
+    drop = [e for e in (int(x) for x in ds.episodes["episode_index"]) if e not in keep]
     kept_meta = [ds.vrdemo_episodes[e] for e in keep] if ds.vrdemo_episodes else []
 
-    def build(folder: Path) -> None:
+    def build(folder: Path, digest: str) -> None:
         if drop:
             from lerobot.datasets.dataset_tools import delete_episodes
 
@@ -141,7 +145,7 @@ def filter_dataset(path, success: bool = False, tasks: list[str] | None = None, 
             _copy_tree(ds.root, folder)
         _finish(folder, kept_meta, _manifest("filter", parameters, [ds], digest, kept_meta, ds.stage))
 
-    return build_version(root, build), False
+    return _new_version("filter", parameters, [ds], out, build)
 
 
 def merge_datasets(paths: list, out: Path | None = None) -> tuple[Path, bool]:
@@ -159,21 +163,16 @@ def merge_datasets(paths: list, out: Path | None = None) -> tuple[Path, bool]:
             raise DatasetError(f"{other.root}: its features differ from {first.root}'s ({diff[0][0]}: {diff[0][1]}); merge needs one schema")
         if other.stage != first.stage:
             raise DatasetError(f"{other.root}: stage {other.stage}, but {first.root} is {first.stage}")
-    digest = _fingerprint("merge", {}, parents)
-    root = _target_root(first, out)
-    existing = find_fingerprint(root, digest)
-    if existing is not None:
-        return existing, True
     metas = [m for p in parents for m in (p.vrdemo_episodes or [])]
 
-    def build(folder: Path) -> None:
+    def build(folder: Path, digest: str) -> None:
         from lerobot.datasets.dataset_tools import merge_datasets as lerobot_merge
 
         with quiet_lerobot():
             lerobot_merge([load_dataset(p.root, p.stage or "dataset") for p in parents], output_repo_id=f"vrdemo/{first.stage or 'dataset'}", output_dir=folder)
         _finish(folder, metas, _manifest("merge", {}, parents, digest, metas, first.stage))
 
-    return build_version(root, build), False
+    return _new_version("merge", {}, parents, out, build)
 
 
 def split_episodes(count: int, val_fraction: float, seed: int) -> tuple[list[int], list[int]]:
@@ -190,18 +189,12 @@ def split_dataset(path, val_fraction: float = 0.2, seed: int = 0, out: Path | No
     """Two new versions, train and val, from a seeded shuffle of the episodes."""
     ds = open_dataset(path)
     train, val = split_episodes(ds.num_episodes, val_fraction, seed)
-    root = _target_root(ds, out)
     results = {}
     for name, chosen in (("train", train), ("val", val)):
         parameters = {"part": name, "val_fraction": val_fraction, "seed": seed, "episodes": chosen}
-        digest = _fingerprint("split", parameters, [ds])
-        existing = find_fingerprint(root, digest)
-        if existing is not None:
-            results[name] = (existing, True)
-            continue
         metas = [ds.vrdemo_episodes[e] for e in chosen] if ds.vrdemo_episodes else []
 
-        def build(folder: Path, chosen=chosen, name=name, parameters=parameters, digest=digest, metas=metas) -> None:
+        def build(folder: Path, digest: str, chosen=chosen, name=name, parameters=parameters, metas=metas) -> None:
             from lerobot.datasets.dataset_tools import split_dataset as lerobot_split
 
             with tempfile.TemporaryDirectory(dir=folder.parent) as tmp, quiet_lerobot():
@@ -209,7 +202,7 @@ def split_dataset(path, val_fraction: float = 0.2, seed: int = 0, out: Path | No
                 Path(tmp, name).rename(folder)
             _finish(folder, metas, _manifest("split", parameters, [ds], digest, metas, ds.stage))
 
-        results[name] = (build_version(root, build), False)
+        results[name] = _new_version("split", parameters, [ds], out, build)
     return results
 
 
@@ -279,11 +272,6 @@ def trim_dataset(path, lead: bool = True, tail: bool = True, episodes: list[int]
                                f"(drop it with `vrdemo edit filter {ds.root} --drop {e}`)")
         cuts[e] = (keep, head, end)
     parameters = {"idle_lead": lead, "idle_tail": tail, "episodes": episodes}
-    digest = _fingerprint("trim", parameters, [ds])
-    root = _target_root(ds, out)
-    existing = find_fingerprint(root, digest)
-    if existing is not None:
-        return existing, True
     metas = []
     for i, e in enumerate(known):
         meta = dict(ds.vrdemo_episodes[i]) if i < len(ds.vrdemo_episodes) else None
@@ -293,12 +281,12 @@ def trim_dataset(path, lead: bool = True, tail: bool = True, episodes: list[int]
         if meta is not None:
             metas.append(meta)
 
-    def build(folder: Path) -> None:
+    def build(folder: Path, digest: str) -> None:
         _write_trimmed(ds, folder, cuts)
         _finish(folder, metas, dict(_manifest("trim", parameters, [ds], digest, metas, ds.stage),
                                     trimmed={str(e): {"lead": h, "tail": t} for e, (_, h, t) in cuts.items()}))
 
-    return build_version(root, build), False
+    return _new_version("trim", parameters, [ds], out, build)
 
 
 def _write_trimmed(ds: Dataset, folder: Path, cuts: dict[int, tuple[np.ndarray, int, int]]) -> None:
