@@ -141,6 +141,71 @@ def test_resume_with_a_separate_critic_is_exact(tmp_path):
     assert rows[0] == rows[1]
 
 
+# ------------------------------------------------------------ 6. values at episode ends
+def test_gae_bootstraps_a_chosen_episode_end_by_hand():
+    """Reward 1 at the last of 3 steps, values 0.5, gamma 0.9, lambda 0.5, the episode ends after step 2.
+    Terminal: A2 = 1 - 0.5. Bootstrapped with V(last observation) = 0.8: A2 = 1 + 0.9 x 0.8 - 0.5 = 1.22,
+    A1 = (0.9 x 0.5 - 0.5) + 0.9 x 0.5 x 1.22 = 0.499."""
+    from vrdemo.policies.buffer import Rollout, gae
+
+    dones = np.array([[False], [False], [True]])
+    rollout = Rollout(np.zeros((3, 1, 2), np.float32), np.zeros((3, 1, 1), np.int64), np.zeros((3, 1), np.float32),
+                      np.full((3, 1, 1), 0.5, np.float32), np.array([[[0.0]], [[0.0]], [[1.0]]], np.float32), dones,
+                      np.ones((3, 1), bool), np.full((1, 1), 0.5, np.float32), None, None)
+    assert gae(rollout, [0.9], 0.5)[1][2, 0, 0] == pytest.approx(0.5)
+    rollout.end_values = np.array([[[0.0]], [[0.0]], [[0.8]]], np.float32)
+    _, advantages = gae(rollout, [0.9], 0.5)
+    assert advantages[2, 0, 0] == pytest.approx(1.22) and advantages[1, 0, 0] == pytest.approx(0.499)
+
+
+class TimeLimitEnv(TwoBranchEnv):
+    """TwoBranchEnv whose 4-step episodes end by a time limit, with the last observations kept."""
+
+    def __init__(self):
+        super().__init__()
+        self.finals = []
+
+    def step(self, actions):
+        out = super().step(actions)
+        final = np.where(out.done[:, None], np.float32(0.5), out.obs)  # a last observation no new episode starts with
+        self.finals.append(final)
+        return StepOutcome(out.obs, out.reward, out.done, np.zeros_like(out.done), out.success, out.control, final)
+
+
+def test_time_limits_bootstrap_with_the_last_observation():
+    env = TimeLimitEnv()
+    trainer = Trainer(config(algorithm="ppo", network={"lstm": False}, ppo={"bootstrap_truncated": True}), None, env=env)
+    rollout = trainer._rollout()
+    _, value, _ = trainer.net(torch.from_numpy(np.stack(env.finals))[:, :, None].flatten(0, 1))
+    value = value.reshape(rollout.dones.shape + (1,)).detach().numpy()
+    assert rollout.dones.sum() == 8
+    np.testing.assert_allclose(rollout.end_values[rollout.dones], value[rollout.dones], rtol=1e-6)
+    assert not rollout.end_values[~rollout.dones].any()
+    plain = Trainer(config(algorithm="ppo", network={"lstm": False}), None, env=TwoBranchEnv())
+    assert plain._rollout().end_values is None  # the default: every end terminal, nothing extra computed
+    trainer.close()
+    plain.close()
+
+
+def test_which_signals_bootstrap_at_an_end(hand_demos):
+    """gail.terminal_at_end false (ML-Agents before Release 15): GAIL's value at every end; ppo.bootstrap_truncated:
+    every signal at a time limit only. Slot 0 ends by its task, slot 1 by a time limit, slot 2 runs on."""
+    def ends(**changes):
+        trainer = Trainer(config(algorithm="ppo+gail", num_envs=3, **changes), hand_demos)
+        obs = trainer.env.obs
+        out = StepOutcome(obs, np.zeros(3, np.float32), np.array([True, True, False]), np.array([True, False, False]),
+                          np.zeros(3, bool), np.ones(3, bool), obs)
+        _, value, _ = trainer.net(torch.from_numpy(obs)[:, None], trainer.lstm_state)
+        got, value = trainer._end_values(out), value[:, 0].detach().numpy()
+        trainer.close()
+        return got, value
+
+    got, value = ends(gail={"terminal_at_end": False})
+    np.testing.assert_allclose(got, [[0, value[0, 1]], [0, value[1, 1]], [0, 0]], rtol=1e-6)
+    got, value = ends(ppo={"bootstrap_truncated": True})
+    np.testing.assert_allclose(got, [[0, 0], value[1], [0, 0]], rtol=1e-6)
+
+
 # --------------------------------------------------------------------- 3. schedules
 def test_epsilon_lr_beta_at_half_the_schedule():
     """ML-Agents: (initial - floor)(1 - t/T) + floor; ours: max(floor, initial (1 - t/T))."""

@@ -37,6 +37,7 @@ class Rollout:
     start_h: np.ndarray | None  # (N, H) LSTM state at the rollout's first step
     start_c: np.ndarray | None
     logp_branches: np.ndarray | None = None  # (T, N, B) per-branch log-probabilities (ppo.ratio_clip: per_branch)
+    end_values: np.ndarray | None = None  # (T, N, S) value to bootstrap an episode that ended after step t with (0: terminal)
 
 
 def gae(rollout: Rollout, gammas: list[float], lambd: float) -> tuple[np.ndarray, np.ndarray]:
@@ -52,9 +53,10 @@ def gae(rollout: Rollout, gammas: list[float], lambd: float) -> tuple[np.ndarray
         next_value = rollout.next_values[:, s]
         for t in reversed(range(T)):
             ended = rollout.dones[t]
-            # Every episode end is terminal: the hand stage ends with its force test, and
-            # the lift's n_pos timeout ends it unrewarded, with no reward left to come.
-            bootstrap = np.where(ended, 0.0, next_value)
+            # By default every episode end is terminal: the hand stage ends with its force test, and
+            # the lift's n_pos timeout ends it unrewarded, with no reward left to come. `end_values`
+            # (ppo.bootstrap_truncated, gail.terminal_at_end false) bootstraps chosen ends instead.
+            bootstrap = np.where(ended, 0.0 if rollout.end_values is None else rollout.end_values[t, :, s], next_value)
             delta = rollout.rewards[t, :, s] + step_gamma[t] * bootstrap - rollout.values[t, :, s]
             last = delta + step_gamma[t] * step_lambda[t] * np.where(ended, 0.0, last)
             advantages[t, :, s] = last

@@ -52,6 +52,7 @@ class PPOConfig:
     schedule: str = field("linear", doc="'linear': learning rate, beta and epsilon decay as initial x (1 - t/T), held at their floors 1e-10, 0.1, 1e-5; 'linear_to_floor': ML-Agents' (initial - floor) x (1 - t/T) + floor; 'constant' keeps them.")
     schedule_steps: int = field(0, doc="T of the schedules in environment steps; 0 means max_steps (ML-Agents: max_steps; the paper's 10M schedule stopped at 7M is schedule_steps 10M, max_steps 7M).")
     max_grad_norm: float = field(0.5, doc="Gradient-norm clipping of the PPO step; 0 turns it off (ML-Agents does not clip).")
+    bootstrap_truncated: bool = field(False, doc="An episode cut by a time limit (the lift's n_pos timeout) is bootstrapped for every signal with the value of its last observation, as ML-Agents treats an interrupted (MaxStep) episode; false: terminal, like every other end.")
     ratio_clip: str = field("joint", doc="'joint': one probability ratio over all branches, clipped; 'per_branch': ML-Agents' ratio per action branch, each clipped, the surrogate averaged over branches.")
 
     def validate(self) -> None:
@@ -73,6 +74,7 @@ class GAILConfig:
     learning_rate: float = field(3e-4, doc="Discriminator Adam learning rate (ML-Agents default).")
     use_actions: bool = field(False, doc="Also show the discriminator the actions (ML-Agents default: observations only).")
     gradient_penalty: float = field(10.0, doc="Weight of the gradient penalty on interpolated samples (ML-Agents' value).")
+    terminal_at_end: bool = field(True, doc="GAIL's value is cut at an episode's end (ML-Agents since Release 15, so the paper's Release 20); false bootstraps it with the value of the episode's last observation (ML-Agents before Release 15, ignore_done).")
     penalty_on: str = field("logit", doc="What the gradient penalty differentiates: the discriminator's 'logit' or, as ML-Agents, its 'sigmoid' output D.")
     penalty_interpolation: str = field("per_sample", doc="Interpolation of expert and policy inputs: one alpha 'per_sample' or, as ML-Agents, 'per_element'.")
 

@@ -31,6 +31,7 @@ class StepOutcome:
     terminated: np.ndarray  # (N,) ended by the task (no bootstrap); done & ~terminated is a time limit
     success: np.ndarray  # (N,) outcome where done
     control: np.ndarray  # (N,) the returned observation is an agent decision
+    final_obs: np.ndarray | None = None  # (N, D) the observation the step ended in, before any reset (obs where not done)
 
 
 class StageEnv:
@@ -75,7 +76,7 @@ class StageEnv:
                 self.episode_index[i] += 1
             obs = self.sim.observe()
         self.obs = obs
-        return StepOutcome(obs, reward, done, terminated, success, self.control())
+        return StepOutcome(obs, reward, done, terminated, success, self.control(), result.obs)
 
     # ------------------------------------------------------------- resume
     def get_state(self) -> dict:

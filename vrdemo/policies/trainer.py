@@ -86,6 +86,7 @@ class Trainer:
         self.gammas = [config.ppo.gamma] + ([config.gail.gamma] if config.uses_gail else [])
         self.net = PolicyNet(self.env.obs_dim, self.env.branches, config.network, self.signals)
         self.per_branch = config.ppo.ratio_clip == "per_branch"
+        self.bootstraps_ends = config.ppo.bootstrap_truncated or (config.uses_gail and not config.gail.terminal_at_end)
         self.optimizer = torch.optim.Adam(self.net.parameters(), lr=config.ppo.learning_rate, foreach=True)
         self.disc = self.disc_optimizer = None
         if config.uses_gail:
@@ -146,6 +147,7 @@ class Trainer:
         rewards = np.zeros((T, N, S), np.float32)
         dones = np.zeros((T, N), bool)
         control = np.zeros((T, N), bool)
+        end_values = np.zeros((T, N, S), np.float32) if self.bootstraps_ends else None
         start = None if self.lstm_state is None else (self.lstm_state[0][0].numpy().copy(), self.lstm_state[1][0].numpy().copy())
         control_now = env.control()
         for t in range(T):
@@ -164,6 +166,8 @@ class Trainer:
             control_now = out.control
             if out.done.any():
                 self._episodes_finished(out.success[out.done])
+                if end_values is not None:
+                    end_values[t] = self._end_values(out)
                 if self.lstm_state is not None:
                     mask = torch.from_numpy(~out.done).float()[None, :, None]
                     self.lstm_state = (self.lstm_state[0] * mask, self.lstm_state[1] * mask)
@@ -171,7 +175,20 @@ class Trainer:
         if self.config.uses_gail:
             rewards[:, :, 1] = gail_reward(self.disc, torch.from_numpy(obs), torch.from_numpy(actions), self.config.gail.strength).numpy() * control
         self.state.steps += T * N
-        return Rollout(obs, actions, logp, values, rewards, dones, control, next_v[:, 0].numpy(), *(start or (None, None)), logp_branches)
+        return Rollout(obs, actions, logp, values, rewards, dones, control, next_v[:, 0].numpy(), *(start or (None, None)), logp_branches,
+                       end_values)
+
+    @torch.no_grad()
+    def _end_values(self, out) -> np.ndarray:
+        """(N, S) the value of each ended episode's last observation for the signals that bootstrap there, else 0:
+        every signal at a time limit (ppo.bootstrap_truncated), GAIL at every end (gail.terminal_at_end false)."""
+        _, v, _ = self.net(torch.from_numpy(np.asarray(out.final_obs, np.float32))[:, None], self.lstm_state)
+        bootstrap = np.zeros((self.env.num_envs, self.signals), bool)
+        if self.config.ppo.bootstrap_truncated:
+            bootstrap |= (out.done & ~out.terminated)[:, None]
+        if self.config.uses_gail and not self.config.gail.terminal_at_end:
+            bootstrap[:, 1] |= out.done
+        return np.where(bootstrap, v[:, 0].numpy(), 0.0)
 
     def _episodes_finished(self, successes: np.ndarray) -> None:
         self.state.episodes += len(successes)
