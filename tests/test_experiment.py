@@ -1,5 +1,5 @@
 """Experiments on Ray: a real local cluster (a head and a worker node started with `ray start`),
-trials equal to serial runs, a killed worker, a failing trial, a re-run, bad grids."""
+trials equal to serial runs, a killed worker, failing trials, a re-run, bad grids, training-seed aggregation."""
 
 import json
 import os
@@ -118,12 +118,11 @@ def _grid(folder: Path, dataset: Path, grid: dict, train_seeds: int = 2) -> Path
     return path
 
 
-@pytest.fixture(scope="module")
-def sweep(cluster, dataset, stable_code, tmp_path_factory):
-    """6 tiny trials on the cluster, 2 of which fail (torch's Adam refuses a negative learning rate);
-    one worker process is killed once its trial has passed a checkpoint."""
-    folder = tmp_path_factory.mktemp("sweep")
-    grid = _grid(folder, dataset, {"ppo.learning_rate": [0.0003, -1.0, 0.001]})
+def test_a_sweep_on_a_cluster(cluster, dataset, stable_code, tmp_path, monkeypatch):
+    """6 tiny trials on the head and worker node, 2 of which fail (torch's Adam refuses a negative learning
+    rate); one worker process is killed once its trial has passed a checkpoint. One test, so that one
+    cluster serves it wherever pytest-xdist puts it."""
+    grid = _grid(tmp_path, dataset, {"ppo.learning_rate": [0.0003, -1.0, 0.001]})
     killed = {}
 
     def kill_one(status) -> None:
@@ -132,50 +131,34 @@ def sweep(cluster, dataset, stable_code, tmp_path_factory):
                 os.kill(t.pid, signal.SIGKILL)
                 killed[key] = t.steps
 
-    outcomes, rows = run_sweep(grid, folder / "out", RayRunner(cluster, poll_s=0.2), folder / "store", on_status=kill_one)
-    return {"grid": grid, "folder": folder, "outcomes": outcomes, "rows": rows, "killed": killed}
+    outcomes, rows = run_sweep(grid, tmp_path / "out", RayRunner(cluster, poll_s=0.2), tmp_path / "store", on_status=kill_one)
+    _check_the_killed_trial_resumed(outcomes, killed)
+    _check_failed_trials_are_reported_not_retried(outcomes, tmp_path / "out")
+    _check_the_table_and_the_experiment_file(tmp_path / "out")
+    _check_a_rerun_skips_the_finished_trials(grid, tmp_path, rows)
+    monkeypatch.setenv("VRDEMO_HOME", str(tmp_path / "serial"))
+    _check_trials_equal_serial_runs([o for o in outcomes if o.state == "done"])
 
 
-def _figures(version: Path, record_or_report) -> dict:
-    metrics = json.loads((Path(version) / "metrics.json").read_text())
-    history = [{k: v for k, v in row.items() if k != "wall_s"} for row in metrics["history"]]
-    net, _ = load_policy(Path(version) / "hand.pt", stage="hand")
-    return {"history": history, "train_eval": metrics["eval"], "weights": {k: v.clone() for k, v in net.state_dict().items()},
-            "test": json.loads(json.dumps(record_or_report))}
-
-
-def _same(a: dict, b: dict) -> bool:
-    weights = a["weights"].keys() == b["weights"].keys() and all(torch.equal(a["weights"][k], b["weights"][k]) for k in a["weights"])
-    return weights and a["history"] == b["history"] and a["train_eval"] == b["train_eval"] and a["test"] == b["test"]
-
-
-def test_trials_on_a_cluster_equal_serial_runs_even_with_a_killed_worker(sweep, tmp_path, monkeypatch):
-    done = [o for o in sweep["outcomes"] if o.state == "done"]
-    assert [o.trial.config.ppo.learning_rate for o in done] == [0.0003, 0.0003, 0.001, 0.001], [o.error for o in sweep["outcomes"]]
-    assert sweep["killed"], "no trial was seen mid-training to kill its worker"
-    [key] = sweep["killed"]
+def _check_the_killed_trial_resumed(outcomes, killed) -> None:
+    done = [o for o in outcomes if o.state == "done"]
+    assert [o.trial.config.ppo.learning_rate for o in done] == [0.0003, 0.0003, 0.001, 0.001], [o.error for o in outcomes]
+    assert killed, "no trial was seen mid-training to kill its worker"
+    [key] = killed
     victim = next(o for o in done if o.key == key)
     assert victim.attempts == 2 and victim.record["resumed_from_step"] >= 512  # Ray started it again; it went on from a checkpoint
     assert all(o.attempts == 1 for o in done if o.key != key)
-    monkeypatch.setenv("VRDEMO_HOME", str(tmp_path / "serial"))
-    for o in done:  # what `vrdemo train` and `vrdemo eval` give, one after another in this process
-        report = train_stage(o.trial.config, dataset=Path(o.trial.dataset))
-        test = run_eval("hand", report.version, o.trial.episodes, o.trial.eval_seeds).to_dict()
-        serial = _figures(report.version, {k: v for k, v in test.items() if k not in ("failures", "policy")})
-        on_ray = _figures(o.record["version"], {k: v for k, v in o.record["test"].items() if k != "policy"})
-        assert _same(serial, on_ray), o.trial.label
 
 
-def test_a_failing_trial_is_reported_with_its_error_and_not_retried(sweep):
-    failed = [o for o in sweep["outcomes"] if o.state == "failed"]
+def _check_failed_trials_are_reported_not_retried(outcomes, out: Path) -> None:
+    failed = [o for o in outcomes if o.state == "failed"]
     assert [(o.trial.config.ppo.learning_rate, o.attempts) for o in failed] == [(-1.0, 1), (-1.0, 1)]
     assert all("learning rate" in o.error.lower() for o in failed)
-    text = (sweep["folder"] / "out" / "sweep.md").read_text()
+    text = (out / "sweep.md").read_text()
     assert "2 trial(s) failed" in text and "ppo.learning_rate=-1.0, seed 1: ValueError" in text
 
 
-def test_the_sweep_writes_its_table_and_one_json_with_every_trial(sweep):
-    out = sweep["folder"] / "out"
+def _check_the_table_and_the_experiment_file(out: Path) -> None:
     data = json.loads((out / "sweep.json").read_text())
     assert [(t["group"], t["train_seed"], t["state"]) for t in data["trials"]] == [
         ("ppo.learning_rate=0.0003", 0, "done"), ("ppo.learning_rate=0.0003", 1, "done"), ("ppo.learning_rate=-1.0", 0, "failed"),
@@ -189,17 +172,39 @@ def test_the_sweep_writes_its_table_and_one_json_with_every_trial(sweep):
     assert (out / "sweep_curves.png").stat().st_size > 5_000
 
 
-def test_a_rerun_skips_the_finished_trials(sweep):
+def _check_a_rerun_skips_the_finished_trials(grid: Path, folder: Path, first_rows) -> None:
     class Recorder:
         def run(self, trials, store, on_status=None):
             self.trials = trials
             return {key: Outcome(trial, key, "failed", error="again") for key, trial in trials}
 
     runner = Recorder()
-    outcomes, rows = run_sweep(sweep["grid"], sweep["folder"] / "again", runner, sweep["folder"] / "store")
+    outcomes, rows = run_sweep(grid, folder / "again", runner, folder / "store")
     assert [t.config.ppo.learning_rate for _, t in runner.trials] == [-1.0, -1.0]  # only the failed ones run again
     assert [o.skipped for o in outcomes] == [True, True, False, False, True, True]
-    assert [r.overall for r in rows if r.failed == 0] == [r.overall for r in sweep["rows"] if r.failed == 0]
+    assert [r.overall for r in rows if r.failed == 0] == [r.overall for r in first_rows if r.failed == 0]
+
+
+def _check_trials_equal_serial_runs(done) -> None:
+    for o in done:  # what `vrdemo train` and `vrdemo eval` give, one after another in this process
+        report = train_stage(o.trial.config, dataset=Path(o.trial.dataset))
+        test = run_eval("hand", report.version, o.trial.episodes, o.trial.eval_seeds).to_dict()
+        serial = _figures(report.version, {k: v for k, v in test.items() if k not in ("failures", "policy")})
+        on_ray = _figures(o.record["version"], {k: v for k, v in o.record["test"].items() if k != "policy"})
+        assert _same(serial, on_ray), o.trial.label
+
+
+def _figures(version: Path, test: dict) -> dict:
+    metrics = json.loads((Path(version) / "metrics.json").read_text())
+    history = [{k: v for k, v in row.items() if k != "wall_s"} for row in metrics["history"]]
+    net, _ = load_policy(Path(version) / "hand.pt", stage="hand")
+    return {"history": history, "train_eval": metrics["eval"], "weights": {k: v.clone() for k, v in net.state_dict().items()},
+            "test": json.loads(json.dumps(test))}
+
+
+def _same(a: dict, b: dict) -> bool:
+    weights = a["weights"].keys() == b["weights"].keys() and all(torch.equal(a["weights"][k], b["weights"][k]) for k in a["weights"])
+    return weights and a["history"] == b["history"] and a["train_eval"] == b["train_eval"] and a["test"] == b["test"]
 
 
 # ------------------------------------------------------------------ without a cluster

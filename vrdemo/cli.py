@@ -851,9 +851,10 @@ def bench_experiment_command(
     except (ConfigError,) + _dataset_errors() as exc:
         _fail(str(exc))
     console.print(f"{trials} trials x {steps:,} steps, {envs} envs, one after another with {result['cores']} threads each: "
-                  f"`vrdemo train` + `vrdemo eval` {result['hand_s']:.1f} s (cores {result['hand_busy']:.0%} busy), "
-                  f"in one process {result['serial_s']:.1f} s ({result['serial_busy']:.0%})", soft_wrap=True)
-    console.print(f"embedded Ray, 1 thread each, {result['peak_running']} at once: {result['ray_s']:.1f} s (cores {result['ray_busy']:.0%} busy)")
+                  f"`vrdemo train` + `vrdemo eval` {result['hand_s']:.1f} s ({result['hand_cores']:.2f} cores used), "
+                  f"in one process {result['serial_s']:.1f} s ({result['serial_cores']:.2f} cores)", soft_wrap=True)
+    console.print(f"embedded Ray, 1 thread each, {result['peak_running']} at once: {result['ray_s']:.1f} s "
+                  f"(the trials used {result['ray_cores']:.2f} cores)")
     console.print(f"Ray / by hand = [bold]{result['ratio']:.3f}[/] (target <= 1.05); Ray / one process = {result['ratio_in_process']:.3f}; "
                   f"same figures: {result['same_figures']}" + (f"; failed: {result['failed']}" if result["failed"] else ""))
     console.print(f"machine: {machine_line()}")

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import json
 import os
+import resource
 import shutil
 import subprocess
 import sys
@@ -36,21 +37,15 @@ def bench_trials(dataset: Path, trials: int, steps: int, envs: int) -> list[Tria
     return [Trial("bench", "bench", from_dict(TrainConfig, dict(base, seed=seed)), str(dataset), None, 20, (1241,)) for seed in range(trials)]
 
 
-def _busy_jiffies() -> tuple[int, int]:
-    """(busy, total) CPU time of the whole machine so far (/proc/stat), to say how much of the cores a phase used."""
-    with open("/proc/stat") as f:
-        values = [int(v) for v in f.readline().split()[1:]]
-    idle = values[3] + values[4]
-    return sum(values) - idle, sum(values)
-
-
-def _timed(run) -> tuple[float, float]:
-    busy0, total0 = _busy_jiffies()
+def _timed(run) -> float:
     started = time.perf_counter()
     run()
-    wall = time.perf_counter() - started
-    busy1, total1 = _busy_jiffies()
-    return wall, (busy1 - busy0) / max(total1 - total0, 1)
+    return time.perf_counter() - started
+
+
+def _children_cpu_s() -> float:
+    usage = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return usage.ru_utime + usage.ru_stime
 
 
 def _vrdemo() -> str:
@@ -103,9 +98,13 @@ def bench_experiment(dataset: Path, trials: int = 4, steps: int = 16384, envs: i
     with tempfile.TemporaryDirectory(prefix="vrdemo-bench-experiment-") as root:
         store = Path(root)
         try:
-            hand_s, hand_busy = _timed(hand)
-            serial_s, serial_busy = _timed(serial)
-            ray_s, ray_busy = _timed(on_ray)
+            children = _children_cpu_s()
+            hand_s = _timed(hand)
+            hand_cpu = _children_cpu_s() - children
+            cpu = time.process_time()
+            serial_s = _timed(serial)
+            serial_cpu = time.process_time() - cpu
+            ray_s = _timed(on_ray)
         finally:
             if home is None:
                 os.environ.pop("VRDEMO_HOME", None)
@@ -114,6 +113,9 @@ def bench_experiment(dataset: Path, trials: int = 4, steps: int = 16384, envs: i
     failed = [o.error for o in ray_outcomes.values() if o.state != "done"]
     same = not failed and all(tuple(ray_outcomes[key].record["test"]["overall"]) == tuple(r["test"]["overall"]) == h
                               for (key, _), r, h in zip(planned, serial_records, hand_figures))
+    ray_cpu = sum(o.record["cpu_s"] for o in ray_outcomes.values() if o.record)
+    # cores used = CPU seconds of the trials' processes / wall time (another job on the machine lowers it)
     return {"trials": trials, "steps": steps, "envs": envs, "cores": os.cpu_count(), "hand_s": hand_s, "serial_s": serial_s, "ray_s": ray_s,
-            "ratio": ray_s / hand_s, "ratio_in_process": ray_s / serial_s, "hand_busy": hand_busy, "serial_busy": serial_busy,
-            "ray_busy": ray_busy, "peak_running": peak["running"], "same_figures": same, "failed": failed}
+            "ratio": ray_s / hand_s, "ratio_in_process": ray_s / serial_s, "hand_cores": hand_cpu / hand_s,
+            "serial_cores": serial_cpu / serial_s, "ray_cores": ray_cpu / ray_s, "peak_running": peak["running"],
+            "same_figures": same, "failed": failed}

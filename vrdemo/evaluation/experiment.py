@@ -103,6 +103,7 @@ def run_trial(trial: Trial, key: str, store: str, threads: int | None = None, on
     os.environ["VRDEMO_HOME"] = str(store)  # a worker process serves trials of any experiment: this one's store
     emit = on_event or (lambda event: None)
     run_name = trial.run_name(key)
+    cpu_started = time.process_time()  # all this process's threads: what the trial used of its cores
 
     def progress(n: int, row: dict) -> None:
         emit({"steps": row["steps"], "success_recent": row.get("env/success_recent", 0.0)})
@@ -121,6 +122,7 @@ def run_trial(trial: Trial, key: str, store: str, threads: int | None = None, on
         "stage": trial.config.stage, "config": to_dict(trial.config), "dataset": trial.dataset, "skill": trial.skill,
         "version": str(report.version), "run": str(report.run_dir), "reused": report.reused, "resumed_from_step": resumed_from,
         "train": {"steps": report.steps, "minutes": report.wall_s / 60, "success": report.eval_success, "by_group": report.eval_by_group},
+        "cpu_s": time.process_time() - cpu_started,
         "test": {k: v for k, v in test.to_dict().items() if k != "failures"},
         "code": vrdemo.code_revision(), "finished": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
     }

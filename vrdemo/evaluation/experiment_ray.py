@@ -57,7 +57,6 @@ class ExperimentStatus:
 
     trials: dict[str, TrialStatus]
     started: float = field(default_factory=time.monotonic)
-    first_steps: int | None = None  # steps already done when the trials started (resumed checkpoints)
 
     def count(self, state: str) -> int:
         return sum(t.state == state for t in self.trials.values())
@@ -133,7 +132,8 @@ class RayRunner:
         ray = import_ray()
         self._connect(ray)
         try:
-            self._check_threads(ray)
+            if self.address is None:  # a cluster's autoscaler may add nodes larger than those it has now
+                self._check_threads(ray)
             return self._run(ray, trials, str(store), on_status)
         finally:
             ray.shutdown()
@@ -152,7 +152,7 @@ class RayRunner:
     def _check_threads(self, ray) -> None:
         largest = max((n["Resources"].get("CPU", 0) for n in ray.nodes() if n["Alive"]), default=0)
         if self.threads < 1 or self.threads > largest:
-            raise ConfigError(f"--threads-per-trial {self.threads}: a trial must fit one node, and the largest has {largest:g} CPUs")
+            raise ConfigError(f"--threads-per-trial {self.threads}: a trial must fit this machine, which has {largest:g} CPUs")
 
     def _run(self, ray, trials, store, on_status) -> dict[str, Outcome]:
         board = _board_class(ray).remote()
