@@ -96,7 +96,7 @@ def test_per_branch_log_probs_reach_the_update():
         assert batch.logp_branches.shape == batch.actions.shape
         np.testing.assert_allclose(batch.logp_branches[valid].sum(-1), batch.logp[valid], atol=1e-5)
         row = trainer.update()
-        assert np.isfinite(row["loss/policy"]) and row["policy/clip_fraction"] >= 0
+        assert np.isfinite(row["loss/policy"]) and 0 <= row["policy/clip_fraction_per_branch"] <= 1
         trainer.close()
 
 

@@ -119,6 +119,7 @@ class PPOTerms(NamedTuple):
     policy_mask: torch.Tensor
     value_losses: torch.Tensor  # (P, L, S) clipped value loss per signal
     value_mask: torch.Tensor
+    branch_log_ratio: torch.Tensor | None = None  # (P, L, B) with ratio_clip per_branch
 
 
 def ppo_loss(net: PolicyNet, batch: Sequences, index: np.ndarray, epsilon: float, beta: float,
@@ -138,6 +139,7 @@ def ppo_loss(net: PolicyNet, batch: Sequences, index: np.ndarray, epsilon: float
     value_mask = torch.from_numpy(batch.value_mask[index])
     advantages = torch.from_numpy(batch.advantages[index])
     old_logp = torch.from_numpy(batch.logp[index])
+    log_ratio = None
     if ratio_clip == "per_branch":
         log_ratio = branch_log_probs(net, logits, actions) - torch.from_numpy(batch.logp_branches[index])
         surrogate = clipped_surrogate(log_ratio, advantages[..., None], epsilon).mean(-1)
@@ -151,5 +153,6 @@ def ppo_loss(net: PolicyNet, batch: Sequences, index: np.ndarray, epsilon: float
     value_loss = masked_mean(value_losses.mean(-1), value_mask)  # averaged over signals
     entropy_mean = masked_mean(entropy, policy_mask)
     loss = policy_loss + 0.5 * value_loss - beta * entropy_mean
-    terms = PPOTerms(logits.detach(), logp.detach(), old_logp, policy_mask, value_losses.detach(), value_mask)
+    terms = PPOTerms(logits.detach(), logp.detach(), old_logp, policy_mask, value_losses.detach(), value_mask,
+                     None if log_ratio is None else log_ratio.detach())
     return loss, {"loss/policy": policy_loss.item(), "loss/value": value_loss.item(), "policy/entropy": entropy_mean.item()}, terms

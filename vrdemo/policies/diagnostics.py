@@ -2,7 +2,8 @@
 
 Per PPO minibatch (`policy_step`): CleanRL's approximate KL, the mean of
 (r - 1) - log r over the decisions (>= 0, 0 when the policy did not move); the
-clip fraction, the share of decisions whose joint ratio left [1 - eps, 1 + eps];
+clip fraction, the share of decisions whose joint ratio left [1 - eps, 1 + eps]
+(with ppo.ratio_clip per_branch also the share of branch ratios that did);
 the entropy of each action branch; the clipped value loss of each reward signal.
 Per update buffer (`buffer_stats`): explained variance of each signal's value
 estimate, 1 - Var(G - V) / Var(G) over the experiences (1 is perfect, 0 no
@@ -31,12 +32,17 @@ def _masked_mean(x: torch.Tensor, mask: torch.Tensor) -> float:
 
 @torch.no_grad()
 def policy_step(logits: torch.Tensor, logp: torch.Tensor, old_logp: torch.Tensor, policy_mask: torch.Tensor,
-                value_losses: torch.Tensor, value_mask: torch.Tensor, epsilon: float, branches: tuple[int, ...]) -> dict:
-    """logits (P, L, A); logp, old_logp, masks (P, L); value_losses (P, L, S) before the mean over signals."""
+                value_losses: torch.Tensor, value_mask: torch.Tensor, branch_log_ratio: torch.Tensor | None, epsilon: float,
+                branches: tuple[int, ...]) -> dict:
+    """logits (P, L, A); logp, old_logp, masks (P, L); value_losses (P, L, S) before the mean over signals;
+    branch_log_ratio (P, L, B) when the ratio is clipped per branch (ppo.ratio_clip), else None."""
     log_ratio = logp - old_logp
     ratio = torch.exp(log_ratio)
     row = {"policy/approx_kl": _masked_mean((ratio - 1) - log_ratio, policy_mask),
            "policy/clip_fraction": _masked_mean(((ratio - 1).abs() > epsilon).float(), policy_mask)}
+    if branch_log_ratio is not None:
+        clipped = ((torch.exp(branch_log_ratio) - 1).abs() > epsilon).float().mean(-1)
+        row["policy/clip_fraction_per_branch"] = _masked_mean(clipped, policy_mask)
     for j, part in enumerate(torch.split(logits, branches, dim=-1)):
         log_soft = torch.log_softmax(part, -1)
         row[f"policy/entropy_branch{j}"] = _masked_mean(-(log_soft.exp() * log_soft).sum(-1), policy_mask)
