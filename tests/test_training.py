@@ -1,8 +1,10 @@
+import json
 import pickle
 
 import numpy as np
 import pytest
 import torch
+from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 from typer.testing import CliRunner
 
 from tiny_training import train_config
@@ -274,6 +276,11 @@ def test_train_command_writes_a_version(temporary_store):
     for name in ("hand.pt", "config.yaml", "metrics.json", "vrdemo_manifest.json", "training_curve.png"):
         assert (version / name).is_file(), name
     assert any((version / "tensorboard").iterdir())
+    last = json.loads((version / "metrics.json").read_text())["history"][-1]
+    events = EventAccumulator(str(version / "tensorboard")).Reload()
+    for key in ("policy/approx_kl", "policy/clip_fraction", "value/explained_variance_gail", "gail/accuracy_policy", "policy/entropy_branch7"):
+        assert np.isfinite(last[key]), key  # the diagnostics reach metrics.json and TensorBoard
+        assert events.Scalars(key)[-1].value == pytest.approx(last[key], rel=1e-6), key
     _, meta = load_policy(version / "hand.pt", stage="hand")
     assert meta["dataset"].endswith("datasets/hand/v1") and meta["dataset_fingerprint"]
     import yaml
