@@ -17,7 +17,9 @@ Read top to bottom, one update:
    floors 1e-10, 0.1 and 1e-5) over max_steps (or ppo.schedule_steps).
 
 Where ML-Agents' source does otherwise (docs/training.md, "ML-Agents vs vrdemo"),
-the config has an option for its behaviour; the defaults are ours.
+the config has an option for its behaviour; the defaults are ours. Each update's
+row also holds read-only diagnostics (vrdemo/policies/diagnostics.py: KL, clip
+fraction, explained variance...), which change nothing that is trained.
 
 Everything random draws from generators whose states the checkpoint keeps, so
 `--resume` continues a killed run exactly as if it had not stopped.
