@@ -215,6 +215,7 @@ def _same(a: dict, b: dict) -> bool:
     ({"network.lstm": [1]}, "grid key 'network.lstm', value 1"),
     ({"max_steps": 1000}, "grid key 'max_steps': expected a list of values"),
     ({"seed": [1, 2]}, "grid key 'seed' cannot be swept here"),
+    ({"bc.strength": [0.1, 0.2, 0.1]}, "grid key 'bc.strength': the value 0.1 is given twice"),
 ])
 def test_bad_grids_are_refused_naming_the_key(tmp_path, dataset, grid, message):
     path = _grid(tmp_path, dataset, grid)
@@ -268,3 +269,14 @@ def test_the_shipped_grid_loads_and_the_docs_name_every_grid_file_key():
     assert sweep.train_seeds == 3 and base.stage == "hand" and sweep.grid["ppo.learning_rate"] == [0.0001, 0.0003]
     docs = (PROJECT_ROOT / "docs" / "experiments.md").read_text()
     assert all(f"| `{f.name}` |" in docs for f in dataclasses.fields(SweepConfig))
+
+
+def test_table1_trains_each_combination_with_each_training_seed(tmp_path):
+    from vrdemo.evaluation.table1 import COMBINATIONS, table1_trials
+
+    base = TrainConfig(seed=5)
+    trials = table1_trials(base, tmp_path, episodes=10, seeds=(1, 2), train_seeds=3)
+    assert len(trials) == 3 * len(COMBINATIONS) and len({t.key("c") for t in trials}) == len(trials)
+    ppo = [t for t in trials if t.group == "PPO"]
+    assert [t.config.seed for t in ppo] == [5, 6, 7] and all(t.config.algorithm == "ppo" and t.config.pretrain.epochs == 0 for t in ppo)
+    assert base.seed == 5 and all(t.episodes == 10 and t.eval_seeds == (1, 2) for t in trials)

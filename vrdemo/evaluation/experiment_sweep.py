@@ -77,6 +77,9 @@ def check_grid(grid: dict[str, Any], base: TrainConfig, where: str) -> None:
             raise ConfigError(f"{where}: grid key {key!r}: expected a list of values, got {values!r}")
         if not values:
             raise ConfigError(f"{where}: grid key {key!r} has no values")
+        twice = [v for i, v in enumerate(values) if v in values[:i]]
+        if twice:
+            raise ConfigError(f"{where}: grid key {key!r}: the value {twice[0]!r} is given twice")
         for value in values:
             data = to_dict(base)
             _set(data, key, value)
