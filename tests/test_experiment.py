@@ -280,3 +280,12 @@ def test_table1_trains_each_combination_with_each_training_seed(tmp_path):
     ppo = [t for t in trials if t.group == "PPO"]
     assert [t.config.seed for t in ppo] == [5, 6, 7] and all(t.config.algorithm == "ppo" and t.config.pretrain.epochs == 0 for t in ppo)
     assert base.seed == 5 and all(t.episodes == 10 and t.eval_seeds == (1, 2) for t in trials)
+
+
+def test_the_progress_counts_trials_by_state_and_their_steps():
+    from vrdemo.evaluation.experiment_ray import ExperimentStatus, TrialStatus
+
+    status = ExperimentStatus({"a": TrialStatus("a", 1000, "done", 1000), "b": TrialStatus("b", 1000, "running", 300),
+                               "c": TrialStatus("c", 1000), "d": TrialStatus("d", 1000, "failed", 20)})
+    assert status.summary() == "1 pending · 1 running · 1 done · 1 failed"
+    assert (status.steps, status.total_steps) == (2300, 4000)  # a failed trial's steps count as done: nothing is left of it to run

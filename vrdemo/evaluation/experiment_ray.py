@@ -16,8 +16,7 @@ from __future__ import annotations
 
 import logging
 import os
-import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable
 
@@ -53,10 +52,9 @@ class TrialStatus:
 
 @dataclass
 class ExperimentStatus:
-    """What the progress display shows: trials per state, training steps done, steps/s, ETA."""
+    """What the progress display shows: trials per state and training steps done (its bar adds steps/s and the ETA)."""
 
     trials: dict[str, TrialStatus]
-    started: float = field(default_factory=time.monotonic)
 
     def count(self, state: str) -> int:
         return sum(t.state == state for t in self.trials.values())
@@ -68,17 +66,6 @@ class ExperimentStatus:
     @property
     def total_steps(self) -> int:
         return sum(t.max_steps for t in self.trials.values())
-
-    @property
-    def steps_per_s(self) -> float:
-        elapsed = time.monotonic() - self.started
-        done = sum(t.steps - t.resumed_from for t in self.trials.values() if t.state in ("running", "done"))
-        return done / elapsed if elapsed > 0 else 0.0
-
-    @property
-    def eta_s(self) -> float | None:
-        rate = self.steps_per_s
-        return (self.total_steps - self.steps) / rate if rate > 0 else None
 
     def summary(self) -> str:
         return (f"{self.count('pending')} pending · {self.count('running')} running · {self.count('done')} done · "
