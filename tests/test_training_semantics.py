@@ -97,6 +97,7 @@ def test_per_branch_log_probs_reach_the_update():
         np.testing.assert_allclose(batch.logp_branches[valid].sum(-1), batch.logp[valid], atol=1e-5)
         row = trainer.update()
         assert np.isfinite(row["loss/policy"]) and 0 <= row["policy/clip_fraction_per_branch"] <= 1
+        assert 0 < row["policy/entropy_branch0"] <= math.log(2) + 1e-6 and math.log(2) < row["policy/entropy_branch1"] <= math.log(3) + 1e-6
         trainer.close()
 
 

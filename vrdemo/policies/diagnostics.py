@@ -25,30 +25,40 @@ from vrdemo.policies.buffer import Sequences
 SIGNALS = ("extrinsic", "gail")  # reward signals in their value-head order
 
 
-def _masked_mean(x: torch.Tensor, mask: torch.Tensor) -> float:
-    mask = mask.float()
-    return float((x * mask).sum() / mask.sum().clamp(min=1.0))
-
-
 @torch.no_grad()
 def policy_step(logits: torch.Tensor, logp: torch.Tensor, old_logp: torch.Tensor, policy_mask: torch.Tensor,
                 value_losses: torch.Tensor, value_mask: torch.Tensor, branch_log_ratio: torch.Tensor | None, epsilon: float,
                 branches: tuple[int, ...]) -> dict:
     """logits (P, L, A); logp, old_logp, masks (P, L); value_losses (P, L, S) before the mean over signals;
-    branch_log_ratio (P, L, B) when the ratio is clipped per branch (ppo.ratio_clip), else None."""
+    branch_log_ratio (P, L, B) when the ratio is clipped per branch (ppo.ratio_clip), else None.
+
+    Everything per decision is stacked into one (P, L, K) tensor and averaged at once: this runs on every
+    minibatch, so it costs a handful of tensor operations, not one per number."""
     log_ratio = logp - old_logp
     ratio = torch.exp(log_ratio)
-    row = {"policy/approx_kl": _masked_mean((ratio - 1) - log_ratio, policy_mask),
-           "policy/clip_fraction": _masked_mean(((ratio - 1).abs() > epsilon).float(), policy_mask)}
+    columns = [((ratio - 1) - log_ratio)[..., None], ((ratio - 1).abs() > epsilon).float()[..., None], _branch_entropies(logits, branches)]
+    names = ["policy/approx_kl", "policy/clip_fraction"] + [f"policy/entropy_branch{j}" for j in range(len(branches))]
     if branch_log_ratio is not None:
-        clipped = ((torch.exp(branch_log_ratio) - 1).abs() > epsilon).float().mean(-1)
-        row["policy/clip_fraction_per_branch"] = _masked_mean(clipped, policy_mask)
-    for j, part in enumerate(torch.split(logits, branches, dim=-1)):
-        log_soft = torch.log_softmax(part, -1)
-        row[f"policy/entropy_branch{j}"] = _masked_mean(-(log_soft.exp() * log_soft).sum(-1), policy_mask)
-    for s in range(value_losses.shape[-1]):
-        row[f"value/loss_{SIGNALS[s]}"] = _masked_mean(value_losses[..., s], value_mask)
+        columns.append(((torch.exp(branch_log_ratio) - 1).abs() > epsilon).float().mean(-1, keepdim=True))
+        names.append("policy/clip_fraction_per_branch")
+    row = dict(zip(names, _masked_means(torch.cat(columns, -1), policy_mask)))
+    row.update(zip([f"value/loss_{SIGNALS[s]}" for s in range(value_losses.shape[-1])], _masked_means(value_losses, value_mask)))
     return row
+
+
+def _branch_entropies(logits: torch.Tensor, branches: tuple[int, ...]) -> torch.Tensor:
+    """(P, L, B) entropy of each branch's categorical."""
+    if len(set(branches)) == 1:
+        log_soft = torch.log_softmax(logits.reshape(*logits.shape[:-1], len(branches), branches[0]), -1)
+        return -(log_soft.exp() * log_soft).sum(-1)
+    parts = [torch.log_softmax(part, -1) for part in torch.split(logits, branches, dim=-1)]
+    return torch.stack([-(p.exp() * p).sum(-1) for p in parts], -1)
+
+
+def _masked_means(x: torch.Tensor, mask: torch.Tensor) -> list[float]:
+    """Mean of each last-axis column of x (P, L, K) over the steps where mask (P, L) holds."""
+    mask = mask.float()
+    return ((x * mask[..., None]).sum((0, 1)) / mask.sum().clamp(min=1.0)).tolist()
 
 
 def buffer_stats(batch: Sequences) -> dict:
