@@ -260,15 +260,18 @@ def test_bc_loss_summed_or_averaged_over_branches_by_hand():
 
 
 def test_bc_never_moves_the_value_head(hand_demos):
-    """ML-Agents' BC optimises the actor only; with our shared network the value head gets no BC gradient,
+    """ML-Agents' BC optimises the actor only; the value head (and a separate critic) gets no BC gradient,
     so BC over all parameters already leaves it alone."""
-    trainer = Trainer(config(num_envs=2), hand_demos)
-    value_before = [p.clone() for p in trainer.net.value_head.parameters()]
-    body_before = [p.clone() for p in trainer.net.body.parameters()]
-    bc_epochs(trainer.net, trainer.bc_optimizer, trainer.bc_demos, 1, 4, trainer.generator)
-    assert all(torch.equal(a, b) for a, b in zip(value_before, trainer.net.value_head.parameters()))
-    assert not all(torch.equal(a, b) for a, b in zip(body_before, trainer.net.body.parameters()))
-    trainer.close()
+    for critic in ("shared", "separate"):
+        trainer = Trainer(config(num_envs=2, network={"critic": critic}), hand_demos)
+        critic_part = [*trainer.net.value_head.parameters(), *(trainer.net.critic_body.parameters() if trainer.net.critic_body else ()),
+                       *(trainer.net.critic_lstm.parameters() if trainer.net.critic_lstm else ())]
+        critic_before = [p.clone() for p in critic_part]
+        body_before = [p.clone() for p in trainer.net.body.parameters()]
+        bc_epochs(trainer.net, trainer.bc_optimizer, trainer.bc_demos, 1, 4, trainer.generator)
+        assert all(torch.equal(a, b) for a, b in zip(critic_before, critic_part)), critic
+        assert not all(torch.equal(a, b) for a, b in zip(body_before, trainer.net.body.parameters()))
+        trainer.close()
 
 
 # ------------------------------------------------------------- 7. gradient clipping
