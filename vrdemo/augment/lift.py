@@ -18,10 +18,12 @@ rounded to whole steps and the new cylinder is shifted by the remainder
 (at most half a step, 2.5 mm, per axis): the hand-object relation of the
 segment is then reproduced exactly, not approximately. The approach is the
 person's own, with the extra steps the move needs spread evenly over the
-decisions where an axis was idle or moving the other way (appended before the
-segment where those do not suffice). The wrist's pitch and yaw actions are the
-person's. With the demonstration's own scene the move is zero and the episode
-is the demonstration, action for action. Every candidate is replayed in the
+the approach is re-planned: every axis moves a step per decision towards the
+moved segment's start until it is there, and the wrist turns by the person's
+net pitch and yaw steps on the way (`transform`'s `stretch` keeps the person's
+approach instead and spreads the extra steps over it). With the demonstration's
+own scene the move is zero and the episode is the demonstration, action for
+action. Every candidate is replayed in the
 batched env with the env's grasp skill; only successes are kept.
 """
 
@@ -135,11 +137,54 @@ def spread_steps(axis_moves: np.ndarray, extra: int) -> tuple[np.ndarray, int]:
     return moves, (abs(extra) - take) * sign
 
 
-def transform(source: LiftSource, scene: LiftScene, config: LiftEnvConfig) -> LiftCandidate:
-    """The new reach for `scene` (already snapped by snap_scene's rule when drawn by `candidates`)."""
+APPROACHES = ("replan", "stretch")
+
+
+def transform(source: LiftSource, scene: LiftScene, config: LiftEnvConfig, approach: str = "replan") -> LiftCandidate:
+    """The new reach for `scene`: an approach to the moved segment, then the person's segment.
+
+    `replan` (default) goes straight for the moved segment's start, every axis a step per
+    decision until it is there, turning the wrist by the person's net pitch and yaw steps on
+    the way: what a policy can learn, since each action follows from the state. `stretch`
+    keeps the person's approach and spreads the extra steps over it, which keeps their
+    timing but makes the added steps unpredictable from the state (measured: BC fits it
+    worse). With no move (the demonstration's own scene) both give the person's reach.
+    """
+    if approach not in APPROACHES:
+        raise ValueError(f"approach must be one of {', '.join(APPROACHES)}, got {approach!r}")
     step = config.target_speed * config.dt_fixed
     snapped, move = snap_scene(source, scene, step)
     steps = np.round(move / step).astype(int)
+    s = source.segment_start
+    if not steps.any():
+        return LiftCandidate(source, snapped, source.actions.copy(), move, 0)
+    if approach == "replan":
+        head = _straight_approach(source, steps)
+    else:
+        head = _stretched_approach(source, steps)
+    actions = np.concatenate([head, source.actions[s:]])
+    return LiftCandidate(source, snapped, actions, move, len(head) - s)
+
+
+def _as_actions(moves: np.ndarray) -> np.ndarray:
+    """Signed unit moves (-1, 0, 1) -> actions (2, 0, 1)."""
+    return np.select([moves == 1, moves == -1], [1, 2], 0).astype(np.int64)
+
+
+def _straight_approach(source: LiftSource, steps: np.ndarray) -> np.ndarray:
+    s = source.segment_start
+    own = DIRECTION[source.actions[:s]].astype(int)  # (s, 6) signed unit moves of the person's approach
+    remaining = np.concatenate([own[:, :3].sum(axis=0) + steps, own[:, 3:5].sum(axis=0)])  # position, pitch, yaw
+    length = int(np.abs(remaining).max())
+    head = np.zeros((length, 6), np.int64)
+    for k in range(length):
+        moves = np.sign(remaining)
+        head[k, :5] = _as_actions(moves)
+        remaining -= moves
+    return head
+
+
+def _stretched_approach(source: LiftSource, steps: np.ndarray) -> np.ndarray:
     s = source.segment_start
     approach = DIRECTION[source.actions[:s, :3]].astype(int)  # (s, 3) in -1, 0, 1
     left = np.zeros(3, int)
@@ -151,10 +196,9 @@ def transform(source: LiftSource, scene: LiftScene, config: LiftEnvConfig) -> Li
         appended[: abs(left[axis]), axis] = np.sign(left[axis])
     moves = np.concatenate([approach, appended])
     head = np.zeros((len(moves), 6), np.int64)
-    head[:, :3] = np.select([moves == 1, moves == -1], [1, 2], 0)
+    head[:, :3] = _as_actions(moves)
     head[:s, 3:5] = source.actions[:s, 3:5]
-    actions = np.concatenate([head, source.actions[s:]])
-    return LiftCandidate(source, snapped, actions, move, tail)
+    return head
 
 
 def reject_reason(candidate: LiftCandidate, config: LiftEnvConfig) -> str | None:

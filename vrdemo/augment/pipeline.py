@@ -30,7 +30,7 @@ import numpy as np
 import vrdemo
 from vrdemo.augment.hand import draw_scene as draw_hand_scene
 from vrdemo.augment.hand import failure_reason
-from vrdemo.augment.lift import (LiftCandidate, LiftSource, SourceError, draw_scene, lift_source, padded_actions,
+from vrdemo.augment.lift import (APPROACHES, LiftCandidate, LiftSource, SourceError, draw_scene, lift_source, padded_actions,
                                  reject_reason, transform)
 from vrdemo.config import ConfigError, field, from_dict, to_dict
 from vrdemo.dataset.loading import Dataset, DatasetError, open_dataset
@@ -45,7 +45,7 @@ from vrdemo.paths import dataset_store
 from vrdemo.store.lerobot_io import write_dataset
 from vrdemo.store.versions import build_version, find_fingerprint, write_manifest
 
-SCHEMA = 1  # bump when what augment generates changes
+SCHEMA = 2  # bump when what augment generates changes (2: the re-planned approach)
 
 
 @dataclass
@@ -56,7 +56,8 @@ class AugmentConfig:
     total: int = field(0, doc="Accepted episodes wanted in all, spread evenly over the source episodes (0: use per_demo).")
     seed: int = field(0, doc="Seed of the scene draws; the same seed, source and parameters give the same episodes.")
     attempts: int = field(4, doc="Candidates drawn per wanted episode at most, before a source is given up on.")
-    segment_distance: float = field(0.08, doc="Lift: the object-centric segment is the end of the reach within this distance (m) of the activation pose; it moves with the cylinder, the approach before it is stretched to meet it.")
+    segment_distance: float = field(0.08, doc="Lift: the object-centric segment is the end of the reach within this distance (m) of the activation pose; it moves with the cylinder.")
+    approach: str = field("replan", doc="Lift: how the reach gets to the moved segment: replan (straight, every axis a step per decision, the wrist turned on the way) or stretch (the person's approach with the extra steps spread over it).")
     hand_kinds: str = field("same", doc="Hand: draw new objects of the demonstration's kind (same) or of every kind (all).")
     keep_sources: bool = field(True, doc="Put the source episodes into the new version before the generated ones.")
     skip_failed: bool = field(False, doc="Leave out source episodes whose own replay failed (otherwise they are refused).")
@@ -71,6 +72,8 @@ class AugmentConfig:
             raise ConfigError(f"attempts must be at least 1, got {self.attempts}")
         if self.segment_distance <= 0:
             raise ConfigError("segment_distance must be positive")
+        if self.approach not in APPROACHES:
+            raise ConfigError(f"approach must be one of {', '.join(APPROACHES)}, got {self.approach!r}")
         if self.hand_kinds not in ("same", "all"):
             raise ConfigError(f"hand_kinds must be same or all, got {self.hand_kinds!r}")
         if self.batch_size < 1:
@@ -307,7 +310,7 @@ def _augment_lift(sources: _Sources, usable: list[int], wanted: list[int], env: 
 
     def draw(s: int, rng: np.random.Generator):
         source = parsed[s]
-        candidate = transform(source, draw_scene(batch, rng, source.scene.task), env)
+        candidate = transform(source, draw_scene(batch, rng, source.scene.task), env, config.approach)
         reason = reject_reason(candidate, env)
         return (candidate, None) if reason is None else (None, reason)
 
