@@ -3,7 +3,6 @@ trials equal to serial runs, a killed worker, failing trials, a re-run, bad grid
 
 import json
 import os
-import secrets
 import signal
 import socket
 import subprocess
@@ -59,12 +58,12 @@ def _stop(process: subprocess.Popen) -> None:
 
 @pytest.fixture(scope="module")
 def cluster():
-    """A head and one worker node, 1 CPU each, on free ports; the test's driver joins with the cluster's token."""
+    """A head and one worker node, 1 CPU each, on free ports. Ray authenticates with a token: the nodes and
+    the test's driver read this machine's (~/.ray/auth_token, made here if missing, as an embedded Ray does),
+    which a driver process caches once it has used Ray."""
     temp = tempfile.mkdtemp(prefix="ray", dir="/tmp")  # short: Ray's socket paths live under it
-    token = secrets.token_hex(32)
-    saved = os.environ.get("RAY_AUTH_TOKEN")
-    os.environ["RAY_AUTH_TOKEN"] = token
-    env = dict(os.environ, RAY_AUTH_TOKEN=token, RAY_GRACEFUL_SHUTDOWN_DRAIN_TIMEOUT_S="0")
+    subprocess.run([RAY, "get-auth-token", "--generate"], check=True, capture_output=True)
+    env = dict(os.environ, RAY_GRACEFUL_SHUTDOWN_DRAIN_TIMEOUT_S="0")
     address = f"127.0.0.1:{_free_port()}"
     nodes = [_ray_start(["--head", f"--port={address.split(':')[1]}", "--include-dashboard=false", f"--temp-dir={temp}"], Path(temp) / "head.log", env)]
     try:
@@ -75,10 +74,6 @@ def cluster():
     finally:
         for node in reversed(nodes):
             _stop(node)
-        if saved is None:
-            os.environ.pop("RAY_AUTH_TOKEN", None)
-        else:
-            os.environ["RAY_AUTH_TOKEN"] = saved
 
 
 def _alive_nodes(address: str, env: dict) -> str:
