@@ -284,3 +284,8 @@ def test_the_progress_counts_trials_by_state_and_their_steps():
                                "c": TrialStatus("c", 1000), "d": TrialStatus("d", 1000, "failed", 20)})
     assert status.summary() == "1 pending · 1 running · 1 done · 1 failed"
     assert (status.steps, status.total_steps) == (2300, 4000)  # a failed trial's steps count as done: nothing is left of it to run
+
+
+def test_a_store_uri_is_refused(tmp_path):
+    result = CliRunner().invoke(app, ["experiment", "table1", "--store", "s3://bucket/vrdemo"])
+    assert result.exit_code == 2 and "URIs are not read directly" in " ".join(result.output.split())

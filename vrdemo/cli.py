@@ -617,7 +617,9 @@ def _experiment_store(store: Optional[Path]) -> None:
 
     if store is None:
         return
-    if "://" in str(store):
+    import re
+
+    if re.match(r"[A-Za-z][A-Za-z0-9+.-]+:/", str(store)):  # s3://... (a Path has made it s3:/...)
         _fail(f"--store {store}: a directory is needed (a shared filesystem on a cluster: NFS, EFS, a mounted bucket); URIs are not read directly")
     os.environ["VRDEMO_HOME"] = str(store.resolve())
 
