@@ -12,7 +12,7 @@ import time
 from pathlib import Path
 
 import pytest
-import ray
+import ray  # noqa: F401  (these tests need the `ray` extra: a missing one fails here, not as a skip)
 import torch
 import yaml
 from typer.testing import CliRunner
