@@ -380,6 +380,7 @@ def test_emulated_quest_records_a_grasp_in_headless_chromium(tmp_path, caplog):
     (["--host", "0.0.0.0", "--no-token"], "needs a session token"),
     (["--token", "too-short"], "at least 16 characters"),
     (["--allow-origin", "evil.example"], "is not an origin"),
+    (["--calibrate", "--session-log"], "drop --session-log"),
 ])
 def test_record_command_refuses_bad_settings(args, message, tmp_path):
     from typer.testing import CliRunner
@@ -468,3 +469,85 @@ def test_a_log_that_cannot_be_written_is_reported_and_the_server_keeps_serving(t
         with connect(running.ws_url) as ws:  # still answering
             assert _hello(ws)["role"] == "operator"
     assert blocker.read_text().startswith("a file")
+
+
+def _record_a_session(config: RecordConfig, first: list[dict], second: list[dict], again: list[dict]) -> dict:
+    """Scene 0: `first`; scene 1: an episode discarded after 20 frames, then `second`, then (retry)
+    `again`; scene 2: `first` again, its clock restarted (as when the page is reloaded)."""
+    seen = {}
+    with ServerThread(config) as running:
+        seen["token"] = running.server.guard.token
+
+        def control(action: str, answer: str) -> None:
+            for _ in range(100):  # the last client's leaving is processed: the next one drives
+                if running.server.operator is None:
+                    break
+                asyncio.run(asyncio.sleep(0.05))
+            with connect(running.ws_url) as ws:
+                assert _hello(ws)["role"] == "operator"
+                ws.send(json.dumps({"type": "control", "action": action}))
+                _until(ws, lambda m: m["type"] == "notice" and m["message"].startswith(answer))
+                if action == "start":
+                    for frame in second[:20]:
+                        ws.send(json.dumps(dict(frame, type="frame")))
+                    ws.send(json.dumps({"type": "control", "action": "discard"}))
+                    _until(ws, lambda m: m["type"] == "notice" and m["message"].startswith("discarded by the operator"))
+
+        outcomes = [asyncio.run(feed(running.ws_url, first, "hand", pace=None)).outcome]
+        seen["after_first"] = {p.name: read_log(p) for p in find_logs(config.out_path)}
+        seen["aside"] = [p.name for p in config.out_path.iterdir() if p.name.endswith(".part")]
+        control("next", "scene 1")
+        control("start", "recording")
+        outcomes.append(asyncio.run(feed(running.ws_url, second, "hand", pace=None)).outcome)
+        control("retry", "same scene again")
+        outcomes.append(asyncio.run(feed(running.ws_url, again, "hand", pace=None)).outcome)
+        control("next", "scene 2")
+        outcomes.append(asyncio.run(feed(running.ws_url, first, "hand", pace=None)).outcome)
+        seen["outcomes"] = outcomes
+        seen["saved"] = list(running.server.session.saved)
+    return seen
+
+
+def test_a_session_log_holds_the_kept_episodes_and_ingests_as_the_per_episode_logs(tmp_path):
+    first = _in_order(log_frames(HAND_LOG)[1])
+    other = samples_dir("hand") / "hand_cylinder_03.jsonl"
+    second = _in_order(log_frames(other)[1])
+    shift = first[-1]["t"] + 10.0 - second[0]["t"]  # the session's clock runs on
+    second, again = ([dict(f, t=round(f["t"] + s, 6)) for f in second] for s in (shift, shift + 10.0))
+    scenes = tmp_path / "scenes.json"
+    scenes.write_text(json.dumps([log_frames(HAND_LOG)[0]["scene"], log_frames(other)[0]["scene"], log_frames(HAND_LOG)[0]["scene"]]))
+    runs = {}
+    for session_log in (False, True):
+        out = tmp_path / ("session" if session_log else "episodes")
+        config = RecordConfig(stage="hand", out=str(out), scenes=str(scenes), operator="tester", session_log=session_log)
+        runs[session_log] = _record_a_session(config, first, second, again)
+        assert all(o is not None for o in runs[session_log]["outcomes"])
+        assert len(list((out / "discarded").glob("*.jsonl.discarded"))) == 1  # kept aside, as without a session log
+        assert runs[session_log]["aside"] == []
+        assert not any(runs[session_log]["token"] in p.read_text() for p in out.rglob("*") if p.is_file())  # the key is not in the data
+    single, session = find_logs(tmp_path / "episodes"), find_logs(tmp_path / "session")
+    stamp = session[0].name.split("-")[1] + "-" + session[0].name.split("-")[2]
+    assert len(single) == 3 and [p.name for p in session] == [f"hand-{stamp}-session-tester.jsonl", f"hand-{stamp}-session2-tester.jsonl"]
+    assert [len(read_log(p).episodes) for p in session] == [2, 1]  # the clock went back: the third episode starts the next log
+    assert runs[True]["saved"] == [session[0], session[0], session[0], session[1]]
+    logs = [read_log(p) for p in session]
+    episodes = [e for log in logs for e in log.episodes]
+    names = [e.header.episode.split("-", 3)[3] for e in episodes]  # the names less the session's start time
+    assert names == [p.stem.split("-", 3)[3] for p in single] == ["000-tester", "001-tester", "002-tester"]
+    assert [len(e.stream.t) for e in episodes] == [len(read_log(p).stream.t) for p in single]
+    assert episodes[1].stream.t[0] == again[0]["t"]  # the retry replaced the scene's first take, as its own log is replaced
+    kept = [o for i, o in enumerate(runs[False]["outcomes"]) if i != 1]
+    outcomes = [{k: v for k, v in o.items() if k not in ("episode", "path")} for o in kept]
+    assert [e.header.extra["live_outcome"] for e in episodes] == outcomes
+    # after the first episode the session log on disk was already whole, that one episode in it
+    (partial,) = runs[True]["after_first"].values()
+    assert [e.header.episode for e in partial.episodes] == [episodes[0].header.episode] and partial.warnings == []
+    from vrdemo.dataset.loading import open_dataset
+
+    a = open_dataset(ingest(session, out=tmp_path / "session_ds").version)
+    b = open_dataset(ingest(single, out=tmp_path / "single_ds").version)
+    assert a.num_episodes == b.num_episodes == 3
+    assert np.array_equal(a.frames["action"], b.frames["action"])  # the same decisions, episode by episode
+    assert np.array_equal(a.frames["episode_index"], b.frames["episode_index"])
+    assert [m["scene"] for m in a.vrdemo_episodes] == [m["scene"] for m in b.vrdemo_episodes]
+    assert [m["session"]["episode"] for m in a.vrdemo_episodes] == [0, 1, 0]

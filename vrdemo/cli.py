@@ -879,6 +879,7 @@ def record_command(
     calibration: Optional[Path] = typer.Option(None, help="YAML of this operator's hand feature ranges {feature: [low, high]}, written into every log header."),
     config: Optional[Path] = typer.Option(None, help="Ingest config YAML (retarget mapping, calibration, controller) the live robot follows; ingest the logs with the same one."),
     calibrate: bool = typer.Option(False, "--calibrate", help="Hand stage: walk through the calibration poses (flat, fist, spread, pinch, thumb_across) instead, and write calibrations/<operator>.yaml."),
+    session_log: bool = typer.Option(False, "--session-log", help="Write the session's kept episodes into one raw log (episode_start/episode_end markers) instead of one log per episode."),
 ) -> None:
     """Record demonstrations live from a Quest Browser (WebXR): serve the page, drive the env, write raw logs."""
     import asyncio
@@ -905,7 +906,8 @@ def record_command(
             ranges = {str(k): tuple(float(x) for x in v) for k, v in ranges.items()}
         settings = RecordConfig(stage=stage, port=port, out=str(out), operator=operator, hand=hand, seed=seed, calibration=ranges,
                                 scenes=str(scenes) if scenes else None, https=lan, host=host or ("0.0.0.0" if lan else "127.0.0.1"),
-                                token="" if no_token else token, allow_origins=list(allow_origin or []), calibrate=calibrate)
+                                token="" if no_token else token, allow_origins=list(allow_origin or []), calibrate=calibrate,
+                                session_log=session_log)
         ingest_config = load_yaml(IngestConfig, config) if config else IngestConfig()
         session = RecordSession(settings, ingest_config)
     except (ConfigError, LogError) as exc:
@@ -953,7 +955,8 @@ def record_command(
             await runner.cleanup()
 
     asyncio.run(serve())
-    console.print(f"saved {len(session.saved)} episodes to {out}/" + (f", {len(session.discarded)} discarded (in {out}/discarded/)" if session.discarded else ""))
+    where = ", ".join(str(p) for p in dict.fromkeys(session.saved)) if settings.session_log and session.saved else f"{out}/"
+    console.print(f"saved {len(session.saved)} episodes to {where}" + (f", {len(session.discarded)} discarded (in {out}/discarded/)" if session.discarded else ""))
 
 
 @app.command("render")

@@ -18,7 +18,8 @@ class RecordConfig:
     port: int = field(8765, doc="TCP port of the page and its WebSocket.")
     https: bool = field(False, doc="Serve HTTPS with a self-signed certificate (WebXR needs a secure context; http://localhost is one, a LAN address is not).")
     cert_dir: str | None = field(None, doc="Where the self-signed certificate is kept; ~/.cache/vrdemo/record when null.")
-    out: str = field("raw_logs", doc="Folder the raw logs are written to, one file per episode (partial episodes go to its discarded/ folder).")
+    out: str = field("raw_logs", doc="Folder the raw logs are written to, one file per episode, or one per session with session_log (partial episodes go to its discarded/ folder).")
+    session_log: bool = field(False, doc="Write the session's kept episodes into one raw log, <out>/<stage>-<time>-session-<operator>.jsonl, each between episode_start and episode_end markers (docs/raw-log-format.md), instead of one log per episode; it is rewritten aside and renamed into place after each episode. Discarded episodes stay out of it (in discarded/); a scene recorded again (retry) replaces its episode. An episode that cannot follow in the same log (the device clock restarted: the page was reloaded; another device) starts the next one, session2, ...")
     operator: str = field("operator", doc="Operator name written into every log header (letters, digits, . _ -).")
     hand: str = field("right", doc="Hand stage: the tracked hand that drives the robot (the other hand's pinch starts/ends episodes). Lift: the controller that drives the arm.")
     calibration: dict[str, tuple[float, float]] = field(factory=dict, doc="This operator's feature ranges {feature: [low, high]} (docs/ingest.md), written into every log header so ingest applies them too; empty: the mapping table's typical ranges.")
@@ -38,6 +39,8 @@ class RecordConfig:
             raise ConfigError(f"operator {self.operator!r} is not a safe name (letters, digits, . _ -; at most 64)")
         if self.calibrate and self.stage != "hand":
             raise ConfigError("calibrate: only the hand stage is calibrated (hand tracking)")
+        if self.calibrate and self.session_log:
+            raise ConfigError("session_log: --calibrate writes one log per calibration pose (under calibration_dir); drop --session-log")
         if self.hand not in HANDS:
             raise ConfigError(f"hand must be left or right, got {self.hand!r}")
         for name, (low, high) in self.calibration.items():

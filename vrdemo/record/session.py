@@ -7,6 +7,8 @@ state: idle -> start, recording -> discard (kept aside, never as a valid log),
 done -> next scene. `start`, `discard`, `next` and `retry` name them directly.
 With `calibrate`, the episodes are the calibration poses in turn (each episode's
 name says which) and the operator's calibration is written once all are in.
+With `session_log`, the kept episodes go into one session log (`SessionLog`)
+instead of a log each.
 """
 
 from __future__ import annotations
@@ -24,6 +26,7 @@ from vrdemo.ingest.calibration import calibrate, write_calibration
 from vrdemo.ingest.controller import robot_from_tracking
 from vrdemo.ingest.pipeline import IngestConfig
 from vrdemo.readers import LogError, read_log
+from vrdemo.readers.jsonl import write_jsonl
 from vrdemo.readers.raw_log import SAFE_NAME
 from vrdemo.record.config import RecordConfig
 from vrdemo.record.geometry import describe_geoms, geom_poses, visible_geoms
@@ -31,6 +34,58 @@ from vrdemo.record.live import SKELETON, LiveEpisode, new_batch
 from vrdemo.record.scenes import SceneSource, load_scene_list
 
 CONTROLS = ("toggle", "start", "discard", "next", "retry")
+EPISODE_FIELDS = ("episode", "scene", "recorded_at", "live_outcome", "stale_frames_dropped", "discarded")  # a session log's markers carry these
+
+
+class SessionLog:
+    """The kept episodes of a session in one raw log: the header, then each episode's frames between
+    an episode_start marker (its name and scene) and an episode_end marker (its live outcome).
+
+    The whole log is written aside and renamed into place after each episode, so a reader (ingest
+    running meanwhile, a crash) only ever sees whole episodes. A scene recorded again (retry) replaces
+    its episode, as its per-episode log would be replaced. An episode that cannot follow in the same
+    log starts the next one (`session2`, ...): the device clock went back (the page was reloaded, and
+    a log's time may not run backwards), or the header would differ (another device).
+    """
+
+    def __init__(self, folder: Path, stage: str, stamp: str, operator: str):
+        self.folder, self.stage, self.stamp, self.operator = Path(folder), stage, stamp, operator
+        self.part = 0
+        self.path: Path | None = None
+        self.header: dict | None = None
+        self.kept: dict[str, list[dict]] = {}  # episode name -> its marker and frame lines, in time order
+
+    def add(self, episode: LiveEpisode) -> Path:
+        """Append a finished episode; returns the log it is in (on disk when this returns)."""
+        header = episode.log_header()
+        shared = {k: v for k, v in header.items() if k not in EPISODE_FIELDS}
+        first, last = episode.records[0]["t"], episode.records[-1]["t"]
+        if self.header is None or shared != self._shared() or first <= self._last_t():
+            self._start_part(header, shared)
+        self.kept.pop(episode.name, None)
+        self.kept[episode.name] = [
+            {"marker": "episode_start", "t": first, "episode": episode.name, "scene": header["scene"]},
+            *episode.records,
+            {"marker": "episode_end", "t": last, "live_outcome": header["live_outcome"], "stale_frames_dropped": header["stale_frames_dropped"]},
+        ]
+        write_jsonl(self.path, self.header, [line for lines in self.kept.values() for line in lines])
+        return self.path
+
+    def _shared(self) -> dict:
+        return {k: v for k, v in self.header.items() if k not in EPISODE_FIELDS}
+
+    def _last_t(self) -> float:
+        return max(lines[-1]["t"] for lines in self.kept.values())
+
+    def _start_part(self, header: dict, shared: dict) -> None:
+        self.part += 1
+        word = "session" if self.part == 1 else f"session{self.part}"
+        name = f"{self.stage}-{self.stamp}-{word}-{self.operator}"[:64]
+        assert SAFE_NAME.match(name)
+        # the header's scene is the first episode's (a header needs one); each marker names its own
+        self.header = dict(shared, episode=name, scene=header["scene"], recorded_at=header["recorded_at"])
+        self.path = self.folder / f"{name}.jsonl"
+        self.kept = {}
 
 
 class RecordSession:
@@ -50,6 +105,7 @@ class RecordSession:
         self.saved: list[Path] = []
         self.discarded: list[Path] = []
         self.last_outcome: dict | None = None
+        self.session_log = SessionLog(config.out_path, self.stage, self.stamp, config.operator) if config.session_log else None
         self._data = mujoco.MjData(self.batch.models[0])
         self._show_scene()
 
@@ -153,12 +209,18 @@ class RecordSession:
         if self.episode.outcome is not None:
             self.state = "done"
             self.last_outcome = dict(self.episode.outcome.to_dict(), episode=self.episode.name, path=None)
-            folder = Path(self.config.calibration_dir) / self.config.operator if self.config.calibrate else self.config.out_path
-            self.saved.append(self.episode.write(folder))  # an OSError reaches the caller; the episode is over
+            self.saved.append(self._keep(self.episode))  # an OSError reaches the caller; the episode is over
             self.last_outcome["path"] = str(self.saved[-1])
             if self.config.calibrate:
                 self.last_outcome["calibration"] = self._calibrate()
         return stepped
+
+    def _keep(self, episode: LiveEpisode) -> Path:
+        """Write a finished episode where it belongs; returns the log it is in."""
+        if self.session_log is not None:
+            return self.session_log.add(episode)
+        folder = Path(self.config.calibration_dir) / self.config.operator if self.config.calibrate else self.config.out_path
+        return episode.write(folder)
 
     def _calibrate(self) -> dict:
         """Once every pose has a log: the operator's calibration file, or what is wrong with the poses."""
@@ -199,4 +261,4 @@ class RecordSession:
         self.batch.close()
 
 
-__all__ = ["RecordSession", "CONTROLS"]
+__all__ = ["RecordSession", "SessionLog", "CONTROLS"]
