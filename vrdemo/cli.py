@@ -773,6 +773,30 @@ def bench_ingest_command(
     console.print(f"machine: {machine_line()}")
 
 
+@bench_app.command("augment")
+def bench_augment_command(
+    stage: str = typer.Option("lift", help="Stage whose shipped samples seed the augmentation: hand or lift."),
+    total: int = typer.Option(600, help="Accepted episodes to generate."),
+) -> None:
+    """Accepted augmented demonstrations per minute (draw, physics replay, LeRobot write)."""
+    from vrdemo.bench.augment_bench import bench_augment
+    from vrdemo.bench.machine import machine_line
+    from vrdemo.progress import progress_bar
+
+    if stage not in ("hand", "lift"):
+        _fail(f"bench augment: unknown stage {stage!r} (hand or lift)")
+    with progress_bar("accepted", total, unit="episodes") as advance:
+        r = bench_augment(stage, total, progress=advance)
+    steps = ", ".join(f"{k} {v:.1f} s" for k, v in r["timings"].items())
+    console.print(
+        f"{stage}: {r['accepted']} accepted from {r['sources']} sources ({r['attempts']} drawn, {r['replayed']} replayed, "
+        f"acceptance {r['acceptance']:.0%}) in {r['seconds']:.1f} s: [bold]{r['accepted_per_minute']:,.0f} accepted/min[/] "
+        f"(target >= 300 for the lift stage)"
+    )
+    console.print(f"steps: {steps}")
+    console.print(f"machine: {machine_line()}")
+
+
 @bench_app.command("record")
 def bench_record_command(
     stage: str = typer.Option("hand", help="Stage to record: hand or lift."),
