@@ -220,3 +220,12 @@ def test_augment_command(sources, tmp_path):
     result = runner.invoke(app, ["augment", str(sources["hand"]), "--total", "4", "--out", str(tmp_path / "aug")])
     assert result.exit_code == 0, result.output
     assert "accepted/min" in result.output and open_dataset(tmp_path / "aug" / "v1").num_episodes == 3 + 4
+
+
+def test_bench_augment_reports_what_it_made():
+    from vrdemo.bench.augment_bench import bench_augment
+
+    r = bench_augment("hand", total=4)
+    assert r["accepted"] == 4 and r["sources"] == 15 and r["attempts"] >= 4
+    assert r["accepted_per_minute"] == pytest.approx(4 / r["seconds"] * 60)
+    assert set(r["timings"]) == {"generate", "write"}
