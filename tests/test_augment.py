@@ -9,7 +9,7 @@ from typer.testing import CliRunner
 
 from vrdemo.augment import AugmentConfig, augment
 from vrdemo.augment.lift import lift_source, snap_scene, spread_steps, transform
-from vrdemo.augment.pipeline import replay_lift_candidates
+from vrdemo.augment.pipeline import env_configs, replay_lift_candidates
 from vrdemo.cli import app
 from vrdemo.dataset.loading import DatasetError, open_dataset
 from vrdemo.envs.hand_sim import HandBatch, HandScene
@@ -153,6 +153,7 @@ def test_augment_lift_writes_verified_episodes_with_lineage(sources, tmp_path):
     manifest = ds.manifest
     assert manifest["operation"] == "augment" and manifest["parents"] == [str(sources["lift"])]
     assert manifest["generated"] == report.generated and len(manifest["acceptance"]) == len(LIFT_LOGS)
+    assert env_configs(ds) == env_configs(open_dataset(sources["lift"]))  # an augmented version can seed another
     info = describe_version("dataset", report.version)
     assert info.parents == [str(sources["lift"])] and info.summary.startswith("augment")
     # the same source, parameters and seed find the version; another folder gets identical episodes

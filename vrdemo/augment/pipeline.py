@@ -160,7 +160,7 @@ class _Sources:
 
 def env_configs(ds: Dataset) -> tuple[HandEnvConfig, LiftEnvConfig]:
     """The envs the source dataset was replayed in (its ingest parameters), so candidates meet the same physics."""
-    params = ds.manifest.get("parameters") or {}
+    params = ds.manifest.get("env_parameters") or ds.manifest.get("parameters") or {}  # augment's, or ingest's
     try:
         hand = from_dict(HandEnvConfig, params["hand_env"], "hand_env") if "hand_env" in params else HandEnvConfig()
         lift = from_dict(LiftEnvConfig, params["lift_env"], "lift_env") if "lift_env" in params else LiftEnvConfig()
@@ -227,6 +227,7 @@ def augment(dataset: str | Path, config: AugmentConfig | None = None, out: Path 
         "generated": len(generated),
         "replay_successes": int(sum(bool(m.get("replay_success")) for m in meta)),
         "acceptance": [r.to_dict() for r in reports],
+        "env_parameters": {"hand_env": to_dict(hand_env), "lift_env": to_dict(lift_env)},
         "inputs": ds.manifest.get("inputs", []),
     }
 
