@@ -33,6 +33,7 @@ from vrdemo.dataset.edit import filter_dataset
 from vrdemo.dataset.flags import flag, flags_path, read_flags, write_flags
 from vrdemo.dataset.loading import Dataset, DatasetError, open_dataset
 from vrdemo.dataset.quality import assess
+from vrdemo.envs.scene_geoms import describe_geoms, geom_poses, visible_geoms
 from vrdemo.webguard import Guard, local_hosts, new_token, url_with_token
 
 WEB = Path(__file__).parent / "web"
@@ -40,9 +41,6 @@ BUNDLE = Path(__file__).parents[1] / "record" / "web" / "dist" / "viz.js"  # bui
 PUBLIC = {"/viz.js", "/favicon.ico"}
 SCORES = ("rank", "episode", "duration_s", "idle_share", "idle_lead_s", "idle_tail_s", "flicker_per_s", "held_decisions",
           "untracked_frames", "tracking_loss", "path_length", "activation_distance", "replay_success", "live_success", "reasons")
-GEOM_TYPES = {int(mujoco.mjtGeom.mjGEOM_PLANE): "plane", int(mujoco.mjtGeom.mjGEOM_SPHERE): "sphere",
-              int(mujoco.mjtGeom.mjGEOM_CAPSULE): "capsule", int(mujoco.mjtGeom.mjGEOM_ELLIPSOID): "ellipsoid",
-              int(mujoco.mjtGeom.mjGEOM_CYLINDER): "cylinder", int(mujoco.mjtGeom.mjGEOM_BOX): "box"}
 
 
 def replay_poses(ds: Dataset, episode: int) -> dict:
@@ -61,26 +59,18 @@ def replay_poses(ds: Dataset, episode: int) -> dict:
         sim.reset(0, Scene.from_dict(meta["scene"]))
         model = sim.models[0]
         data = mujoco.MjData(model)
-        # The geoms the record page draws: visible ones (the hand stage hides the unused objects).
-        geoms = np.array([g for g in range(model.ngeom) if model.geom_rgba[g, 3] > 0 and int(model.geom_type[g]) in GEOM_TYPES], int)
+        geoms = visible_geoms(model)  # what the record page draws (the hand stage hides the unused objects)
         poses = []
-        quat = np.empty(4)
 
         def snapshot() -> None:
             sim.load_into(0, data)
-            rows = []
-            for g in geoms:
-                mujoco.mju_mat2Quat(quat, data.geom_xmat[g])
-                rows.append([*np.round(data.geom_xpos[g], 4), *np.round(quat, 4)])
-            poses.append(rows)
+            poses.append(geom_poses(data, geoms))
 
         for action in ds.episode_frames(episode)["action"].astype(np.int64):
             snapshot()
             sim.step(action[None])
         snapshot()
-        described = [{"type": GEOM_TYPES[int(model.geom_type[g])], "size": np.round(model.geom_size[g], 5).tolist(),
-                      "rgba": np.round(model.geom_rgba[g], 3).tolist(),
-                      "name": mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_GEOM, int(g)) or ""} for g in geoms]
+        described = describe_geoms(model, geoms)
     finally:
         sim.close()
     return {"episode": episode, "fps": ds.fps, "geoms": described, "poses": np.asarray(poses, float).tolist()}

@@ -29,7 +29,7 @@ from vrdemo.readers import LogError, read_log
 from vrdemo.readers.jsonl import write_jsonl
 from vrdemo.readers.raw_log import SAFE_NAME
 from vrdemo.record.config import RecordConfig
-from vrdemo.record.geometry import describe_geoms, geom_poses, visible_geoms
+from vrdemo.envs.scene_geoms import describe_geoms, geom_poses, visible_geoms
 from vrdemo.record.live import SKELETON, LiveEpisode, new_batch
 from vrdemo.record.scenes import SceneSource, load_scene_list
 

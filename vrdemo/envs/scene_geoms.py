@@ -1,4 +1,4 @@
-"""The MuJoCo scene as the web page draws it: geoms once per scene, their poses every state.
+"""The MuJoCo scene as vrdemo's web pages draw it (record, viz serve): geoms once per scene, their poses every state.
 
 Only visible geoms are sent (alpha > 0: the hand stage hides the object kinds a
 scene does not use). Sizes follow MuJoCo's conventions (half sizes; cylinders and
