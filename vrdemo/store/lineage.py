@@ -46,7 +46,8 @@ def describe_version(kind: str, version: Path) -> VersionInfo:
     if kind == "dataset":
         if "operation" in m:
             parents = list(m.get("parents", []))
-            summary = f"{m['operation']}: {m.get('episodes', '?')} episodes, {m.get('replay_successes', '?')} successful"
+            generated = f" ({m['generated']} generated)" if "generated" in m else ""
+            summary = f"{m['operation']}: {m.get('episodes', '?')} episodes{generated}, {m.get('replay_successes', '?')} successful"
         else:
             inputs = m.get("inputs", [])
             folders = sorted({str(Path(i["file"]).parent) for i in inputs})
