@@ -34,6 +34,11 @@ def _config(config: HandEnvConfig | dict | None) -> HandEnvConfig:
     return config
 
 
+def hand_outcome(sim: HandBatch, i: int) -> dict[str, Any]:
+    """Slot i's episode facts (results are grouped by the object's kind)."""
+    return {"object": sim.scenes[i].kind}
+
+
 class ProximityGraspEnv(SingleSlotRendering, gym.Env):
     """One BarrettHand grasp episode: n_grasp decisions, then the force test.
 

@@ -47,16 +47,37 @@ def _scene_for(sim: LiftBatch, rng: np.random.Generator, seed: int | None, optio
     return LiftScene.from_dict(scene) if isinstance(scene, dict) else scene
 
 
+def lift_outcome(sim: LiftBatch, i: int) -> dict[str, Any]:
+    """Slot i's episode facts: its task, whether and where the skill was activated, the lift and the force test.
+
+    The one place they are read from the simulator (evaluation, ingest's replay, live recording, the gym env)."""
+    return {
+        "task": TASKS[sim.task_index[i]],
+        "activated": bool(sim.activated[i]),
+        "correct_activation": bool(sim.correct[i]),
+        "lifted": bool(sim.lifted[i]),
+        "force_test": sim.held[i].tolist(),
+    }
+
+
+def lift_rates(outcomes: list[dict]) -> dict[str, float]:
+    """The correct-activation rate and p_grasp = successes / correct activations (section IV)."""
+    correct = [o for o in outcomes if o["correct_activation"]]
+    return {"correct_activation": len(correct) / max(len(outcomes), 1),
+            "p_grasp": float(np.mean([o["success"] for o in correct])) if correct else 0.0}
+
+
+def agent_control(sim: LiftBatch) -> np.ndarray:
+    """(N,) whose observation is an agent decision: the reach; the skill, the lift and the force test are not."""
+    return sim.phase == REACH
+
+
 def outcome_info(sim: LiftBatch, i: int, success: bool) -> dict[str, Any]:
     """What evaluation needs of a finished episode (overall, per-task and p_grasp rates)."""
     return {
         "success": bool(success),
-        "task": TASKS[sim.task_index[i]],
-        "activated": bool(sim.activated[i]),
-        "correct_activation": bool(sim.correct[i]),
+        **lift_outcome(sim, i),
         "activation_zone": [z for z, inside in zip(TASKS, sim.activation_zones[i]) if inside],
-        "lifted": bool(sim.lifted[i]),
-        "force_test": sim.held[i].tolist(),
         "steps": int(sim.step_count[i]),
     }
 
@@ -156,7 +177,7 @@ class GraspAndLiftVectorEnv(gym.vector.VectorEnv):
             for i in np.flatnonzero(done):
                 self.sim.reset(i, _scene_for(self.sim, self._rngs[i], None, self._options))
             obs = self.sim.observe()
-        infos["agent_control"] = self.sim.phase == REACH
+        infos["agent_control"] = agent_control(self.sim)
         return obs, result.reward, result.terminated, result.truncated, infos
 
     def close_extras(self, **kwargs):

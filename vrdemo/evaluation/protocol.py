@@ -15,14 +15,15 @@ from pathlib import Path
 
 import numpy as np
 
-from vrdemo.envs.hand_config import HandEnvConfig
-from vrdemo.envs.lift_config import LiftEnvConfig
+from vrdemo.config import ConfigError
+from vrdemo.envs import stages
 from vrdemo.paths import assets_dir
 from vrdemo.policies.checkpoint import load_policy
 from vrdemo.policies.trainer import evaluate
 
 PAPER_SEEDS = (1241, 824, 3567)
 NOVEL_OBJECTS = ("bottle", "donut", "hammer")
+RATE_LABELS = {"correct_activation": "correct activation"}  # a stage's rate as the report's column names it
 
 
 def novel_object_paths() -> list[str]:
@@ -37,7 +38,7 @@ class EvalReport:
     episodes: int
     overall: tuple[float, float]  # mean, std over seeds
     groups: dict[str, tuple[float, float]]  # per object / task
-    extra: dict[str, tuple[float, float]] = field(default_factory=dict)  # lift: correct activation, p_grasp
+    extra: dict[str, tuple[float, float]] = field(default_factory=dict)  # the stage's rates (lift: correct activation, p_grasp)
     per_seed: list[dict] = field(default_factory=list)
     failures: list[dict] = field(default_factory=list)  # seed, episode, scene
 
@@ -46,7 +47,7 @@ class EvalReport:
                 "overall": self.overall, "groups": self.groups, "extra": self.extra, "per_seed": self.per_seed, "failures": self.failures}
 
     def markdown(self) -> str:
-        key = "object" if self.stage == "hand" else "task"
+        key = stages.get(self.stage).group_key
         head = ["all"] + list(self.groups) + list(self.extra)
         cells = [_pm(self.overall)] + [_pm(v) for v in self.groups.values()] + [_pm(v) for v in self.extra.values()]
         return "\n".join([
@@ -73,41 +74,35 @@ def policy_file(path: str | Path, stage: str) -> Path:
 
 def run_eval(stage: str, policy: str | Path, episodes: int = 200, seeds=PAPER_SEEDS, objects: list[str] | None = None,
              friction: float | None = None, skill: str | Path | None = None, progress=None, threads: int | None = None) -> EvalReport:
+    spec = stages.get(stage)
     path = policy_file(policy, stage)
     net, meta = load_policy(path, stage=stage)
-    env_config = None
-    lift_skill_path = None
-    if stage == "hand":
-        env_config = HandEnvConfig()
-        if objects:
-            env_config.objects = list(objects)
-        if friction is not None:
-            env_config.friction = friction
-        env_config.validate()
-    else:
-        env_config = LiftEnvConfig()
-        if friction is not None:
-            env_config.friction = friction
-        lift_skill_path = skill or meta.get("skill")
-        if not lift_skill_path:
-            from vrdemo.config import ConfigError
-
-            raise ConfigError(f"{path}: names no hand skill; pass --skill policies/hand/vN/hand.pt")
-    per_seed, failures = [], []
+    env_config = spec.sim_config()
+    if objects:
+        if not hasattr(env_config, "objects"):
+            raise ConfigError(f"the {stage} stage has no choice of objects")
+        env_config.objects = list(objects)
+    if friction is not None:
+        env_config.friction = friction
+    env_config.validate()
+    skill_path = None
+    if spec.uses_skill:
+        skill_path = skill or meta.get("skill")
+        if not skill_path:
+            raise ConfigError(f"{path}: names no {spec.skill_stage} skill; pass --skill policies/{spec.skill_stage}/vN/{spec.skill_stage}.pt")
+    key = spec.group_key
+    per_seed, failures, rates = [], [], {}
     for seed in seeds:
         skill_obj = None
-        if stage == "lift":
+        if spec.uses_skill:
             from vrdemo.policies.skill import PolicySkill
 
-            skill_obj = PolicySkill(lift_skill_path, 50, seed=seed)
+            skill_obj = PolicySkill(skill_path, 50, seed=seed)
         outcomes = evaluate(net, stage, episodes, seed, env_config=env_config, skill=skill_obj, nthread=threads)
-        key = "object" if stage == "hand" else "task"
         row = {"seed": seed, "success": float(np.mean([o["success"] for o in outcomes]))}
         row["groups"] = {g: float(np.mean([o["success"] for o in outcomes if o[key] == g])) for g in sorted({o[key] for o in outcomes})}
-        if stage == "lift":
-            correct = [o for o in outcomes if o["correct_activation"]]
-            row["correct_activation"] = len(correct) / len(outcomes)
-            row["p_grasp"] = float(np.mean([o["success"] for o in correct])) if correct else 0.0
+        rates = spec.rates(outcomes)
+        row.update(rates)
         per_seed.append(row)
         failures += [{"seed": seed, "episode": i, key: o[key], "scene": o["scene"]} for i, o in enumerate(outcomes) if not o["success"]]
         if progress is not None:
@@ -117,9 +112,7 @@ def run_eval(stage: str, policy: str | Path, episodes: int = 200, seeds=PAPER_SE
         stage, str(path), list(seeds), episodes, _mean_std([r["success"] for r in per_seed]),
         {g: _mean_std([r["groups"].get(g, 0.0) for r in per_seed]) for g in groups}, per_seed=per_seed, failures=failures,
     )
-    if stage == "lift":
-        report.extra = {"correct activation": _mean_std([r["correct_activation"] for r in per_seed]),
-                        "p_grasp": _mean_std([r["p_grasp"] for r in per_seed])}
+    report.extra = {RATE_LABELS.get(r, r): _mean_std([row[r] for row in per_seed]) for r in rates}
     return report
 
 

@@ -12,6 +12,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from vrdemo.config import ConfigError, field
+from vrdemo.envs import stages
 
 ALGORITHMS = ("ppo", "ppo+bc", "ppo+gail", "ppo+gail+bc")
 
@@ -134,8 +135,8 @@ class TrainConfig:
         return self.algorithm.endswith("+bc")
 
     def validate(self) -> None:
-        if self.stage not in ("hand", "lift"):
-            raise ConfigError(f"stage must be hand or lift, got {self.stage!r}")
+        if self.stage not in stages.names():
+            raise ConfigError(f"stage must be one of {', '.join(stages.names())}, got {self.stage!r}")
         if self.algorithm not in ALGORITHMS:
             raise ConfigError(f"algorithm must be one of {', '.join(ALGORITHMS)}, got {self.algorithm!r}")
         if self.max_steps < 1 or self.num_envs < 1:

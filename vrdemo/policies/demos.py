@@ -11,6 +11,7 @@ import torch
 
 from vrdemo.config import ConfigError
 from vrdemo.dataset.loading import open_dataset
+from vrdemo.envs import stages
 
 
 @dataclass
@@ -44,7 +45,7 @@ def load_demos(path: str | Path, stage: str) -> Demos:
     ds = open_dataset(path)
     if ds.stage is not None and ds.stage != stage:
         raise ConfigError(f"{path}: a {ds.stage}-stage dataset, not {stage}")
-    obs_dim = {"hand": 38, "lift": 36}[stage]
+    obs_dim = stages.get(stage).obs_size
     if ds.features.get("observation.state", {}).get("shape", [0])[0] != obs_dim:
         raise ConfigError(f"{path}: observation.state is not the {stage} stage's {obs_dim} values")
     episodes = [int(e) for e in ds.episodes["episode_index"]]

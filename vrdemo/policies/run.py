@@ -22,6 +22,7 @@ import yaml
 
 import vrdemo
 from vrdemo.config import ConfigError, from_dict, to_dict
+from vrdemo.envs import stages
 from vrdemo.paths import dataset_store, policy_store, store_root
 from vrdemo.policies.checkpoint import save_policy
 from vrdemo.policies.config import TrainConfig
@@ -88,8 +89,10 @@ def train_stage(config: TrainConfig, dataset: Path | None = None, skill: Path | 
                 progress=None, run_name: str | None = None, threads: int | None = None) -> RunReport:
     """`threads`: MuJoCo threads of the training and evaluation envs (default: all cores; results do not depend on it)."""
     stage = config.stage
-    if stage == "lift" and skill is None:
-        raise ConfigError("the lift stage needs a hand skill: --skill policies/hand/vN/hand.pt")
+    spec = stages.get(stage)
+    key = spec.group_key
+    if spec.uses_skill and skill is None:
+        raise ConfigError(f"the {stage} stage needs a {spec.skill_stage} skill: --skill policies/{spec.skill_stage}/vN/{spec.skill_stage}.pt")
     if resume:
         run_dir = resolve_run(stage, resume)
         saved = yaml.safe_load((run_dir / "config.yaml").read_text())
@@ -114,7 +117,6 @@ def train_stage(config: TrainConfig, dataset: Path | None = None, skill: Path | 
     existing = find_fingerprint(policy_store(stage), fingerprint) if not resume else None
     if existing is not None:
         metrics = json.loads((existing / "metrics.json").read_text())
-        key = "object" if stage == "hand" else "task"
         return RunReport(existing, run_dir, metrics["steps"], metrics["wall_s"], metrics["pretrain"], metrics["eval"]["success"],
                          metrics["eval"].get(f"by_{key}", {}), reused=True)
     if not resume:
@@ -125,7 +127,7 @@ def train_stage(config: TrainConfig, dataset: Path | None = None, skill: Path | 
         (run_dir / "config.yaml").write_text(yaml.safe_dump({"train": to_dict(config), "dataset": str(dataset) if dataset else None,
                                                              "skill": str(skill) if skill else None}, sort_keys=False))
     slot_skill = eval_skill = None
-    if stage == "lift":
+    if spec.uses_skill:
         from vrdemo.policies.skill import PolicySkill
 
         slot_skill = PolicySkill(skill, config.num_envs, seed=config.seed)
@@ -141,15 +143,11 @@ def train_stage(config: TrainConfig, dataset: Path | None = None, skill: Path | 
         outcomes = evaluate(trainer.net, stage, config.eval_episodes, EVAL_SEED, skill=eval_skill, nthread=threads)
     finally:
         trainer.close()
-    key = "object" if stage == "hand" else "task"
     success = float(np.mean([o["success"] for o in outcomes]))
     groups = _groups(outcomes, key)
     metrics = {"pretrain": trainer.pretrain_report, "history": trainer.state.history, "steps": trainer.state.steps,
                "wall_s": trainer.state.wall, "eval": {"seed": EVAL_SEED, "episodes": len(outcomes), "success": success, f"by_{key}": groups}}
-    if stage == "lift":
-        correct = [o for o in outcomes if o["correct_activation"]]
-        metrics["eval"]["correct_activation"] = len(correct) / max(len(outcomes), 1)
-        metrics["eval"]["p_grasp"] = float(np.mean([o["success"] for o in correct])) if correct else 0.0
+    metrics["eval"].update(spec.rates(outcomes))
     meta = {"fingerprint": fingerprint, "algorithm": config.algorithm, "steps": trainer.state.steps, "dataset": str(dataset) if dataset else None,
             "dataset_fingerprint": demos.fingerprint if demos else None, "skill": str(skill) if skill else None,
             "skill_sha256": slot_skill.sha256 if slot_skill else None, "code_version": vrdemo.code_revision(),

@@ -8,6 +8,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from vrdemo.envs import stages
 from vrdemo.policies.checkpoint import load_policy
 from vrdemo.policies.networks import sample_actions
 
@@ -25,7 +26,7 @@ class PolicySkill:
 
     def __init__(self, path: str | Path, num_slots: int, seed: int = 0, greedy: bool = False):
         self.path = Path(path)
-        self.net, self.meta = load_policy(self.path, stage="hand")
+        self.net, self.meta = load_policy(self.path, stage=stages.HAND.name)
         self.sha256 = file_sha256(self.path)
         self.greedy = greedy
         self.generator = torch.Generator().manual_seed(seed)

@@ -15,12 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from vrdemo.envs.hand_config import HandEnvConfig
-from vrdemo.envs.hand_sim import HandBatch
-from vrdemo.envs.lift_config import LiftEnvConfig
-from vrdemo.envs.lift_sim import LIFT_BRANCHES, REACH, LiftBatch
-
-HAND_BRANCHES = (3,) * 8
+from vrdemo.envs import stages
 
 
 @dataclass
@@ -39,15 +34,11 @@ class StageEnv:
 
     def __init__(self, stage: str, num_envs: int, seed: int, env_config=None, skill=None, nthread: int | None = None):
         self.stage = stage
+        self.spec = stages.get(stage)
         self.num_envs = num_envs
-        if stage == "hand":
-            self.sim = HandBatch(env_config or HandEnvConfig(), num_envs=num_envs, nthread=nthread)
-            self.branches = HAND_BRANCHES
-            self.obs_dim = 38
-        else:
-            self.sim = LiftBatch(env_config or LiftEnvConfig(), num_envs=num_envs, nthread=nthread, skill=skill)
-            self.branches = LIFT_BRANCHES
-            self.obs_dim = 36
+        self.sim = self.spec.make_sim(num_envs, env_config, nthread, skill)
+        self.branches = self.spec.branches
+        self.obs_dim = self.spec.obs_size
         self.rngs = [np.random.default_rng([seed, i]) for i in range(num_envs)]
         self.episode_index = np.zeros(num_envs, np.int64)
         for i in range(num_envs):
@@ -55,18 +46,18 @@ class StageEnv:
         self.obs = self.sim.observe()
 
     def control(self) -> np.ndarray:
-        if self.stage == "hand":
+        if self.spec.control is None:
             return np.ones(self.num_envs, bool)
-        return self.sim.phase == REACH
+        return self.spec.control(self.sim)
 
     def step(self, actions: np.ndarray) -> StepOutcome:
         result = self.sim.step(actions)
-        if self.stage == "hand":
-            done = result.terminated.copy()
-            terminated = done.copy()
-        else:
+        if self.spec.truncates:
             done = result.terminated | result.truncated
             terminated = result.terminated.copy()
+        else:
+            done = result.terminated.copy()
+            terminated = done.copy()
         success = result.success.copy()
         reward = result.reward.astype(np.float32)
         obs = result.obs

@@ -455,10 +455,4 @@ def evaluate(net: PolicyNet, stage: str, episodes: int, seed: int, num_envs: int
 
 
 def _episode_info(env: StageEnv) -> list[dict]:
-    sim = env.sim
-    if env.stage == "hand":
-        return [{"object": sim.scenes[i].kind} for i in range(env.num_envs)]
-    from vrdemo.envs.lift_config import TASKS
-
-    return [{"task": TASKS[sim.task_index[i]], "activated": bool(sim.activated[i]), "correct_activation": bool(sim.correct[i])}
-            for i in range(env.num_envs)]
+    return [env.spec.outcome(env.sim, i) for i in range(env.num_envs)]
