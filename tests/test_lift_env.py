@@ -9,7 +9,8 @@ from vrdemo.envs.hand_env import observation_space as hand_observation_space
 from vrdemo.envs.lift_config import LiftEnvConfig, ZoneConfig
 from vrdemo.envs.lift_env import GraspAndLiftEnv
 from vrdemo.envs.lift_expert import LiftExpert, run_lift_expert
-from vrdemo.envs.lift_sim import LiftBatch, LiftScene, grasp_zones, hand_rotation, palm_pose, solve_arm
+from vrdemo.envs.lift_geometry import grasp_zones, hand_rotation, palm_pose, solve_arm
+from vrdemo.envs.lift_sim import LiftBatch, LiftScene
 from vrdemo.envs.skill import ScriptedGraspSkill
 from vrdemo.envs.wam_kinematics import WAM_LIMITS
 

@@ -19,7 +19,8 @@ import numpy as np
 
 from vrdemo.envs.hand_config import HandEnvConfig
 from vrdemo.envs.hand_expert import HandExpert
-from vrdemo.envs.hand_sim import CONTROL_SPEC, STATE_SPEC, HandBatch
+from vrdemo.envs.batch import STATE_SPEC
+from vrdemo.envs.hand_sim import CONTROL_SPEC, HandBatch
 
 
 @dataclass

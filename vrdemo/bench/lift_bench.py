@@ -18,7 +18,8 @@ import numpy as np
 from vrdemo.bench.env_bench import EnvBenchResult
 from vrdemo.envs.lift_config import LiftEnvConfig
 from vrdemo.envs.lift_expert import LiftExpert
-from vrdemo.envs.lift_sim import CONTROL_SPEC, STATE_SPEC, LiftBatch
+from vrdemo.envs.batch import STATE_SPEC
+from vrdemo.envs.lift_sim import CONTROL_SPEC, LiftBatch
 
 
 def raw_mujoco_rate(config: LiftEnvConfig, episodes: int = 16, seed: int = 1) -> tuple[float, float]:
@@ -33,16 +34,16 @@ def raw_mujoco_rate(config: LiftEnvConfig, episodes: int = 16, seed: int = 1) ->
     over = np.zeros(episodes, bool)
     while not over.all():
         actions = expert.act(batch)
-        original = batch._run
+        original = batch._simulate_decision
         recorded = {}
 
         def capture():
             recorded["control"] = batch.control.copy()
             original()
 
-        batch._run = capture
+        batch._simulate_decision = capture
         result = batch.step(actions)
-        batch._run = original
+        batch._simulate_decision = original
         controls.append(recorded["control"])
         running.append(~over)
         over |= result.terminated | result.truncated
@@ -109,7 +110,7 @@ def ik_bench(num_envs: int = 128, episodes_seed: int = 2, repeats: int = 50) -> 
     and the angle between the wanted and solved palm normals. Cost: one
     `solve_arm` call for `num_envs` arms with the env's sweeps.
     """
-    from vrdemo.envs.lift_sim import hand_rotation, palm_pose, solve_arm
+    from vrdemo.envs.lift_geometry import hand_rotation, palm_pose, solve_arm
 
     config = LiftEnvConfig()
     batch = LiftBatch(config, num_envs=64, nthread=1)

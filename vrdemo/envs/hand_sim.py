@@ -8,24 +8,22 @@ same way.
 Each scene has its own copy of the compiled model (object size, mass, friction
 and the active object kind live in the model); all copies share one size
 signature, which is what `mujoco.rollout` needs to step them together on a
-persistent thread pool.
+persistent thread pool. That MuJoCo side is batch.BatchSim's.
 """
 
 from __future__ import annotations
 
-import copy
-import os
-from dataclasses import asdict, dataclass, field
+from dataclasses import dataclass, field
 
 import mujoco
 import numpy as np
-from mujoco import rollout
 
 from vrdemo.envs.actions import apply_actions
+from vrdemo.envs.batch import BatchSim, SceneRecord
 from vrdemo.envs.geometry import axis_angle_quat, canonical, mat_to_quat, quat_angle, quat_conj, quat_mul, quat_to_mat
 from vrdemo.envs.hand_config import HandEnvConfig
 from vrdemo.envs.hand_model import HAND_JOINTS, HandModel, build_hand_model
-from vrdemo.envs.objects import PRIMITIVE_TYPES, ObjectKind
+from vrdemo.envs.objects import PRIMITIVE_TYPES, ObjectKind, size_cylinder
 from vrdemo.envs.scene_checks import check_scene_values
 from vrdemo.config import ConfigError
 
@@ -40,7 +38,6 @@ TOUCH_THRESHOLD = 1e-3  # N, a bumper reads 1 above it
 FORCE_DIRECTIONS = np.array([[1, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0], [0, 0, 1], [0, 0, -1]], float)
 FORCE_DIRECTION_NAMES = ("+x", "-x", "+y", "-y", "+z", "-z")
 SUPPORT_AWAY = np.array([0.0, 0.0, -1.0])
-STATE_SPEC = mujoco.mjtState.mjSTATE_FULLPHYSICS
 CONTROL_SPEC = mujoco.mjtState.mjSTATE_CTRL | mujoco.mjtState.mjSTATE_XFRC_APPLIED | mujoco.mjtState.mjSTATE_MOCAP_POS
 
 OBS_NAMES = (
@@ -58,7 +55,7 @@ assert len(OBS_NAMES) == OBS_SIZE
 
 
 @dataclass
-class HandScene:
+class HandScene(SceneRecord):
     """Everything that defines one episode's initial scene (replayable).
 
     `position` and `quat` (w, x, y, z) are the object frame's pose in the world
@@ -74,25 +71,7 @@ class HandScene:
     friction: float
     seed: int | None = None
 
-    def to_dict(self) -> dict:
-        return asdict(self)
-
-    @classmethod
-    def from_dict(cls, data: dict) -> "HandScene":
-        try:
-            scene = cls(
-                kind=str(data["kind"]),
-                position=[float(v) for v in data["position"]],
-                quat=[float(v) for v in data["quat"]],
-                size=[float(v) for v in data.get("size", [0, 0, 0])],
-                mass=float(data["mass"]),
-                friction=float(data["friction"]),
-                seed=None if data.get("seed") is None else int(data["seed"]),
-            )
-        except (KeyError, TypeError, ValueError) as exc:
-            raise ConfigError(f"scene: missing or invalid field ({exc})") from None
-        scene.check()
-        return scene
+    missing_values = {"size": [0, 0, 0]}  # custom objects need none
 
     def check(self) -> None:
         if len(self.size) != 3:
@@ -110,39 +89,27 @@ class StepResult:
     extra: dict = field(default_factory=dict)
 
 
-class HandBatch:
+class HandBatch(BatchSim):
     """N proximity-grasp scenes stepped together."""
+
+    control_spec = CONTROL_SPEC
+    scene_type = HandScene
+    state_fields = BatchSim.state_fields + ("targets", "kind_index", "type_index", "mass", "half_extents", "bbox_center")
 
     def __init__(self, config: HandEnvConfig | None = None, num_envs: int = 1, nthread: int | None = None):
         self.config = config or HandEnvConfig()
         self.config.validate()
-        self.num_envs = num_envs
         self.hm: HandModel = build_hand_model(self.config)
         m = self.hm.model
-        self.models = [copy.copy(m) for _ in range(num_envs)]
-        self.nthread = max(1, min(nthread or os.cpu_count() or 1, num_envs))
-        self._datas = [mujoco.MjData(m) for _ in range(self.nthread)]
-        self._scratch = mujoco.MjData(m)
-        self._rollout = rollout.Rollout(nthread=self.nthread) if self.nthread > 1 else None
-        self.nstate = mujoco.mj_stateSize(m, STATE_SPEC)
-        self.ncontrol = mujoco.mj_stateSize(m, CONTROL_SPEC)
+        super().__init__(m, num_envs, nthread, self.config.substeps)
         self._xfrc_offset = m.nu
         self._mocap_offset = m.nu + 6 * m.nbody
-        self._qpos0 = 1  # state layout: time, qpos, qvel, act, ...
-        self._qvel0 = 1 + m.nq
-        self.state = np.zeros((num_envs, self.nstate))
-        self.sensor = np.zeros((num_envs, m.nsensordata))
         self.targets = np.zeros((num_envs, NUM_BRANCHES))
-        self.control = np.zeros((num_envs, self.ncontrol))
-        self.step_count = np.zeros(num_envs, dtype=np.int64)
         self.kind_index = np.zeros(num_envs, dtype=np.int64)
         self.type_index = np.zeros(num_envs, dtype=np.int64)
         self.mass = np.ones(num_envs)
         self.half_extents = np.ones((num_envs, 3)) * 0.02
         self.bbox_center = np.zeros((num_envs, 3))
-        self.scenes: list[HandScene | None] = [None] * num_envs
-        self._step_buf_state = np.zeros((num_envs, self.config.substeps, self.nstate))
-        self._step_buf_sensor = np.zeros((num_envs, self.config.substeps, m.nsensordata))
         self.step_size = self.config.joint_speed * self.config.dt_fixed
         self.lo = self.hm.joint_range[:, 0]
         self.hi = self.hm.joint_range[:, 1]
@@ -209,27 +176,17 @@ class HandBatch:
         self.mass[index] = scene.mass
         self.half_extents[index] = half
         self.bbox_center[index] = center
-        self.scenes[index] = scene
 
-        d = self._scratch
-        mujoco.mj_resetData(model, d)
+        d = self._slot_data(index)
         targets = np.clip(np.asarray(self.config.initial_targets, float), self.lo, self.hi)
         d.qpos[self.hm.joint_qpos] = targets
-        oq = self.hm.object_qpos
-        d.qpos[oq : oq + 3] = scene.position
-        d.qpos[oq + 3 : oq + 7] = np.asarray(scene.quat) / np.linalg.norm(scene.quat)
+        self._place_free_body(d, self.hm.object_qpos, scene.position, scene.quat)
         corners = _box_corners(center, half) @ quat_to_mat(np.asarray(scene.quat)).T + np.asarray(scene.position)
         support = np.array([scene.position[0], scene.position[1], corners[:, 2].min()])
         d.mocap_pos[self.hm.support_mocap] = support
         d.ctrl[:] = targets
-        mujoco.mj_forward(model, d)
-        mujoco.mj_getState(model, d, self.state[index], STATE_SPEC)
-        self.sensor[index] = d.sensordata
+        self._start_slot(index, d, scene)  # the control row: targets, no applied forces, the support's mocap
         self.targets[index] = targets
-        self.control[index] = 0.0
-        self.control[index, : model.nu] = targets
-        self.control[index, self._mocap_offset + 3 * self.hm.support_mocap : self._mocap_offset + 3 * self.hm.support_mocap + 3] = support
-        self.step_count[index] = 0
 
     def _configure_model(self, model: mujoco.MjModel, k: int, kind: ObjectKind, scene: HandScene) -> tuple[np.ndarray, np.ndarray]:
         """Activate kind k in `model` with the scene's size, mass and friction."""
@@ -270,11 +227,7 @@ class HandBatch:
                 r, hl = scene.size[0], scene.size[1]
                 if r <= 0 or hl <= 0:
                     raise ConfigError("scene: cylinder radius and half length must be positive")
-                model.geom_size[g] = [r, hl, 0]
-                model.geom_rbound[g] = np.hypot(r, hl)
-                model.geom_aabb[g] = [0, 0, 0, r, r, hl]
-                side = m * (3 * r * r + (2 * hl) ** 2) / 12
-                model.body_inertia[body] = [side, side, 0.5 * m * r * r]
+                size_cylinder(model, g, body, r, hl, m)
                 half = np.array([r, r, hl])
             return half, np.zeros(3)
         model.body_inertia[body] = kind.unit_inertia * m
@@ -295,10 +248,7 @@ class HandBatch:
 
     def step(self, actions: np.ndarray) -> StepResult:
         self.apply_actions(actions)
-        self._run(np.arange(self.num_envs), self.control[:, None, :], self._step_buf_state, self._step_buf_sensor)
-        self.state[:] = self._step_buf_state[:, -1]
-        self.sensor[:] = self._step_buf_sensor[:, -1]
-        self.step_count += 1
+        self._simulate_decision()
         n = self.num_envs
         terminated = self.step_count >= self.config.n_grasp
         success = np.zeros(n, bool)
@@ -343,26 +293,9 @@ class HandBatch:
         self.sensor[idx] = sensors[:, -1]
         return held
 
-    def _run(self, idx: np.ndarray, control: np.ndarray, state_out: np.ndarray, sensor_out: np.ndarray) -> None:
-        """Step the scenes `idx` for state_out.shape[1] physics steps under `control`."""
-        everyone = len(idx) == self.num_envs
-        models = self.models if everyone else [self.models[i] for i in idx]
-        state0 = self.state if everyone else self.state[idx]
-        nstep = state_out.shape[1]
-        if control.shape[1] != nstep:
-            control = np.broadcast_to(control, (len(idx), nstep, self.ncontrol))
-        control = np.ascontiguousarray(control)
-        # Shapes are right by construction, so skip the wrapper's checks and tiling.
-        run = self._rollout.rollout if self._rollout is not None else rollout.rollout
-        run(
-            models, self._datas, state0, control, control_spec=int(CONTROL_SPEC), skip_checks=True,
-            nstep=nstep, state=state_out, sensordata=sensor_out,
-        )
-
     # ------------------------------------------------------------- observation
     def object_pose(self) -> tuple[np.ndarray, np.ndarray]:
-        oq = self._qpos0 + self.hm.object_qpos
-        return self.state[:, oq : oq + 3], self.state[:, oq + 3 : oq + 7]
+        return self.free_body_pose(self.hm.object_qpos)
 
     def joint_angles(self) -> np.ndarray:
         return self.state[:, self._qpos0 + self.hm.joint_qpos]
@@ -371,7 +304,7 @@ class HandBatch:
         """The paper's 38 values (section III-D.1), in the hand (palm) frame."""
         n = self.num_envs
         pos, quat = self.object_pose()
-        ov = self._qvel0 + self.hm.object_qvel
+        vel, angvel = self.free_body_velocity(self.hm.object_qvel)
         return hand_observation(
             touch=self.sensor[:, self.hm.touch_adr],
             joints=self.joint_angles(),
@@ -383,29 +316,19 @@ class HandBatch:
             palm_quat=np.broadcast_to(self._palm_quat, (n, 4)),
             object_pos=pos,
             object_quat=quat,
-            object_vel=self.state[:, ov : ov + 3],
-            object_angvel=self.state[:, ov + 3 : ov + 6],
+            object_vel=vel,
+            object_angvel=angvel,
             bbox_center=self.bbox_center,
             half_extents=self.half_extents,
             type_index=self.type_index,
         )
 
     # --------------------------------------------------------------- rendering
-    def load_into(self, index: int, data: mujoco.MjData) -> mujoco.MjModel:
-        """Write slot `index`'s state into `data` (for rendering); returns its model."""
-        model = self.models[index]
-        mujoco.mj_setState(model, data, self.state[index], STATE_SPEC)
+    def _pose_for_rendering(self, index: int, data: mujoco.MjData) -> None:
+        """The support where it is, or away once the force test has run."""
         sm = self._mocap_offset + 3 * self.hm.support_mocap
         support = self.control[index, sm : sm + 3]
         data.mocap_pos[self.hm.support_mocap] = SUPPORT_AWAY if self.step_count[index] >= self.config.n_grasp else support
-        data.ctrl[:] = self.targets[index]
-        mujoco.mj_forward(model, data)
-        return model
-
-    def close(self) -> None:
-        if self._rollout is not None:
-            self._rollout.close()
-            self._rollout = None
 
 
 def hand_observation(

@@ -13,44 +13,39 @@ physics step is one multithreaded `mujoco.rollout` call over all slots:
   done   reward 1 if the activation was in the task's zone and the object was
          lifted and held through every direction
 
-The arm is driven by CCD inverse kinematics (wam_kinematics.py) towards the IK
-target with the hand orientation given by pitch and yaw; its joints are
+The arm is driven by CCD inverse kinematics (lift_geometry.solve_arm) towards
+the IK target with the hand orientation given by pitch and yaw; its joints are
 position servos, so the hand really moves through the scene and can collide.
+The MuJoCo side (model copies, rollout, state save/restore) is batch.BatchSim's.
 """
 
 from __future__ import annotations
 
-import copy
-import os
-from dataclasses import asdict, dataclass, field
+from dataclasses import dataclass, field
 
 import mujoco
 import numpy as np
-from mujoco import rollout
 
 from vrdemo.config import ConfigError
 from vrdemo.envs.actions import DIRECTION, apply_actions
+from vrdemo.envs.batch import BatchSim, SceneRecord
 from vrdemo.envs.geometry import axis_angle_quat, canonical, mat_to_quat, quat_angle, quat_conj, quat_mul, quat_to_mat
 from vrdemo.envs.hand_sim import FORCE_DIRECTIONS, GRAVITY, hand_observation
 from vrdemo.envs.lift_config import TASKS, LiftEnvConfig
-from vrdemo.envs.lift_model import ARM_BASE, TABLE_TOP, TOOL_IN_FLANGE, LiftModel, build_lift_model
-from vrdemo.envs.objects import PRIMITIVE_TYPES
+from vrdemo.envs.lift_geometry import grasp_zones, palm_pose, pitch_yaw, solve_arm
+from vrdemo.envs.lift_model import TABLE_TOP, LiftModel, build_lift_model
+from vrdemo.envs.objects import PRIMITIVE_TYPES, size_cylinder
 from vrdemo.envs.scene_checks import check_scene_values
 from vrdemo.envs.skill import GraspSkill, ScriptedGraspSkill
-from vrdemo.envs.wam_kinematics import SHOULDER_HEIGHT, forward_frames, solve_ccd, solve_wrist
 
 LIFT_OBS_SIZE = 36
 LIFT_BRANCHES = (3, 3, 3, 3, 3, 2)
 REACH, GRASP, LIFT, TEST, DONE = range(5)
 PHASE_NAMES = ("reach", "grasp", "lift", "test", "done")
-WRIST_TO_PALM = 0.06 + TOOL_IN_FLANGE[2]  # wrist centre -> flange -> palm centre
-FOREARM = 0.3  # elbow to wrist centre (DH d5)
-UPPER_ARM = 0.55  # shoulder to elbow (DH d3)
 # Observation scales (value / scale, clipped to [-1, 1]); docs/envs.md lists them.
 WORLD_SCALE = 1.0  # m, positions in the arm's base frame
 VELOCITY_SCALE = 1.0  # m/s
 ANGULAR_SCALE = 10.0  # rad/s
-STATE_SPEC = mujoco.mjtState.mjSTATE_FULLPHYSICS
 CONTROL_SPEC = mujoco.mjtState.mjSTATE_CTRL | mujoco.mjtState.mjSTATE_XFRC_APPLIED
 CYLINDER_TYPE = PRIMITIVE_TYPES.index("cylinder")
 
@@ -73,7 +68,7 @@ assert len(LIFT_OBS_NAMES) == LIFT_OBS_SIZE
 
 
 @dataclass
-class LiftScene:
+class LiftScene(SceneRecord):
     """One lift episode's initial scene: the task and the cylinder (world frame)."""
 
     task: str
@@ -84,27 +79,6 @@ class LiftScene:
     mass: float
     friction: float
     seed: int | None = None
-
-    def to_dict(self) -> dict:
-        return asdict(self)
-
-    @classmethod
-    def from_dict(cls, data: dict) -> "LiftScene":
-        try:
-            scene = cls(
-                task=str(data["task"]),
-                position=[float(v) for v in data["position"]],
-                quat=[float(v) for v in data["quat"]],
-                radius=float(data["radius"]),
-                half_length=float(data["half_length"]),
-                mass=float(data["mass"]),
-                friction=float(data["friction"]),
-                seed=None if data.get("seed") is None else int(data["seed"]),
-            )
-        except (KeyError, TypeError, ValueError) as exc:
-            raise ConfigError(f"scene: missing or invalid field ({exc})") from None
-        scene.check()
-        return scene
 
     def check(self) -> None:
         if self.task not in TASKS:
@@ -123,125 +97,24 @@ class LiftStepResult:
     extra: dict = field(default_factory=dict)
 
 
-def hand_rotation(pitch: np.ndarray, yaw: np.ndarray) -> np.ndarray:
-    """(N, 3, 3) world-from-palm rotation for hand pitch and yaw.
-
-    The palm normal (hand z) is (sin p cos y, sin p sin y, -cos p): straight down
-    at pitch 0, horizontal towards azimuth `yaw` at pitch pi/2. The fingers'
-    closing axis (hand x, from F3 to F1/F2) stays horizontal, (-sin y, cos y, 0),
-    so a side grasp wraps the fingers round an upright cylinder.
-    """
-    sp, cp, sy, cy = np.sin(pitch), np.cos(pitch), np.sin(yaw), np.cos(yaw)
-    z = np.stack([sp * cy, sp * sy, -cp], axis=-1)
-    x = np.stack([-sy, cy, np.zeros_like(sy)], axis=-1)
-    y = np.cross(z, x)
-    return np.stack([x, y, z], axis=-1)
-
-
-def pitch_yaw(rotation: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """The inverse of hand_rotation for the hand's actual orientation."""
-    pitch = np.arccos(np.clip(-rotation[:, 2, 2], -1, 1))
-    yaw = np.arctan2(-rotation[:, 0, 0], rotation[:, 1, 0])
-    return pitch, yaw
-
-
-def solve_arm(q: np.ndarray, target: np.ndarray, pitch: np.ndarray, yaw: np.ndarray, sweeps: int, elbow_weight: float):
-    """Joint angles putting the palm centre at `target` with the hand turned by pitch/yaw.
-
-    CCD over J1-J4 places the wrist centre (the palm is WRIST_TO_PALM along the
-    palm normal from it), with a hint keeping the forearm along the approach
-    direction; the spherical wrist J5-J7 then takes the orientation exactly.
-    """
-    rot = hand_rotation(pitch, yaw)
-    normal = rot[:, :, 2]
-    wrist = target - WRIST_TO_PALM * normal
-    forearm, _ = best_forearm(wrist, normal)
-    q = np.asarray(q, float)
-    if elbow_weight > 0:
-        # One hinted sweep, then plain sweeps: the hint steers the redundant
-        # elbow without leaving the wrist centre off its target.
-        q = solve_ccd(
-            q, wrist, np.zeros(3), joints=(0, 1, 2, 3), iterations=1, tolerance=0.0, tool_frame=5, base=ARM_BASE,
-            hint_frame=4, hint_target=wrist - FOREARM * forearm, hint_weight=elbow_weight,
-        ).q
-        sweeps -= 1
-    ccd = solve_ccd(q, wrist, np.zeros(3), joints=(0, 1, 2, 3), iterations=max(sweeps, 1), tolerance=0.0, tool_frame=5, base=ARM_BASE)
-    return solve_wrist(ccd.q, rot, base=ARM_BASE)
-
-
-def best_forearm(wrist: np.ndarray, normal: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """The forearm direction (N, 3) that needs the least wrist bend, and that bend (N,).
-
-    With the wrist centre fixed, the elbow can only swivel: the forearm lies on
-    a cone about the shoulder-to-wrist line whose half-angle the link lengths
-    fix (law of cosines). The direction on that cone nearest the palm normal is
-    the one to steer the redundant elbow towards.
-    """
-    shoulder_to_wrist = wrist - ARM_BASE[:3, 3] - np.array([0.0, 0.0, SHOULDER_HEIGHT])
-    d = np.linalg.norm(shoulder_to_wrist, axis=1)
-    s = shoulder_to_wrist / d[:, None]
-    cos_cone = (FOREARM**2 + d**2 - UPPER_ARM**2) / (2 * FOREARM * d)
-    cone = np.arccos(np.clip(cos_cone, -1, 1))
-    across = normal - np.sum(normal * s, axis=1, keepdims=True) * s
-    norm = np.linalg.norm(across, axis=1, keepdims=True)
-    across = np.where(norm > 1e-9, across / np.maximum(norm, 1e-9), np.array([0.0, 0.0, 1.0]))
-    forearm = np.cos(cone)[:, None] * s + np.sin(cone)[:, None] * across
-    bend = np.abs(np.arccos(np.clip(np.sum(normal * s, axis=1), -1, 1)) - cone)
-    return forearm, bend
-
-
-def palm_pose(q_arm: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """World position (N, 3) and rotation (N, 3, 3) of the palm centre."""
-    flange = forward_frames(q_arm, ARM_BASE)[:, 7]
-    return flange[:, :3, :3] @ TOOL_IN_FLANGE + flange[:, :3, 3], flange[:, :3, :3]
-
-
-def grasp_zones(palm_pos, palm_rot, object_pos, object_rot, radius, half_length, zones) -> np.ndarray:
-    """(N, 2) bool: is the hand in the top zone, in the side zone (docs/envs.md)."""
-    axis = object_rot[:, :, 2]
-    axis = axis * np.where(axis[:, 2:3] < 0, -1.0, 1.0)  # the face pointing up is "top"
-    normal, closing = palm_rot[:, :, 2], palm_rot[:, :, 0]
-    rel = palm_pos - object_pos
-    along = np.sum(rel * axis, axis=1)
-    radial = rel - along[:, None] * axis
-    dist = np.linalg.norm(radial, axis=1)
-    cos_max = np.cos(zones.max_angle)
-    top = (
-        (np.sum(normal * -axis, axis=1) >= cos_max)
-        & (dist <= zones.top_radius)
-        & (along - half_length >= zones.top_gap[0])
-        & (along - half_length <= zones.top_gap[1])
-    )
-    inward = -radial / np.maximum(dist, 1e-9)[:, None]
-    band = np.maximum(half_length - zones.side_height_margin, 0.01)
-    side = (
-        (np.sum(normal * inward, axis=1) >= cos_max)
-        & (np.abs(np.sum(closing * axis, axis=1)) <= np.sin(zones.max_angle))
-        & (np.abs(along) <= band)
-        & (dist - radius >= zones.side_gap[0])
-        & (dist - radius <= zones.side_gap[1])
-    )
-    return np.stack([top, side], axis=1)
-
-
-class LiftBatch:
+class LiftBatch(BatchSim):
     """N grasp-and-lift scenes stepped together, with a grasp skill in the slot."""
+
+    control_spec = CONTROL_SPEC
+    scene_type = LiftScene
+    state_fields = BatchSim.state_fields + (
+        "target", "pitch", "yaw", "q_cmd", "hand_targets", "phase", "phase_step", "reach_steps", "task_index", "activated",
+        "correct", "activation_zones", "lifted", "held", "radius", "half_length", "mass", "object_start", "test_pos",
+        "test_quat", "_palm_prev_pos", "_palm_prev_quat")
 
     def __init__(self, config: LiftEnvConfig | None = None, num_envs: int = 1, nthread: int | None = None, skill: GraspSkill | None = None):
         self.config = config or LiftEnvConfig()
         self.config.validate()
         c = self.config
-        self.num_envs = n = num_envs
+        n = num_envs
         self.lm: LiftModel = build_lift_model(c)
         m = self.lm.model
-        self.models = [copy.copy(m) for _ in range(n)]
-        self.nthread = max(1, min(nthread or os.cpu_count() or 1, n))
-        self._datas = [mujoco.MjData(m) for _ in range(self.nthread)]
-        self._scratch = mujoco.MjData(m)
-        self._rollout = rollout.Rollout(nthread=self.nthread) if self.nthread > 1 else None
-        self.nstate = mujoco.mj_stateSize(m, STATE_SPEC)
-        self.ncontrol = mujoco.mj_stateSize(m, CONTROL_SPEC)
-        self._qpos0, self._qvel0 = 1, 1 + m.nq
+        super().__init__(m, n, nthread, c.substeps)
         self._force_columns = m.nu + 6 * self.lm.object_body + np.arange(3)
         self.hand_step = c.joint_speed * c.dt_fixed
         self.hand_lo, self.hand_hi = self.lm.hand_range[:, 0], self.lm.hand_range[:, 1]
@@ -251,9 +124,6 @@ class LiftBatch:
         self.ws_lo, self.ws_hi = np.asarray(c.workspace_low), np.asarray(c.workspace_high)
         self.q_home = self._home_pose()
 
-        self.state = np.zeros((n, self.nstate))
-        self.sensor = np.zeros((n, m.nsensordata))
-        self.control = np.zeros((n, self.ncontrol))
         self.target = np.zeros((n, 3))
         self.pitch = np.zeros(n)
         self.yaw = np.zeros(n)
@@ -262,7 +132,6 @@ class LiftBatch:
         self.phase = np.full(n, DONE)
         self.phase_step = np.zeros(n, np.int64)
         self.reach_steps = np.zeros(n, np.int64)
-        self.step_count = np.zeros(n, np.int64)
         self.task_index = np.zeros(n, np.int64)
         self.activated = np.zeros(n, bool)
         self.correct = np.zeros(n, bool)
@@ -275,11 +144,8 @@ class LiftBatch:
         self.object_start = np.zeros((n, 3))
         self.test_pos = np.zeros((n, 3))
         self.test_quat = np.zeros((n, 4))
-        self.scenes: list[LiftScene | None] = [None] * n
         self._palm_prev_pos = np.zeros((n, 3))
         self._palm_prev_quat = np.tile([1.0, 0, 0, 0], (n, 1))
-        self._buf_state = np.zeros((n, c.substeps, self.nstate))
-        self._buf_sensor = np.zeros((n, c.substeps, m.nsensordata))
 
     def _home_pose(self) -> np.ndarray:
         """The arm's joint angles at reset: palm at initial_target, palm down, yaw 0."""
@@ -305,42 +171,30 @@ class LiftBatch:
         model = self.models[index]
         g, b = self.lm.object_geom, self.lm.object_body
         r, h, mass = scene.radius, scene.half_length, scene.mass
-        model.geom_size[g] = [r, h, 0]
-        model.geom_rbound[g] = np.hypot(r, h)
-        model.geom_aabb[g] = [0, 0, 0, r, r, h]
+        size_cylinder(model, g, b, r, h, mass)
         model.geom_friction[g, 0] = scene.friction
         model.body_mass[b] = mass
-        side = mass * (3 * r * r + (2 * h) ** 2) / 12
-        model.body_inertia[b] = [side, side, 0.5 * mass * r * r]
 
-        d = self._scratch
-        mujoco.mj_resetData(model, d)
+        d = self._slot_data(index)
         d.qpos[self.lm.arm_qpos] = self.q_home
         hand = np.clip(np.asarray(self.config.hand_initial_targets, float), self.hand_lo, self.hand_hi)
         d.qpos[self.lm.hand_qpos] = hand
-        oq = self.lm.object_qpos
-        d.qpos[oq : oq + 3] = scene.position
-        d.qpos[oq + 3 : oq + 7] = np.asarray(scene.quat) / np.linalg.norm(scene.quat)
+        self._place_free_body(d, self.lm.object_qpos, scene.position, scene.quat)
         d.ctrl[self.lm.arm_ctrl] = self.q_home
         d.ctrl[self.lm.hand_ctrl] = hand
-        mujoco.mj_forward(model, d)
-        mujoco.mj_getState(model, d, self.state[index], STATE_SPEC)
-        self.sensor[index] = d.sensordata
-        self.control[index] = 0.0
-        self.control[index, : model.nu] = d.ctrl
+        self._start_slot(index, d, scene)
         self.target[index] = self.config.initial_target
         self.pitch[index] = self.yaw[index] = 0.0
         self.q_cmd[index] = self.q_home
         self.hand_targets[index] = hand
         self.phase[index] = REACH
-        self.phase_step[index] = self.reach_steps[index] = self.step_count[index] = 0
+        self.phase_step[index] = self.reach_steps[index] = 0
         self.task_index[index] = TASKS.index(scene.task)
         self.activated[index] = self.correct[index] = self.lifted[index] = False
         self.activation_zones[index] = False
         self.held[index] = False
         self.radius[index], self.half_length[index], self.mass[index] = r, h, mass
         self.object_start[index] = scene.position
-        self.scenes[index] = scene
         pos, rot = palm_pose(self.q_home[None])
         self._palm_prev_pos[index] = pos[0]
         self._palm_prev_quat[index] = mat_to_quat(rot)[0]
@@ -382,8 +236,7 @@ class LiftBatch:
 
         palm_pos, palm_rot = self.palm()
         self._palm_prev_pos, self._palm_prev_quat = palm_pos, (mat_to_quat(palm_rot))
-        self._run()
-        self.step_count += 1
+        self._simulate_decision()
         return self._advance(reach & ~activate)
 
     def _activate(self, idx: np.ndarray) -> None:
@@ -441,25 +294,13 @@ class LiftBatch:
         extra = {"fell": fell}
         return LiftStepResult(obs, success.astype(np.float32), terminated, truncated & ~terminated, success, extra)
 
-    def _run(self) -> None:
-        control = np.ascontiguousarray(np.broadcast_to(self.control[:, None, :], (self.num_envs, self.config.substeps, self.ncontrol)))
-        run = self._rollout.rollout if self._rollout is not None else rollout.rollout
-        run(
-            self.models, self._datas, self.state, control, control_spec=int(CONTROL_SPEC), skip_checks=True,
-            nstep=self.config.substeps, state=self._buf_state, sensordata=self._buf_sensor,
-        )
-        self.state[:] = self._buf_state[:, -1]
-        self.sensor[:] = self._buf_sensor[:, -1]
-
     # ------------------------------------------------------------- observation
     def object_pose(self) -> tuple[np.ndarray, np.ndarray]:
-        oq = self._qpos0 + self.lm.object_qpos
-        return self.state[:, oq : oq + 3], self.state[:, oq + 3 : oq + 7]
+        return self.free_body_pose(self.lm.object_qpos)
 
     def object_velocity(self) -> tuple[np.ndarray, np.ndarray]:
         """World linear velocity, and angular velocity in the object frame (free-joint qvel)."""
-        ov = self._qvel0 + self.lm.object_qvel
-        return self.state[:, ov : ov + 3], self.state[:, ov + 3 : ov + 6]
+        return self.free_body_velocity(self.lm.object_qvel)
 
     def arm_angles(self) -> np.ndarray:
         return self.state[:, self._qpos0 + self.lm.arm_qpos]
@@ -531,15 +372,14 @@ class LiftBatch:
         obs[np.arange(n), 34 + self.task_index] = 1
         return obs
 
-    # --------------------------------------------------------------- rendering
-    def load_into(self, index: int, data: mujoco.MjData) -> mujoco.MjModel:
-        model = self.models[index]
-        mujoco.mj_setState(model, data, self.state[index], STATE_SPEC)
-        data.ctrl[:] = self.control[index, : model.nu]
-        mujoco.mj_forward(model, data)
-        return model
+    # ------------------------------------------------------------------ resume
+    def get_state(self) -> dict:
+        """BatchSim's, and the grasp skill's memory where it keeps one (a trained hand policy's LSTM and generator)."""
+        state = super().get_state()
+        state["skill"] = self.skill.get_state() if hasattr(self.skill, "get_state") else {}
+        return state
 
-    def close(self) -> None:
-        if self._rollout is not None:
-            self._rollout.close()
-            self._rollout = None
+    def set_state(self, saved: dict) -> None:
+        super().set_state(saved)
+        if hasattr(self.skill, "set_state") and saved.get("skill"):
+            self.skill.set_state(saved["skill"])

@@ -41,6 +41,15 @@ class ObjectKind:
         return self.source == "primitive"
 
 
+def size_cylinder(model: mujoco.MjModel, geom: int, body: int, radius: float, half_length: float, mass: float) -> None:
+    """Resize a compiled model's cylinder geom in place: size, bounds and its body's inertia (solid, `mass`)."""
+    model.geom_size[geom] = [radius, half_length, 0]
+    model.geom_rbound[geom] = np.hypot(radius, half_length)
+    model.geom_aabb[geom] = [0, 0, 0, radius, radius, half_length]
+    side = mass * (3 * radius * radius + (2 * half_length) ** 2) / 12
+    model.body_inertia[body] = [side, side, 0.5 * mass * radius * radius]
+
+
 def load_custom_object(path: str | Path) -> tuple[mujoco.MjSpec, ObjectKind]:
     """Read a custom object file; raise ConfigError naming the file on any problem."""
     path = Path(path)

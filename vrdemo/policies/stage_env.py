@@ -10,7 +10,6 @@ resumed run continues exactly.
 
 from __future__ import annotations
 
-import copy
 from dataclasses import dataclass
 
 import numpy as np
@@ -71,35 +70,14 @@ class StageEnv:
 
     # ------------------------------------------------------------- resume
     def get_state(self) -> dict:
-        sim = self.sim
-        keys = ["state", "sensor", "control", "step_count"]
-        keys += ["targets", "kind_index", "type_index", "mass", "half_extents", "bbox_center"] if self.stage == "hand" else [
-            "target", "pitch", "yaw", "q_cmd", "hand_targets", "phase", "phase_step", "reach_steps", "task_index", "activated",
-            "correct", "activation_zones", "lifted", "held", "radius", "half_length", "mass", "object_start", "test_pos",
-            "test_quat", "_palm_prev_pos", "_palm_prev_quat"]
-        arrays = {k: np.array(getattr(sim, k)).copy() for k in keys}
-        skill = getattr(sim, "skill", None)
-        extra = {}
-        if skill is not None and hasattr(skill, "get_state"):
-            extra = skill.get_state()
-        return {"arrays": arrays, "scenes": [s.to_dict() if s is not None else None for s in sim.scenes],
-                "rngs": [r.bit_generator.state for r in self.rngs], "episode_index": self.episode_index.copy(), "skill": extra}
+        """The sim's own state (its get_state: arrays, scenes, skill), the scene generators and the episode counts."""
+        return dict(self.sim.get_state(), rngs=[r.bit_generator.state for r in self.rngs], episode_index=self.episode_index.copy())
 
     def set_state(self, state: dict) -> None:
-        from vrdemo.envs.hand_sim import HandScene
-        from vrdemo.envs.lift_sim import LiftScene
-
-        scene_cls = HandScene if self.stage == "hand" else LiftScene
-        for i, scene in enumerate(state["scenes"]):
-            self.sim.reset(i, scene_cls.from_dict(scene))  # rebuilds the per-slot models
-        for k, v in state["arrays"].items():
-            setattr(self.sim, k, copy.deepcopy(np.asarray(v)))
+        self.sim.set_state(state)
         for r, s in zip(self.rngs, state["rngs"]):
             r.bit_generator.state = s
         self.episode_index = np.asarray(state["episode_index"]).copy()
-        skill = getattr(self.sim, "skill", None)
-        if skill is not None and hasattr(skill, "set_state") and state.get("skill"):
-            skill.set_state(state["skill"])
         self.obs = self.sim.observe()
 
     def close(self) -> None:
