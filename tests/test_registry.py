@@ -1,0 +1,162 @@
+"""The stage registry: lookups, and a third stage added from outside the package.
+
+The toy stage below is everything a new stage brings (a batched sim, its scene,
+its config, one `StageSpec`); training and evaluation then run on it through
+the library's own entry points (`train_stage`, `run_eval`), with no change to them.
+"""
+
+from __future__ import annotations
+
+import copy
+from dataclasses import asdict, dataclass, field
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+
+from vrdemo.config import ConfigError, from_dict
+from vrdemo.envs import stages
+from vrdemo.envs.stages import StageSpec
+from vrdemo.evaluation.protocol import run_eval
+from vrdemo.policies.config import TrainConfig
+from vrdemo.policies.run import train_stage
+
+STEP = 0.25  # how far one action moves the point
+TOLERANCE = 0.2  # success: the point ends this close to its target
+
+
+@dataclass
+class ReachSpawn:
+    target: tuple[float, float] = (-1.0, 1.0)
+
+
+@dataclass
+class ReachConfig:
+    steps: int = 8
+    spawn: ReachSpawn = field(default_factory=ReachSpawn)
+
+    def validate(self) -> None:
+        if self.steps < 1:
+            raise ConfigError("steps must be at least 1")
+
+
+@dataclass
+class ReachScene:
+    target: float
+
+    @property
+    def side(self) -> str:
+        return "left" if self.target < 0 else "right"
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+    @classmethod
+    def from_dict(cls, data: dict) -> "ReachScene":
+        return cls(float(data["target"]))
+
+
+class ReachBatch:
+    """N points on a line, each to be moved onto its target: one branch (keep, +, -), `steps` decisions."""
+
+    state_fields = ("x", "target", "step_count")
+
+    def __init__(self, config: ReachConfig, num_envs: int, nthread: int | None = None):
+        self.config, self.num_envs = config, num_envs
+        self.x = np.zeros(num_envs)
+        self.target = np.zeros(num_envs)
+        self.step_count = np.zeros(num_envs, np.int64)
+        self.scenes: list[ReachScene | None] = [None] * num_envs
+
+    def sample_scene(self, rng: np.random.Generator) -> ReachScene:
+        return ReachScene(float(rng.uniform(*self.config.spawn.target)))
+
+    def reset(self, i: int, scene: ReachScene) -> None:
+        self.scenes[i] = scene
+        self.x[i], self.target[i], self.step_count[i] = 0.0, scene.target, 0
+
+    def observe(self) -> np.ndarray:
+        return np.column_stack([self.x, self.target - self.x]).astype(np.float32)
+
+    def step(self, actions: np.ndarray) -> SimpleNamespace:
+        before = np.abs(self.target - self.x)
+        self.x = np.clip(self.x + np.array([0.0, STEP, -STEP])[actions[:, 0]], -1.5, 1.5)
+        self.step_count += 1
+        after = np.abs(self.target - self.x)
+        terminated = self.step_count >= self.config.steps
+        success = terminated & (after < TOLERANCE)
+        return SimpleNamespace(obs=self.observe(), reward=(before - after) + success, terminated=terminated, success=success)
+
+    def get_state(self) -> dict:
+        return {"arrays": {k: getattr(self, k).copy() for k in self.state_fields}, "scenes": [s.to_dict() for s in self.scenes]}
+
+    def set_state(self, saved: dict) -> None:
+        self.scenes = [ReachScene.from_dict(s) for s in saved["scenes"]]
+        for k in self.state_fields:
+            setattr(self, k, copy.deepcopy(saved["arrays"][k]))
+
+    def close(self) -> None:
+        pass
+
+
+REACH = StageSpec(
+    name="reach1d", sim=ReachBatch, scene=ReachScene, sim_config=ReachConfig, scene_config=ReachSpawn,
+    obs_names=("x", "target_offset"), action_names=("move",), branches=(3,), group_key="side",
+    outcome=lambda sim, i: {"side": sim.scenes[i].side},
+    rates=lambda outcomes: {"ended_right": float(np.mean([o["side"] == "right" for o in outcomes]))},
+)
+
+
+def random_policy_success(episodes: int = 2000) -> float:
+    sim, rng = ReachBatch(ReachConfig(), episodes), np.random.default_rng(0)
+    for i in range(episodes):
+        sim.reset(i, sim.sample_scene(rng))
+    for _ in range(sim.config.steps):
+        result = sim.step(rng.integers(0, 3, (episodes, 1)))
+    return float(result.success.mean())
+
+
+@pytest.fixture
+def reach_stage():
+    stages.register(REACH)
+    yield REACH
+    stages.unregister(REACH.name)
+
+
+def test_the_two_stages_and_a_clear_error_for_an_unknown_one():
+    assert stages.names()[:2] == ("hand", "lift")
+    assert stages.get("hand") is stages.HAND and stages.get("lift").skill_stage == stages.HAND.name
+    assert (stages.HAND.obs_size, stages.LIFT.obs_size) == (38, 36)
+    assert stages.HAND.train_config.name == "hand.yaml" and stages.HAND.train_config.is_file()
+    with pytest.raises(ConfigError, match=r"unknown stage 'grasp'; known stages: hand, lift"):
+        stages.get("grasp")
+    with pytest.raises(ValueError, match="already registered"):
+        stages.register(stages.HAND)
+
+
+def test_train_config_refuses_an_unregistered_stage():
+    with pytest.raises(ConfigError, match="reach1d"):
+        from_dict(TrainConfig, {"stage": "reach1d"}).validate()
+
+
+def test_a_registered_toy_stage_trains_and_evaluates_through_the_library(reach_stage):
+    assert "reach1d" in stages.names()
+    config = from_dict(TrainConfig, {
+        "stage": "reach1d", "algorithm": "ppo", "max_steps": 12288, "num_envs": 16, "checkpoint_every": 10**9, "eval_episodes": 64,
+        "network": {"lstm": False, "hidden_units": 32}, "pretrain": {"epochs": 0},
+        "ppo": {"learning_rate": 3e-3, "buffer_size": 1024, "time_horizon": 16, "batch_size": 128}})
+    config.validate()
+    run = train_stage(config, run_name="toy")
+    assert run.version.parent.name == "reach1d" and (run.version / "reach1d.pt").is_file()
+    assert set(run.eval_by_group) == {"left", "right"}
+    chance = random_policy_success()
+    assert chance < 0.35 and run.eval_success > chance + 0.3, (chance, run.eval_success)
+
+    report = run_eval("reach1d", run.version, episodes=64, seeds=(3, 4))
+    assert report.stage == "reach1d" and len(report.per_seed) == 2
+    assert set(report.groups) == {"left", "right"}
+    assert report.overall[0] > chance + 0.3
+    assert list(report.extra) == ["ended_right"] and 0 < report.extra["ended_right"][0] < 1
+    assert "columns per side" in report.markdown()
+    # The same run evaluated again gives the same numbers (scenes and sampling are seeded).
+    assert run_eval("reach1d", run.version, episodes=64, seeds=(3, 4)).per_seed == report.per_seed
