@@ -1,12 +1,22 @@
 # vrdemo: two commands do all the set-up on a fresh machine.
 #   make demo   create/update .venv, install vrdemo, run the pipeline on the shipped samples
 #   make test   create/update .venv, run the test suite
+# .venv is installed from requirements.lock (exact versions, hashed; `make lock` refreshes it),
+# then vrdemo itself with --no-deps.
 SHELL := /bin/bash
 VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 DEMO_OUT ?= outputs/demo
 PYTEST_ARGS ?= -n 2
+# Every figure in docs/ was measured on the versions pinned here; the lock covers these extras.
+LOCK := requirements.lock
+LOCK_EXTRAS := test ray captures
+PIP_VERSION := 26.3.1
+# uv resolves the lock (`make lock`); it lives in its own venv so .venv holds only what the lock says.
+UV_VERSION := 0.13.15
+LOCK_TOOLS := .lock-tools
+LOCK_ARGS ?=
 
 # A working Python 3.12 (python3.12 on PATH, else pyenv's): tools/find-python312.
 PYTHON312 := $(shell tools/find-python312)
@@ -14,18 +24,32 @@ PYTHON312 := $(shell tools/find-python312)
 WEB := vrdemo/record/web
 WEB_STAMP := $(WEB)/dist/.built
 
-.PHONY: demo test test-corpus venv clean system-deps web
+.PHONY: demo test test-fast test-corpus venv lock lint format clean system-deps web
 
 venv: $(STAMP)
 
-$(STAMP): pyproject.toml
+$(STAMP): pyproject.toml $(LOCK)
 	@if [ -z "$(PYTHON312)" ]; then \
 	  echo "vrdemo needs Python 3.12 (lerobot 0.6.1 requires >=3.12): none found as python3.12 on PATH or in pyenv." >&2; \
 	  echo "Install it, e.g. 'pyenv install 3.12' or your distribution's python3.12 package, then rerun." >&2; exit 1; fi
 	@[ -x $(PY) ] || { echo "creating $(VENV) with $(PYTHON312)"; $(PYTHON312) -m venv $(VENV); }
-	$(PY) -m pip install --quiet --upgrade pip
-	$(PY) -m pip install --quiet -e '.[test,ray]'
+	$(PY) -m pip install --quiet pip==$(PIP_VERSION)
+	$(PY) -m pip install --quiet --require-hashes -r $(LOCK)
+	$(PY) -m pip install --quiet --no-deps -e .
+	@$(PY) -m pip check >/dev/null || { $(PY) -m pip check; \
+	  echo "$(LOCK) does not satisfy pyproject.toml: run 'make lock' and commit $(LOCK)" >&2; exit 1; }
 	@touch $(STAMP)
+
+# Re-resolve $(LOCK) from pyproject.toml for Linux x86_64, Python 3.12, keeping every pin that
+# still fits (uv prefers the versions already in the output file): run it after editing the
+# dependencies. `make lock LOCK_ARGS=--upgrade` moves everything to the newest allowed,
+# `make lock LOCK_ARGS='--upgrade-package mujoco'` one package; figures measured before may move.
+lock:
+	@[ -x $(LOCK_TOOLS)/bin/uv ] || { $(PYTHON312) -m venv $(LOCK_TOOLS) && \
+	  $(LOCK_TOOLS)/bin/pip install --quiet uv==$(UV_VERSION); }
+	$(LOCK_TOOLS)/bin/uv pip compile pyproject.toml $(addprefix --extra ,$(LOCK_EXTRAS)) \
+	  --python-version 3.12 --python-platform x86_64-unknown-linux-gnu --generate-hashes \
+	  --custom-compile-command 'make lock' --quiet $(LOCK_ARGS) -o $(LOCK)
 
 # Offscreen rendering needs an EGL implementation (Mesa works without a GPU); the
 # dataset report's test opens it in a real headless browser (Debian's chromium).
@@ -57,6 +81,21 @@ test: $(STAMP) system-deps web
 	@set +e; $(PY) -m pytest $(PYTEST_ARGS); rc=$$?; \
 	if [ $$rc -eq 5 ]; then echo "pytest collected no tests: that is a failure here" >&2; exit 1; fi; exit $$rc
 
+# The edit loop: the suite without the tests marked slow (more than ~10 s each).
+test-fast: $(STAMP) system-deps web
+	@set +e; $(PY) -m pytest -m 'not slow and not corpus' $(PYTEST_ARGS); rc=$$?; \
+	if [ $$rc -eq 5 ]; then echo "pytest collected no tests: that is a failure here" >&2; exit 1; fi; exit $$rc
+
+# ruff (rules in pyproject.toml) and mypy (the packages in [tool.mypy] files); .ci/run runs it.
+lint: $(STAMP)
+	$(VENV)/bin/ruff check .
+	$(VENV)/bin/mypy
+
+# Rewrites files: sorts imports and applies ruff's formatter ([tool.ruff.format]).
+format: $(STAMP)
+	$(VENV)/bin/ruff check --select I --fix .
+	$(VENV)/bin/ruff format .
+
 # The tests on the corpus of real human hands (not committed; tests/corpus.py says where
 # they look for it, docs/ingest.md how to build it): never part of `make test`.
 test-corpus: $(STAMP) system-deps
@@ -65,4 +104,4 @@ test-corpus: $(STAMP) system-deps
 	if [ $$rc -eq 5 ]; then echo "pytest collected no corpus tests: that is a failure here" >&2; exit 1; fi; exit $$rc
 
 clean:
-	rm -rf $(VENV) outputs .pytest_cache $(WEB)/node_modules $(WEB)/dist
+	rm -rf $(VENV) $(LOCK_TOOLS) outputs .pytest_cache .mypy_cache .ruff_cache $(WEB)/node_modules $(WEB)/dist
