@@ -29,7 +29,7 @@ class HandExpert:
         self.lo, self.hi = np.asarray(lo, float), np.asarray(hi, float)
         self.squeeze = squeeze
         self.distal_close = distal_close
-        self._contact_angle = np.full((0, 3), np.nan)
+        self.contact_angle = np.full((0, 3), np.nan)  # (N, 3) proximal angle at each finger's first touch, NaN before
 
     @classmethod
     def for_batch(cls, batch) -> "HandExpert":
@@ -39,12 +39,12 @@ class HandExpert:
 
     def reset(self, num_envs: int, index: np.ndarray | None = None) -> None:
         """Forget the contacts of slots `index` (all slots when None)."""
-        if len(self._contact_angle) != num_envs:
-            self._contact_angle = np.full((num_envs, 3), np.nan)
+        if len(self.contact_angle) != num_envs:
+            self.contact_angle = np.full((num_envs, 3), np.nan)
         if index is None:
-            self._contact_angle[:] = np.nan
+            self.contact_angle[:] = np.nan
         else:
-            self._contact_angle[index] = np.nan
+            self.contact_angle[index] = np.nan
 
     def desired(self, obs: np.ndarray, slots: np.ndarray | None = None) -> np.ndarray:
         """Desired joint angles theta (n, 8) in branch order for the slots' observations."""
@@ -55,10 +55,10 @@ class HandExpert:
         theta[:, 0] = theta[:, 1] = spread
         joints = self.lo + (obs[:, 3:11] + 1) / 2 * (self.hi - self.lo)
         touching = obs[:, 0:3] > 0.5
-        contact_angle = self._contact_angle[slots]
+        contact_angle = self.contact_angle[slots]
         new = touching & np.isnan(contact_angle)
         contact_angle[new] = joints[:, 2:5][new]
-        self._contact_angle[slots] = contact_angle
+        self.contact_angle[slots] = contact_angle
         contact = ~np.isnan(contact_angle)
         # A finger that touches first waits for the others, so it does not push
         # the object off its support; all squeeze together once all touch.

@@ -18,7 +18,7 @@ from dataclasses import dataclass, field
 import mujoco
 import numpy as np
 
-from vrdemo.envs.actions import apply_actions
+from vrdemo.envs.actions import hand_targets_step
 from vrdemo.envs.batch import BatchSim, SceneRecord
 from vrdemo.envs.geometry import axis_angle_quat, canonical, mat_to_quat, quat_angle, quat_conj, quat_mul, quat_to_mat
 from vrdemo.envs.hand_config import HandEnvConfig
@@ -40,15 +40,19 @@ FORCE_DIRECTION_NAMES = ("+x", "-x", "+y", "-y", "+z", "-z")
 SUPPORT_AWAY = np.array([0.0, 0.0, -1.0])
 CONTROL_SPEC = mujoco.mjtState.mjSTATE_CTRL | mujoco.mjtState.mjSTATE_XFRC_APPLIED | mujoco.mjtState.mjSTATE_MOCAP_POS
 
-OBS_NAMES = (
-    [f"contact.{f}" for f in ("f1", "f2", "f3")]
-    + [f"joint.{j}" for j in HAND_JOINTS]
-    + [f"force.{j}" for j in HAND_JOINTS]
-    + [f"bbox.p1.{a}" for a in "xyz"]
+# The object's part of both stages' observations (the hand's in the palm frame, the lift's in the world).
+OBJECT_OBS_NAMES = (
+    [f"bbox.p1.{a}" for a in "xyz"]
     + [f"bbox.p2.{a}" for a in "xyz"]
     + [f"object.quat.{a}" for a in "wxyz"]
     + [f"object.vel.{a}" for a in "xyz"]
     + [f"object.angvel.{a}" for a in "xyz"]
+)
+OBS_NAMES = (
+    [f"contact.{f}" for f in ("f1", "f2", "f3")]
+    + [f"joint.{j}" for j in HAND_JOINTS]
+    + [f"force.{j}" for j in HAND_JOINTS]
+    + OBJECT_OBS_NAMES
     + [f"type.{t}" for t in PRIMITIVE_TYPES]
 )
 assert len(OBS_NAMES) == OBS_SIZE
@@ -241,9 +245,7 @@ class HandBatch(BatchSim):
             raise ValueError(f"actions must have shape ({self.num_envs}, {NUM_BRANCHES}), got {actions.shape}")
         if actions.min() < 0 or actions.max() > 2:
             raise ValueError("hand actions are 0 (keep), 1 (increase) or 2 (decrease)")
-        self.targets = apply_actions(self.targets, actions, self.step_size, self.lo, self.hi)
-        if self.config.fingertip_coupling > 0:
-            self.targets[:, 5:8] = np.clip(self.targets[:, 2:5] * self.config.fingertip_coupling, self.lo[5:8], self.hi[5:8])
+        self.targets = hand_targets_step(self.targets, actions, self.step_size, self.lo, self.hi, self.config.fingertip_coupling)
         self.control[:, : NUM_BRANCHES] = self.targets
 
     def step(self, actions: np.ndarray) -> StepResult:

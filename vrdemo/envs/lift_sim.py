@@ -30,7 +30,7 @@ from vrdemo.config import ConfigError
 from vrdemo.envs.actions import DIRECTION, apply_actions
 from vrdemo.envs.batch import BatchSim, SceneRecord
 from vrdemo.envs.geometry import axis_angle_quat, canonical, mat_to_quat, quat_angle, quat_conj, quat_mul, quat_to_mat
-from vrdemo.envs.hand_sim import FORCE_DIRECTIONS, GRAVITY, hand_observation
+from vrdemo.envs.hand_sim import FORCE_DIRECTIONS, GRAVITY, OBJECT_OBS_NAMES, hand_observation
 from vrdemo.envs.lift_config import TASKS, LiftEnvConfig
 from vrdemo.envs.lift_geometry import grasp_zones, palm_pose, pitch_yaw, solve_arm
 from vrdemo.envs.lift_model import TABLE_TOP, LiftModel, build_lift_model
@@ -50,11 +50,7 @@ CONTROL_SPEC = mujoco.mjtState.mjSTATE_CTRL | mujoco.mjtState.mjSTATE_XFRC_APPLI
 CYLINDER_TYPE = PRIMITIVE_TYPES.index("cylinder")
 
 LIFT_OBS_NAMES = (
-    [f"bbox.p1.{a}" for a in "xyz"]
-    + [f"bbox.p2.{a}" for a in "xyz"]
-    + [f"object.quat.{a}" for a in "wxyz"]
-    + [f"object.vel.{a}" for a in "xyz"]
-    + [f"object.angvel.{a}" for a in "xyz"]
+    OBJECT_OBS_NAMES
     + ["wrist.yaw", "wrist.pitch"]
     + [f"ee.pos.{a}" for a in "xyz"]
     + [f"ee.quat.{a}" for a in "wxyz"]

@@ -53,3 +53,11 @@ class ScriptedGraspSkill:
         actions = discretize(self.expert.desired(obs, slots), self.targets[slots], self.step)
         self.targets[slots] = apply_actions(self.targets[slots], actions, self.step, self.lo, self.hi)
         return actions
+
+    def get_state(self) -> dict:
+        """Each slot's joint targets and the expert's contacts (a resumed run's grasps go on as they were)."""
+        return {"targets": self.targets.copy(), "contact_angle": self.expert.contact_angle.copy()}
+
+    def set_state(self, state: dict) -> None:
+        self.targets = np.array(state["targets"], float)
+        self.expert.contact_angle = np.array(state["contact_angle"], float)
