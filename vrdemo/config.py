@@ -8,7 +8,9 @@ ignored, so a typo in a YAML file is caught at load time.
 
 from __future__ import annotations
 
+import copy
 import dataclasses
+import difflib
 import types
 import typing
 from pathlib import Path
@@ -154,3 +156,104 @@ def describe(cls: type, prefix: str = "") -> list[tuple[str, str, str]]:
             default = "(required)"
         rows.append((key, repr(to_dict(default)), f.metadata.get("doc", "")))
     return rows
+
+
+def parse_value(tp: Any, text: str, where: str) -> Any:
+    """A command-line string as a value of type `tp`: scalars by the type (3e-4 is a float, false a bool), lists and mappings as YAML."""
+    origin = typing.get_origin(tp)
+    if origin in (typing.Union, types.UnionType):
+        args = [a for a in typing.get_args(tp) if a is not type(None)]
+        if type(None) in typing.get_args(tp) and text.strip().lower() in ("null", "none", "~"):
+            return None
+        errors = []
+        for arg in args:
+            try:
+                return parse_value(arg, text, where)
+            except ConfigError as exc:
+                errors.append(str(exc))
+        raise ConfigError(errors[0] if errors else f"{where}: invalid value {text!r}")
+    words = {"true": True, "yes": True, "on": True, "1": True, "false": False, "no": False, "off": False, "0": False}
+    try:
+        if tp is bool:
+            return words[text.strip().lower()]
+        if tp is int:
+            return int(text)
+        if tp is float:
+            return float(text)
+    except (KeyError, ValueError):
+        kind = {bool: "true or false", int: "an integer", float: "a number"}[tp]
+        raise ConfigError(f"{where}: expected {kind}, got {text!r}") from None
+    if tp is str:
+        return text
+    try:
+        value = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        raise ConfigError(f"{where}: not valid YAML: {exc}") from None
+    return _coerce(tp, value, where)
+
+
+def validate_all(obj: Any) -> None:
+    """Run the `validate` of every config in the tree, innermost first, as loading does."""
+    for f in dataclasses.fields(obj):
+        value = getattr(obj, f.name)
+        if dataclasses.is_dataclass(value):
+            validate_all(value)
+    validate = getattr(obj, "validate", None)
+    if validate is not None:
+        validate()
+
+
+def override(obj: T, key: str, value: Any, where: str | None = None) -> T:
+    """A copy of config `obj` with the field at dotted `key` set to `value`, then validated whole.
+
+    A string is parsed by the field's type (`parse_value`); any other value is checked against it.
+    An unknown key or a bad value is a ConfigError naming `where` (default: the key).
+    """
+    where = where or key
+    new = copy.deepcopy(obj)
+    *sections, name = key.split(".")
+    target = new
+    for depth, section in enumerate(sections):
+        target = _field_value(target, section, ".".join(sections[:depth]), where)
+        if not dataclasses.is_dataclass(target):
+            raise ConfigError(f"{where}: {'.'.join(sections[:depth + 1])} is a value, not a section with keys")
+    _field_value(target, name, ".".join(sections), where)
+    tp = typing.get_type_hints(type(target))[name]
+    if dataclasses.is_dataclass(tp):
+        keys = ", ".join(f.name for f in dataclasses.fields(tp))
+        raise ConfigError(f"{where}: {key} is a section; set one of its keys ({keys})")
+    setattr(target, name, parse_value(tp, value, where) if isinstance(value, str) else _coerce(tp, value, where))
+    try:
+        validate_all(new)
+    except ConfigError as exc:
+        raise ConfigError(f"{where}: {exc}") from None
+    return new
+
+
+def _field_value(obj: Any, name: str, section: str, where: str) -> Any:
+    names = [f.name for f in dataclasses.fields(obj)]
+    if name not in names:
+        near = difflib.get_close_matches(name, names, n=3)
+        hint = f"did you mean {', '.join(near)}? " if near else ""
+        place = f"under {section}" if section else "at the top level"
+        raise ConfigError(f"{where}: unknown key {(section + '.' if section else '') + name!r}; {hint}the keys {place}: {', '.join(names)}")
+    return getattr(obj, name)
+
+
+def apply_overrides(obj: T, overrides: list[tuple] | tuple = ()) -> T:
+    """`override` for each (key, value) or (key, value, where) in order, each checked as it is applied."""
+    for key, value, *where in overrides:
+        obj = override(obj, key, value, where[0] if where else f"{key}={value}")
+    return obj
+
+
+def load_config(cls: type[T], path: str | Path | None = None, overrides: list[tuple] | tuple = ()) -> T:
+    """`cls` from a YAML file (or its defaults), with overrides applied."""
+    return apply_overrides(load_yaml(cls, path) if path else cls(), overrides)
+
+
+def reference_markdown(cls: type) -> str:
+    """A markdown table of a config's keys, defaults and meanings (the form docs/*.md and docs/config.md use)."""
+    lines = ["| key | default | meaning |", "|---|---|---|"]
+    lines += [f"| `{key}` | `{default}` | {doc} |" for key, default, doc in describe(cls)]
+    return "\n".join(lines)

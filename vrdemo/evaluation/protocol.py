@@ -122,3 +122,14 @@ def write_report_files(report: EvalReport, out: Path) -> tuple[Path, Path]:
     md.write_text(report.markdown() + "\n")
     js.write_text(json.dumps(report.to_dict(), indent=1))
     return md, js
+
+
+def object_kinds(objects: list[str] | None) -> list[str] | None:
+    """`--objects` as env object kinds: comma lists split, 'novel' the novel objects' model files."""
+    if not objects:
+        return None
+    kinds = []
+    for item in objects:
+        for part in item.split(","):
+            kinds += novel_object_paths() if part == "novel" else [part]
+    return kinds

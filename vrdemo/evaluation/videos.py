@@ -81,3 +81,32 @@ def _rollout(net, stage: str, scene: dict, generator: torch.Generator, env_confi
         renderer.close()
         sim.close()
     return frames, success
+
+
+def report_videos(report, count: int, out: Path, skill: str | Path | None = None) -> list[RenderedEpisode]:
+    """`count` MP4s of an evaluation (`vrdemo eval --video`): its failed scenes first (half, rounded up), then the
+    first scenes its first test drew; a stage that runs a skill runs `skill` (default: the one the policy was trained with)."""
+    from vrdemo.envs import stages
+    from vrdemo.policies.checkpoint import load_policy
+
+    net, meta = load_policy(report.policy, stage=report.stage)
+    failed = [f["scene"] for f in report.failures][: (count + 1) // 2]
+    chosen = failed + first_scenes(report)[: count - len(failed)]
+    stage_skill = None
+    if stages.get(report.stage).uses_skill:
+        from vrdemo.policies.skill import PolicySkill
+
+        stage_skill = PolicySkill(skill or meta["skill"], 1, seed=0)
+    wanted = [False] * len(failed) + [True] * (len(chosen) - len(failed))
+    return render_episodes(net, report.stage, chosen, out, skill=stage_skill, wanted=wanted)
+
+
+def first_scenes(report) -> list[dict]:
+    """The first scenes the first seed's test drew (most of them successes; each video names its outcome)."""
+    from vrdemo.policies.stage_env import StageEnv
+
+    env = StageEnv(report.stage, 8, report.seeds[0])
+    try:
+        return [s.to_dict() for s in env.sim.scenes]
+    finally:
+        env.close()

@@ -147,3 +147,14 @@ def load_calibration(folder: str | Path, operator: str, hand: str | None = None)
             raise ConfigError(f"{path}: ranges: {name}: empty or inverted range {value}")
         out[name] = (float(value[0]), float(value[1]))
     return out
+
+
+def read_feature_ranges(path: str | Path) -> dict[str, tuple[float, ...]]:
+    """A YAML of an operator's hand feature ranges {feature: [low, high]} (`vrdemo record --calibration`)."""
+    path = Path(path)
+    if not path.is_file():
+        raise ConfigError(f"{path}: no such calibration file")
+    ranges = yaml.safe_load(path.read_text()) or {}
+    if not isinstance(ranges, dict):
+        raise ConfigError(f"{path}: expected a mapping of feature: [low, high]")
+    return {str(k): tuple(float(x) for x in v) for k, v in ranges.items()}

@@ -10,6 +10,7 @@ are the stage configs; `vrdemo train --config` loads any such YAML.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from pathlib import Path
 
 from vrdemo.config import ConfigError, field
 from vrdemo.envs import stages
@@ -150,3 +151,16 @@ class TrainConfig:
 def _one_of(key: str, value: str, allowed: tuple[str, ...]) -> None:
     if value not in allowed:
         raise ConfigError(f"{key} must be one of {', '.join(allowed)}, got {value!r}")
+
+
+def load_train_config(stage: str, path: str | Path | None = None, overrides: list[tuple] | tuple = ()) -> TrainConfig:
+    """The training config of `stage`: `path`, else the stage's own (policies/<stage>.yaml; else the defaults), with overrides applied in order."""
+    from vrdemo.config import apply_overrides, load_yaml
+
+    if path is not None and not Path(path).is_file():
+        raise ConfigError(f"{path}: config file not found")
+    path = Path(path) if path is not None else stages.get(stage).train_config
+    cfg = load_yaml(TrainConfig, path) if path.is_file() else TrainConfig(stage=stage)
+    if cfg.stage != stage:
+        raise ConfigError(f"{path}: a config for the {cfg.stage} stage, not {stage}")
+    return apply_overrides(cfg, overrides)

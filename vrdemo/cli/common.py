@@ -1,0 +1,167 @@
+"""What every command module shares: the root app, the console, errors, the stage choice, list options, --set."""
+
+from __future__ import annotations
+
+import sys
+import typing
+from typing import Optional
+
+import typer
+from rich.console import Console
+from typer._click.exceptions import BadParameter
+from typer.core import TyperCommand
+
+import vrdemo
+from vrdemo.config import ConfigError
+from vrdemo.envs import stages
+
+app = typer.Typer(
+    name="vrdemo",
+    help="VR demonstrations to robot skills: BarrettHand grasping and WAM grasp-and-lift in MuJoCo.",
+    no_args_is_help=True,
+    add_completion=False,
+    pretty_exceptions_enable=False,
+)
+console = Console()
+
+STAGES = stages.names()
+# --stage takes one of the registered stages' names; typer shows them in the help (<hand|lift>) and refuses the rest
+Stage = typing.Literal[STAGES]  # type: ignore[valid-type]
+
+SET_HELP = "Override one config key, KEY=VALUE (e.g. ppo.learning_rate=3e-4, network.lstm=false); repeatable; every key: docs/config.md."
+
+
+def fail(message: str) -> None:
+    from rich.markup import escape
+
+    console.print(f"[bold red]error:[/] {escape(message)}", highlight=False, soft_wrap=True)  # paths stay whole; [brackets] are text
+    raise typer.Exit(2)
+
+
+def dataset_errors():
+    from vrdemo.dataset.loading import DatasetError
+
+    return (DatasetError, ConfigError)
+
+
+def _version(value: bool) -> None:
+    if value:
+        print(f"vrdemo {vrdemo.__version__}")
+        raise typer.Exit()
+
+
+@app.callback()
+def main(
+    version: bool = typer.Option(False, "--version", callback=_version, is_eager=True, help="Print the version and exit."),
+) -> None:
+    """vrdemo: turn Meta Quest demonstrations into robot-hand skills."""
+
+
+def spread_list_options(command, args: list[str]) -> list[str]:
+    """`--seeds 1241 824 3567` as `--seeds 1241 --seeds 824 --seeds 3567`, for every repeatable option.
+
+    A value that follows a list option's value belongs to it until the next option; numbers only
+    for a list of numbers. Where that would leave a required positional argument without its
+    value, the last such values go back to the arguments (`edit filter --task top DATASET`).
+    """
+    options = {}
+    for param in command.params:
+        if param.param_type_name == "option":
+            options.update({name: param for name in [*param.opts, *param.secondary_opts]})
+    required = sum(1 for p in command.params if p.param_type_name == "argument" and p.required)
+    spread, moved, positional, i = [], [], 0, 0
+    while i < len(args):
+        token = args[i]
+        if token == "--":
+            positional += len(args) - i - 1
+            spread += args[i:]
+            break
+        option = options.get(token)
+        if option is None:
+            positional += not token.startswith("-")
+            spread.append(token)
+            i += 1
+            continue
+        if option.is_flag or option.count or i + 1 == len(args):
+            spread.append(token)
+            i += 1
+            continue
+        spread += args[i:i + 2]
+        i += 2
+        if option.multiple:
+            while i < len(args) and _is_list_value(option, args[i], options):
+                moved.append(len(spread))
+                spread += [token, args[i]]
+                i += 1
+    for at in reversed(moved[len(moved) - max(0, required - positional):] if required > positional else []):
+        del spread[at]  # the flag goes; its value stays where it was, a positional argument again
+    return spread
+
+
+def _is_list_value(option, token: str, options: dict) -> bool:
+    item = (typing.get_args(option.type_descriptor.annotation) or (str,))[0]
+    if item in (int, float):
+        try:
+            item(token)
+            return True
+        except ValueError:
+            return False
+    return not token.startswith("-") or token == "-"
+
+
+class ListOptionsCommand(TyperCommand):
+    """A command whose list options take their values either way: `--seeds 1 2 3` or `--seeds 1 --seeds 2 --seeds 3`."""
+
+    def parse_args(self, ctx, args):
+        try:
+            return super().parse_args(ctx, spread_list_options(self, args))
+        except BadParameter as exc:
+            if exc.param is not None and exc.param.name == "stage":  # as the commands' own bad-input errors: on stdout, exit 2
+                fail(f"--stage: unknown stage {_given(args, '--stage')!r} (available: {', '.join(_choices(exc.param))})")
+            raise
+
+
+def _given(args: list[str], flag: str) -> str:
+    """The value given to `flag` last (--flag VALUE or --flag=VALUE)."""
+    value = ""
+    for k, token in enumerate(args):
+        if token == flag and k + 1 < len(args):
+            value = args[k + 1]
+        elif token.startswith(flag + "="):
+            value = token.split("=", 1)[1]
+    return value
+
+
+def _choices(param) -> list[str]:
+    return [str(c) for c in typing.get_args(param.type_descriptor.annotation)] or list(STAGES)
+
+
+def command(typer_app: typer.Typer, name: str, **kwargs):
+    """typer_app.command(name) with list options that take several values after one flag."""
+    return typer_app.command(name, cls=ListOptionsCommand, **kwargs)
+
+
+def option_overrides(options: dict[str, tuple[str, object]]) -> list[tuple[str, object, str]]:
+    """The config overrides of options given by name ({"--steps": ("max_steps", steps)}), None: not given."""
+    return [(key, value, f"{flag} {value}") for flag, (key, value) in options.items() if value is not None]
+
+
+def parse_sets(sets: Optional[list[str]]) -> list[tuple[str, str, str]]:
+    """--set KEY=VALUE options as (key, text, where); the config parses each text by its field's type."""
+    pairs = []
+    for item in sets or []:
+        key, equals, value = item.partition("=")
+        if not equals or not key.strip():
+            raise ConfigError(f"--set {item}: expected KEY=VALUE (e.g. ppo.learning_rate=3e-4)")
+        pairs.append((key.strip(), value, f"--set {item}"))
+    return pairs
+
+
+def run() -> None:
+    from vrdemo.readers.raw_log import LogError
+
+    try:
+        app()
+    except (ConfigError, LogError) as exc:
+        console.print(f"[bold red]error:[/] {exc}", highlight=False)
+        sys.exit(2)
