@@ -49,7 +49,7 @@ def test_trim_cuts_the_idle_decisions(tmp_path, temporary_store):
 
 def test_trim_refuses_what_it_cannot_do(tmp_path):
     hand = hand_dataset(tmp_path / "hand", [steady_hand_actions()])
-    with pytest.raises(DatasetError, match="n_grasp"):
+    with pytest.raises(DatasetError, match="fixed number of decisions"):
         trim_dataset(hand)
     still = np.zeros((12, 6), np.int64), np.ones(12, bool)  # never moves, never activates
     lift = lift_dataset(tmp_path / "lift", [_hesitant_lift(2, 3, 1, 4), still])

@@ -217,7 +217,7 @@ def idle_trim(ds: Dataset, episode: int, lead: bool, tail: bool, scale: np.ndarr
     stay. In the lift stage the last agent-controlled decision is the
     activation, so what goes is the operator's hesitation just before it.
     """
-    from vrdemo.dataset.quality import idle_mask, idle_runs
+    from vrdemo.dataset.quality import hands_over, idle_mask, idle_runs
 
     f = ds.episode_frames(episode)
     n = len(f["index"])
@@ -226,7 +226,7 @@ def idle_trim(ds: Dataset, episode: int, lead: bool, tail: bool, scale: np.ndarr
     controlled = np.flatnonzero(control)
     continuous = not np.issubdtype(action.dtype, np.integer)
     idle = idle_mask(action[controlled].astype(float) if continuous else action[controlled], continuous, scale, 0.005)
-    activated = ds.stage == "lift" and not control.all()
+    activated = hands_over(ds, control)
     head, end = idle_runs(idle, activated)
     last = len(idle) - 1 if activated and len(idle) and not idle[-1] else len(idle)  # the tail ends before this decision
     keep = np.ones(n, bool)
@@ -245,9 +245,9 @@ def trim_dataset(path, lead: bool = True, tail: bool = True, episodes: list[int]
     ds = open_dataset(path)
     if not (lead or tail):
         raise DatasetError("trim: say what to cut, --idle-lead and/or --idle-tail")
-    if ds.stage == "hand":
-        raise DatasetError(f"{ds.root}: the hand stage's episodes are n_grasp decisions long by definition (the env always runs "
-                           "n_grasp, the time limit is part of the task), so trimming them would make episodes the env never produces")
+    if ds.stage_spec is not None and ds.stage_spec.fixed_length:
+        raise DatasetError(f"{ds.root}: the {ds.stage} stage's episodes are a fixed number of decisions long by definition (the env "
+                           "always runs them all, the time limit is part of the task), so trimming them would make episodes the env never produces")
     action = ds.frames.get("action")
     if action is None or action.dtype == object:
         raise DatasetError(f"{ds.root}: trim needs an 'action' feature of numbers")

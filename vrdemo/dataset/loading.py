@@ -15,6 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
+from vrdemo.envs import stages
 from vrdemo.store.lerobot_io import EPISODES_FILE
 from vrdemo.store.versions import read_manifest
 
@@ -56,11 +57,18 @@ class Dataset:
         if self.manifest.get("stage"):
             return self.manifest["stage"]
         names = self.features.get("observation.state", {}).get("names") or []
-        if names and names[0] == "contact.f1":
-            return "hand"
-        if names and names[0] == "bbox.p1.x" and len(names) == 36:
-            return "lift"
+        # A dataset without a manifest: the stage whose observation it holds (first name and size).
+        for name in stages.names():
+            spec = stages.get(name)
+            if names and names[0] == spec.obs_names[0] and len(names) == spec.obs_size:
+                return name
         return None
+
+    @property
+    def stage_spec(self) -> stages.StageSpec | None:
+        """The registry's record of the dataset's stage; None for a stage vrdemo does not know (a LeRobot dataset from elsewhere)."""
+        stage = self.stage
+        return stages.get(stage) if stage in stages.names() else None
 
     def episode_slice(self, episode: int) -> slice:
         i = int(np.flatnonzero(self.episodes["episode_index"] == episode)[0])

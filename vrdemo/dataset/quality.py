@@ -38,6 +38,7 @@ import numpy as np
 
 from vrdemo.config import ConfigError, field
 from vrdemo.dataset.loading import Dataset
+from vrdemo.envs import stages
 from vrdemo.envs.geometry import quat_to_mat
 from vrdemo.envs.lift_config import ZoneConfig
 from vrdemo.envs.lift_sim import WORLD_SCALE
@@ -69,9 +70,16 @@ class QualityConfig:
 
 
 def _branch_sizes(ds: Dataset, width: int) -> list[int]:
-    if ds.stage == "lift":
-        return [3, 3, 3, 3, 3, 2]
+    spec = ds.stage_spec
+    if spec is not None and len(spec.branches) == width:
+        return list(spec.branches)
     return [3] * width
+
+
+def hands_over(ds: Dataset, control: np.ndarray) -> bool:
+    """The episode handed over to its stage's grasp skill (an agent-control gap), so its idle tail is the skill's, not the operator's."""
+    spec = ds.stage_spec
+    return spec is not None and spec.uses_skill and not control.all()
 
 
 def idle_mask(action: np.ndarray, continuous: bool, scale: np.ndarray | None = None, idle_fraction: float = 0.0) -> np.ndarray:
@@ -151,6 +159,13 @@ def activation_distance(ds: Dataset, frames: dict, meta: dict) -> float | None:
     return zone_distance(palm, centre, axis, float(scene["radius"]), float(scene["half_length"]), scene["task"], zones)
 
 
+# A stage whose operator command starts with a position (the lift's controller): its path is
+# that position's, over the decisions the operator had; other stages' path is the whole command's.
+POSITION_COMMANDS = {stages.LIFT.name: 3}
+# Scores only a stage has, by stage name.
+STAGE_SCORES = {stages.LIFT.name: {"activation_distance": activation_distance}}
+
+
 def _success(ds: Dataset, frames: dict, meta: dict) -> bool | None:
     if "replay_success" in meta:
         return bool(meta["replay_success"])
@@ -174,7 +189,7 @@ def episode_scores(ds: Dataset, episode: int, config: QualityConfig, scale: np.n
         controlled = action[control]
         continuous = not np.issubdtype(action.dtype, np.integer)
         idle = idle_mask(controlled.astype(float) if continuous else controlled, continuous, scale, config.idle_fraction)
-        lead, tail = idle_runs(idle, activated=ds.stage == "lift" and not control.all())
+        lead, tail = idle_runs(idle, activated=hands_over(ds, control))
         seconds = max(len(controlled) * dt, dt)
         names = ds.features["action"].get("names")
         names = list(names) if isinstance(names, list) and len(names) == action.shape[1] else [f"action[{j}]" for j in range(action.shape[1])]
@@ -196,13 +211,13 @@ def episode_scores(ds: Dataset, episode: int, config: QualityConfig, scale: np.n
     command = frames.get("action.continuous")
     if command is not None:
         command = command.reshape(n, -1)
-        if ds.stage == "lift":
-            command = command[frames.get("agent_control", np.ones(n, bool)).astype(bool).reshape(-1), :3]
+        if ds.stage in POSITION_COMMANDS:
+            command = command[frames.get("agent_control", np.ones(n, bool)).astype(bool).reshape(-1), :POSITION_COMMANDS[ds.stage]]
         out["path_length"] = path_length(command.astype(float))
     elif action is not None and action.dtype != object and not np.issubdtype(action.dtype, np.integer):
         out["path_length"] = path_length(action.reshape(n, -1).astype(float))
-    if ds.stage == "lift":
-        out["activation_distance"] = activation_distance(ds, frames, meta)
+    for name, score in STAGE_SCORES.get(ds.stage or "", {}).items():
+        out[name] = score(ds, frames, meta)
     return out
 
 

@@ -20,10 +20,12 @@ import numpy as np
 
 from vrdemo.dataset.loading import Dataset, open_dataset
 from vrdemo.dataset.summary import summarize
+from vrdemo.envs import stages
+from vrdemo.envs.actions import hand_targets_step
+from vrdemo.envs.hand_config import HandEnvConfig
+from vrdemo.envs.hand_model import hand_joint_ranges
 
 MAX_DEFAULT_EPISODES = 12
-HAND_INITIAL = np.array([0.0, 0.0, 0.3, 0.3, 0.3, 0.0, 0.0, 0.0])
-HAND_LIMITS = np.array([3.1416, 3.1416, 2.44, 2.44, 2.44, 0.84, 0.84, 0.84])
 ACTION_COLOURS = ["#e8e8e8", "#2b8cbe", "#e34a33"]  # keep, increase, decrease
 
 
@@ -43,17 +45,25 @@ def _png(fig) -> str:
     return "data:image/png;base64," + base64.b64encode(buf.getvalue()).decode()
 
 
+def _hand_limits() -> tuple[np.ndarray, np.ndarray]:
+    ranges = np.array(list(hand_joint_ranges().values()))
+    return ranges[:, 0], ranges[:, 1]
+
+
 def _hand_tau(ds: Dataset, actions: np.ndarray) -> np.ndarray:
-    """The robot's joint targets, rebuilt from the actions with eq. (1)."""
+    """The robot's joint targets, rebuilt from the actions with the env's eq. (1) (fingertip coupling included)
+    under the dataset's recorded env parameters (the defaults where it records none)."""
     params = ds.manifest.get("parameters", {}).get("hand_env", {})
-    initial = np.asarray(params.get("initial_targets", HAND_INITIAL), float)
-    step = float(params.get("joint_speed", 2.0)) * float(params.get("dt_fixed", 0.02))
+    defaults = HandEnvConfig()
+    lo, hi = _hand_limits()
+    initial = np.asarray(params.get("initial_targets", defaults.initial_targets), float)
+    step = float(params.get("joint_speed", defaults.joint_speed)) * float(params.get("dt_fixed", defaults.dt_fixed))
+    coupling = float(params.get("fingertip_coupling", defaults.fingertip_coupling))
     tau = np.empty((len(actions), 8))
-    current = np.clip(initial, 0, HAND_LIMITS)
-    direction = np.array([0.0, 1.0, -1.0])
+    current = np.clip(initial, lo, hi)
     for k, a in enumerate(actions):
         tau[k] = current  # the target the decision was made against
-        current = np.clip(current + direction[a] * step, 0, HAND_LIMITS)
+        current = hand_targets_step(current, a, step, lo, hi, coupling)
     return tau
 
 
@@ -77,6 +87,7 @@ def hand_episode_plots(ds: Dataset, episode: int) -> list[tuple[str, str]]:
     t = np.arange(len(actions)) * dt
     theta = f.get("action.continuous")
     tau = _hand_tau(ds, actions)
+    lo, hi = _hand_limits()
     names = ds.features["action"].get("names") or [f"joint {i}" for i in range(8)]
     fig, axes = plt.subplots(2, 4, figsize=(11, 4.2), sharex=True)
     for j, ax in enumerate(axes.ravel()):
@@ -84,7 +95,7 @@ def hand_episode_plots(ds: Dataset, episode: int) -> list[tuple[str, str]]:
         if theta is not None:
             ax.plot(t, theta[:, j], "--", label="operator θ", color="#e6550d")
         ax.set_title(names[j], fontsize=9)
-        ax.set_ylim(-0.05, HAND_LIMITS[j] + 0.05)
+        ax.set_ylim(lo[j] - 0.05, hi[j] + 0.05)
     axes[0, 0].legend(fontsize=7)
     for ax in axes[1]:
         ax.set_xlabel("time (s)")
@@ -169,6 +180,10 @@ def generic_episode_plots(ds: Dataset, episode: int) -> list[tuple[str, str]]:
     return plots
 
 
+# Each stage's own per-episode plots, by stage name; other datasets get the generic ones.
+EPISODE_PLOTS = {stages.HAND.name: hand_episode_plots, stages.LIFT.name: lift_episode_plots}
+
+
 def overview_plots(ds: Dataset, summary: dict) -> list[tuple[str, str]]:
     plt = _plt()
     plots = []
@@ -210,25 +225,16 @@ def overview_plots(ds: Dataset, summary: dict) -> list[tuple[str, str]]:
 def episode_video(ds: Dataset, episode: int, width: int = 400, height: int = 300) -> str | None:
     """Replay `episode` in its env from the recorded scene and actions; an MP4 data URI."""
     meta = ds.vrdemo_episodes[episode] if episode < len(ds.vrdemo_episodes) else None
-    if meta is None or ds.stage not in ("hand", "lift"):
+    spec = ds.stage_spec
+    if meta is None or spec is None:
         return None
     from vrdemo.envs.render import SlotRenderer
 
     f = ds.episode_frames(episode)
     actions = f["action"].astype(np.int64)
-    if ds.stage == "hand":
-        from vrdemo.envs.hand_sim import HandBatch, HandScene
-
-        sim = HandBatch(num_envs=1, nthread=1)
-        sim.reset(0, HandScene.from_dict(meta["scene"]))
-        camera = "side"
-    else:
-        from vrdemo.envs.lift_sim import LiftBatch, LiftScene
-
-        sim = LiftBatch(num_envs=1, nthread=1)
-        sim.reset(0, LiftScene.from_dict(meta["scene"]))
-        camera = "side"
-    renderer = SlotRenderer(sim, width, height, camera=camera)
+    sim = spec.make_sim(1, nthread=1)
+    sim.reset(0, spec.scene.from_dict(meta["scene"]))
+    renderer = SlotRenderer(sim, width, height, camera="side")
     frames = []
     try:
         for k, a in enumerate(actions):
@@ -332,7 +338,7 @@ def write_report(path, out: Path | None = None, episodes: list[int] | None = Non
         body.append("<details><summary>lineage</summary><pre>" + html.escape(json.dumps(lineage, indent=1)) + "</pre></details>")
     if len(chosen) < len(available):
         body.append(f"<p class='small'>Episodes {chosen[0]}–{chosen[-1]} of {len(available)} shown; `vrdemo viz --episode N` shows others.</p>")
-    plotter = {"hand": hand_episode_plots, "lift": lift_episode_plots}.get(ds.stage or "", generic_episode_plots)
+    plotter = EPISODE_PLOTS.get(ds.stage or "", generic_episode_plots)
     for e in chosen:
         meta = ds.vrdemo_episodes[e] if e < len(ds.vrdemo_episodes) else {}
         outcome = meta.get("replay_success")

@@ -48,15 +48,12 @@ def replay_poses(ds: Dataset, episode: int) -> dict:
     decision and after the last ({"geoms", "poses": (K+1, G, 7) x y z qw qx qy qz})."""
     position = int(np.flatnonzero(ds.episodes["episode_index"] == episode)[0])
     meta = ds.vrdemo_episodes[position] if position < len(ds.vrdemo_episodes) else None
-    if meta is None or ds.stage not in ("hand", "lift") or "scene" not in meta:
+    spec = ds.stage_spec
+    if meta is None or spec is None or "scene" not in meta:
         raise DatasetError(f"{ds.root}: episode {episode} has no recorded scene to replay (not a vrdemo dataset)")
-    if ds.stage == "hand":
-        from vrdemo.envs.hand_sim import HandBatch as Batch, HandScene as Scene
-    else:
-        from vrdemo.envs.lift_sim import LiftBatch as Batch, LiftScene as Scene
-    sim = Batch(num_envs=1, nthread=1)
+    sim = spec.make_sim(1, nthread=1)
     try:
-        sim.reset(0, Scene.from_dict(meta["scene"]))
+        sim.reset(0, spec.scene.from_dict(meta["scene"]))
         model = sim.models[0]
         data = mujoco.MjData(model)
         geoms = visible_geoms(model)  # what the record page draws (the hand stage hides the unused objects)
@@ -77,7 +74,7 @@ def replay_poses(ds: Dataset, episode: int) -> dict:
 
 
 def episode_plots(ds: Dataset, episode: int) -> list[dict]:
-    make = {"hand": report.hand_episode_plots, "lift": report.lift_episode_plots}.get(ds.stage or "", report.generic_episode_plots)
+    make = report.EPISODE_PLOTS.get(ds.stage or "", report.generic_episode_plots)
     return [{"title": title, "src": src} for title, src in make(ds, episode)]
 
 
@@ -127,7 +124,7 @@ class VizServer:
     async def dataset(self, request: web.Request) -> web.Response:
         ds = self.ds
         return web.json_response({"path": str(ds.root), "stage": ds.stage, "fps": ds.fps, "episodes": self._rows(),
-                                  "flags_file": str(self.flags_file), "replay": ds.stage in ("hand", "lift") and bool(ds.vrdemo_episodes)})
+                                  "flags_file": str(self.flags_file), "replay": ds.stage_spec is not None and bool(ds.vrdemo_episodes)})
 
     def _episode(self, request: web.Request) -> int:
         episode = int(request.match_info["episode"])

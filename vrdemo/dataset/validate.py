@@ -21,12 +21,12 @@ import json
 import numpy as np
 
 from vrdemo.dataset.loading import Dataset, DatasetError, open_dataset
+from vrdemo.envs import stages
 from vrdemo.store.lerobot_io import features as vrdemo_features
 from vrdemo.store.versions import file_hashes
 
 TOLERANCE_S = 1e-4
 LEROBOT_META_KEYS = {"index", "episode_index", "task_index", "frame_index", "timestamp"}
-BRANCH_SIZES = {"hand": (3,) * 8, "lift": (3, 3, 3, 3, 3, 2)}
 DTYPES = {"float32": np.floating, "float64": np.floating, "int64": np.integer, "int32": np.integer, "bool": np.bool_}
 
 
@@ -56,7 +56,7 @@ def _lerobot_opens(ds: Dataset) -> list[str]:
 def _features(ds: Dataset) -> list[str]:
     out = []
     expected = dict(ds.features)
-    if ds.manifest and ds.stage in ("hand", "lift"):
+    if ds.manifest and ds.stage in stages.names():
         for name, spec in vrdemo_features(ds.stage).items():
             if name not in expected:
                 out.append(f"feature {name!r}: missing from meta/info.json (vrdemo {ds.stage} schema)")
@@ -156,7 +156,7 @@ def _branches(ds: Dataset) -> list[str]:
     action = ds.frames.get("action")
     if action is None or not np.issubdtype(action.dtype, np.integer):
         return []
-    sizes = BRANCH_SIZES.get(ds.stage or "")
+    sizes = stages.get(ds.stage).branches if ds.stage in stages.names() else None
     action = action.reshape(len(action), -1)
     if sizes is None or len(sizes) != action.shape[1]:
         return [] if action.min() >= 0 else [f"frame {int(np.argmin(action.min(axis=1)))}: negative discrete action"]

@@ -17,6 +17,16 @@ def apply_actions(tau: np.ndarray, actions: np.ndarray, step: float | np.ndarray
     return np.clip(tau + DIRECTION[np.asarray(actions)] * step, lo, hi)
 
 
+def hand_targets_step(tau: np.ndarray, actions: np.ndarray, step: float | np.ndarray, lo: np.ndarray, hi: np.ndarray,
+                      coupling: float = 0.0) -> np.ndarray:
+    """Eq. (1) for the BarrettHand's 8 targets (branch order, `..., 8`); with `coupling` > 0 each distal
+    target (5:8) follows its proximal one (2:5) x coupling, as the real hand's fingers do."""
+    tau = apply_actions(tau, actions, step, lo, hi)
+    if coupling > 0:
+        tau[..., 5:8] = np.clip(tau[..., 2:5] * coupling, lo[5:8], hi[5:8])
+    return tau
+
+
 def discretize(theta: np.ndarray, tau: np.ndarray, step: float | np.ndarray) -> np.ndarray:
     """a = 0 if |theta - tau| < step, else 1 if theta > tau, else 2 (section III-D.3)."""
     diff = np.asarray(theta) - np.asarray(tau)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import mujoco
@@ -24,6 +25,13 @@ OBJECT_CONTYPE, OBJECT_CONAFFINITY = 1, 3
 
 def hand_spec() -> mujoco.MjSpec:
     return mujoco.MjSpec.from_file(str(assets_dir() / "barrett_hand.xml"))
+
+
+@functools.lru_cache(maxsize=None)
+def hand_joint_ranges() -> dict[str, tuple[float, float]]:
+    """Each BarrettHand joint's range (rad), branch order, as the MJCF gives it (the one place it is written)."""
+    model = hand_spec().compile()
+    return {name: (float(model.joint(name).range[0]), float(model.joint(name).range[1])) for name in HAND_JOINTS}
 
 
 def add_object_kinds(spec: mujoco.MjSpec, object_body: mujoco.MjsBody, sources: list[str], friction: float) -> list[ObjectKind]:

@@ -62,6 +62,7 @@ class StageSpec:
     rates: Callable[[list[dict]], dict[str, float]] = no_rates  # outcomes -> the stage's extra rates (lift: p_grasp...)
     control: Callable[[Any], np.ndarray] | None = None  # sim -> (N,) whose observation is an agent decision; None: all, always
     truncates: bool = False  # the sim's step result has `truncated` (an episode can end by a limit, not by the task)
+    fixed_length: bool = False  # every episode is the same number of decisions (the time limit is part of the task)
     skill_stage: str | None = None  # the stage whose policy this stage runs as its grasp skill
     operator_input: str = ""  # what the person drives in a recorded log ("hand_tracking", "controller")
     continuous_names: tuple[str, ...] = ()  # the operator's continuous command per frame (dataset `action.continuous`)
@@ -126,7 +127,7 @@ def load(name: str, num_envs: int, config=None, nthread: int | None = None, skil
 HAND = register(StageSpec(
     name="hand", sim=HandBatch, scene=HandScene, sim_config=HandEnvConfig, scene_config=SpawnConfig,
     obs_names=tuple(OBS_NAMES), action_names=HAND_JOINTS, branches=(3,) * NUM_BRANCHES,
-    group_key="object", outcome=hand_outcome,
+    group_key="object", outcome=hand_outcome, fixed_length=True,
     operator_input="hand_tracking", continuous_names=tuple(f"theta.{n}" for n in HAND_JOINTS),
     task_template="grasp the {object}", robot_type="barrett_hand",
     description="proximity grasp: the BarrettHand closes on an object in front of its palm, then a force test",

@@ -20,26 +20,19 @@ from pathlib import Path
 
 import numpy as np
 
-from vrdemo.envs.hand_sim import OBS_NAMES
-from vrdemo.envs.lift_sim import LIFT_ACTION_NAMES, LIFT_OBS_NAMES
+from vrdemo.envs import stages
 
-HAND_ACTION_NAMES = ("f1_spread", "f2_spread", "f1_prox", "f2_prox", "f3_prox", "f1_dist", "f2_dist", "f3_dist")
-CONTINUOUS_NAMES = {
-    "hand": tuple(f"theta.{n}" for n in HAND_ACTION_NAMES),
-    "lift": ("controller.x", "controller.y", "controller.z", "thumbstick.x", "thumbstick.y", "grasp_button"),
-}
-OBS = {"hand": tuple(OBS_NAMES), "lift": tuple(LIFT_OBS_NAMES)}
-ACTIONS = {"hand": HAND_ACTION_NAMES, "lift": LIFT_ACTION_NAMES}
 FPS = 50  # 1 / dt_fixed of both stages
 EPISODES_FILE = "vrdemo_episodes.jsonl"
-TASKS = {"hand": "grasp the {object}", "lift": "{task} grasp and lift the cylinder"}
 
 
 def features(stage: str) -> dict:
+    """The frame features of a stage's dataset: names and sizes from its registry record."""
+    spec = stages.get(stage)
     return {
-        "observation.state": {"dtype": "float32", "shape": (len(OBS[stage]),), "names": list(OBS[stage])},
-        "action": {"dtype": "int64", "shape": (len(ACTIONS[stage]),), "names": list(ACTIONS[stage])},
-        "action.continuous": {"dtype": "float32", "shape": (len(CONTINUOUS_NAMES[stage]),), "names": list(CONTINUOUS_NAMES[stage])},
+        "observation.state": {"dtype": "float32", "shape": (spec.obs_size,), "names": list(spec.obs_names)},
+        "action": {"dtype": "int64", "shape": (len(spec.action_names),), "names": list(spec.action_names)},
+        "action.continuous": {"dtype": "float32", "shape": (len(spec.continuous_names),), "names": list(spec.continuous_names)},
         "next.reward": {"dtype": "float32", "shape": (1,), "names": None},
         "next.done": {"dtype": "bool", "shape": (1,), "names": None},
         "next.success": {"dtype": "bool", "shape": (1,), "names": None},
@@ -114,13 +107,15 @@ def _fast_episode_saves():
         dataset_writer.embed_images, arrow_dataset.generate_fingerprint, LeRobotDatasetMetadata.get_task_index = saved
 
 
-def write_dataset(root: Path, stage: str, episodes: list, episode_meta: list[dict], robot_type: str) -> None:
-    """Write `episodes` (replay.Episode) to a new LeRobot dataset at `root` (must not exist)."""
+def write_dataset(root: Path, stage: str, episodes: list, episode_meta: list[dict], robot_type: str | None = None) -> None:
+    """Write `episodes` (replay.Episode) to a new LeRobot dataset at `root` (must not exist); robot_type: the stage's by default."""
     LeRobotDataset = _lerobot_dataset()
+    spec = stages.get(stage)
+    robot_type = robot_type or spec.robot_type
     with quiet_lerobot(), _fast_episode_saves():
         ds = LeRobotDataset.create(repo_id(stage), fps=FPS, features=features(stage), root=root, robot_type=robot_type, use_videos=False)
         for ep, meta in zip(episodes, episode_meta):
-            task = TASKS[stage].format(object=ep.info.get("object", "object"), task=ep.info.get("task", ""))
+            task = spec.task_template.format(object=ep.info.get("object", "object"), task=ep.info.get("task", ""))
             last = len(ep.obs) - 1
             for k in range(len(ep.obs)):
                 ds.add_frame({
@@ -145,9 +140,14 @@ def load_dataset(root: Path, stage: str | None = None):
     LeRobotDataset = _lerobot_dataset()
     if stage is None:
         info = json.loads((Path(root) / "meta" / "info.json").read_text())
-        stage = "lift" if info.get("features", {}).get("action", {}).get("shape", [0])[0] == 6 else "hand"
+        stage = stage_of_actions(info.get("features", {}).get("action", {}).get("shape", [0])[0])
     with quiet_lerobot():
         return LeRobotDataset(repo_id(stage), root=root)
+
+
+def stage_of_actions(size: int) -> str:
+    """The registered stage with `size` action branches (the first stage when none has)."""
+    return next((name for name in stages.names() if len(stages.get(name).branches) == size), stages.names()[0])
 
 
 def read_episode_meta(root: Path) -> list[dict]:
