@@ -10,9 +10,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from model_hands import calibration_pose_logs
 from typer.testing import CliRunner
 
+from model_hands import calibration_pose_logs
 from vrdemo.cli import app
 from vrdemo.config import ConfigError
 from vrdemo.ingest.calibration import calibrate, load_calibration, write_calibration

@@ -172,9 +172,10 @@ def test_report_opens_in_a_headless_browser(samples, tmp_path):
 
 
 def test_report_video_replays_the_episode(samples, tmp_path):
-    import av
     import base64
     import io
+
+    import av
 
     from vrdemo.dataset.report import write_report
 

@@ -83,7 +83,7 @@ def test_logcat_without_device_time_uses_the_prefix(tmp_path):
     src = next(LIFT.glob("*.logcat"))
     lines = src.read_text().splitlines()
     # the older variant: no extra '&' fields; and one frame with two extra unknown fields
-    old = [l.rsplit("&ts:", 1)[0] for l in lines]
+    old = [line.rsplit("&ts:", 1)[0] for line in lines]
     old[5] = old[5] + "&foo&bar:1"
     path = tmp_path / "old.logcat"
     path.write_text("\n".join(old) + "\n")
@@ -106,12 +106,12 @@ def test_resampling_holds_through_dropouts_and_closes_clock_jumps():
 
 
 def _write(path: Path, lines: list) -> Path:
-    path.write_text("".join((l if isinstance(l, str) else json.dumps(l)) + "\n" for l in lines))
+    path.write_text("".join((line if isinstance(line, str) else json.dumps(line)) + "\n" for line in lines))
     return path
 
 
 def _sample_lines(name="hand_cube_00.jsonl"):
-    return [json.loads(l) for l in (HAND / name).read_text().splitlines()]
+    return [json.loads(line) for line in (HAND / name).read_text().splitlines()]
 
 
 @pytest.mark.parametrize(

@@ -11,8 +11,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from model_hands import MODEL_DEVICE, model_grasp_log, scene_of
 
+from model_hands import MODEL_DEVICE, model_grasp_log, scene_of
 from vrdemo.config import ConfigError
 from vrdemo.envs.hand_config import HandEnvConfig
 from vrdemo.envs.hand_sim import HandBatch

@@ -30,8 +30,17 @@ import numpy as np
 import vrdemo
 from vrdemo.augment.hand import draw_scene as draw_hand_scene
 from vrdemo.augment.hand import failure_reason
-from vrdemo.augment.lift import (APPROACHES, LiftCandidate, LiftSource, SourceError, draw_scene, lift_source, padded_actions,
-                                 reject_reason, transform)
+from vrdemo.augment.lift import (
+    APPROACHES,
+    LiftCandidate,
+    LiftSource,
+    SourceError,
+    draw_scene,
+    lift_source,
+    padded_actions,
+    reject_reason,
+    transform,
+)
 from vrdemo.config import ConfigError, field, from_dict, to_dict
 from vrdemo.dataset.loading import Dataset, DatasetError, open_dataset
 from vrdemo.envs.actions import DIRECTION

@@ -165,7 +165,7 @@ def render(summary: dict, console) -> None:
         for label in labels:
             table.add_column(label, justify="right")
         for name, shares in actions["branches"].items():
-            table.add_row(name, *[f"{shares.get(l, 0):.0%}" for l in labels])
+            table.add_row(name, *[f"{shares.get(label, 0):.0%}" for label in labels])
         console.print(table)
     elif actions.get("kind") == "continuous":
         table = Table(title=f"actions (continuous, {actions['frames']:,} frames)")

@@ -19,7 +19,17 @@ from pathlib import Path
 from typing import Any
 
 from vrdemo.config import ConfigError, describe, field, from_dict, load_yaml, to_dict
-from vrdemo.evaluation.experiment import Outcome, Row, Trial, curves, failures_text, per_seed_text, pm, run_experiment, spread_note
+from vrdemo.evaluation.experiment import (
+    Outcome,
+    Row,
+    Trial,
+    curves,
+    failures_text,
+    per_seed_text,
+    pm,
+    run_experiment,
+    spread_note,
+)
 from vrdemo.evaluation.protocol import PAPER_SEEDS
 from vrdemo.paths import PROJECT_ROOT, store_root
 from vrdemo.policies.config import TrainConfig

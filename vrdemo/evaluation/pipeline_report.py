@@ -15,10 +15,13 @@ def _img(path: Path) -> str:
 
 def _md_table(markdown: str) -> str:
     """The eval.md table (header, rule, one row) as HTML."""
-    rows = [l for l in markdown.splitlines() if l.startswith("|")]
+    rows = [line for line in markdown.splitlines() if line.startswith("|")]
     if len(rows) < 3:
         return f"<pre>{html.escape(markdown)}</pre>"
-    cells = lambda l: [c.strip() for c in l.strip("|").split("|")]
+
+    def cells(row: str) -> list[str]:
+        return [c.strip() for c in row.strip("|").split("|")]
+
     head = "".join(f"<th>{html.escape(c)}</th>" for c in cells(rows[0]))
     body = "".join("<tr>" + "".join(f"<td>{html.escape(c)}</td>" for c in cells(r)) + "</tr>" for r in rows[2:])
     caption = html.escape(markdown.splitlines()[0])

@@ -13,9 +13,16 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from vrdemo.config import ConfigError
+from vrdemo.envs.stages import HAND, LIFT
 from vrdemo.ingest.controller import ControllerConfig, controller_targets, stick_actions
 from vrdemo.ingest.resample import resample
-from vrdemo.ingest.retarget import ROTATION_JOINTS, HandRetargeter, RetargetConfig, method_features, smooth_sequence
+from vrdemo.ingest.retarget import (
+    ROTATION_JOINTS,
+    HandRetargeter,
+    RetargetConfig,
+    method_features,
+    smooth_sequence,
+)
 from vrdemo.readers import LogError, RawLog
 from vrdemo.readers.jsonl import openxr_hand
 from vrdemo.readers.skeletons import canonical_positions, joint_index
@@ -87,7 +94,7 @@ def from_hand_log(log: RawLog, dt: float, decisions: int, retarget: RetargetConf
     except ValueError as exc:
         raise LogError(log.path, None, str(exc)) from None
     counts = dict(log.counts, **picked.counts, frames=len(stream.t), beyond_episode=int(np.sum(stream.t > picked.times[-1] + dt)))
-    return Demonstration(log, "hand", decisions, theta=smooth_sequence(theta[picked.index], retarget.smoothing), counts=counts, method=method)
+    return Demonstration(log, HAND.name, decisions, theta=smooth_sequence(theta[picked.index], retarget.smoothing), counts=counts, method=method)
 
 
 def from_controller_log(log: RawLog, dt: float, start_target: np.ndarray, config: ControllerConfig, clock_jump: float) -> Demonstration:
@@ -104,6 +111,6 @@ def from_controller_log(log: RawLog, dt: float, start_target: np.ndarray, config
     pitch, yaw = stick_actions(stream.thumbstick[i], config.stick_dead_zone)
     counts = dict(log.counts, **picked.counts, frames=len(stream.t))
     return Demonstration(
-        log, "lift", len(i), controller=controller_targets(stream.position[i], origin, start_target, config),
+        log, LIFT.name, len(i), controller=controller_targets(stream.position[i], origin, start_target, config),
         pitch=pitch, yaw=yaw, grasp=stream.buttons[config.grasp_button][i], stick=stream.thumbstick[i], counts=counts,
     )

@@ -6,13 +6,16 @@ import hashlib
 import json
 import platform
 import time
-from dataclasses import dataclass, field as dc_field
+from dataclasses import dataclass
+from dataclasses import field as dc_field
 from pathlib import Path
 
 import numpy as np
 
 import vrdemo
 from vrdemo.config import ConfigError, field, to_dict
+from vrdemo.envs.stages import HAND, LIFT
+from vrdemo.envs.stages import get as stage_spec
 from vrdemo.envs.hand_config import HandEnvConfig
 from vrdemo.envs.lift_config import LiftEnvConfig
 from vrdemo.ingest.controller import ControllerConfig
@@ -104,7 +107,7 @@ def decide_stage(logs: list[RawLog], override: str | None) -> str:
             raise LogError(wrong[0], 1, f"--stage {override} given, but the logs mix stages ({', '.join(sorted(stages))})")
         return override
     if len(stages) > 1:
-        by = {s: next(str(l.path) for l in logs if l.header.stage == s) for s in sorted(stages)}
+        by = {s: next(str(log.path) for log in logs if log.header.stage == s) for s in sorted(stages)}
         detail = "; ".join(f"{s}: e.g. {p}" for s, p in by.items())
         raise LogError(logs[0].path.parent, None, f"the logs mix stages ({detail}); ingest one stage at a time")
     return stages.pop()
@@ -121,19 +124,31 @@ def fingerprint(stage: str, logs: list[RawLog], config: IngestConfig, drop_faile
     return hashlib.sha256(json.dumps(payload, sort_keys=True).encode()).hexdigest()
 
 
+def _hand_demonstration(log: RawLog, config: IngestConfig) -> Demonstration:
+    env = config.hand_env
+    return from_hand_log(log, env.dt_fixed, env.n_grasp, config.retarget, config.clock_jump)
+
+
+def _lift_demonstration(log: RawLog, config: IngestConfig) -> Demonstration:
+    env = config.lift_env
+    return from_controller_log(log, env.dt_fixed, np.asarray(env.initial_target, float), config.controller, config.clock_jump)
+
+
+# Each stage's part of ingest, by registry name: a log's demonstration, and the replay of all of them in its env.
+DEMONSTRATIONS = {HAND.name: _hand_demonstration, LIFT.name: _lift_demonstration}
+REPLAYS = {HAND.name: lambda demos, config: replay_hand(demos, config.hand_env),
+           LIFT.name: lambda demos, config: replay_lift(demos, config.lift_env)}
+
+
 def demonstrations(logs: list[RawLog], stage: str, config: IngestConfig) -> list[Demonstration]:
+    spec = stage_spec(stage)
+    if stage not in DEMONSTRATIONS:
+        raise ConfigError(f"the {stage} stage has no ingest (its recorded logs have no converter)")
     out = []
     for log in logs:
-        if stage == "hand":
-            if log.header.input != "hand_tracking":
-                raise LogError(log.path, 1, "the hand stage needs a hand-tracking log")
-            env = config.hand_env
-            out.append(from_hand_log(log, env.dt_fixed, env.n_grasp, config.retarget, config.clock_jump))
-        else:
-            if log.header.input != "controller":
-                raise LogError(log.path, 1, "the lift stage needs a controller log")
-            env = config.lift_env
-            out.append(from_controller_log(log, env.dt_fixed, np.asarray(env.initial_target, float), config.controller, config.clock_jump))
+        if log.header.input != spec.operator_input:
+            raise LogError(log.path, 1, f"the {stage} stage needs a {spec.operator_input.replace('_', '-')} log")
+        out.append(DEMONSTRATIONS[stage](log, config))
     return out
 
 
@@ -211,7 +226,7 @@ def ingest(
     demos = demonstrations(logs, stage, config)
     timings["retarget"] = time.perf_counter() - mark
     mark = time.perf_counter()
-    episodes = replay_hand(demos, config.hand_env) if stage == "hand" else replay_lift(demos, config.lift_env)
+    episodes = REPLAYS[stage](demos, config)
     timings["replay"] = time.perf_counter() - mark
     failed = [source_name(ep.demo.log) for ep in episodes if not ep.success]
     warnings += live_mismatches(episodes)
@@ -239,7 +254,7 @@ def ingest(
     }
 
     def build(folder: Path) -> None:
-        write_dataset(folder, stage, kept, meta, robot_type="barrett_hand" if stage == "hand" else "barrett_wam_hand")
+        write_dataset(folder, stage, kept, meta)
         write_manifest(folder, manifest)
 
     mark = time.perf_counter()

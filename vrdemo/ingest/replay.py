@@ -118,7 +118,10 @@ def replay_lift(demos: list[Demonstration], config: LiftEnvConfig, nthread: int 
     # Commands padded to a common length; a log that ends early holds its last command.
     length = np.array([d.decisions for d in demos])
     width = int(length.max())
-    pad = lambda get: np.stack([np.concatenate([get(d), np.repeat(get(d)[-1:], width - d.decisions, axis=0)]) for d in demos])
+
+    def pad(get):
+        return np.stack([np.concatenate([get(d), np.repeat(get(d)[-1:], width - d.decisions, axis=0)]) for d in demos])
+
     target, stick = pad(lambda d: d.controller), pad(lambda d: d.stick)
     pitch, yaw, grasp = pad(lambda d: d.pitch), pad(lambda d: d.yaw), pad(lambda d: d.grasp)
     rows = np.arange(len(demos))

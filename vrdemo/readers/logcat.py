@@ -28,8 +28,8 @@ from pathlib import Path
 
 import numpy as np
 
-from vrdemo.readers.raw_log import ControllerStream, LogError, RawLog, file_sha256, parse_header
 from vrdemo.readers.jsonl import order_frames
+from vrdemo.readers.raw_log import ControllerStream, LogError, RawLog, file_sha256, parse_header
 
 TAG = "wE9ryARX"
 THREADTIME = re.compile(r"^(\d\d)-(\d\d)\s+(\d\d):(\d\d):(\d\d)\.(\d{3})\s")

@@ -24,13 +24,19 @@ from pathlib import Path
 import numpy as np
 
 from vrdemo.envs.hand_sim import HandBatch, HandScene
-from vrdemo.envs.lift_sim import LiftBatch, LiftScene, REACH, GRASP, LIFT, TEST
+from vrdemo.envs.lift_sim import GRASP, LIFT, REACH, TEST, LiftBatch, LiftScene
 from vrdemo.ingest.demonstration import from_controller_log, from_hand_log
 from vrdemo.ingest.pipeline import IngestConfig
 from vrdemo.ingest.replay import hand_actions, lift_actions
 from vrdemo.ingest.resample import close_clock_jumps
 from vrdemo.readers import RawLog
-from vrdemo.readers.jsonl import controller_stream, hand_stream, parse_controller_frame, parse_hand_frame, write_jsonl
+from vrdemo.readers.jsonl import (
+    controller_stream,
+    hand_stream,
+    parse_controller_frame,
+    parse_hand_frame,
+    write_jsonl,
+)
 from vrdemo.readers.raw_log import parse_header
 
 SKELETON = "webxr25"  # what WebXR's XRHand gives

@@ -18,9 +18,10 @@ from pathlib import Path
 
 import mujoco
 
+from vrdemo.config import ConfigError
 from vrdemo.envs.hand_sim import HandScene
 from vrdemo.envs.lift_sim import LiftScene
-from vrdemo.config import ConfigError
+from vrdemo.envs.scene_geoms import describe_geoms, geom_poses, visible_geoms
 from vrdemo.ingest.calibration import POSES as CALIBRATION_POSES
 from vrdemo.ingest.calibration import calibrate, write_calibration
 from vrdemo.ingest.controller import robot_from_tracking
@@ -29,7 +30,6 @@ from vrdemo.readers import LogError, read_log
 from vrdemo.readers.jsonl import write_jsonl
 from vrdemo.readers.raw_log import SAFE_NAME
 from vrdemo.record.config import RecordConfig
-from vrdemo.envs.scene_geoms import describe_geoms, geom_poses, visible_geoms
 from vrdemo.record.live import SKELETON, LiveEpisode, new_batch
 from vrdemo.record.scenes import SceneSource, load_scene_list
 
