@@ -62,7 +62,8 @@ def spread_list_options(command, args: list[str]) -> list[str]:
 
     A value that follows a list option's value belongs to it until the next option; numbers only
     for a list of numbers. Where that would leave a required positional argument without its
-    value, the last such values go back to the arguments (`edit filter --task top DATASET`).
+    value, the last value a list of words took goes back to the arguments (`edit filter --task top DATASET`);
+    an argument between two lists of words is ambiguous: give the arguments first, or repeat the flag.
     """
     options = {}
     for param in command.params:
@@ -89,20 +90,25 @@ def spread_list_options(command, args: list[str]) -> list[str]:
         spread += args[i:i + 2]
         i += 2
         if option.multiple:
-            while i < len(args) and _is_list_value(option, args[i], options):
-                moved.append(len(spread))
+            while i < len(args) and _is_list_value(option, args[i]):
+                moved.append((_takes_numbers(option), len(spread)))
                 spread += [token, args[i]]
                 i += 1
-    for at in reversed(moved[len(moved) - max(0, required - positional):] if required > positional else []):
+    # values a list of words took from the arguments go back first, the last first (a list of numbers took only numbers)
+    back = sorted(moved, key=lambda m: (not m[0], m[1]))[len(moved) - max(0, required - positional):] if required > positional else []
+    for _, at in sorted(back, reverse=True):
         del spread[at]  # the flag goes; its value stays where it was, a positional argument again
     return spread
 
 
-def _is_list_value(option, token: str, options: dict) -> bool:
-    item = (typing.get_args(option.type_descriptor.annotation) or (str,))[0]
-    if item in (int, float):
+def _takes_numbers(option) -> bool:
+    return (typing.get_args(option.type_descriptor.annotation) or (str,))[0] in (int, float)
+
+
+def _is_list_value(option, token: str) -> bool:
+    if _takes_numbers(option):
         try:
-            item(token)
+            float(token)
             return True
         except ValueError:
             return False
