@@ -12,7 +12,6 @@ from rich.table import Table
 from vrdemo.cli.common import ConfigError, Stage, command, console, dataset_errors, fail
 from vrdemo.envs import stages
 
-
 app = typer.Typer(help="Benchmarks; record their results in docs/benchmarks.md.", no_args_is_help=True)
 
 

@@ -9,7 +9,17 @@ from typing import Literal, Optional
 import typer
 from rich.table import Table
 
-from vrdemo.cli.common import SET_HELP, STAGES, ConfigError, Stage, console, dataset_errors, fail, option_overrides, parse_sets
+from vrdemo.cli.common import (
+    SET_HELP,
+    STAGES,
+    ConfigError,
+    Stage,
+    console,
+    dataset_errors,
+    fail,
+    option_overrides,
+    parse_sets,
+)
 
 
 def ingest_command(

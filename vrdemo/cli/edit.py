@@ -9,7 +9,6 @@ import typer
 
 from vrdemo.cli.common import command, console, dataset_errors, fail
 
-
 app = typer.Typer(help="New dataset versions from existing ones (the inputs are never changed).", no_args_is_help=True)
 
 

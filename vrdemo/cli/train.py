@@ -7,7 +7,16 @@ from typing import Optional
 
 import typer
 
-from vrdemo.cli.common import SET_HELP, ConfigError, Stage, console, dataset_errors, fail, option_overrides, parse_sets
+from vrdemo.cli.common import (
+    SET_HELP,
+    ConfigError,
+    Stage,
+    console,
+    dataset_errors,
+    fail,
+    option_overrides,
+    parse_sets,
+)
 
 
 def train_config(stage: str, config: Optional[Path], steps, envs, seed, algorithm, bc_strength, sets=None):
@@ -20,7 +29,14 @@ def train_config(stage: str, config: Optional[Path], steps, envs, seed, algorith
 
 
 def _run_training(cfg, dataset, skill, resume, run_name) -> None:
-    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
+    from rich.progress import (
+        BarColumn,
+        MofNCompleteColumn,
+        Progress,
+        TextColumn,
+        TimeElapsedColumn,
+        TimeRemainingColumn,
+    )
 
     from vrdemo.policies.run import train_stage
 
