@@ -24,8 +24,8 @@ from __future__ import annotations
 
 import copy
 import os
-from dataclasses import MISSING, asdict, fields
-from typing import Any, ClassVar
+from dataclasses import MISSING, asdict, dataclass, fields
+from typing import Any, Callable, ClassVar, Self
 
 import mujoco
 import numpy as np
@@ -36,7 +36,7 @@ from vrdemo.config import ConfigError
 STATE_SPEC = mujoco.mjtState.mjSTATE_FULLPHYSICS  # time, qpos, qvel, act, ...
 
 # Readers of a scene field from its (string) annotation.
-_FIELD_READERS = {
+_FIELD_READERS: dict[str, Callable[[Any], Any]] = {
     "str": str,
     "float": float,
     "list[float]": lambda value: [float(v) for v in value],
@@ -44,8 +44,9 @@ _FIELD_READERS = {
 }
 
 
+@dataclass
 class SceneRecord:
-    """Mixin of a stage's scene dataclass: to and from a plain dict (JSON, checkpoints, datasets).
+    """Base of a stage's scene dataclass: to and from a plain dict (JSON, checkpoints, datasets).
 
     Fields are read by their annotation (`_FIELD_READERS`); a field missing from
     the dict takes `missing_values[name]`, else its default, else is an error.
@@ -57,8 +58,8 @@ class SceneRecord:
         return asdict(self)
 
     @classmethod
-    def from_dict(cls, data: dict):
-        readers = [(f.name, _FIELD_READERS[f.type], cls.missing_values.get(f.name, f.default)) for f in fields(cls)]
+    def from_dict(cls, data: dict) -> Self:
+        readers = [(f.name, _FIELD_READERS[str(f.type)], cls.missing_values.get(f.name, f.default)) for f in fields(cls)]
         try:
             scene = cls(**{name: read(data[name] if name in data or fallback is MISSING else fallback) for name, read, fallback in readers})
         except (KeyError, TypeError, ValueError) as exc:
@@ -74,7 +75,7 @@ class BatchSim:
     """N slots of one MuJoCo model, stepped together by `mujoco.rollout`."""
 
     control_spec: ClassVar[int]  # the mjtState parts of a control row (ctrl first)
-    scene_type: ClassVar[type]  # the stage's SceneRecord
+    scene_type: ClassVar[type[SceneRecord]]
     # The per-slot arrays that, with the scenes, are the batch's whole state between
     # decisions; a stage extends them: `state_fields = BatchSim.state_fields + (...)`.
     state_fields: ClassVar[tuple[str, ...]] = ("state", "sensor", "control", "step_count")
@@ -177,8 +178,11 @@ class BatchSim:
         out shows up here (tests/test_resume_lift.py asserts it, for every stage).
         """
         declared = set(self.state_fields) | set(self.derived_fields)
-        per_slot = lambda v: (isinstance(v, list) or isinstance(v, np.ndarray) and v.ndim > 0) and len(v) == self.num_envs
-        return sorted(k for k, v in vars(self).items() if k not in declared and per_slot(v))
+        return sorted(k for k, v in vars(self).items() if k not in declared and self._per_slot(v))
+
+    def _per_slot(self, value: object) -> bool:
+        sized = isinstance(value, list) or isinstance(value, np.ndarray) and value.ndim > 0
+        return sized and len(value) == self.num_envs  # type: ignore[arg-type]
 
     def reset(self, index: int, scene) -> None:
         raise NotImplementedError

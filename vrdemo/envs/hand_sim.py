@@ -18,14 +18,22 @@ from dataclasses import dataclass, field
 import mujoco
 import numpy as np
 
+from vrdemo.config import ConfigError
 from vrdemo.envs.actions import hand_targets_step
 from vrdemo.envs.batch import BatchSim, SceneRecord
-from vrdemo.envs.geometry import axis_angle_quat, canonical, mat_to_quat, quat_angle, quat_conj, quat_mul, quat_to_mat
+from vrdemo.envs.geometry import (
+    axis_angle_quat,
+    canonical,
+    mat_to_quat,
+    quat_angle,
+    quat_conj,
+    quat_mul,
+    quat_to_mat,
+)
 from vrdemo.envs.hand_config import HandEnvConfig
 from vrdemo.envs.hand_model import HAND_JOINTS, HandModel, build_hand_model
 from vrdemo.envs.objects import PRIMITIVE_TYPES, ObjectKind, size_cylinder
 from vrdemo.envs.scene_checks import check_scene_values
-from vrdemo.config import ConfigError
 
 OBS_SIZE = 38
 NUM_BRANCHES = 8

@@ -29,7 +29,15 @@ import numpy as np
 from vrdemo.config import ConfigError
 from vrdemo.envs.actions import DIRECTION, apply_actions
 from vrdemo.envs.batch import BatchSim, SceneRecord
-from vrdemo.envs.geometry import axis_angle_quat, canonical, mat_to_quat, quat_angle, quat_conj, quat_mul, quat_to_mat
+from vrdemo.envs.geometry import (
+    axis_angle_quat,
+    canonical,
+    mat_to_quat,
+    quat_angle,
+    quat_conj,
+    quat_mul,
+    quat_to_mat,
+)
 from vrdemo.envs.hand_sim import FORCE_DIRECTIONS, GRAVITY, OBJECT_OBS_NAMES, hand_observation
 from vrdemo.envs.lift_config import TASKS, LiftEnvConfig
 from vrdemo.envs.lift_geometry import grasp_zones, palm_pose, pitch_yaw, solve_arm

@@ -42,7 +42,7 @@ class ScriptedGraspSkill:
         self.step = step
         self.expert = HandExpert(self.lo, self.hi)
         self.expert.reset(num_slots)
-        self.targets = np.tile(self.initial, (num_slots, 1))
+        self.targets: np.ndarray = np.tile(self.initial, (num_slots, 1))
 
     def act(self, obs: np.ndarray, slots: np.ndarray, first: np.ndarray) -> np.ndarray:
         slots = np.asarray(slots)

@@ -39,7 +39,7 @@ class StageEnv:
         self.branches = self.spec.branches
         self.obs_dim = self.spec.obs_size
         self.rngs = [np.random.default_rng([seed, i]) for i in range(num_envs)]
-        self.episode_index = np.zeros(num_envs, np.int64)
+        self.episode_index: np.ndarray = np.zeros(num_envs, np.int64)
         for i in range(num_envs):
             self.sim.reset(i, self.sim.sample_scene(self.rngs[i]))
         self.obs = self.sim.observe()
