@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import numpy.typing as npt
 
 
 def quat_mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -72,7 +73,7 @@ def mat_to_quat(m: np.ndarray) -> np.ndarray:
     return canonical(q).reshape(shape + (4,))
 
 
-def axis_angle_quat(axis: np.ndarray, angle: float | np.ndarray) -> np.ndarray:
+def axis_angle_quat(axis: npt.ArrayLike, angle: float | np.ndarray) -> np.ndarray:
     axis = np.asarray(axis, float)
     axis = axis / np.linalg.norm(axis)
     half = np.asarray(angle, float)[..., None] / 2

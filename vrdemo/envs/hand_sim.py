@@ -14,6 +14,7 @@ persistent thread pool. That MuJoCo side is batch.BatchSim's.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import cast
 
 import mujoco
 import numpy as np
@@ -140,26 +141,26 @@ class HandBatch(BatchSim):
         """Draw a scene from the spawn distribution of the config (of one object kind, if given)."""
         sp = self.config.spawn
         if kind is None:
-            kind = self.hm.kinds[int(rng.integers(len(self.hm.kinds)))]
+            chosen = self.hm.kinds[int(rng.integers(len(self.hm.kinds)))]
         else:
-            kind = self.hm.kinds[self.kind_by_name(kind)]
+            chosen = self.hm.kinds[self.kind_by_name(kind)]
         yaw = rng.uniform(0, 2 * np.pi)
         quat = axis_angle_quat([0, 0, 1], yaw)
         size = [0.0, 0.0, 0.0]
-        if kind.name == "cube":
+        if chosen.name == "cube":
             h = rng.uniform(*sp.cube_half)
             size, half = [h, 0, 0], np.array([h, h, h])
-        elif kind.name == "sphere":
+        elif chosen.name == "sphere":
             r = rng.uniform(*sp.sphere_radius)
             size, half = [r, 0, 0], np.array([r, r, r])
-        elif kind.name == "cylinder":
+        elif chosen.name == "cylinder":
             r, hl = rng.uniform(*sp.cylinder_radius), rng.uniform(*sp.cylinder_half_length)
             size, half = [r, hl, 0], np.array([r, r, hl])
             if rng.uniform() >= sp.cylinder_upright_prob:
                 quat = quat_mul(quat, axis_angle_quat([1, 0, 0], np.pi / 2))
         else:
-            half = kind.half_extents
-        center = np.zeros(3) if kind.is_primitive else kind.center
+            half = cast(np.ndarray, chosen.half_extents)  # set for every custom kind
+        center = np.zeros(3) if chosen.is_primitive else cast(np.ndarray, chosen.center)
         corners = _box_corners(center, half) @ quat_to_mat(quat).T
         top = corners[:, 2].max()
         gap = rng.uniform(*sp.gap)
@@ -167,7 +168,7 @@ class HandBatch(BatchSim):
         pos = self.hm.palm_pos + np.array([offset[0], offset[1], 0.0])
         pos[2] = self.hm.palm_pos[2] - gap - top
         return HandScene(
-            kind=kind.name,
+            kind=chosen.name,
             position=pos.tolist(),
             quat=canonical(quat).tolist(),
             size=list(map(float, size)),
@@ -242,8 +243,8 @@ class HandBatch(BatchSim):
                 size_cylinder(model, g, body, r, hl, m)
                 half = np.array([r, r, hl])
             return half, np.zeros(3)
-        model.body_inertia[body] = kind.unit_inertia * m
-        return kind.half_extents.copy(), kind.center.copy()
+        model.body_inertia[body] = cast(np.ndarray, kind.unit_inertia) * m  # custom kinds have all three
+        return cast(np.ndarray, kind.half_extents).copy(), cast(np.ndarray, kind.center).copy()
 
     # ------------------------------------------------------------------- steps
     def apply_actions(self, actions: np.ndarray) -> None:
