@@ -39,6 +39,7 @@ class SingleSlotRendering:
     """render() and close() of the batch-of-one gymnasium envs (they set sim, render_mode, _camera)."""
 
     _renderer: SlotRenderer | None = None
+    metadata: dict  # gymnasium.Env's, which the env classes also derive from
 
     def _init_rendering(self, render_mode: str | None, camera: str, dt_fixed: float) -> None:
         self.render_mode = render_mode

@@ -119,7 +119,10 @@ def solve_ccd(
     n = q.shape[0]
     target = np.broadcast_to(np.atleast_2d(target), (n, 3))
     use_hint = hint_frame is not None and hint_weight > 0
+    # The joints that move the hint point (those below its frame); none without a hint.
+    hint_below = hint_frame if hint_frame is not None and hint_weight > 0 else 0
     if use_hint:
+        assert hint_target is not None, "a hint_frame needs its hint_target"
         hint_target = np.broadcast_to(np.atleast_2d(hint_target), (n, 3))
     done = 0
     for done in range(1, iterations + 1):
@@ -131,7 +134,7 @@ def solve_ccd(
             anchor = frames[:, j, :3, 3]
             axis = frames[:, j, :3, 2]
             sin, cos = _swing_terms(effector, target, anchor, axis, 1.0)
-            if use_hint and j < hint_frame:
+            if j < hint_below:
                 hs, hc = _swing_terms(hint, hint_target, anchor, axis, hint_weight)
                 sin, cos = sin + hs, cos + hc
             new = np.clip(q[:, j] + np.arctan2(sin, cos), limits[j, 0], limits[j, 1])
@@ -139,7 +142,8 @@ def solve_ccd(
             q[:, j] = new
             if j < tool_frame:
                 effector = _rotate_about(effector, anchor, axis, turn)
-            if use_hint and j < hint_frame:
+            if j < hint_below:
+                assert hint is not None
                 hint = _rotate_about(hint, anchor, axis, turn)
         if tolerance > 0 and np.all(np.linalg.norm(effector - target, axis=1) <= tolerance):
             break

@@ -131,6 +131,7 @@ def ppo_loss(net: PolicyNet, batch: Sequences, index: np.ndarray, epsilon: float
     obs = torch.from_numpy(batch.obs[index])
     state = None
     if batch.h0 is not None:
+        assert batch.c0 is not None
         state = (torch.from_numpy(batch.h0[index])[None], torch.from_numpy(batch.c0[index])[None])
     logits, values, _ = net(obs, state)
     actions = torch.from_numpy(batch.actions[index])
@@ -141,6 +142,7 @@ def ppo_loss(net: PolicyNet, batch: Sequences, index: np.ndarray, epsilon: float
     old_logp = torch.from_numpy(batch.logp[index])
     log_ratio = None
     if ratio_clip == "per_branch":
+        assert batch.logp_branches is not None, "a per-branch ratio needs the rollout's per-branch log-probs"
         log_ratio = branch_log_probs(net, logits, actions) - torch.from_numpy(batch.logp_branches[index])
         surrogate = clipped_surrogate(log_ratio, advantages[..., None], epsilon).mean(-1)
     else:

@@ -110,6 +110,7 @@ def to_sequences(rollout: Rollout, returns: np.ndarray, advantages: np.ndarray) 
         mask[p, : b - a] = True
     h0 = c0 = None
     if rollout.start_h is not None:
+        assert rollout.start_c is not None  # a recurrent rollout stores both halves of the state
         h0 = np.zeros((P, rollout.start_h.shape[1]), np.float32)
         c0 = np.zeros_like(h0)
         for p, (i, a, b) in enumerate(pieces):

@@ -51,7 +51,7 @@ def _branch_entropies(logits: torch.Tensor, branches: tuple[int, ...]) -> torch.
     if len(set(branches)) == 1:
         log_soft = torch.log_softmax(logits.reshape(*logits.shape[:-1], len(branches), branches[0]), -1)
         return -(log_soft.exp() * log_soft).sum(-1)
-    parts = [torch.log_softmax(part, -1) for part in torch.split(logits, branches, dim=-1)]
+    parts = [torch.log_softmax(part, -1) for part in torch.split(logits, list(branches), dim=-1)]
     return torch.stack([-(p.exp() * p).sum(-1) for p in parts], -1)
 
 

@@ -23,6 +23,10 @@ from vrdemo.policies.config import NetworkConfig
 class RunningNorm(nn.Module):
     """Running mean/std of the observation (ML-Agents normalize); identity when off."""
 
+    mean: torch.Tensor
+    var: torch.Tensor
+    count: torch.Tensor
+
     def __init__(self, dim: int, enabled: bool):
         super().__init__()
         self.enabled = enabled
@@ -62,7 +66,8 @@ class PolicyNet(nn.Module):
         out = config.memory_size // 2 if config.lstm else width
         self.policy_head = nn.Linear(out, sum(self.branches))
         self.value_head = nn.Linear(out, signals)
-        self.critic_body = self.critic_lstm = None
+        self.critic_body: nn.Sequential | None = None
+        self.critic_lstm: nn.LSTM | None = None
         if config.critic == "separate":
             self.critic_body = _body(obs_dim, config)
             self.critic_lstm = nn.LSTM(width, config.memory_size // 2, batch_first=True) if config.lstm else None
@@ -123,9 +128,11 @@ class PolicyNet(nn.Module):
         return self.policy_head(x), self.value_head(x), state
 
     def _forward_separate(self, obs: torch.Tensor, state):
+        assert self.critic_body is not None
         x = self.norm(obs)
         actor, critic = self.body(x), self.critic_body(x)
         if self.lstm is not None:
+            assert self.critic_lstm is not None
             if state is None:
                 state = self.initial_state(obs.shape[0])
             H = self.lstm.hidden_size
@@ -136,7 +143,7 @@ class PolicyNet(nn.Module):
         return self.policy_head(actor), self.value_head(critic), state
 
     def split(self, logits: torch.Tensor) -> list[torch.Tensor]:
-        return list(torch.split(logits, self.branches, dim=-1))
+        return list(torch.split(logits, list(self.branches), dim=-1))
 
 
 def _uniform_branches(net: PolicyNet) -> int | None:
@@ -219,6 +226,7 @@ class Discriminator(nn.Module):
     def inputs(self, obs: torch.Tensor, actions: torch.Tensor | None) -> torch.Tensor:
         if not self.use_actions:
             return obs
+        assert actions is not None, "this discriminator reads the actions too"
         onehots = [nn.functional.one_hot(actions[..., j], n).float() for j, n in enumerate(self.branches)]
         return torch.cat([obs, *onehots], -1)
 

@@ -130,6 +130,7 @@ def train_stage(config: TrainConfig, dataset: Path | None = None, skill: Path | 
     if spec.uses_skill:
         from vrdemo.policies.skill import PolicySkill
 
+        assert skill is not None  # required above; a resumed run reads it back from its config.yaml
         slot_skill = PolicySkill(skill, config.num_envs, seed=config.seed)
         eval_skill = PolicySkill(skill, 50, seed=EVAL_SEED)
     trainer = Trainer(config, demos, skill=slot_skill, log_dir=run_dir / "tensorboard", nthread=threads)

@@ -34,15 +34,16 @@ class PolicySkill:
 
     @torch.no_grad()
     def act(self, obs: np.ndarray, slots: np.ndarray, first: np.ndarray) -> np.ndarray:
-        slots = torch.as_tensor(np.asarray(slots), dtype=torch.long)
+        index = torch.as_tensor(np.asarray(slots), dtype=torch.long)
         state = None
         if self.state is not None:
-            h, c = self.state[0][:, slots].clone(), self.state[1][:, slots].clone()
+            h, c = self.state[0][:, index].clone(), self.state[1][:, index].clone()
             keep = torch.from_numpy(~np.asarray(first, bool)).float()[None, :, None]
             state = (h * keep, c * keep)
         logits, _, new_state = self.net(torch.from_numpy(np.asarray(obs, np.float32))[:, None], state)
         if new_state is not None:
-            self.state[0][:, slots], self.state[1][:, slots] = new_state
+            assert self.state is not None  # a recurrent net started with a state
+            self.state[0][:, index], self.state[1][:, index] = new_state
         return sample_actions(self.net, logits[:, 0], self.generator, self.greedy).numpy()
 
     def get_state(self) -> dict:

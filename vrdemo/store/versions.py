@@ -78,7 +78,7 @@ def find_fingerprint(root: Path, fingerprint: str) -> Path | None:
 
 def clean_interrupted(root: Path) -> list[Path]:
     """Remove what interrupted builds left (their processes are gone)."""
-    removed = []
+    removed: list[Path] = []
     if not root.is_dir():
         return removed
     for p in root.iterdir():
@@ -101,7 +101,7 @@ def build_version(root: Path, build: Callable[[Path], None]) -> Path:
         build(aside)
         while True:
             existing = versions(root)
-            number = int(VERSION.match(existing[-1].name).group(1)) + 1 if existing else 1
+            number = int(existing[-1].name[1:]) + 1 if existing else 1  # versions() matched ^v(\d+)$
             final = root / f"v{number}"
             try:
                 os.rename(aside, final)  # fails if another build took vN first
