@@ -48,6 +48,7 @@ from vrdemo.envs.hand_config import HandEnvConfig
 from vrdemo.envs.hand_sim import HandBatch, HandScene
 from vrdemo.envs.lift_config import LiftEnvConfig
 from vrdemo.envs.lift_sim import REACH, LiftBatch, LiftScene
+from vrdemo.envs.stages import HAND, LIFT
 from vrdemo.ingest.controller import stick_for
 from vrdemo.ingest.replay import Episode, run_hand_commands, run_lift_commands
 from vrdemo.paths import dataset_store
@@ -133,8 +134,8 @@ class _Sources:
     def __init__(self, ds: Dataset, skip_failed: bool):
         self.ds = ds
         stage = ds.stage
-        if stage not in ("hand", "lift"):
-            raise DatasetError(f"{ds.root}: not a vrdemo dataset of the hand or lift stage; augment needs vrdemo's scene metadata")
+        if stage not in AUGMENTERS:
+            raise DatasetError(f"{ds.root}: not a vrdemo dataset of the {' or '.join(AUGMENTERS)} stage; augment needs vrdemo's scene metadata")
         self.stage = stage
         if len(ds.vrdemo_episodes) != ds.num_episodes:
             raise DatasetError(f"{ds.root}: no vrdemo scene metadata (meta/vrdemo_episodes.jsonl) for its {ds.num_episodes} episodes; "
@@ -209,10 +210,8 @@ def augment(dataset: str | Path, config: AugmentConfig | None = None, out: Path 
         raise DatasetError(f"{ds.root}: no source episode replayed successfully; nothing to augment")
     wanted = wanted_per_source(len(usable), config)
     mark = time.perf_counter()
-    if sources.stage == "lift":
-        reports, generated, replayed = _augment_lift(sources, usable, wanted, lift_env, config, progress)
-    else:
-        reports, generated, replayed = _augment_hand(sources, usable, wanted, hand_env, config, progress)
+    env = {HAND.name: hand_env, LIFT.name: lift_env}[sources.stage]
+    reports, generated, replayed = AUGMENTERS[sources.stage](sources, usable, wanted, env, config, progress)
     timings = {"generate": time.perf_counter() - mark}
     kept = [sources.episode(i) for i in usable] if config.keep_sources else []
     meta = [dict(sources.meta(i), augmented=False, source_episode=sources.indices[i]) for i in usable] if config.keep_sources else []
@@ -241,7 +240,7 @@ def augment(dataset: str | Path, config: AugmentConfig | None = None, out: Path 
     }
 
     def build(folder: Path) -> None:
-        write_dataset(folder, sources.stage, kept, meta, robot_type="barrett_hand" if sources.stage == "hand" else "barrett_wam_hand")
+        write_dataset(folder, sources.stage, kept, meta)
         write_manifest(folder, manifest)
 
     mark = time.perf_counter()
@@ -433,3 +432,7 @@ def _augment_hand(sources: _Sources, usable: list[int], wanted: list[int], env: 
     finally:
         batch.close()
     return reports, generated, replayed
+
+
+# Each stage's augmenter, by registry name: (sources, usable, wanted, env config, config, progress) -> (reports, generated, replayed).
+AUGMENTERS = {HAND.name: _augment_hand, LIFT.name: _augment_lift}

@@ -13,11 +13,12 @@ import tempfile
 from pathlib import Path
 
 from vrdemo.augment import AugmentConfig, augment
+from vrdemo.envs.stages import LIFT
 from vrdemo.ingest.pipeline import ingest
 from vrdemo.paths import samples_dir
 
 
-def bench_augment(stage: str = "lift", total: int = 600, seed: int = 0, progress=None) -> dict:
+def bench_augment(stage: str = LIFT.name, total: int = 600, seed: int = 0, progress=None) -> dict:
     with tempfile.TemporaryDirectory(prefix="vrdemo-bench-augment-") as tmp:
         source = ingest([samples_dir(stage)], out=Path(tmp) / "source").version
         report = augment(source, AugmentConfig(total=total, seed=seed), out=Path(tmp) / "augmented", progress=progress)

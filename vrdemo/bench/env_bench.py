@@ -17,10 +17,11 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
+from vrdemo.envs.batch import STATE_SPEC
 from vrdemo.envs.hand_config import HandEnvConfig
 from vrdemo.envs.hand_expert import HandExpert
-from vrdemo.envs.batch import STATE_SPEC
 from vrdemo.envs.hand_sim import CONTROL_SPEC, HandBatch
+from vrdemo.envs.stages import HAND
 
 
 @dataclass
@@ -156,4 +157,4 @@ def bench_hand_env(num_envs: int = 64, threads: int | None = None, seconds: floa
     batched = env_rate(config, num_envs, threads, seconds, progress)
     sync_n = min(num_envs, 16)
     sync = sync_vector_rate(config, sync_n, seconds, progress)
-    return EnvBenchResult("hand", raw, steps_per_decision, single, num_envs, threads, batched, sync_n, sync)
+    return EnvBenchResult(HAND.name, raw, steps_per_decision, single, num_envs, threads, batched, sync_n, sync)

@@ -26,13 +26,14 @@ import yaml
 
 import vrdemo
 from vrdemo.config import from_dict, to_dict
+from vrdemo.envs.stages import HAND
 from vrdemo.evaluation.experiment import Trial, run_trial
 from vrdemo.evaluation.experiment_ray import RayRunner
 from vrdemo.policies.config import TrainConfig
 
 
 def bench_trials(dataset: Path, trials: int, steps: int, envs: int) -> list[Trial]:
-    base = {"stage": "hand", "max_steps": steps, "num_envs": envs, "checkpoint_every": steps, "eval_episodes": 20,
+    base = {"stage": HAND.name, "max_steps": steps, "num_envs": envs, "checkpoint_every": steps, "eval_episodes": 20,
             "ppo": {"buffer_size": 2048, "time_horizon": 32}, "network": {"sequence_length": 32}, "pretrain": {"epochs": 5}}
     return [Trial("bench", "bench", from_dict(TrainConfig, dict(base, seed=seed)), str(dataset), None, 20, (1241,)) for seed in range(trials)]
 
@@ -79,7 +80,7 @@ def bench_experiment(dataset: Path, trials: int = 4, steps: int = 16384, envs: i
     hand_figures, serial_records, ray_outcomes, peak = [], [], {}, {"running": 0}
 
     def hand() -> None:
-        hand_figures.extend(by_hand(planned, store / "hand", progress))
+        hand_figures.extend(by_hand(planned, store / HAND.name, progress))
 
     def serial() -> None:
         for key, trial in planned:

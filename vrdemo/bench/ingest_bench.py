@@ -24,6 +24,7 @@ import tempfile
 import time
 from pathlib import Path
 
+from vrdemo.envs.stages import HAND
 from vrdemo.ingest.pipeline import episode_logs, ingest
 from vrdemo.paths import samples_dir
 from vrdemo.readers import find_logs, read_log, write_jsonl
@@ -39,7 +40,7 @@ def _sample(path: Path) -> tuple[dict, list[dict]]:
 def realistic_logs(out: Path, seconds: float = 12.0) -> list[Path]:
     """The hand samples lengthened to `seconds`: the hand holds its last logged pose, at 72 Hz."""
     paths = []
-    for source in find_logs(samples_dir("hand")):
+    for source in find_logs(samples_dir(HAND.name)):
         header, frames = _sample(source)
         last = frames[-1]
         t0, t = frames[0]["t"], last["t"]
@@ -55,7 +56,7 @@ def session_log(path: Path, frames_wanted: int, sources: list[Path] | None = Non
     """One session log of at least `frames_wanted` hand frames: the samples of one skeleton in turn,
     each between episode_start (its scene, a name) and episode_end, `gap` frames of the hand at rest
     between episodes. Returns the path and the number of episodes."""
-    sources = sources or [p for p in find_logs(samples_dir("hand")) if _sample(p)[0]["skeleton"] == "webxr25"]
+    sources = sources or [p for p in find_logs(samples_dir(HAND.name)) if _sample(p)[0]["skeleton"] == "webxr25"]
     samples = [_sample(p) for p in sources]
     header = dict(samples[0][0], episode="session")
     lines: list[dict] = []
@@ -105,7 +106,7 @@ def _ingest_runs(inputs: list[Path], folder: Path, repeats: int, progress=None) 
     }
 
 
-def bench_ingest(stage: str = "hand", repeats: int = 3, progress=None) -> dict:
+def bench_ingest(stage: str = HAND.name, repeats: int = 3, progress=None) -> dict:
     with tempfile.TemporaryDirectory() as tmp:
         return dict(_ingest_runs([samples_dir(stage)], Path(tmp), repeats, progress), stage=stage)
 
@@ -113,7 +114,7 @@ def bench_ingest(stage: str = "hand", repeats: int = 3, progress=None) -> dict:
 def bench_realistic(seconds: float = 12.0, repeats: int = 3, progress=None) -> dict:
     with tempfile.TemporaryDirectory() as tmp:
         logs = realistic_logs(Path(tmp) / "logs", seconds)
-        return dict(_ingest_runs([Path(tmp) / "logs"], Path(tmp), repeats, progress), stage="hand", log_seconds=seconds, count=len(logs))
+        return dict(_ingest_runs([Path(tmp) / "logs"], Path(tmp), repeats, progress), stage=HAND.name, log_seconds=seconds, count=len(logs))
 
 
 def bench_session_read(frames: int = 100_000, repeats: int = 3, progress=None) -> dict:

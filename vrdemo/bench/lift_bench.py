@@ -16,10 +16,11 @@ import mujoco
 import numpy as np
 
 from vrdemo.bench.env_bench import EnvBenchResult
+from vrdemo.envs.batch import STATE_SPEC
 from vrdemo.envs.lift_config import LiftEnvConfig
 from vrdemo.envs.lift_expert import LiftExpert
-from vrdemo.envs.batch import STATE_SPEC
 from vrdemo.envs.lift_sim import CONTROL_SPEC, LiftBatch
+from vrdemo.envs.stages import LIFT
 
 
 def raw_mujoco_rate(config: LiftEnvConfig, episodes: int = 16, seed: int = 1) -> tuple[float, float]:
@@ -98,7 +99,7 @@ def bench_lift_env(num_envs: int = 64, threads: int | None = None, seconds: floa
     raw, steps_per_decision = raw_mujoco_rate(config)
     single = env_rate(config, 1, 1, seconds, progress)
     batched = env_rate(config, num_envs, threads, seconds, progress)
-    return EnvBenchResult("lift", raw, steps_per_decision, single, num_envs, threads, batched)
+    return EnvBenchResult(LIFT.name, raw, steps_per_decision, single, num_envs, threads, batched)
 
 
 def ik_bench(num_envs: int = 128, episodes_seed: int = 2, repeats: int = 50) -> dict:

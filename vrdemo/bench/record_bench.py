@@ -16,6 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
+from vrdemo.envs.stages import HAND
 from vrdemo.paths import samples_dir
 from vrdemo.readers import find_logs
 from vrdemo.record.config import RecordConfig
@@ -27,7 +28,7 @@ def _percentiles(values) -> dict:
     return {"p50": float(np.percentile(v, 50)), "p95": float(np.percentile(v, 95)), "p99": float(np.percentile(v, 99)), "max": float(v.max())}
 
 
-def bench_record(stage: str = "hand", episodes: int = 3, progress=None) -> dict:
+def bench_record(stage: str = HAND.name, episodes: int = 3, progress=None) -> dict:
     # What a Quest Browser sends: WebXR's 25 joints (hand) or the controller records.
     logs = [p for p in find_logs(samples_dir(stage)) if p.suffix == ".jsonl" and log_frames(p)[0].get("skeleton", "webxr25") == "webxr25"][:episodes]
     round_trip, server, frames, outcomes, dropped = [], [], 0, [], 0

@@ -15,6 +15,7 @@ from __future__ import annotations
 import time
 
 from vrdemo.config import from_dict, to_dict
+from vrdemo.envs.stages import HAND
 
 
 def vrdemo_loop_rate(num_envs: int, updates: int, demos_path, progress=None) -> dict:
@@ -22,9 +23,9 @@ def vrdemo_loop_rate(num_envs: int, updates: int, demos_path, progress=None) -> 
     from vrdemo.policies.demos import load_demos
     from vrdemo.policies.trainer import Trainer
 
-    cfg = from_dict(TrainConfig, {"stage": "hand", "num_envs": num_envs, "max_steps": 10**9, "checkpoint_every": 10**12,
+    cfg = from_dict(TrainConfig, {"stage": HAND.name, "num_envs": num_envs, "max_steps": 10**9, "checkpoint_every": 10**12,
                                   "pretrain": {"epochs": 0}})
-    trainer = Trainer(cfg, load_demos(demos_path, "hand"))
+    trainer = Trainer(cfg, load_demos(demos_path, HAND.name))
     timings = {"rollout": 0.0, "update": 0.0}
     original_rollout = trainer._rollout
 

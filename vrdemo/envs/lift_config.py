@@ -5,6 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from vrdemo.config import ConfigError, field
+from vrdemo.envs.hand_config import HandEnvConfig
 
 TASKS = ("top", "side")
 
@@ -64,7 +65,7 @@ class LiftEnvConfig:
     ik_sweeps: int = field(3, doc="CCD sweeps per decision (warm-started from the last solution).")
     ik_elbow_weight: float = field(0.2, doc="Weight of the CCD hint that keeps the forearm along the approach direction, so the wrist stays inside its limits.")
     friction: float = field(0.8, doc="Sliding friction of the cylinder and the table.")
-    hand_initial_targets: list[float] = field(factory=lambda: [0.0, 0.0, 0.3, 0.3, 0.3, 0.0, 0.0, 0.0], doc="Hand joint targets until the skill takes over (the hand stage's initial targets).")
+    hand_initial_targets: list[float] = field(factory=lambda: list(HandEnvConfig().initial_targets), doc="Hand joint targets until the skill takes over (the hand stage's initial targets).")
     spawn: LiftSpawnConfig = field(factory=LiftSpawnConfig, doc="Cylinder randomisation.")
     zones: ZoneConfig = field(factory=ZoneConfig, doc="Grasp zones.")
 

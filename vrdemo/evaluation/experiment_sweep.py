@@ -19,6 +19,7 @@ from pathlib import Path
 from typing import Any
 
 from vrdemo.config import ConfigError, describe, field, from_dict, load_yaml, to_dict
+from vrdemo.envs import stages
 from vrdemo.evaluation.experiment import (
     Outcome,
     Row,
@@ -31,7 +32,7 @@ from vrdemo.evaluation.experiment import (
     spread_note,
 )
 from vrdemo.evaluation.protocol import PAPER_SEEDS
-from vrdemo.paths import PROJECT_ROOT, store_root
+from vrdemo.paths import store_root
 from vrdemo.policies.config import TrainConfig
 from vrdemo.policies.run import latest_dataset
 
@@ -52,14 +53,15 @@ class SweepConfig:
     grid: dict[str, Any] = field(factory=dict, doc="Training config keys (dotted, e.g. ppo.learning_rate) to lists of values; every combination is a grid point.")
 
     def validate(self) -> None:
-        if self.stage not in ("hand", "lift"):
-            raise ConfigError(f"stage must be hand or lift, got {self.stage!r}")
+        if self.stage not in stages.names():
+            raise ConfigError(f"stage must be one of {', '.join(stages.names())}, got {self.stage!r}")
         if self.train_seeds < 1 or self.episodes < 1 or not self.eval_seeds:
             raise ConfigError("train_seeds and episodes must be at least 1, eval_seeds not empty")
         if not self.grid:
             raise ConfigError("grid: no keys; give at least one training config key with a list of values")
-        if self.stage == "lift" and not self.skill:
-            raise ConfigError("a lift-stage sweep needs `skill:` (policies/hand/vN/hand.pt)")
+        spec = stages.get(self.stage)
+        if spec.uses_skill and not self.skill:
+            raise ConfigError(f"a {self.stage}-stage sweep needs `skill:` (policies/{spec.skill_stage}/vN/{spec.skill_stage}.pt)")
 
 
 def config_keys() -> list[str]:
@@ -117,7 +119,7 @@ def grid_points(grid: dict[str, list], base: TrainConfig, where: str) -> list[tu
 
 def load_sweep(path: Path) -> tuple[SweepConfig, TrainConfig]:
     sweep = load_yaml(SweepConfig, path)
-    base_path = Path(sweep.base) if sweep.base else PROJECT_ROOT / "policies" / f"{sweep.stage}.yaml"
+    base_path = Path(sweep.base) if sweep.base else stages.get(sweep.stage).train_config
     if not base_path.is_absolute() and sweep.base:
         base_path = path.parent / base_path
     base = load_yaml(TrainConfig, base_path) if base_path.is_file() or sweep.base else TrainConfig(stage=sweep.stage)

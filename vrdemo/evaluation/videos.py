@@ -46,20 +46,12 @@ def render_episodes(net, stage: str, scenes: list[dict], out: Path, seed: int = 
 
 
 def _rollout(net, stage: str, scene: dict, generator: torch.Generator, env_config, skill) -> tuple[list[np.ndarray], bool]:
+    from vrdemo.envs import stages
     from vrdemo.envs.render import SlotRenderer
 
-    if stage == "hand":
-        from vrdemo.envs.hand_sim import HandBatch, HandScene
-
-        sim = HandBatch(env_config, num_envs=1, nthread=1)
-        sim.reset(0, HandScene.from_dict(scene))
-        reach = None
-    else:
-        from vrdemo.envs.lift_sim import REACH, LiftBatch, LiftScene
-
-        sim = LiftBatch(env_config, num_envs=1, nthread=1, skill=skill)
-        sim.reset(0, LiftScene.from_dict(scene))
-        reach = REACH  # the policy acts only while reaching; the skill and the lift run themselves
+    spec = stages.get(stage)
+    sim = spec.make_sim(1, env_config, nthread=1, skill=skill)
+    sim.reset(0, spec.scene.from_dict(scene))
     renderer = SlotRenderer(sim, 400, 300, camera="side")
     state = net.initial_state(1)
     frames, obs, success = [], sim.observe(), False
@@ -67,8 +59,8 @@ def _rollout(net, stage: str, scene: dict, generator: torch.Generator, env_confi
         for step in range(2000):
             logits, _, state = net(torch.from_numpy(obs)[:, None], state)
             action = sample_actions(net, logits[:, 0], generator).numpy()
-            if reach is not None and sim.phase[0] != reach:
-                action[:] = 0
+            if spec.control is not None and not spec.control(sim)[0]:
+                action[:] = 0  # not the policy's decision (the lift's skill, lift and force test run themselves)
             frames.append(_overlay(renderer.render(0), f"{stage} step {step}  action {' '.join(map(str, action[0]))}"))
             result = sim.step(action)
             obs = result.obs

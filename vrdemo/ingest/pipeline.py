@@ -14,10 +14,10 @@ import numpy as np
 
 import vrdemo
 from vrdemo.config import ConfigError, field, to_dict
-from vrdemo.envs.stages import HAND, LIFT
-from vrdemo.envs.stages import get as stage_spec
 from vrdemo.envs.hand_config import HandEnvConfig
 from vrdemo.envs.lift_config import LiftEnvConfig
+from vrdemo.envs.stages import HAND, LIFT
+from vrdemo.envs.stages import get as stage_spec
 from vrdemo.ingest.controller import ControllerConfig
 from vrdemo.ingest.demonstration import Demonstration, from_controller_log, from_hand_log
 from vrdemo.ingest.replay import Episode, replay_hand, replay_lift
@@ -43,6 +43,10 @@ class IngestConfig:
     def validate(self) -> None:
         if self.clock_jump <= 0:
             raise ConfigError("clock_jump must be positive")
+
+    def env_config(self, stage: str):
+        """The env config a stage's demonstrations are replayed in (its `<stage>_env` field)."""
+        return {HAND.name: self.hand_env, LIFT.name: self.lift_env}[stage_spec(stage).name]
 
 
 @dataclass

@@ -18,6 +18,7 @@ from vrdemo.envs.actions import discretize
 from vrdemo.envs.hand_config import HandEnvConfig
 from vrdemo.envs.hand_sim import HandBatch, HandScene
 from vrdemo.envs.lift_config import LiftEnvConfig
+from vrdemo.envs.lift_env import lift_outcome
 from vrdemo.envs.lift_sim import REACH, LiftBatch, LiftScene
 from vrdemo.ingest.demonstration import Demonstration
 from vrdemo.readers import LogError
@@ -175,8 +176,7 @@ def run_lift_commands(batch: LiftBatch, scenes: list[LiftScene], decide) -> list
     episodes = []
     for i, scene in enumerate(scenes):
         r = records[i]
-        outcome = {"task": scene.task, "activated": bool(batch.activated[i]), "correct_activation": bool(batch.correct[i]),
-                   "lifted": bool(batch.lifted[i]), "force_test": batch.held[i].tolist()}
+        outcome = lift_outcome(batch, i)
         episodes.append(Episode(
             None, scene.to_dict(), np.array(r["obs"], np.float32), np.array(r["action"], np.int64),
             np.array(r["continuous"], np.float32), np.array(r["reward"], np.float32), np.array(r["done"], bool),

@@ -49,6 +49,7 @@ import numpy as np
 
 from vrdemo.config import ConfigError, field
 from vrdemo.envs.geometry import quat_to_mat
+from vrdemo.envs.hand_model import HAND_JOINTS, hand_joint_ranges
 
 FEATURES = ("spread", "index_mcp", "middle_mcp", "index_curl", "middle_curl", "thumb_mcp", "thumb_ip")
 ANATOMICAL_FEATURES = ("spread", "index_closure", "middle_closure", "index_curl", "middle_curl", "thumb_opposition", "thumb_curl")
@@ -58,9 +59,8 @@ METHODS = tuple(METHOD_FEATURES)
 ALL_FEATURES = tuple(dict.fromkeys(FEATURES + ANATOMICAL_FEATURES + ROTATION_FEATURES))
 # Logs that name no method: the scripted operator's were written by inverting mapping 1.
 SYNTH_DEVICE_MARK = "vrdemo synth"
-ROBOT_JOINTS = ("f1_spread", "f2_spread", "f1_prox", "f2_prox", "f3_prox", "f1_dist", "f2_dist", "f3_dist")
-ROBOT_RANGES = {"f1_spread": (0.0, 3.1416), "f2_spread": (0.0, 3.1416), "f1_prox": (0.0, 2.44), "f2_prox": (0.0, 2.44),
-                "f3_prox": (0.0, 2.44), "f1_dist": (0.0, 0.84), "f2_dist": (0.0, 0.84), "f3_dist": (0.0, 0.84)}
+ROBOT_JOINTS = HAND_JOINTS
+ROBOT_RANGES = hand_joint_ranges()  # the MJCF's joint ranges (rad)
 
 
 @dataclass
