@@ -127,6 +127,7 @@ def test_list_options_stop_at_the_next_option_and_leave_the_arguments():
     # a list of numbers takes numbers only, so the argument after it stays an argument
     params = parsed("viz report", ["--episode", "1", "2", "datasets/hand/v1"])
     assert params["episode"] == [1, 2] and str(params["dataset"]) == "datasets/hand/v1"
+    assert parsed("eval", ["--policy", "p", "--seeds=1241", "824"])["seeds"] == [1241, 824]
     params = parsed("ingest", ["--set", "clock_jump=1", "raw_logs/"])
     assert params["set_"] == ["clock_jump=1"] and params["inputs"] == [Path("raw_logs")]
 

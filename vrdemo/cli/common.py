@@ -77,18 +77,24 @@ def spread_list_options(command, args: list[str]) -> list[str]:
             positional += len(args) - i - 1
             spread += args[i:]
             break
-        option = options.get(token)
+        name, equals, _ = token.partition("=")
+        option = options.get(token) or (options.get(name) if token.startswith("--") and equals else None)
         if option is None:
             positional += not token.startswith("-")
             spread.append(token)
             i += 1
             continue
-        if option.is_flag or option.count or i + 1 == len(args):
+        if equals:  # --seeds=1241 824
+            spread.append(token)
+            i += 1
+            token = name
+        elif option.is_flag or option.count or i + 1 == len(args):
             spread.append(token)
             i += 1
             continue
-        spread += args[i:i + 2]
-        i += 2
+        else:
+            spread += args[i:i + 2]
+            i += 2
         if option.multiple:
             while i < len(args) and _is_list_value(option, args[i]):
                 moved.append((_takes_numbers(option), len(spread)))
@@ -161,6 +167,20 @@ def parse_sets(sets: Optional[list[str]]) -> list[tuple[str, str, str]]:
             raise ConfigError(f"--set {item}: expected KEY=VALUE (e.g. ppo.learning_rate=3e-4)")
         pairs.append((key.strip(), value, f"--set {item}"))
     return pairs
+
+
+async def serve_until_stopped(runner) -> None:
+    """Keep a web server (an aiohttp runner) up until Ctrl-C or SIGTERM, then shut it down."""
+    import asyncio
+    import signal
+
+    stop = asyncio.Event()
+    for signum in (signal.SIGINT, signal.SIGTERM):
+        asyncio.get_running_loop().add_signal_handler(signum, stop.set)
+    try:
+        await stop.wait()
+    finally:
+        await runner.cleanup()
 
 
 def run() -> None:

@@ -7,7 +7,7 @@ from typing import Optional
 
 import typer
 
-from vrdemo.cli.common import ConfigError, Stage, console, fail
+from vrdemo.cli.common import ConfigError, Stage, console, fail, serve_until_stopped
 
 
 def record_command(
@@ -31,7 +31,6 @@ def record_command(
     """Record demonstrations live from a Quest Browser (WebXR): serve the page, drive the env, write raw logs."""
     import asyncio
     import logging
-    import signal
 
     from vrdemo.config import load_yaml
     from vrdemo.ingest.calibration import read_feature_ranges
@@ -85,13 +84,7 @@ def record_command(
         if server.guard.token:
             console.print("  The token in these URLs is this session's key: only a page holding it can record.", soft_wrap=True)
         console.print("  Ctrl-C stops; then: " + f"[bold]vrdemo ingest {out}[/]", soft_wrap=True)
-        stop = asyncio.Event()
-        for signum in (signal.SIGINT, signal.SIGTERM):
-            asyncio.get_running_loop().add_signal_handler(signum, stop.set)
-        try:
-            await stop.wait()
-        finally:
-            await runner.cleanup()
+        await serve_until_stopped(runner)
 
     asyncio.run(serve())
     where = ", ".join(str(p) for p in dict.fromkeys(session.saved)) if settings.session_log and session.saved else f"{out}/"

@@ -8,7 +8,7 @@ from typing import Optional
 import typer
 from typer.core import TyperGroup
 
-from vrdemo.cli.common import command, console, dataset_errors, fail
+from vrdemo.cli.common import command, console, dataset_errors, fail, serve_until_stopped
 
 
 class _VizGroup(TyperGroup):
@@ -50,7 +50,6 @@ def viz_serve_command(
 ) -> None:
     """A local web app over every episode: sortable quality scores, plots, 3D replay, flags, a filtered version in one click."""
     import asyncio
-    import signal
 
     from vrdemo.dataset.serve import BUNDLE, VizServer, start_server
 
@@ -69,13 +68,7 @@ def viz_serve_command(
         console.print(f"[bold]vrdemo viz serve[/]: {server.ds.root}, {server.ds.num_episodes} episodes; flags go to {server.flags_file}", soft_wrap=True)
         console.print(f"  open [bold]{server.url(bound)}[/]  (this computer only; the token in the URL is the session's key)", soft_wrap=True)
         console.print("  Ctrl-C stops", soft_wrap=True)
-        stop = asyncio.Event()
-        for signum in (signal.SIGINT, signal.SIGTERM):
-            asyncio.get_running_loop().add_signal_handler(signum, stop.set)
-        try:
-            await stop.wait()
-        finally:
-            await runner.cleanup()
+        await serve_until_stopped(runner)
 
     asyncio.run(serve())
 
