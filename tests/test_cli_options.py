@@ -104,6 +104,8 @@ def test_ingest_and_augment_take_set(tmp_path):
     assert result.exit_code == 2 and "clock_jump must be positive" in result.output
     result = runner.invoke(app, ["ingest", str(tmp_path), "--set", "retarget.nope=1"])
     assert result.exit_code == 2 and "retarget.nope" in result.output
+    result = runner.invoke(app, ["record", "--set", "clock_jump=0"])  # refused before any server starts
+    assert result.exit_code == 2 and "clock_jump must be positive" in result.output
 
 
 # ------------------------------------------------------------------ list options

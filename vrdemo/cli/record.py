@@ -7,7 +7,7 @@ from typing import Optional
 
 import typer
 
-from vrdemo.cli.common import ConfigError, Stage, console, fail, serve_until_stopped
+from vrdemo.cli.common import SET_HELP, ConfigError, Stage, console, fail, parse_sets, serve_until_stopped
 
 
 def record_command(
@@ -27,12 +27,13 @@ def record_command(
     config: Optional[Path] = typer.Option(None, help="Ingest config YAML (retarget mapping, calibration, controller) the live robot follows; ingest the logs with the same one."),
     calibrate: bool = typer.Option(False, "--calibrate", help="Hand stage: walk through the calibration poses (flat, fist, spread, pinch, thumb_across) instead, and write calibrations/<operator>.yaml."),
     session_log: bool = typer.Option(False, "--session-log", help="Write the session's kept episodes into one raw log (episode_start/episode_end markers) instead of one log per episode."),
+    set_: Optional[list[str]] = typer.Option(None, "--set", help=SET_HELP + " Of the ingest config (give ingest the same)."),
 ) -> None:
     """Record demonstrations live from a Quest Browser (WebXR): serve the page, drive the env, write raw logs."""
     import asyncio
     import logging
 
-    from vrdemo.config import load_yaml
+    from vrdemo.config import load_config
     from vrdemo.ingest.calibration import read_feature_ranges
     from vrdemo.ingest.pipeline import IngestConfig
     from vrdemo.readers import LogError
@@ -46,7 +47,7 @@ def record_command(
                                 scenes=str(scenes) if scenes else None, https=lan, host=host or ("0.0.0.0" if lan else "127.0.0.1"),
                                 token="" if no_token else token, allow_origins=list(allow_origin or []), calibrate=calibrate,
                                 session_log=session_log)
-        ingest_config = load_yaml(IngestConfig, config) if config else IngestConfig()
+        ingest_config = load_config(IngestConfig, config, parse_sets(set_))
         session = RecordSession(settings, ingest_config)
     except (ConfigError, LogError) as exc:
         fail(str(exc))
