@@ -120,6 +120,7 @@ def test_spread_steps_uses_idle_and_opposite_decisions_then_appends():
     assert moves.sum() == 0 and left == 0
 
 
+@pytest.mark.slow
 def test_augment_lift_writes_verified_episodes_with_lineage(sources, tmp_path):
     config = AugmentConfig(per_demo=3, seed=5, batch_size=16)
     report = augment(sources["lift"], config, out=tmp_path / "aug")
@@ -211,6 +212,7 @@ def test_bad_sources_are_refused_naming_the_problem(sources, tmp_path):
         assert not (tmp_path / folder).exists() or versions(tmp_path / folder) == []
 
 
+@pytest.mark.slow
 def test_augment_command(sources, tmp_path):
     result = runner.invoke(app, ["augment", str(sources["hand"]), "--per-demo", "0"])
     assert result.exit_code == 2 and "per_demo must be at least 1" in result.output
@@ -223,6 +225,7 @@ def test_augment_command(sources, tmp_path):
     assert "accepted/min" in result.output and open_dataset(tmp_path / "aug" / "v1").num_episodes == 3 + 4
 
 
+@pytest.mark.slow
 def test_bench_augment_reports_what_it_made():
     from vrdemo.bench.augment_bench import bench_augment
 

@@ -1,6 +1,7 @@
 import subprocess
 import sys
 
+import pytest
 from typer.testing import CliRunner
 
 import vrdemo
@@ -40,6 +41,7 @@ def test_bench_env_rejects_unknown_stage():
     assert "nope" in result.stdout
 
 
+@pytest.mark.slow
 def test_render_lift_writes_pictures(tmp_path):
     result = runner.invoke(app, ["render", "--stage", "lift", "--out", str(tmp_path)])
     assert result.exit_code == 0, result.stdout

@@ -59,6 +59,7 @@ def test_inspect_summarises_both_stages(samples):
     assert table.exit_code == 0 and "15/15 (100%)" in table.stdout
 
 
+@pytest.mark.slow
 def test_toolkit_reads_other_lerobot_datasets(tmp_path):
     """A LeRobot v3.0 dataset that is not vrdemo's: continuous actions, no vrdemo metadata."""
     from vrdemo.store.lerobot_io import _lerobot_dataset, quiet_lerobot
@@ -85,6 +86,7 @@ def test_toolkit_reads_other_lerobot_datasets(tmp_path):
     assert (tmp_path / "r" / "dataset_other_report.html").stat().st_size > 10_000
 
 
+@pytest.mark.slow
 def test_validate_accepts_samples_and_names_damage(samples, tmp_path):
     for path in samples.values():
         result = runner.invoke(app, ["validate", str(path)])
@@ -153,6 +155,7 @@ def _browser():
     return shutil.which("chromium") or shutil.which("chromium-browser") or shutil.which("google-chrome")
 
 
+@pytest.mark.slow
 def test_report_opens_in_a_headless_browser(samples, tmp_path):
     result = runner.invoke(app, ["viz", str(samples["hand"]), "--episode", "0", "--episode", "7", "--out", str(tmp_path)])
     assert result.exit_code == 0, result.stdout
@@ -171,6 +174,7 @@ def test_report_opens_in_a_headless_browser(samples, tmp_path):
     assert total >= 5 and ok == total
 
 
+@pytest.mark.slow
 def test_report_video_replays_the_episode(samples, tmp_path):
     import base64
     import io
@@ -187,6 +191,7 @@ def test_report_video_replays_the_episode(samples, tmp_path):
     assert frames == 81  # 80 decisions and the end
 
 
+@pytest.mark.slow
 def test_edits_make_new_versions_and_keep_the_inputs(samples, tmp_path, temporary_store):
     before = {k: file_hashes(v) for k, v in samples.items()}
     cubes, reused = filter_dataset(samples["hand"], objects=["cube"])

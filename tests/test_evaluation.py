@@ -57,6 +57,7 @@ def test_eval_refuses_a_policy_of_the_other_stage(hand_policy):
         run_eval("lift", hand_policy, episodes=2, seeds=(1,))
 
 
+@pytest.mark.slow
 def test_table1_runs_every_combination_and_puts_the_paper_beside(temporary_store, tmp_path):
     from vrdemo.evaluation.table1 import combination_config, run_table1
     from vrdemo.ingest.pipeline import ingest
@@ -79,6 +80,7 @@ def test_table1_runs_every_combination_and_puts_the_paper_beside(temporary_store
     assert again[0].version == rows[0].version
 
 
+@pytest.mark.slow
 def test_videos_are_named_by_the_outcome_they_show(hand_policy, tmp_path):
     import av
 

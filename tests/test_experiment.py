@@ -113,6 +113,7 @@ def _grid(folder: Path, dataset: Path, grid: dict, train_seeds: int = 2) -> Path
     return path
 
 
+@pytest.mark.slow
 def test_a_sweep_on_a_cluster(cluster, dataset, stable_code, tmp_path, monkeypatch):
     """6 tiny trials on the head and worker node, 2 of which fail (torch's Adam refuses a negative learning
     rate); one worker process is killed once its trial has passed a checkpoint. One test, so that one

@@ -1,6 +1,7 @@
 """The human-like scripted operator (vrdemo/synth/human.py, `vrdemo synth --operator human`)."""
 
 import numpy as np
+import pytest
 from typer.testing import CliRunner
 
 from vrdemo.cli import app
@@ -50,6 +51,7 @@ def test_the_plan_has_human_timing():
     assert len({round(p.reaction, 2) for p in plans}) > 10 and all(0.12 <= p.reaction <= 0.45 for p in plans)
 
 
+@pytest.mark.slow
 def test_synth_human_writes_logs_ingest_replays(tmp_path):
     result = CliRunner().invoke(app, ["synth", "--stage", "hand", "--operator", "human", "--hand-per-object", "1", "--out", str(tmp_path)])
     assert result.exit_code == 0, result.output

@@ -243,6 +243,7 @@ def test_ingest_sample_is_versioned_idempotent_and_loads_with_lerobot(tmp_path, 
     assert other.version.name == "v2" and (report.version / "meta" / "vrdemo_manifest.json").read_bytes() == manifest
 
 
+@pytest.mark.slow
 def test_shipped_samples_replay_successfully(temporary_store):
     for stage in ("hand", "lift"):
         report = ingest([samples_dir(stage)])
@@ -271,6 +272,7 @@ p.ingest([Path(sys.argv[1])])
 """
 
 
+@pytest.mark.slow
 def test_killed_ingest_leaves_nothing_and_reruns(tmp_path, temporary_store):
     logs = tmp_path / "raw"
     logs.mkdir()

@@ -177,6 +177,7 @@ def test_skill_slot_receives_hand_stage_observations():
     assert success.all()
 
 
+@pytest.mark.slow
 def test_scripted_experts_solve_both_tasks():
     for task in ("top", "side"):
         outcomes = run_lift_expert(LiftEnvConfig(), episodes=16, seed=0, num_envs=16, task=task)

@@ -40,7 +40,7 @@ def _scene_file(tmp_path: Path, log: Path) -> str:
     return str(path)
 
 
-@pytest.mark.parametrize("log", [HAND_LOG, LIFT_LOG], ids=["hand", "lift"])
+@pytest.mark.parametrize("log", [HAND_LOG, pytest.param(LIFT_LOG, marks=pytest.mark.slow)], ids=["hand", "lift"])
 def test_live_episode_is_what_ingest_replays(log, tmp_path):
     """The live engine steps exactly the decisions ingest's replay of its log steps."""
     header, frames = log_frames(log)
@@ -80,7 +80,7 @@ def test_stale_and_repeated_frames_are_dropped_and_counted(tmp_path):
     assert episode.decided == int((frames[9]["t"] - frames[0]["t"]) / 0.02 + 1e-9) + 1
 
 
-@pytest.mark.parametrize("log", [HAND_LOG, LIFT_LOG], ids=["hand", "lift"])
+@pytest.mark.parametrize("log", [HAND_LOG, pytest.param(LIFT_LOG, marks=pytest.mark.slow)], ids=["hand", "lift"])
 def test_protocol_client_gets_a_log_that_ingests_to_the_same_actions(log, tmp_path):
     header, frames = log_frames(log)
     frames = _in_order(frames)
@@ -324,6 +324,7 @@ def test_input_backlog_drops_oldest_frames_never_controls(tmp_path):
     server.session.close()
 
 
+@pytest.mark.slow
 def test_emulated_quest_records_a_grasp_in_headless_chromium(tmp_path, caplog):
     from PIL import Image
 
@@ -425,6 +426,7 @@ def _other_site(folder: Path):
             site.shutdown()
 
 
+@pytest.mark.slow
 def test_emulated_quest_controllers_drive_the_lift_stage(tmp_path):
     from vrdemo.record.browser import Browser, find_chromium
 
@@ -508,6 +510,7 @@ def _record_a_session(config: RecordConfig, first: list[dict], second: list[dict
     return seen
 
 
+@pytest.mark.slow
 def test_a_session_log_holds_the_kept_episodes_and_ingests_as_the_per_episode_logs(tmp_path):
     first = _in_order(log_frames(HAND_LOG)[1])
     other = samples_dir("hand") / "hand_cylinder_03.jsonl"

@@ -84,6 +84,7 @@ def _trainer(skill_path):
     return Trainer(config, None, env_config=SHORT_LIFT, skill=PolicySkill(skill_path, config.num_envs, seed=config.seed), nthread=2)
 
 
+@pytest.mark.slow
 def test_a_killed_lift_run_resumes_bit_exactly(tmp_path):
     hand = PolicyNet(38, (3,) * 8, train_config({"network": {"hidden_units": 16, "memory_size": 16}}).network, 1)
     save_policy(tmp_path / "hand.pt", hand, "hand", 38, {})  # a recurrent skill: its LSTM memories must resume too

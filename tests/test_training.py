@@ -82,6 +82,7 @@ def test_ppo_improves_a_tiny_env():
     assert before < 0.7 and hit_rate() > 0.95, (before, hit_rate())
 
 
+@pytest.mark.slow
 def test_bc_imitates_the_scripted_expert(hand_demos):
     cfg = small(pretrain={"epochs": 40, "val_fraction": 0.2})
     trainer = Trainer(cfg, hand_demos)
@@ -176,6 +177,7 @@ def test_sequences_keep_episode_boundaries():
     assert np.all(seq.h0[0] == 1) and np.all(seq.h0[1] == 0) and np.all(seq.h0[2] == 1)  # zero memory at an episode start
 
 
+@pytest.mark.slow
 def test_resume_after_a_kill_matches_an_uninterrupted_run(hand_demos, tmp_path):
     cfg = small(max_steps=1024 * 3)
     straight = Trainer(cfg, hand_demos)
@@ -213,6 +215,7 @@ def _tiny_run(demos, diagnostics: bool) -> Trainer:
     return trainer
 
 
+@pytest.mark.slow
 def test_diagnostics_leave_training_bit_identical(hand_demos):
     """Approximate KL, clip fraction, explained variance... are read, never written: the same run without them
     ends with the same weights, optimizer moments and per-update numbers."""
@@ -268,6 +271,7 @@ def test_lift_run_refuses_a_skill_of_the_wrong_stage(tmp_path):
     assert result.exit_code == 2 and "a lift-stage policy, but a hand-stage one is needed" in result.stdout
 
 
+@pytest.mark.slow
 def test_train_command_writes_a_version(temporary_store):
     ingest([samples_dir("hand")])
     result = runner.invoke(app, ["train", "--steps", "2048", "--envs", "16", "--run", "t1", "--config", str(_tiny_config(temporary_store))])

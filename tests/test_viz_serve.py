@@ -76,6 +76,7 @@ def _canvas(path):
     return np.asarray(Image.open(path).convert("RGB")).astype(int)
 
 
+@pytest.mark.slow
 def test_the_page_lists_scrubs_flags_and_writes_the_filtered_version(hand, tmp_path, temporary_store):
     from vrdemo.record.browser import Browser, find_chromium
 
