@@ -43,7 +43,7 @@ NOT_IN_GRID = {"stage": "the grid file's own `stage:` sets it", "seed": "use `tr
 class SweepConfig:
     """A grid file (docs/experiments.md)."""
 
-    stage: str = field("hand", doc="hand or lift.")
+    stage: str = field(stages.HAND.name, doc="hand or lift.")
     base: str | None = field(None, doc="Training config YAML the grid changes (default: policies/<stage>.yaml); relative paths are relative to the grid file.")
     dataset: str | None = field(None, doc="Demonstrations (default: the stage's newest dataset version in the store).")
     skill: str | None = field(None, doc="Lift stage: the hand skill, policies/hand/vN/hand.pt (required there).")

@@ -114,7 +114,7 @@ class PretrainConfig:
 class TrainConfig:
     """A whole training run (docs/training.md)."""
 
-    stage: str = field("hand", doc="hand or lift.")
+    stage: str = field(stages.HAND.name, doc="hand or lift.")
     algorithm: str = field("ppo+gail+bc", doc="Which parts run: ppo, ppo+bc, ppo+gail, ppo+gail+bc (the paper's ablation).")
     max_steps: int = field(2_000_000, doc="Environment steps of the run (the paper: 7M of a 10M schedule for the hand; 40-50M for the lift).")
     num_envs: int = field(64, doc="Scenes stepped together in the batched simulator.")

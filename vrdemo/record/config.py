@@ -6,14 +6,16 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from vrdemo.config import ConfigError, field
+from vrdemo.envs import stages
 from vrdemo.ingest.retarget import ALL_FEATURES
 from vrdemo.readers.raw_log import HANDS, SAFE_NAME, STAGES
+from vrdemo.record.live import live_stage
 from vrdemo.webguard import normalize_origin, token_problem, token_required
 
 
 @dataclass
 class RecordConfig:
-    stage: str = field("hand", doc="hand (hand tracking drives the BarrettHand) or lift (a controller drives the WAM's end effector).")
+    stage: str = field(stages.HAND.name, doc="hand (hand tracking drives the BarrettHand) or lift (a controller drives the WAM's end effector).")
     host: str = field("127.0.0.1", doc="Address the server binds to. Localhost by default: over USB `adb reverse` reaches it; --lan binds 0.0.0.0.")
     port: int = field(8765, doc="TCP port of the page and its WebSocket.")
     https: bool = field(False, doc="Serve HTTPS with a self-signed certificate (WebXR needs a secure context; http://localhost is one, a LAN address is not).")
@@ -37,7 +39,7 @@ class RecordConfig:
             raise ConfigError(f"stage must be one of {', '.join(STAGES)}, got {self.stage!r}")
         if not SAFE_NAME.match(self.operator):
             raise ConfigError(f"operator {self.operator!r} is not a safe name (letters, digits, . _ -; at most 64)")
-        if self.calibrate and self.stage != "hand":
+        if self.calibrate and not live_stage(self.stage).retargets:
             raise ConfigError("calibrate: only the hand stage is calibrated (hand tracking)")
         if self.calibrate and self.session_log:
             raise ConfigError("session_log: --calibrate writes one log per calibration pose (under calibration_dir); drop --session-log")

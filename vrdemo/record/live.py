@@ -20,11 +20,13 @@ import math
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any, Callable
 
 import numpy as np
 
-from vrdemo.envs.hand_sim import HandBatch, HandScene
-from vrdemo.envs.lift_sim import GRASP, LIFT, REACH, TEST, LiftBatch, LiftScene
+from vrdemo.envs import stages
+from vrdemo.envs.lift_env import lift_outcome
+from vrdemo.envs.lift_sim import GRASP, LIFT, REACH, TEST
 from vrdemo.ingest.demonstration import from_controller_log, from_hand_log
 from vrdemo.ingest.pipeline import IngestConfig
 from vrdemo.ingest.replay import hand_actions, lift_actions
@@ -64,7 +66,8 @@ class LiveEpisode:
         self.name = str(self.header["episode"])
         self.path = Path(f"{self.name}.jsonl")  # names problems in messages; the log is written elsewhere
         self.parsed_header = parse_header(dict(self.header, format="vrdemo.raw_log", version=1), self.path, 1, 1)
-        if stage == "hand" and "retarget_method" not in self.header:
+        self.part = live_stage(stage)
+        if self.part.retargets and "retarget_method" not in self.header:
             # the log names how its hand was retargeted live, so ingest reads it so whatever its defaults become
             self.header["retarget_method"] = config.retarget.method_for(self.parsed_header)
             self.parsed_header = parse_header(dict(self.header, format="vrdemo.raw_log", version=1), self.path, 1, 1)
@@ -77,13 +80,8 @@ class LiveEpisode:
         self.outcome: Outcome | None = None
         self.actions: list[np.ndarray] = []
         self.step_seconds: list[float] = []
-        if stage == "hand":
-            batch.reset(0, HandScene.from_dict(scene))
-            self.limit = config.hand_env.n_grasp
-        else:
-            batch.reset(0, LiftScene.from_dict(scene))
-            c = config.lift_env
-            self.limit = c.n_pos + c.n_grasp + c.lift_steps + 6 * c.force_test_decisions + 1
+        batch.reset(0, stages.get(stage).scene.from_dict(scene))
+        self.limit = self.part.limit(config)
 
     # ------------------------------------------------------------------ input
     def add_frame(self, record: dict) -> int:
@@ -91,12 +89,7 @@ class LiveEpisode:
         if self.outcome is not None:
             return 0
         line = len(self.records) + 2  # the line it will have in the log
-        if self.stage == "hand":
-            t, poses, tracked = parse_hand_frame(record, SKELETON, self.path, line)
-            value = poses
-        else:
-            value = parse_controller_frame(record, self.path, line)
-            t, tracked = value["t"], value["tracked"]
+        t, value, tracked = self.part.parse_frame(record, self.path, line)
         if self._t and t <= self._t[-1]:
             self.stale += 1
             return 0
@@ -113,14 +106,11 @@ class LiveEpisode:
 
     @property
     def _dt(self) -> float:
-        return self.config.hand_env.dt_fixed if self.stage == "hand" else self.config.lift_env.dt_fixed
+        return self.config.env_config(self.stage).dt_fixed
 
     def _log_so_far(self) -> RawLog:
         lines = list(range(2, len(self._t) + 2))
-        if self.stage == "hand":
-            stream = hand_stream([(t, poses, tracked) for t, poses, tracked in zip(self._t, self._values, self._tracked)], lines)
-        else:
-            stream = controller_stream(self._values, lines)
+        stream = self.part.stream(self._t, self._values, self._tracked, lines)
         return RawLog(self.path, "", "vrdemo-jsonl", self.parsed_header, stream, [], {"reordered": 0, "duplicates": 0})
 
     def _step_ready(self) -> int:
@@ -129,36 +119,7 @@ class LiveEpisode:
             return 0
         if not any(self._tracked):
             return 0  # nothing to follow yet; the robot holds still
-        c = self.config
-        log = self._log_so_far()
-        stepped = 0
-        if self.stage == "hand":
-            demo = from_hand_log(log, c.hand_env.dt_fixed, c.hand_env.n_grasp, c.retarget, c.clock_jump)
-            for k in range(self.decided, ready):
-                start = time.perf_counter()
-                actions = hand_actions(self.batch, demo.theta[k][None])
-                result = self.batch.step(actions)
-                self.step_seconds.append(time.perf_counter() - start)
-                self.actions.append(actions[0])
-                stepped += 1
-                if result.terminated[0]:
-                    self.outcome = Outcome(bool(result.success[0]), k + 1, {"object": self.header["scene"]["kind"], "force_test": result.force_test[0].tolist()})
-                    break
-        else:
-            demo = from_controller_log(log, c.lift_env.dt_fixed, np.asarray(c.lift_env.initial_target, float), c.controller, c.clock_jump)
-            b = self.batch
-            for k in range(self.decided, min(ready, demo.decisions)):
-                start = time.perf_counter()
-                actions, _ = lift_actions(b, demo.controller[k][None], demo.pitch[k:k + 1], demo.yaw[k:k + 1], demo.grasp[k:k + 1])
-                result = b.step(actions)
-                self.step_seconds.append(time.perf_counter() - start)
-                self.actions.append(actions[0])
-                stepped += 1
-                if result.terminated[0] or result.truncated[0] or k + 1 >= self.limit:
-                    self.outcome = Outcome(bool(result.success[0]), k + 1, {
-                        "task": self.header["scene"]["task"], "activated": bool(b.activated[0]),
-                        "correct_activation": bool(b.correct[0]), "lifted": bool(b.lifted[0]), "force_test": b.held[0].tolist()})
-                    break
+        stepped = self.part.follow(self, self._log_so_far(), ready)
         self.decided += stepped
         return stepped
 
@@ -169,9 +130,7 @@ class LiveEpisode:
             return "success" if self.outcome.success else "fail"
         if not self.records:
             return "waiting"
-        if self.stage == "lift":
-            return PHASE_NAMES.get(int(self.batch.phase[0]), "running")
-        return "grasping"
+        return self.part.status(self.batch)
 
     def progress(self) -> float:
         return min(1.0, self.decided / self.limit)
@@ -200,9 +159,87 @@ class LiveEpisode:
 
 def new_batch(stage: str, config: IngestConfig):
     """The one-slot simulator a live session steps (the same classes replay uses)."""
-    if stage == "hand":
-        return HandBatch(config.hand_env, num_envs=1, nthread=1)
-    return LiftBatch(config.lift_env, num_envs=1, nthread=1)
+    return stages.get(stage).make_sim(1, config.env_config(stage), nthread=1)
+
+
+# ------------------------------------------------------------ the stages' parts
+def _hand_frame(record: dict, path: Path, line: int) -> tuple[float, Any, bool]:
+    t, poses, tracked = parse_hand_frame(record, SKELETON, path, line)
+    return t, poses, tracked
+
+
+def _controller_frame(record: dict, path: Path, line: int) -> tuple[float, Any, bool]:
+    value = parse_controller_frame(record, path, line)
+    return value["t"], value, value["tracked"]
+
+
+def _follow_hand(episode: LiveEpisode, log: RawLog, ready: int) -> int:
+    """Step the hand decisions up to `ready` from the retargeted log so far; returns how many."""
+    c = episode.config
+    stepped = 0
+    demo = from_hand_log(log, c.hand_env.dt_fixed, c.hand_env.n_grasp, c.retarget, c.clock_jump)
+    for k in range(episode.decided, ready):
+        start = time.perf_counter()
+        actions = hand_actions(episode.batch, demo.theta[k][None])
+        result = episode.batch.step(actions)
+        episode.step_seconds.append(time.perf_counter() - start)
+        episode.actions.append(actions[0])
+        stepped += 1
+        if result.terminated[0]:
+            episode.outcome = Outcome(bool(result.success[0]), k + 1, {"object": episode.header["scene"]["kind"], "force_test": result.force_test[0].tolist()})
+            break
+    return stepped
+
+
+def _follow_lift(episode: LiveEpisode, log: RawLog, ready: int) -> int:
+    """Step the lift decisions up to `ready` from the controller log so far; returns how many."""
+    c = episode.config
+    stepped = 0
+    demo = from_controller_log(log, c.lift_env.dt_fixed, np.asarray(c.lift_env.initial_target, float), c.controller, c.clock_jump)
+    b = episode.batch
+    for k in range(episode.decided, min(ready, demo.decisions)):
+        start = time.perf_counter()
+        actions, _ = lift_actions(b, demo.controller[k][None], demo.pitch[k:k + 1], demo.yaw[k:k + 1], demo.grasp[k:k + 1])
+        result = b.step(actions)
+        episode.step_seconds.append(time.perf_counter() - start)
+        episode.actions.append(actions[0])
+        stepped += 1
+        if result.terminated[0] or result.truncated[0] or k + 1 >= episode.limit:
+            episode.outcome = Outcome(bool(result.success[0]), k + 1, lift_outcome(b, 0))
+            break
+    return stepped
+
+
+def _lift_limit(config: IngestConfig) -> int:
+    c = config.lift_env
+    return c.n_pos + c.n_grasp + c.lift_steps + 6 * c.force_test_decisions + 1
+
+
+@dataclass(frozen=True)
+class LiveStage:
+    """A stage's part of live recording: how its frames are read and its decisions followed."""
+
+    parse_frame: Callable[[dict, Path, int], tuple[float, Any, bool]]  # (record, path, line) -> (t, value, tracked)
+    stream: Callable[[list, list, list, list], Any]  # (times, values, tracked, lines) -> the log's stream
+    limit: Callable[[IngestConfig], int]  # decisions an episode lasts at most
+    follow: Callable[[LiveEpisode, RawLog, int], int]  # (episode, log so far, ready) -> decisions stepped
+    status: Callable[[Any], str]  # (batch) -> what the page shows while recording
+    retargets: bool = False  # the log names the hand retargeting it was followed with
+
+
+# By registry name; a stage without one cannot be recorded live.
+LIVE_STAGES = {
+    stages.HAND.name: LiveStage(_hand_frame, lambda times, values, tracked, lines: hand_stream(list(zip(times, values, tracked)), lines),
+                                lambda config: config.hand_env.n_grasp, _follow_hand, lambda batch: "grasping", retargets=True),
+    stages.LIFT.name: LiveStage(_controller_frame, lambda times, values, tracked, lines: controller_stream(values, lines),
+                                _lift_limit, _follow_lift, lambda batch: PHASE_NAMES.get(int(batch.phase[0]), "running")),
+}
+
+
+def live_stage(stage: str) -> LiveStage:
+    if stage not in LIVE_STAGES:
+        raise ValueError(f"the {stage} stage cannot be recorded live (known: {', '.join(LIVE_STAGES)})")
+    return LIVE_STAGES[stage]
 
 
 __all__ = ["LiveEpisode", "Outcome", "new_batch", "SKELETON"]

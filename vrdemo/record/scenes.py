@@ -9,8 +9,7 @@ import numpy as np
 import yaml
 
 from vrdemo.config import ConfigError
-from vrdemo.envs.hand_sim import HandScene
-from vrdemo.envs.lift_sim import LiftScene
+from vrdemo.envs import stages
 from vrdemo.readers import LogError, find_logs, read_log
 
 
@@ -20,7 +19,7 @@ class SceneSource:
     def __init__(self, stage: str, batch, seed: int = 0, scenes: list[dict] | None = None):
         self.stage, self.batch, self.seed = stage, batch, seed
         self.scenes = scenes
-        scene_type = HandScene if stage == "hand" else LiftScene
+        scene_type = stages.get(stage).scene
         for i, scene in enumerate(scenes or []):
             try:
                 scene_type.from_dict(scene).check()

@@ -19,8 +19,7 @@ from pathlib import Path
 import mujoco
 
 from vrdemo.config import ConfigError
-from vrdemo.envs.hand_sim import HandScene
-from vrdemo.envs.lift_sim import LiftScene
+from vrdemo.envs import stages
 from vrdemo.envs.scene_geoms import describe_geoms, geom_poses, visible_geoms
 from vrdemo.ingest.calibration import POSES as CALIBRATION_POSES
 from vrdemo.ingest.calibration import calibrate, write_calibration
@@ -112,7 +111,7 @@ class RecordSession:
     # ---------------------------------------------------------------- scenes
     def _show_scene(self) -> None:
         self.scene = self.scenes.scene(self.scene_index)
-        self.batch.reset(0, (HandScene if self.stage == "hand" else LiftScene).from_dict(self.scene))
+        self.batch.reset(0, stages.get(self.stage).scene.from_dict(self.scene))
         self.geoms = visible_geoms(self.batch.models[0])
         self.episode = None
         self.state = "idle"
@@ -132,9 +131,7 @@ class RecordSession:
 
     def anchor(self) -> list[float]:
         """The robot point the page puts at the operator's hand/controller: palm centre, or the arm's start target."""
-        if self.stage == "hand":
-            return self.batch.hm.palm_pos.tolist()
-        return list(self.ingest_config.lift_env.initial_target)
+        return ANCHORS[self.stage](self)
 
     def xr_from_robot(self) -> list[list[float]]:
         rotation = robot_from_tracking(self.ingest_config.controller) / self.ingest_config.controller.scale
@@ -182,7 +179,7 @@ class RecordSession:
 
     def _header(self) -> dict:
         header = {
-            "input": "hand_tracking" if self.stage == "hand" else "controller",
+            "input": stages.get(self.stage).operator_input,
             "device": self.device,
             "operator": self.config.operator,
             "hand": self.config.hand,
@@ -190,14 +187,7 @@ class RecordSession:
             "episode": self.episode_name,
             "recorded_at": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
         }
-        if self.stage == "hand":
-            header["skeleton"] = SKELETON
-            if self.config.calibration:
-                header["calibration"] = {k: list(v) for k, v in self.config.calibration.items()}
-            if self.config.calibrate:
-                header["calibration_pose"] = self.calibration_pose
-        else:
-            header["controller_frame"] = "tracking_origin"
+        header.update(HEADERS[self.stage](self))
         return header
 
     # ----------------------------------------------------------------- input
@@ -262,3 +252,19 @@ class RecordSession:
 
 
 __all__ = ["RecordSession", "SessionLog", "CONTROLS"]
+
+
+def _hand_header(session: RecordSession) -> dict:
+    header: dict = {"skeleton": SKELETON}
+    if session.config.calibration:
+        header["calibration"] = {k: list(v) for k, v in session.config.calibration.items()}
+    if session.config.calibrate:
+        header["calibration_pose"] = session.calibration_pose
+    return header
+
+
+# Each stage's part of a session, by registry name: the log header fields of its input, and the
+# robot point the page puts at the operator's hand or controller (the palm centre; the arm's start target).
+HEADERS = {stages.HAND.name: _hand_header, stages.LIFT.name: lambda session: {"controller_frame": "tracking_origin"}}
+ANCHORS = {stages.HAND.name: lambda session: session.batch.hm.palm_pos.tolist(),
+           stages.LIFT.name: lambda session: list(session.ingest_config.lift_env.initial_target)}

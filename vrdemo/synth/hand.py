@@ -26,6 +26,7 @@ from vrdemo.envs.geometry import axis_angle_quat, quat_to_mat
 from vrdemo.envs.hand_config import HandEnvConfig
 from vrdemo.envs.hand_expert import HandExpert
 from vrdemo.envs.hand_sim import HandBatch
+from vrdemo.envs.stages import HAND
 from vrdemo.ingest.human_hand import joint_orientations, joints_in_hand_frame, place
 from vrdemo.ingest.pipeline import IngestConfig, demonstrations
 from vrdemo.ingest.replay import replay_hand
@@ -157,7 +158,7 @@ def synth_hand_logs(out: Path, per_object: int = 5, seed: int = 0, batch_size: i
                     continue
                 name = f"hand_{kind}_{written[kind]:02d}"
                 header = {
-                    "stage": "hand", "input": "hand_tracking", "device": DEVICE, "operator": OPERATOR, "hand": "right",
+                    "stage": HAND.name, "input": HAND.operator_input, "device": DEVICE, "operator": OPERATOR, "hand": "right",
                     "skeleton": op.skeleton, "coordinates": op.coordinates, "episode": name,
                     "recorded_at": "2026-12-12T00:00:00Z", "scene": scenes[i].to_dict(), "calibration": CALIBRATION,
                 }
@@ -210,7 +211,7 @@ def synth_human_hand_logs(out: Path, per_object: int = 5, seed: int = 0, batch_s
                 anatomy = people[person]
                 op.log_hand(np.arange(len(t)), hand_joints(anatomy, plan.grip(t), plan.fan_at(t), plan.opposition(t, anatomy)))
                 header = {
-                    "stage": "hand", "input": "hand_tracking", "device": HUMAN_DEVICE, "operator": f"human{person + 1:02d}",
+                    "stage": HAND.name, "input": HAND.operator_input, "device": HUMAN_DEVICE, "operator": f"human{person + 1:02d}",
                     "hand": "right", "skeleton": op.skeleton, "coordinates": op.coordinates, "episode": f"draft{made:05d}",
                     "recorded_at": "2026-12-16T00:00:00Z", "scene": scene.to_dict(), "retarget_method": "anatomical",
                     "operator_anatomy": asdict(anatomy), "grasp_plan": asdict(plan),
@@ -218,7 +219,7 @@ def synth_human_hand_logs(out: Path, per_object: int = 5, seed: int = 0, batch_s
                 drafts.append(write_jsonl(aside / f"draft{made:05d}.jsonl", header, op.frames()))
                 made += 1
             logs = [read_log(p) for p in drafts]
-            episodes = replay_hand(demonstrations(logs, "hand", ingest_config), ingest_config.hand_env)
+            episodes = replay_hand(demonstrations(logs, HAND.name, ingest_config), ingest_config.hand_env)
             for path, log, ep in zip(drafts, logs, episodes):
                 kind = log.header.scene["kind"]
                 held[kind][0] += 1

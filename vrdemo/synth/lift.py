@@ -22,6 +22,7 @@ from vrdemo.envs.actions import DIRECTION, discretize
 from vrdemo.envs.lift_config import LiftEnvConfig
 from vrdemo.envs.lift_expert import LiftExpert
 from vrdemo.envs.lift_sim import REACH, LiftBatch
+from vrdemo.envs.stages import LIFT
 from vrdemo.ingest.controller import (
     ControllerConfig,
     controller_targets,
@@ -143,7 +144,7 @@ def synth_lift_logs(out: Path, per_task: int = 15, seed: int = 0, batch_size: in
                 keep = op.logged()
                 keep = keep[op.clock.times[keep] <= op.clock.times[0] + grasped_at[i] * dt + TAIL_AFTER_GRASP]
                 header = {
-                    "stage": "lift", "input": "controller", "device": DEVICE, "operator": OPERATOR, "hand": "right",
+                    "stage": LIFT.name, "input": LIFT.operator_input, "device": DEVICE, "operator": OPERATOR, "hand": "right",
                     "controller_frame": "tracking_origin", "episode": name, "recorded_at": "2026-12-12T00:00:00Z",
                     "scene": scenes[i].to_dict(),
                 }
