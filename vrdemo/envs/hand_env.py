@@ -9,7 +9,14 @@ import numpy as np
 from gymnasium.vector.utils import batch_space
 
 from vrdemo.envs.hand_config import HandEnvConfig
-from vrdemo.envs.hand_sim import FORCE_DIRECTION_NAMES, NUM_BRANCHES, OBS_NAMES, OBS_SIZE, HandBatch, HandScene
+from vrdemo.envs.hand_sim import (
+    FORCE_DIRECTION_NAMES,
+    NUM_BRANCHES,
+    OBS_NAMES,
+    OBS_SIZE,
+    HandBatch,
+    HandScene,
+)
 from vrdemo.envs.render import SingleSlotRendering
 
 
@@ -98,7 +105,7 @@ class ProximityGraspVectorEnv(gym.vector.VectorEnv):
 
     def reset(self, *, seed: int | list[int] | None = None, options: dict | None = None):
         if seed is not None:
-            seeds = list(seed) if isinstance(seed, (list, tuple)) else [seed + i for i in range(self.num_envs)]
+            seeds: list[int | None] = list(seed) if isinstance(seed, (list, tuple)) else [seed + i for i in range(self.num_envs)]
             self._rngs = [np.random.default_rng(s) for s in seeds]
             self._seeds = seeds
         scenes = (options or {}).get("scenes")

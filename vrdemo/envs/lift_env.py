@@ -10,10 +10,17 @@ from gymnasium.vector.utils import batch_space
 
 from vrdemo.envs.lift_config import TASKS, LiftEnvConfig
 from vrdemo.envs.lift_sim import (
-    LIFT_ACTION_NAMES, LIFT_BRANCHES, LIFT_OBS_NAMES, LIFT_OBS_SIZE, PHASE_NAMES, REACH, LiftBatch, LiftScene,
+    LIFT_ACTION_NAMES,
+    LIFT_BRANCHES,
+    LIFT_OBS_NAMES,
+    LIFT_OBS_SIZE,
+    PHASE_NAMES,
+    REACH,
+    LiftBatch,
+    LiftScene,
 )
-from vrdemo.envs.skill import GraspSkill
 from vrdemo.envs.render import SingleSlotRendering
+from vrdemo.envs.skill import GraspSkill
 
 
 def observation_space() -> gym.spaces.Box:
@@ -151,7 +158,7 @@ class GraspAndLiftVectorEnv(gym.vector.VectorEnv):
 
     def reset(self, *, seed: int | list[int] | None = None, options: dict | None = None):
         if seed is not None:
-            seeds = list(seed) if isinstance(seed, (list, tuple)) else [seed + i for i in range(self.num_envs)]
+            seeds: list[int | None] = list(seed) if isinstance(seed, (list, tuple)) else [seed + i for i in range(self.num_envs)]
             self._rngs = [np.random.default_rng(s) for s in seeds]
             self._seeds = seeds
         self._options = {k: v for k, v in (options or {}).items() if k == "task"}

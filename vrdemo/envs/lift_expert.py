@@ -33,14 +33,14 @@ class LiftExpert:
         """`approach_task` (N,) of task indices makes it approach for that task instead
         of the requested one (wrong-zone demonstrations and tests)."""
         self.approach_task = approach_task
-        self.stage = np.zeros(num_envs, np.int64)
+        self.stage: np.ndarray = np.zeros(num_envs, np.int64)
         self.approach = np.full(num_envs, np.nan)
         self.last_palm = np.zeros((num_envs, 3))
 
     def reset(self, index: np.ndarray | None = None) -> None:
-        index = slice(None) if index is None else index
-        self.stage[index] = 0
-        self.approach[index] = np.nan
+        slots = slice(None) if index is None else index
+        self.stage[slots] = 0
+        self.approach[slots] = np.nan
 
     def plan(self, batch: LiftBatch) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """Waypoints (N, S, 3), pitch and yaw goals (N,), and the number of waypoints (N,)."""
@@ -79,7 +79,8 @@ class LiftExpert:
         if len(todo) == 0:
             return self.approach
         azimuth = np.arctan2(pos[todo, 1], pos[todo, 0])
-        best, best_cost = azimuth.copy(), np.full(len(todo), np.inf)
+        best: np.ndarray = azimuth.copy()
+        best_cost: np.ndarray = np.full(len(todo), np.inf)
         for offset in np.radians([-90, 90, -60, 60, -120, 120]):
             yaw = np.arctan2(np.sin(azimuth + offset), np.cos(azimuth + offset))
             normal = np.stack([np.cos(yaw), np.sin(yaw), np.zeros(len(todo))], axis=1)
