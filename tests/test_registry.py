@@ -160,3 +160,33 @@ def test_a_registered_toy_stage_trains_and_evaluates_through_the_library(reach_s
     assert "columns per side" in report.markdown()
     # The same run evaluated again gives the same numbers (scenes and sampling are seeded).
     assert run_eval("reach1d", run.version, episodes=64, seeds=(3, 4)).per_seed == report.per_seed
+
+
+def test_the_hand_facts_have_one_source():
+    """Joint ranges come from the MJCF, initial targets from HandEnvConfig, and the report's tau is the sim's own eq. (1)."""
+    from vrdemo.dataset.report import _hand_tau
+    from vrdemo.envs.hand_config import HandEnvConfig
+    from vrdemo.envs.hand_model import HAND_JOINTS, hand_joint_ranges
+    from vrdemo.envs.hand_sim import HandBatch
+    from vrdemo.envs.lift_config import LiftEnvConfig
+    from vrdemo.ingest.retarget import ROBOT_JOINTS, ROBOT_RANGES
+
+    config = HandEnvConfig(fingertip_coupling=0.35)
+    sim = HandBatch(config, num_envs=1, nthread=1)
+    try:
+        assert ROBOT_JOINTS == HAND_JOINTS and ROBOT_RANGES == hand_joint_ranges()
+        assert np.array_equal(np.array(list(ROBOT_RANGES.values())), np.column_stack([sim.lo, sim.hi]))
+        assert LiftEnvConfig().hand_initial_targets == HandEnvConfig().initial_targets
+        sim.reset(0, sim.sample_scene(np.random.default_rng(0)))
+        actions = np.random.default_rng(1).integers(0, 3, (60, 8))
+        actions[:40, 2:5] = 1  # close the proximal joints into their limits, so the coupling and the clipping both act
+        expected = []
+        for a in actions:
+            expected.append(sim.targets[0].copy())
+            sim.apply_actions(a[None])
+    finally:
+        sim.close()
+    dataset = SimpleNamespace(manifest={"parameters": {"hand_env": {"fingertip_coupling": 0.35}}})
+    tau = _hand_tau(dataset, actions)
+    assert np.array_equal(tau, np.array(expected))
+    assert tau[:, 5:8].max() > 0 and np.allclose(tau[1:, 5:8], np.minimum(tau[1:, 2:5] * 0.35, 0.84))
