@@ -68,14 +68,17 @@ class StageSpec:
     continuous_names: tuple[str, ...] = ()  # the operator's continuous command per frame (dataset `action.continuous`)
     task_template: str = "{task}"  # LeRobot's task string, formatted with an episode's outcome facts
     robot_type: str = ""  # LeRobot's robot_type
-    train_config: Path | None = None  # the default training config (policies/<name>.yaml when None)
+    train_config_path: Path | None = None  # the default training config, when not policies/<name>.yaml
     description: str = ""
 
     def __post_init__(self) -> None:
         if len(self.action_names) != len(self.branches):
             raise ValueError(f"stage {self.name}: {len(self.action_names)} action names for {len(self.branches)} branches")
-        if self.train_config is None:
-            object.__setattr__(self, "train_config", PROJECT_ROOT / "policies" / f"{self.name}.yaml")
+
+    @property
+    def train_config(self) -> Path:
+        """The stage's default training config (`vrdemo train --stage NAME` without --config)."""
+        return self.train_config_path or PROJECT_ROOT / "policies" / f"{self.name}.yaml"
 
     @property
     def obs_size(self) -> int:
