@@ -42,7 +42,13 @@ from vrdemo.policies.checkpoint import load_training_state, save_training_state
 from vrdemo.policies.config import TrainConfig
 from vrdemo.policies.demos import Demos
 from vrdemo.policies.diagnostics import buffer_stats, policy_step
-from vrdemo.policies.networks import Discriminator, PolicyNet, branch_log_probs, log_prob_entropy, sample_actions
+from vrdemo.policies.networks import (
+    Discriminator,
+    PolicyNet,
+    branch_log_probs,
+    log_prob_entropy,
+    sample_actions,
+)
 from vrdemo.policies.stage_env import StageEnv
 
 FLOORS = {"learning_rate": 1e-10, "epsilon": 0.1, "beta": 1e-5}
@@ -90,8 +96,10 @@ class Trainer:
         self.per_branch = config.ppo.ratio_clip == "per_branch"
         self.bootstraps_ends = config.ppo.bootstrap_truncated or (config.uses_gail and not config.gail.terminal_at_end)
         self.optimizer = torch.optim.Adam(self.net.parameters(), lr=config.ppo.learning_rate, foreach=True)
-        self.disc = self.disc_optimizer = None
+        self.disc: Discriminator | None = None
+        self.disc_optimizer: torch.optim.Adam | None = None
         if config.uses_gail:
+            assert demos is not None, "GAIL trains its discriminator on the demonstrations"
             self.disc = Discriminator(self.env.obs_dim, self.env.branches, config.gail.hidden_units, config.gail.use_actions, config.network.init)
             self.disc_optimizer = torch.optim.Adam(self.disc.parameters(), lr=config.gail.learning_rate, foreach=True)
             self.expert_obs, self.expert_actions = demos.frames()
@@ -175,9 +183,11 @@ class Trainer:
                     self.lstm_state = (self.lstm_state[0] * mask, self.lstm_state[1] * mask)
         _, next_v, _ = net(torch.from_numpy(env.obs)[:, None], self.lstm_state)
         if self.config.uses_gail:
+            assert self.disc is not None
             rewards[:, :, 1] = gail_reward(self.disc, torch.from_numpy(obs), torch.from_numpy(actions), self.config.gail.strength).numpy() * control
         self.state.steps += T * N
-        return Rollout(obs, actions, logp, values, rewards, dones, control, next_v[:, 0].numpy(), *(start or (None, None)), logp_branches,
+        start_h, start_c = start if start is not None else (None, None)
+        return Rollout(obs, actions, logp, values, rewards, dones, control, next_v[:, 0].numpy(), start_h, start_c, logp_branches,
                        end_values)
 
     @torch.no_grad()
@@ -289,6 +299,7 @@ class Trainer:
         if not len(policy_obs):
             return
         pick = torch.from_numpy(self.rng.integers(0, len(self.expert_obs), len(policy_obs)))
+        assert self.disc is not None and self.disc_optimizer is not None
         info = gail_update(self.disc, self.disc_optimizer, policy_obs, policy_actions, self.expert_obs[pick], self.expert_actions[pick],
                            cfg.gradient_penalty, self.generator, cfg.penalty_on, cfg.penalty_interpolation)
         for k, v in info.items():
@@ -300,6 +311,7 @@ class Trainer:
         # ML-Agents stops BC once its rate is down to the floor; ours once the strength is 0.
         if self.bc_optimizer is None or bc_lr <= (FLOORS["learning_rate"] if cfg.learning_rate_schedule == "mlagents" else 0.0):
             return
+        assert self.bc_demos is not None  # BC is on only with demonstrations
         for group in self.bc_optimizer.param_groups:
             group["lr"] = bc_lr
         per = self._episodes_per_batch(cfg.batch_size)
@@ -313,6 +325,7 @@ class Trainer:
 
     def _episodes_per_batch(self, batch_size: int) -> int:
         """BC episodes holding about batch_size decisions (ML-Agents counts BC in experiences)."""
+        assert self.bc_demos is not None
         per_episode = float(self.bc_demos.mask.sum()) / max(self.bc_demos.episodes, 1)
         return max(1, int(batch_size // max(per_episode, 1.0)))
 
@@ -396,6 +409,7 @@ class Trainer:
         self.net.load_state_dict(state["net"])
         self.optimizer.load_state_dict(state["optimizer"])
         if self.disc is not None:
+            assert self.disc_optimizer is not None
             self.disc.load_state_dict(state["disc"])
             self.disc_optimizer.load_state_dict(state["disc_optimizer"])
         if self.bc_optimizer is not None:
@@ -418,7 +432,10 @@ class Trainer:
 def _flatten(batch: Sequences) -> Sequences:
     """Sequences of length 1 for the MLP policy (every valid step its own sample)."""
     keep = batch.value_mask
-    pick = lambda a: a[keep][:, None]
+
+    def pick(a: np.ndarray) -> np.ndarray:
+        return a[keep][:, None]
+
     return Sequences(pick(batch.obs), pick(batch.actions), pick(batch.logp), pick(batch.values), pick(batch.returns),
                      pick(batch.advantages), pick(batch.policy_mask), pick(batch.value_mask), None, None,
                      None if batch.logp_branches is None else pick(batch.logp_branches))
