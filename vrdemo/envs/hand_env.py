@@ -54,6 +54,7 @@ class ProximityGraspEnv(SingleSlotRendering, gym.Env):
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 50}
+    sim: HandBatch
     obs_names = OBS_NAMES
 
     def __init__(self, config: HandEnvConfig | dict | None = None, render_mode: str | None = None, camera: str = "side"):

@@ -100,6 +100,7 @@ class GraspAndLiftEnv(SingleSlotRendering, gym.Env):
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 50}
+    sim: LiftBatch
     obs_names = LIFT_OBS_NAMES
     action_names = LIFT_ACTION_NAMES
 

@@ -3,11 +3,15 @@
 from __future__ import annotations
 
 import os
+from typing import TYPE_CHECKING
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
 import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
+
+if TYPE_CHECKING:
+    from vrdemo.envs.batch import BatchSim
 
 
 class SlotRenderer:
@@ -40,6 +44,7 @@ class SingleSlotRendering:
 
     _renderer: SlotRenderer | None = None
     metadata: dict  # gymnasium.Env's, which the env classes also derive from
+    sim: BatchSim  # the env's batch of one
 
     def _init_rendering(self, render_mode: str | None, camera: str, dt_fixed: float) -> None:
         self.render_mode = render_mode

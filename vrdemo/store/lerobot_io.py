@@ -81,7 +81,7 @@ def _fast_episode_saves():
     fingerprint), the lookup is remembered per task (a task's index never
     changes once given); what lands on disk is the same.
     """
-    from datasets import arrow_dataset
+    import datasets.arrow_dataset as arrow_dataset
     from datasets.fingerprint import generate_random_fingerprint
     from lerobot.datasets import dataset_writer
     from lerobot.datasets.dataset_metadata import LeRobotDatasetMetadata
