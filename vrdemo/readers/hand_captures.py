@@ -142,10 +142,10 @@ def leap_track(frames: list[dict], hand: str = "right", wrist_back: float = 0.05
         else:
             joints["wrist"][i] = palm[i] - wrist_back * np.asarray(h["direction"])
             filled.add(f"wrist {wrist_back * 1000:.0f} mm behind the palm centre along the hand direction (not recorded)")
-    for f in FINGERS:
-        missing = np.isnan(joints[f"{f}_metacarpal"][:, 0])
+    for finger in FINGERS:
+        missing = np.isnan(joints[f"{finger}_metacarpal"][:, 0])
         if missing.any():
-            joints[f"{f}_metacarpal"][missing] = joints["wrist"][missing] + (joints[f"{f}_proximal"][missing] - joints["wrist"][missing]) / 3
+            joints[f"{finger}_metacarpal"][missing] = joints["wrist"][missing] + (joints[f"{finger}_proximal"][missing] - joints["wrist"][missing]) / 3
             filled.add("finger metacarpal bases a third of the way from the wrist to the knuckle (not recorded)")
     return LeapTrack(t, joints, palm,
                      np.array([r[1].get("grabStrength", 0.0) for r in rows]), np.array([r[1].get("pinchStrength", 0.0) for r in rows]),

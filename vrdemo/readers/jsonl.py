@@ -236,7 +236,7 @@ def _hand_arrays(frames: list[tuple[int, dict]], joint_count: int) -> HandStream
     """The hand stream of well-formed frames, checked in arrays; None at the first doubt."""
     records = [r for _, r in frames]
     times = [r.get("t") for r in records]
-    joints = [r.get("joints") for r in records]
+    joints: list = [r.get("joints") for r in records]
     if not set(map(type, times)) <= {float, int} or set(map(type, joints)) != {list} or set(map(len, joints)) != {joint_count}:
         return None
     rows = list(chain.from_iterable(joints))
@@ -338,6 +338,7 @@ def take(stream, index: np.ndarray):
 def openxr_hand(log: RawLog) -> tuple[np.ndarray, np.ndarray]:
     """The hand stream's positions and quaternions in OpenXR's right-handed frame."""
     stream = log.stream
+    assert isinstance(stream, HandStream), f"{log.path}: not a hand log"
     if log.header.coordinates == "unity":
         return unity_to_openxr_positions(stream.positions), unity_to_openxr_quats(stream.quats)
     return stream.positions, stream.quats

@@ -25,6 +25,7 @@ import math
 import re
 from datetime import datetime
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -68,7 +69,10 @@ def read_logcat(path: str | Path) -> RawLog:
     text = path.read_text(errors="replace")
     lines = text.split("\n")
     complete = text.endswith("\n")
-    t, pose, stick, trig, grip, lines_used = [], [], [], [], [], []
+    t: list[float] = []
+    pose: list[list[float]] = []
+    lines_used: list[int] = []
+    stick, trig, grip = [], [], []
     pressed: dict[str, list[bool]] = {name: [] for name in BUTTONS[side_name].values()}
     warnings: list[str] = []
     year = datetime.now().year
@@ -99,7 +103,7 @@ def read_logcat(path: str | Path) -> RawLog:
         lines_used.append(number)
     if not t:
         raise LogError(path, None, f"no {TAG} lines for the {side_name} controller: not an oculus_reader stream")
-    matrices = np.array(pose).reshape(-1, 4, 4)
+    matrices: np.ndarray = np.array(pose).reshape(-1, 4, 4)
     bad = _non_rotations(matrices)
     if len(bad) and lines_used[bad[0]] == len(lines) and not complete and len(t) > 1:
         warnings.append(f"{path}:{lines_used[-1]}: truncated last line ignored")  # what a crash mid-line leaves
@@ -158,17 +162,17 @@ def _parse_payload(payload: str, side: str) -> dict:
     tokens = [tok.strip() for tok in fields[1].split(",") if tok.strip()]
     js_name, trig_name, grip_name = ANALOG[side]
     # The matrix (row-major 4x4) is checked for a rotation and turned into a pose for all frames at once.
-    frame = {"matrix": poses[key], "thumbstick": [0.0, 0.0], "trigger": 0.0, "grip": 0.0, "buttons": set(), "device_ns": None}
+    frame: dict[str, Any] = {"matrix": poses[key], "thumbstick": [0.0, 0.0], "trigger": 0.0, "grip": 0.0, "buttons": set(), "device_ns": None}
     for tok in tokens:
-        name, *values = tok.split()
-        if name in BUTTONS[side] and not values:
+        name, *args = tok.split()
+        if name in BUTTONS[side] and not args:
             frame["buttons"].add(BUTTONS[side][name])
         elif name == js_name:
-            frame["thumbstick"] = _floats(values, 2, tok)
+            frame["thumbstick"] = _floats(args, 2, tok)
         elif name == trig_name:
-            frame["trigger"] = _floats(values, 1, tok)[0]
+            frame["trigger"] = _floats(args, 1, tok)[0]
         elif name == grip_name:
-            frame["grip"] = _floats(values, 1, tok)[0]
+            frame["grip"] = _floats(args, 1, tok)[0]
     for extra in fields[2:]:
         extra = extra.strip()
         m = re.fullmatch(r"(?:ts|t|timestamp)?[:= ]?(\d{6,})", extra)
