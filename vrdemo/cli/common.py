@@ -129,7 +129,7 @@ class ListOptionsCommand(TyperCommand):
             return super().parse_args(ctx, spread_list_options(self, args))
         except BadParameter as exc:
             if exc.param is not None and exc.param.name == "stage":  # as the commands' own bad-input errors: on stdout, exit 2
-                fail(f"--stage: unknown stage {_given(args, '--stage')!r} (available: {', '.join(_choices(exc.param))})")
+                fail(f"--stage must be one of {', '.join(_choices(exc.param))}, got {_given(args, '--stage')!r}")
             raise
 
 
