@@ -68,6 +68,22 @@ def test_each_override_is_validated_as_it_is_applied():
     assert base.ppo.buffer_size == 16000  # the original is never changed
 
 
+def test_values_are_parsed_by_the_key_type():
+    from vrdemo.envs.hand_config import HandEnvConfig
+    from vrdemo.envs.lift_config import LiftEnvConfig
+    from vrdemo.evaluation.experiment_sweep import SweepConfig
+
+    assert override(HandEnvConfig(), "objects", "[cube, sphere]").objects == ["cube", "sphere"]
+    assert override(LiftEnvConfig(), "initial_target", "[0.4, 0, 0.5]").initial_target == [0.4, 0.0, 0.5]
+    assert override(SweepConfig(base="x.yaml", grid={"seed": [1]}), "base", "null").base is None  # an optional key
+    assert override(TrainConfig(), "network.lstm", "no").network.lstm is False
+    for cfg, key, text, message in ((HandEnvConfig(), "objects", "[pyramid]", "unknown object type"),
+                                    (HandEnvConfig(), "friction", "high", "a number"),
+                                    (LiftEnvConfig(), "initial_target", "[0.4, x]", "a number")):
+        with pytest.raises(ConfigError, match=message):
+            override(cfg, key, text)
+
+
 def test_the_named_options_are_overrides_like_set(monkeypatch):
     """train's --steps/--envs/--seed/--algorithm/--bc-strength give the config the old hand-wired code gave, now validated."""
     import vrdemo.cli.train as train_module
