@@ -128,8 +128,10 @@ class ListOptionsCommand(TyperCommand):
         try:
             return super().parse_args(ctx, spread_list_options(self, args))
         except BadParameter as exc:
-            if exc.param is not None and exc.param.name == "stage":  # as the commands' own bad-input errors: on stdout, exit 2
-                fail(f"--stage must be one of {', '.join(_choices(exc.param))}, got {_given(args, '--stage')!r}")
+            choices = _choices(exc.param) if exc.param is not None else []
+            if choices:  # --stage, --kind...: as the commands' own bad-input errors, on stdout, exit 2
+                flag = exc.param.opts[0]
+                fail(f"{flag} must be one of {', '.join(choices)}, got {_given(args, flag)!r}")
             raise
 
 
@@ -145,7 +147,11 @@ def _given(args: list[str], flag: str) -> str:
 
 
 def _choices(param) -> list[str]:
-    return [str(c) for c in typing.get_args(param.type_descriptor.annotation)] or list(STAGES)
+    """The values of a choice option (a Literal, maybe Optional); [] for any other."""
+    annotation = param.type_descriptor.annotation
+    if typing.get_origin(annotation) is not typing.Literal:
+        annotation = next((a for a in typing.get_args(annotation) if typing.get_origin(a) is typing.Literal), None)
+    return [str(c) for c in typing.get_args(annotation)] if annotation is not None else []
 
 
 def command(typer_app: typer.Typer, name: str, **kwargs):
