@@ -190,3 +190,24 @@ def test_the_hand_facts_have_one_source():
     tau = _hand_tau(dataset, actions)
     assert np.array_equal(tau, np.array(expected))
     assert tau[:, 5:8].max() > 0 and np.allclose(tau[1:, 5:8], np.minimum(tau[1:, 2:5] * 0.35, 0.84))
+
+
+def test_the_per_stage_pieces_of_the_layers_above_cover_the_recorded_stages():
+    """Ingest, augment, the dataset report and live recording keep their per-stage parts keyed by registry names."""
+    from vrdemo.augment.pipeline import AUGMENTERS
+    from vrdemo.dataset.quality import POSITION_COMMANDS, STAGE_SCORES
+    from vrdemo.dataset.report import EPISODE_PLOTS
+    from vrdemo.ingest.pipeline import DEMONSTRATIONS, REPLAYS
+    from vrdemo.policies.stage_env import StageEnv
+    from vrdemo.readers.raw_log import INPUTS, STAGES
+    from vrdemo.record.live import LIVE_STAGES
+    from vrdemo.record.session import ANCHORS, HEADERS
+
+    recorded = {stages.HAND.name, stages.LIFT.name}
+    for pieces in (AUGMENTERS, EPISODE_PLOTS, DEMONSTRATIONS, REPLAYS, LIVE_STAGES, ANCHORS, HEADERS):
+        assert set(pieces) == recorded
+    assert set(POSITION_COMMANDS) | set(STAGE_SCORES) <= set(stages.names())
+    # The log format's own vocabulary (readers cannot import envs) agrees with the registry.
+    assert set(STAGES) == recorded and all(INPUTS[s] == stages.get(s).operator_input for s in STAGES)
+    with pytest.raises(ConfigError, match="known stages: hand, lift"):
+        StageEnv("arm", 1, 0)
