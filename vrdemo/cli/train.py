@@ -29,29 +29,18 @@ def train_config(stage: str, config: Optional[Path], steps, envs, seed, algorith
 
 
 def _run_training(cfg, dataset, skill, resume, run_name) -> None:
-    from rich.progress import (
-        BarColumn,
-        MofNCompleteColumn,
-        Progress,
-        TextColumn,
-        TimeElapsedColumn,
-        TimeRemainingColumn,
-    )
-
     from vrdemo.policies.run import train_stage
+    from vrdemo.progress import status_bar
 
-    columns = [TextColumn("[bold]training"), BarColumn(), MofNCompleteColumn(), TextColumn("{task.fields[info]}"),
-               TimeElapsedColumn(), TextColumn("eta"), TimeRemainingColumn()]
     try:
-        with Progress(*columns) as bar:
-            task = bar.add_task("train", total=cfg.max_steps, info="")
+        with status_bar("training", cfg.max_steps, unit="steps") as update:
+            done = 0
 
             def progress(n: int, row: dict) -> None:
-                bar.advance(task, n)
-                speed = bar.tasks[task].speed or 0
+                nonlocal done
+                done += n
                 gail = f"  gail reward {row['reward/gail']:.4f}" if "reward/gail" in row else ""
-                bar.update(task, info=f"{speed:,.0f} steps/s  mean reward (= success) {row['env/success_recent']:.2f}{gail}  "
-                                      f"episodes {int(row['env/episodes']):,}")
+                update(done, f"mean reward (= success) {row['env/success_recent']:.2f}{gail}  episodes {int(row['env/episodes']):,}")
 
             report = train_stage(cfg, dataset=dataset, skill=skill, resume=resume, progress=progress, run_name=run_name)
     except (ConfigError,) + dataset_errors() as exc:
