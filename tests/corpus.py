@@ -47,10 +47,12 @@ def missing_message() -> str:
         looked = f"in ${ENV} only: {places()[0]}"
     else:
         looked = "in (${} unset):\n{}".format(ENV, "\n".join(f"  {p}" for p in places()))
-    return (f"the corpus of real human hands (its *.jsonl logs) is not found; looked {looked}\n"
-            "Build it with tools/make_real_hands.py from the three public repositories at the commits that "
-            "docs/real-hands-sources.md names (steps: docs/ingest.md, 'The corpus of real hands'), "
-            f"or point ${ENV} at a folder holding it.")
+    return (
+        f"the corpus of real human hands (its *.jsonl logs) is not found; looked {looked}\n"
+        "Build it with tools/make_real_hands.py from the three public repositories at the commits that "
+        "docs/real-hands-sources.md names (steps: docs/ingest.md, 'The corpus of real hands'), "
+        f"or point ${ENV} at a folder holding it."
+    )
 
 
 def require_real_hands() -> Path:

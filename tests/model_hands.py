@@ -24,8 +24,15 @@ from vrdemo.synth.human import HandAnatomy, hand_joints, minimum_jerk
 MODEL_DEVICE = "anatomical hand model (vrdemo.synth.human.HandAnatomy, tests/model_hands.py): model poses, not a real hand"
 MODEL_OPERATOR = "model_hand"
 MODEL_SOURCE = {"model": "vrdemo.synth.human.HandAnatomy()", "real": False}
-PLACEHOLDER_SCENE = {"kind": "cube", "position": [0.0, 0.0, 0.0], "quat": [1.0, 0.0, 0.0, 0.0], "size": [0.03, 0.0, 0.0],
-                     "mass": 0.1, "friction": 1.0, "seed": None}
+PLACEHOLDER_SCENE = {
+    "kind": "cube",
+    "position": [0.0, 0.0, 0.0],
+    "quat": [1.0, 0.0, 0.0, 0.0],
+    "size": [0.03, 0.0, 0.0],
+    "mass": 0.1,
+    "friction": 1.0,
+    "seed": None,
+}
 # Each calibration pose as the model's controls (grip, fan, thumb opposition; 0..1 each):
 # the pinch closes the fingers a third of the way onto an opposed thumb, the thumb across
 # the palm opposes fully with the fingers open.
@@ -38,25 +45,46 @@ CALIBRATION_CONTROLS = {
 }
 
 
-def model_frames(grip: np.ndarray, fan: np.ndarray, opposition: np.ndarray, times: np.ndarray, skeleton: str,
-                 hand: str = "right", anatomy: HandAnatomy | None = None) -> list[dict]:
+def model_frames(
+    grip: np.ndarray,
+    fan: np.ndarray,
+    opposition: np.ndarray,
+    times: np.ndarray,
+    skeleton: str,
+    hand: str = "right",
+    anatomy: HandAnatomy | None = None,
+) -> list[dict]:
     """Raw-log frames (OpenXR axes) of the model hand under (T,) controls at `times`."""
     anatomy = anatomy or HandAnatomy()
     local = hand_joints(anatomy, grip, fan, opposition, hand)
     rotation = np.repeat(HAND_BASE[None], len(times), axis=0)
     positions = from_canonical(place(local, rotation, np.tile(WRIST, (len(times), 1))), skeleton, "openxr")
-    quats = joint_orientations(positions, rotation[:, :, 1])  # the hand frame's y: out of the back of the hand
+    quats = joint_orientations(
+        positions, rotation[:, :, 1]
+    )  # the hand frame's y: out of the back of the hand
     joints = np.concatenate([np.round(positions, 5), np.round(quats, 5)], axis=-1)
     return [{"t": round(float(t), 6), "joints": j.tolist(), "tracked": True} for t, j in zip(times, joints)]
 
 
 def model_header(episode: str, hand: str, skeleton: str, scene: dict | None = None, **extra) -> dict:
-    return {"stage": "hand", "input": "hand_tracking", "device": MODEL_DEVICE, "operator": MODEL_OPERATOR, "hand": hand,
-            "skeleton": skeleton, "coordinates": "openxr", "episode": episode, "scene": scene or PLACEHOLDER_SCENE,
-            "source": MODEL_SOURCE, **extra}
+    return {
+        "stage": "hand",
+        "input": "hand_tracking",
+        "device": MODEL_DEVICE,
+        "operator": MODEL_OPERATOR,
+        "hand": hand,
+        "skeleton": skeleton,
+        "coordinates": "openxr",
+        "episode": episode,
+        "scene": scene or PLACEHOLDER_SCENE,
+        "source": MODEL_SOURCE,
+        **extra,
+    }
 
 
-def calibration_pose_logs(folder: Path, hand: str = "right", swap: dict[str, str] | None = None) -> list[Path]:
+def calibration_pose_logs(
+    folder: Path, hand: str = "right", swap: dict[str, str] | None = None
+) -> list[Path]:
     """One webxr25 log per calibration pose (two frames of the model hand holding it); `swap` {pose: held pose}."""
     anatomy = HandAnatomy()
     paths = []

@@ -47,7 +47,9 @@ def _lift_source(ds, episode, config):
     f = ds.episode_frames(episode)
     n = len(f["index"])
     scene = LiftScene.from_dict(ds.vrdemo_episodes[episode]["scene"])
-    return lift_source(episode, scene, f["action"].reshape(n, -1), f["agent_control"].reshape(n), config, 0.08), f
+    return lift_source(
+        episode, scene, f["action"].reshape(n, -1), f["agent_control"].reshape(n), config, 0.08
+    ), f
 
 
 def test_identity_transform_reproduces_the_lift_demonstration(sources):
@@ -94,21 +96,37 @@ def test_segment_moves_with_the_cylinder_on_the_action_lattice(sources):
     step = config.target_speed * config.dt_fixed
     source, _ = _lift_source(ds, 0, config)  # a top grasp
     old = source.scene
-    new = LiftScene("top", [old.position[0] + 0.0613, old.position[1] - 0.0402, old.position[2] + 0.004], old.quat, old.radius,
-                    old.half_length + 0.004, old.mass, old.friction)
+    new = LiftScene(
+        "top",
+        [old.position[0] + 0.0613, old.position[1] - 0.0402, old.position[2] + 0.004],
+        old.quat,
+        old.radius,
+        old.half_length + 0.004,
+        old.mass,
+        old.friction,
+    )
     snapped, move = snap_scene(source, new, step)
     np.testing.assert_allclose(move / step, np.round(move / step), atol=1e-9)  # whole steps
     # the hand meets the new top face where it met the old one: the cylinder took the rounding
     np.testing.assert_allclose(np.subtract(snapped.position[:2], old.position[:2]), move[:2], atol=1e-12)
     assert abs(2 * (snapped.half_length - old.half_length) - move[2]) < 1e-12
-    assert max(abs(snapped.position[0] - new.position[0]), abs(snapped.position[1] - new.position[1])) <= step / 2 + 1e-12
+    assert (
+        max(abs(snapped.position[0] - new.position[0]), abs(snapped.position[1] - new.position[1]))
+        <= step / 2 + 1e-12
+    )
     candidate = transform(source, new, config)
-    path = np.cumsum(np.select([candidate.actions[:, :3] == 1, candidate.actions[:, :3] == 2], [1, -1], 0)[:-1], axis=0)
+    path = np.cumsum(
+        np.select([candidate.actions[:, :3] == 1, candidate.actions[:, :3] == 2], [1, -1], 0)[:-1], axis=0
+    )
     seg = source.segment_start
-    own = np.cumsum(np.select([source.actions[:, :3] == 1, source.actions[:, :3] == 2], [1, -1], 0)[:-1], axis=0)
+    own = np.cumsum(
+        np.select([source.actions[:, :3] == 1, source.actions[:, :3] == 2], [1, -1], 0)[:-1], axis=0
+    )
     # the segment is the person's, shifted by the move
     shift = len(candidate.actions) - len(source.actions)
-    np.testing.assert_array_equal(path[seg + shift - 1:] - own[seg - 1:], np.tile(np.round(move / step), (len(own) - seg + 1, 1)))
+    np.testing.assert_array_equal(
+        path[seg + shift - 1 :] - own[seg - 1 :], np.tile(np.round(move / step), (len(own) - seg + 1, 1))
+    )
 
 
 def test_spread_steps_uses_idle_and_opposite_decisions_then_appends():
@@ -129,7 +147,7 @@ def test_augment_lift_writes_verified_episodes_with_lineage(sources, tmp_path):
     meta = ds.vrdemo_episodes
     assert ds.num_episodes == len(LIFT_LOGS) + report.generated == len(meta)
     assert [m["augmented"] for m in meta[: len(LIFT_LOGS)]] == [False] * len(LIFT_LOGS)
-    generated = meta[len(LIFT_LOGS):]
+    generated = meta[len(LIFT_LOGS) :]
     assert generated and all(m["replay_success"] and m["augmented"] for m in generated)
     assert {m["source_episode"] for m in generated} <= set(range(len(LIFT_LOGS)))
     for s in report.sources:  # the report's figures are the dataset's
@@ -154,7 +172,9 @@ def test_augment_lift_writes_verified_episodes_with_lineage(sources, tmp_path):
     manifest = ds.manifest
     assert manifest["operation"] == "augment" and manifest["parents"] == [str(sources["lift"])]
     assert manifest["generated"] == report.generated and len(manifest["acceptance"]) == len(LIFT_LOGS)
-    assert env_configs(ds) == env_configs(open_dataset(sources["lift"]))  # an augmented version can seed another
+    assert env_configs(ds) == env_configs(
+        open_dataset(sources["lift"])
+    )  # an augmented version can seed another
     info = describe_version("dataset", report.version)
     assert info.parents == [str(sources["lift"])] and info.summary.startswith("augment")
     # the same source, parameters and seed find the version; another folder gets identical episodes
@@ -162,17 +182,27 @@ def test_augment_lift_writes_verified_episodes_with_lineage(sources, tmp_path):
     again = open_dataset(augment(sources["lift"], config, out=tmp_path / "aug2").version)
     np.testing.assert_array_equal(again.frames["action"], ds.frames["action"])
     np.testing.assert_array_equal(again.frames["observation.state"], ds.frames["observation.state"])
-    other = open_dataset(augment(sources["lift"], AugmentConfig(per_demo=3, seed=6, batch_size=16), out=tmp_path / "aug3").version)
-    assert [m["scene"] for m in other.vrdemo_episodes[len(LIFT_LOGS):]] != [m["scene"] for m in generated]
+    other = open_dataset(
+        augment(
+            sources["lift"], AugmentConfig(per_demo=3, seed=6, batch_size=16), out=tmp_path / "aug3"
+        ).version
+    )
+    assert [m["scene"] for m in other.vrdemo_episodes[len(LIFT_LOGS) :]] != [m["scene"] for m in generated]
 
 
 def test_augment_hand_keeps_grasps_that_hold(sources, tmp_path):
-    report = augment(sources["hand"], AugmentConfig(per_demo=4, seed=1, batch_size=12, hand_kinds="all"), out=tmp_path / "aug")
+    report = augment(
+        sources["hand"],
+        AugmentConfig(per_demo=4, seed=1, batch_size=12, hand_kinds="all"),
+        out=tmp_path / "aug",
+    )
     ds = open_dataset(report.version)
     generated = ds.vrdemo_episodes[3:]
     assert report.generated == len(generated) > 0
     assert all(m["replay_success"] for m in generated)
-    assert all(m["transform"]["kind"][0] == ds.vrdemo_episodes[m["source_episode"]]["object"] for m in generated)
+    assert all(
+        m["transform"]["kind"][0] == ds.vrdemo_episodes[m["source_episode"]]["object"] for m in generated
+    )
 
 
 def test_an_interrupted_augment_leaves_nothing(sources, tmp_path, monkeypatch):
@@ -220,7 +250,9 @@ def test_augment_command(sources, tmp_path):
     assert result.exit_code == 2 and "no such folder" in result.output
     result = runner.invoke(app, ["augment", str(sources["hand"]), "--per-demo", "2", "--total", "4"])
     assert result.exit_code == 2 and "not both" in result.output
-    result = runner.invoke(app, ["augment", str(sources["hand"]), "--total", "4", "--out", str(tmp_path / "aug")])
+    result = runner.invoke(
+        app, ["augment", str(sources["hand"]), "--total", "4", "--out", str(tmp_path / "aug")]
+    )
     assert result.exit_code == 0, result.output
     assert "accepted/min" in result.output and open_dataset(tmp_path / "aug" / "v1").num_episodes == 3 + 4
 

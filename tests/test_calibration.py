@@ -35,7 +35,14 @@ def real_pose_logs(corpus: Path, folder: Path, side: str = "right") -> list[Path
         frame = json.loads(lines[1 + names.index(captured)])
         h = dict(header, calibration_pose=pose, poses=[captured], episode=f"calibration_{pose}")
         path = folder / f"{side}_{pose}.jsonl"
-        path.write_text(json.dumps(h) + "\n" + json.dumps(dict(frame, t=0.0)) + "\n" + json.dumps(dict(frame, t=0.014)) + "\n")
+        path.write_text(
+            json.dumps(h)
+            + "\n"
+            + json.dumps(dict(frame, t=0.0))
+            + "\n"
+            + json.dumps(dict(frame, t=0.014))
+            + "\n"
+        )
         paths.append(path)
     return paths
 
@@ -49,7 +56,9 @@ def check_round_trip(paths: list[Path], folder: Path, operator: str) -> None:
     ranges = load_calibration(folder / "calibrations", operator, "right")
     assert ranges == {k: tuple(v) for k, v in calibration["ranges"].items()}
     # ingest applies it by name: the operator's flat hand maps to open, their fist to closed
-    config = RetargetConfig(method="anatomical", operator_calibration=operator, calibration_dir=str(folder / "calibrations"))
+    config = RetargetConfig(
+        method="anatomical", operator_calibration=operator, calibration_dir=str(folder / "calibrations")
+    )
     by_pose = {log.header.extra["calibration_pose"]: hand_theta(log, config)[0][0] for log in logs}
     assert by_pose["flat"][F1] == pytest.approx(0.0, abs=1e-3)
     assert by_pose["fist"][F1] == pytest.approx(2.44, abs=1e-3)
@@ -68,7 +77,17 @@ def test_calibration_round_trip_on_real_poses(tmp_path, real_hands):
 
 
 def test_calibrate_command_writes_the_file(tmp_path):
-    result = CliRunner().invoke(app, ["calibrate", *map(str, calibration_pose_logs(tmp_path)), "--operator", "model_hand", "--out", str(tmp_path / "cal")])
+    result = CliRunner().invoke(
+        app,
+        [
+            "calibrate",
+            *map(str, calibration_pose_logs(tmp_path)),
+            "--operator",
+            "model_hand",
+            "--out",
+            str(tmp_path / "cal"),
+        ],
+    )
     assert result.exit_code == 0, result.output
     assert (tmp_path / "cal" / "model_hand.yaml").is_file() and "index_closure" in result.output
 
@@ -96,7 +115,17 @@ def test_wrong_hand_is_refused(tmp_path):
     write_calibration(tmp_path / "cal", calibrate([read_log(p) for p in right], "model_hand"))
     with pytest.raises(ConfigError, match="calibrated on the right hand, the log tracks the left hand"):
         load_calibration(tmp_path / "cal", "model_hand", "left")
-    result = CliRunner().invoke(app, ["calibrate", *map(str, right[:2] + left[2:]), "--operator", "model_hand", "--out", str(tmp_path / "x")])
+    result = CliRunner().invoke(
+        app,
+        [
+            "calibrate",
+            *map(str, right[:2] + left[2:]),
+            "--operator",
+            "model_hand",
+            "--out",
+            str(tmp_path / "x"),
+        ],
+    )
     assert result.exit_code == 2 and "different hands" in result.output
 
 
@@ -111,11 +140,21 @@ def test_record_calibrate_walks_the_poses_and_writes_the_calibration(tmp_path):
     from vrdemo.record.config import RecordConfig
     from vrdemo.record.session import RecordSession
 
-    config = RecordConfig(stage="hand", out=str(tmp_path / "raw"), operator="model_hand", calibrate=True,
-                          calibration_dir=str(tmp_path / "calibrations"), token="")
+    config = RecordConfig(
+        stage="hand",
+        out=str(tmp_path / "raw"),
+        operator="model_hand",
+        calibrate=True,
+        calibration_dir=str(tmp_path / "calibrations"),
+        token="",
+    )
     session = RecordSession(config)
-    frames = {json.loads(p.read_text().splitlines()[0])["calibration_pose"]: json.loads(p.read_text().splitlines()[1])
-              for p in calibration_pose_logs(tmp_path)}
+    frames = {
+        json.loads(p.read_text().splitlines()[0])["calibration_pose"]: json.loads(
+            p.read_text().splitlines()[1]
+        )
+        for p in calibration_pose_logs(tmp_path)
+    }
     try:
         for k, pose in enumerate(("flat", "fist", "spread", "pinch", "thumb_across")):
             assert session.episode_name == f"calibrate-{pose}-model_hand"  # what the page shows the operator
@@ -131,6 +170,11 @@ def test_record_calibrate_walks_the_poses_and_writes_the_calibration(tmp_path):
     finally:
         session.close()
     written = load_calibration(tmp_path / "calibrations", "model_hand", "right")
-    from_logs = calibrate([read_log(p) for p in sorted((tmp_path / "calibrations" / "model_hand").glob("*.jsonl"))], "model_hand")
+    from_logs = calibrate(
+        [read_log(p) for p in sorted((tmp_path / "calibrations" / "model_hand").glob("*.jsonl"))],
+        "model_hand",
+    )
     assert written == {k: tuple(v) for k, v in from_logs["ranges"].items()}
-    assert not (tmp_path / "raw").exists() or not list((tmp_path / "raw").rglob("*.jsonl"))  # no demonstrations among them
+    assert not (tmp_path / "raw").exists() or not list(
+        (tmp_path / "raw").rglob("*.jsonl")
+    )  # no demonstrations among them

@@ -24,7 +24,9 @@ def test_help_lists_commands():
 
 
 def test_console_script_runs():
-    out = subprocess.run([sys.executable, "-m", "vrdemo.cli", "--version"], capture_output=True, text=True, check=True)
+    out = subprocess.run(
+        [sys.executable, "-m", "vrdemo.cli", "--version"], capture_output=True, text=True, check=True
+    )
     assert "vrdemo" in out.stdout
 
 

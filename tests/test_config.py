@@ -61,13 +61,16 @@ def test_bad_lift_values(data, message):
         from_dict(LiftEnvConfig, data, "cfg").validate()
 
 
-@pytest.mark.parametrize("cls, doc", [
-    (HandEnvConfig, "docs/envs.md"),
-    (LiftEnvConfig, "docs/envs.md"),
-    ("vrdemo.policies.config:TrainConfig", "docs/training.md"),
-    ("vrdemo.record.config:RecordConfig", "docs/record.md"),
-    ("vrdemo.augment:AugmentConfig", "docs/augment.md"),
-])
+@pytest.mark.parametrize(
+    "cls, doc",
+    [
+        (HandEnvConfig, "docs/envs.md"),
+        (LiftEnvConfig, "docs/envs.md"),
+        ("vrdemo.policies.config:TrainConfig", "docs/training.md"),
+        ("vrdemo.record.config:RecordConfig", "docs/record.md"),
+        ("vrdemo.augment:AugmentConfig", "docs/augment.md"),
+    ],
+)
 def test_docs_list_every_default(cls, doc):
     """The config tables in the docs say what the code's defaults are."""
     import importlib

@@ -45,8 +45,12 @@ def _rewrite_data(root, change):
 
 def test_inspect_summarises_both_stages(samples):
     hand = summarize(open_dataset(samples["hand"]))
-    assert hand["stage"] == "hand" and hand["episodes"] == 15 and hand["frames"] == 15 * 80 and hand["fps"] == 50
-    assert hand["success"]["by_object"] == {k: {"episodes": 5, "successes": 5} for k in ("cube", "cylinder", "sphere")}
+    assert (
+        hand["stage"] == "hand" and hand["episodes"] == 15 and hand["frames"] == 15 * 80 and hand["fps"] == 50
+    )
+    assert hand["success"]["by_object"] == {
+        k: {"episodes": 5, "successes": 5} for k in ("cube", "cylinder", "sphere")
+    }
     for shares in hand["actions"]["branches"].values():
         assert abs(sum(shares.values()) - 1) < 1e-9
     assert hand["tracking"]["held_decisions"] > 0 and hand["lineage"]["source_logs"] == 15
@@ -54,7 +58,14 @@ def test_inspect_summarises_both_stages(samples):
     assert result.exit_code == 0
     lift = json.loads(result.stdout)
     assert lift["tasks"] == {"side grasp and lift the cylinder": 15, "top grasp and lift the cylinder": 15}
-    assert set(lift["actions"]["branches"]) == {"target.x", "target.y", "target.z", "wrist.pitch", "wrist.yaw", "grasp"}
+    assert set(lift["actions"]["branches"]) == {
+        "target.x",
+        "target.y",
+        "target.z",
+        "wrist.pitch",
+        "wrist.yaw",
+        "grasp",
+    }
     table = runner.invoke(app, ["inspect", str(samples["hand"])])
     assert table.exit_code == 0 and "15/15 (100%)" in table.stdout
 
@@ -70,11 +81,19 @@ def test_toolkit_reads_other_lerobot_datasets(tmp_path):
         "action": {"dtype": "float32", "shape": (2,), "names": ["vx", "vy"]},
     }
     with quiet_lerobot():
-        ds = LeRobotDataset.create("someone/pusher", fps=30, features=features, root=tmp_path / "other", use_videos=False)
+        ds = LeRobotDataset.create(
+            "someone/pusher", fps=30, features=features, root=tmp_path / "other", use_videos=False
+        )
         rng = np.random.default_rng(0)
         for _ in range(2):
             for _ in range(20):
-                ds.add_frame({"observation.state": rng.normal(size=4).astype(np.float32), "action": rng.normal(size=2).astype(np.float32), "task": "push"})
+                ds.add_frame(
+                    {
+                        "observation.state": rng.normal(size=4).astype(np.float32),
+                        "action": rng.normal(size=2).astype(np.float32),
+                        "task": "push",
+                    }
+                )
             ds.save_episode()
         ds.finalize()
     s = summarize(open_dataset(tmp_path / "other"))
@@ -157,7 +176,9 @@ def _browser():
 
 @pytest.mark.slow
 def test_report_opens_in_a_headless_browser(samples, tmp_path):
-    result = runner.invoke(app, ["viz", str(samples["hand"]), "--episode", "0", "--episode", "7", "--out", str(tmp_path)])
+    result = runner.invoke(
+        app, ["viz", str(samples["hand"]), "--episode", "0", "--episode", "7", "--out", str(tmp_path)]
+    )
     assert result.exit_code == 0, result.stdout
     report = tmp_path / "hand_v1_report.html"
     text = report.read_text()
@@ -166,8 +187,20 @@ def test_report_opens_in_a_headless_browser(samples, tmp_path):
     browser = _browser()
     if browser is None:
         pytest.skip("no chromium on this machine and the set-up could not install one (make system-deps)")
-    dom = subprocess.run([browser, "--headless", "--no-sandbox", "--disable-gpu", "--virtual-time-budget=5000", "--dump-dom", report.as_uri()],
-                         capture_output=True, text=True, timeout=120).stdout
+    dom = subprocess.run(
+        [
+            browser,
+            "--headless",
+            "--no-sandbox",
+            "--disable-gpu",
+            "--virtual-time-budget=5000",
+            "--dump-dom",
+            report.as_uri(),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    ).stdout
     found = re.search(r'data-images="(\d+)" data-images-ok="(\d+)"', dom)
     assert found, dom[:500]
     total, ok = map(int, found.groups())
@@ -201,11 +234,16 @@ def test_edits_make_new_versions_and_keep_the_inputs(samples, tmp_path, temporar
     assert [m["episode_index"] for m in ds.vrdemo_episodes] == list(range(5))
     assert ds.manifest["operation"] == "filter" and ds.manifest["parents"] == [str(samples["hand"])]
     assert validate(cubes) == []
-    assert filter_dataset(samples["hand"], objects=["cube"]) == (cubes, True)  # the same edit finds its version
+    assert filter_dataset(samples["hand"], objects=["cube"]) == (
+        cubes,
+        True,
+    )  # the same edit finds its version
     parts = split_dataset(samples["hand"], 0.2, seed=1)
     train, val = open_dataset(parts["train"][0]), open_dataset(parts["val"][0])
     assert (train.num_episodes, val.num_episodes) == (12, 3)
-    assert not {m["source_file"] for m in train.vrdemo_episodes} & {m["source_file"] for m in val.vrdemo_episodes}
+    assert not {m["source_file"] for m in train.vrdemo_episodes} & {
+        m["source_file"] for m in val.vrdemo_episodes
+    }
     assert validate(parts["train"][0]) == [] and validate(parts["val"][0]) == []
     merged, _ = merge_datasets([parts["train"][0], parts["val"][0]])
     assert open_dataset(merged).num_episodes == 15 and validate(merged) == []
@@ -220,5 +258,7 @@ def test_merge_refuses_another_fps(samples, tmp_path):
     other = _copy(samples["hand"], tmp_path / "fps")
     info = json.loads((other / "meta" / "info.json").read_text())
     (other / "meta" / "info.json").write_text(json.dumps(dict(info, fps=30)))
-    result = runner.invoke(app, ["edit", "merge", str(samples["hand"]), str(other), "--out", str(tmp_path / "m")])
+    result = runner.invoke(
+        app, ["edit", "merge", str(samples["hand"]), str(other), "--out", str(tmp_path / "m")]
+    )
     assert result.exit_code == 2 and "fps 30" in result.stdout

@@ -36,7 +36,20 @@ def test_eval_reports_mean_std_over_seeds_and_keeps_failed_scenes(hand_policy, t
     batch = HandBatch(HandEnvConfig(), num_envs=1)
     batch.reset(0, scene)
     batch.close()
-    result = runner.invoke(app, ["eval", "--policy", str(hand_policy), "--episodes", "6", "--seeds", "3", "--out", str(tmp_path / "e")])
+    result = runner.invoke(
+        app,
+        [
+            "eval",
+            "--policy",
+            str(hand_policy),
+            "--episodes",
+            "6",
+            "--seeds",
+            "3",
+            "--out",
+            str(tmp_path / "e"),
+        ],
+    )
     assert result.exit_code == 0, result.stdout
     data = json.loads((tmp_path / "e" / "eval.json").read_text())
     assert data["seeds"] == [3] and data["episodes"] == 6
@@ -64,10 +77,21 @@ def test_table1_runs_every_combination_and_puts_the_paper_beside(temporary_store
     from vrdemo.paths import samples_dir
     from vrdemo.policies.config import TrainConfig
 
-    base = from_dict(TrainConfig, {"max_steps": 1024, "num_envs": 16, "eval_episodes": 8, "ppo": {"buffer_size": 1024, "time_horizon": 32},
-                                   "network": {"sequence_length": 32}, "pretrain": {"epochs": 2}})
+    base = from_dict(
+        TrainConfig,
+        {
+            "max_steps": 1024,
+            "num_envs": 16,
+            "eval_episodes": 8,
+            "ppo": {"buffer_size": 1024, "time_horizon": 32},
+            "network": {"sequence_length": 32},
+            "pretrain": {"epochs": 2},
+        },
+    )
     ppo = combination_config(base, "ppo", 0.1, True)
-    assert ppo.pretrain.epochs == 0 and base.pretrain.epochs == 2  # no BC, no pretraining; the base is untouched
+    assert (
+        ppo.pretrain.epochs == 0 and base.pretrain.epochs == 2
+    )  # no BC, no pretraining; the base is untouched
     assert combination_config(base, "ppo+gail+bc", 0.3, False).network.lstm is False and base.network.lstm
     data = ingest([samples_dir("hand")]).version
     only = ["PPO", "PPO+GAIL+BC (0.1), no LSTM"]
@@ -76,7 +100,9 @@ def test_table1_runs_every_combination_and_puts_the_paper_beside(temporary_store
     text = (tmp_path / "t1" / "table1.md").read_text()
     assert "| PPO | " in text and "(60.8%)" in text and "(82.0%)" in text
     assert (tmp_path / "t1" / "table1_curves.png").stat().st_size > 5_000
-    again = run_table1(base, data, tmp_path / "t2", episodes=4, seeds=(1, 2), only=["PPO"])  # resumes: reuses the version
+    again = run_table1(
+        base, data, tmp_path / "t2", episodes=4, seeds=(1, 2), only=["PPO"]
+    )  # resumes: reuses the version
     assert again[0].version == rows[0].version
 
 

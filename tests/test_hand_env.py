@@ -177,7 +177,9 @@ def test_custom_object_file(tmp_path):
 
 def test_custom_object_without_type_is_rejected(tmp_path):
     path = tmp_path / "blob.xml"
-    path.write_text('<mujoco><worldbody><body name="object"><geom type="sphere" size="0.03"/></body></worldbody></mujoco>')
+    path.write_text(
+        '<mujoco><worldbody><body name="object"><geom type="sphere" size="0.03"/></body></worldbody></mujoco>'
+    )
     with pytest.raises(ConfigError, match="vrdemo_type"):
         ProximityGraspEnv({"objects": [str(path)]})
 

@@ -19,13 +19,20 @@ def test_the_anatomical_hand_meets_the_real_hands_targets():
     retargeter = HandRetargeter(method="anatomical")
     for seed in range(6):
         hand = HandAnatomy.draw(np.random.default_rng(seed))
-        joints = hand_joints(hand, grip=np.array([0.0, 1.0]), fan=np.zeros(2), opposition=np.array([hand.thumb_open, 1.0]))
+        joints = hand_joints(
+            hand, grip=np.array([0.0, 1.0]), fan=np.zeros(2), opposition=np.array([hand.thumb_open, 1.0])
+        )
         share = retargeter.theta(anatomical_features(joints, "right")) / HIGH
         assert (share[0, PROX] <= 0.15).all() and (share[1, PROX] >= 0.7).all(), (seed, share)
         # DIP follows PIP at the hand's own ratio
         d = {k: v[1] for k, v in joints.items()}
-        bones = [d[f"index_{a}"] - d[f"index_{b}"] for a, b in (("intermediate", "proximal"), ("distal", "intermediate"), ("tip", "distal"))]
-        angle = [np.arccos(np.dot(u, v) / np.linalg.norm(u) / np.linalg.norm(v)) for u, v in zip(bones, bones[1:])]
+        bones = [
+            d[f"index_{a}"] - d[f"index_{b}"]
+            for a, b in (("intermediate", "proximal"), ("distal", "intermediate"), ("tip", "distal"))
+        ]
+        angle = [
+            np.arccos(np.dot(u, v) / np.linalg.norm(u) / np.linalg.norm(v)) for u, v in zip(bones, bones[1:])
+        ]
         assert abs(angle[1] / angle[0] - hand.dip_ratio) < 1e-6
 
 
@@ -53,18 +60,39 @@ def test_the_plan_has_human_timing():
 
 @pytest.mark.slow
 def test_synth_human_writes_logs_ingest_replays(tmp_path):
-    result = CliRunner().invoke(app, ["synth", "--stage", "hand", "--operator", "human", "--hand-per-object", "1", "--out", str(tmp_path)])
+    result = CliRunner().invoke(
+        app,
+        ["synth", "--stage", "hand", "--operator", "human", "--hand-per-object", "1", "--out", str(tmp_path)],
+    )
     assert result.exit_code == 0, result.output
     paths = sorted((tmp_path / "hand").glob("*.jsonl"))
     assert len(paths) == 3 and "held their object" in result.output
     logs = read_logs(paths)
-    assert all(log.header.extra["retarget_method"] == "anatomical" and log.header.operator.startswith("human") for log in logs)
+    assert all(
+        log.header.extra["retarget_method"] == "anatomical" and log.header.operator.startswith("human")
+        for log in logs
+    )
     config = IngestConfig()
     demos = demonstrations(logs, "hand", config)
     assert {d.method for d in demos} == {"anatomical"}
     assert all(ep.success for ep in replay_hand(demos, config.hand_env))
     assert not list((tmp_path / "hand").glob(".*"))  # nothing left aside
-    again = CliRunner().invoke(app, ["synth", "--stage", "hand", "--operator", "human", "--hand-per-object", "1", "--out", str(tmp_path / "b")])
+    again = CliRunner().invoke(
+        app,
+        [
+            "synth",
+            "--stage",
+            "hand",
+            "--operator",
+            "human",
+            "--hand-per-object",
+            "1",
+            "--out",
+            str(tmp_path / "b"),
+        ],
+    )
     assert again.exit_code == 0
-    assert [p.read_bytes() for p in paths] == [p.read_bytes() for p in sorted((tmp_path / "b" / "hand").glob("*.jsonl"))]
+    assert [p.read_bytes() for p in paths] == [
+        p.read_bytes() for p in sorted((tmp_path / "b" / "hand").glob("*.jsonl"))
+    ]
     assert read_log(paths[0]).header.extra["grasp_plan"]["reaction"] > 0

@@ -64,7 +64,9 @@ def test_controller_mapping_round_trip_and_stick():
     cfg = ControllerConfig(heading=0.3)
     origin, start = np.array([0.1, 1.0, -0.3]), np.array([0.42, 0.0, 0.48])
     targets = start + np.random.default_rng(1).normal(scale=0.1, size=(5, 3))
-    np.testing.assert_allclose(controller_targets(tracking_from_robot(targets, origin, start, cfg), origin, start, cfg), targets)
+    np.testing.assert_allclose(
+        controller_targets(tracking_from_robot(targets, origin, start, cfg), origin, start, cfg), targets
+    )
     # moving the controller forward (-z in the tracking frame) moves the target forward (+x) at heading 0
     fwd = controller_targets(origin + [0, 0, -0.1], origin, start, ControllerConfig())
     np.testing.assert_allclose(fwd, start + [0.1, 0, 0], atol=1e-12)
@@ -100,7 +102,9 @@ def test_resampling_holds_through_dropouts_and_closes_clock_jumps():
     out = resample(t, tracked, 0.02, decisions=None, clock_jump=0.5)
     assert out.counts["clock_jumps"] == 1 and out.counts["untracked"] == 1
     # decision times 0, 0.02, ... on the closed-up clock: the frame at 5.0 follows 0.164 by one interval
-    assert out.index[0] == 0 and out.index[1] == 1 and out.index[3] == 4  # t=0.06 -> frame at 0.056 (0.042 untracked)
+    assert (
+        out.index[0] == 0 and out.index[1] == 1 and out.index[3] == 4
+    )  # t=0.06 -> frame at 0.056 (0.042 untracked)
     assert out.held[5] and out.held[6]  # 0.10, 0.12: the last frame is 0.056, a dropout
     assert not out.held[8]  # 0.16: the frame at 0.15 is fresh
 
@@ -224,7 +228,9 @@ def test_ingest_sample_is_versioned_idempotent_and_loads_with_lerobot(tmp_path, 
     from vrdemo.ingest.replay import replay_hand
 
     cfg = IngestConfig()
-    episodes = replay_hand(demonstrations([read_log(p) for p in sorted(logs.iterdir())], "hand", cfg), cfg.hand_env)
+    episodes = replay_hand(
+        demonstrations([read_log(p) for p in sorted(logs.iterdir())], "hand", cfg), cfg.hand_env
+    )
     meta = read_episode_meta(report.version)
     by_file = {m["source_file"]: m["episode_index"] for m in meta}
     for ep in episodes:
@@ -240,7 +246,10 @@ def test_ingest_sample_is_versioned_idempotent_and_loads_with_lerobot(tmp_path, 
     from vrdemo.config import from_dict
 
     other = ingest([logs], config=from_dict(IngestConfig, {"clock_jump": 0.4}))
-    assert other.version.name == "v2" and (report.version / "meta" / "vrdemo_manifest.json").read_bytes() == manifest
+    assert (
+        other.version.name == "v2"
+        and (report.version / "meta" / "vrdemo_manifest.json").read_bytes() == manifest
+    )
 
 
 @pytest.mark.slow
@@ -278,7 +287,13 @@ def test_killed_ingest_leaves_nothing_and_reruns(tmp_path, temporary_store):
     logs.mkdir()
     shutil.copy(HAND / "hand_cube_00.jsonl", logs)
     env = dict(os.environ, VRDEMO_HOME=str(temporary_store), HF_HUB_OFFLINE="1")
-    proc = subprocess.Popen([sys.executable, "-c", KILL_SCRIPT, str(logs)], stdout=subprocess.PIPE, env=env, cwd=PROJECT_ROOT, text=True)
+    proc = subprocess.Popen(
+        [sys.executable, "-c", KILL_SCRIPT, str(logs)],
+        stdout=subprocess.PIPE,
+        env=env,
+        cwd=PROJECT_ROOT,
+        text=True,
+    )
     try:
         assert proc.stdout.readline().strip() == "WRITTEN"  # the dataset is built, not yet moved into place
         proc.send_signal(signal.SIGKILL)

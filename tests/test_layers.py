@@ -8,12 +8,20 @@ import vrdemo
 # Bottom up (the developers' guide): readers and envs; stores; ingest and dataset tools;
 # the scripted operator and policies; evaluation and record; benchmarks; the CLI.
 LAYERS = {
-    "config": 0, "paths": 0, "progress": 0, "webguard": 0,
-    "readers": 1, "envs": 1,
+    "config": 0,
+    "paths": 0,
+    "progress": 0,
+    "webguard": 0,
+    "readers": 1,
+    "envs": 1,
     "store": 2,
-    "ingest": 3, "dataset": 3,
-    "synth": 4, "policies": 4, "augment": 4,
-    "evaluation": 5, "record": 5,
+    "ingest": 3,
+    "dataset": 3,
+    "synth": 4,
+    "policies": 4,
+    "augment": 4,
+    "evaluation": 5,
+    "record": 5,
     "bench": 6,
     "cli": 7,
 }

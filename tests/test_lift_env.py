@@ -66,7 +66,9 @@ def test_ik_reaches_grasp_poses_in_the_spawn_area(batch):
 
 def test_ik_fails_gracefully_on_unreachable_targets(batch):
     far = np.array([[2.0, 0.0, 0.3], [0.0, 0.0, 3.0]])
-    q = solve_arm(np.tile(batch.q_home, (2, 1)), far, np.zeros(2), np.zeros(2), 60, batch.config.ik_elbow_weight)
+    q = solve_arm(
+        np.tile(batch.q_home, (2, 1)), far, np.zeros(2), np.zeros(2), 60, batch.config.ik_elbow_weight
+    )
     assert np.all(np.isfinite(q))
     assert np.all(q >= WAM_LIMITS[:, 0] - 1e-9) and np.all(q <= WAM_LIMITS[:, 1] + 1e-9)
     error = np.linalg.norm(palm_pose(q)[0] - far, axis=1)
@@ -189,5 +191,14 @@ def test_bad_config_and_scene_are_refused():
     with pytest.raises(ConfigError, match="reach"):
         LiftBatch(LiftEnvConfig(initial_target=[3.0, 0.0, 0.5]), num_envs=1)
     with pytest.raises(ConfigError, match="task"):
-        LiftScene.from_dict({"task": "middle", "position": [0.6, 0, 0.2], "quat": [1, 0, 0, 0], "radius": 0.03,
-                             "half_length": 0.08, "mass": 0.2, "friction": 0.8})
+        LiftScene.from_dict(
+            {
+                "task": "middle",
+                "position": [0.6, 0, 0.2],
+                "quat": [1, 0, 0, 0],
+                "radius": 0.03,
+                "half_length": 0.08,
+                "mass": 0.2,
+                "friction": 0.8,
+            }
+        )

@@ -9,9 +9,16 @@ from packaging.utils import canonicalize_name
 
 ROOT = Path(__file__).resolve().parents[1]
 # The lock is resolved for this platform only (Makefile, `make lock`).
-LOCK_ENVIRONMENT = {"sys_platform": "linux", "platform_system": "Linux", "platform_machine": "x86_64",
-                    "python_version": "3.12", "python_full_version": "3.12.1", "implementation_name": "cpython",
-                    "platform_python_implementation": "CPython", "os_name": "posix"}
+LOCK_ENVIRONMENT = {
+    "sys_platform": "linux",
+    "platform_system": "Linux",
+    "platform_machine": "x86_64",
+    "python_version": "3.12",
+    "python_full_version": "3.12.1",
+    "implementation_name": "cpython",
+    "platform_python_implementation": "CPython",
+    "os_name": "posix",
+}
 
 
 def locked_pins() -> dict[str, tuple[str, int]]:
@@ -33,7 +40,9 @@ def locked_extras() -> list[str]:
 def test_the_lock_pins_every_dependency_of_pyproject_with_hashes():
     project = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]
     extras = locked_extras()
-    assert {"test", "ray"} <= set(extras), "make test installs the test and ray extras: the lock must cover them"
+    assert {"test", "ray"} <= set(extras), (
+        "make test installs the test and ray extras: the lock must cover them"
+    )
     requirements = list(project["dependencies"])
     for extra in extras:
         requirements += project["optional-dependencies"][extra]
@@ -52,4 +61,3 @@ def test_the_lock_pins_every_dependency_of_pyproject_with_hashes():
     assert not problems, "run `make lock` and commit requirements.lock:\n" + "\n".join(problems)
     unhashed = [name for name, (_, hashes) in pins.items() if hashes == 0]
     assert not unhashed, f"pins without hashes in requirements.lock: {unhashed}"
-

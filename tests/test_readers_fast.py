@@ -11,7 +11,9 @@ from vrdemo.readers import LogError, find_logs, read_log
 from vrdemo.readers.jsonl import hand_stream, parse_hand_frame
 
 
-@pytest.mark.parametrize("name", ["hand_cube_00.jsonl", "hand_cube_01.jsonl", "hand_cube_03.jsonl"])  # webxr25, openxr26, ovr24
+@pytest.mark.parametrize(
+    "name", ["hand_cube_00.jsonl", "hand_cube_01.jsonl", "hand_cube_03.jsonl"]
+)  # webxr25, openxr26, ovr24
 def test_array_checks_read_what_frame_checks_read(name):
     path = samples_dir("hand") / name
     log = read_log(path)
@@ -19,12 +21,18 @@ def test_array_checks_read_what_frame_checks_read(name):
     parsed = [parse_hand_frame(r, log.header.skeleton, path, i + 2) for i, r in enumerate(records[1:])]
     slow = hand_stream(parsed, list(range(2, len(records) + 1)))
     order = np.argsort(slow.t, kind="stable")
-    assert np.array_equal(log.stream.t, slow.t[order]) and np.array_equal(log.stream.positions, slow.positions[order])
-    assert np.array_equal(log.stream.quats, slow.quats[order]) and np.array_equal(log.stream.tracked, slow.tracked[order])
+    assert np.array_equal(log.stream.t, slow.t[order]) and np.array_equal(
+        log.stream.positions, slow.positions[order]
+    )
+    assert np.array_equal(log.stream.quats, slow.quats[order]) and np.array_equal(
+        log.stream.tracked, slow.tracked[order]
+    )
 
 
 def test_per_joint_tracking_flags_and_integer_times_take_the_array_path(tmp_path, monkeypatch):
-    records = [json.loads(line) for line in (samples_dir("hand") / "hand_cube_00.jsonl").read_text().splitlines()]
+    records = [
+        json.loads(line) for line in (samples_dir("hand") / "hand_cube_00.jsonl").read_text().splitlines()
+    ]
     records[3]["tracked"] = [True] * 24 + [False]
     shift = np.ceil(records[4]["t"]) - records[4]["t"]
     for r in records[1:]:
@@ -34,9 +42,14 @@ def test_per_joint_tracking_flags_and_integer_times_take_the_array_path(tmp_path
     path.write_text("".join(json.dumps(r) + "\n" for r in records))
     import vrdemo.readers.jsonl as jsonl
 
-    monkeypatch.setattr(jsonl, "parse_hand_frame", lambda *a: pytest.fail("fell back to the frame-by-frame path"))
+    monkeypatch.setattr(
+        jsonl, "parse_hand_frame", lambda *a: pytest.fail("fell back to the frame-by-frame path")
+    )
     log = read_log(path)
-    assert not log.stream.tracked[np.flatnonzero(log.stream.lines == 4)[0]] and log.stream.tracked[np.flatnonzero(log.stream.lines == 3)[0]]
+    assert (
+        not log.stream.tracked[np.flatnonzero(log.stream.lines == 4)[0]]
+        and log.stream.tracked[np.flatnonzero(log.stream.lines == 3)[0]]
+    )
     assert log.stream.t[np.flatnonzero(log.stream.lines == 5)[0]] == records[4]["t"]
 
 
@@ -67,7 +80,9 @@ def test_logcat_refusals_name_the_first_bad_line(tmp_path):
     path, lines = _logcat(tmp_path, earlier_rotation_then_later_garbage)
     with pytest.raises(LogError, match=r":6: the right controller's transform is not a rotation"):
         read_log(path)
-    path, _ = _logcat(tmp_path, lambda lines: [*lines[:5], lines[5].replace("r:", "r:x ", 1), _skew(lines[7]), *lines[8:]])
+    path, _ = _logcat(
+        tmp_path, lambda lines: [*lines[:5], lines[5].replace("r:", "r:x ", 1), _skew(lines[7]), *lines[8:]]
+    )
     with pytest.raises(LogError, match=r":6: controller 'r': expected 16 numbers"):
         read_log(path)
 

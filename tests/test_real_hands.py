@@ -96,7 +96,9 @@ def test_a_hook_grip_closes_the_finger(pose_sets):
 
 @pytest.mark.corpus
 def test_relaxed_hands_of_different_people_spread_alike(pose_sets):
-    spreads = {pose: value[0] * RANGE[0] for pose, value in share(pose_sets, "anatomical", ("rest", "relax")).items()}
+    spreads = {
+        pose: value[0] * RANGE[0] for pose, value in share(pose_sets, "anatomical", ("rest", "relax")).items()
+    }
     assert len(spreads) == 4
     assert max(spreads.values()) - min(spreads.values()) <= 0.3, spreads
 
@@ -117,7 +119,9 @@ def replay_successes(grasps: list[Path], method: str, scene_seed: int | None = N
         batch = HandBatch(HandEnvConfig(), num_envs=1)
         try:
             for log in logs:
-                log.header.scene = batch.sample_scene(np.random.default_rng(scene_seed), seed=0, kind=log.header.scene["kind"]).to_dict()
+                log.header.scene = batch.sample_scene(
+                    np.random.default_rng(scene_seed), seed=0, kind=log.header.scene["kind"]
+                ).to_dict()
         finally:
             batch.close()
     config = IngestConfig(retarget=RetargetConfig(method=method))
@@ -156,7 +160,9 @@ def test_which_method_reads_a_log(tmp_path):
     sample_path = next(samples_dir("hand").glob("*.jsonl"))
     sample = read_log(sample_path)
     config = RetargetConfig()
-    assert config.method_for(sample.header) == "joint_angles"  # the scripted operator's samples: mapping 1, which wrote them
+    assert (
+        config.method_for(sample.header) == "joint_angles"
+    )  # the scripted operator's samples: mapping 1, which wrote them
     other_path = model_log_beside(sample_path, tmp_path / "model")
     other = read_log(other_path)
     assert other.header.device == MODEL_DEVICE

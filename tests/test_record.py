@@ -40,13 +40,19 @@ def _scene_file(tmp_path: Path, log: Path) -> str:
     return str(path)
 
 
-@pytest.mark.parametrize("log", [HAND_LOG, pytest.param(LIFT_LOG, marks=pytest.mark.slow)], ids=["hand", "lift"])
+@pytest.mark.parametrize(
+    "log", [HAND_LOG, pytest.param(LIFT_LOG, marks=pytest.mark.slow)], ids=["hand", "lift"]
+)
 def test_live_episode_is_what_ingest_replays(log, tmp_path):
     """The live engine steps exactly the decisions ingest's replay of its log steps."""
     header, frames = log_frames(log)
     stage = header["stage"]
     config = IngestConfig()
-    fields = {k: v for k, v in header.items() if k not in ("format", "version", "scene", "stage", "skeleton", "coordinates")}
+    fields = {
+        k: v
+        for k, v in header.items()
+        if k not in ("format", "version", "scene", "stage", "skeleton", "coordinates")
+    }
     fields.update(coordinates="openxr", **({"skeleton": "webxr25"} if stage == "hand" else {}))
     episode = LiveEpisode(stage, new_batch(stage, config), header["scene"], fields, config)
     k = 0
@@ -70,7 +76,14 @@ def test_live_episode_is_what_ingest_replays(log, tmp_path):
 def test_stale_and_repeated_frames_are_dropped_and_counted(tmp_path):
     header, frames = log_frames(HAND_LOG)
     config = IngestConfig()
-    fields = {"input": "hand_tracking", "device": "test", "operator": "t", "hand": "right", "skeleton": "webxr25", "episode": "e1"}
+    fields = {
+        "input": "hand_tracking",
+        "device": "test",
+        "operator": "t",
+        "hand": "right",
+        "skeleton": "webxr25",
+        "episode": "e1",
+    }
     episode = LiveEpisode("hand", new_batch("hand", config), header["scene"], fields, config)
     for frame in frames[:10]:
         episode.add_frame(frame)
@@ -80,13 +93,20 @@ def test_stale_and_repeated_frames_are_dropped_and_counted(tmp_path):
     assert episode.decided == int((frames[9]["t"] - frames[0]["t"]) / 0.02 + 1e-9) + 1
 
 
-@pytest.mark.parametrize("log", [HAND_LOG, pytest.param(LIFT_LOG, marks=pytest.mark.slow)], ids=["hand", "lift"])
+@pytest.mark.parametrize(
+    "log", [HAND_LOG, pytest.param(LIFT_LOG, marks=pytest.mark.slow)], ids=["hand", "lift"]
+)
 def test_protocol_client_gets_a_log_that_ingests_to_the_same_actions(log, tmp_path):
     header, frames = log_frames(log)
     frames = _in_order(frames)
     stage = header["stage"]
-    config = RecordConfig(stage=stage, out=str(tmp_path / "raw"), scenes=_scene_file(tmp_path, log), operator="tester",
-                          calibration={k: tuple(v) for k, v in header.get("calibration", {}).items()})
+    config = RecordConfig(
+        stage=stage,
+        out=str(tmp_path / "raw"),
+        scenes=_scene_file(tmp_path, log),
+        operator="tester",
+        calibration={k: tuple(v) for k, v in header.get("calibration", {}).items()},
+    )
     with ServerThread(config) as running:
         result = asyncio.run(feed(running.ws_url, frames, stage, pace=None))
         assert running.server.stats.dropped_backlog == 0
@@ -99,7 +119,9 @@ def test_protocol_client_gets_a_log_that_ingests_to_the_same_actions(log, tmp_pa
     assert (log_read.header.skeleton == "webxr25") == (stage == "hand")
     # the recorded log names the retargeting its live robot used (the samples' own is mapping 1): read the original so too
     method = log_read.header.extra.get("retarget_method", "auto")
-    original = ingest([log], out=tmp_path / "original", config=IngestConfig(retarget=RetargetConfig(method=method)))
+    original = ingest(
+        [log], out=tmp_path / "original", config=IngestConfig(retarget=RetargetConfig(method=method))
+    )
     again = ingest(recorded, out=tmp_path / "recorded")
     assert again.successes == original.successes == 1
     a, b = _actions(original.version), _actions(again.version)
@@ -166,10 +188,17 @@ def test_bad_messages_get_notices_and_the_connection_stays(tmp_path):
 
 
 def test_stage_mismatch_is_refused(tmp_path):
-    with ServerThread(RecordConfig(stage="lift", out=str(tmp_path / "raw"))) as running, connect(running.ws_url) as ws:
+    with (
+        ServerThread(RecordConfig(stage="lift", out=str(tmp_path / "raw"))) as running,
+        connect(running.ws_url) as ws,
+    ):
         ws.send(json.dumps({"type": "hello", "stage": "hand"}))
         notice = json.loads(ws.recv(timeout=10))
-        assert notice["level"] == "error" and "records the lift stage" in notice["message"] and "--stage hand" in notice["message"]
+        assert (
+            notice["level"] == "error"
+            and "records the lift stage" in notice["message"]
+            and "--stage hand" in notice["message"]
+        )
         with pytest.raises(Exception):
             ws.recv(timeout=10)
         assert ws.close_code == 4001
@@ -203,13 +232,17 @@ def test_a_foreign_page_is_refused_at_the_handshake_and_records_nothing(tmp_path
         with caplog.at_level(logging.WARNING, logger="vrdemo.record"):
             assert _refused(running.ws_url, origin="http://evil.example") == 403
             assert _refused(bare, origin="http://evil.example") == 403
-            assert _refused(running.ws_url, origin=f"http://localhost:{running.port + 1}") == 403  # another local app
+            assert (
+                _refused(running.ws_url, origin=f"http://localhost:{running.port + 1}") == 403
+            )  # another local app
             assert _refused(running.ws_url, origin="null") == 403  # a sandboxed frame, a file:// page
         assert "origin 'http://evil.example'" in caplog.text and "/ws" in caplog.text
         server = running.server
         assert server.guard.refused["origin"] == 4 and server.channels == [] and server.operator is None
         assert server.stats.frames == 0 and server.session.state == "idle"
-        with connect(running.ws_url, origin=f"http://localhost:{running.port}") as ws:  # its own page still drives
+        with connect(
+            running.ws_url, origin=f"http://localhost:{running.port}"
+        ) as ws:  # its own page still drives
             assert _hello(ws)["role"] == "operator"
     assert [p for p in out.rglob("*") if p.is_file()] == []  # no episode, not even a discarded one
 
@@ -224,9 +257,21 @@ def test_no_token_or_a_wrong_token_is_refused(tmp_path, caplog):
             assert _refused(bare, origin=own) == 401
             assert _refused(f"{bare}?token={wrong}", origin=own) == 401
             assert _refused(f"{bare}?token=", origin=own) == 401
-            pages = {path: _status(running.url + path) for path in
-                     ["/", f"/?token={wrong}", "/status.json", f"/status.json?token={wrong}", f"/?token={token}", f"/status.json?token={token}", "/app.js"]}
-        assert list(pages.values()) == [401, 401, 401, 401, 200, 200, 200], pages  # the built script holds no secret
+            pages = {
+                path: _status(running.url + path)
+                for path in [
+                    "/",
+                    f"/?token={wrong}",
+                    "/status.json",
+                    f"/status.json?token={wrong}",
+                    f"/?token={token}",
+                    f"/status.json?token={token}",
+                    "/app.js",
+                ]
+            }
+        assert list(pages.values()) == [401, 401, 401, 401, 200, 200, 200], (
+            pages
+        )  # the built script holds no secret
         assert running.server.guard.refused["token"] == 7
         assert running.server.channels == [] and running.server.operator is None
     logged = _server_log(caplog)
@@ -248,7 +293,13 @@ def test_record_command_prints_the_token_in_its_urls_and_never_logs_it(tmp_path)
         port = probe.getsockname()[1]
     out = tmp_path / "raw"
     command = [sys.executable, "-m", "vrdemo.cli", "record", "--port", str(port), "--out", str(out)]
-    process = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=dict(os.environ, PYTHONUNBUFFERED="1"))
+    process = subprocess.Popen(
+        command,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        env=dict(os.environ, PYTHONUNBUFFERED="1"),
+    )
     try:
         printed = ""
         for line in process.stdout:
@@ -285,13 +336,18 @@ def test_second_client_watches_and_a_disconnect_mid_episode_is_kept_as_discarded
             assert _refused(running.ws_url.split("?")[0]) == 401  # without the token it may not even watch
             assert running.server.operator is not None and len(running.server.channels) == 2
             second.send(json.dumps({"type": "control", "action": "start"}))
-            assert "spectators cannot" in _until(second, lambda m: m["type"] == "notice" and "spectator" in m["message"])["message"]
+            assert (
+                "spectators cannot"
+                in _until(second, lambda m: m["type"] == "notice" and "spectator" in m["message"])["message"]
+            )
             operator.send(json.dumps({"type": "control", "action": "start"}))
             for frame in frames[:30]:
                 operator.send(json.dumps(dict(frame, type="frame")))
             _until(operator, lambda m: m["type"] == "state" and m.get("input_t") == frames[29]["t"])
             # the spectator sees the same episode running
-            assert _until(second, lambda m: m["type"] == "state" and m["state"] == "recording")["decision"] >= 0
+            assert (
+                _until(second, lambda m: m["type"] == "state" and m["state"] == "recording")["decision"] >= 0
+            )
         # the operator is gone mid-episode (the spectator too); the server keeps the partial episode aside
         for _ in range(100):
             if list((out / "discarded").glob("*.discarded")):
@@ -349,16 +405,26 @@ def test_emulated_quest_records_a_grasp_in_headless_chromium(tmp_path, caplog):
         browser.wait_for("window.vrdemo.state.state === 'recording'", 30)
         browser.evaluate("vrdemoEmulator.hands.left.setPinchValueImmediate(0), true")
         # close the driving hand over half a second
-        browser.evaluate("(async () => { for (let i = 0; i <= 10; i++) { vrdemoEmulator.hands.right.setPinchValueImmediate(i / 10);"
-                         " await new Promise(r => setTimeout(r, 50)); } return true; })()")
+        browser.evaluate(
+            "(async () => { for (let i = 0; i <= 10; i++) { vrdemoEmulator.hands.right.setPinchValueImmediate(i / 10);"
+            " await new Promise(r => setTimeout(r, 50)); } return true; })()"
+        )
         shot = browser.screenshot(tmp_path / "record.png")
-        outcome = json.loads(browser.wait_for("window.vrdemo.state.state === 'done' && JSON.stringify(window.vrdemo.state.outcome)", 60))
+        outcome = json.loads(
+            browser.wait_for(
+                "window.vrdemo.state.state === 'done' && JSON.stringify(window.vrdemo.state.outcome)", 60
+            )
+        )
         assert outcome["decisions"] == 80
     logs = find_logs(out)
     assert len(logs) == 1 and read_log(logs[0]).header.skeleton == "webxr25"
     frames = log_frames(logs[0])[1]
     # how many frames a starved headless browser renders varies; the episode needs only its 1.6 s covered
-    assert frames[-1]["t"] - frames[0]["t"] >= 1.58 - 1e-6 and len(frames[0]["joints"]) == 25 and len(frames[0]["radii"]) == 25
+    assert (
+        frames[-1]["t"] - frames[0]["t"] >= 1.58 - 1e-6
+        and len(frames[0]["joints"]) == 25
+        and len(frames[0]["radii"]) == 25
+    )
     report = ingest(logs, out=tmp_path / "ds")
     assert report.episodes == 1 and report.warnings == []  # the replay ends as the operator saw it
     assert bool(report.successes) == outcome["success"]
@@ -372,17 +438,20 @@ def test_emulated_quest_records_a_grasp_in_headless_chromium(tmp_path, caplog):
     assert logged and token not in logged
 
 
-@pytest.mark.parametrize("args, message", [
-    (["--operator", "../alice"], "not a safe name"),
-    (["--stage", "arm"], "stage must be one of hand, lift"),
-    (["--hand", "middle"], "hand must be left or right"),
-    (["--scenes", "missing.json"], "no such scene list"),
-    (["--lan", "--no-token"], "needs a session token"),
-    (["--host", "0.0.0.0", "--no-token"], "needs a session token"),
-    (["--token", "too-short"], "at least 16 characters"),
-    (["--allow-origin", "evil.example"], "is not an origin"),
-    (["--calibrate", "--session-log"], "drop --session-log"),
-])
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (["--operator", "../alice"], "not a safe name"),
+        (["--stage", "arm"], "stage must be one of hand, lift"),
+        (["--hand", "middle"], "hand must be left or right"),
+        (["--scenes", "missing.json"], "no such scene list"),
+        (["--lan", "--no-token"], "needs a session token"),
+        (["--host", "0.0.0.0", "--no-token"], "needs a session token"),
+        (["--token", "too-short"], "at least 16 characters"),
+        (["--allow-origin", "evil.example"], "is not an origin"),
+        (["--calibrate", "--session-log"], "drop --session-log"),
+    ],
+)
 def test_record_command_refuses_bad_settings(args, message, tmp_path):
     from typer.testing import CliRunner
 
@@ -418,7 +487,9 @@ def _other_site(folder: Path):
             pass
 
     (folder / "other.html").write_text("<!doctype html><title>another site</title>")
-    with http.server.ThreadingHTTPServer(("127.0.0.1", 0), functools.partial(Quiet, directory=str(folder))) as site:
+    with http.server.ThreadingHTTPServer(
+        ("127.0.0.1", 0), functools.partial(Quiet, directory=str(folder))
+    ) as site:
         threading.Thread(target=site.serve_forever, daemon=True).start()
         try:
             yield f"http://127.0.0.1:{site.server_address[1]}/other.html"
@@ -435,22 +506,35 @@ def test_emulated_quest_controllers_drive_the_lift_stage(tmp_path):
     out = tmp_path / "raw"
     with ServerThread(RecordConfig(stage="lift", out=str(out))) as running, Browser() as browser:
         browser.open(running.page_url(emulate="quest3", input="controller"))
-        assert browser.wait_for("window.vrdemo && window.vrdemo.ready.then(() => window.vrdemo.stage)", 60) == "lift"
+        assert (
+            browser.wait_for("window.vrdemo && window.vrdemo.ready.then(() => window.vrdemo.stage)", 60)
+            == "lift"
+        )
         browser.evaluate("window.vrdemo.enterVR().then(() => true)")
         browser.wait_for("window.vrdemo.framesSent > 5", 60)
         pad = "vrdemoEmulator.controllers.right"
         browser.evaluate(f"{pad}.updateButtonValue('b-button', 1), true")  # B starts
         browser.wait_for("window.vrdemo.state.state === 'recording'", 30)
-        browser.evaluate(f"{pad}.updateButtonValue('b-button', 0), {pad}.updateButtonValue('a-button', 1), true")  # A: grasp now
-        outcome = json.loads(browser.wait_for("window.vrdemo.state.state === 'done' && JSON.stringify(window.vrdemo.state.outcome)", 90))
+        browser.evaluate(
+            f"{pad}.updateButtonValue('b-button', 0), {pad}.updateButtonValue('a-button', 1), true"
+        )  # A: grasp now
+        outcome = json.loads(
+            browser.wait_for(
+                "window.vrdemo.state.state === 'done' && JSON.stringify(window.vrdemo.state.outcome)", 90
+            )
+        )
         # another site's page, in a real browser, holding the token even: refused at the handshake
         with _other_site(tmp_path) as other:
             browser.open(other)
             browser.wait_for(f"location.href === {json.dumps(other)}", 10)
-            opened = browser.evaluate(f"new Promise((done) => {{ const ws = new WebSocket({json.dumps(running.ws_url)});"
-                                      " ws.onopen = () => done('open'); ws.onerror = () => done('refused'); })")
+            opened = browser.evaluate(
+                f"new Promise((done) => {{ const ws = new WebSocket({json.dumps(running.ws_url)});"
+                " ws.onopen = () => done('open'); ws.onerror = () => done('refused'); })"
+            )
         assert opened == "refused" and running.server.guard.refused["origin"] == 1
-    assert outcome["activated"] and not outcome["correct_activation"]  # activated at the start pose, far from the cylinder
+    assert (
+        outcome["activated"] and not outcome["correct_activation"]
+    )  # activated at the start pose, far from the cylinder
     logs = find_logs(out)
     assert len(logs) == 1
     log = read_log(logs[0])
@@ -493,7 +577,12 @@ def _record_a_session(config: RecordConfig, first: list[dict], second: list[dict
                     for frame in second[:20]:
                         ws.send(json.dumps(dict(frame, type="frame")))
                     ws.send(json.dumps({"type": "control", "action": "discard"}))
-                    _until(ws, lambda m: m["type"] == "notice" and m["message"].startswith("discarded by the operator"))
+                    _until(
+                        ws,
+                        lambda m: (
+                            m["type"] == "notice" and m["message"].startswith("discarded by the operator")
+                        ),
+                    )
 
         outcomes = [asyncio.run(feed(running.ws_url, first, "hand", pace=None)).outcome]
         seen["after_first"] = {p.name: read_log(p) for p in find_logs(config.out_path)}
@@ -518,33 +607,57 @@ def test_a_session_log_holds_the_kept_episodes_and_ingests_as_the_per_episode_lo
     shift = first[-1]["t"] + 10.0 - second[0]["t"]  # the session's clock runs on
     second, again = ([dict(f, t=round(f["t"] + s, 6)) for f in second] for s in (shift, shift + 10.0))
     scenes = tmp_path / "scenes.json"
-    scenes.write_text(json.dumps([log_frames(HAND_LOG)[0]["scene"], log_frames(other)[0]["scene"], log_frames(HAND_LOG)[0]["scene"]]))
+    scenes.write_text(
+        json.dumps(
+            [
+                log_frames(HAND_LOG)[0]["scene"],
+                log_frames(other)[0]["scene"],
+                log_frames(HAND_LOG)[0]["scene"],
+            ]
+        )
+    )
     runs = {}
     for session_log in (False, True):
         out = tmp_path / ("session" if session_log else "episodes")
-        config = RecordConfig(stage="hand", out=str(out), scenes=str(scenes), operator="tester", session_log=session_log)
+        config = RecordConfig(
+            stage="hand", out=str(out), scenes=str(scenes), operator="tester", session_log=session_log
+        )
         runs[session_log] = _record_a_session(config, first, second, again)
         assert all(o is not None for o in runs[session_log]["outcomes"])
-        assert len(list((out / "discarded").glob("*.jsonl.discarded"))) == 1  # kept aside, as without a session log
+        assert (
+            len(list((out / "discarded").glob("*.jsonl.discarded"))) == 1
+        )  # kept aside, as without a session log
         assert runs[session_log]["aside"] == []
-        assert not any(runs[session_log]["token"] in p.read_text() for p in out.rglob("*") if p.is_file())  # the key is not in the data
+        assert not any(
+            runs[session_log]["token"] in p.read_text() for p in out.rglob("*") if p.is_file()
+        )  # the key is not in the data
     single, session = find_logs(tmp_path / "episodes"), find_logs(tmp_path / "session")
     stamp = session[0].name.split("-")[1] + "-" + session[0].name.split("-")[2]
-    assert len(single) == 3 and [p.name for p in session] == [f"hand-{stamp}-session-tester.jsonl", f"hand-{stamp}-session2-tester.jsonl"]
-    assert [len(read_log(p).episodes) for p in session] == [2, 1]  # the clock went back: the third episode starts the next log
+    assert len(single) == 3 and [p.name for p in session] == [
+        f"hand-{stamp}-session-tester.jsonl",
+        f"hand-{stamp}-session2-tester.jsonl",
+    ]
+    assert [len(read_log(p).episodes) for p in session] == [
+        2,
+        1,
+    ]  # the clock went back: the third episode starts the next log
     assert runs[True]["saved"] == [session[0], session[0], session[0], session[1]]
     logs = [read_log(p) for p in session]
     episodes = [e for log in logs for e in log.episodes]
     names = [e.header.episode.split("-", 3)[3] for e in episodes]  # the names less the session's start time
     assert names == [p.stem.split("-", 3)[3] for p in single] == ["000-tester", "001-tester", "002-tester"]
     assert [len(e.stream.t) for e in episodes] == [len(read_log(p).stream.t) for p in single]
-    assert episodes[1].stream.t[0] == again[0]["t"]  # the retry replaced the scene's first take, as its own log is replaced
+    assert (
+        episodes[1].stream.t[0] == again[0]["t"]
+    )  # the retry replaced the scene's first take, as its own log is replaced
     kept = [o for i, o in enumerate(runs[False]["outcomes"]) if i != 1]
     outcomes = [{k: v for k, v in o.items() if k not in ("episode", "path")} for o in kept]
     assert [e.header.extra["live_outcome"] for e in episodes] == outcomes
     # after the first episode the session log on disk was already whole, that one episode in it
     (partial,) = runs[True]["after_first"].values()
-    assert [e.header.episode for e in partial.episodes] == [episodes[0].header.episode] and partial.warnings == []
+    assert [e.header.episode for e in partial.episodes] == [
+        episodes[0].header.episode
+    ] and partial.warnings == []
     from vrdemo.dataset.loading import open_dataset
 
     a = open_dataset(ingest(session, out=tmp_path / "session_ds").version)

@@ -85,10 +85,15 @@ class ReachBatch:
         after = np.abs(self.target - self.x)
         terminated = self.step_count >= self.config.steps
         success = terminated & (after < TOLERANCE)
-        return SimpleNamespace(obs=self.observe(), reward=(before - after) + success, terminated=terminated, success=success)
+        return SimpleNamespace(
+            obs=self.observe(), reward=(before - after) + success, terminated=terminated, success=success
+        )
 
     def get_state(self) -> dict:
-        return {"arrays": {k: getattr(self, k).copy() for k in self.state_fields}, "scenes": [s.to_dict() for s in self.scenes]}
+        return {
+            "arrays": {k: getattr(self, k).copy() for k in self.state_fields},
+            "scenes": [s.to_dict() for s in self.scenes],
+        }
 
     def set_state(self, saved: dict) -> None:
         self.scenes = [ReachScene.from_dict(s) for s in saved["scenes"]]
@@ -100,8 +105,15 @@ class ReachBatch:
 
 
 REACH = StageSpec(
-    name="reach1d", sim=ReachBatch, scene=ReachScene, sim_config=ReachConfig, scene_config=ReachSpawn,
-    obs_names=("x", "target_offset"), action_names=("move",), branches=(3,), group_key="side",
+    name="reach1d",
+    sim=ReachBatch,
+    scene=ReachScene,
+    sim_config=ReachConfig,
+    scene_config=ReachSpawn,
+    obs_names=("x", "target_offset"),
+    action_names=("move",),
+    branches=(3,),
+    group_key="side",
     outcome=lambda sim, i: {"side": sim.scenes[i].side},
     rates=lambda outcomes: {"ended_right": float(np.mean([o["side"] == "right" for o in outcomes]))},
 )
@@ -141,10 +153,20 @@ def test_train_config_refuses_an_unregistered_stage():
 
 def test_a_registered_toy_stage_trains_and_evaluates_through_the_library(reach_stage):
     assert "reach1d" in stages.names()
-    config = from_dict(TrainConfig, {
-        "stage": "reach1d", "algorithm": "ppo", "max_steps": 12288, "num_envs": 16, "checkpoint_every": 10**9, "eval_episodes": 64,
-        "network": {"lstm": False, "hidden_units": 32}, "pretrain": {"epochs": 0},
-        "ppo": {"learning_rate": 3e-3, "buffer_size": 1024, "time_horizon": 16, "batch_size": 128}})
+    config = from_dict(
+        TrainConfig,
+        {
+            "stage": "reach1d",
+            "algorithm": "ppo",
+            "max_steps": 12288,
+            "num_envs": 16,
+            "checkpoint_every": 10**9,
+            "eval_episodes": 64,
+            "network": {"lstm": False, "hidden_units": 32},
+            "pretrain": {"epochs": 0},
+            "ppo": {"learning_rate": 3e-3, "buffer_size": 1024, "time_horizon": 16, "batch_size": 128},
+        },
+    )
     config.validate()
     run = train_stage(config, run_name="toy")
     assert run.version.parent.name == "reach1d" and (run.version / "reach1d.pt").is_file()
@@ -179,7 +201,9 @@ def test_the_hand_facts_have_one_source():
         assert LiftEnvConfig().hand_initial_targets == HandEnvConfig().initial_targets
         sim.reset(0, sim.sample_scene(np.random.default_rng(0)))
         actions = np.random.default_rng(1).integers(0, 3, (60, 8))
-        actions[:40, 2:5] = 1  # close the proximal joints into their limits, so the coupling and the clipping both act
+        actions[:40, 2:5] = (
+            1  # close the proximal joints into their limits, so the coupling and the clipping both act
+        )
         expected = []
         for a in actions:
             expected.append(sim.targets[0].copy())

@@ -30,8 +30,13 @@ def _random_actions(rng, n, branches):
     return np.stack([rng.integers(0, b, n) for b in branches], axis=1)
 
 
-@pytest.mark.parametrize("make, branches", [(lambda: HandBatch(HandEnvConfig(n_grasp=10), num_envs=5, nthread=2), (3,) * 8),
-                                            (lambda: LiftBatch(SHORT_LIFT, num_envs=5, nthread=2), LIFT_BRANCHES)])
+@pytest.mark.parametrize(
+    "make, branches",
+    [
+        (lambda: HandBatch(HandEnvConfig(n_grasp=10), num_envs=5, nthread=2), (3,) * 8),
+        (lambda: LiftBatch(SHORT_LIFT, num_envs=5, nthread=2), LIFT_BRANCHES),
+    ],
+)
 def test_every_per_slot_field_is_saved_or_declared_not_state(make, branches):
     """A new per-slot array that get_state would leave out fails here, not silently in a resumed run."""
     sim, rng = make(), np.random.default_rng(0)
@@ -62,7 +67,11 @@ def test_a_restored_lift_sim_steps_exactly_as_the_original():
     for _ in range(30):
         actions = _random_actions(rng, 4, LIFT_BRANCHES)
         a, b = sim.step(actions), other.step(actions)
-        assert np.array_equal(a.obs, b.obs) and np.array_equal(a.reward, b.reward) and np.array_equal(a.terminated, b.terminated)
+        assert (
+            np.array_equal(a.obs, b.obs)
+            and np.array_equal(a.reward, b.reward)
+            and np.array_equal(a.terminated, b.terminated)
+        )
     for name in LiftBatch.state_fields:
         assert np.array_equal(getattr(sim, name), getattr(other, name)), name
     del saved["arrays"]["phase"]
@@ -73,36 +82,62 @@ def test_a_restored_lift_sim_steps_exactly_as_the_original():
 
 
 def _lift_config():
-    return train_config({"stage": "lift", "algorithm": "ppo", "max_steps": 4 * 64 * 4, "num_envs": 4, "checkpoint_every": 4 * 64 * 2,
-                         "eval_episodes": 8, "ppo": {"buffer_size": 256, "time_horizon": 64, "batch_size": 64},
-                         "network": {"lstm": False, "hidden_units": 32}, "pretrain": {"epochs": 0}})
+    return train_config(
+        {
+            "stage": "lift",
+            "algorithm": "ppo",
+            "max_steps": 4 * 64 * 4,
+            "num_envs": 4,
+            "checkpoint_every": 4 * 64 * 2,
+            "eval_episodes": 8,
+            "ppo": {"buffer_size": 256, "time_horizon": 64, "batch_size": 64},
+            "network": {"lstm": False, "hidden_units": 32},
+            "pretrain": {"epochs": 0},
+        }
+    )
 
 
 def _trainer(skill_path):
     config = _lift_config()
     # As train_stage builds it: a fresh skill from the file; its memory and generator come from the checkpoint.
-    return Trainer(config, None, env_config=SHORT_LIFT, skill=PolicySkill(skill_path, config.num_envs, seed=config.seed), nthread=2)
+    return Trainer(
+        config,
+        None,
+        env_config=SHORT_LIFT,
+        skill=PolicySkill(skill_path, config.num_envs, seed=config.seed),
+        nthread=2,
+    )
 
 
 @pytest.mark.slow
 def test_a_killed_lift_run_resumes_bit_exactly(tmp_path):
-    hand = PolicyNet(38, (3,) * 8, train_config({"network": {"hidden_units": 16, "memory_size": 16}}).network, 1)
-    save_policy(tmp_path / "hand.pt", hand, "hand", 38, {})  # a recurrent skill: its LSTM memories must resume too
+    hand = PolicyNet(
+        38, (3,) * 8, train_config({"network": {"hidden_units": 16, "memory_size": 16}}).network, 1
+    )
+    save_policy(
+        tmp_path / "hand.pt", hand, "hand", 38, {}
+    )  # a recurrent skill: its LSTM memories must resume too
     straight = _trainer(tmp_path / "hand.pt")
     straight.train()
     checkpoint = tmp_path / "checkpoint.pt"
     killed = _trainer(tmp_path / "hand.pt")
-    killed.train(checkpoint=checkpoint, stop_after_updates=3)  # a checkpoint after update 2, killed after update 3
+    killed.train(
+        checkpoint=checkpoint, stop_after_updates=3
+    )  # a checkpoint after update 2, killed after update 3
     killed.close()
     del killed  # the process "dies" here, update 3 lost
     resumed = _trainer(tmp_path / "hand.pt")
     resumed.load(checkpoint)
-    assert resumed.state.updates == 2 and not resumed.env.control().all()  # some slots were in the grasp, lift or test
+    assert (
+        resumed.state.updates == 2 and not resumed.env.control().all()
+    )  # some slots were in the grasp, lift or test
     resumed.train(checkpoint=checkpoint)
     assert resumed.state.steps == straight.state.steps == 4 * 64 * 4
     for (name, a), b in zip(straight.net.state_dict().items(), resumed.net.state_dict().values()):
         assert torch.equal(a, b), name
-    for a, b in zip(straight.optimizer.state_dict()["state"].values(), resumed.optimizer.state_dict()["state"].values()):
+    for a, b in zip(
+        straight.optimizer.state_dict()["state"].values(), resumed.optimizer.state_dict()["state"].values()
+    ):
         assert all(torch.equal(a[k], b[k]) for k in a)
     assert _numbers(resumed.state.history) == _numbers(straight.state.history)
     assert resumed.state.episodes == straight.state.episodes > 0

@@ -31,9 +31,19 @@ def hand_demos(tmp_path_factory):
 
 
 def small(stage="hand", **changes) -> TrainConfig:
-    return train_config({"stage": stage, "max_steps": 4096, "num_envs": 16, "checkpoint_every": 10**9, "eval_episodes": 20,
-                         "ppo": {"buffer_size": 1024, "time_horizon": 32, "batch_size": 64}, "network": {"sequence_length": 32},
-                         "pretrain": {"epochs": 0}}, **changes)
+    return train_config(
+        {
+            "stage": stage,
+            "max_steps": 4096,
+            "num_envs": 16,
+            "checkpoint_every": 10**9,
+            "eval_episodes": 20,
+            "ppo": {"buffer_size": 1024, "time_horizon": 32, "batch_size": 64},
+            "network": {"sequence_length": 32},
+            "pretrain": {"epochs": 0},
+        },
+        **changes,
+    )
 
 
 class SignEnv:
@@ -69,13 +79,18 @@ class SignEnv:
 
 
 def test_ppo_improves_a_tiny_env():
-    cfg = small(algorithm="ppo", max_steps=16_384, network={"lstm": False, "hidden_units": 32}, ppo={"learning_rate": 3e-3, "buffer_size": 2048, "batch_size": 256})
+    cfg = small(
+        algorithm="ppo",
+        max_steps=16_384,
+        network={"lstm": False, "hidden_units": 32},
+        ppo={"learning_rate": 3e-3, "buffer_size": 2048, "batch_size": 256},
+    )
     trainer = Trainer(cfg, None, env=SignEnv())
 
     def hit_rate():
         env = SignEnv(256, seed=7)
         logits, _, _ = trainer.net(torch.from_numpy(env.obs)[:, None])
-        return float(((logits[:, 0].argmax(-1).numpy() == np.where(env.obs[:, 0] > 0, 1, 2))).mean())
+        return float((logits[:, 0].argmax(-1).numpy() == np.where(env.obs[:, 0] > 0, 1, 2)).mean())
 
     before = hit_rate()
     trainer.train()
@@ -103,20 +118,36 @@ def test_gail_discriminator_separates_expert_from_random(hand_demos):
     for _ in range(500):
         idx = torch.randint(0, len(expert_obs), (128,), generator=gen)
         random_obs = torch.rand(128, 38, generator=gen) * 2 - 1
-        info = gail_update(disc, opt, random_obs, expert_actions[idx], expert_obs[idx], expert_actions[idx], 10.0, gen)
+        info = gail_update(
+            disc, opt, random_obs, expert_actions[idx], expert_obs[idx], expert_actions[idx], 10.0, gen
+        )
     assert info["gail/accuracy"] > 0.9
 
 
 def test_bc_without_memory_trains_on_decisions_and_caps_a_pass(hand_demos):
     flat = hand_demos.decisions()
     obs, actions = hand_demos.frames()
-    assert flat.obs.shape == (len(obs), 1, 38) and torch.equal(flat.frames()[0], obs) and torch.equal(flat.frames()[1], actions)
-    trainer = Trainer(small(network={"lstm": False}, bc={"batch_size": 64, "samples_per_update": 256}), hand_demos)
+    assert (
+        flat.obs.shape == (len(obs), 1, 38)
+        and torch.equal(flat.frames()[0], obs)
+        and torch.equal(flat.frames()[1], actions)
+    )
+    trainer = Trainer(
+        small(network={"lstm": False}, bc={"batch_size": 64, "samples_per_update": 256}), hand_demos
+    )
     assert trainer.bc_demos.episodes == len(obs) and trainer._episodes_per_batch(64) == 64
     steps = []
     step = trainer.bc_optimizer.step
     trainer.bc_optimizer.step = lambda *a, **k: (steps.append(1), step(*a, **k))
-    bc_epochs(trainer.net, trainer.bc_optimizer, trainer.bc_demos, 3, 64, trainer.generator, trainer._episodes_per_batch(256))
+    bc_epochs(
+        trainer.net,
+        trainer.bc_optimizer,
+        trainer.bc_demos,
+        3,
+        64,
+        trainer.generator,
+        trainer._episodes_per_batch(256),
+    )
     assert len(steps) == 3 * 4  # 256 of the demonstrations' decisions per pass, 64 per step
     steps.clear()
     bc_epochs(trainer.net, trainer.bc_optimizer, trainer.bc_demos, 1, 64, trainer.generator)
@@ -137,10 +168,16 @@ def _rollout(T=6, N=2):
     dones = np.zeros((T, N), bool)
     dones[2, 0] = True  # env 0's episode ends after step 2
     return Rollout(
-        obs=rng.normal(size=(T, N, 3)).astype(np.float32), actions=np.zeros((T, N, 1), np.int64), logp=np.zeros((T, N), np.float32),
-        values=np.full((T, N, 1), 0.5, np.float32), rewards=np.zeros((T, N, 1), np.float32), dones=dones,
-        control=np.ones((T, N), bool), next_values=np.full((N, 1), 0.5, np.float32),
-        start_h=np.ones((N, 4), np.float32), start_c=np.ones((N, 4), np.float32),
+        obs=rng.normal(size=(T, N, 3)).astype(np.float32),
+        actions=np.zeros((T, N, 1), np.int64),
+        logp=np.zeros((T, N), np.float32),
+        values=np.full((T, N, 1), 0.5, np.float32),
+        rewards=np.zeros((T, N, 1), np.float32),
+        dones=dones,
+        control=np.ones((T, N), bool),
+        next_values=np.full((N, 1), 0.5, np.float32),
+        start_h=np.ones((N, 4), np.float32),
+        start_c=np.ones((N, 4), np.float32),
     )
 
 
@@ -174,7 +211,9 @@ def test_sequences_keep_episode_boundaries():
     assert seq.obs.shape[0] == 3  # env 0: steps 0-2 and 3-5; env 1: 0-5
     assert seq.value_mask.sum(1).tolist() == [3, 3, 6]
     np.testing.assert_array_equal(seq.obs[1, :3], r.obs[3:6, 0])  # the second piece starts at the new episode
-    assert np.all(seq.h0[0] == 1) and np.all(seq.h0[1] == 0) and np.all(seq.h0[2] == 1)  # zero memory at an episode start
+    assert (
+        np.all(seq.h0[0] == 1) and np.all(seq.h0[1] == 0) and np.all(seq.h0[2] == 1)
+    )  # zero memory at an episode start
 
 
 @pytest.mark.slow
@@ -195,7 +234,9 @@ def test_resume_after_a_kill_matches_an_uninterrupted_run(hand_demos, tmp_path):
         assert torch.equal(a, b), name
     for a, b in zip(straight.disc.parameters(), resumed.disc.parameters()):
         assert torch.equal(a, b)
-    assert _numbers(resumed.state.history) == _numbers(straight.state.history)  # the diagnostics resume exactly too
+    assert _numbers(resumed.state.history) == _numbers(
+        straight.state.history
+    )  # the diagnostics resume exactly too
     assert "policy/approx_kl" in resumed.state.history[-1]
     straight.close()
     resumed.close()
@@ -207,7 +248,9 @@ def _numbers(history: list[dict]) -> list[dict]:
 
 
 def _tiny_run(demos, diagnostics: bool) -> Trainer:
-    cfg = small(max_steps=2048, num_envs=2, ppo={"buffer_size": 512, "time_horizon": 32}, pretrain={"epochs": 2})
+    cfg = small(
+        max_steps=2048, num_envs=2, ppo={"buffer_size": 512, "time_horizon": 32}, pretrain={"epochs": 2}
+    )
     trainer = Trainer(cfg, demos, diagnostics=diagnostics)
     trainer.pretrain()
     trainer.train()
@@ -223,7 +266,11 @@ def test_diagnostics_leave_training_bit_identical(hand_demos):
     for mine, theirs in ((seen.net, blind.net), (seen.disc, blind.disc)):
         for (name, a), b in zip(mine.state_dict().items(), theirs.state_dict().values()):
             assert torch.equal(a, b), name
-    for mine, theirs in ((seen.optimizer, blind.optimizer), (seen.disc_optimizer, blind.disc_optimizer), (seen.bc_optimizer, blind.bc_optimizer)):
+    for mine, theirs in (
+        (seen.optimizer, blind.optimizer),
+        (seen.disc_optimizer, blind.disc_optimizer),
+        (seen.bc_optimizer, blind.bc_optimizer),
+    ):
         for a, b in zip(mine.state_dict()["state"].values(), theirs.state_dict()["state"].values()):
             assert all(torch.equal(a[k], b[k]) for k in a)
     assert torch.equal(seen.generator.get_state(), blind.generator.get_state())
@@ -231,15 +278,26 @@ def test_diagnostics_leave_training_bit_identical(hand_demos):
     rows_seen, rows_blind = _numbers(seen.state.history), _numbers(blind.state.history)
     assert len(rows_seen) == 4 and [{k: r[k] for k in b} for r, b in zip(rows_seen, rows_blind)] == rows_blind
     added = set(rows_seen[-1]) - set(rows_blind[-1])
-    assert added >= {"policy/approx_kl", "policy/clip_fraction", "value/explained_variance_extrinsic", "value/explained_variance_gail",
-                     "advantage/mean_gail", "advantage/std_extrinsic", "value/loss_gail", "schedule/bc_learning_rate", *(f"policy/entropy_branch{j}" for j in range(8))}
+    assert added >= {
+        "policy/approx_kl",
+        "policy/clip_fraction",
+        "value/explained_variance_extrinsic",
+        "value/explained_variance_gail",
+        "advantage/mean_gail",
+        "advantage/std_extrinsic",
+        "value/loss_gail",
+        "schedule/bc_learning_rate",
+        *(f"policy/entropy_branch{j}" for j in range(8)),
+    }
     for row in rows_seen:
         assert all(np.isfinite(row[k]) for k in added), row
         assert row["policy/approx_kl"] >= 0 and 0 <= row["policy/clip_fraction"] <= 1
         assert all(0 < row[f"policy/entropy_branch{j}"] <= np.log(3) + 1e-6 for j in range(8))
         assert row["value/explained_variance_gail"] <= 1 and row["advantage/std_gail"] > 0
         assert 0 <= row["gail/accuracy_policy"] <= 1 and 0 <= row["gail/accuracy_expert"] <= 1
-    assert sum(rows_seen[0][f"policy/entropy_branch{j}"] for j in range(8)) == pytest.approx(rows_seen[0]["policy/entropy"], rel=1e-5)
+    assert sum(rows_seen[0][f"policy/entropy_branch{j}"] for j in range(8)) == pytest.approx(
+        rows_seen[0]["policy/entropy"], rel=1e-5
+    )
 
 
 def test_policy_files_load_safely_and_refuse_the_wrong_stage(hand_demos, tmp_path):
@@ -274,7 +332,20 @@ def test_lift_run_refuses_a_skill_of_the_wrong_stage(tmp_path):
 @pytest.mark.slow
 def test_train_command_writes_a_version(temporary_store):
     ingest([samples_dir("hand")])
-    result = runner.invoke(app, ["train", "--steps", "2048", "--envs", "16", "--run", "t1", "--config", str(_tiny_config(temporary_store))])
+    result = runner.invoke(
+        app,
+        [
+            "train",
+            "--steps",
+            "2048",
+            "--envs",
+            "16",
+            "--run",
+            "t1",
+            "--config",
+            str(_tiny_config(temporary_store)),
+        ],
+    )
     assert result.exit_code == 0, result.stdout
     version = temporary_store / "policies" / "hand" / "v1"
     for name in ("hand.pt", "config.yaml", "metrics.json", "vrdemo_manifest.json", "training_curve.png"):
@@ -282,7 +353,13 @@ def test_train_command_writes_a_version(temporary_store):
     assert any((version / "tensorboard").iterdir())
     last = json.loads((version / "metrics.json").read_text())["history"][-1]
     events = EventAccumulator(str(version / "tensorboard")).Reload()
-    for key in ("policy/approx_kl", "policy/clip_fraction", "value/explained_variance_gail", "gail/accuracy_policy", "policy/entropy_branch7"):
+    for key in (
+        "policy/approx_kl",
+        "policy/clip_fraction",
+        "value/explained_variance_gail",
+        "gail/accuracy_policy",
+        "policy/entropy_branch7",
+    ):
         assert np.isfinite(last[key]), key  # the diagnostics reach metrics.json and TensorBoard
         assert events.Scalars(key)[-1].value == pytest.approx(last[key], rel=1e-6), key
     _, meta = load_policy(version / "hand.pt", stage="hand")
@@ -291,9 +368,25 @@ def test_train_command_writes_a_version(temporary_store):
 
     saved = temporary_store / "runs" / "hand" / "t1" / "config.yaml"
     written = yaml.safe_load(saved.read_text())
-    del written["train"]["ppo"]["ratio_clip"], written["train"]["bc"]["loss_reduction"]  # as a run from before these options
+    del (
+        written["train"]["ppo"]["ratio_clip"],
+        written["train"]["bc"]["loss_reduction"],
+    )  # as a run from before these options
     saved.write_text(yaml.safe_dump(written))
-    again = runner.invoke(app, ["train", "--resume", "last", "--steps", "2048", "--envs", "16", "--config", str(_tiny_config(temporary_store))])
+    again = runner.invoke(
+        app,
+        [
+            "train",
+            "--resume",
+            "last",
+            "--steps",
+            "2048",
+            "--envs",
+            "16",
+            "--config",
+            str(_tiny_config(temporary_store)),
+        ],
+    )
     assert again.exit_code == 0, again.stdout  # resuming a finished run only re-evaluates and writes v2
     assert (temporary_store / "policies" / "hand" / "v2" / "hand.pt").is_file()
 

@@ -26,9 +26,18 @@ def hand_demos(tmp_path_factory):
 
 
 def config(**changes) -> TrainConfig:
-    return train_config({"stage": "hand", "max_steps": 4096, "num_envs": 4, "checkpoint_every": 10**9,
-                         "ppo": {"buffer_size": 64, "time_horizon": 8, "batch_size": 16}, "network": {"sequence_length": 8, "hidden_units": 16},
-                         "pretrain": {"epochs": 0}}, **changes)
+    return train_config(
+        {
+            "stage": "hand",
+            "max_steps": 4096,
+            "num_envs": 4,
+            "checkpoint_every": 10**9,
+            "ppo": {"buffer_size": 64, "time_horizon": 8, "batch_size": 16},
+            "network": {"sequence_length": 8, "hidden_units": 16},
+            "pretrain": {"epochs": 0},
+        },
+        **changes,
+    )
 
 
 class TwoBranchEnv:
@@ -84,20 +93,29 @@ def test_two_branch_ratio_clip_by_hand():
     assert per_branch.item() == pytest.approx(1.0)
     (grad,) = torch.autograd.grad(per_branch, new)
     assert grad[0].item() == 0.0 and grad[1].item() == pytest.approx(0.8 / 2)
-    negative = clipped_surrogate(new - old, -advantage[None], 0.2)  # A < 0: the min keeps the unclipped 1.4 and the clipped 0.8
+    negative = clipped_surrogate(
+        new - old, -advantage[None], 0.2
+    )  # A < 0: the min keeps the unclipped 1.4 and the clipped 0.8
     assert negative.tolist() == pytest.approx([-1.4, -0.8])
 
 
 def test_per_branch_log_probs_reach_the_update():
     for lstm in (True, False):
-        trainer = Trainer(config(algorithm="ppo", ppo={"ratio_clip": "per_branch"}, network={"lstm": lstm}), None, env=TwoBranchEnv())
+        trainer = Trainer(
+            config(algorithm="ppo", ppo={"ratio_clip": "per_branch"}, network={"lstm": lstm}),
+            None,
+            env=TwoBranchEnv(),
+        )
         batch = trainer._collect()
         valid = batch.value_mask
         assert batch.logp_branches.shape == batch.actions.shape
         np.testing.assert_allclose(batch.logp_branches[valid].sum(-1), batch.logp[valid], atol=1e-5)
         row = trainer.update()
         assert np.isfinite(row["loss/policy"]) and 0 <= row["policy/clip_fraction_per_branch"] <= 1
-        assert 0 < row["policy/entropy_branch0"] <= math.log(2) + 1e-6 and math.log(2) < row["policy/entropy_branch1"] <= math.log(3) + 1e-6
+        assert (
+            0 < row["policy/entropy_branch0"] <= math.log(2) + 1e-6
+            and math.log(2) < row["policy/entropy_branch1"] <= math.log(3) + 1e-6
+        )
         trainer.close()
 
 
@@ -110,15 +128,22 @@ def test_separate_critic_has_its_own_body_and_memory():
     logits, values, (h, c) = net(obs)
     assert h.shape == (1, 3, 2 * H) and values.shape == (3, 5, 2)
     actor_only, (h_actor, _) = net.lstm(net.body(obs))
-    assert torch.allclose(net.policy_head(actor_only), logits) and torch.allclose(h_actor, h[..., :H])  # the actor's half is the actor's LSTM
+    assert torch.allclose(net.policy_head(actor_only), logits) and torch.allclose(
+        h_actor, h[..., :H]
+    )  # the actor's half is the actor's LSTM
     with torch.no_grad():
         for p in (*net.critic_body.parameters(), *net.critic_lstm.parameters()):
             p.add_(0.5)
     logits_after, values_after, (h_after, _) = net(obs)
-    assert torch.equal(logits_after, logits) and torch.equal(h_after[..., :H], h[..., :H])  # the critic's weights never reach the policy
+    assert torch.equal(logits_after, logits) and torch.equal(
+        h_after[..., :H], h[..., :H]
+    )  # the critic's weights never reach the policy
     assert not torch.allclose(values_after, values)
     values_after.sum().backward()
-    assert all(p.grad is None for p in (*net.body.parameters(), *net.lstm.parameters(), *net.policy_head.parameters()))
+    assert all(
+        p.grad is None
+        for p in (*net.body.parameters(), *net.lstm.parameters(), *net.policy_head.parameters())
+    )
     flat = PolicyNet(2, (2, 3), NetworkConfig(hidden_units=8, lstm=False, critic="separate"), 1)
     assert flat.initial_state(3) is None and flat(torch.randn(3, 1, 2))[1].shape == (3, 1, 1)
 
@@ -138,7 +163,9 @@ def test_resume_with_a_separate_critic_is_exact(tmp_path):
         assert torch.equal(a, b), name
     assert any(name.startswith("critic_lstm") for name in straight.net.state_dict())
     assert all(torch.equal(a, b) for a, b in zip(straight.lstm_state, resumed.lstm_state))
-    rows = [[{k: v for k, v in r.items() if k != "wall_s"} for r in t.state.history] for t in (straight, resumed)]
+    rows = [
+        [{k: v for k, v in r.items() if k != "wall_s"} for r in t.state.history] for t in (straight, resumed)
+    ]
     assert rows[0] == rows[1]
 
 
@@ -150,9 +177,18 @@ def test_gae_bootstraps_a_chosen_episode_end_by_hand():
     from vrdemo.policies.buffer import Rollout, gae
 
     dones = np.array([[False], [False], [True]])
-    rollout = Rollout(np.zeros((3, 1, 2), np.float32), np.zeros((3, 1, 1), np.int64), np.zeros((3, 1), np.float32),
-                      np.full((3, 1, 1), 0.5, np.float32), np.array([[[0.0]], [[0.0]], [[1.0]]], np.float32), dones,
-                      np.ones((3, 1), bool), np.full((1, 1), 0.5, np.float32), None, None)
+    rollout = Rollout(
+        np.zeros((3, 1, 2), np.float32),
+        np.zeros((3, 1, 1), np.int64),
+        np.zeros((3, 1), np.float32),
+        np.full((3, 1, 1), 0.5, np.float32),
+        np.array([[[0.0]], [[0.0]], [[1.0]]], np.float32),
+        dones,
+        np.ones((3, 1), bool),
+        np.full((1, 1), 0.5, np.float32),
+        None,
+        None,
+    )
     assert gae(rollout, [0.9], 0.5)[1][2, 0, 0] == pytest.approx(0.5)
     rollout.end_values = np.array([[[0.0]], [[0.0]], [[0.8]]], np.float32)
     _, advantages = gae(rollout, [0.9], 0.5)
@@ -168,14 +204,20 @@ class TimeLimitEnv(TwoBranchEnv):
 
     def step(self, actions):
         out = super().step(actions)
-        final = np.where(out.done[:, None], np.float32(0.5), out.obs)  # a last observation no new episode starts with
+        final = np.where(
+            out.done[:, None], np.float32(0.5), out.obs
+        )  # a last observation no new episode starts with
         self.finals.append(final)
-        return StepOutcome(out.obs, out.reward, out.done, np.zeros_like(out.done), out.success, out.control, final)
+        return StepOutcome(
+            out.obs, out.reward, out.done, np.zeros_like(out.done), out.success, out.control, final
+        )
 
 
 def test_time_limits_bootstrap_with_the_last_observation():
     env = TimeLimitEnv()
-    trainer = Trainer(config(algorithm="ppo", network={"lstm": False}, ppo={"bootstrap_truncated": True}), None, env=env)
+    trainer = Trainer(
+        config(algorithm="ppo", network={"lstm": False}, ppo={"bootstrap_truncated": True}), None, env=env
+    )
     rollout = trainer._rollout()
     _, value, _ = trainer.net(torch.from_numpy(np.stack(env.finals))[:, :, None].flatten(0, 1))
     value = value.reshape(rollout.dones.shape + (1,)).detach().numpy()
@@ -191,11 +233,19 @@ def test_time_limits_bootstrap_with_the_last_observation():
 def test_which_signals_bootstrap_at_an_end(hand_demos):
     """gail.terminal_at_end false (ML-Agents before Release 15): GAIL's value at every end; ppo.bootstrap_truncated:
     every signal at a time limit only. Slot 0 ends by its task, slot 1 by a time limit, slot 2 runs on."""
+
     def ends(**changes):
         trainer = Trainer(config(algorithm="ppo+gail", num_envs=3, **changes), hand_demos)
         obs = trainer.env.obs
-        out = StepOutcome(obs, np.zeros(3, np.float32), np.array([True, True, False]), np.array([True, False, False]),
-                          np.zeros(3, bool), np.ones(3, bool), obs)
+        out = StepOutcome(
+            obs,
+            np.zeros(3, np.float32),
+            np.array([True, True, False]),
+            np.array([True, False, False]),
+            np.zeros(3, bool),
+            np.ones(3, bool),
+            obs,
+        )
         _, value, _ = trainer.net(torch.from_numpy(obs)[:, None], trainer.lstm_state)
         got, value = trainer._end_values(out), value[:, 0].detach().numpy()
         trainer.close()
@@ -220,7 +270,11 @@ def test_epsilon_lr_beta_at_half_the_schedule():
 
 def test_schedule_steps_set_the_horizon():
     """The paper: annealed over 10M, stopped at 7M; here T = 4 x max_steps, read after one 64-step update."""
-    trainer = Trainer(config(algorithm="ppo", max_steps=128, ppo={"schedule": "linear_to_floor", "schedule_steps": 256}), None, env=TwoBranchEnv())
+    trainer = Trainer(
+        config(algorithm="ppo", max_steps=128, ppo={"schedule": "linear_to_floor", "schedule_steps": 256}),
+        None,
+        env=TwoBranchEnv(),
+    )
     row = trainer.update()
     assert row["schedule/epsilon"] == pytest.approx((0.2 - 0.1) * (1 - 64 / 256) + 0.1)
     trainer.close()
@@ -231,7 +285,12 @@ def test_bc_learning_rate_at_a_given_step(hand_demos):
     """At 5M steps of a 7M run, BC annealed over 10M, PPO rate 1e-4, strength 0.1.
     ML-Agents: (1e-4 x 0.1 - 1e-10)(1 - 5/10) + 1e-10; ours: 1e-4 (1 - 5/7) x 0.1 (1 - 5/10)."""
     ours = Trainer(config(max_steps=7_000_000, num_envs=2, bc={"steps": 10_000_000}), hand_demos)
-    theirs = Trainer(config(max_steps=7_000_000, num_envs=2, bc={"steps": 10_000_000, "learning_rate_schedule": "mlagents"}), hand_demos)
+    theirs = Trainer(
+        config(
+            max_steps=7_000_000, num_envs=2, bc={"steps": 10_000_000, "learning_rate_schedule": "mlagents"}
+        ),
+        hand_demos,
+    )
     for trainer in (ours, theirs):
         trainer.state.steps = 5_000_000
     ppo_lr = decayed(1e-4, 1e-10, 5_000_000, 7_000_000, "linear")
@@ -247,7 +306,9 @@ def _two_branch_net() -> PolicyNet:
     net = PolicyNet(2, (2, 3), NetworkConfig(hidden_units=4, num_layers=1, lstm=False), 1)
     with torch.no_grad():
         net.policy_head.weight.zero_()
-        net.policy_head.bias.copy_(torch.tensor([0.0, math.log(3), 0.0, 0.0, 0.0]))  # p = (1/4, 3/4) and (1/3, 1/3, 1/3)
+        net.policy_head.bias.copy_(
+            torch.tensor([0.0, math.log(3), 0.0, 0.0, 0.0])
+        )  # p = (1/4, 3/4) and (1/3, 1/3, 1/3)
     return net
 
 
@@ -264,8 +325,11 @@ def test_bc_never_moves_the_value_head(hand_demos):
     so BC over all parameters already leaves it alone."""
     for critic in ("shared", "separate"):
         trainer = Trainer(config(num_envs=2, network={"critic": critic}), hand_demos)
-        critic_part = [*trainer.net.value_head.parameters(), *(trainer.net.critic_body.parameters() if trainer.net.critic_body else ()),
-                       *(trainer.net.critic_lstm.parameters() if trainer.net.critic_lstm else ())]
+        critic_part = [
+            *trainer.net.value_head.parameters(),
+            *(trainer.net.critic_body.parameters() if trainer.net.critic_body else ()),
+            *(trainer.net.critic_lstm.parameters() if trainer.net.critic_lstm else ()),
+        ]
         critic_before = [p.clone() for p in critic_part]
         body_before = [p.clone() for p in trainer.net.body.parameters()]
         bc_epochs(trainer.net, trainer.bc_optimizer, trainer.bc_demos, 1, 4, trainer.generator)
@@ -279,14 +343,25 @@ def test_bc_never_moves_the_value_head(hand_demos):
 def test_gradient_clipping_can_be_turned_off(hand_demos, monkeypatch, norm, clipped):
     calls = []
     clip = torch.nn.utils.clip_grad_norm_
-    monkeypatch.setattr(torch.nn.utils, "clip_grad_norm_", lambda params, value: (calls.append(value), clip(params, value))[1])
+    monkeypatch.setattr(
+        torch.nn.utils, "clip_grad_norm_", lambda params, value: (calls.append(value), clip(params, value))[1]
+    )
     trainer = Trainer(config(algorithm="ppo", ppo={"max_grad_norm": norm}), None, env=TwoBranchEnv())
     trainer.update()
     assert bool(calls) == clipped and all(c == norm for c in calls)
     trainer.close()
     calls.clear()
     net = PolicyNet(38, (3,) * 8, NetworkConfig(lstm=False, hidden_units=8, num_layers=1), 1)
-    bc_epochs(net, torch.optim.Adam(net.parameters()), hand_demos.decisions(), 1, 512, torch.Generator().manual_seed(0), 512, norm)
+    bc_epochs(
+        net,
+        torch.optim.Adam(net.parameters()),
+        hand_demos.decisions(),
+        1,
+        512,
+        torch.Generator().manual_seed(0),
+        512,
+        norm,
+    )
     assert bool(calls) == clipped  # BC's step likewise
 
 
@@ -307,10 +382,14 @@ def test_gradient_penalty_on_a_one_layer_discriminator_by_hand():
     gen = torch.Generator().manual_seed(0)
     policy, expert = torch.randn(6, 2, generator=gen), torch.randn(6, 2, generator=gen)
     assert gradient_penalty(disc, policy, expert, gen).item() == pytest.approx(16.0)
-    assert gradient_penalty(disc, policy, expert, gen, interpolation="per_element").item() == pytest.approx(16.0)
+    assert gradient_penalty(disc, policy, expert, gen, interpolation="per_element").item() == pytest.approx(
+        16.0
+    )
     zero = torch.zeros(6, 2)
     assert gradient_penalty(disc, zero, zero, gen, on="sigmoid").item() == pytest.approx(0.0625, rel=1e-5)
-    assert gradient_penalty(disc, zero, zero, gen, on="sigmoid", interpolation="per_element").item() == pytest.approx(0.0625, rel=1e-5)
+    assert gradient_penalty(
+        disc, zero, zero, gen, on="sigmoid", interpolation="per_element"
+    ).item() == pytest.approx(0.0625, rel=1e-5)
 
 
 def test_per_element_interpolation_draws_one_alpha_per_input():
@@ -323,7 +402,9 @@ def test_per_element_interpolation_draws_one_alpha_per_input():
     gradient_penalty(disc, policy, expert, torch.Generator().manual_seed(0), interpolation="per_element")
     per_sample, per_element = seen
     assert torch.equal(per_sample[:, 0], per_sample[:, 1])  # on the diagonal: one alpha for both coordinates
-    assert (per_element[:, 0] - per_element[:, 1]).abs().mean() > 0.2  # E|a - b| = 1/3 for independent uniforms
+    assert (
+        per_element[:, 0] - per_element[:, 1]
+    ).abs().mean() > 0.2  # E|a - b| = 1/3 for independent uniforms
 
 
 # ---------------------------------------------------------------- 8. initialisation
@@ -333,17 +414,24 @@ def test_mlagents_initialisation():
     H = net.lstm.hidden_size
     for name in ("bias_ih_l0", "bias_hh_l0"):  # forget gate + 1 in both bias vectors, like lstm_layer
         bias = getattr(net.lstm, name)
-        assert torch.all(bias[H : 2 * H] == 1.0) and torch.all(bias[:H] == 0) and torch.all(bias[2 * H :] == 0)
+        assert (
+            torch.all(bias[H : 2 * H] == 1.0) and torch.all(bias[:H] == 0) and torch.all(bias[2 * H :] == 0)
+        )
     first = net.body[0].weight
     assert first.std().item() == pytest.approx(1 / math.sqrt(38), rel=0.05)  # Kaiming normal, linear gain
     assert net.policy_head.weight.std().item() == pytest.approx(0.1 / math.sqrt(H), rel=0.1)
     bound = math.sqrt(6 / (H + 1))  # Xavier uniform of a (1, H) value head
-    assert net.value_head.weight.abs().max().item() <= bound and net.value_head.weight.abs().max().item() > 0.8 * bound
+    assert (
+        net.value_head.weight.abs().max().item() <= bound
+        and net.value_head.weight.abs().max().item() > 0.8 * bound
+    )
     assert torch.all(net.policy_head.bias == 0) and torch.all(net.body[0].bias == 0)
     weights_ih = net.lstm.weight_ih_l0
     assert weights_ih.abs().max().item() <= math.sqrt(6 / (H + 128))  # Xavier uniform per (H, in) gate block
     separate = PolicyNet(38, (3,) * 8, NetworkConfig(init="mlagents", critic="separate"), 2)
-    assert torch.all(separate.critic_lstm.bias_hh_l0[H : 2 * H] == 1.0) and torch.all(separate.critic_body[0].bias == 0)
+    assert torch.all(separate.critic_lstm.bias_hh_l0[H : 2 * H] == 1.0) and torch.all(
+        separate.critic_body[0].bias == 0
+    )
     disc = Discriminator(38, (3,) * 8, 128, False, init="mlagents")
     assert disc.net[-1].weight.abs().max().item() <= 0.2 * math.sqrt(6 / 129)
     torch.manual_seed(0)
@@ -352,17 +440,20 @@ def test_mlagents_initialisation():
 
 
 # ------------------------------------------------------------------------ config
-@pytest.mark.parametrize("changes, key", [
-    ({"ppo": {"ratio_clip": "branch"}}, "ppo.ratio_clip"),
-    ({"ppo": {"schedule": "cosine"}}, "ppo.schedule"),
-    ({"ppo": {"max_grad_norm": -1.0}}, "max_grad_norm"),
-    ({"bc": {"learning_rate_schedule": "ppo"}}, "bc.learning_rate_schedule"),
-    ({"bc": {"loss_reduction": "max"}}, "bc.loss_reduction"),
-    ({"gail": {"penalty_on": "input"}}, "gail.penalty_on"),
-    ({"gail": {"penalty_interpolation": "per_batch"}}, "gail.penalty_interpolation"),
-    ({"network": {"init": "xavier"}}, "network.init"),
-    ({"network": {"critic": "own"}}, "network.critic"),
-])
+@pytest.mark.parametrize(
+    "changes, key",
+    [
+        ({"ppo": {"ratio_clip": "branch"}}, "ppo.ratio_clip"),
+        ({"ppo": {"schedule": "cosine"}}, "ppo.schedule"),
+        ({"ppo": {"max_grad_norm": -1.0}}, "max_grad_norm"),
+        ({"bc": {"learning_rate_schedule": "ppo"}}, "bc.learning_rate_schedule"),
+        ({"bc": {"loss_reduction": "max"}}, "bc.loss_reduction"),
+        ({"gail": {"penalty_on": "input"}}, "gail.penalty_on"),
+        ({"gail": {"penalty_interpolation": "per_batch"}}, "gail.penalty_interpolation"),
+        ({"network": {"init": "xavier"}}, "network.init"),
+        ({"network": {"critic": "own"}}, "network.critic"),
+    ],
+)
 def test_unknown_option_values_are_refused_by_name(changes, key):
     with pytest.raises(ConfigError, match=key):
         config(**changes).validate()

@@ -18,7 +18,7 @@ def _hesitant_lift(lead: int, moves: int, hesitation: int, skill: int):
     """Idle `lead` decisions, `moves` moving ones, idle `hesitation`, the activation, then the skill's frames."""
     k = lead + moves + hesitation + 1 + skill
     actions = np.zeros((k, 6), np.int64)
-    actions[lead:lead + moves, 0] = 1
+    actions[lead : lead + moves, 0] = 1
     actions[lead + moves + hesitation, 5] = 1
     control = np.arange(k) <= lead + moves + hesitation
     return actions, control
@@ -36,9 +36,14 @@ def test_trim_cuts_the_idle_decisions(tmp_path, temporary_store):
     kept = np.r_[5:15, 21:30]  # the moves, then the activation and the skill
     assert np.array_equal(first["action"], original["action"][kept])
     assert np.allclose(first["observation.state"], original["observation.state"][kept])
-    assert list(first["frame_index"]) == list(range(19)) and np.allclose(first["timestamp"], np.arange(19) / 50)
+    assert list(first["frame_index"]) == list(range(19)) and np.allclose(
+        first["timestamp"], np.arange(19) / 50
+    )
     assert validate(trimmed.root) == []  # indices, timestamps and stats agree with the data
-    assert trimmed.vrdemo_episodes[0]["trimmed"] == {"lead": 5, "tail": 6} and trimmed.vrdemo_episodes[0]["frames"] == 19
+    assert (
+        trimmed.vrdemo_episodes[0]["trimmed"] == {"lead": 5, "tail": 6}
+        and trimmed.vrdemo_episodes[0]["frames"] == 19
+    )
     assert trimmed.manifest["operation"] == "trim" and trimmed.manifest["parents"] == [str(source)]
     assert file_hashes(source) == before
     only_lead, _ = trim_dataset(source, lead=True, tail=False, episodes=[0])
@@ -55,7 +60,14 @@ def test_trim_refuses_what_it_cannot_do(tmp_path):
     lift = lift_dataset(tmp_path / "lift", [_hesitant_lift(2, 3, 1, 4), still])
     before = file_hashes(lift)
     result = runner.invoke(app, ["edit", "trim", str(lift), "--idle-lead"])
-    assert result.exit_code == 2 and "episode 1 is idle throughout" in result.stdout and "leave it empty" in result.stdout
+    assert (
+        result.exit_code == 2
+        and "episode 1 is idle throughout" in result.stdout
+        and "leave it empty" in result.stdout
+    )
     assert file_hashes(lift) == before and not (tmp_path / "lift" / "v2").exists()
     assert runner.invoke(app, ["edit", "trim", str(lift)]).exit_code == 2
-    assert "no episode 9" in runner.invoke(app, ["edit", "trim", str(lift), "--idle-lead", "--episodes", "9"]).stdout
+    assert (
+        "no episode 9"
+        in runner.invoke(app, ["edit", "trim", str(lift), "--idle-lead", "--episodes", "9"]).stdout
+    )

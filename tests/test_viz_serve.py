@@ -55,14 +55,18 @@ class VizThread:
 
 def _status(url, headers=None):
     try:
-        with urllib.request.urlopen(urllib.request.Request(url, headers=headers or {}), timeout=60) as response:
+        with urllib.request.urlopen(
+            urllib.request.Request(url, headers=headers or {}), timeout=60
+        ) as response:
             return response.status
     except urllib.error.HTTPError as exc:
         return exc.code
 
 
 def _post(url, body):
-    request = urllib.request.Request(url, data=json.dumps(body).encode(), headers={"Content-Type": "application/json"}, method="POST")
+    request = urllib.request.Request(
+        url, data=json.dumps(body).encode(), headers={"Content-Type": "application/json"}, method="POST"
+    )
     try:
         with urllib.request.urlopen(request, timeout=60) as response:
             return response.status, response.read().decode().strip()
@@ -87,54 +91,95 @@ def test_the_page_lists_scrubs_flags_and_writes_the_filtered_version(hand, tmp_p
     with VizThread(hand) as running, Browser() as browser:
         browser.open(running.server.url(running.port))
         browser.wait_for("window.vizdemo && window.vizdemo.loaded", 60)
-        assert browser.evaluate("document.querySelectorAll('#rows tr').length") == 15  # every episode, not the first 12
+        assert (
+            browser.evaluate("document.querySelectorAll('#rows tr').length") == 15
+        )  # every episode, not the first 12
         # sort by flicker, worst first: click its header twice (ascending, then descending)
-        browser.evaluate("[...document.querySelectorAll('th')].find(th => th.dataset.key === 'flicker_per_s').click(), true")
-        browser.evaluate("[...document.querySelectorAll('th')].find(th => th.dataset.key === 'flicker_per_s').click(), true")
+        browser.evaluate(
+            "[...document.querySelectorAll('th')].find(th => th.dataset.key === 'flicker_per_s').click(), true"
+        )
+        browser.evaluate(
+            "[...document.querySelectorAll('th')].find(th => th.dataset.key === 'flicker_per_s').click(), true"
+        )
         flicker = {r["episode"]: r["flicker_per_s"] for r in running.server.quality["ranking"]}
         first = int(browser.evaluate("document.querySelector('#rows tr').dataset.episode"))
         assert flicker[first] == max(flicker.values())
         browser.evaluate("document.querySelector('#rows tr[data-episode=\"4\"]').click(), true")
-        browser.wait_for("window.vizdemo.replay && window.vizdemo.replay.episode === 4 && document.querySelectorAll('#plots img').length >= 2", 120)
+        browser.wait_for(
+            "window.vizdemo.replay && window.vizdemo.replay.episode === 4 && document.querySelectorAll('#plots img').length >= 2",
+            120,
+        )
         assert browser.evaluate("window.vizdemo.replay.poses.length") == 81  # 80 decisions and the end
-        assert browser.evaluate("[...document.querySelectorAll('#plots img')].every(i => i.complete && i.naturalWidth > 0)")
+        assert browser.evaluate(
+            "[...document.querySelectorAll('#plots img')].every(i => i.complete && i.naturalWidth > 0)"
+        )
         start = _canvas(browser.screenshot(tmp_path / "frame0.png"))
-        browser.evaluate("(() => { const s = document.getElementById('frame'); s.value = 80; s.dispatchEvent(new Event('input')); return true; })()")
+        browser.evaluate(
+            "(() => { const s = document.getElementById('frame'); s.value = 80; s.dispatchEvent(new Event('input')); return true; })()"
+        )
         assert browser.evaluate("window.vizdemo.frame") == 80
-        browser.evaluate("document.dispatchEvent(new KeyboardEvent('keydown', {key: 'ArrowLeft', shiftKey: true})), true")
+        browser.evaluate(
+            "document.dispatchEvent(new KeyboardEvent('keydown', {key: 'ArrowLeft', shiftKey: true})), true"
+        )
         assert browser.evaluate("window.vizdemo.frame") == 70  # Shift+← steps back ten frames
-        browser.evaluate("(() => { const s = document.getElementById('frame'); s.value = 80; s.dispatchEvent(new Event('input')); return true; })()")
+        browser.evaluate(
+            "(() => { const s = document.getElementById('frame'); s.value = 80; s.dispatchEvent(new Event('input')); return true; })()"
+        )
         assert "frame 80 / 80" in browser.evaluate("document.getElementById('frame-label').textContent")
         end = _canvas(browser.screenshot(tmp_path / "frame80.png"))
         assert np.abs(start - end).sum(axis=2).__gt__(30).mean() > 0.001  # the fingers closed in the 3D view
         for episode, reason in ((4, "the operator hesitated"), (7, "tracking lost mid-grasp")):
             browser.evaluate(f"document.querySelector('#rows tr[data-episode=\"{episode}\"]').click(), true")
-            browser.wait_for(f"window.vizdemo.selected === {episode} && !document.getElementById('flag').disabled", 30)
-            browser.evaluate(f"document.getElementById('reason').value = {json.dumps(reason)}; document.getElementById('flag').click(); true")
-            browser.wait_for(f"document.querySelector('#rows tr[data-episode=\"{episode}\"]').classList.contains('flagged')", 30)
+            browser.wait_for(
+                f"window.vizdemo.selected === {episode} && !document.getElementById('flag').disabled", 30
+            )
+            browser.evaluate(
+                f"document.getElementById('reason').value = {json.dumps(reason)}; document.getElementById('flag').click(); true"
+            )
+            browser.wait_for(
+                f"document.querySelector('#rows tr[data-episode=\"{episode}\"]').classList.contains('flagged')",
+                30,
+            )
         browser.evaluate("document.getElementById('make-version').click(), true")
-        made = browser.wait_for("window.vizdemo.lastVersion && JSON.stringify(window.vizdemo.lastVersion)", 120)
+        made = browser.wait_for(
+            "window.vizdemo.lastVersion && JSON.stringify(window.vizdemo.lastVersion)", 120
+        )
     made = json.loads(made)
     flags = json.loads((hand.parent / f"{hand.name}.flags.json").read_text())
-    assert {k: v["reason"] for k, v in flags["flags"].items()} == {"4": "the operator hesitated", "7": "tracking lost mid-grasp"}
+    assert {k: v["reason"] for k, v in flags["flags"].items()} == {
+        "4": "the operator hesitated",
+        "7": "tracking lost mid-grasp",
+    }
     source = open_dataset(hand)
     kept = open_dataset(made["path"])
     expected = [m["source_file"] for i, m in enumerate(source.vrdemo_episodes) if i not in (4, 7)]
     assert kept.num_episodes == 13 and [m["source_file"] for m in kept.vrdemo_episodes] == expected
-    assert file_hashes(hand) == before  # the version the flags are about is untouched; the flags lie beside it
-    again = runner.invoke(app, ["edit", "filter", str(hand), "--flags", str(hand.parent / f"{hand.name}.flags.json")])
-    assert again.exit_code == 0 and "found existing" in again.stdout  # the command line makes the same version
+    assert (
+        file_hashes(hand) == before
+    )  # the version the flags are about is untouched; the flags lie beside it
+    again = runner.invoke(
+        app, ["edit", "filter", str(hand), "--flags", str(hand.parent / f"{hand.name}.flags.json")]
+    )
+    assert (
+        again.exit_code == 0 and "found existing" in again.stdout
+    )  # the command line makes the same version
 
 
 def test_foreign_pages_and_missing_tokens_are_refused(tmp_path):
-    hand = ingest([samples_dir("hand") / "hand_cube_00.jsonl", samples_dir("hand") / "hand_cube_01.jsonl"], out=tmp_path / "two").version
+    hand = ingest(
+        [samples_dir("hand") / "hand_cube_00.jsonl", samples_dir("hand") / "hand_cube_01.jsonl"],
+        out=tmp_path / "two",
+    ).version
     with VizThread(hand) as running:
         base = f"http://127.0.0.1:{running.port}"
         token = running.server.guard.token
         assert _status(f"{base}/api/dataset") == 401
         assert _status(f"{base}/api/dataset?token=wrong-token-0123456789") == 401
         assert _status(f"{base}/api/dataset?token={token}", {"Origin": "http://evil.example"}) == 403
-        assert _status(f"{base}/api/dataset?token={token}", {"Origin": f"http://localhost:{running.port}"}) == 200
+        assert (
+            _status(f"{base}/api/dataset?token={token}", {"Origin": f"http://localhost:{running.port}"})
+            == 200
+        )
         assert _status(f"{base}/api/episodes/99/plots?token={token}") == 404
         assert _post(f"{base}/api/filter?token={token}", {}) == (400, "flag at least one episode first")
         assert _post(f"{base}/api/flags?token={token}", {"episode": 99, "reason": "x"})[0] == 400
@@ -153,7 +198,15 @@ def test_bad_input_gets_a_clear_message(hand, tmp_path):
     assert result.exit_code == 2 and f"cannot listen on 127.0.0.1:{port}" in result.stdout
     other = ingest([samples_dir("hand") / "hand_cube_00.jsonl"], out=tmp_path / "other").version
     stray = tmp_path / "stray.flags.json"
-    stray.write_text(json.dumps({"dataset": str(other), "identity": open_dataset(other).manifest["fingerprint"], "flags": {"0": {"reason": "x"}}}))
+    stray.write_text(
+        json.dumps(
+            {
+                "dataset": str(other),
+                "identity": open_dataset(other).manifest["fingerprint"],
+                "flags": {"0": {"reason": "x"}},
+            }
+        )
+    )
     before = file_hashes(hand)
     result = runner.invoke(app, ["edit", "filter", str(hand), "--flags", str(stray)])
     assert result.exit_code == 2 and "for another version" in result.stdout and str(other) in result.stdout

@@ -17,7 +17,9 @@ def test_dh_matches_the_mjcf_model():
         mujoco.mj_kinematics(model, data)
         frames = forward_frames(q)[0]
         np.testing.assert_allclose(frames[7, :3, 3], data.site_xpos[model.site("flange").id], atol=1e-9)
-        np.testing.assert_allclose(frames[7, :3, :3].ravel(), data.site_xmat[model.site("flange").id], atol=1e-9)
+        np.testing.assert_allclose(
+            frames[7, :3, :3].ravel(), data.site_xmat[model.site("flange").id], atol=1e-9
+        )
 
 
 def test_ccd_tracks_nearby_targets():

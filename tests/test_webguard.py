@@ -54,17 +54,33 @@ def test_own_origin_with_the_token_passes_and_others_are_refused(caplog):
     async def scenario(client, own):
         results = {}
         results["own page"] = (await client.get("/", params={"token": token}, headers={"Origin": own})).status
-        results["127.0.0.1 variant"] = (await client.get("/", params={"token": token}, headers={"Origin": f"http://127.0.0.1:{client.port}"})).status
+        results["127.0.0.1 variant"] = (
+            await client.get(
+                "/", params={"token": token}, headers={"Origin": f"http://127.0.0.1:{client.port}"}
+            )
+        ).status
         results["no origin (a script)"] = (await client.get("/", headers={"X-Vrdemo-Token": token})).status
         results["bearer"] = (await client.get("/", headers={"Authorization": f"Bearer {token}"})).status
-        results["evil page"] = (await client.get("/", params={"token": token}, headers={"Origin": "http://evil.example"})).status
-        results["other port"] = (await client.get("/", params={"token": token}, headers={"Origin": "http://localhost:1"})).status
-        results["https variant"] = (await client.get("/", params={"token": token}, headers={"Origin": f"https://localhost:{client.port}"})).status
-        results["null origin"] = (await client.get("/", params={"token": token}, headers={"Origin": "null"})).status
+        results["evil page"] = (
+            await client.get("/", params={"token": token}, headers={"Origin": "http://evil.example"})
+        ).status
+        results["other port"] = (
+            await client.get("/", params={"token": token}, headers={"Origin": "http://localhost:1"})
+        ).status
+        results["https variant"] = (
+            await client.get(
+                "/", params={"token": token}, headers={"Origin": f"https://localhost:{client.port}"}
+            )
+        ).status
+        results["null origin"] = (
+            await client.get("/", params={"token": token}, headers={"Origin": "null"})
+        ).status
         results["no token"] = (await client.get("/")).status
         results["wrong token"] = (await client.get("/", params={"token": "x" + token[1:]})).status
         results["public without token"] = (await client.get("/app.js")).status
-        results["public, evil page"] = (await client.get("/app.js", headers={"Origin": "http://evil.example"})).status
+        results["public, evil page"] = (
+            await client.get("/app.js", headers={"Origin": "http://evil.example"})
+        ).status
         ws = await client.ws_connect("/ws", params={"token": token}, headers={"Origin": own})
         results["own websocket"] = (await ws.receive()).data
         await ws.close()
@@ -78,10 +94,23 @@ def test_own_origin_with_the_token_passes_and_others_are_refused(caplog):
 
     with caplog.at_level(logging.DEBUG):
         results = _serve(guard, scenario)
-    assert results == {"own page": 200, "127.0.0.1 variant": 200, "no origin (a script)": 200, "bearer": 200,
-                       "evil page": 403, "other port": 403, "https variant": 403, "null origin": 403,
-                       "no token": 401, "wrong token": 401, "public without token": 200, "public, evil page": 403,
-                       "own websocket": "welcome", "evil websocket": 403, "websocket without token": 401}
+    assert results == {
+        "own page": 200,
+        "127.0.0.1 variant": 200,
+        "no origin (a script)": 200,
+        "bearer": 200,
+        "evil page": 403,
+        "other port": 403,
+        "https variant": 403,
+        "null origin": 403,
+        "no token": 401,
+        "wrong token": 401,
+        "public without token": 200,
+        "public, evil page": 403,
+        "own websocket": "welcome",
+        "evil websocket": 403,
+        "websocket without token": 401,
+    }
     assert guard.refused == {"origin": 6, "token": 3}
     assert "'http://evil.example'" in caplog.text and "a wrong token" in caplog.text
     assert token not in caplog.text and token[1:] not in caplog.text  # neither the token nor the wrong one
@@ -100,14 +129,18 @@ def test_the_token_is_blanked_out_of_aiohttps_access_log(caplog):
     access = [r.getMessage() for r in caplog.records if r.name == "aiohttp.access"]
     assert access and "token=<token>" in access[0]
     assert token not in caplog.text
-    assert not any(isinstance(f, webguard._RedactToken) for f in logging.getLogger("aiohttp.access").filters)  # removed at cleanup
+    assert not any(
+        isinstance(f, webguard._RedactToken) for f in logging.getLogger("aiohttp.access").filters
+    )  # removed at cleanup
 
 
 def test_without_a_token_only_the_origin_is_checked():
     guard = webguard.Guard(token=None)
 
     async def scenario(client, own):
-        return (await client.get("/")).status, (await client.get("/", headers={"Origin": "http://evil.example"})).status
+        return (await client.get("/")).status, (
+            await client.get("/", headers={"Origin": "http://evil.example"})
+        ).status
 
     assert _serve(guard, scenario) == (200, 403)
 
@@ -124,9 +157,19 @@ def test_before_serve_at_no_browser_page_is_allowed():
 
 def test_origins_hosts_and_tokens():
     assert webguard.allowed_origins("https", 443, ["LOCALHOST"]) == {"https://localhost"}
-    origins = webguard.allowed_origins("http", 8765, webguard.local_hosts("0.0.0.0", lan="192.168.1.20"), extra=["https://Quest.local:9000/"])
-    assert origins == {"http://localhost:8765", "http://127.0.0.1:8765", "http://[::1]:8765", "http://192.168.1.20:8765", "https://quest.local:9000"}
-    assert webguard.local_hosts("10.0.0.5")[-1] == "10.0.0.5" and webguard.local_hosts("::1") == list(webguard.LOOPBACK_HOSTS)
+    origins = webguard.allowed_origins(
+        "http", 8765, webguard.local_hosts("0.0.0.0", lan="192.168.1.20"), extra=["https://Quest.local:9000/"]
+    )
+    assert origins == {
+        "http://localhost:8765",
+        "http://127.0.0.1:8765",
+        "http://[::1]:8765",
+        "http://192.168.1.20:8765",
+        "https://quest.local:9000",
+    }
+    assert webguard.local_hosts("10.0.0.5")[-1] == "10.0.0.5" and webguard.local_hosts("::1") == list(
+        webguard.LOOPBACK_HOSTS
+    )
     for bad in ["evil.example", "ftp://x", "http://x/path", "http://u@x"]:
         with pytest.raises(ValueError, match="not an origin"):
             webguard.normalize_origin(bad)
@@ -136,8 +179,15 @@ def test_origins_hosts_and_tokens():
     assert len(token) == 32 and webguard.token_problem(token) is None and token != webguard.new_token()
     assert "at least 16" in webguard.token_problem("short")
     assert "letters, digits" in webguard.token_problem("has spaces in it, sixteen+")
-    assert webguard.tokens_match(token, token) and not webguard.tokens_match(None, token) and not webguard.tokens_match(token[:-1], token)
-    assert webguard.url_with_token("http://localhost:1/", token, emulate="quest3") == f"http://localhost:1/?token={token}&emulate=quest3"
+    assert (
+        webguard.tokens_match(token, token)
+        and not webguard.tokens_match(None, token)
+        and not webguard.tokens_match(token[:-1], token)
+    )
+    assert (
+        webguard.url_with_token("http://localhost:1/", token, emulate="quest3")
+        == f"http://localhost:1/?token={token}&emulate=quest3"
+    )
     assert webguard.url_with_token("http://localhost:1/", None) == "http://localhost:1/"
 
 
@@ -155,7 +205,9 @@ def test_the_token_is_compared_in_constant_time(monkeypatch):
     guard = webguard.Guard(token=token)
 
     async def scenario(client, own):
-        return (await client.get("/", params={"token": "guess" * 4})).status, (await client.get("/", params={"token": token})).status
+        return (await client.get("/", params={"token": "guess" * 4})).status, (
+            await client.get("/", params={"token": token})
+        ).status
 
     assert _serve(guard, scenario) == (401, 200)
     assert compared == [(b"guess" * 4, token.encode()), (token.encode(), token.encode())]

@@ -45,8 +45,15 @@ from vrdemo.readers import write_jsonl
 from vrdemo.readers.hand_captures import handy_poses, handy_work_pose, leap_frames, leap_track
 from vrdemo.readers.skeletons import OPENXR26, WEBXR25
 
-POSE_SCENE = {"kind": "cube", "position": [0.0, 0.0, 0.0], "quat": [1.0, 0.0, 0.0, 0.0], "size": [0.03, 0.0, 0.0],
-              "mass": 0.1, "friction": 1.0, "seed": None}
+POSE_SCENE = {
+    "kind": "cube",
+    "position": [0.0, 0.0, 0.0],
+    "quat": [1.0, 0.0, 0.0, 0.0],
+    "size": [0.03, 0.0, 0.0],
+    "mass": 0.1,
+    "friction": 1.0,
+    "seed": None,
+}
 # Leap recording -> (event, Leap strength that marks the grasp, object kind, which rise of the strength) for each
 # grasping motion in it. The object suits the grasp: a whole-hand grab wraps a cylinder or a cube; a two-finger
 # pinch needs parallel faces for its two fingertips, a cube. Each is the env's first draw of that kind (seed 0).
@@ -78,8 +85,18 @@ def _back_of_hand(positions: np.ndarray, hand: str, names: tuple[str, ...]) -> n
 
 
 def header(operator: str, hand: str, skeleton: str, episode: str, device: str, scene: dict, **extra) -> dict:
-    return {"stage": "hand", "input": "hand_tracking", "device": device, "operator": operator, "hand": hand,
-            "skeleton": skeleton, "coordinates": "openxr", "episode": episode, "scene": scene, **extra}
+    return {
+        "stage": "hand",
+        "input": "hand_tracking",
+        "device": device,
+        "operator": operator,
+        "hand": hand,
+        "skeleton": skeleton,
+        "coordinates": "openxr",
+        "episode": episode,
+        "scene": scene,
+        **extra,
+    }
 
 
 def pose_set(out: Path, poses, operator: str, device: str, source: dict, name: str) -> Path:
@@ -91,9 +108,21 @@ def pose_set(out: Path, poses, operator: str, device: str, source: dict, name: s
     else:
         quats = joint_orientations(positions, _back_of_hand(positions, hand, WEBXR25))
         filled = ["joint orientations from the positions (the capture has none)"]
-    h = header(operator, hand, "webxr25", name, device, POSE_SCENE, poses=[p.names[0] for p in poses],
-               pose_names=[p.names for p in poses], source=source, filled=filled)
-    return write_jsonl(out / f"{name}.jsonl", h, _frames(np.arange(len(poses), dtype=float), positions, quats))
+    h = header(
+        operator,
+        hand,
+        "webxr25",
+        name,
+        device,
+        POSE_SCENE,
+        poses=[p.names[0] for p in poses],
+        pose_names=[p.names for p in poses],
+        source=source,
+        filled=filled,
+    )
+    return write_jsonl(
+        out / f"{name}.jsonl", h, _frames(np.arange(len(poses), dtype=float), positions, quats)
+    )
 
 
 def leap_motion(out: Path, recording: Path, source: dict, batch: HandBatch) -> list[Path]:
@@ -119,14 +148,28 @@ def leap_motion(out: Path, recording: Path, source: dict, batch: HandBatch) -> l
         quats = joint_orientations(positions, _back_of_hand(positions, "right", names))
         scene = batch.sample_scene(np.random.default_rng(0), seed=0, kind=kind).to_dict()
         name = f"leap_{stem.replace('-', '_')}_{event}"
-        h = header("leap_" + stem.split("-")[0], "right", "openxr26", name, "Leap Motion controller (LeapJS Playback recording)", scene,
-                   source=dict(source, file=recording.name, metadata=meta), grasp=signal,
-                   segment={"from_s": round(float(track.t[pick[0]] - track.t[0]), 3), "to_s": round(float(track.t[pick[-1]] - track.t[0]), 3),
-                            "rule": f"from {SEGMENT_LEAD} s before Leap's {signal}Strength passes 0.1 to {HOLD} s after it reaches {RELEASE} "
-                                    f"(or the release, when it falls back below {RELEASE}, if sooner), "
-                                    f"at most {SEGMENT_SECONDS} s, every second frame"},
-                   filled=track.filled + ["joint orientations from the positions (not recorded)", "PALM: Leap's palmPosition"])
-        written.append(write_jsonl(out / f"{name}.jsonl", h, _frames(track.t[pick] - track.t[pick[0]], positions, quats)))
+        h = header(
+            "leap_" + stem.split("-")[0],
+            "right",
+            "openxr26",
+            name,
+            "Leap Motion controller (LeapJS Playback recording)",
+            scene,
+            source=dict(source, file=recording.name, metadata=meta),
+            grasp=signal,
+            segment={
+                "from_s": round(float(track.t[pick[0]] - track.t[0]), 3),
+                "to_s": round(float(track.t[pick[-1]] - track.t[0]), 3),
+                "rule": f"from {SEGMENT_LEAD} s before Leap's {signal}Strength passes 0.1 to {HOLD} s after it reaches {RELEASE} "
+                f"(or the release, when it falls back below {RELEASE}, if sooner), "
+                f"at most {SEGMENT_SECONDS} s, every second frame",
+            },
+            filled=track.filled
+            + ["joint orientations from the positions (not recorded)", "PALM: Leap's palmPosition"],
+        )
+        written.append(
+            write_jsonl(out / f"{name}.jsonl", h, _frames(track.t[pick] - track.t[pick[0]], positions, quats))
+        )
     return written
 
 
@@ -142,25 +185,53 @@ def copy_sources(out: Path) -> Path:
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--leap", type=Path, required=True, help="folder of LeapJS Playback recordings (*.json.lz or *.json)")
-    parser.add_argument("--handy", type=Path, required=True, help="folder with Handy-poses-left.js and Handy-poses-right.js")
-    parser.add_argument("--handy-work", type=Path, required=True, help="folder of handy-work *.handpose files")
+    parser.add_argument(
+        "--leap", type=Path, required=True, help="folder of LeapJS Playback recordings (*.json.lz or *.json)"
+    )
+    parser.add_argument(
+        "--handy", type=Path, required=True, help="folder with Handy-poses-left.js and Handy-poses-right.js"
+    )
+    parser.add_argument(
+        "--handy-work", type=Path, required=True, help="folder of handy-work *.handpose files"
+    )
     parser.add_argument("--out", type=Path, default=Path("tests/data/real_hands"))
-    parser.add_argument("--commits", nargs=3, default=["?", "?", "?"], metavar=("LEAP", "HANDY", "HANDY_WORK"))
+    parser.add_argument(
+        "--commits", nargs=3, default=["?", "?", "?"], metavar=("LEAP", "HANDY", "HANDY_WORK")
+    )
     args = parser.parse_args(argv)
     args.out.mkdir(parents=True, exist_ok=True)
-    leap_src = {"repository": "leapmotion/leapjs-playback", "commit": args.commits[0], "licence": "Apache-2.0"}
+    leap_src = {
+        "repository": "leapmotion/leapjs-playback",
+        "commit": args.commits[0],
+        "licence": "Apache-2.0",
+    }
     handy_src = {"repository": "stewdio/handy.js", "commit": args.commits[1], "licence": "MIT"}
     work_src = {"repository": "AdaRoseCannon/handy-work", "commit": args.commits[2], "licence": "MIT"}
     written = []
     for side in ("right", "left"):
         poses = handy_poses(args.handy / f"Handy-poses-{side}.js")
-        written.append(pose_set(args.out, poses, "stewdio", "Oculus Quest (WebXR hand input, via Handy.js)",
-                                dict(handy_src, file=f"src/Handy-poses-{side}.js"), f"handyjs_{side}_poses"))
+        written.append(
+            pose_set(
+                args.out,
+                poses,
+                "stewdio",
+                "Oculus Quest (WebXR hand input, via Handy.js)",
+                dict(handy_src, file=f"src/Handy-poses-{side}.js"),
+                f"handyjs_{side}_poses",
+            )
+        )
     work = [handy_work_pose(p, [p.stem]) for p in sorted(args.handy_work.glob("*.handpose"))]
     for k, side in enumerate(("left", "right")):
-        written.append(pose_set(args.out, [w[k] for w in work], "adarosecannon", "Oculus Quest (WebXR hand input, via handy-work)",
-                                dict(work_src, file="poses/*.handpose"), f"handywork_{side}_poses"))
+        written.append(
+            pose_set(
+                args.out,
+                [w[k] for w in work],
+                "adarosecannon",
+                "Oculus Quest (WebXR hand input, via handy-work)",
+                dict(work_src, file="poses/*.handpose"),
+                f"handywork_{side}_poses",
+            )
+        )
     batch = HandBatch(HandEnvConfig(), num_envs=1)
     try:
         for stem in LEAP_MOTIONS:

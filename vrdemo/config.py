@@ -175,7 +175,16 @@ def parse_value(tp: Any, text: str, where: str) -> Any:
             except ConfigError as exc:
                 errors.append(str(exc))
         raise ConfigError(errors[0] if errors else f"{where}: invalid value {text!r}")
-    words = {"true": True, "yes": True, "on": True, "1": True, "false": False, "no": False, "off": False, "0": False}
+    words = {
+        "true": True,
+        "yes": True,
+        "on": True,
+        "1": True,
+        "false": False,
+        "no": False,
+        "off": False,
+        "0": False,
+    }
     try:
         if tp is bool:
             return words[text.strip().lower()]
@@ -219,13 +228,17 @@ def override(obj: T, key: str, value: Any, where: str | None = None) -> T:
     for depth, section in enumerate(sections):
         target = _field_value(target, section, ".".join(sections[:depth]), where)
         if not dataclasses.is_dataclass(target):
-            raise ConfigError(f"{where}: {'.'.join(sections[:depth + 1])} is a value, not a section with keys")
+            raise ConfigError(
+                f"{where}: {'.'.join(sections[: depth + 1])} is a value, not a section with keys"
+            )
     _field_value(target, name, ".".join(sections), where)
     tp = typing.get_type_hints(type(target))[name]
     if dataclasses.is_dataclass(tp):
         keys = ", ".join(f.name for f in dataclasses.fields(tp))
         raise ConfigError(f"{where}: {key} is a section; set one of its keys ({keys})")
-    setattr(target, name, parse_value(tp, value, where) if isinstance(value, str) else _coerce(tp, value, where))
+    setattr(
+        target, name, parse_value(tp, value, where) if isinstance(value, str) else _coerce(tp, value, where)
+    )
     try:
         validate_all(new)
     except ConfigError as exc:
@@ -239,7 +252,9 @@ def _field_value(obj: Any, name: str, section: str, where: str) -> Any:
         near = difflib.get_close_matches(name, names, n=3)
         hint = f"did you mean {', '.join(near)}? " if near else ""
         place = f"under {section}" if section else "at the top level"
-        raise ConfigError(f"{where}: unknown key {(section + '.' if section else '') + name!r}; {hint}the keys {place}: {', '.join(names)}")
+        raise ConfigError(
+            f"{where}: unknown key {(section + '.' if section else '') + name!r}; {hint}the keys {place}: {', '.join(names)}"
+        )
     return getattr(obj, name)
 
 

@@ -56,8 +56,16 @@ def rate_bar(description: str, unit: str = "it") -> Iterator[Callable[[int], Non
 @contextlib.contextmanager
 def status_bar(description: str, total: int, unit: str = "it") -> Iterator[Callable[[int, str], None]]:
     """Yields update(completed, info): for work whose progress is read, not counted (trials on Ray); rate and ETA."""
-    columns = [TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(), TextColumn("{task.fields[rate]}"),
-               TextColumn("{task.fields[info]}"), TimeElapsedColumn(), TextColumn("eta"), TimeRemainingColumn()]
+    columns = [
+        TextColumn("[bold]{task.description}"),
+        BarColumn(),
+        MofNCompleteColumn(),
+        TextColumn("{task.fields[rate]}"),
+        TextColumn("{task.fields[info]}"),
+        TimeElapsedColumn(),
+        TextColumn("eta"),
+        TimeRemainingColumn(),
+    ]
     with Progress(*columns, transient=False) as progress:
         task = progress.add_task(description, total=total, rate="", info="")
 

@@ -149,7 +149,9 @@ def normalize_origin(origin: str) -> str:
     return f"{parts.scheme}://{host}" + (f":{port}" if port and port != DEFAULT_PORTS[parts.scheme] else "")
 
 
-def allowed_origins(scheme: str, port: int, hosts: Iterable[str], extra: Iterable[str] = ()) -> frozenset[str]:
+def allowed_origins(
+    scheme: str, port: int, hosts: Iterable[str], extra: Iterable[str] = ()
+) -> frozenset[str]:
     """The origins of the pages a server on `scheme`/`port` serves under `hosts`, plus `extra`."""
     found = {normalize_origin(f"{scheme}://{host}:{port}") for host in hosts}
     return frozenset(found | {normalize_origin(o) for o in extra})
@@ -206,8 +208,13 @@ class Guard:
         """The 403 for a page that is not this server's, logged with its origin."""
         self.refused["origin"] += 1
         origin = request.headers.get("Origin", "")[:200]
-        self.log.warning("refused %s %s from origin %r: not a page this server serves (allowed: %s; --allow-origin adds one)",
-                         request.method, request.path, origin, ", ".join(sorted(self.origins)) or "none yet")
+        self.log.warning(
+            "refused %s %s from origin %r: not a page this server serves (allowed: %s; --allow-origin adds one)",
+            request.method,
+            request.path,
+            origin,
+            ", ".join(sorted(self.origins)) or "none yet",
+        )
         return web.HTTPForbidden(text=f"origin {origin!r} may not use this server: only its own page may\n")
 
     def refuse_token(self, request: web.BaseRequest, given: str | None) -> web.HTTPUnauthorized:
@@ -215,8 +222,10 @@ class Guard:
         self.refused["token"] += 1
         what = "no token" if given is None else "a wrong token"
         self.log.warning("refused %s %s from %s: %s", request.method, request.path, request.remote, what)
-        return web.HTTPUnauthorized(text=f"{what}: open the URL the command printed (it ends in ?token=...)\n",
-                                    headers={"WWW-Authenticate": 'Bearer realm="vrdemo"'})
+        return web.HTTPUnauthorized(
+            text=f"{what}: open the URL the command printed (it ends in ?token=...)\n",
+            headers={"WWW-Authenticate": 'Bearer realm="vrdemo"'},
+        )
 
     def check(self, request: web.BaseRequest) -> web.HTTPException | None:
         """The refusal `request` earns, or None when it may go on."""

@@ -60,8 +60,14 @@ class SourceError(ValueError):
     """A source episode augmentation cannot use; the message says why."""
 
 
-def lift_source(index: int, scene: LiftScene, actions: np.ndarray, control: np.ndarray, config: LiftEnvConfig,
-                segment_distance: float) -> LiftSource:
+def lift_source(
+    index: int,
+    scene: LiftScene,
+    actions: np.ndarray,
+    control: np.ndarray,
+    config: LiftEnvConfig,
+    segment_distance: float,
+) -> LiftSource:
     """The reach of a recorded episode (actions where the agent had control, up to the activation)."""
     reach = np.asarray(actions)[np.asarray(control, bool)]
     grasp = np.flatnonzero(reach[:, GRASP_BRANCH] == 1)
@@ -114,7 +120,16 @@ def snap_scene(source: LiftSource, scene: LiftScene, step: float) -> tuple[LiftS
     if scene.task == "top":
         half_length = source.scene.half_length + rounded[2] / 2
         position[2] = TABLE_TOP + half_length
-    snapped = LiftScene(scene.task, position, list(scene.quat), scene.radius, float(half_length), scene.mass, scene.friction, scene.seed)
+    snapped = LiftScene(
+        scene.task,
+        position,
+        list(scene.quat),
+        scene.radius,
+        float(half_length),
+        scene.mass,
+        scene.friction,
+        scene.seed,
+    )
     return snapped, rounded
 
 
@@ -140,7 +155,9 @@ def spread_steps(axis_moves: np.ndarray, extra: int) -> tuple[np.ndarray, int]:
 APPROACHES = ("replan", "stretch")
 
 
-def transform(source: LiftSource, scene: LiftScene, config: LiftEnvConfig, approach: str = "replan") -> LiftCandidate:
+def transform(
+    source: LiftSource, scene: LiftScene, config: LiftEnvConfig, approach: str = "replan"
+) -> LiftCandidate:
     """The new reach for `scene`: an approach to the moved segment, then the person's segment.
 
     `replan` (default) goes straight for the moved segment's start, every axis a step per
@@ -174,7 +191,9 @@ def _as_actions(moves: np.ndarray) -> np.ndarray:
 def _straight_approach(source: LiftSource, steps: np.ndarray) -> np.ndarray:
     s = source.segment_start
     own = DIRECTION[source.actions[:s]].astype(int)  # (s, 6) signed unit moves of the person's approach
-    remaining = np.concatenate([own[:, :3].sum(axis=0) + steps, own[:, 3:5].sum(axis=0)])  # position, pitch, yaw
+    remaining = np.concatenate(
+        [own[:, :3].sum(axis=0) + steps, own[:, 3:5].sum(axis=0)]
+    )  # position, pitch, yaw
     length = int(np.abs(remaining).max())
     head = np.zeros((length, 6), np.int64)
     for k in range(length):

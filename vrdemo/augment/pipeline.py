@@ -63,14 +63,32 @@ class AugmentConfig:
     """Parameters of `vrdemo augment`; all of them enter the new version's fingerprint."""
 
     per_demo: int = field(32, doc="Accepted episodes wanted per source episode (ignored when total is set).")
-    total: int = field(0, doc="Accepted episodes wanted in all, spread evenly over the source episodes (0: use per_demo).")
-    seed: int = field(0, doc="Seed of the scene draws; the same seed, source and parameters give the same episodes.")
-    attempts: int = field(4, doc="Candidates drawn per wanted episode at most, before a source is given up on.")
-    segment_distance: float = field(0.08, doc="Lift: the object-centric segment is the end of the reach within this distance (m) of the activation pose; it moves with the cylinder.")
-    approach: str = field("replan", doc="Lift: how the reach gets to the moved segment: replan (straight, every axis a step per decision, the wrist turned on the way) or stretch (the person's approach with the extra steps spread over it).")
-    hand_kinds: str = field("same", doc="Hand: draw new objects of the demonstration's kind (same) or of every kind (all).")
-    keep_sources: bool = field(True, doc="Put the source episodes into the new version before the generated ones.")
-    skip_failed: bool = field(False, doc="Leave out source episodes whose own replay failed (otherwise they are refused).")
+    total: int = field(
+        0, doc="Accepted episodes wanted in all, spread evenly over the source episodes (0: use per_demo)."
+    )
+    seed: int = field(
+        0, doc="Seed of the scene draws; the same seed, source and parameters give the same episodes."
+    )
+    attempts: int = field(
+        4, doc="Candidates drawn per wanted episode at most, before a source is given up on."
+    )
+    segment_distance: float = field(
+        0.08,
+        doc="Lift: the object-centric segment is the end of the reach within this distance (m) of the activation pose; it moves with the cylinder.",
+    )
+    approach: str = field(
+        "replan",
+        doc="Lift: how the reach gets to the moved segment: replan (straight, every axis a step per decision, the wrist turned on the way) or stretch (the person's approach with the extra steps spread over it).",
+    )
+    hand_kinds: str = field(
+        "same", doc="Hand: draw new objects of the demonstration's kind (same) or of every kind (all)."
+    )
+    keep_sources: bool = field(
+        True, doc="Put the source episodes into the new version before the generated ones."
+    )
+    skip_failed: bool = field(
+        False, doc="Leave out source episodes whose own replay failed (otherwise they are refused)."
+    )
     batch_size: int = field(64, doc="Candidates replayed together in one batched env.")
 
     def validate(self) -> None:
@@ -106,9 +124,17 @@ class SourceReport:
         return self.successes / self.attempts if self.attempts else 0.0
 
     def to_dict(self) -> dict:
-        return {"episode": self.episode, "task": self.task, "wanted": self.wanted, "accepted": self.accepted,
-                "successes": self.successes, "attempts": self.attempts, "acceptance": round(self.rate, 4), "rejections": dict(self.reasons),
-                "unusable": self.unusable}
+        return {
+            "episode": self.episode,
+            "task": self.task,
+            "wanted": self.wanted,
+            "accepted": self.accepted,
+            "successes": self.successes,
+            "attempts": self.attempts,
+            "acceptance": round(self.rate, 4),
+            "rejections": dict(self.reasons),
+            "unusable": self.unusable,
+        }
 
 
 @dataclass
@@ -135,15 +161,25 @@ class _Sources:
         self.ds = ds
         stage = ds.stage
         if stage not in AUGMENTERS:
-            raise DatasetError(f"{ds.root}: not a vrdemo dataset of the {' or '.join(AUGMENTERS)} stage; augment needs vrdemo's scene metadata")
+            raise DatasetError(
+                f"{ds.root}: not a vrdemo dataset of the {' or '.join(AUGMENTERS)} stage; augment needs vrdemo's scene metadata"
+            )
         self.stage = stage
         if len(ds.vrdemo_episodes) != ds.num_episodes:
-            raise DatasetError(f"{ds.root}: no vrdemo scene metadata (meta/vrdemo_episodes.jsonl) for its {ds.num_episodes} episodes; "
-                               "augment re-anchors demonstrations to new scenes and needs each episode's scene")
-        failed = [int(m.get("episode_index", i)) for i, m in enumerate(ds.vrdemo_episodes) if not m.get("replay_success", True)]
+            raise DatasetError(
+                f"{ds.root}: no vrdemo scene metadata (meta/vrdemo_episodes.jsonl) for its {ds.num_episodes} episodes; "
+                "augment re-anchors demonstrations to new scenes and needs each episode's scene"
+            )
+        failed = [
+            int(m.get("episode_index", i))
+            for i, m in enumerate(ds.vrdemo_episodes)
+            if not m.get("replay_success", True)
+        ]
         if failed and not skip_failed:
-            raise DatasetError(f"{ds.root}: episode(s) {', '.join(map(str, failed))} did not replay successfully, so they cannot "
-                               "seed augmentation; drop them (vrdemo edit filter --success) or pass --skip-failed")
+            raise DatasetError(
+                f"{ds.root}: episode(s) {', '.join(map(str, failed))} did not replay successfully, so they cannot "
+                "seed augmentation; drop them (vrdemo edit filter --success) or pass --skip-failed"
+            )
         self.failed = set(failed)
         self.indices = [int(e) for e in ds.episodes["episode_index"]]
 
@@ -153,7 +189,9 @@ class _Sources:
     def scene(self, position: int) -> dict:
         scene = self.meta(position).get("scene")
         if not isinstance(scene, dict):
-            raise DatasetError(f"{self.ds.root}: episode {self.indices[position]} has no scene in meta/vrdemo_episodes.jsonl")
+            raise DatasetError(
+                f"{self.ds.root}: episode {self.indices[position]} has no scene in meta/vrdemo_episodes.jsonl"
+            )
         return scene
 
     def episode(self, position: int) -> Episode:
@@ -162,18 +200,36 @@ class _Sources:
         n = len(f["index"])
         meta = self.meta(position)
         info = dict(meta.get("outcome") or {}, object=meta.get("object"), task=meta.get("task"))
-        return Episode(None, self.scene(position), f["observation.state"].astype(np.float32), f["action"].reshape(n, -1).astype(np.int64),
-                       f["action.continuous"].reshape(n, -1).astype(np.float32), f["next.reward"].reshape(n).astype(np.float32),
-                       f["next.done"].reshape(n).astype(bool), f["agent_control"].reshape(n).astype(bool),
-                       bool(f["next.success"].reshape(n)[-1]), info)
+        return Episode(
+            None,
+            self.scene(position),
+            f["observation.state"].astype(np.float32),
+            f["action"].reshape(n, -1).astype(np.int64),
+            f["action.continuous"].reshape(n, -1).astype(np.float32),
+            f["next.reward"].reshape(n).astype(np.float32),
+            f["next.done"].reshape(n).astype(bool),
+            f["agent_control"].reshape(n).astype(bool),
+            bool(f["next.success"].reshape(n)[-1]),
+            info,
+        )
 
 
 def env_configs(ds: Dataset) -> tuple[HandEnvConfig, LiftEnvConfig]:
     """The envs the source dataset was replayed in (its ingest parameters), so candidates meet the same physics."""
-    params = ds.manifest.get("env_parameters") or ds.manifest.get("parameters") or {}  # augment's, or ingest's
+    params = (
+        ds.manifest.get("env_parameters") or ds.manifest.get("parameters") or {}
+    )  # augment's, or ingest's
     try:
-        hand = from_dict(HandEnvConfig, params["hand_env"], "hand_env") if "hand_env" in params else HandEnvConfig()
-        lift = from_dict(LiftEnvConfig, params["lift_env"], "lift_env") if "lift_env" in params else LiftEnvConfig()
+        hand = (
+            from_dict(HandEnvConfig, params["hand_env"], "hand_env")
+            if "hand_env" in params
+            else HandEnvConfig()
+        )
+        lift = (
+            from_dict(LiftEnvConfig, params["lift_env"], "lift_env")
+            if "lift_env" in params
+            else LiftEnvConfig()
+        )
     except ConfigError as exc:
         raise DatasetError(f"{ds.root}: the env parameters in its manifest cannot be read ({exc})") from None
     return hand, lift
@@ -192,7 +248,9 @@ def fingerprint(ds: Dataset, config: AugmentConfig) -> str:
     return hashlib.sha256(json.dumps(payload, sort_keys=True).encode()).hexdigest()
 
 
-def augment(dataset: str | Path, config: AugmentConfig | None = None, out: Path | None = None, progress=None) -> AugmentReport:
+def augment(
+    dataset: str | Path, config: AugmentConfig | None = None, out: Path | None = None, progress=None
+) -> AugmentReport:
     """A new dataset version: the source episodes and the accepted augmentations of each."""
     start = time.perf_counter()
     config = config or AugmentConfig()
@@ -214,14 +272,20 @@ def augment(dataset: str | Path, config: AugmentConfig | None = None, out: Path 
     reports, generated, replayed = AUGMENTERS[sources.stage](sources, usable, wanted, env, config, progress)
     timings = {"generate": time.perf_counter() - mark}
     kept = [sources.episode(i) for i in usable] if config.keep_sources else []
-    meta = [dict(sources.meta(i), augmented=False, source_episode=sources.indices[i]) for i in usable] if config.keep_sources else []
+    meta = (
+        [dict(sources.meta(i), augmented=False, source_episode=sources.indices[i]) for i in usable]
+        if config.keep_sources
+        else []
+    )
     for ep, m in generated:
         kept.append(ep)
         meta.append(m)
     for i, m in enumerate(meta):
         m["episode_index"] = i
     if not kept:
-        raise DatasetError(f"{ds.root}: no augmentation was accepted and keep_sources is off; nothing to write")
+        raise DatasetError(
+            f"{ds.root}: no augmentation was accepted and keep_sources is off; nothing to write"
+        )
     manifest = {
         "fingerprint": digest,
         "stage": sources.stage,
@@ -246,10 +310,22 @@ def augment(dataset: str | Path, config: AugmentConfig | None = None, out: Path 
     mark = time.perf_counter()
     version = build_version(root, build)
     timings["write"] = time.perf_counter() - mark
-    return AugmentReport(sources.stage, version, False, reports, len(kept), len(generated), time.perf_counter() - start, replayed, timings)
+    return AugmentReport(
+        sources.stage,
+        version,
+        False,
+        reports,
+        len(kept),
+        len(generated),
+        time.perf_counter() - start,
+        replayed,
+        timings,
+    )
 
 
-def _rounds(reports: list[SourceReport], config: AugmentConfig, draw, replay, describe, progress) -> tuple[list, int]:
+def _rounds(
+    reports: list[SourceReport], config: AugmentConfig, draw, replay, describe, progress
+) -> tuple[list, int]:
     """Draw, replay and keep candidates round by round until every source has what it wants or
     has used its attempts. Each round fills whole batches (the batched env steps every slot
     anyway), sharing the slots among the sources in proportion to what they still need.
@@ -261,8 +337,11 @@ def _rounds(reports: list[SourceReport], config: AugmentConfig, draw, replay, de
     replayed = 0
     B = config.batch_size
     for round_ in range(config.attempts * max((r.wanted for r in reports), default=1)):
-        need = {s: r.wanted - r.accepted for s, r in enumerate(reports)
-                if not r.unusable and r.accepted < r.wanted and r.attempts < config.attempts * r.wanted}
+        need = {
+            s: r.wanted - r.accepted
+            for s, r in enumerate(reports)
+            if not r.unusable and r.accepted < r.wanted and r.attempts < config.attempts * r.wanted
+        }
         if not need:
             break
         total = sum(need.values())
@@ -298,7 +377,14 @@ def _rounds(reports: list[SourceReport], config: AugmentConfig, draw, replay, de
     return generated, replayed
 
 
-def _augment_lift(sources: _Sources, usable: list[int], wanted: list[int], env: LiftEnvConfig, config: AugmentConfig, progress):
+def _augment_lift(
+    sources: _Sources,
+    usable: list[int],
+    wanted: list[int],
+    env: LiftEnvConfig,
+    config: AugmentConfig,
+    progress,
+):
     reports: list[SourceReport] = []
     parsed: list[LiftSource | None] = []
     for pos, want in zip(usable, wanted):
@@ -306,12 +392,23 @@ def _augment_lift(sources: _Sources, usable: list[int], wanted: list[int], env: 
         try:
             scene = LiftScene.from_dict(sources.scene(pos))
         except ConfigError as exc:
-            raise DatasetError(f"{sources.ds.root}: episode {episode}: its scene cannot be built ({exc})") from None
+            raise DatasetError(
+                f"{sources.ds.root}: episode {episode}: its scene cannot be built ({exc})"
+            ) from None
         reports.append(SourceReport(episode, scene.task, want))
         f = sources.ds.episode_frames(episode)
         n = len(f["index"])
         try:
-            parsed.append(lift_source(episode, scene, f["action"].reshape(n, -1), f["agent_control"].reshape(n), env, config.segment_distance))
+            parsed.append(
+                lift_source(
+                    episode,
+                    scene,
+                    f["action"].reshape(n, -1),
+                    f["agent_control"].reshape(n),
+                    env,
+                    config.segment_distance,
+                )
+            )
         except SourceError as exc:
             reports[-1].unusable = str(exc)
             parsed.append(None)
@@ -324,15 +421,26 @@ def _augment_lift(sources: _Sources, usable: list[int], wanted: list[int], env: 
         return (candidate, None) if reason is None else (None, reason)
 
     def describe(s: int, candidate: LiftCandidate, ep: Episode, index: int) -> dict:
-        return _generated_meta(ep, candidate.source.index, sources.meta(usable[s]), index, {
-            "segment_move": [round(float(v), 6) for v in candidate.move], "segment_start": candidate.source.segment_start,
-            "added_decisions": candidate.added_decisions,
-            "radius_change": round(candidate.scene.radius - candidate.source.scene.radius, 6),
-            "half_length_change": round(candidate.scene.half_length - candidate.source.scene.half_length, 6),
-        })
+        return _generated_meta(
+            ep,
+            candidate.source.index,
+            sources.meta(usable[s]),
+            index,
+            {
+                "segment_move": [round(float(v), 6) for v in candidate.move],
+                "segment_start": candidate.source.segment_start,
+                "added_decisions": candidate.added_decisions,
+                "radius_change": round(candidate.scene.radius - candidate.source.scene.radius, 6),
+                "half_length_change": round(
+                    candidate.scene.half_length - candidate.source.scene.half_length, 6
+                ),
+            },
+        )
 
     try:
-        generated, replayed = _rounds(reports, config, draw, lambda cands: replay_lift_candidates(batch, cands), describe, progress)
+        generated, replayed = _rounds(
+            reports, config, draw, lambda cands: replay_lift_candidates(batch, cands), describe, progress
+        )
     finally:
         batch.close()
     return reports, generated, replayed
@@ -349,7 +457,9 @@ def replay_lift_candidates(batch: LiftBatch, candidates: list[LiftCandidate]) ->
         actions = plan[:, k] if k < plan.shape[1] else np.zeros_like(plan[:, 0])
         actions = np.where(control[:, None], actions, 0)
         commanded = b.target + DIRECTION[actions[:, :3]] * step
-        continuous = np.concatenate([commanded, stick_for(actions[:, 3], actions[:, 4]), actions[:, 5:6]], axis=1).astype(np.float32)
+        continuous = np.concatenate(
+            [commanded, stick_for(actions[:, 3], actions[:, 4]), actions[:, 5:6]], axis=1
+        ).astype(np.float32)
         return actions, continuous, control
 
     episodes = run_lift_commands(batch, [c.scene for c in candidates], decide)
@@ -388,7 +498,14 @@ def _generated_meta(ep: Episode, source: int, source_meta: dict, index: int, tra
     }
 
 
-def _augment_hand(sources: _Sources, usable: list[int], wanted: list[int], env: HandEnvConfig, config: AugmentConfig, progress):
+def _augment_hand(
+    sources: _Sources,
+    usable: list[int],
+    wanted: list[int],
+    env: HandEnvConfig,
+    config: AugmentConfig,
+    progress,
+):
     batch = HandBatch(env, num_envs=config.batch_size)
     reports: list[SourceReport] = []
     scenes: list[HandScene] = []
@@ -400,12 +517,16 @@ def _augment_hand(sources: _Sources, usable: list[int], wanted: list[int], env: 
             batch.kind_by_name(scene.kind)
         except ConfigError as exc:
             batch.close()
-            raise DatasetError(f"{sources.ds.root}: episode {episode}: its scene cannot be built ({exc})") from None
+            raise DatasetError(
+                f"{sources.ds.root}: episode {episode}: its scene cannot be built ({exc})"
+            ) from None
         f = sources.ds.episode_frames(episode)
         commanded = f["action.continuous"].reshape(len(f["index"]), -1)
         reports.append(SourceReport(episode, scene.kind, want))
         if len(commanded) != env.n_grasp:
-            reports[-1].unusable = f"{len(commanded)} decisions, the env's episodes have n_grasp = {env.n_grasp}"
+            reports[
+                -1
+            ].unusable = f"{len(commanded)} decisions, the env's episodes have n_grasp = {env.n_grasp}"
         scenes.append(scene)
         theta.append(commanded.astype(float))
 
@@ -413,7 +534,9 @@ def _augment_hand(sources: _Sources, usable: list[int], wanted: list[int], env: 
         return (s, draw_hand_scene(batch, rng, scenes[s].kind, config.hand_kinds)), None
 
     def replay(candidates: list[tuple[int, HandScene]]) -> list[Episode]:
-        episodes = run_hand_commands(batch, [scene for _, scene in candidates], np.stack([theta[s] for s, _ in candidates]))
+        episodes = run_hand_commands(
+            batch, [scene for _, scene in candidates], np.stack([theta[s] for s, _ in candidates])
+        )
         for ep in episodes:
             if not ep.success:
                 ep.info["failure"] = failure_reason(ep.info["force_test"])
@@ -421,11 +544,18 @@ def _augment_hand(sources: _Sources, usable: list[int], wanted: list[int], env: 
 
     def describe(s: int, candidate: tuple[int, HandScene], ep: Episode, index: int) -> dict:
         source, scene = scenes[s], candidate[1]
-        return _generated_meta(ep, reports[s].episode, sources.meta(usable[s]), index, {
-            "kind": [source.kind, scene.kind],
-            "position_change": [round(b - a, 6) for a, b in zip(source.position, scene.position)],
-            "size": scene.size, "mass": scene.mass,
-        })
+        return _generated_meta(
+            ep,
+            reports[s].episode,
+            sources.meta(usable[s]),
+            index,
+            {
+                "kind": [source.kind, scene.kind],
+                "position_change": [round(b - a, 6) for a, b in zip(source.position, scene.position)],
+                "size": scene.size,
+                "mass": scene.mass,
+            },
+        )
 
     try:
         generated, replayed = _rounds(reports, config, draw, replay, describe, progress)

@@ -21,7 +21,9 @@ from vrdemo.paths import samples_dir
 def bench_augment(stage: str = LIFT.name, total: int = 600, seed: int = 0, progress=None) -> dict:
     with tempfile.TemporaryDirectory(prefix="vrdemo-bench-augment-") as tmp:
         source = ingest([samples_dir(stage)], out=Path(tmp) / "source").version
-        report = augment(source, AugmentConfig(total=total, seed=seed), out=Path(tmp) / "augmented", progress=progress)
+        report = augment(
+            source, AugmentConfig(total=total, seed=seed), out=Path(tmp) / "augmented", progress=progress
+        )
     attempts = report.attempts
     return {
         "stage": stage,

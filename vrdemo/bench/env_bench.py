@@ -98,7 +98,9 @@ def raw_mujoco_rate(config: HandEnvConfig, episodes: int = 32, seed: int = 1) ->
     return steps / elapsed, steps / (episodes * config.n_grasp)
 
 
-def env_rate(config: HandEnvConfig, num_envs: int, nthread: int, seconds: float = 3.0, progress=None) -> float:
+def env_rate(
+    config: HandEnvConfig, num_envs: int, nthread: int, seconds: float = 3.0, progress=None
+) -> float:
     """Decisions per second of HandBatch driven by the expert, timing only the env."""
     batch = HandBatch(config, num_envs=num_envs, nthread=nthread)
     rng = np.random.default_rng(1)
@@ -149,7 +151,9 @@ def sync_vector_rate(config: HandEnvConfig, num_envs: int, seconds: float = 3.0,
     return decisions / env_time
 
 
-def bench_hand_env(num_envs: int = 64, threads: int | None = None, seconds: float = 3.0, progress=None) -> EnvBenchResult:
+def bench_hand_env(
+    num_envs: int = 64, threads: int | None = None, seconds: float = 3.0, progress=None
+) -> EnvBenchResult:
     config = HandEnvConfig()
     threads = threads or os.cpu_count() or 1
     raw, steps_per_decision = raw_mujoco_rate(config)
@@ -157,4 +161,6 @@ def bench_hand_env(num_envs: int = 64, threads: int | None = None, seconds: floa
     batched = env_rate(config, num_envs, threads, seconds, progress)
     sync_n = min(num_envs, 16)
     sync = sync_vector_rate(config, sync_n, seconds, progress)
-    return EnvBenchResult(HAND.name, raw, steps_per_decision, single, num_envs, threads, batched, sync_n, sync)
+    return EnvBenchResult(
+        HAND.name, raw, steps_per_decision, single, num_envs, threads, batched, sync_n, sync
+    )

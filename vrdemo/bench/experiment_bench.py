@@ -33,9 +33,22 @@ from vrdemo.policies.config import TrainConfig
 
 
 def bench_trials(dataset: Path, trials: int, steps: int, envs: int) -> list[Trial]:
-    base = {"stage": HAND.name, "max_steps": steps, "num_envs": envs, "checkpoint_every": steps, "eval_episodes": 20,
-            "ppo": {"buffer_size": 2048, "time_horizon": 32}, "network": {"sequence_length": 32}, "pretrain": {"epochs": 5}}
-    return [Trial("bench", "bench", from_dict(TrainConfig, dict(base, seed=seed)), str(dataset), None, 20, (1241,)) for seed in range(trials)]
+    base = {
+        "stage": HAND.name,
+        "max_steps": steps,
+        "num_envs": envs,
+        "checkpoint_every": steps,
+        "eval_episodes": 20,
+        "ppo": {"buffer_size": 2048, "time_horizon": 32},
+        "network": {"sequence_length": 32},
+        "pretrain": {"epochs": 5},
+    }
+    return [
+        Trial(
+            "bench", "bench", from_dict(TrainConfig, dict(base, seed=seed)), str(dataset), None, 20, (1241,)
+        )
+        for seed in range(trials)
+    ]
 
 
 def _timed(run) -> float:
@@ -62,11 +75,35 @@ def by_hand(planned: list[tuple[str, Trial]], store: Path, progress=None) -> lis
         config = store / f"{key}.yaml"
         config.parent.mkdir(parents=True, exist_ok=True)
         config.write_text(yaml.safe_dump(to_dict(trial.config), sort_keys=False))
-        train = [_vrdemo(), "train", "--stage", trial.config.stage, "--config", str(config), "--dataset", str(trial.dataset), "--run", key]
+        train = [
+            _vrdemo(),
+            "train",
+            "--stage",
+            trial.config.stage,
+            "--config",
+            str(config),
+            "--dataset",
+            str(trial.dataset),
+            "--run",
+            key,
+        ]
         subprocess.run(train, env=env, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
-        version = store / "policies" / trial.config.stage / f"v{number}"  # a fresh store numbers them in order
-        test = [_vrdemo(), "eval", "--stage", trial.config.stage, "--policy", str(version), "--episodes", str(trial.episodes),
-                *[arg for seed in trial.eval_seeds for arg in ("--seeds", str(seed))], "--out", str(store / "eval" / key)]
+        version = (
+            store / "policies" / trial.config.stage / f"v{number}"
+        )  # a fresh store numbers them in order
+        test = [
+            _vrdemo(),
+            "eval",
+            "--stage",
+            trial.config.stage,
+            "--policy",
+            str(version),
+            "--episodes",
+            str(trial.episodes),
+            *[arg for seed in trial.eval_seeds for arg in ("--seeds", str(seed))],
+            "--out",
+            str(store / "eval" / key),
+        ]
         subprocess.run(test, env=env, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
         figures.append(tuple(json.loads((store / "eval" / key / "eval.json").read_text())["overall"]))
         if progress is not None:
@@ -74,7 +111,9 @@ def by_hand(planned: list[tuple[str, Trial]], store: Path, progress=None) -> lis
     return figures
 
 
-def bench_experiment(dataset: Path, trials: int = 4, steps: int = 16384, envs: int = 16, progress=None) -> dict:
+def bench_experiment(
+    dataset: Path, trials: int = 4, steps: int = 16384, envs: int = 16, progress=None
+) -> dict:
     planned = [(t.key(vrdemo.code_revision()), t) for t in bench_trials(dataset, trials, steps, envs)]
     home = os.environ.get("VRDEMO_HOME")
     hand_figures, serial_records, ray_outcomes, peak = [], [], {}, {"running": 0}
@@ -112,11 +151,26 @@ def bench_experiment(dataset: Path, trials: int = 4, steps: int = 16384, envs: i
             else:
                 os.environ["VRDEMO_HOME"] = home
     failed = [o.error for o in ray_outcomes.values() if o.state != "done"]
-    same = not failed and all(tuple(ray_outcomes[key].record["test"]["overall"]) == tuple(r["test"]["overall"]) == h
-                              for (key, _), r, h in zip(planned, serial_records, hand_figures))
+    same = not failed and all(
+        tuple(ray_outcomes[key].record["test"]["overall"]) == tuple(r["test"]["overall"]) == h
+        for (key, _), r, h in zip(planned, serial_records, hand_figures)
+    )
     ray_cpu = sum(o.record["cpu_s"] for o in ray_outcomes.values() if o.record)
     # cores used = CPU seconds of the trials' processes / wall time (another job on the machine lowers it)
-    return {"trials": trials, "steps": steps, "envs": envs, "cores": os.cpu_count(), "hand_s": hand_s, "serial_s": serial_s, "ray_s": ray_s,
-            "ratio": ray_s / hand_s, "ratio_in_process": ray_s / serial_s, "hand_cores": hand_cpu / hand_s,
-            "serial_cores": serial_cpu / serial_s, "ray_cores": ray_cpu / ray_s, "peak_running": peak["running"],
-            "same_figures": same, "failed": failed}
+    return {
+        "trials": trials,
+        "steps": steps,
+        "envs": envs,
+        "cores": os.cpu_count(),
+        "hand_s": hand_s,
+        "serial_s": serial_s,
+        "ray_s": ray_s,
+        "ratio": ray_s / hand_s,
+        "ratio_in_process": ray_s / serial_s,
+        "hand_cores": hand_cpu / hand_s,
+        "serial_cores": serial_cpu / serial_s,
+        "ray_cores": ray_cpu / ray_s,
+        "peak_running": peak["running"],
+        "same_figures": same,
+        "failed": failed,
+    }

@@ -52,11 +52,15 @@ def realistic_logs(out: Path, seconds: float = 12.0) -> list[Path]:
     return paths
 
 
-def session_log(path: Path, frames_wanted: int, sources: list[Path] | None = None, gap: int = 36) -> tuple[Path, int]:
+def session_log(
+    path: Path, frames_wanted: int, sources: list[Path] | None = None, gap: int = 36
+) -> tuple[Path, int]:
     """One session log of at least `frames_wanted` hand frames: the samples of one skeleton in turn,
     each between episode_start (its scene, a name) and episode_end, `gap` frames of the hand at rest
     between episodes. Returns the path and the number of episodes."""
-    sources = sources or [p for p in find_logs(samples_dir(HAND.name)) if _sample(p)[0]["skeleton"] == "webxr25"]
+    sources = sources or [
+        p for p in find_logs(samples_dir(HAND.name)) if _sample(p)[0]["skeleton"] == "webxr25"
+    ]
     samples = [_sample(p) for p in sources]
     header = dict(samples[0][0], episode="session")
     lines: list[dict] = []
@@ -114,7 +118,12 @@ def bench_ingest(stage: str = HAND.name, repeats: int = 3, progress=None) -> dic
 def bench_realistic(seconds: float = 12.0, repeats: int = 3, progress=None) -> dict:
     with tempfile.TemporaryDirectory() as tmp:
         logs = realistic_logs(Path(tmp) / "logs", seconds)
-        return dict(_ingest_runs([Path(tmp) / "logs"], Path(tmp), repeats, progress), stage=HAND.name, log_seconds=seconds, count=len(logs))
+        return dict(
+            _ingest_runs([Path(tmp) / "logs"], Path(tmp), repeats, progress),
+            stage=HAND.name,
+            log_seconds=seconds,
+            count=len(logs),
+        )
 
 
 def bench_session_read(frames: int = 100_000, repeats: int = 3, progress=None) -> dict:
@@ -133,6 +142,15 @@ def bench_session_read(frames: int = 100_000, repeats: int = 3, progress=None) -
     seconds = min(times)
     n = len(log.stream.t)
     recorded = float(log.stream.t[-1] - log.stream.t[0])
-    return {"frames": n, "megabytes": size / 1e6, "recorded_seconds": recorded, "seconds": seconds, "frames_per_second": n / seconds,
-            "real_time_factor": recorded / seconds, "cpu_seconds": min(cpu), "frames_per_cpu_second": n / min(cpu),
-            "episodes_marked": episodes, "episodes_split": len(split)}
+    return {
+        "frames": n,
+        "megabytes": size / 1e6,
+        "recorded_seconds": recorded,
+        "seconds": seconds,
+        "frames_per_second": n / seconds,
+        "real_time_factor": recorded / seconds,
+        "cpu_seconds": min(cpu),
+        "frames_per_cpu_second": n / min(cpu),
+        "episodes_marked": episodes,
+        "episodes_split": len(split),
+    }

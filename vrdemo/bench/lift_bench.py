@@ -66,7 +66,9 @@ def raw_mujoco_rate(config: LiftEnvConfig, episodes: int = 16, seed: int = 1) ->
     return steps / elapsed, float(config.substeps)
 
 
-def env_rate(config: LiftEnvConfig, num_envs: int, nthread: int, seconds: float = 3.0, progress=None) -> float:
+def env_rate(
+    config: LiftEnvConfig, num_envs: int, nthread: int, seconds: float = 3.0, progress=None
+) -> float:
     """Decisions per second of LiftBatch driven by the expert, timing only the env."""
     batch = LiftBatch(config, num_envs=num_envs, nthread=nthread)
     rng = np.random.default_rng(1)
@@ -93,7 +95,9 @@ def env_rate(config: LiftEnvConfig, num_envs: int, nthread: int, seconds: float 
     return decisions / env_time
 
 
-def bench_lift_env(num_envs: int = 64, threads: int | None = None, seconds: float = 3.0, progress=None) -> EnvBenchResult:
+def bench_lift_env(
+    num_envs: int = 64, threads: int | None = None, seconds: float = 3.0, progress=None
+) -> EnvBenchResult:
     config = LiftEnvConfig()
     threads = threads or os.cpu_count() or 1
     raw, steps_per_decision = raw_mujoco_rate(config)

@@ -25,12 +25,21 @@ from vrdemo.record.feed import ServerThread, feed, log_frames
 
 def _percentiles(values) -> dict:
     v = np.asarray(values, float)
-    return {"p50": float(np.percentile(v, 50)), "p95": float(np.percentile(v, 95)), "p99": float(np.percentile(v, 99)), "max": float(v.max())}
+    return {
+        "p50": float(np.percentile(v, 50)),
+        "p95": float(np.percentile(v, 95)),
+        "p99": float(np.percentile(v, 99)),
+        "max": float(v.max()),
+    }
 
 
 def bench_record(stage: str = HAND.name, episodes: int = 3, progress=None) -> dict:
     # What a Quest Browser sends: WebXR's 25 joints (hand) or the controller records.
-    logs = [p for p in find_logs(samples_dir(stage)) if p.suffix == ".jsonl" and log_frames(p)[0].get("skeleton", "webxr25") == "webxr25"][:episodes]
+    logs = [
+        p
+        for p in find_logs(samples_dir(stage))
+        if p.suffix == ".jsonl" and log_frames(p)[0].get("skeleton", "webxr25") == "webxr25"
+    ][:episodes]
     round_trip, server, frames, outcomes, dropped = [], [], 0, [], 0
     with tempfile.TemporaryDirectory() as tmp:
         for i, path in enumerate(logs):
@@ -38,7 +47,13 @@ def bench_record(stage: str = HAND.name, episodes: int = 3, progress=None) -> di
             scenes = Path(tmp) / f"scene{i}.json"
             scenes.write_text(json.dumps([header["scene"]]))
             calibration = {k: tuple(v) for k, v in header.get("calibration", {}).items()}
-            config = RecordConfig(stage=stage, out=str(Path(tmp) / "raw"), scenes=str(scenes), operator="bench", calibration=calibration)
+            config = RecordConfig(
+                stage=stage,
+                out=str(Path(tmp) / "raw"),
+                scenes=str(scenes),
+                operator="bench",
+                calibration=calibration,
+            )
             with ServerThread(config) as running:
                 result = asyncio.run(feed(running.ws_url, records, stage, pace=1.0))
                 server += running.server.stats.latency_ms
@@ -48,5 +63,12 @@ def bench_record(stage: str = HAND.name, episodes: int = 3, progress=None) -> di
             outcomes.append(bool(result.outcome and result.outcome["success"]))
             if progress is not None:
                 progress(1)
-    return {"stage": stage, "episodes": len(logs), "frames": frames, "successes": int(sum(outcomes)), "dropped_backlog": dropped,
-            "round_trip_ms": _percentiles(round_trip), "server_ms": _percentiles(server)}
+    return {
+        "stage": stage,
+        "episodes": len(logs),
+        "frames": frames,
+        "successes": int(sum(outcomes)),
+        "dropped_backlog": dropped,
+        "round_trip_ms": _percentiles(round_trip),
+        "server_ms": _percentiles(server),
+    }

@@ -11,7 +11,9 @@ ENV_BENCHES = {stages.HAND.name: bench_hand_env, stages.LIFT.name: bench_lift_en
 ENV_TARGETS = {stages.HAND.name: 0.70, stages.LIFT.name: 0.60}  # batched / (raw x threads)
 
 
-def bench_stage_env(stage: str, num_envs: int, threads: int | None, seconds: float, progress=None) -> tuple[EnvBenchResult, dict | None]:
+def bench_stage_env(
+    stage: str, num_envs: int, threads: int | None, seconds: float, progress=None
+) -> tuple[EnvBenchResult, dict | None]:
     """The stage's env measurement and, for the lift stage, its IK's cost and accuracy (None elsewhere)."""
     if stage not in ENV_BENCHES:
         raise ConfigError(f"bench env: unknown stage {stage!r} (available: {', '.join(ENV_BENCHES)})")

@@ -23,8 +23,16 @@ def vrdemo_loop_rate(num_envs: int, updates: int, demos_path, progress=None) -> 
     from vrdemo.policies.demos import load_demos
     from vrdemo.policies.trainer import Trainer
 
-    cfg = from_dict(TrainConfig, {"stage": HAND.name, "num_envs": num_envs, "max_steps": 10**9, "checkpoint_every": 10**12,
-                                  "pretrain": {"epochs": 0}})
+    cfg = from_dict(
+        TrainConfig,
+        {
+            "stage": HAND.name,
+            "num_envs": num_envs,
+            "max_steps": 10**9,
+            "checkpoint_every": 10**12,
+            "pretrain": {"epochs": 0},
+        },
+    )
     trainer = Trainer(cfg, load_demos(demos_path, HAND.name))
     timings = {"rollout": 0.0, "update": 0.0}
     original_rollout = trainer._rollout
@@ -47,8 +55,14 @@ def vrdemo_loop_rate(num_envs: int, updates: int, demos_path, progress=None) -> 
     total = time.perf_counter() - start
     steps = trainer.state.steps - start_steps
     trainer.close()
-    return {"steps_per_s": steps / total, "steps": steps, "seconds": total, "rollout_s": timings["rollout"],
-            "update_s": total - timings["rollout"], "config": to_dict(cfg.ppo)}
+    return {
+        "steps_per_s": steps / total,
+        "steps": steps,
+        "seconds": total,
+        "rollout_s": timings["rollout"],
+        "update_s": total - timings["rollout"],
+        "config": to_dict(cfg.ppo),
+    }
 
 
 def sb3_recurrent_rate(total_steps: int = 16000) -> dict:
@@ -61,11 +75,27 @@ def sb3_recurrent_rate(total_steps: int = 16000) -> dict:
 
     env = SubprocVecEnv([lambda: ProximityGraspEnv() for _ in range(2)])
     model = RecurrentPPO(
-        "MlpLstmPolicy", env, n_steps=8000, batch_size=128, n_epochs=3, learning_rate=1e-4, ent_coef=0.01, gamma=0.995,
-        gae_lambda=0.95, clip_range=0.2, policy_kwargs={"net_arch": [128, 128], "lstm_hidden_size": 64}, device="cpu", verbose=0, seed=0,
+        "MlpLstmPolicy",
+        env,
+        n_steps=8000,
+        batch_size=128,
+        n_epochs=3,
+        learning_rate=1e-4,
+        ent_coef=0.01,
+        gamma=0.995,
+        gae_lambda=0.95,
+        clip_range=0.2,
+        policy_kwargs={"net_arch": [128, 128], "lstm_hidden_size": 64},
+        device="cpu",
+        verbose=0,
+        seed=0,
     )
     start = time.perf_counter()
     model.learn(total_timesteps=total_steps)
     seconds = time.perf_counter() - start
     env.close()
-    return {"steps_per_s": model.num_timesteps / seconds, "steps": int(model.num_timesteps), "seconds": seconds}
+    return {
+        "steps_per_s": model.num_timesteps / seconds,
+        "steps": int(model.num_timesteps),
+        "seconds": seconds,
+    }

@@ -36,12 +36,23 @@ def bench_env(
     table = Table(title=f"vrdemo bench env --stage {stage}")
     table.add_column("measure")
     table.add_column("decisions/s", justify="right")
-    table.add_row("raw MuJoCo, 1 thread (mj_step loop / steps per decision)", f"{result.raw_decisions_per_s:,.0f}")
+    table.add_row(
+        "raw MuJoCo, 1 thread (mj_step loop / steps per decision)", f"{result.raw_decisions_per_s:,.0f}"
+    )
     table.add_row("env, 1 slot, 1 thread", f"{result.single_env_decisions_per_s:,.0f}")
-    table.add_row(f"env, {result.batched_envs} batched, {result.threads} threads", f"{result.batched_decisions_per_s:,.0f}")
+    table.add_row(
+        f"env, {result.batched_envs} batched, {result.threads} threads",
+        f"{result.batched_decisions_per_s:,.0f}",
+    )
     if result.sync_vector_envs:
-        table.add_row(f"gymnasium SyncVectorEnv of {result.sync_vector_envs} single envs (the alternative)", f"{result.sync_vector_decisions_per_s:,.0f}")
-    table.add_row(f"raw x {result.threads} threads (the target's baseline)", f"{result.raw_decisions_per_s * result.threads:,.0f}")
+        table.add_row(
+            f"gymnasium SyncVectorEnv of {result.sync_vector_envs} single envs (the alternative)",
+            f"{result.sync_vector_decisions_per_s:,.0f}",
+        )
+    table.add_row(
+        f"raw x {result.threads} threads (the target's baseline)",
+        f"{result.raw_decisions_per_s * result.threads:,.0f}",
+    )
     console.print(table)
     console.print(f"physics steps per decision (force test included): {result.substeps:.2f}")
     if ik is not None:
@@ -51,7 +62,9 @@ def bench_env(
             f"{ik['error_p99_mm']:.1f} mm (99th pct) from the target, {ik['within_2mm']:.1%} within 2 mm; "
             f"palm normal off by <= {ik['normal_error_p99_deg']:.1f} deg (99th pct)"
         )
-    console.print(f"ratio batched / (raw x threads): [bold]{result.ratio:.2f}[/]  (target >= {ENV_TARGETS[stage]:.2f})")
+    console.print(
+        f"ratio batched / (raw x threads): [bold]{result.ratio:.2f}[/]  (target >= {ENV_TARGETS[stage]:.2f})"
+    )
     console.print(f"machine: {machine_line()}")
     if json_out:
         payload = dict(result.__dict__, ratio=result.ratio, machine=machine_line(), ik=ik)
@@ -62,8 +75,12 @@ def bench_env(
 def bench_ingest_command(
     stage: Stage = typer.Option("hand", help="Stage whose shipped samples to ingest: hand or lift."),
     repeats: int = typer.Option(3, help="Timed runs (after one warm-up); the fastest is reported."),
-    log_seconds: float = typer.Option(12.0, help="Length of the realistic hand logs (the paper's demonstrations took ~12 s)."),
-    session_frames: int = typer.Option(100_000, help="Frames of the long session log whose reading is timed (100,000: 23 min at 72 Hz)."),
+    log_seconds: float = typer.Option(
+        12.0, help="Length of the realistic hand logs (the paper's demonstrations took ~12 s)."
+    ),
+    session_frames: int = typer.Option(
+        100_000, help="Frames of the long session log whose reading is timed (100,000: 23 min at 72 Hz)."
+    ),
 ) -> None:
     """Raw-log frames read and ingested per second and the real-time factor: samples, realistic-length logs, a long session log."""
     from vrdemo.bench.ingest_bench import bench_ingest, bench_realistic, bench_session_read
@@ -71,27 +88,37 @@ def bench_ingest_command(
     from vrdemo.progress import progress_bar
 
     with progress_bar("ingest runs", 2 * (repeats + 1) + repeats, unit="runs") as advance:
-        runs = [(f"{stage} samples", bench_ingest(stage, repeats, progress=advance)),
-                (f"hand, {log_seconds:g} s logs", bench_realistic(log_seconds, repeats, progress=advance))]
+        runs = [
+            (f"{stage} samples", bench_ingest(stage, repeats, progress=advance)),
+            (f"hand, {log_seconds:g} s logs", bench_realistic(log_seconds, repeats, progress=advance)),
+        ]
         session = bench_session_read(session_frames, repeats, progress=advance)
     for label, result in runs:
         steps = ", ".join(f"{k} {v:.2f} s" for k, v in result["timings"].items())
         console.print(
             f"{label}: {result['logs']} logs, {result['frames']:,} frames ({result['recorded_seconds']:.1f} s recorded) "
             f"in {result['seconds']:.2f} s: [bold]{result['frames_per_second']:,.0f} frames/s, {result['real_time_factor']:.0f}x real time[/] "
-            f"({steps}; {result['cpu_seconds']:.2f} CPU-s)", soft_wrap=True)
+            f"({steps}; {result['cpu_seconds']:.2f} CPU-s)",
+            soft_wrap=True,
+        )
     console.print(
         f"session log read: {session['frames']:,} frames ({session['megabytes']:.0f} MB, {session['recorded_seconds'] / 60:.1f} min recorded) "
         f"in {session['seconds']:.2f} s: [bold]{session['frames_per_second']:,.0f} frames/s, {session['real_time_factor']:.0f}x real time[/] "
         f"({session['frames_per_cpu_second']:,.0f} frames per CPU-second); "
-        f"{session['episodes_split']} of {session['episodes_marked']} marked episodes split out", soft_wrap=True)
-    console.print("targets: reading >= 30,000 frames/s; whole ingest of realistic-length hand logs >= 100x real time")
+        f"{session['episodes_split']} of {session['episodes_marked']} marked episodes split out",
+        soft_wrap=True,
+    )
+    console.print(
+        "targets: reading >= 30,000 frames/s; whole ingest of realistic-length hand logs >= 100x real time"
+    )
     console.print(f"machine: {machine_line()}")
 
 
 @command(app, "augment")
 def bench_augment_command(
-    stage: Stage = typer.Option("lift", help="Stage whose shipped samples seed the augmentation: hand or lift."),
+    stage: Stage = typer.Option(
+        "lift", help="Stage whose shipped samples seed the augmentation: hand or lift."
+    ),
     total: int = typer.Option(600, help="Accepted episodes to generate."),
 ) -> None:
     """Accepted augmented demonstrations per minute (draw, physics replay, LeRobot write)."""
@@ -123,11 +150,20 @@ def bench_record_command(
 
     with progress_bar("episodes", episodes, unit="episodes") as advance:
         result = bench_record(stage, episodes, progress=advance)
-    for key, label in (("server_ms", "server (frame in -> state out)"), ("round_trip_ms", "round trip (frame sent -> state received)")):
+    for key, label in (
+        ("server_ms", "server (frame in -> state out)"),
+        ("round_trip_ms", "round trip (frame sent -> state received)"),
+    ):
         p = result[key]
-        console.print(f"{label}: p50 {p['p50']:.1f} ms, p95 {p['p95']:.1f} ms, p99 {p['p99']:.1f} ms, max {p['max']:.1f} ms", soft_wrap=True)
-    console.print(f"{result['episodes']} episodes, {result['frames']:,} frames at 72 Hz, {result['successes']} successes, "
-                  f"{result['dropped_backlog']} frames dropped from the backlog (target: server p95 < 30 ms)", soft_wrap=True)
+        console.print(
+            f"{label}: p50 {p['p50']:.1f} ms, p95 {p['p95']:.1f} ms, p99 {p['p99']:.1f} ms, max {p['max']:.1f} ms",
+            soft_wrap=True,
+        )
+    console.print(
+        f"{result['episodes']} episodes, {result['frames']:,} frames at 72 Hz, {result['successes']} successes, "
+        f"{result['dropped_backlog']} frames dropped from the backlog (target: server p95 < 30 ms)",
+        soft_wrap=True,
+    )
     console.print(f"machine: {machine_line()}")
 
 
@@ -136,7 +172,9 @@ def bench_train_command(
     envs: int = typer.Option(64, help="Batched environments of vrdemo's loop."),
     updates: int = typer.Option(3, help="Timed PPO updates of 16,000 steps (after one warm-up)."),
     sb3: bool = typer.Option(True, help="Also time SB3 RecurrentPPO (needs pip install -e '.[bench]')."),
-    dataset: Optional[Path] = typer.Option(None, help="Demonstrations for GAIL and BC (default: the newest hand dataset)."),
+    dataset: Optional[Path] = typer.Option(
+        None, help="Demonstrations for GAIL and BC (default: the newest hand dataset)."
+    ),
 ) -> None:
     """Steps/s of the training loop, of the env alone, and of SB3 RecurrentPPO, in one run."""
     from vrdemo.bench.env_bench import env_rate
@@ -155,17 +193,23 @@ def bench_train_command(
     import os
 
     env_only = env_rate(HandEnvConfig(), envs, os.cpu_count() or 1, seconds=4.0)
-    console.print(f"vrdemo loop ({envs} envs, ppo+gail+bc, LSTM): [bold]{loop['steps_per_s']:,.0f} steps/s[/] "
-                  f"({loop['steps']:,} steps in {loop['seconds']:.1f} s: rollout {loop['rollout_s']:.1f} s, update {loop['update_s']:.1f} s)")
-    console.print(f"env alone ({envs} batched): {env_only:,.0f} decisions/s; loop / env = [bold]{loop['steps_per_s'] / env_only:.2f}[/] (target >= 0.50)")
+    console.print(
+        f"vrdemo loop ({envs} envs, ppo+gail+bc, LSTM): [bold]{loop['steps_per_s']:,.0f} steps/s[/] "
+        f"({loop['steps']:,} steps in {loop['seconds']:.1f} s: rollout {loop['rollout_s']:.1f} s, update {loop['update_s']:.1f} s)"
+    )
+    console.print(
+        f"env alone ({envs} batched): {env_only:,.0f} decisions/s; loop / env = [bold]{loop['steps_per_s'] / env_only:.2f}[/] (target >= 0.50)"
+    )
     if sb3:
         with console.status("SB3 RecurrentPPO (2 subprocess envs, one update of 16,000 steps)"):
             ref = sb3_recurrent_rate()
         if "error" in ref:
             console.print(f"[yellow]SB3 skipped:[/] {ref['error']}")
         else:
-            console.print(f"SB3 RecurrentPPO: {ref['steps_per_s']:,.0f} steps/s ({ref['steps']:,} steps in {ref['seconds']:.1f} s); "
-                          f"vrdemo / SB3 = [bold]{loop['steps_per_s'] / ref['steps_per_s']:.1f}x[/] (target >= 10x)")
+            console.print(
+                f"SB3 RecurrentPPO: {ref['steps_per_s']:,.0f} steps/s ({ref['steps']:,} steps in {ref['seconds']:.1f} s); "
+                f"vrdemo / SB3 = [bold]{loop['steps_per_s'] / ref['steps_per_s']:.1f}x[/] (target >= 10x)"
+            )
     console.print(f"machine: {machine_line()}")
 
 
@@ -188,12 +232,19 @@ def bench_experiment_command(
             result = bench_experiment(data, trials, steps, envs, progress=advance)
     except (ConfigError,) + dataset_errors() as exc:
         fail(str(exc))
-    console.print(f"{trials} trials x {steps:,} steps, {envs} envs, one after another with {result['cores']} threads each: "
-                  f"`vrdemo train` + `vrdemo eval` {result['hand_s']:.1f} s ({result['hand_cores']:.2f} cores used), "
-                  f"in one process {result['serial_s']:.1f} s ({result['serial_cores']:.2f} cores)", soft_wrap=True)
-    console.print(f"embedded Ray, 1 thread each, {result['peak_running']} at once: {result['ray_s']:.1f} s "
-                  f"(the trials used {result['ray_cores']:.2f} cores)")
-    console.print(f"Ray / by hand = [bold]{result['ratio']:.3f}[/] (target <= 1.05); Ray / one process = {result['ratio_in_process']:.3f}; "
-                  f"same figures: {result['same_figures']}" + (f"; failed: {result['failed']}" if result["failed"] else ""))
+    console.print(
+        f"{trials} trials x {steps:,} steps, {envs} envs, one after another with {result['cores']} threads each: "
+        f"`vrdemo train` + `vrdemo eval` {result['hand_s']:.1f} s ({result['hand_cores']:.2f} cores used), "
+        f"in one process {result['serial_s']:.1f} s ({result['serial_cores']:.2f} cores)",
+        soft_wrap=True,
+    )
+    console.print(
+        f"embedded Ray, 1 thread each, {result['peak_running']} at once: {result['ray_s']:.1f} s "
+        f"(the trials used {result['ray_cores']:.2f} cores)"
+    )
+    console.print(
+        f"Ray / by hand = [bold]{result['ratio']:.3f}[/] (target <= 1.05); Ray / one process = {result['ratio_in_process']:.3f}; "
+        f"same figures: {result['same_figures']}"
+        + (f"; failed: {result['failed']}" if result["failed"] else "")
+    )
     console.print(f"machine: {machine_line()}")
-

@@ -34,7 +34,9 @@ SET_HELP = "Override one config key, KEY=VALUE (e.g. ppo.learning_rate=3e-4, net
 def fail(message: str) -> None:
     from rich.markup import escape
 
-    console.print(f"[bold red]error:[/] {escape(message)}", highlight=False, soft_wrap=True)  # paths stay whole; [brackets] are text
+    console.print(
+        f"[bold red]error:[/] {escape(message)}", highlight=False, soft_wrap=True
+    )  # paths stay whole; [brackets] are text
     raise typer.Exit(2)
 
 
@@ -52,7 +54,9 @@ def _version(value: bool) -> None:
 
 @app.callback()
 def main(
-    version: bool = typer.Option(False, "--version", callback=_version, is_eager=True, help="Print the version and exit."),
+    version: bool = typer.Option(
+        False, "--version", callback=_version, is_eager=True, help="Print the version and exit."
+    ),
 ) -> None:
     """vrdemo: turn Meta Quest demonstrations into robot-hand skills."""
 
@@ -93,7 +97,7 @@ def spread_list_options(command, args: list[str]) -> list[str]:
             i += 1
             continue
         else:
-            spread += args[i:i + 2]
+            spread += args[i : i + 2]
             i += 2
         if option.multiple:
             while i < len(args) and _is_list_value(option, args[i]):
@@ -101,7 +105,11 @@ def spread_list_options(command, args: list[str]) -> list[str]:
                 spread += [token, args[i]]
                 i += 1
     # values a list of words took from the arguments go back first, the last first (a list of numbers took only numbers)
-    back = sorted(moved, key=lambda m: (not m[0], m[1]))[len(moved) - max(0, required - positional):] if required > positional else []
+    back = (
+        sorted(moved, key=lambda m: (not m[0], m[1]))[len(moved) - max(0, required - positional) :]
+        if required > positional
+        else []
+    )
     for _, at in sorted(back, reverse=True):
         del spread[at]  # the flag goes; its value stays where it was, a positional argument again
     return spread
@@ -150,7 +158,9 @@ def _choices(param) -> list[str]:
     """The values of a choice option (a Literal, maybe Optional); [] for any other."""
     annotation = param.type_descriptor.annotation
     if typing.get_origin(annotation) is not typing.Literal:
-        annotation = next((a for a in typing.get_args(annotation) if typing.get_origin(a) is typing.Literal), None)
+        annotation = next(
+            (a for a in typing.get_args(annotation) if typing.get_origin(a) is typing.Literal), None
+        )
     return [str(c) for c in typing.get_args(annotation)] if annotation is not None else []
 
 

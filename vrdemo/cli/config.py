@@ -12,10 +12,19 @@ from vrdemo.cli.common import SET_HELP, ConfigError, Stage, fail, parse_sets
 
 # kind -> (class, what reads it); the order of docs/config.md
 CONFIGS = {
-    "train": ("vrdemo.policies.config:TrainConfig", "`vrdemo train` / `finetune --config` (default: the stage's `policies/<stage>.yaml`), `experiment sweep`'s base"),
-    "ingest": ("vrdemo.ingest.pipeline:IngestConfig", "`vrdemo ingest --config` and `vrdemo record --config` (e.g. `datasets/ingest.yaml`)"),
+    "train": (
+        "vrdemo.policies.config:TrainConfig",
+        "`vrdemo train` / `finetune --config` (default: the stage's `policies/<stage>.yaml`), `experiment sweep`'s base",
+    ),
+    "ingest": (
+        "vrdemo.ingest.pipeline:IngestConfig",
+        "`vrdemo ingest --config` and `vrdemo record --config` (e.g. `datasets/ingest.yaml`)",
+    ),
     "augment": ("vrdemo.augment:AugmentConfig", "`vrdemo augment --config`"),
-    "env": (None, "the stage's env (`--stage`): the `hand_env` / `lift_env` sections of an ingest config; evaluation and training use the defaults"),
+    "env": (
+        None,
+        "the stage's env (`--stage`): the `hand_env` / `lift_env` sections of an ingest config; evaluation and training use the defaults",
+    ),
     "sweep": ("vrdemo.evaluation.experiment_sweep:SweepConfig", "`vrdemo experiment sweep GRID.yaml`"),
     "record": ("vrdemo.record.config:RecordConfig", "`vrdemo record` (built from its options)"),
     "quality": ("vrdemo.dataset.quality:QualityConfig", "`vrdemo quality` (its defaults)"),
@@ -74,22 +83,47 @@ def reference_page() -> str:
         "",
     ]
     for kind, (_, used_by) in CONFIGS.items():
-        classes = [stages.get(name).sim_config for name in stages.names()] if kind == "env" else [config_class(kind)]
+        classes = (
+            [stages.get(name).sim_config for name in stages.names()]
+            if kind == "env"
+            else [config_class(kind)]
+        )
         for cls in dict.fromkeys(classes):
             title = f"`{kind}`" + (f" ({cls.__name__})" if kind == "env" else "")
-            doc = (cls.__doc__ or "").strip().splitlines()[0] if cls.__doc__ and not cls.__doc__.startswith(cls.__name__ + "(") else ""
-            parts += [f"## {title}: `{cls.__module__}.{cls.__name__}`", "", f"Read by {used_by}." + (f" {doc}" if doc else ""), "",
-                      reference_markdown(cls), ""]
+            doc = (
+                (cls.__doc__ or "").strip().splitlines()[0]
+                if cls.__doc__ and not cls.__doc__.startswith(cls.__name__ + "(")
+                else ""
+            )
+            parts += [
+                f"## {title}: `{cls.__module__}.{cls.__name__}`",
+                "",
+                f"Read by {used_by}." + (f" {doc}" if doc else ""),
+                "",
+                reference_markdown(cls),
+                "",
+            ]
     return "\n".join(parts)
 
 
 def config_command(
-    file: Optional[Path] = typer.Argument(None, help="A config YAML (default: the stage's, or the defaults)."),
-    show: bool = typer.Option(False, "--show", help="Print the effective config as YAML: FILE or the stage's default, with the overrides."),
-    stage: Optional[Stage] = typer.Option(None, help="The stage whose default config to show (train: policies/<stage>.yaml; env: its env config)."),
+    file: Optional[Path] = typer.Argument(
+        None, help="A config YAML (default: the stage's, or the defaults)."
+    ),
+    show: bool = typer.Option(
+        False,
+        "--show",
+        help="Print the effective config as YAML: FILE or the stage's default, with the overrides.",
+    ),
+    stage: Optional[Stage] = typer.Option(
+        None,
+        help="The stage whose default config to show (train: policies/<stage>.yaml; env: its env config).",
+    ),
     kind: Kind = typer.Option("train", help="Which config: " + ", ".join(CONFIGS) + "."),
     set_: Optional[list[str]] = typer.Option(None, "--set", help=SET_HELP),
-    reference: bool = typer.Option(False, "--reference", help="Print docs/config.md: every config's keys, defaults and meanings."),
+    reference: bool = typer.Option(
+        False, "--reference", help="Print docs/config.md: every config's keys, defaults and meanings."
+    ),
 ) -> None:
     """The typed configs: the effective one a command would run with (--show), or the reference of every key (--reference)."""
     import yaml

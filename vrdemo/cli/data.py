@@ -25,9 +25,15 @@ from vrdemo.cli.common import (
 def ingest_command(
     inputs: list[Path] = typer.Argument(..., help="Raw log files or folders of them (e.g. raw_logs/)."),
     stage: Optional[Stage] = typer.Option(None, help="Stage to ingest as (default: the logs' headers say)."),
-    out: Optional[Path] = typer.Option(None, help="Write the new version under this folder instead of the dataset store."),
-    config: Optional[Path] = typer.Option(None, help="Ingest config YAML (retarget mapping, calibration, controller); see datasets/ingest.yaml."),
-    drop_failed: bool = typer.Option(False, "--drop-failed", help="Leave out episodes whose replay failed (default: keep and flag them)."),
+    out: Optional[Path] = typer.Option(
+        None, help="Write the new version under this folder instead of the dataset store."
+    ),
+    config: Optional[Path] = typer.Option(
+        None, help="Ingest config YAML (retarget mapping, calibration, controller); see datasets/ingest.yaml."
+    ),
+    drop_failed: bool = typer.Option(
+        False, "--drop-failed", help="Leave out episodes whose replay failed (default: keep and flag them)."
+    ),
     set_: Optional[list[str]] = typer.Option(None, "--set", help=SET_HELP),
 ) -> None:
     """Turn raw Quest logs into a new version of the stage's LeRobot dataset."""
@@ -39,13 +45,17 @@ def ingest_command(
     try:
         cfg = load_config(IngestConfig, config, parse_sets(set_))
         with progress_bar("reading logs", None, unit="logs") as advance:
-            report = ingest(inputs, stage=stage, out=out, config=cfg, drop_failed=drop_failed, progress=advance)
+            report = ingest(
+                inputs, stage=stage, out=out, config=cfg, drop_failed=drop_failed, progress=advance
+            )
     except (LogError, ConfigError) as exc:
         fail(str(exc))
     for warning in report.warnings:
         console.print(f"[yellow]warning:[/] {warning}", highlight=False)
     if report.reused:
-        console.print(f"[bold]{report.version}[/] already holds these logs ingested with these parameters; nothing written.")
+        console.print(
+            f"[bold]{report.version}[/] already holds these logs ingested with these parameters; nothing written."
+        )
         return
     console.print(
         f"wrote [bold]{report.version}[/] ({report.stage} stage): {report.episodes} episodes, "
@@ -55,13 +65,24 @@ def ingest_command(
     if counts:
         console.print(f"tracking: {counts}")
     for path in report.failed:
-        console.print(f"[yellow]replay failed:[/] {path}" + (" (dropped)" if path in report.dropped else " (kept, flagged)"), highlight=False)
+        console.print(
+            f"[yellow]replay failed:[/] {path}"
+            + (" (dropped)" if path in report.dropped else " (kept, flagged)"),
+            highlight=False,
+        )
 
 
 def calibrate_command(
-    logs: list[Path] = typer.Argument(..., help="One hand-tracking log per pose: flat, fist, spread, pinch, thumb_across (header calibration_pose, or the pose in the file name)."),
-    operator: str = typer.Option(..., help="Whose hand: the calibration file's name, which ingest finds by it."),
-    out: Path = typer.Option(Path("calibrations"), help="Folder to write <operator>.yaml into (ingest's retarget.calibration_dir)."),
+    logs: list[Path] = typer.Argument(
+        ...,
+        help="One hand-tracking log per pose: flat, fist, spread, pinch, thumb_across (header calibration_pose, or the pose in the file name).",
+    ),
+    operator: str = typer.Option(
+        ..., help="Whose hand: the calibration file's name, which ingest finds by it."
+    ),
+    out: Path = typer.Option(
+        Path("calibrations"), help="Folder to write <operator>.yaml into (ingest's retarget.calibration_dir)."
+    ),
 ) -> None:
     """Measure an operator's hand from recorded calibration poses; ingest applies it by name."""
     from vrdemo.ingest.calibration import calibrate, write_calibration
@@ -79,7 +100,9 @@ def calibrate_command(
 
 
 def inspect_command(
-    dataset: Path = typer.Argument(..., help="A dataset version folder (e.g. datasets/hand/v1), any LeRobot v3.0 dataset."),
+    dataset: Path = typer.Argument(
+        ..., help="A dataset version folder (e.g. datasets/hand/v1), any LeRobot v3.0 dataset."
+    ),
     json_out: bool = typer.Option(False, "--json", help="Print the summary as JSON."),
 ) -> None:
     """A one-screen summary: episodes, tasks, success, action shares, tracking loss, lineage."""
@@ -131,12 +154,20 @@ def quality_command(
 
 def augment_command(
     dataset: Path = typer.Argument(..., help="A dataset version folder (e.g. datasets/lift/v1)."),
-    per_demo: Optional[int] = typer.Option(None, "--per-demo", help="Accepted episodes wanted per source episode (default 32)."),
-    total: Optional[int] = typer.Option(None, "--total", help="Accepted episodes wanted in all, spread over the source episodes."),
+    per_demo: Optional[int] = typer.Option(
+        None, "--per-demo", help="Accepted episodes wanted per source episode (default 32)."
+    ),
+    total: Optional[int] = typer.Option(
+        None, "--total", help="Accepted episodes wanted in all, spread over the source episodes."
+    ),
     seed: Optional[int] = typer.Option(None, help="Seed of the scene draws (default 0)."),
-    out: Optional[Path] = typer.Option(None, help="Write the new version under this folder instead of the dataset store."),
+    out: Optional[Path] = typer.Option(
+        None, help="Write the new version under this folder instead of the dataset store."
+    ),
     config: Optional[Path] = typer.Option(None, help="Augment config YAML (every key: docs/datasets.md)."),
-    skip_failed: bool = typer.Option(False, "--skip-failed", help="Leave out source episodes whose replay failed instead of refusing."),
+    skip_failed: bool = typer.Option(
+        False, "--skip-failed", help="Leave out source episodes whose replay failed instead of refusing."
+    ),
     set_: Optional[list[str]] = typer.Option(None, "--set", help=SET_HELP),
 ) -> None:
     """Many physically checked demonstrations from a person's few: each re-anchored to new scenes, replayed, kept if it succeeds."""
@@ -150,7 +181,9 @@ def augment_command(
     try:
         cfg = load_config(AugmentConfig, config)
         changes = [("skip_failed", skip_failed or cfg.skip_failed, "--skip-failed")]
-        changes += option_overrides({"--seed": ("seed", seed), "--per-demo": ("per_demo", per_demo), "--total": ("total", total)})
+        changes += option_overrides(
+            {"--seed": ("seed", seed), "--per-demo": ("per_demo", per_demo), "--total": ("total", total)}
+        )
         if per_demo is not None:
             changes.append(("total", 0, f"--per-demo {per_demo}"))
         cfg = apply_overrides(cfg, changes + parse_sets(set_))
@@ -159,24 +192,37 @@ def augment_command(
     except (DatasetError, ConfigError) as exc:
         fail(str(exc))
     if report.reused:
-        console.print(f"[bold]{report.version}[/] already holds this augmentation (same source, parameters and seed); nothing written.")
+        console.print(
+            f"[bold]{report.version}[/] already holds this augmentation (same source, parameters and seed); nothing written."
+        )
         return
     table = Table(title=f"augmentation of {dataset}")
     for column in ("episode", "task", "accepted", "attempts", "acceptance", "rejections"):
-        table.add_column(column, justify="right" if column in ("episode", "accepted", "attempts", "acceptance") else "left")
+        table.add_column(
+            column, justify="right" if column in ("episode", "accepted", "attempts", "acceptance") else "left"
+        )
     for s in report.sources:
         reasons = s.unusable or ", ".join(f"{k} {v}" for k, v in s.reasons.most_common()) or "-"
-        table.add_row(str(s.episode), s.task, f"{s.accepted}/{s.wanted}", str(s.attempts), f"{s.rate:.0%}", reasons)
+        table.add_row(
+            str(s.episode), s.task, f"{s.accepted}/{s.wanted}", str(s.attempts), f"{s.rate:.0%}", reasons
+        )
     console.print(table)
     empty = [str(s.episode) for s in report.sources if s.accepted == 0]
     if empty:
-        console.print(f"[yellow]warning:[/] no augmentation accepted for source episode(s) {', '.join(empty)}", highlight=False)
+        console.print(
+            f"[yellow]warning:[/] no augmentation accepted for source episode(s) {', '.join(empty)}",
+            highlight=False,
+        )
     rate = report.generated / report.seconds * 60 if report.seconds else 0.0
-    console.print(f"wrote [bold]{report.version}[/] ({report.stage} stage): {report.episodes} episodes, {report.generated} generated "
-                  f"from {len(report.sources)} sources ({report.replayed} replayed) in {report.seconds:.1f} s, {rate:,.0f} accepted/min")
+    console.print(
+        f"wrote [bold]{report.version}[/] ({report.stage} stage): {report.episodes} episodes, {report.generated} generated "
+        f"from {len(report.sources)} sources ({report.replayed} replayed) in {report.seconds:.1f} s, {rate:,.0f} accepted/min"
+    )
 
 
-def versions_command(stage: Optional[Stage] = typer.Option(None, help="hand or lift (default: both).")) -> None:
+def versions_command(
+    stage: Optional[Stage] = typer.Option(None, help="hand or lift (default: both)."),
+) -> None:
     """Dataset and checkpoint versions with their parents, dates, sizes and summaries."""
     from vrdemo.store.lineage import stage_versions
 
@@ -189,7 +235,14 @@ def versions_command(stage: Optional[Stage] = typer.Option(None, help="hand or l
                 shown = v.path.relative_to(Path.cwd())
             except ValueError:
                 shown = v.path
-            table.add_row(v.kind, str(shown), v.created[:16].replace("T", " "), f"{v.size_bytes / 1e6:.1f} MB", "; ".join(v.parents) or "-", v.summary)
+            table.add_row(
+                v.kind,
+                str(shown),
+                v.created[:16].replace("T", " "),
+                f"{v.size_bytes / 1e6:.1f} MB",
+                "; ".join(v.parents) or "-",
+                v.summary,
+            )
         if not table.rows:
             console.print(f"{s} stage: no versions yet")
         else:
@@ -197,12 +250,19 @@ def versions_command(stage: Optional[Stage] = typer.Option(None, help="hand or l
 
 
 def synth_command(
-    stage: Literal["hand", "lift", "all"] = typer.Option("all", help="hand, lift or all."),  # the stages synth writes logs for
-    out: Path = typer.Option(Path("datasets/samples"), help="Folder that gets hand/ and lift/ sub-folders of raw logs."),
+    stage: Literal["hand", "lift", "all"] = typer.Option(
+        "all", help="hand, lift or all."
+    ),  # the stages synth writes logs for
+    out: Path = typer.Option(
+        Path("datasets/samples"), help="Folder that gets hand/ and lift/ sub-folders of raw logs."
+    ),
     seed: int = typer.Option(0, help="Seed of the scenes and of the operator's noise."),
     hand_per_object: int = typer.Option(5, help="Hand-stage logs per object type."),
     lift_per_task: int = typer.Option(15, help="Lift-stage logs per task."),
-    operator: str = typer.Option("scripted", help="Hand stage: scripted (poses made by inverting mapping 1, the shipped samples') or human (an anatomical hand with human timing, docs/ingest.md)."),
+    operator: str = typer.Option(
+        "scripted",
+        help="Hand stage: scripted (poses made by inverting mapping 1, the shipped samples') or human (an anatomical hand with human timing, docs/ingest.md).",
+    ),
 ) -> None:
     """Write sample raw logs with the scripted operator (what a Quest would have logged)."""
     from vrdemo.progress import progress_bar
@@ -214,9 +274,13 @@ def synth_command(
     if stage in ("hand", "all"):
         with progress_bar("hand-stage logs", 3 * hand_per_object, unit="logs") as advance:
             if operator == "human":
-                paths, held = synth_human_hand_logs(out / "hand", per_object=hand_per_object, seed=seed, progress=advance)
+                paths, held = synth_human_hand_logs(
+                    out / "hand", per_object=hand_per_object, seed=seed, progress=advance
+                )
                 made, kept = sum(v[0] for v in held.values()), sum(v[1] for v in held.values())
-                console.print(f"human-like operator: {kept} of {made} recordings held their object in ingest's replay")
+                console.print(
+                    f"human-like operator: {kept} of {made} recordings held their object in ingest's replay"
+                )
             else:
                 paths = synth_hand_logs(out / "hand", per_object=hand_per_object, seed=seed, progress=advance)
         console.print(f"wrote {len(paths)} hand-stage logs to {out / 'hand'}")
@@ -224,4 +288,3 @@ def synth_command(
         with progress_bar("lift-stage logs", 2 * lift_per_task, unit="logs") as advance:
             paths = synth_lift_logs(out / "lift", per_task=lift_per_task, seed=seed, progress=advance)
         console.print(f"wrote {len(paths)} lift-stage logs to {out / 'lift'}")
-

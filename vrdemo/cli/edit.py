@@ -9,7 +9,9 @@ import typer
 
 from vrdemo.cli.common import command, console, dataset_errors, fail
 
-app = typer.Typer(help="New dataset versions from existing ones (the inputs are never changed).", no_args_is_help=True)
+app = typer.Typer(
+    help="New dataset versions from existing ones (the inputs are never changed).", no_args_is_help=True
+)
 
 
 def _run_edit(operation, *args) -> None:
@@ -24,11 +26,21 @@ def _run_edit(operation, *args) -> None:
 def edit_filter(
     dataset: Path = typer.Argument(..., help="The dataset version to filter."),
     success: bool = typer.Option(False, "--success", help="Keep only episodes whose replay succeeded."),
-    task: Optional[list[str]] = typer.Option(None, "--task", help="Keep these tasks (LeRobot task string, or top/side)."),
-    object_: Optional[list[str]] = typer.Option(None, "--object", help="Keep these objects (cube, cylinder, sphere, ...)."),
+    task: Optional[list[str]] = typer.Option(
+        None, "--task", help="Keep these tasks (LeRobot task string, or top/side)."
+    ),
+    object_: Optional[list[str]] = typer.Option(
+        None, "--object", help="Keep these objects (cube, cylinder, sphere, ...)."
+    ),
     episode: Optional[list[int]] = typer.Option(None, "--episode", help="Keep these episode indices."),
-    drop: Optional[list[int]] = typer.Option(None, "--drop", help="Drop these episode indices (what `vrdemo quality` prints)."),
-    flags: Optional[Path] = typer.Option(None, "--flags", help="Drop the episodes flagged in this file (vrdemo viz serve writes DATASET.flags.json beside the version)."),
+    drop: Optional[list[int]] = typer.Option(
+        None, "--drop", help="Drop these episode indices (what `vrdemo quality` prints)."
+    ),
+    flags: Optional[Path] = typer.Option(
+        None,
+        "--flags",
+        help="Drop the episodes flagged in this file (vrdemo viz serve writes DATASET.flags.json beside the version).",
+    ),
     out: Optional[Path] = typer.Option(None, help="Write under this folder instead of the stage's store."),
 ) -> None:
     """Keep some episodes (lerobot's delete_episodes) in a new version."""
@@ -68,14 +80,21 @@ def edit_split(
 
 @command(app, "trim")
 def edit_trim(
-    dataset: Path = typer.Argument(..., help="The dataset version to trim (not the hand stage: its episodes are n_grasp long)."),
-    idle_lead: bool = typer.Option(False, "--idle-lead", help="Cut the idle decisions before the first move."),
-    idle_tail: bool = typer.Option(False, "--idle-tail", help="Cut the idle decisions after the last move (lift: before the activation)."),
-    episodes: Optional[list[int]] = typer.Option(None, "--episodes", help="Trim only these episodes (default: all)."),
+    dataset: Path = typer.Argument(
+        ..., help="The dataset version to trim (not the hand stage: its episodes are n_grasp long)."
+    ),
+    idle_lead: bool = typer.Option(
+        False, "--idle-lead", help="Cut the idle decisions before the first move."
+    ),
+    idle_tail: bool = typer.Option(
+        False, "--idle-tail", help="Cut the idle decisions after the last move (lift: before the activation)."
+    ),
+    episodes: Optional[list[int]] = typer.Option(
+        None, "--episodes", help="Trim only these episodes (default: all)."
+    ),
     out: Optional[Path] = typer.Option(None, help="Write under this folder instead of the stage's store."),
 ) -> None:
     """Cut idle lead-in and tail decisions (an operator's hesitation) in a new version."""
     from vrdemo.dataset.edit import trim_dataset
 
     _run_edit(trim_dataset, dataset, idle_lead, idle_tail, episodes, out)
-

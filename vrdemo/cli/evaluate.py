@@ -15,12 +15,28 @@ def eval_command(
     policy: Path = typer.Option(..., help="A policy version folder (policies/hand/vN) or its .pt file."),
     stage: Stage = typer.Option("hand", help="hand or lift."),
     episodes: int = typer.Option(200, help="Episodes per seed (the paper: 200)."),
-    seeds: Optional[list[int]] = typer.Option(None, "--seeds", help="Seeds of the tests (default: the paper's 1241 824 3567)."),
-    objects: Optional[list[str]] = typer.Option(None, "--objects", help="Hand stage: object kinds (cube, cylinder, sphere), object .xml files, or 'novel' (bottle, donut, hammer)."),
-    friction: Optional[float] = typer.Option(None, help="Object friction (the paper's novel-object test: 0.6)."),
-    skill: Optional[Path] = typer.Option(None, help="Lift stage: the hand skill (default: the one the policy was trained with)."),
-    video: int = typer.Option(0, "--video", help="Also render this many scenes to MP4: failed ones first, then the first test's first scenes; each file names its outcome."),
-    out: Optional[Path] = typer.Option(None, help="Folder for eval.md, eval.json and videos (default: outputs/eval/<stage>-<version>)."),
+    seeds: Optional[list[int]] = typer.Option(
+        None, "--seeds", help="Seeds of the tests (default: the paper's 1241 824 3567)."
+    ),
+    objects: Optional[list[str]] = typer.Option(
+        None,
+        "--objects",
+        help="Hand stage: object kinds (cube, cylinder, sphere), object .xml files, or 'novel' (bottle, donut, hammer).",
+    ),
+    friction: Optional[float] = typer.Option(
+        None, help="Object friction (the paper's novel-object test: 0.6)."
+    ),
+    skill: Optional[Path] = typer.Option(
+        None, help="Lift stage: the hand skill (default: the one the policy was trained with)."
+    ),
+    video: int = typer.Option(
+        0,
+        "--video",
+        help="Also render this many scenes to MP4: failed ones first, then the first test's first scenes; each file names its outcome.",
+    ),
+    out: Optional[Path] = typer.Option(
+        None, help="Folder for eval.md, eval.json and videos (default: outputs/eval/<stage>-<version>)."
+    ),
 ) -> None:
     """The paper's test: success mean +- std over seeds, per object or task; failed scenes kept for replay."""
     from vrdemo.evaluation.protocol import PAPER_SEEDS, object_kinds, run_eval, write_report_files
@@ -29,7 +45,9 @@ def eval_command(
     seeds = seeds or list(PAPER_SEEDS)
     try:
         with progress_bar("seeds", len(seeds), unit="tests") as advance:
-            report = run_eval(stage, policy, episodes, seeds, object_kinds(objects), friction, skill, progress=advance)
+            report = run_eval(
+                stage, policy, episodes, seeds, object_kinds(objects), friction, skill, progress=advance
+            )
     except ConfigError as exc:
         fail(str(exc))
     name = policy.name if policy.is_dir() else policy.parent.name
@@ -38,9 +56,16 @@ def eval_command(
     table = Table(title=f"{stage} stage, {episodes} episodes x seeds {' '.join(map(str, seeds))}")
     for column in ["all", *report.groups, *report.extra]:
         table.add_column(column, justify="right")
-    table.add_row(*[f"{100 * m:.1f}% ± {100 * s:.1f}" for m, s in [report.overall, *report.groups.values(), *report.extra.values()]])
+    table.add_row(
+        *[
+            f"{100 * m:.1f}% ± {100 * s:.1f}"
+            for m, s in [report.overall, *report.groups.values(), *report.extra.values()]
+        ]
+    )
     console.print(table)
-    console.print(f"{len(report.failures)} failed episodes, their scenes in {js} (replay: reset(options={{'scene': ...}}))")
+    console.print(
+        f"{len(report.failures)} failed episodes, their scenes in {js} (replay: reset(options={{'scene': ...}}))"
+    )
     if video:
         from vrdemo.evaluation.videos import report_videos
 
@@ -48,14 +73,19 @@ def eval_command(
         console.print(f"videos: {', '.join(str(v.path) for v in videos)}")
         for v in videos:
             if v.success != v.wanted:
-                console.print(f"  {v.path.name}: no {'success' if v.wanted else 'failure'} in {v.attempts} rollouts of this scene "
-                              "(actions are sampled); it shows the last")
+                console.print(
+                    f"  {v.path.name}: no {'success' if v.wanted else 'failure'} in {v.attempts} rollouts of this scene "
+                    "(actions are sampled); it shows the last"
+                )
     console.print(f"wrote {md} and {js}")
 
 
 def render(
     out: Path = typer.Option(Path("."), help="Folder for the PNGs."),
-    stage: Stage = typer.Option("hand", help="hand: the scripted grasp of each object type; lift: the scene, the grasp zones and the expert's grasps."),
+    stage: Stage = typer.Option(
+        "hand",
+        help="hand: the scripted grasp of each object type; lift: the scene, the grasp zones and the expert's grasps.",
+    ),
     seed: int = typer.Option(0, help="Seed of the scenes."),
 ) -> None:
     """Render a stage's scene and its scripted expert to PNG pictures."""
@@ -72,9 +102,16 @@ def demo(
     out: Path = typer.Option(Path("outputs/demo"), help="Folder for the demo's outputs."),
     episodes: int = typer.Option(150, help="Hand-stage scripted-expert episodes to run."),
     lift_episodes: int = typer.Option(64, help="Lift-stage scripted-expert episodes to run."),
-    hand_steps: int = typer.Option(131_072, help="Training steps of the hand policy (policies/hand.yaml otherwise)."),
-    lift_steps: int = typer.Option(65_536, help="Training steps of the lift policy (the paper needed 40M; this only shows the loop)."),
-    lift_augment: int = typer.Option(300, help="Augmented lift demonstrations made from the 30 samples before the lift is trained (0: train on the 30)."),
+    hand_steps: int = typer.Option(
+        131_072, help="Training steps of the hand policy (policies/hand.yaml otherwise)."
+    ),
+    lift_steps: int = typer.Option(
+        65_536, help="Training steps of the lift policy (the paper needed 40M; this only shows the loop)."
+    ),
+    lift_augment: int = typer.Option(
+        300,
+        help="Augmented lift demonstrations made from the 30 samples before the lift is trained (0: train on the 30).",
+    ),
     eval_episodes: int = typer.Option(100, help="Evaluation episodes per seed (the paper: 200)."),
 ) -> None:
     """The whole pipeline on the shipped samples with a small budget; says where the outputs are."""

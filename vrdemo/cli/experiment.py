@@ -29,7 +29,9 @@ def _experiment_store(store: Optional[Path]) -> None:
     import re
 
     if re.match(r"[A-Za-z][A-Za-z0-9+.-]+:/", str(store)):  # s3://... (a Path has made it s3:/...)
-        fail(f"--store {store}: a directory is needed (a shared filesystem on a cluster: NFS, EFS, a mounted bucket); URIs are not read directly")
+        fail(
+            f"--store {store}: a directory is needed (a shared filesystem on a cluster: NFS, EFS, a mounted bucket); URIs are not read directly"
+        )
     os.environ["VRDEMO_HOME"] = str(store.resolve())
 
 
@@ -55,7 +57,9 @@ def _experiment_report(markdown: Path, record: Path, written: str) -> None:
     trials = json.loads(record.read_text())["trials"]
     skipped = sum(t["skipped"] for t in trials)
     failed = [t for t in trials if t["state"] == "failed"]
-    console.print(f"{len(trials)} trials: {len(trials) - skipped - len(failed)} run now, {skipped} finished earlier (skipped), {len(failed)} failed")
+    console.print(
+        f"{len(trials)} trials: {len(trials) - skipped - len(failed)} run now, {skipped} finished earlier (skipped), {len(failed)} failed"
+    )
     console.print(f"wrote {written}")
     if failed:
         raise typer.Exit(1)
@@ -63,12 +67,23 @@ def _experiment_report(markdown: Path, record: Path, written: str) -> None:
 
 @command(app, "table1")
 def experiment_table1(
-    steps: Optional[int] = typer.Option(None, help="Training steps per combination (default: policies/hand.yaml's max_steps)."),
+    steps: Optional[int] = typer.Option(
+        None, help="Training steps per combination (default: policies/hand.yaml's max_steps)."
+    ),
     episodes: int = typer.Option(200, help="Evaluation episodes per seed."),
     dataset: Optional[Path] = typer.Option(None, help="Demonstrations (default: the newest hand dataset)."),
-    out: Path = typer.Option(Path("outputs/table1"), help="Folder for table1.md, table1.json and table1_curves.png."),
-    only: Optional[list[str]] = typer.Option(None, "--only", help="Run only these rows (their names as in the table)."),
-    train_seeds: int = typer.Option(1, "--train-seeds", min=1, help="Training seeds per combination (the config's seed, +1, ...): mean ± std over them, each seed's figure beside."),
+    out: Path = typer.Option(
+        Path("outputs/table1"), help="Folder for table1.md, table1.json and table1_curves.png."
+    ),
+    only: Optional[list[str]] = typer.Option(
+        None, "--only", help="Run only these rows (their names as in the table)."
+    ),
+    train_seeds: int = typer.Option(
+        1,
+        "--train-seeds",
+        min=1,
+        help="Training seeds per combination (the config's seed, +1, ...): mean ± std over them, each seed's figure beside.",
+    ),
     address: Optional[str] = typer.Option(None, help=ADDRESS_HELP),
     store: Optional[Path] = typer.Option(None, help=STORE_HELP),
     threads_per_trial: int = typer.Option(1, min=1, help=THREADS_HELP),
@@ -86,17 +101,35 @@ def experiment_table1(
         base = load_train_config(stages.HAND.name, None, option_overrides({"--steps": ("max_steps", steps)}))
         data = dataset or latest_dataset(stages.HAND.name)
         with stack:
-            run_table1(base, data, out, episodes, on_status=on_status, only=only, train_seeds=train_seeds,
-                       runner=RayRunner(address, threads_per_trial, max_retries))
+            run_table1(
+                base,
+                data,
+                out,
+                episodes,
+                on_status=on_status,
+                only=only,
+                train_seeds=train_seeds,
+                runner=RayRunner(address, threads_per_trial, max_retries),
+            )
     except (ConfigError,) + dataset_errors() as exc:
         fail(str(exc))
-    _experiment_report(out / "table1.md", out / "table1.json", f"{out / 'table1.md'}, {out / 'table1.json'} and {out / 'table1_curves.png'}")
+    _experiment_report(
+        out / "table1.md",
+        out / "table1.json",
+        f"{out / 'table1.md'}, {out / 'table1.json'} and {out / 'table1_curves.png'}",
+    )
 
 
 @command(app, "sweep")
 def experiment_sweep(
-    grid: Path = typer.Argument(..., help="Grid file (YAML): stage, base config, grid of config keys to value lists, train_seeds; see docs/experiments.md."),
-    out: Optional[Path] = typer.Option(None, help="Folder for sweep.md, sweep.json and sweep_curves.png (default: outputs/sweeps/<grid file name>)."),
+    grid: Path = typer.Argument(
+        ...,
+        help="Grid file (YAML): stage, base config, grid of config keys to value lists, train_seeds; see docs/experiments.md.",
+    ),
+    out: Optional[Path] = typer.Option(
+        None,
+        help="Folder for sweep.md, sweep.json and sweep_curves.png (default: outputs/sweeps/<grid file name>).",
+    ),
     address: Optional[str] = typer.Option(None, help=ADDRESS_HELP),
     store: Optional[Path] = typer.Option(None, help=STORE_HELP),
     threads_per_trial: int = typer.Option(1, min=1, help=THREADS_HELP),
@@ -114,5 +147,8 @@ def experiment_sweep(
             run_sweep(grid, folder, RayRunner(address, threads_per_trial, max_retries), on_status=on_status)
     except (ConfigError,) + dataset_errors() as exc:
         fail(str(exc))
-    _experiment_report(folder / "sweep.md", folder / "sweep.json", f"{folder / 'sweep.md'}, {folder / 'sweep.json'} and {folder / 'sweep_curves.png'}")
-
+    _experiment_report(
+        folder / "sweep.md",
+        folder / "sweep.json",
+        f"{folder / 'sweep.md'}, {folder / 'sweep.json'} and {folder / 'sweep_curves.png'}",
+    )

@@ -11,23 +11,56 @@ from vrdemo.cli.common import SET_HELP, ConfigError, Stage, console, fail, parse
 
 
 def record_command(
-    stage: Stage = typer.Option("hand", help="hand (hand tracking drives the BarrettHand) or lift (a controller drives the arm)."),
+    stage: Stage = typer.Option(
+        "hand", help="hand (hand tracking drives the BarrettHand) or lift (a controller drives the arm)."
+    ),
     port: int = typer.Option(8765, help="Port of the page and its WebSocket."),
     out: Path = typer.Option(Path("raw_logs"), help="Folder for the raw logs, one per episode."),
     operator: str = typer.Option("operator", help="Operator name written into the logs."),
     hand: str = typer.Option("right", help="The driving hand / controller: left or right."),
     seed: int = typer.Option(0, help="Seed of the scene draws (episode i: seed + i)."),
-    scenes: Optional[Path] = typer.Option(None, help="Scenes to record in order: a JSON/YAML list, or a folder of raw logs."),
-    lan: bool = typer.Option(False, "--lan", help="Serve on the local network with HTTPS (self-signed certificate) instead of localhost only."),
+    scenes: Optional[Path] = typer.Option(
+        None, help="Scenes to record in order: a JSON/YAML list, or a folder of raw logs."
+    ),
+    lan: bool = typer.Option(
+        False,
+        "--lan",
+        help="Serve on the local network with HTTPS (self-signed certificate) instead of localhost only.",
+    ),
     host: Optional[str] = typer.Option(None, help="Bind address (default 127.0.0.1; 0.0.0.0 with --lan)."),
-    token: Optional[str] = typer.Option(None, help="Session token the page needs (at least 16 URL-safe characters); default: a random one, in the printed URLs."),
-    no_token: bool = typer.Option(False, "--no-token", help="No token: the origin check alone. Localhost only; refused with --lan."),
-    allow_origin: Optional[list[str]] = typer.Option(None, "--allow-origin", help="Also let a page from this origin (http(s)://host[:port]) connect, with the token; repeatable."),
-    calibration: Optional[Path] = typer.Option(None, help="YAML of this operator's hand feature ranges {feature: [low, high]}, written into every log header."),
-    config: Optional[Path] = typer.Option(None, help="Ingest config YAML (retarget mapping, calibration, controller) the live robot follows; ingest the logs with the same one."),
-    calibrate: bool = typer.Option(False, "--calibrate", help="Hand stage: walk through the calibration poses (flat, fist, spread, pinch, thumb_across) instead, and write calibrations/<operator>.yaml."),
-    session_log: bool = typer.Option(False, "--session-log", help="Write the session's kept episodes into one raw log (episode_start/episode_end markers) instead of one log per episode."),
-    set_: Optional[list[str]] = typer.Option(None, "--set", help=SET_HELP + " Of the ingest config (give ingest the same)."),
+    token: Optional[str] = typer.Option(
+        None,
+        help="Session token the page needs (at least 16 URL-safe characters); default: a random one, in the printed URLs.",
+    ),
+    no_token: bool = typer.Option(
+        False, "--no-token", help="No token: the origin check alone. Localhost only; refused with --lan."
+    ),
+    allow_origin: Optional[list[str]] = typer.Option(
+        None,
+        "--allow-origin",
+        help="Also let a page from this origin (http(s)://host[:port]) connect, with the token; repeatable.",
+    ),
+    calibration: Optional[Path] = typer.Option(
+        None,
+        help="YAML of this operator's hand feature ranges {feature: [low, high]}, written into every log header.",
+    ),
+    config: Optional[Path] = typer.Option(
+        None,
+        help="Ingest config YAML (retarget mapping, calibration, controller) the live robot follows; ingest the logs with the same one.",
+    ),
+    calibrate: bool = typer.Option(
+        False,
+        "--calibrate",
+        help="Hand stage: walk through the calibration poses (flat, fist, spread, pinch, thumb_across) instead, and write calibrations/<operator>.yaml.",
+    ),
+    session_log: bool = typer.Option(
+        False,
+        "--session-log",
+        help="Write the session's kept episodes into one raw log (episode_start/episode_end markers) instead of one log per episode.",
+    ),
+    set_: Optional[list[str]] = typer.Option(
+        None, "--set", help=SET_HELP + " Of the ingest config (give ingest the same)."
+    ),
 ) -> None:
     """Record demonstrations live from a Quest Browser (WebXR): serve the page, drive the env, write raw logs."""
     import asyncio
@@ -43,23 +76,39 @@ def record_command(
 
     try:
         ranges = read_feature_ranges(calibration) if calibration is not None else {}
-        settings = RecordConfig(stage=stage, port=port, out=str(out), operator=operator, hand=hand, seed=seed, calibration=ranges,
-                                scenes=str(scenes) if scenes else None, https=lan, host=host or ("0.0.0.0" if lan else "127.0.0.1"),
-                                token="" if no_token else token, allow_origins=list(allow_origin or []), calibrate=calibrate,
-                                session_log=session_log)
+        settings = RecordConfig(
+            stage=stage,
+            port=port,
+            out=str(out),
+            operator=operator,
+            hand=hand,
+            seed=seed,
+            calibration=ranges,
+            scenes=str(scenes) if scenes else None,
+            https=lan,
+            host=host or ("0.0.0.0" if lan else "127.0.0.1"),
+            token="" if no_token else token,
+            allow_origins=list(allow_origin or []),
+            calibrate=calibrate,
+            session_log=session_log,
+        )
         ingest_config = load_config(IngestConfig, config, parse_sets(set_))
         session = RecordSession(settings, ingest_config)
     except (ConfigError, LogError) as exc:
         fail(str(exc))
     if not (WEB_ROOT / "dist" / "app.js").is_file():
-        fail(f"the web app is not built ({WEB_ROOT / 'dist'} is missing): run `make web` (needs Node.js 20 and npm)")
+        fail(
+            f"the web app is not built ({WEB_ROOT / 'dist'} is missing): run `make web` (needs Node.js 20 and npm)"
+        )
     context, address = None, "localhost"
     if settings.https:
         from vrdemo.record.tls import ensure_certificate, server_context
         from vrdemo.webguard import lan_address
 
         address = lan_address()
-        folder = Path(settings.cert_dir) if settings.cert_dir else Path.home() / ".cache" / "vrdemo" / "record"
+        folder = (
+            Path(settings.cert_dir) if settings.cert_dir else Path.home() / ".cache" / "vrdemo" / "record"
+        )
         try:
             context = server_context(*ensure_certificate(folder, address))
         except (RuntimeError, OSError) as exc:
@@ -77,17 +126,35 @@ def record_command(
         console.print(f"[bold]vrdemo record[/]: {stage} stage, operator {operator}, logs to [bold]{out}/[/]")
         if context is None:
             page = server.page_url("localhost", bound)
-            console.print(f"  headset over USB:  [bold]adb reverse tcp:{bound} tcp:{bound}[/], then open [bold]{page}[/] in the Quest Browser", soft_wrap=True)
+            console.print(
+                f"  headset over USB:  [bold]adb reverse tcp:{bound} tcp:{bound}[/], then open [bold]{page}[/] in the Quest Browser",
+                soft_wrap=True,
+            )
             console.print(f"  this computer:     {page}  (a second tab watches)", soft_wrap=True)
-            console.print(f"  emulated headset:  {server.page_url('localhost', bound, emulate='quest3')}", soft_wrap=True)
+            console.print(
+                f"  emulated headset:  {server.page_url('localhost', bound, emulate='quest3')}",
+                soft_wrap=True,
+            )
         else:
-            console.print(f"  headset on the LAN: open [bold]{server.page_url(address, bound)}[/] in the Quest Browser and accept the self-signed certificate", soft_wrap=True)
+            console.print(
+                f"  headset on the LAN: open [bold]{server.page_url(address, bound)}[/] in the Quest Browser and accept the self-signed certificate",
+                soft_wrap=True,
+            )
         if server.guard.token:
-            console.print("  The token in these URLs is this session's key: only a page holding it can record.", soft_wrap=True)
+            console.print(
+                "  The token in these URLs is this session's key: only a page holding it can record.",
+                soft_wrap=True,
+            )
         console.print("  Ctrl-C stops; then: " + f"[bold]vrdemo ingest {out}[/]", soft_wrap=True)
         await serve_until_stopped(runner)
 
     asyncio.run(serve())
-    where = ", ".join(str(p) for p in dict.fromkeys(session.saved)) if settings.session_log and session.saved else f"{out}/"
-    console.print(f"saved {len(session.saved)} episodes to {where}" + (f", {len(session.discarded)} discarded (in {out}/discarded/)" if session.discarded else ""))
-
+    where = (
+        ", ".join(str(p) for p in dict.fromkeys(session.saved))
+        if settings.session_log and session.saved
+        else f"{out}/"
+    )
+    console.print(
+        f"saved {len(session.saved)} episodes to {where}"
+        + (f", {len(session.discarded)} discarded (in {out}/discarded/)" if session.discarded else "")
+    )

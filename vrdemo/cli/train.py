@@ -23,8 +23,15 @@ def train_config(stage: str, config: Optional[Path], steps, envs, seed, algorith
     """The stage's training config with the command's overrides: the named options first, then each --set."""
     from vrdemo.policies.config import load_train_config
 
-    named = option_overrides({"--steps": ("max_steps", steps), "--envs": ("num_envs", envs), "--seed": ("seed", seed),
-                              "--algorithm": ("algorithm", algorithm), "--bc-strength": ("bc.strength", bc_strength)})
+    named = option_overrides(
+        {
+            "--steps": ("max_steps", steps),
+            "--envs": ("num_envs", envs),
+            "--seed": ("seed", seed),
+            "--algorithm": ("algorithm", algorithm),
+            "--bc-strength": ("bc.strength", bc_strength),
+        }
+    )
     return load_train_config(stage, config, named + parse_sets(sets))
 
 
@@ -40,34 +47,57 @@ def _run_training(cfg, dataset, skill, resume, run_name) -> None:
                 nonlocal done
                 done += n
                 gail = f"  gail reward {row['reward/gail']:.4f}" if "reward/gail" in row else ""
-                update(done, f"mean reward (= success) {row['env/success_recent']:.2f}{gail}  episodes {int(row['env/episodes']):,}")
+                update(
+                    done,
+                    f"mean reward (= success) {row['env/success_recent']:.2f}{gail}  episodes {int(row['env/episodes']):,}",
+                )
 
-            report = train_stage(cfg, dataset=dataset, skill=skill, resume=resume, progress=progress, run_name=run_name)
+            report = train_stage(
+                cfg, dataset=dataset, skill=skill, resume=resume, progress=progress, run_name=run_name
+            )
     except (ConfigError,) + dataset_errors() as exc:
         fail(str(exc))
     if report.reused:
-        console.print(f"[bold]{report.version}[/] was trained with this config, data, skill and code already: {report.eval_success:.1%} success; nothing trained")
+        console.print(
+            f"[bold]{report.version}[/] was trained with this config, data, skill and code already: {report.eval_success:.1%} success; nothing trained"
+        )
         return
     if report.pretrain:
         p = report.pretrain
-        console.print(f"BC pretraining: action accuracy {p.get('pretrain/train_accuracy', 0):.1%} on {p.get('pretrain/episodes')} demo episodes, "
-                      f"{p.get('pretrain/val_accuracy', float('nan')):.1%} on {p.get('pretrain/val_episodes')} held out")
+        console.print(
+            f"BC pretraining: action accuracy {p.get('pretrain/train_accuracy', 0):.1%} on {p.get('pretrain/episodes')} demo episodes, "
+            f"{p.get('pretrain/val_accuracy', float('nan')):.1%} on {p.get('pretrain/val_episodes')} held out"
+        )
     groups = ", ".join(f"{k} {v:.1%}" for k, v in report.eval_by_group.items())
-    console.print(f"evaluation: {report.eval_success:.1%} success ({groups}) after {report.steps:,} steps in {report.wall_s / 60:.1f} min")
-    console.print(f"wrote [bold]{report.version}[/] (run log and checkpoint: {report.run_dir}; tensorboard --logdir {report.run_dir / 'tensorboard'})")
+    console.print(
+        f"evaluation: {report.eval_success:.1%} success ({groups}) after {report.steps:,} steps in {report.wall_s / 60:.1f} min"
+    )
+    console.print(
+        f"wrote [bold]{report.version}[/] (run log and checkpoint: {report.run_dir}; tensorboard --logdir {report.run_dir / 'tensorboard'})"
+    )
 
 
 def train_command(
     stage: Stage = typer.Option("hand", help="Stage to train (hand; the lift stage is `vrdemo finetune`)."),
-    dataset: Optional[Path] = typer.Option(None, help="Demonstrations (default: the stage's newest dataset version)."),
-    config: Optional[Path] = typer.Option(None, help="Training config YAML (default: policies/<stage>.yaml)."),
+    dataset: Optional[Path] = typer.Option(
+        None, help="Demonstrations (default: the stage's newest dataset version)."
+    ),
+    config: Optional[Path] = typer.Option(
+        None, help="Training config YAML (default: policies/<stage>.yaml)."
+    ),
     steps: Optional[int] = typer.Option(None, help="Environment steps (overrides max_steps)."),
     envs: Optional[int] = typer.Option(None, help="Batched environments (overrides num_envs)."),
     seed: Optional[int] = typer.Option(None, help="Seed (overrides the config's)."),
     algorithm: Optional[str] = typer.Option(None, help="ppo, ppo+bc, ppo+gail or ppo+gail+bc."),
-    bc_strength: Optional[float] = typer.Option(None, help="BC strength during PPO (the paper's ablation: 0.1, 0.2, 0.3)."),
-    resume: Optional[str] = typer.Option(None, help="Continue a killed run: its folder under runs/, or 'last'."),
-    run: Optional[str] = typer.Option(None, help="Name of the run folder (default: algorithm, seed and time)."),
+    bc_strength: Optional[float] = typer.Option(
+        None, help="BC strength during PPO (the paper's ablation: 0.1, 0.2, 0.3)."
+    ),
+    resume: Optional[str] = typer.Option(
+        None, help="Continue a killed run: its folder under runs/, or 'last'."
+    ),
+    run: Optional[str] = typer.Option(
+        None, help="Name of the run folder (default: algorithm, seed and time)."
+    ),
     set_: Optional[list[str]] = typer.Option(None, "--set", help=SET_HELP),
 ) -> None:
     """BC pretraining, then PPO + GAIL + annealed BC; writes policies/<stage>/vN/ with <stage>.pt."""
@@ -81,14 +111,18 @@ def train_command(
 def finetune_command(
     skill: Path = typer.Option(..., help="The hand skill: policies/hand/vN/hand.pt."),
     stage: Stage = typer.Option("lift", help="Stage to train (lift)."),
-    dataset: Optional[Path] = typer.Option(None, help="Demonstrations (default: the stage's newest dataset version)."),
+    dataset: Optional[Path] = typer.Option(
+        None, help="Demonstrations (default: the stage's newest dataset version)."
+    ),
     config: Optional[Path] = typer.Option(None, help="Training config YAML (default: policies/lift.yaml)."),
     steps: Optional[int] = typer.Option(None, help="Environment steps (overrides max_steps)."),
     envs: Optional[int] = typer.Option(None, help="Batched environments (overrides num_envs)."),
     seed: Optional[int] = typer.Option(None, help="Seed (overrides the config's)."),
     algorithm: Optional[str] = typer.Option(None, help="ppo, ppo+bc, ppo+gail or ppo+gail+bc."),
     bc_strength: Optional[float] = typer.Option(None, help="BC strength during PPO."),
-    resume: Optional[str] = typer.Option(None, help="Continue a killed run: its folder under runs/, or 'last'."),
+    resume: Optional[str] = typer.Option(
+        None, help="Continue a killed run: its folder under runs/, or 'last'."
+    ),
     run: Optional[str] = typer.Option(None, help="Name of the run folder."),
     set_: Optional[list[str]] = typer.Option(None, "--set", help=SET_HELP),
 ) -> None:
@@ -98,14 +132,17 @@ def finetune_command(
     spec = stages.get(stage)
     if not spec.uses_skill:
         with_skill = [name for name in stages.names() if stages.get(name).uses_skill]
-        fail(f"finetune trains a stage that runs another stage's policy as its skill ({', '.join(with_skill)}); "
-             f"{stage} runs none: use `vrdemo train --stage {stage}`")
+        fail(
+            f"finetune trains a stage that runs another stage's policy as its skill ({', '.join(with_skill)}); "
+            f"{stage} runs none: use `vrdemo train --stage {stage}`"
+        )
     try:
         from vrdemo.policies.checkpoint import load_policy
 
-        load_policy(skill, stage=spec.skill_stage)  # a wrong or foreign file fails here, before anything starts
+        load_policy(
+            skill, stage=spec.skill_stage
+        )  # a wrong or foreign file fails here, before anything starts
         cfg = train_config(stage, config, steps, envs, seed, algorithm, bc_strength, set_)
     except ConfigError as exc:
         fail(str(exc))
     _run_training(cfg, dataset, skill, resume, run)
-

@@ -20,16 +20,23 @@ class _VizGroup(TyperGroup):
         return super().parse_args(ctx, args)
 
 
-app = typer.Typer(cls=_VizGroup, help="Look at a dataset: an HTML report (default) or a local web app over all episodes (serve).",
-                  no_args_is_help=True)
+app = typer.Typer(
+    cls=_VizGroup,
+    help="Look at a dataset: an HTML report (default) or a local web app over all episodes (serve).",
+    no_args_is_help=True,
+)
 
 
 @command(app, "report")
 def viz_command(
     dataset: Path = typer.Argument(..., help="A dataset version folder."),
-    episode: Optional[list[int]] = typer.Option(None, "--episode", help="Episode(s) to show (default: the first 12)."),
+    episode: Optional[list[int]] = typer.Option(
+        None, "--episode", help="Episode(s) to show (default: the first 12)."
+    ),
     out: Path = typer.Option(Path("."), help="Folder for the HTML report."),
-    video: bool = typer.Option(False, "--video", help="Also replay each shown episode in MuJoCo and embed an MP4."),
+    video: bool = typer.Option(
+        False, "--video", help="Also replay each shown episode in MuJoCo and embed an MP4."
+    ),
 ) -> None:
     """Write a self-contained HTML report: overview and per-episode plots (and videos)."""
     from vrdemo.dataset.report import write_report
@@ -64,11 +71,18 @@ def viz_serve_command(
         try:
             runner, bound = await start_server(server, "127.0.0.1", port)
         except OSError as exc:
-            fail(f"cannot listen on 127.0.0.1:{port}: {exc.strerror or exc} (another program has the port? give --port)")
-        console.print(f"[bold]vrdemo viz serve[/]: {server.ds.root}, {server.ds.num_episodes} episodes; flags go to {server.flags_file}", soft_wrap=True)
-        console.print(f"  open [bold]{server.url(bound)}[/]  (this computer only; the token in the URL is the session's key)", soft_wrap=True)
+            fail(
+                f"cannot listen on 127.0.0.1:{port}: {exc.strerror or exc} (another program has the port? give --port)"
+            )
+        console.print(
+            f"[bold]vrdemo viz serve[/]: {server.ds.root}, {server.ds.num_episodes} episodes; flags go to {server.flags_file}",
+            soft_wrap=True,
+        )
+        console.print(
+            f"  open [bold]{server.url(bound)}[/]  (this computer only; the token in the URL is the session's key)",
+            soft_wrap=True,
+        )
         console.print("  Ctrl-C stops", soft_wrap=True)
         await serve_until_stopped(runner)
 
     asyncio.run(serve())
-

@@ -30,8 +30,11 @@ from vrdemo.store.versions import build_version, find_fingerprint, write_manifes
 
 
 def _fingerprint(operation: str, parameters: dict, parents: list[Dataset]) -> str:
-    payload = {"operation": operation, "parameters": parameters,
-               "parents": [p.manifest.get("fingerprint") or str(p.root.resolve()) for p in parents]}
+    payload = {
+        "operation": operation,
+        "parameters": parameters,
+        "parents": [p.manifest.get("fingerprint") or str(p.root.resolve()) for p in parents],
+    }
     return hashlib.sha256(json.dumps(payload, sort_keys=True).encode()).hexdigest()
 
 
@@ -43,7 +46,9 @@ def _target_root(ds: Dataset, out: Path | None) -> Path:
     return dataset_store(ds.stage)
 
 
-def _new_version(operation: str, parameters: dict, parents: list[Dataset], out: Path | None, build) -> tuple[Path, bool]:
+def _new_version(
+    operation: str, parameters: dict, parents: list[Dataset], out: Path | None, build
+) -> tuple[Path, bool]:
     """The version `build(folder, fingerprint)` writes, or (True) the one the same edit wrote before."""
     digest = _fingerprint(operation, parameters, parents)
     root = _target_root(parents[0], out)
@@ -53,7 +58,14 @@ def _new_version(operation: str, parameters: dict, parents: list[Dataset], out: 
     return build_version(root, lambda folder: build(folder, digest)), False
 
 
-def _manifest(operation: str, parameters: dict, parents: list[Dataset], fingerprint: str, episodes: list[dict], stage: str | None) -> dict:
+def _manifest(
+    operation: str,
+    parameters: dict,
+    parents: list[Dataset],
+    fingerprint: str,
+    episodes: list[dict],
+    stage: str | None,
+) -> dict:
     return {
         "fingerprint": fingerprint,
         "stage": stage,
@@ -84,8 +96,14 @@ def _copy_tree(source: Path, folder: Path) -> None:
         path.chmod(path.stat().st_mode | 0o200)
 
 
-def select_episodes(ds: Dataset, success: bool = False, tasks: list[str] | None = None, objects: list[str] | None = None,
-                    episodes: list[int] | None = None, drop: list[int] | None = None) -> list[int]:
+def select_episodes(
+    ds: Dataset,
+    success: bool = False,
+    tasks: list[str] | None = None,
+    objects: list[str] | None = None,
+    episodes: list[int] | None = None,
+    drop: list[int] | None = None,
+) -> list[int]:
     """The episode indices a filter keeps."""
     known = {int(x) for x in ds.episodes["episode_index"]}
     unknown = sorted(set(episodes or []) - known) + sorted(set(drop or []) - known)
@@ -95,7 +113,11 @@ def select_episodes(ds: Dataset, success: bool = False, tasks: list[str] | None 
     for i, e in enumerate(int(x) for x in ds.episodes["episode_index"]):
         meta = ds.vrdemo_episodes[i] if i < len(ds.vrdemo_episodes) else {}
         frames = ds.episode_frames(e)
-        task = ds.tasks[int(frames["task_index"][0])] if "task_index" in frames and len(frames["task_index"]) else ""
+        task = (
+            ds.tasks[int(frames["task_index"][0])]
+            if "task_index" in frames and len(frames["task_index"])
+            else ""
+        )
         if episodes is not None and e not in episodes:
             continue
         if drop and e in drop:
@@ -114,9 +136,16 @@ def select_episodes(ds: Dataset, success: bool = False, tasks: list[str] | None 
     return keep
 
 
-def filter_dataset(path, success: bool = False, tasks: list[str] | None = None, objects: list[str] | None = None,
-                   episodes: list[int] | None = None, out: Path | None = None, drop: list[int] | None = None,
-                   flags: Path | None = None) -> tuple[Path, bool]:
+def filter_dataset(
+    path,
+    success: bool = False,
+    tasks: list[str] | None = None,
+    objects: list[str] | None = None,
+    episodes: list[int] | None = None,
+    out: Path | None = None,
+    drop: list[int] | None = None,
+    flags: Path | None = None,
+) -> tuple[Path, bool]:
     """`flags`: a flag file of this version (flags.py, written by `vrdemo viz serve`); its episodes are dropped."""
     ds = open_dataset(path)
     if flags is not None:
@@ -140,7 +169,12 @@ def filter_dataset(path, success: bool = False, tasks: list[str] | None = None, 
             from lerobot.datasets.dataset_tools import delete_episodes
 
             with quiet_lerobot():
-                delete_episodes(load_dataset(ds.root, ds.stage or "dataset"), drop, output_dir=folder, repo_id=f"vrdemo/{ds.stage or 'dataset'}")
+                delete_episodes(
+                    load_dataset(ds.root, ds.stage or "dataset"),
+                    drop,
+                    output_dir=folder,
+                    repo_id=f"vrdemo/{ds.stage or 'dataset'}",
+                )
         else:
             _copy_tree(ds.root, folder)
         _finish(folder, kept_meta, _manifest("filter", parameters, [ds], digest, kept_meta, ds.stage))
@@ -155,12 +189,16 @@ def merge_datasets(paths: list, out: Path | None = None) -> tuple[Path, bool]:
     first = parents[0]
     for other in parents[1:]:
         if other.fps != first.fps:
-            raise DatasetError(f"{other.root}: fps {other.fps}, but {first.root} has {first.fps}; merge needs one fps")
+            raise DatasetError(
+                f"{other.root}: fps {other.fps}, but {first.root} has {first.fps}; merge needs one fps"
+            )
         mine = {k: (v["dtype"], tuple(v["shape"])) for k, v in first.features.items()}
         theirs = {k: (v["dtype"], tuple(v["shape"])) for k, v in other.features.items()}
         if mine != theirs:
             diff = sorted(set(mine.items()) ^ set(theirs.items()), key=str)
-            raise DatasetError(f"{other.root}: its features differ from {first.root}'s ({diff[0][0]}: {diff[0][1]}); merge needs one schema")
+            raise DatasetError(
+                f"{other.root}: its features differ from {first.root}'s ({diff[0][0]}: {diff[0][1]}); merge needs one schema"
+            )
         if other.stage != first.stage:
             raise DatasetError(f"{other.root}: stage {other.stage}, but {first.root} is {first.stage}")
     metas = [m for p in parents for m in (p.vrdemo_episodes or [])]
@@ -169,7 +207,11 @@ def merge_datasets(paths: list, out: Path | None = None) -> tuple[Path, bool]:
         from lerobot.datasets.dataset_tools import merge_datasets as lerobot_merge
 
         with quiet_lerobot():
-            lerobot_merge([load_dataset(p.root, p.stage or "dataset") for p in parents], output_repo_id=f"vrdemo/{first.stage or 'dataset'}", output_dir=folder)
+            lerobot_merge(
+                [load_dataset(p.root, p.stage or "dataset") for p in parents],
+                output_repo_id=f"vrdemo/{first.stage or 'dataset'}",
+                output_dir=folder,
+            )
         _finish(folder, metas, _manifest("merge", {}, parents, digest, metas, first.stage))
 
     return _new_version("merge", {}, parents, out, build)
@@ -181,11 +223,15 @@ def split_episodes(count: int, val_fraction: float, seed: int) -> tuple[list[int
     order = np.random.default_rng(seed).permutation(count)
     n_val = max(1, int(round(count * val_fraction)))
     if n_val >= count:
-        raise DatasetError(f"a split of {count} episodes with fraction {val_fraction} leaves no training episode")
+        raise DatasetError(
+            f"a split of {count} episodes with fraction {val_fraction} leaves no training episode"
+        )
     return sorted(int(e) for e in order[n_val:]), sorted(int(e) for e in order[:n_val])
 
 
-def split_dataset(path, val_fraction: float = 0.2, seed: int = 0, out: Path | None = None) -> dict[str, tuple[Path, bool]]:
+def split_dataset(
+    path, val_fraction: float = 0.2, seed: int = 0, out: Path | None = None
+) -> dict[str, tuple[Path, bool]]:
     """Two new versions, train and val, from a seeded shuffle of the episodes."""
     ds = open_dataset(path)
     train, val = split_episodes(ds.num_episodes, val_fraction, seed)
@@ -194,11 +240,15 @@ def split_dataset(path, val_fraction: float = 0.2, seed: int = 0, out: Path | No
         parameters = {"part": name, "val_fraction": val_fraction, "seed": seed, "episodes": chosen}
         metas = [ds.vrdemo_episodes[e] for e in chosen] if ds.vrdemo_episodes else []
 
-        def build(folder: Path, digest: str, chosen=chosen, name=name, parameters=parameters, metas=metas) -> None:
+        def build(
+            folder: Path, digest: str, chosen=chosen, name=name, parameters=parameters, metas=metas
+        ) -> None:
             from lerobot.datasets.dataset_tools import split_dataset as lerobot_split
 
             with tempfile.TemporaryDirectory(dir=folder.parent) as tmp, quiet_lerobot():
-                lerobot_split(load_dataset(ds.root, ds.stage or "dataset"), {name: chosen}, output_dir=Path(tmp))
+                lerobot_split(
+                    load_dataset(ds.root, ds.stage or "dataset"), {name: chosen}, output_dir=Path(tmp)
+                )
                 Path(tmp, name).rename(folder)
             _finish(folder, metas, _manifest("split", parameters, [ds], digest, metas, ds.stage))
 
@@ -209,7 +259,9 @@ def split_dataset(path, val_fraction: float = 0.2, seed: int = 0, out: Path | No
 LEROBOT_COLUMNS = {"index", "episode_index", "frame_index", "timestamp", "task_index"}
 
 
-def idle_trim(ds: Dataset, episode: int, lead: bool, tail: bool, scale: np.ndarray | None) -> tuple[np.ndarray, int, int]:
+def idle_trim(
+    ds: Dataset, episode: int, lead: bool, tail: bool, scale: np.ndarray | None
+) -> tuple[np.ndarray, int, int]:
     """Which frames of `episode` stay: (keep mask, idle decisions cut at the start, at the end).
 
     The tail is the idle run after the last move of the agent-controlled part;
@@ -225,10 +277,14 @@ def idle_trim(ds: Dataset, episode: int, lead: bool, tail: bool, scale: np.ndarr
     control = f.get("agent_control", np.ones(n, bool)).astype(bool).reshape(-1)
     controlled = np.flatnonzero(control)
     continuous = not np.issubdtype(action.dtype, np.integer)
-    idle = idle_mask(action[controlled].astype(float) if continuous else action[controlled], continuous, scale, 0.005)
+    idle = idle_mask(
+        action[controlled].astype(float) if continuous else action[controlled], continuous, scale, 0.005
+    )
     activated = hands_over(ds, control)
     head, end = idle_runs(idle, activated)
-    last = len(idle) - 1 if activated and len(idle) and not idle[-1] else len(idle)  # the tail ends before this decision
+    last = (
+        len(idle) - 1 if activated and len(idle) and not idle[-1] else len(idle)
+    )  # the tail ends before this decision
     keep = np.ones(n, bool)
     if head == len(idle):  # never moves: all of it is lead-in and tail at once
         keep[controlled] = False
@@ -236,24 +292,30 @@ def idle_trim(ds: Dataset, episode: int, lead: bool, tail: bool, scale: np.ndarr
     if lead:
         keep[controlled[:head]] = False
     if tail:
-        keep[controlled[last - end:last]] = False
+        keep[controlled[last - end : last]] = False
     return keep, (head if lead else 0), (end if tail else 0)
 
 
-def trim_dataset(path, lead: bool = True, tail: bool = True, episodes: list[int] | None = None, out: Path | None = None) -> tuple[Path, bool]:
+def trim_dataset(
+    path, lead: bool = True, tail: bool = True, episodes: list[int] | None = None, out: Path | None = None
+) -> tuple[Path, bool]:
     """A new version with idle lead-in and/or tail decisions cut from the chosen episodes."""
     ds = open_dataset(path)
     if not (lead or tail):
         raise DatasetError("trim: say what to cut, --idle-lead and/or --idle-tail")
     if ds.stage_spec is not None and ds.stage_spec.fixed_length:
-        raise DatasetError(f"{ds.root}: the {ds.stage} stage's episodes are a fixed number of decisions long by definition (the env "
-                           "always runs them all, the time limit is part of the task), so trimming them would make episodes the env never produces")
+        raise DatasetError(
+            f"{ds.root}: the {ds.stage} stage's episodes are a fixed number of decisions long by definition (the env "
+            "always runs them all, the time limit is part of the task), so trimming them would make episodes the env never produces"
+        )
     action = ds.frames.get("action")
     if action is None or action.dtype == object:
         raise DatasetError(f"{ds.root}: trim needs an 'action' feature of numbers")
     unsupported = [k for k, v in ds.features.items() if v.get("dtype") in ("image", "video")]
     if unsupported:
-        raise DatasetError(f"{ds.root}: trim rewrites the frames and does not handle image or video features ({unsupported[0]})")
+        raise DatasetError(
+            f"{ds.root}: trim rewrites the frames and does not handle image or video features ({unsupported[0]})"
+        )
     known = [int(e) for e in ds.episodes["episode_index"]]
     chosen = known if episodes is None else sorted(set(episodes))
     missing = sorted(set(chosen) - set(known))
@@ -268,8 +330,10 @@ def trim_dataset(path, lead: bool = True, tail: bool = True, episodes: list[int]
         keep, head, end = idle_trim(ds, e, lead, tail, scale)
         length = len(keep)
         if not keep.any():
-            raise DatasetError(f"{ds.root}: episode {e} is idle throughout ({length} decisions); trimming it would leave it empty "
-                               f"(drop it with `vrdemo edit filter {ds.root} --drop {e}`)")
+            raise DatasetError(
+                f"{ds.root}: episode {e} is idle throughout ({length} decisions); trimming it would leave it empty "
+                f"(drop it with `vrdemo edit filter {ds.root} --drop {e}`)"
+            )
         cuts[e] = (keep, head, end)
     parameters = {"idle_lead": lead, "idle_tail": tail, "episodes": episodes}
     metas = []
@@ -283,8 +347,14 @@ def trim_dataset(path, lead: bool = True, tail: bool = True, episodes: list[int]
 
     def build(folder: Path, digest: str) -> None:
         _write_trimmed(ds, folder, cuts)
-        _finish(folder, metas, dict(_manifest("trim", parameters, [ds], digest, metas, ds.stage),
-                                    trimmed={str(e): {"lead": h, "tail": t} for e, (_, h, t) in cuts.items()}))
+        _finish(
+            folder,
+            metas,
+            dict(
+                _manifest("trim", parameters, [ds], digest, metas, ds.stage),
+                trimmed={str(e): {"lead": h, "tail": t} for e, (_, h, t) in cuts.items()},
+            ),
+        )
 
     return _new_version("trim", parameters, [ds], out, build)
 
@@ -293,17 +363,30 @@ def _write_trimmed(ds: Dataset, folder: Path, cuts: dict[int, tuple[np.ndarray, 
     """Write every episode again through lerobot, less the cut decisions (new indices, timestamps, stats)."""
     from vrdemo.store.lerobot_io import _fast_episode_saves, _lerobot_dataset
 
-    features = {k: dict(v, shape=tuple(v["shape"])) for k, v in ds.features.items() if k not in LEROBOT_COLUMNS}
+    features = {
+        k: dict(v, shape=tuple(v["shape"])) for k, v in ds.features.items() if k not in LEROBOT_COLUMNS
+    }
     LeRobotDataset = _lerobot_dataset()
     with quiet_lerobot(), _fast_episode_saves():
-        out = LeRobotDataset.create(ds.info.get("repo_id") or f"vrdemo/{ds.stage or 'dataset'}", fps=ds.fps, features=features, root=folder,
-                                    robot_type=ds.info.get("robot_type"), use_videos=False)
+        out = LeRobotDataset.create(
+            ds.info.get("repo_id") or f"vrdemo/{ds.stage or 'dataset'}",
+            fps=ds.fps,
+            features=features,
+            root=folder,
+            robot_type=ds.info.get("robot_type"),
+            use_videos=False,
+        )
         for e in (int(x) for x in ds.episodes["episode_index"]):
             s = ds.episode_slice(e)
             keep = cuts[e][0] if e in cuts else np.ones(s.stop - s.start, bool)
             for row in s.start + np.flatnonzero(keep):
-                frame = {k: np.asarray(ds.frames[k][row], dtype=v["dtype"]).reshape(v["shape"]) for k, v in features.items()}
-                frame["task"] = ds.tasks[int(ds.frames["task_index"][row])] if "task_index" in ds.frames else ""
+                frame = {
+                    k: np.asarray(ds.frames[k][row], dtype=v["dtype"]).reshape(v["shape"])
+                    for k, v in features.items()
+                }
+                frame["task"] = (
+                    ds.tasks[int(ds.frames["task_index"][row])] if "task_index" in ds.frames else ""
+                )
                 out.add_frame(frame)
             out.save_episode()
         out.finalize()

@@ -42,10 +42,14 @@ def read_flags(path: Path, ds: Dataset) -> dict[int, dict]:
     except (json.JSONDecodeError, UnicodeDecodeError) as exc:
         raise DatasetError(f"{path}: not a flag file (not valid JSON: {exc})") from None
     if not isinstance(data, dict) or not isinstance(data.get("flags"), dict) or "identity" not in data:
-        raise DatasetError(f"{path}: not a flag file (expected an object with 'dataset', 'identity' and 'flags')")
+        raise DatasetError(
+            f"{path}: not a flag file (expected an object with 'dataset', 'identity' and 'flags')"
+        )
     if data["identity"] != identity(ds):
-        raise DatasetError(f"{path}: these flags are for another version ({data.get('dataset')}), not {ds.root}; "
-                           "episode numbers differ between versions, so they cannot be applied here")
+        raise DatasetError(
+            f"{path}: these flags are for another version ({data.get('dataset')}), not {ds.root}; "
+            "episode numbers differ between versions, so they cannot be applied here"
+        )
     known = {int(e) for e in ds.episodes["episode_index"]}
     flags = {}
     for key, value in data["flags"].items():
@@ -54,14 +58,20 @@ def read_flags(path: Path, ds: Dataset) -> dict[int, dict]:
         except ValueError:
             raise DatasetError(f"{path}: flag {key!r} is not an episode number") from None
         if episode not in known:
-            raise DatasetError(f"{path}: flags episode {episode}, which {ds.root} does not have (0..{ds.num_episodes - 1})")
+            raise DatasetError(
+                f"{path}: flags episode {episode}, which {ds.root} does not have (0..{ds.num_episodes - 1})"
+            )
         flags[episode] = value if isinstance(value, dict) else {"reason": str(value)}
     return flags
 
 
 def write_flags(path: Path, ds: Dataset, flags: dict[int, dict]) -> None:
     """Write the flag file aside and rename it into place."""
-    data = {"dataset": str(ds.root), "identity": identity(ds), "flags": {str(e): flags[e] for e in sorted(flags)}}
+    data = {
+        "dataset": str(ds.root),
+        "identity": identity(ds),
+        "flags": {str(e): flags[e] for e in sorted(flags)},
+    }
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".part")
     try:
         with os.fdopen(fd, "w") as f:
@@ -76,7 +86,10 @@ def flag(flags: dict[int, dict], episode: int, reason: str) -> dict[int, dict]:
     """`flags` with `episode` flagged for `reason`, or unflagged when the reason is empty."""
     out = dict(flags)
     if reason.strip():
-        out[episode] = {"reason": reason.strip()[:500], "flagged": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())}
+        out[episode] = {
+            "reason": reason.strip()[:500],
+            "flagged": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+        }
     else:
         out.pop(episode, None)
     return out

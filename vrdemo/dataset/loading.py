@@ -124,7 +124,9 @@ def open_dataset(path: str | Path) -> Dataset:
         raise DatasetError(f"{info_path}: not valid JSON ({exc})") from None
     version = info.get("codebase_version")
     if version != FORMAT_VERSION:
-        raise DatasetError(f"{root}: LeRobot format {version!r}; vrdemo reads {FORMAT_VERSION} (convert it with lerobot's converter first)")
+        raise DatasetError(
+            f"{root}: LeRobot format {version!r}; vrdemo reads {FORMAT_VERSION} (convert it with lerobot's converter first)"
+        )
     for key in ("fps", "features"):
         if key not in info:
             raise DatasetError(f"{info_path}: missing {key!r}")

@@ -45,13 +45,24 @@ from vrdemo.envs.lift_sim import WORLD_SCALE
 
 KEEP, INCREASE, DECREASE = 0, 1, 2
 DISTRIBUTION_SCORES = {  # score -> which side of the median is bad
-    "idle_share": "high", "idle_lead_s": "high", "idle_tail_s": "high", "flicker_per_s": "high",
-    "tracking_loss": "high", "duration_s": "both", "path_length": "both",
+    "idle_share": "high",
+    "idle_lead_s": "high",
+    "idle_tail_s": "high",
+    "flicker_per_s": "high",
+    "tracking_loss": "high",
+    "duration_s": "both",
+    "path_length": "both",
 }
 # The smallest spread a score's distribution is given: a dataset whose episodes nearly agree
 # (scripted ones do) would otherwise make a difference of a decision or two an outlier.
-MIN_SPREAD = {"idle_share": 0.02, "idle_lead_s": 0.05, "idle_tail_s": 0.05, "flicker_per_s": 0.25, "tracking_loss": 0.02,
-              "duration_s": 0.05}
+MIN_SPREAD = {
+    "idle_share": 0.02,
+    "idle_lead_s": 0.05,
+    "idle_tail_s": 0.05,
+    "flicker_per_s": 0.25,
+    "tracking_loss": 0.02,
+    "duration_s": 0.05,
+}
 MIN_RELATIVE_SPREAD = 0.02  # path length: 2% of the median
 
 
@@ -59,14 +70,32 @@ MIN_RELATIVE_SPREAD = 0.02  # path length: 2% of the median
 class QualityConfig:
     """When an episode is an outlier (defaults documented in docs/datasets.md)."""
 
-    outlier_z: float = field(3.5, doc="A score this many robust standard deviations (1.4826 MAD) from the dataset's median marks an outlier (Iglewicz & Hoaglin's 3.5).")
-    min_episodes: int = field(5, doc="Below this many episodes no score is judged against the dataset's distribution.")
-    max_tracking_loss: float = field(0.1, doc="Share of decisions that held a stale input (tracking lost, frames dropped) above which an episode is an outlier.")
-    idle_fraction: float = field(0.005, doc="Continuous actions: a decision whose action changed by less than this fraction of each dimension's range in the dataset is idle.")
+    outlier_z: float = field(
+        3.5,
+        doc="A score this many robust standard deviations (1.4826 MAD) from the dataset's median marks an outlier (Iglewicz & Hoaglin's 3.5).",
+    )
+    min_episodes: int = field(
+        5, doc="Below this many episodes no score is judged against the dataset's distribution."
+    )
+    max_tracking_loss: float = field(
+        0.1,
+        doc="Share of decisions that held a stale input (tracking lost, frames dropped) above which an episode is an outlier.",
+    )
+    idle_fraction: float = field(
+        0.005,
+        doc="Continuous actions: a decision whose action changed by less than this fraction of each dimension's range in the dataset is idle.",
+    )
 
     def validate(self) -> None:
-        if self.outlier_z <= 0 or self.min_episodes < 2 or not 0 <= self.max_tracking_loss <= 1 or self.idle_fraction < 0:
-            raise ConfigError("quality: outlier_z > 0, min_episodes >= 2, 0 <= max_tracking_loss <= 1, idle_fraction >= 0")
+        if (
+            self.outlier_z <= 0
+            or self.min_episodes < 2
+            or not 0 <= self.max_tracking_loss <= 1
+            or self.idle_fraction < 0
+        ):
+            raise ConfigError(
+                "quality: outlier_z > 0, min_episodes >= 2, 0 <= max_tracking_loss <= 1, idle_fraction >= 0"
+            )
 
 
 def _branch_sizes(ds: Dataset, width: int) -> list[int]:
@@ -82,7 +111,9 @@ def hands_over(ds: Dataset, control: np.ndarray) -> bool:
     return spec is not None and spec.uses_skill and not control.all()
 
 
-def idle_mask(action: np.ndarray, continuous: bool, scale: np.ndarray | None = None, idle_fraction: float = 0.0) -> np.ndarray:
+def idle_mask(
+    action: np.ndarray, continuous: bool, scale: np.ndarray | None = None, idle_fraction: float = 0.0
+) -> np.ndarray:
     """(K,) bool: the decision commanded nothing (every branch keeps, or the action stood still)."""
     if not continuous:
         return np.all(action == KEEP, axis=1)
@@ -122,8 +153,15 @@ def path_length(command: np.ndarray) -> float:
     return float(np.sum(np.linalg.norm(np.diff(command, axis=0), axis=1))) if len(command) > 1 else 0.0
 
 
-def zone_distance(palm: np.ndarray, centre: np.ndarray, axis: np.ndarray, radius: float, half_length: float,
-                  task: str, zones: ZoneConfig) -> float:
+def zone_distance(
+    palm: np.ndarray,
+    centre: np.ndarray,
+    axis: np.ndarray,
+    radius: float,
+    half_length: float,
+    task: str,
+    zones: ZoneConfig,
+) -> float:
     """Metres from the palm centre to the task's grasp zone (position only; 0 inside)."""
     axis = axis if axis[2] >= 0 else -axis  # the face pointing up is "top"
     rel = palm - centre
@@ -156,7 +194,9 @@ def activation_distance(ds: Dataset, frames: dict, meta: dict) -> float | None:
     centre = (obs[0:3] + obs[3:6]) / 2 * WORLD_SCALE
     axis = quat_to_mat(obs[6:10][None])[0][:, 2]
     zones = ZoneConfig(**(ds.manifest.get("parameters", {}).get("lift_env", {}).get("zones") or {}))
-    return zone_distance(palm, centre, axis, float(scene["radius"]), float(scene["half_length"]), scene["task"], zones)
+    return zone_distance(
+        palm, centre, axis, float(scene["radius"]), float(scene["half_length"]), scene["task"], zones
+    )
 
 
 # A stage whose operator command starts with a position (the lift's controller): its path is
@@ -188,19 +228,38 @@ def episode_scores(ds: Dataset, episode: int, config: QualityConfig, scale: np.n
         control = frames.get("agent_control", np.ones(n, bool)).astype(bool).reshape(-1)
         controlled = action[control]
         continuous = not np.issubdtype(action.dtype, np.integer)
-        idle = idle_mask(controlled.astype(float) if continuous else controlled, continuous, scale, config.idle_fraction)
+        idle = idle_mask(
+            controlled.astype(float) if continuous else controlled, continuous, scale, config.idle_fraction
+        )
         lead, tail = idle_runs(idle, activated=hands_over(ds, control))
         seconds = max(len(controlled) * dt, dt)
         names = ds.features["action"].get("names")
-        names = list(names) if isinstance(names, list) and len(names) == action.shape[1] else [f"action[{j}]" for j in range(action.shape[1])]
+        names = (
+            list(names)
+            if isinstance(names, list) and len(names) == action.shape[1]
+            else [f"action[{j}]" for j in range(action.shape[1])]
+        )
         if continuous:
-            flicker = {names[j]: continuous_reversals(controlled[:, j], config.idle_fraction * scale[j]) / seconds for j in range(action.shape[1])}
+            flicker = {
+                names[j]: continuous_reversals(controlled[:, j], config.idle_fraction * scale[j]) / seconds
+                for j in range(action.shape[1])
+            }
         else:
             sizes = _branch_sizes(ds, action.shape[1])
-            flicker = {names[j]: reversals(controlled[:, j]) / seconds for j in range(action.shape[1]) if sizes[j] == 3}
-        out.update(idle_share=float(idle.mean()) if len(idle) else 0.0, idle_lead=lead, idle_tail=tail,
-                   idle_lead_s=lead * dt, idle_tail_s=tail * dt,
-                   flicker_per_s=max(flicker.values()) if flicker else 0.0, flicker_by_branch=flicker)
+            flicker = {
+                names[j]: reversals(controlled[:, j]) / seconds
+                for j in range(action.shape[1])
+                if sizes[j] == 3
+            }
+        out.update(
+            idle_share=float(idle.mean()) if len(idle) else 0.0,
+            idle_lead=lead,
+            idle_tail=tail,
+            idle_lead_s=lead * dt,
+            idle_tail_s=tail * dt,
+            flicker_per_s=max(flicker.values()) if flicker else 0.0,
+            flicker_by_branch=flicker,
+        )
     if "held_decisions" in meta:
         out["held_decisions"] = int(meta["held_decisions"])
         out["untracked_frames"] = int(meta.get("untracked_frames", 0))
@@ -212,7 +271,10 @@ def episode_scores(ds: Dataset, episode: int, config: QualityConfig, scale: np.n
     if command is not None:
         command = command.reshape(n, -1)
         if ds.stage in POSITION_COMMANDS:
-            command = command[frames.get("agent_control", np.ones(n, bool)).astype(bool).reshape(-1), :POSITION_COMMANDS[ds.stage]]
+            command = command[
+                frames.get("agent_control", np.ones(n, bool)).astype(bool).reshape(-1),
+                : POSITION_COMMANDS[ds.stage],
+            ]
         out["path_length"] = path_length(command.astype(float))
     elif action is not None and action.dtype != object and not np.issubdtype(action.dtype, np.integer):
         out["path_length"] = path_length(action.reshape(n, -1).astype(float))
@@ -234,12 +296,24 @@ def robust_z(values: np.ndarray, min_spread: float = 0.0) -> np.ndarray:
     return (values - median) / spread
 
 
-SCORE_LABELS = {"idle_share": "idle share", "idle_lead_s": "idle lead-in", "idle_tail_s": "idle tail", "flicker_per_s": "flicker",
-                "tracking_loss": "tracking loss", "duration_s": "duration", "path_length": "path length"}
+SCORE_LABELS = {
+    "idle_share": "idle share",
+    "idle_lead_s": "idle lead-in",
+    "idle_tail_s": "idle tail",
+    "flicker_per_s": "flicker",
+    "tracking_loss": "tracking loss",
+    "duration_s": "duration",
+    "path_length": "path length",
+}
 
 
 def _describe(score: str, value: float, median: float, z: float) -> str:
-    unit = {"idle_share": "{:.0%}", "tracking_loss": "{:.0%}", "flicker_per_s": "{:.2f}/s", "path_length": "{:.3g}"}.get(score, "{:.2f} s")
+    unit = {
+        "idle_share": "{:.0%}",
+        "tracking_loss": "{:.0%}",
+        "flicker_per_s": "{:.2f}/s",
+        "path_length": "{:.3g}",
+    }.get(score, "{:.2f} s")
     return f"{SCORE_LABELS[score]} {unit.format(value)} (dataset median {unit.format(median)}, z {z:+.1f})"
 
 
@@ -257,12 +331,22 @@ def assess(ds: Dataset, config: QualityConfig | None = None) -> dict:
         row["reasons"], row["badness"] = [], 0.0
         if row["replay_success"] is False:
             row["reasons"].append("replay failed")
-        if row["live_success"] is not None and row["replay_success"] is not None and row["live_success"] != row["replay_success"]:
-            row["reasons"].append(f"the operator saw it {'succeed' if row['live_success'] else 'fail'} live, its replay {'succeeded' if row['replay_success'] else 'failed'}")
+        if (
+            row["live_success"] is not None
+            and row["replay_success"] is not None
+            and row["live_success"] != row["replay_success"]
+        ):
+            row["reasons"].append(
+                f"the operator saw it {'succeed' if row['live_success'] else 'fail'} live, its replay {'succeeded' if row['replay_success'] else 'failed'}"
+            )
         if row.get("tracking_loss", 0) > config.max_tracking_loss:
-            row["reasons"].append(f"tracking loss: {row['held_decisions']} held decisions ({row['tracking_loss']:.0%} > {config.max_tracking_loss:.0%})")
+            row["reasons"].append(
+                f"tracking loss: {row['held_decisions']} held decisions ({row['tracking_loss']:.0%} > {config.max_tracking_loss:.0%})"
+            )
         if (row.get("activation_distance") or 0) > 0:
-            row["reasons"].append(f"activated the grasp {row['activation_distance'] * 100:.1f} cm outside the task's zone")
+            row["reasons"].append(
+                f"activated the grasp {row['activation_distance'] * 100:.1f} cm outside the task's zone"
+            )
     judged = len(rows) >= config.min_episodes
     if judged:
         for score, side in DISTRIBUTION_SCORES.items():
@@ -276,7 +360,9 @@ def assess(ds: Dataset, config: QualityConfig | None = None) -> dict:
                 r.setdefault("z", {})[score] = float(zi)
                 bad = zi > config.outlier_z if side == "high" else abs(zi) > config.outlier_z
                 r["badness"] += max(float(zi), 0.0) if side == "high" else abs(float(zi))
-                if bad and not (score == "tracking_loss" and any(x.startswith("tracking loss") for x in r["reasons"])):
+                if bad and not (
+                    score == "tracking_loss" and any(x.startswith("tracking loss") for x in r["reasons"])
+                ):
                     r["reasons"].append(_describe(score, float(v), median, float(zi)))
     ranked = sorted(rows, key=lambda r: (-len(r["reasons"]), -r["badness"], r["episode"]))
     for rank, row in enumerate(ranked, start=1):
@@ -284,9 +370,18 @@ def assess(ds: Dataset, config: QualityConfig | None = None) -> dict:
         row["outlier"] = bool(row["reasons"])
     outliers = [r["episode"] for r in ranked if r["outlier"]]
     return {
-        "path": str(ds.root), "stage": ds.stage, "episodes": len(rows), "judged_against_distribution": judged,
-        "config": {"outlier_z": config.outlier_z, "min_episodes": config.min_episodes, "max_tracking_loss": config.max_tracking_loss},
-        "outliers": outliers, "filter_command": filter_command(ds, outliers), "ranking": ranked,
+        "path": str(ds.root),
+        "stage": ds.stage,
+        "episodes": len(rows),
+        "judged_against_distribution": judged,
+        "config": {
+            "outlier_z": config.outlier_z,
+            "min_episodes": config.min_episodes,
+            "max_tracking_loss": config.max_tracking_loss,
+        },
+        "outliers": outliers,
+        "filter_command": filter_command(ds, outliers),
+        "ranking": ranked,
     }
 
 
@@ -303,10 +398,21 @@ def render(result: dict, console, top: int | None = None) -> None:
 
     rows = result["ranking"] if top is None else result["ranking"][:top]
     table = Table(title=f"{result['path']}: {result['episodes']} episodes, worst first")
-    columns = [("rank", "rank", "{}"), ("episode", "episode", "{}"), ("duration", "duration_s", "{:.2f} s"), ("idle", "idle_share", "{:.0%}"),
-               ("lead-in", "idle_lead_s", "{:.2f} s"), ("tail", "idle_tail_s", "{:.2f} s"), ("flicker", "flicker_per_s", "{:.2f}/s"),
-               ("held", "held_decisions", "{}"), ("untracked", "untracked_frames", "{}"), ("path", "path_length", "{:.3g}"),
-               ("zone", "activation_distance", "{:.3f} m"), ("replay", "replay_success", "{}"), ("live", "live_success", "{}")]
+    columns = [
+        ("rank", "rank", "{}"),
+        ("episode", "episode", "{}"),
+        ("duration", "duration_s", "{:.2f} s"),
+        ("idle", "idle_share", "{:.0%}"),
+        ("lead-in", "idle_lead_s", "{:.2f} s"),
+        ("tail", "idle_tail_s", "{:.2f} s"),
+        ("flicker", "flicker_per_s", "{:.2f}/s"),
+        ("held", "held_decisions", "{}"),
+        ("untracked", "untracked_frames", "{}"),
+        ("path", "path_length", "{:.3g}"),
+        ("zone", "activation_distance", "{:.3f} m"),
+        ("replay", "replay_success", "{}"),
+        ("live", "live_success", "{}"),
+    ]
     columns = [c for c in columns if any(r.get(c[1]) is not None for r in result["ranking"])]
     for label, _, _ in columns:
         table.add_column(label, justify="right")
@@ -315,14 +421,22 @@ def render(result: dict, console, top: int | None = None) -> None:
         cells = []
         for _, key, fmt in columns:
             value = r.get(key)
-            cells.append("-" if value is None else ("ok" if value is True else "fail" if value is False else fmt.format(value)))
+            cells.append(
+                "-"
+                if value is None
+                else ("ok" if value is True else "fail" if value is False else fmt.format(value))
+            )
         table.add_row(*cells, "; ".join(r["reasons"]), style="red" if r["outlier"] else None)
     console.print(table)
     if not result["judged_against_distribution"]:
-        console.print(f"(fewer than {result['config']['min_episodes']} episodes: only absolute reasons mark outliers)")
+        console.print(
+            f"(fewer than {result['config']['min_episodes']} episodes: only absolute reasons mark outliers)"
+        )
     for r in result["ranking"]:
         if r["outlier"]:
-            console.print(f"episode {r['episode']}: {'; '.join(r['reasons'])}", highlight=False, soft_wrap=True)
+            console.print(
+                f"episode {r['episode']}: {'; '.join(r['reasons'])}", highlight=False, soft_wrap=True
+            )
     if result["filter_command"]:
         console.print(f"{len(result['outliers'])} outlier(s); a version without them:")
         console.print(result["filter_command"], highlight=False, soft_wrap=True, markup=False)

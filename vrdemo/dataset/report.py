@@ -57,7 +57,9 @@ def _hand_tau(ds: Dataset, actions: np.ndarray) -> np.ndarray:
     defaults = HandEnvConfig()
     lo, hi = _hand_limits()
     initial = np.asarray(params.get("initial_targets", defaults.initial_targets), float)
-    step = float(params.get("joint_speed", defaults.joint_speed)) * float(params.get("dt_fixed", defaults.dt_fixed))
+    step = float(params.get("joint_speed", defaults.joint_speed)) * float(
+        params.get("dt_fixed", defaults.dt_fixed)
+    )
     coupling = float(params.get("fingertip_coupling", defaults.fingertip_coupling))
     tau = np.empty((len(actions), 8))
     current = np.clip(initial, lo, hi)
@@ -70,8 +72,15 @@ def _hand_tau(ds: Dataset, actions: np.ndarray) -> np.ndarray:
 def _raster(ax, actions: np.ndarray, names: list[str], dt: float, bottom: bool = False) -> None:
     from matplotlib.colors import ListedColormap
 
-    ax.imshow(actions.T, aspect="auto", interpolation="nearest", cmap=ListedColormap(ACTION_COLOURS), vmin=0, vmax=2,
-              extent=(0, len(actions) * dt, len(names) - 0.5, -0.5))
+    ax.imshow(
+        actions.T,
+        aspect="auto",
+        interpolation="nearest",
+        cmap=ListedColormap(ACTION_COLOURS),
+        vmin=0,
+        vmax=2,
+        extent=(0, len(actions) * dt, len(names) - 0.5, -0.5),
+    )
     ax.set_yticks(range(len(names)))
     ax.set_yticklabels(names, fontsize=7)
     if bottom:
@@ -102,14 +111,18 @@ def hand_episode_plots(ds: Dataset, episode: int) -> list[tuple[str, str]]:
     fig.suptitle("operator's retargeted θ vs the robot's target τ (rad)", fontsize=10)
     plots = [("θ vs τ per joint", _png(fig))]
     obs = f["observation.state"]
-    fig, (a1, a2, a3) = plt.subplots(3, 1, figsize=(11, 5.2), sharex=True, gridspec_kw={"height_ratios": [2.2, 1, 1.2]})
+    fig, (a1, a2, a3) = plt.subplots(
+        3, 1, figsize=(11, 5.2), sharex=True, gridspec_kw={"height_ratios": [2.2, 1, 1.2]}
+    )
     _raster(a1, actions, names, dt)
     for i in range(3):
         a2.step(t, obs[:, i] + 1.1 * i, where="post", label=f"F{i + 1}")
     a2.set_yticks([0.5, 1.6, 2.7])
     a2.set_yticklabels(["F1", "F2", "F3"], fontsize=7)
     a2.set_title("fingertip contacts", fontsize=9)
-    distance = (obs[:, 21] + obs[:, 24]) / 2 * 0.15  # palm-frame z of the box centre (the palm normal points at it)
+    distance = (
+        (obs[:, 21] + obs[:, 24]) / 2 * 0.15
+    )  # palm-frame z of the box centre (the palm normal points at it)
     a3.plot(t, distance * 100, color="#31a354")
     a3.set_ylabel("cm", fontsize=8)
     a3.set_title("object centre in front of the palm (drops in the force test show as jumps)", fontsize=9)
@@ -142,9 +155,13 @@ def lift_episode_plots(ds: Dataset, episode: int) -> list[tuple[str, str]]:
     axes[3].legend(fontsize=7)
     axes[3].set_title("hand pitch, yaw", fontsize=9)
     _shade_skill(axes[3], t, control)
-    fig.suptitle("controller vs IK target (shaded: the grasp skill, lift and force test run)", fontsize=10, y=1.05)
+    fig.suptitle(
+        "controller vs IK target (shaded: the grasp skill, lift and force test run)", fontsize=10, y=1.05
+    )
     plots = [("controller vs IK target", _png(fig))]
-    fig, (a1, a2) = plt.subplots(2, 1, figsize=(11, 3.8), sharex=True, gridspec_kw={"height_ratios": [1.6, 1]})
+    fig, (a1, a2) = plt.subplots(
+        2, 1, figsize=(11, 3.8), sharex=True, gridspec_kw={"height_ratios": [1.6, 1]}
+    )
     names = ds.features["action"].get("names") or [f"branch {i}" for i in range(actions.shape[1])]
     _raster(a1, actions, names, dt)
     a2.plot(t, (obs[:, 2] + obs[:, 5]) / 2 * 100, color="#31a354")
@@ -209,7 +226,9 @@ def overview_plots(ds: Dataset, summary: dict) -> list[tuple[str, str]]:
         bottom = np.zeros(len(names))
         for label, colour in zip(("keep", "increase", "decrease"), ACTION_COLOURS):
             share = np.array([actions["branches"][n].get(label, 0) for n in names])
-            axes[2].barh(range(len(names)), share, left=bottom, color=colour, label=label, edgecolor="#999", lw=0.3)
+            axes[2].barh(
+                range(len(names)), share, left=bottom, color=colour, label=label, edgecolor="#999", lw=0.3
+            )
             bottom += share
         axes[2].set_yticks(range(len(names)))
         axes[2].set_yticklabels(names, fontsize=7)
@@ -240,7 +259,9 @@ def episode_video(ds: Dataset, episode: int, width: int = 400, height: int = 300
         for k, a in enumerate(actions):
             frames.append(_overlay(renderer.render(0), f"step {k}  action {' '.join(map(str, a))}"))
             sim.step(a[None])
-        frames.append(_overlay(renderer.render(0), f"end: {'success' if meta.get('replay_success') else 'failure'}"))
+        frames.append(
+            _overlay(renderer.render(0), f"end: {'success' if meta.get('replay_success') else 'failure'}")
+        )
     finally:
         renderer.close()
         sim.close()
@@ -300,10 +321,16 @@ window.addEventListener("load", () => {{
 
 
 def _table(rows: list[tuple[str, str]]) -> str:
-    return "<table>" + "".join(f"<tr><th>{html.escape(k)}</th><td>{html.escape(str(v))}</td></tr>" for k, v in rows) + "</table>"
+    return (
+        "<table>"
+        + "".join(f"<tr><th>{html.escape(k)}</th><td>{html.escape(str(v))}</td></tr>" for k, v in rows)
+        + "</table>"
+    )
 
 
-def write_report(path, out: Path | None = None, episodes: list[int] | None = None, video: bool = False, progress=None) -> Path:
+def write_report(
+    path, out: Path | None = None, episodes: list[int] | None = None, video: bool = False, progress=None
+) -> Path:
     ds = open_dataset(path)
     summary = summarize(ds)
     out = Path(out or ".")
@@ -322,36 +349,58 @@ def write_report(path, out: Path | None = None, episodes: list[int] | None = Non
     success = summary.get("success", {}).get("overall")
     rows = [
         ("stage / version", f"{summary.get('stage') or 'unknown'} / {summary['version']}"),
-        ("episodes / frames", f"{summary['episodes']} / {summary['frames']} ({summary['duration_s']:.1f} s at {summary['fps']} fps)"),
+        (
+            "episodes / frames",
+            f"{summary['episodes']} / {summary['frames']} ({summary['duration_s']:.1f} s at {summary['fps']} fps)",
+        ),
         ("tasks", ", ".join(f"{t} ×{n}" for t, n in summary["tasks"].items())),
     ]
     if success:
         rows.append(("replay success", f"{success['successes']}/{success['episodes']}"))
     if summary.get("tracking"):
-        rows.append(("tracking loss", ", ".join(f"{k.replace('_', ' ')} {v}" for k, v in summary["tracking"].items())))
+        rows.append(
+            ("tracking loss", ", ".join(f"{k.replace('_', ' ')} {v}" for k, v in summary["tracking"].items()))
+        )
     if summary.get("actions", {}).get("kind") == "discrete":
         rows.append(("idle decisions (all branches keep)", f"{summary['actions']['idle_ratio']:.0%}"))
     body = ["<h2>Overview</h2>", _table(rows)]
     body += [f'<img alt="{html.escape(t)}" src="{src}">' for t, src in overview_plots(ds, summary)]
     lineage = summary.get("lineage")
     if lineage:
-        body.append("<details><summary>lineage</summary><pre>" + html.escape(json.dumps(lineage, indent=1)) + "</pre></details>")
+        body.append(
+            "<details><summary>lineage</summary><pre>"
+            + html.escape(json.dumps(lineage, indent=1))
+            + "</pre></details>"
+        )
     if len(chosen) < len(available):
-        body.append(f"<p class='small'>Episodes {chosen[0]}–{chosen[-1]} of {len(available)} shown; `vrdemo viz --episode N` shows others.</p>")
+        body.append(
+            f"<p class='small'>Episodes {chosen[0]}–{chosen[-1]} of {len(available)} shown; `vrdemo viz --episode N` shows others.</p>"
+        )
     plotter = EPISODE_PLOTS.get(ds.stage or "", generic_episode_plots)
     for e in chosen:
         meta = ds.vrdemo_episodes[e] if e < len(ds.vrdemo_episodes) else {}
         outcome = meta.get("replay_success")
-        badge = "" if outcome is None else (' <span class="ok">success</span>' if outcome else ' <span class="fail">failure</span>')
+        badge = (
+            ""
+            if outcome is None
+            else (' <span class="ok">success</span>' if outcome else ' <span class="fail">failure</span>')
+        )
         body.append(f"<h2 id='episode-{e}'>Episode {e}{badge}</h2>")
         if meta:
-            info = [("source", f"{meta.get('source_file')} (sha256 {str(meta.get('source_sha256'))[:12]}…)"),
-                    ("object / task", f"{meta.get('object')} / {meta.get('task') or '-'}"),
-                    ("operator / device", f"{meta.get('operator')} / {meta.get('device')}"),
-                    ("frames, held decisions, untracked frames", f"{meta.get('frames')}, {meta.get('held_decisions')}, {meta.get('untracked_frames')}")]
+            info = [
+                ("source", f"{meta.get('source_file')} (sha256 {str(meta.get('source_sha256'))[:12]}…)"),
+                ("object / task", f"{meta.get('object')} / {meta.get('task') or '-'}"),
+                ("operator / device", f"{meta.get('operator')} / {meta.get('device')}"),
+                (
+                    "frames, held decisions, untracked frames",
+                    f"{meta.get('frames')}, {meta.get('held_decisions')}, {meta.get('untracked_frames')}",
+                ),
+            ]
             force = (meta.get("outcome") or {}).get("force_test")
             if force is not None:
-                info.append(("force test (+x −x +y −y +z −z)", " ".join("held" if f else "lost" for f in force)))
+                info.append(
+                    ("force test (+x −x +y −y +z −z)", " ".join("held" if f else "lost" for f in force))
+                )
             body.append(_table(info))
         body += [f'<img alt="{html.escape(t)}" src="{src}">' for t, src in plotter(ds, e)]
         if video:
@@ -360,7 +409,11 @@ def write_report(path, out: Path | None = None, episodes: list[int] | None = Non
                 body.append(f'<video controls width="400" src="{clip}"></video>')
         if progress is not None:
             progress(1)
-    page = PAGE.format(title=html.escape(f"{ds.stage or 'dataset'} {ds.root.name}"), path=html.escape(str(ds.root)), body="\n".join(body))
+    page = PAGE.format(
+        title=html.escape(f"{ds.stage or 'dataset'} {ds.root.name}"),
+        path=html.escape(str(ds.root)),
+        body="\n".join(body),
+    )
     target = out / name
     tmp = target.with_name("." + target.name + ".part")
     tmp.write_text(page)

@@ -37,10 +37,27 @@ from vrdemo.envs.scene_geoms import describe_geoms, geom_poses, visible_geoms
 from vrdemo.webguard import Guard, local_hosts, new_token, url_with_token
 
 WEB = Path(__file__).parent / "web"
-BUNDLE = Path(__file__).parents[1] / "record" / "web" / "dist" / "viz.js"  # built by `make web` with the record page's three.js
+BUNDLE = (
+    Path(__file__).parents[1] / "record" / "web" / "dist" / "viz.js"
+)  # built by `make web` with the record page's three.js
 PUBLIC = {"/viz.js", "/favicon.ico"}
-SCORES = ("rank", "episode", "duration_s", "idle_share", "idle_lead_s", "idle_tail_s", "flicker_per_s", "held_decisions",
-          "untracked_frames", "tracking_loss", "path_length", "activation_distance", "replay_success", "live_success", "reasons")
+SCORES = (
+    "rank",
+    "episode",
+    "duration_s",
+    "idle_share",
+    "idle_lead_s",
+    "idle_tail_s",
+    "flicker_per_s",
+    "held_decisions",
+    "untracked_frames",
+    "tracking_loss",
+    "path_length",
+    "activation_distance",
+    "replay_success",
+    "live_success",
+    "reasons",
+)
 
 
 def replay_poses(ds: Dataset, episode: int) -> dict:
@@ -50,7 +67,9 @@ def replay_poses(ds: Dataset, episode: int) -> dict:
     meta = ds.vrdemo_episodes[position] if position < len(ds.vrdemo_episodes) else None
     spec = ds.stage_spec
     if meta is None or spec is None or "scene" not in meta:
-        raise DatasetError(f"{ds.root}: episode {episode} has no recorded scene to replay (not a vrdemo dataset)")
+        raise DatasetError(
+            f"{ds.root}: episode {episode} has no recorded scene to replay (not a vrdemo dataset)"
+        )
     sim = spec.make_sim(1, nthread=1)
     try:
         sim.reset(0, spec.scene.from_dict(meta["scene"]))
@@ -110,7 +129,11 @@ class VizServer:
     async def script(self, request: web.Request) -> web.StreamResponse:
         if not BUNDLE.is_file():
             message = f"// vrdemo viz serve: the web app is not built ({BUNDLE} is missing). Run `make web` (Node.js 20 + npm).\n"
-            return web.Response(text=message + f"document.body.innerText = {json.dumps(message)};", content_type="application/javascript", status=503)
+            return web.Response(
+                text=message + f"document.body.innerText = {json.dumps(message)};",
+                content_type="application/javascript",
+                status=503,
+            )
         return web.FileResponse(BUNDLE, headers={"Cache-Control": "no-cache"})
 
     def _rows(self) -> list[dict]:
@@ -123,13 +146,23 @@ class VizServer:
 
     async def dataset(self, request: web.Request) -> web.Response:
         ds = self.ds
-        return web.json_response({"path": str(ds.root), "stage": ds.stage, "fps": ds.fps, "episodes": self._rows(),
-                                  "flags_file": str(self.flags_file), "replay": ds.stage_spec is not None and bool(ds.vrdemo_episodes)})
+        return web.json_response(
+            {
+                "path": str(ds.root),
+                "stage": ds.stage,
+                "fps": ds.fps,
+                "episodes": self._rows(),
+                "flags_file": str(self.flags_file),
+                "replay": ds.stage_spec is not None and bool(ds.vrdemo_episodes),
+            }
+        )
 
     def _episode(self, request: web.Request) -> int:
         episode = int(request.match_info["episode"])
         if episode not in {int(e) for e in self.ds.episodes["episode_index"]}:
-            raise web.HTTPNotFound(text=f"{self.ds.root} has no episode {episode} (0..{self.ds.num_episodes - 1})\n")
+            raise web.HTTPNotFound(
+                text=f"{self.ds.root} has no episode {episode} (0..{self.ds.num_episodes - 1})\n"
+            )
         return episode
 
     async def _cached(self, kind: str, episode: int, make):
@@ -141,7 +174,9 @@ class VizServer:
 
     async def plots(self, request: web.Request) -> web.Response:
         episode = self._episode(request)
-        return web.json_response({"episode": episode, "plots": await self._cached("plots", episode, episode_plots)})
+        return web.json_response(
+            {"episode": episode, "plots": await self._cached("plots", episode, episode_plots)}
+        )
 
     async def replay(self, request: web.Request) -> web.Response:
         episode = self._episode(request)
@@ -162,14 +197,22 @@ class VizServer:
     async def set_flag(self, request: web.Request) -> web.Response:
         body = await self._body(request)
         episode, reason = body.get("episode"), body.get("reason", "")
-        if not isinstance(episode, int) or isinstance(episode, bool) or episode not in {int(e) for e in self.ds.episodes["episode_index"]}:
-            raise web.HTTPBadRequest(text=f"episode must be one of {self.ds.root}'s episode numbers (0..{self.ds.num_episodes - 1})\n")
+        if (
+            not isinstance(episode, int)
+            or isinstance(episode, bool)
+            or episode not in {int(e) for e in self.ds.episodes["episode_index"]}
+        ):
+            raise web.HTTPBadRequest(
+                text=f"episode must be one of {self.ds.root}'s episode numbers (0..{self.ds.num_episodes - 1})\n"
+            )
         if not isinstance(reason, str):
             raise web.HTTPBadRequest(text="reason must be a string (empty to unflag)\n")
         flags = flag(self.flags, episode, reason)
         await asyncio.to_thread(write_flags, self.flags_file, self.ds, flags)
         self.flags = flags
-        return web.json_response({"flags": {str(e): v for e, v in flags.items()}, "flags_file": str(self.flags_file)})
+        return web.json_response(
+            {"flags": {str(e): v for e, v in flags.items()}, "flags_file": str(self.flags_file)}
+        )
 
     async def filter(self, request: web.Request) -> web.Response:
         if not self.flags:
@@ -180,11 +223,20 @@ class VizServer:
             except DatasetError as exc:
                 raise web.HTTPBadRequest(text=f"{exc}\n") from None
         kept = [e for e in (int(x) for x in self.ds.episodes["episode_index"]) if e not in self.flags]
-        return web.json_response({"path": str(path), "reused": reused, "kept": kept, "dropped": sorted(self.flags),
-                                  "command": f"vrdemo edit filter {self.ds.root} --flags {self.flags_file}"})
+        return web.json_response(
+            {
+                "path": str(path),
+                "reused": reused,
+                "kept": kept,
+                "dropped": sorted(self.flags),
+                "command": f"vrdemo edit filter {self.ds.root} --flags {self.flags_file}",
+            }
+        )
 
 
-async def start_server(server: VizServer, host: str = "127.0.0.1", port: int = 8766) -> tuple[web.AppRunner, int]:
+async def start_server(
+    server: VizServer, host: str = "127.0.0.1", port: int = 8766
+) -> tuple[web.AppRunner, int]:
     """Start serving (port 0 picks a free one); only pages of this server's origin may call it."""
     runner = web.AppRunner(server.app(), access_log=None)
     await runner.setup()

@@ -26,7 +26,9 @@ def summarize(ds: Dataset) -> dict:
     per_episode_task = []
     for e in range(ds.num_episodes):
         s = ds.episode_slice(int(ds.episodes["episode_index"][e]))
-        per_episode_task.append(ds.tasks[int(task_index[s.start])] if task_index is not None and s.stop > s.start else "")
+        per_episode_task.append(
+            ds.tasks[int(task_index[s.start])] if task_index is not None and s.stop > s.start else ""
+        )
     summary: dict = {
         "path": str(ds.root),
         "stage": ds.stage,
@@ -37,7 +39,13 @@ def summarize(ds: Dataset) -> dict:
         "episodes": ds.num_episodes,
         "frames": ds.num_frames,
         "duration_s": ds.num_frames / ds.fps if ds.fps else 0.0,
-        "episode_length": {"min": int(lengths.min()), "mean": float(lengths.mean()), "max": int(lengths.max())} if len(lengths) else {},
+        "episode_length": {
+            "min": int(lengths.min()),
+            "mean": float(lengths.mean()),
+            "max": int(lengths.max()),
+        }
+        if len(lengths)
+        else {},
         "tasks": dict(Counter(per_episode_task)),
     }
     summary["success"] = _success(ds, per_episode_task)
@@ -54,7 +62,10 @@ def _success(ds: Dataset, tasks: list[str]) -> dict:
         outcome = [bool(m.get("replay_success")) for m in ds.vrdemo_episodes]
         objects = [m.get("object") or "" for m in ds.vrdemo_episodes]
     elif "next.success" in ds.frames:
-        outcome = [bool(np.any(ds.frames["next.success"][ds.episode_slice(int(e))])) for e in ds.episodes["episode_index"]]
+        outcome = [
+            bool(np.any(ds.frames["next.success"][ds.episode_slice(int(e))]))
+            for e in ds.episodes["episode_index"]
+        ]
         objects = [""] * len(outcome)
     if outcome is None:
         return {}
@@ -87,8 +98,15 @@ def _actions(ds: Dataset) -> dict:
             branches[name] = {label: float(c / max(len(values), 1)) for label, c in zip(labels, counts)}
         idle = float(np.mean(np.all(action == 0, axis=1))) if len(action) else 0.0
         return {"kind": "discrete", "frames": int(len(action)), "branches": branches, "idle_ratio": idle}
-    stats = {name: {"mean": float(action[:, j].mean()), "std": float(action[:, j].std()), "min": float(action[:, j].min()),
-                    "max": float(action[:, j].max())} for j, name in enumerate(names)}
+    stats = {
+        name: {
+            "mean": float(action[:, j].mean()),
+            "std": float(action[:, j].std()),
+            "min": float(action[:, j].min()),
+            "max": float(action[:, j].max()),
+        }
+        for j, name in enumerate(names)
+    }
     return {"kind": "continuous", "frames": int(len(action)), "dimensions": stats}
 
 
@@ -103,7 +121,11 @@ def _lineage(ds: Dataset) -> dict:
     m = ds.manifest
     if not m:
         return {}
-    out = {"created": m.get("created"), "code_version": m.get("code_version"), "fingerprint": m.get("fingerprint")}
+    out = {
+        "created": m.get("created"),
+        "code_version": m.get("code_version"),
+        "fingerprint": m.get("fingerprint"),
+    }
     if "inputs" in m:
         out["source_logs"] = len(m["inputs"])
         out["source_examples"] = [i["file"] for i in m["inputs"][:3]]
@@ -131,27 +153,66 @@ def render(summary: dict, console) -> None:
     head.add_column("value")
     length = summary.get("episode_length") or {}
     rows = [
-        ("stage / version", f"{summary.get('stage') or 'unknown'} / {summary['version']}  (LeRobot {summary['format']}, robot {summary.get('robot_type')})"),
-        ("episodes / frames", f"{summary['episodes']} / {summary['frames']:,}  ({summary['duration_s']:.1f} s at {summary['fps']} fps)"),
-        ("episode length", f"{length.get('min')}–{length.get('max')} frames (mean {length.get('mean', 0):.0f})" if length else "-"),
+        (
+            "stage / version",
+            f"{summary.get('stage') or 'unknown'} / {summary['version']}  (LeRobot {summary['format']}, robot {summary.get('robot_type')})",
+        ),
+        (
+            "episodes / frames",
+            f"{summary['episodes']} / {summary['frames']:,}  ({summary['duration_s']:.1f} s at {summary['fps']} fps)",
+        ),
+        (
+            "episode length",
+            f"{length.get('min')}–{length.get('max')} frames (mean {length.get('mean', 0):.0f})"
+            if length
+            else "-",
+        ),
         ("tasks", ", ".join(f"{t} ×{n}" for t, n in summary["tasks"].items()) or "-"),
     ]
     success = summary.get("success") or {}
     if success:
         o = success["overall"]
-        rows.append(("success", f"{o['successes']}/{o['episodes']} ({o['successes'] / max(o['episodes'], 1):.0%})"))
+        rows.append(
+            ("success", f"{o['successes']}/{o['episodes']} ({o['successes'] / max(o['episodes'], 1):.0%})")
+        )
         for label in ("by_task", "by_object"):
             groups = success.get(label) or {}
             if groups:
-                rows.append((f"  {label.replace('_', ' ')}", ", ".join(f"{k} {v['successes']}/{v['episodes']}" for k, v in groups.items())))
+                rows.append(
+                    (
+                        f"  {label.replace('_', ' ')}",
+                        ", ".join(f"{k} {v['successes']}/{v['episodes']}" for k, v in groups.items()),
+                    )
+                )
     tracking = summary.get("tracking") or {}
     if tracking:
         rows.append(("tracking loss", ", ".join(f"{k.replace('_', ' ')} {v}" for k, v in tracking.items())))
     lineage = summary.get("lineage") or {}
     if lineage:
-        src = f"{lineage.get('source_logs', '?')} logs (e.g. {', '.join(lineage.get('source_examples', []))})" if "source_logs" in lineage else ""
-        op = f"{lineage['operation']} of {', '.join(lineage.get('parents', []))}" if "operation" in lineage else ""
-        rows.append(("lineage", "; ".join(x for x in (src, op, f"created {lineage.get('created')}, vrdemo {lineage.get('code_version')}") if x)))
+        src = (
+            f"{lineage.get('source_logs', '?')} logs (e.g. {', '.join(lineage.get('source_examples', []))})"
+            if "source_logs" in lineage
+            else ""
+        )
+        op = (
+            f"{lineage['operation']} of {', '.join(lineage.get('parents', []))}"
+            if "operation" in lineage
+            else ""
+        )
+        rows.append(
+            (
+                "lineage",
+                "; ".join(
+                    x
+                    for x in (
+                        src,
+                        op,
+                        f"created {lineage.get('created')}, vrdemo {lineage.get('code_version')}",
+                    )
+                    if x
+                ),
+            )
+        )
         if lineage.get("parameters"):
             rows.append(("  parameters", ", ".join(f"{k}={v}" for k, v in lineage["parameters"].items())))
     for k, v in rows:
@@ -159,7 +220,9 @@ def render(summary: dict, console) -> None:
     console.print(head)
     actions = summary.get("actions") or {}
     if actions.get("kind") == "discrete":
-        table = Table(title=f"actions ({actions['frames']:,} agent-controlled frames; idle, all branches keep: {actions['idle_ratio']:.0%})")
+        table = Table(
+            title=f"actions ({actions['frames']:,} agent-controlled frames; idle, all branches keep: {actions['idle_ratio']:.0%})"
+        )
         table.add_column("branch")
         labels = list(next(iter(actions["branches"].values())).keys())
         for label in labels:

@@ -27,7 +27,13 @@ from vrdemo.store.versions import file_hashes
 
 TOLERANCE_S = 1e-4
 LEROBOT_META_KEYS = {"index", "episode_index", "task_index", "frame_index", "timestamp"}
-DTYPES = {"float32": np.floating, "float64": np.floating, "int64": np.integer, "int32": np.integer, "bool": np.bool_}
+DTYPES = {
+    "float32": np.floating,
+    "float64": np.floating,
+    "int64": np.integer,
+    "int32": np.integer,
+    "bool": np.bool_,
+}
 
 
 def validate(path) -> list[str]:
@@ -49,7 +55,9 @@ def _lerobot_opens(ds: Dataset) -> list[str]:
     try:
         load_dataset(ds.root, ds.stage or "dataset")
     except Exception as exc:  # lerobot raises many kinds; report, do not crash
-        return [f"lerobot cannot open it: {type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''}"]
+        return [
+            f"lerobot cannot open it: {type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''}"
+        ]
     return []
 
 
@@ -60,8 +68,13 @@ def _features(ds: Dataset) -> list[str]:
         for name, spec in vrdemo_features(ds.stage).items():
             if name not in expected:
                 out.append(f"feature {name!r}: missing from meta/info.json (vrdemo {ds.stage} schema)")
-            elif list(expected[name]["shape"]) != list(spec["shape"]) or expected[name]["dtype"] != spec["dtype"]:
-                out.append(f"feature {name!r}: {expected[name]['dtype']} {list(expected[name]['shape'])} in meta/info.json, vrdemo's {ds.stage} schema has {spec['dtype']} {list(spec['shape'])}")
+            elif (
+                list(expected[name]["shape"]) != list(spec["shape"])
+                or expected[name]["dtype"] != spec["dtype"]
+            ):
+                out.append(
+                    f"feature {name!r}: {expected[name]['dtype']} {list(expected[name]['shape'])} in meta/info.json, vrdemo's {ds.stage} schema has {spec['dtype']} {list(spec['shape'])}"
+                )
     for name, spec in expected.items():
         if spec.get("dtype") in ("image", "video", "string"):
             continue
@@ -71,11 +84,15 @@ def _features(ds: Dataset) -> list[str]:
         column = ds.frames[name]
         kind = DTYPES.get(spec["dtype"])
         if kind is not None and column.dtype != object and not np.issubdtype(column.dtype, kind):
-            out.append(f"feature {name!r}: data has dtype {column.dtype}, meta/info.json says {spec['dtype']}")
+            out.append(
+                f"feature {name!r}: data has dtype {column.dtype}, meta/info.json says {spec['dtype']}"
+            )
         width = int(np.prod(spec["shape"]))
         got = int(np.prod(column.shape[1:])) if column.ndim > 1 else 1
         if got != width:
-            out.append(f"feature {name!r}: data rows have {got} values, meta/info.json says shape {list(spec['shape'])}")
+            out.append(
+                f"feature {name!r}: data rows have {got} values, meta/info.json says shape {list(spec['shape'])}"
+            )
     return out
 
 
@@ -91,16 +108,24 @@ def _indices(ds: Dataset) -> list[str]:
     expected = np.arange(n)
     if not np.array_equal(index, expected):
         bad = int(np.flatnonzero(index != expected)[0])
-        out.append(f"frame {bad}: index {int(index[bad])}, expected {bad} (indices must run 0..{n - 1} without gaps)")
+        out.append(
+            f"frame {bad}: index {int(index[bad])}, expected {bad} (indices must run 0..{n - 1} without gaps)"
+        )
     total = int(ds.info.get("total_frames", n))
     if total != n:
         out.append(f"meta/info.json: total_frames {total}, the data has {n}")
     if int(ds.info.get("total_episodes", ds.num_episodes)) != ds.num_episodes:
-        out.append(f"meta/info.json: total_episodes {ds.info.get('total_episodes')}, meta/episodes has {ds.num_episodes}")
+        out.append(
+            f"meta/info.json: total_episodes {ds.info.get('total_episodes')}, meta/episodes has {ds.num_episodes}"
+        )
     ep = ds.episodes
     for i in range(ds.num_episodes):
         e = int(ep["episode_index"][i])
-        start, stop, length = int(ep["dataset_from_index"][i]), int(ep["dataset_to_index"][i]), int(ep["length"][i])
+        start, stop, length = (
+            int(ep["dataset_from_index"][i]),
+            int(ep["dataset_to_index"][i]),
+            int(ep["length"][i]),
+        )
         if stop - start != length:
             out.append(f"episode {e}: length {length} but its frames run {start}..{stop - 1}")
         rows = np.flatnonzero(f["episode_index"] == e)
@@ -113,12 +138,16 @@ def _indices(ds: Dataset) -> list[str]:
         frame_index = f["frame_index"][rows]
         wrong = np.flatnonzero(frame_index != np.arange(length))
         if len(wrong):
-            out.append(f"episode {e}, frame {int(wrong[0])}: frame_index {int(frame_index[wrong[0]])}, expected {int(wrong[0])}")
+            out.append(
+                f"episode {e}, frame {int(wrong[0])}: frame_index {int(frame_index[wrong[0]])}, expected {int(wrong[0])}"
+            )
         ts = f["timestamp"][rows].astype(float)
         off = np.flatnonzero(np.abs(ts - frame_index / ds.fps) > TOLERANCE_S)
         if len(off):
             k = int(off[0])
-            out.append(f"episode {e}, frame {k}: timestamp {ts[k]:.6f}, expected frame_index / fps = {frame_index[k] / ds.fps:.6f}")
+            out.append(
+                f"episode {e}, frame {k}: timestamp {ts[k]:.6f}, expected frame_index / fps = {frame_index[k] / ds.fps:.6f}"
+            )
     return out
 
 
@@ -147,7 +176,9 @@ def _stats(ds: Dataset) -> list[str]:
             scale = np.maximum(np.abs(value), 1.0)
             if np.any(np.abs(stored - value) > 1e-3 * scale):
                 j = int(np.argmax(np.abs(stored - value) / scale))
-                out.append(f"meta/stats.json: {name}.{key}[{j}] is {stored[j]:.6g}, the data gives {value[j]:.6g}")
+                out.append(
+                    f"meta/stats.json: {name}.{key}[{j}] is {stored[j]:.6g}, the data gives {value[j]:.6g}"
+                )
                 break
     return out
 
@@ -159,7 +190,11 @@ def _branches(ds: Dataset) -> list[str]:
     sizes = stages.get(ds.stage).branches if ds.stage in stages.names() else None
     action = action.reshape(len(action), -1)
     if sizes is None or len(sizes) != action.shape[1]:
-        return [] if action.min() >= 0 else [f"frame {int(np.argmin(action.min(axis=1)))}: negative discrete action"]
+        return (
+            []
+            if action.min() >= 0
+            else [f"frame {int(np.argmin(action.min(axis=1)))}: negative discrete action"]
+        )
     bad = (action < 0) | (action >= np.array(sizes))
     if not bad.any():
         return []
@@ -167,7 +202,9 @@ def _branches(ds: Dataset) -> list[str]:
     out = []
     for r, c in list(zip(rows, cols))[:10]:
         e, k = int(ds.frames["episode_index"][r]), int(ds.frames["frame_index"][r])
-        out.append(f"episode {e}, frame {k}: action branch {c} is {int(action[r, c])}, outside 0..{sizes[c] - 1}")
+        out.append(
+            f"episode {e}, frame {k}: action branch {c} is {int(action[r, c])}, outside 0..{sizes[c] - 1}"
+        )
     if len(rows) > 10:
         out.append(f"... and {len(rows) - 10} more actions outside their branch sizes")
     return out
@@ -188,7 +225,9 @@ def _vrdemo(ds: Dataset) -> list[str]:
         for rel in sorted(set(actual) - set(recorded)):
             out.append(f"{rel}: not in the manifest (added after the version was written)")
     if ds.vrdemo_episodes and len(ds.vrdemo_episodes) != ds.num_episodes:
-        out.append(f"meta/vrdemo_episodes.jsonl: {len(ds.vrdemo_episodes)} lines for {ds.num_episodes} episodes")
+        out.append(
+            f"meta/vrdemo_episodes.jsonl: {len(ds.vrdemo_episodes)} lines for {ds.num_episodes} episodes"
+        )
     return out
 
 

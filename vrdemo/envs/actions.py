@@ -12,13 +12,21 @@ KEEP, INCREASE, DECREASE = 0, 1, 2
 DIRECTION = np.array([0.0, 1.0, -1.0])  # d_t for a_t = 0, 1, 2
 
 
-def apply_actions(tau: np.ndarray, actions: np.ndarray, step: float | np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+def apply_actions(
+    tau: np.ndarray, actions: np.ndarray, step: float | np.ndarray, lo: np.ndarray, hi: np.ndarray
+) -> np.ndarray:
     """tau_{t+1} = clip(tau_t + d_t * step, lo, hi) with step = nu * dt_fixed."""
     return np.clip(tau + DIRECTION[np.asarray(actions)] * step, lo, hi)
 
 
-def hand_targets_step(tau: np.ndarray, actions: np.ndarray, step: float | np.ndarray, lo: np.ndarray, hi: np.ndarray,
-                      coupling: float = 0.0) -> np.ndarray:
+def hand_targets_step(
+    tau: np.ndarray,
+    actions: np.ndarray,
+    step: float | np.ndarray,
+    lo: np.ndarray,
+    hi: np.ndarray,
+    coupling: float = 0.0,
+) -> np.ndarray:
     """Eq. (1) for the BarrettHand's 8 targets (branch order, `..., 8`); with `coupling` > 0 each distal
     target (5:8) follows its proximal one (2:5) x coupling, as the real hand's fingers do."""
     tau = apply_actions(tau, actions, step, lo, hi)

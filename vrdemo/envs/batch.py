@@ -59,9 +59,17 @@ class SceneRecord:
 
     @classmethod
     def from_dict(cls, data: dict) -> Self:
-        readers = [(f.name, _FIELD_READERS[str(f.type)], cls.missing_values.get(f.name, f.default)) for f in fields(cls)]
+        readers = [
+            (f.name, _FIELD_READERS[str(f.type)], cls.missing_values.get(f.name, f.default))
+            for f in fields(cls)
+        ]
         try:
-            scene = cls(**{name: read(data[name] if name in data or fallback is MISSING else fallback) for name, read, fallback in readers})
+            scene = cls(
+                **{
+                    name: read(data[name] if name in data or fallback is MISSING else fallback)
+                    for name, read, fallback in readers
+                }
+            )
         except (KeyError, TypeError, ValueError) as exc:
             raise ConfigError(f"scene: missing or invalid field ({exc})") from None
         scene.check()
@@ -140,7 +148,9 @@ class BatchSim:
         self.sensor[:] = self._step_sensor[:, -1]
         self.step_count += 1
 
-    def _run(self, idx: np.ndarray, control: np.ndarray, state_out: np.ndarray, sensor_out: np.ndarray) -> None:
+    def _run(
+        self, idx: np.ndarray, control: np.ndarray, state_out: np.ndarray, sensor_out: np.ndarray
+    ) -> None:
         """Step the slots `idx` for state_out.shape[1] physics steps under `control` (one row, or one per step)."""
         everyone = len(idx) == self.num_envs
         models = self.models if everyone else [self.models[i] for i in idx]
@@ -152,20 +162,31 @@ class BatchSim:
         # Shapes are right by construction, so skip the wrapper's checks and tiling.
         run = self._rollout.rollout if self._rollout is not None else rollout.rollout
         run(
-            models, self._datas, state0, control, control_spec=int(self.control_spec), skip_checks=True,
-            nstep=nstep, state=state_out, sensordata=sensor_out,
+            models,
+            self._datas,
+            state0,
+            control,
+            control_spec=int(self.control_spec),
+            skip_checks=True,
+            nstep=nstep,
+            state=state_out,
+            sensordata=sensor_out,
         )
 
     # ------------------------------------------------------------------- resume
     def get_state(self) -> dict:
         """What a resumed run needs to go on exactly: the state fields' arrays and every slot's scene."""
-        return {"arrays": {k: np.array(getattr(self, k)).copy() for k in self.state_fields},
-                "scenes": [s.to_dict() if s is not None else None for s in self.scenes]}
+        return {
+            "arrays": {k: np.array(getattr(self, k)).copy() for k in self.state_fields},
+            "scenes": [s.to_dict() if s is not None else None for s in self.scenes],
+        }
 
     def set_state(self, saved: dict) -> None:
         missing = [k for k in self.state_fields if k not in saved["arrays"]]
         if missing:
-            raise ConfigError(f"the saved {type(self).__name__} state lacks {', '.join(missing)}: it was saved by another version")
+            raise ConfigError(
+                f"the saved {type(self).__name__} state lacks {', '.join(missing)}: it was saved by another version"
+            )
         for i, scene in enumerate(saved["scenes"]):
             self.reset(i, self.scene_type.from_dict(scene))  # rebuilds the slot's model
         for k in self.state_fields:

@@ -13,13 +13,19 @@ PRIMITIVES = ("cube", "cylinder", "sphere")
 class SpawnConfig:
     """Per-episode randomisation of the object, all lengths in metres (hand frame)."""
 
-    xy_range: float = field(0.012, doc="Object centre offset in the palm plane, uniform in +-xy_range on x and y.")
-    gap: tuple[float, float] = field((0.008, 0.025), doc="Distance from the palm face to the object's nearest point, uniform.")
+    xy_range: float = field(
+        0.012, doc="Object centre offset in the palm plane, uniform in +-xy_range on x and y."
+    )
+    gap: tuple[float, float] = field(
+        (0.008, 0.025), doc="Distance from the palm face to the object's nearest point, uniform."
+    )
     cube_half: tuple[float, float] = field((0.028, 0.04), doc="Cube half side, uniform.")
     sphere_radius: tuple[float, float] = field((0.033, 0.045), doc="Sphere radius, uniform.")
     cylinder_radius: tuple[float, float] = field((0.026, 0.038), doc="Cylinder radius, uniform.")
     cylinder_half_length: tuple[float, float] = field((0.04, 0.06), doc="Cylinder half length, uniform.")
-    cylinder_upright_prob: float = field(0.3, doc="Probability a cylinder stands along the palm normal (else it lies in the palm plane).")
+    cylinder_upright_prob: float = field(
+        0.3, doc="Probability a cylinder stands along the palm normal (else it lies in the palm plane)."
+    )
     mass: tuple[float, float] = field((0.05, 0.4), doc="Object mass in kg, uniform.")
 
     def validate(self) -> None:
@@ -41,17 +47,40 @@ class SpawnConfig:
 class HandEnvConfig:
     """Proximity grasp, after the paper's section III-D."""
 
-    joint_speed: float = field(2.0, doc="nu in eq. (1): joint target speed in rad/s; one action step moves a target by joint_speed * dt_fixed.")
-    dt_fixed: float = field(0.02, doc="Delta t_fixed in eq. (1): seconds per decision (Unity's fixed step default).")
+    joint_speed: float = field(
+        2.0,
+        doc="nu in eq. (1): joint target speed in rad/s; one action step moves a target by joint_speed * dt_fixed.",
+    )
+    dt_fixed: float = field(
+        0.02, doc="Delta t_fixed in eq. (1): seconds per decision (Unity's fixed step default)."
+    )
     physics_dt: float = field(0.002, doc="MuJoCo timestep; dt_fixed / physics_dt substeps per decision.")
     n_grasp: int = field(80, doc="Decisions before the force test (1.6 s at the defaults).")
-    force_test_seconds: float = field(0.12, doc="Duration of each of the 6 force-test directions; a free object falls 7 cm in that time, well past hold_max_displacement.")
-    hold_max_displacement: float = field(0.03, doc="The object 'stays' if, at the end of every direction, its centre moved at most this far (m) from where it was when the test began, relative to the palm.")
+    force_test_seconds: float = field(
+        0.12,
+        doc="Duration of each of the 6 force-test directions; a free object falls 7 cm in that time, well past hold_max_displacement.",
+    )
+    hold_max_displacement: float = field(
+        0.03,
+        doc="The object 'stays' if, at the end of every direction, its centre moved at most this far (m) from where it was when the test began, relative to the palm.",
+    )
     hold_max_rotation: float = field(0.6, doc="... and it turned at most this much (rad).")
-    friction: float = field(0.8, doc="Sliding friction of the object and support. MuJoCo takes the larger of a pair and the hand's pads are 0.3, so this is the effective friction of every grasp contact. The paper's generalisation test uses 0.6.")
-    objects: list[str] = field(factory=lambda: list(PRIMITIVES), doc="Object kinds drawn uniformly per episode: cube, cylinder, sphere, or paths to object MJCF files (docs/envs.md).")
-    initial_targets: list[float] = field(factory=lambda: [0.0, 0.0, 0.3, 0.3, 0.3, 0.0, 0.0, 0.0], doc="Joint targets at reset (rad), branch order: F1 spread, F2 spread, F1-F3 proximal, F1-F3 distal.")
-    fingertip_coupling: float = field(0.0, doc="If > 0, each distal target follows proximal target x this ratio (the real hand's ~1/3 coupling) and the distal branches are ignored. 0 drives all 8 joints independently, as the paper does.")
+    friction: float = field(
+        0.8,
+        doc="Sliding friction of the object and support. MuJoCo takes the larger of a pair and the hand's pads are 0.3, so this is the effective friction of every grasp contact. The paper's generalisation test uses 0.6.",
+    )
+    objects: list[str] = field(
+        factory=lambda: list(PRIMITIVES),
+        doc="Object kinds drawn uniformly per episode: cube, cylinder, sphere, or paths to object MJCF files (docs/envs.md).",
+    )
+    initial_targets: list[float] = field(
+        factory=lambda: [0.0, 0.0, 0.3, 0.3, 0.3, 0.0, 0.0, 0.0],
+        doc="Joint targets at reset (rad), branch order: F1 spread, F2 spread, F1-F3 proximal, F1-F3 distal.",
+    )
+    fingertip_coupling: float = field(
+        0.0,
+        doc="If > 0, each distal target follows proximal target x this ratio (the real hand's ~1/3 coupling) and the distal branches are ignored. 0 drives all 8 joints independently, as the paper does.",
+    )
     spawn: SpawnConfig = field(factory=SpawnConfig, doc="Object randomisation.")
 
     @property
@@ -70,7 +99,9 @@ class HandEnvConfig:
             raise ConfigError("dt_fixed and physics_dt must be positive")
         ratio = self.dt_fixed / self.physics_dt
         if abs(ratio - round(ratio)) > 1e-6 or round(ratio) < 1:
-            raise ConfigError(f"dt_fixed ({self.dt_fixed}) must be a whole multiple of physics_dt ({self.physics_dt})")
+            raise ConfigError(
+                f"dt_fixed ({self.dt_fixed}) must be a whole multiple of physics_dt ({self.physics_dt})"
+            )
         if self.n_grasp < 1:
             raise ConfigError(f"n_grasp must be at least 1, got {self.n_grasp}")
         if self.force_test_seconds <= 0:
@@ -81,7 +112,9 @@ class HandEnvConfig:
             raise ConfigError("objects: at least one object kind is needed")
         for obj in self.objects:
             if obj not in PRIMITIVES and not obj.endswith(".xml"):
-                raise ConfigError(f"objects: unknown object type {obj!r}; use one of {', '.join(PRIMITIVES)} or a path to an .xml object file")
+                raise ConfigError(
+                    f"objects: unknown object type {obj!r}; use one of {', '.join(PRIMITIVES)} or a path to an .xml object file"
+                )
         if len(self.initial_targets) != 8:
             raise ConfigError(f"initial_targets needs 8 values, got {len(self.initial_targets)}")
         if self.fingertip_coupling < 0:

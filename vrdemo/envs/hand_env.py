@@ -57,7 +57,9 @@ class ProximityGraspEnv(SingleSlotRendering, gym.Env):
     sim: HandBatch
     obs_names = OBS_NAMES
 
-    def __init__(self, config: HandEnvConfig | dict | None = None, render_mode: str | None = None, camera: str = "side"):
+    def __init__(
+        self, config: HandEnvConfig | dict | None = None, render_mode: str | None = None, camera: str = "side"
+    ):
         self.config = _config(config)
         self.sim = HandBatch(self.config, num_envs=1, nthread=1)
         self.observation_space = observation_space()
@@ -106,12 +108,16 @@ class ProximityGraspVectorEnv(gym.vector.VectorEnv):
 
     def reset(self, *, seed: int | list[int] | None = None, options: dict | None = None):
         if seed is not None:
-            seeds: list[int | None] = list(seed) if isinstance(seed, (list, tuple)) else [seed + i for i in range(self.num_envs)]
+            seeds: list[int | None] = (
+                list(seed) if isinstance(seed, (list, tuple)) else [seed + i for i in range(self.num_envs)]
+            )
             self._rngs = [np.random.default_rng(s) for s in seeds]
             self._seeds = seeds
         scenes = (options or {}).get("scenes")
         for i in range(self.num_envs):
-            scene = scenes[i] if scenes is not None else self.sim.sample_scene(self._rngs[i], seed=self._seeds[i])
+            scene = (
+                scenes[i] if scenes is not None else self.sim.sample_scene(self._rngs[i], seed=self._seeds[i])
+            )
             self.sim.reset(i, HandScene.from_dict(scene) if isinstance(scene, dict) else scene)
         return self.sim.observe(), {}
 

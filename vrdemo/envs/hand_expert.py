@@ -29,7 +29,9 @@ class HandExpert:
         self.lo, self.hi = np.asarray(lo, float), np.asarray(hi, float)
         self.squeeze = squeeze
         self.distal_close = distal_close
-        self.contact_angle: np.ndarray = np.full((0, 3), np.nan)  # (N, 3) proximal angle at each finger's first touch, NaN before
+        self.contact_angle: np.ndarray = np.full(
+            (0, 3), np.nan
+        )  # (N, 3) proximal angle at each finger's first touch, NaN before
 
     @classmethod
     def for_batch(cls, batch) -> "HandExpert":

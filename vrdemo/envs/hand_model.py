@@ -15,7 +15,11 @@ from vrdemo.paths import assets_dir
 HAND_JOINTS = ("f1_spread", "f2_spread", "f1_prox", "f2_prox", "f3_prox", "f1_dist", "f2_dist", "f3_dist")
 BUMPERS = ("f1_bumper", "f2_bumper", "f3_bumper")
 HAND_PREFIX = "hand/"
-OBJECT_RGBA = {"cube": (0.85, 0.35, 0.25, 1), "cylinder": (0.25, 0.55, 0.85, 1), "sphere": (0.35, 0.75, 0.35, 1)}
+OBJECT_RGBA = {
+    "cube": (0.85, 0.35, 0.25, 1),
+    "cylinder": (0.25, 0.55, 0.85, 1),
+    "sphere": (0.35, 0.75, 0.35, 1),
+}
 
 # MuJoCo collision bits: hand geoms are (contype 2, conaffinity 0), object geoms
 # (1, 3), the support (1, 1): the object touches hand and support, the hand never
@@ -31,10 +35,14 @@ def hand_spec() -> mujoco.MjSpec:
 def hand_joint_ranges() -> dict[str, tuple[float, float]]:
     """Each BarrettHand joint's range (rad), branch order, as the MJCF gives it (the one place it is written)."""
     model = hand_spec().compile()
-    return {name: (float(model.joint(name).range[0]), float(model.joint(name).range[1])) for name in HAND_JOINTS}
+    return {
+        name: (float(model.joint(name).range[0]), float(model.joint(name).range[1])) for name in HAND_JOINTS
+    }
 
 
-def add_object_kinds(spec: mujoco.MjSpec, object_body: mujoco.MjsBody, sources: list[str], friction: float) -> list[ObjectKind]:
+def add_object_kinds(
+    spec: mujoco.MjSpec, object_body: mujoco.MjsBody, sources: list[str], friction: float
+) -> list[ObjectKind]:
     """Give `object_body` one child body per kind; return the kinds (ids filled after compile)."""
     kinds: list[ObjectKind] = []
     for source in sources:
@@ -42,13 +50,21 @@ def add_object_kinds(spec: mujoco.MjSpec, object_body: mujoco.MjsBody, sources: 
             if any(k.name == source for k in kinds):
                 continue
             body = object_body.add_body(name=f"kind_{source}")
-            geom_type = {"cube": mujoco.mjtGeom.mjGEOM_BOX, "cylinder": mujoco.mjtGeom.mjGEOM_CYLINDER, "sphere": mujoco.mjtGeom.mjGEOM_SPHERE}[source]
-            size = {"cube": [0.025, 0.025, 0.025], "cylinder": [0.025, 0.04, 0], "sphere": [0.03, 0, 0]}[source]
+            geom_type = {
+                "cube": mujoco.mjtGeom.mjGEOM_BOX,
+                "cylinder": mujoco.mjtGeom.mjGEOM_CYLINDER,
+                "sphere": mujoco.mjtGeom.mjGEOM_SPHERE,
+            }[source]
+            size = {"cube": [0.025, 0.025, 0.025], "cylinder": [0.025, 0.04, 0], "sphere": [0.03, 0, 0]}[
+                source
+            ]
             body.add_geom(name=f"kind_{source}", type=geom_type, size=size, rgba=OBJECT_RGBA[source])
             body.mass = 0.1
             body.explicitinertial = True
             body.inertia = [1e-5, 1e-5, 1e-5]
-            kinds.append(ObjectKind(name=source, type_index=PRIMITIVE_TYPES.index(source), source="primitive"))
+            kinds.append(
+                ObjectKind(name=source, type_index=PRIMITIVE_TYPES.index(source), source="primitive")
+            )
         else:
             child, kind = load_custom_object(source)
             if any(k.name == kind.name for k in kinds):
@@ -119,5 +135,7 @@ def build_hand_model(config: HandEnvConfig) -> HandModel:
         palm_rot=data.site_xmat[palm_site].reshape(3, 3).copy(),
         touch_adr=np.array([model.sensor_adr[model.sensor(HAND_PREFIX + n).id] for n in BUMPERS]),
         force_adr=np.array([model.sensor_adr[model.sensor(f"{HAND_PREFIX}{n}_frc").id] for n in HAND_JOINTS]),
-        force_range=np.array([model.actuator_forcerange[model.actuator(HAND_PREFIX + n).id, 1] for n in HAND_JOINTS]),
+        force_range=np.array(
+            [model.actuator_forcerange[model.actuator(HAND_PREFIX + n).id, 1] for n in HAND_JOINTS]
+        ),
     )

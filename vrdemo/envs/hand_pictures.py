@@ -29,7 +29,10 @@ def grasp_picture(out: Path, seed: int = 0, width: int = 360, height: int = 300)
     for _ in range(config.n_grasp - 1):
         obs = batch.step(expert.act(batch, obs)).obs
     renderer = SlotRenderer(batch, width, height)
-    rows = [np.concatenate([renderer.render(i, cam) for i in range(len(PRIMITIVE_TYPES))], axis=1) for cam in ("side", "front")]
+    rows = [
+        np.concatenate([renderer.render(i, cam) for i in range(len(PRIMITIVE_TYPES))], axis=1)
+        for cam in ("side", "front")
+    ]
     renderer.close()
     batch.close()
     Image.fromarray(np.concatenate(rows, axis=0)).save(out)

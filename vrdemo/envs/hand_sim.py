@@ -47,7 +47,9 @@ TOUCH_THRESHOLD = 1e-3  # N, a bumper reads 1 above it
 FORCE_DIRECTIONS = np.array([[1, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0], [0, 0, 1], [0, 0, -1]], float)
 FORCE_DIRECTION_NAMES = ("+x", "-x", "+y", "-y", "+z", "-z")
 SUPPORT_AWAY = np.array([0.0, 0.0, -1.0])
-CONTROL_SPEC = mujoco.mjtState.mjSTATE_CTRL | mujoco.mjtState.mjSTATE_XFRC_APPLIED | mujoco.mjtState.mjSTATE_MOCAP_POS
+CONTROL_SPEC = (
+    mujoco.mjtState.mjSTATE_CTRL | mujoco.mjtState.mjSTATE_XFRC_APPLIED | mujoco.mjtState.mjSTATE_MOCAP_POS
+)
 
 # The object's part of both stages' observations (the hand's in the palm frame, the lift's in the world).
 OBJECT_OBS_NAMES = (
@@ -89,7 +91,9 @@ class HandScene(SceneRecord):
     def check(self) -> None:
         if len(self.size) != 3:
             raise ConfigError("scene: size needs 3 values")
-        check_scene_values(self.position, self.quat, {"mass": self.mass, "friction": self.friction}, self.size)
+        check_scene_values(
+            self.position, self.quat, {"mass": self.mass, "friction": self.friction}, self.size
+        )
 
 
 @dataclass
@@ -107,7 +111,14 @@ class HandBatch(BatchSim):
 
     control_spec = CONTROL_SPEC
     scene_type = HandScene
-    state_fields = BatchSim.state_fields + ("targets", "kind_index", "type_index", "mass", "half_extents", "bbox_center")
+    state_fields = BatchSim.state_fields + (
+        "targets",
+        "kind_index",
+        "type_index",
+        "mass",
+        "half_extents",
+        "bbox_center",
+    )
 
     def __init__(self, config: HandEnvConfig | None = None, num_envs: int = 1, nthread: int | None = None):
         self.config = config or HandEnvConfig()
@@ -137,7 +148,9 @@ class HandBatch(BatchSim):
         known = ", ".join(k.name for k in self.hm.kinds)
         raise ConfigError(f"scene: unknown object kind {name!r}; this env has {known}")
 
-    def sample_scene(self, rng: np.random.Generator, seed: int | None = None, kind: str | None = None) -> HandScene:
+    def sample_scene(
+        self, rng: np.random.Generator, seed: int | None = None, kind: str | None = None
+    ) -> HandScene:
         """Draw a scene from the spawn distribution of the config (of one object kind, if given)."""
         sp = self.config.spawn
         if kind is None:
@@ -194,14 +207,18 @@ class HandBatch(BatchSim):
         targets = np.clip(np.asarray(self.config.initial_targets, float), self.lo, self.hi)
         d.qpos[self.hm.joint_qpos] = targets
         self._place_free_body(d, self.hm.object_qpos, scene.position, scene.quat)
-        corners = _box_corners(center, half) @ quat_to_mat(np.asarray(scene.quat)).T + np.asarray(scene.position)
+        corners = _box_corners(center, half) @ quat_to_mat(np.asarray(scene.quat)).T + np.asarray(
+            scene.position
+        )
         support = np.array([scene.position[0], scene.position[1], corners[:, 2].min()])
         d.mocap_pos[self.hm.support_mocap] = support
         d.ctrl[:] = targets
         self._start_slot(index, d, scene)  # the control row: targets, no applied forces, the support's mocap
         self.targets[index] = targets
 
-    def _configure_model(self, model: mujoco.MjModel, k: int, kind: ObjectKind, scene: HandScene) -> tuple[np.ndarray, np.ndarray]:
+    def _configure_model(
+        self, model: mujoco.MjModel, k: int, kind: ObjectKind, scene: HandScene
+    ) -> tuple[np.ndarray, np.ndarray]:
         """Activate kind k in `model` with the scene's size, mass and friction."""
         for j, geoms in enumerate(self.hm.kind_geoms):
             body = self.hm.kind_body[j]
@@ -251,11 +268,15 @@ class HandBatch(BatchSim):
         """Eq. (1): tau <- clip(tau + d * nu * dt_fixed), d = (0, +1, -1)[a]."""
         actions = np.asarray(actions)
         if actions.shape != (self.num_envs, NUM_BRANCHES):
-            raise ValueError(f"actions must have shape ({self.num_envs}, {NUM_BRANCHES}), got {actions.shape}")
+            raise ValueError(
+                f"actions must have shape ({self.num_envs}, {NUM_BRANCHES}), got {actions.shape}"
+            )
         if actions.min() < 0 or actions.max() > 2:
             raise ValueError("hand actions are 0 (keep), 1 (increase) or 2 (decrease)")
-        self.targets = hand_targets_step(self.targets, actions, self.step_size, self.lo, self.hi, self.config.fingertip_coupling)
-        self.control[:, : NUM_BRANCHES] = self.targets
+        self.targets = hand_targets_step(
+            self.targets, actions, self.step_size, self.lo, self.hi, self.config.fingertip_coupling
+        )
+        self.control[:, :NUM_BRANCHES] = self.targets
 
     def step(self, actions: np.ndarray) -> StepResult:
         self.apply_actions(actions)
@@ -279,15 +300,23 @@ class HandBatch(BatchSim):
         """
         K = self.config.force_test_steps
         m = self.hm.model
-        pos0 = self.state[idx, self._qpos0 + self.hm.object_qpos : self._qpos0 + self.hm.object_qpos + 3].copy()
-        quat0 = self.state[idx, self._qpos0 + self.hm.object_qpos + 3 : self._qpos0 + self.hm.object_qpos + 7].copy()
+        pos0 = self.state[
+            idx, self._qpos0 + self.hm.object_qpos : self._qpos0 + self.hm.object_qpos + 3
+        ].copy()
+        quat0 = self.state[
+            idx, self._qpos0 + self.hm.object_qpos + 3 : self._qpos0 + self.hm.object_qpos + 7
+        ].copy()
         control = np.repeat(self.control[idx, None, :], 6 * K, axis=1)
         sm = self._mocap_offset + 3 * self.hm.support_mocap
         control[:, :, sm : sm + 3] = SUPPORT_AWAY
         # Weight along each direction in turn, plus +weight on z to cancel gravity.
-        forces = (self.mass[idx, None, None] * GRAVITY) * (FORCE_DIRECTIONS + np.array([0, 0, 1.0]))  # (n, 6, 3)
+        forces = (self.mass[idx, None, None] * GRAVITY) * (
+            FORCE_DIRECTIONS + np.array([0, 0, 1.0])
+        )  # (n, 6, 3)
         forces = np.repeat(forces, K, axis=1)  # (n, 6K, 3)
-        columns = self._xfrc_offset + 6 * self.hm.kind_body[self.kind_index[idx]][:, None] + np.arange(3)  # (n, 3)
+        columns = (
+            self._xfrc_offset + 6 * self.hm.kind_body[self.kind_index[idx]][:, None] + np.arange(3)
+        )  # (n, 3)
         rows = np.arange(len(idx))[:, None, None]
         control[rows, np.arange(6 * K)[None, :, None], columns[:, None, :]] = forces
         states = np.zeros((len(idx), 6 * K, self.nstate))
@@ -339,12 +368,27 @@ class HandBatch(BatchSim):
         """The support where it is, or away once the force test has run."""
         sm = self._mocap_offset + 3 * self.hm.support_mocap
         support = self.control[index, sm : sm + 3]
-        data.mocap_pos[self.hm.support_mocap] = SUPPORT_AWAY if self.step_count[index] >= self.config.n_grasp else support
+        data.mocap_pos[self.hm.support_mocap] = (
+            SUPPORT_AWAY if self.step_count[index] >= self.config.n_grasp else support
+        )
 
 
 def hand_observation(
-    touch, joints, forces, joint_range, force_range, palm_pos, palm_rot, palm_quat,
-    object_pos, object_quat, object_vel, object_angvel, bbox_center, half_extents, type_index,
+    touch,
+    joints,
+    forces,
+    joint_range,
+    force_range,
+    palm_pos,
+    palm_rot,
+    palm_quat,
+    object_pos,
+    object_quat,
+    object_vel,
+    object_angvel,
+    bbox_center,
+    half_extents,
+    type_index,
 ) -> np.ndarray:
     """The hand stage's 38 values for n hands, each in its own palm frame.
 
@@ -379,4 +423,3 @@ def hand_observation(
 def _box_corners(center: np.ndarray, half: np.ndarray) -> np.ndarray:
     signs = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)], float)
     return center + signs * half
-

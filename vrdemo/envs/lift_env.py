@@ -70,8 +70,10 @@ def lift_outcome(sim: LiftBatch, i: int) -> dict[str, Any]:
 def lift_rates(outcomes: list[dict]) -> dict[str, float]:
     """The correct-activation rate and p_grasp = successes / correct activations (section IV)."""
     correct = [o for o in outcomes if o["correct_activation"]]
-    return {"correct_activation": len(correct) / max(len(outcomes), 1),
-            "p_grasp": float(np.mean([o["success"] for o in correct])) if correct else 0.0}
+    return {
+        "correct_activation": len(correct) / max(len(outcomes), 1),
+        "p_grasp": float(np.mean([o["success"] for o in correct])) if correct else 0.0,
+    }
 
 
 def agent_control(sim: LiftBatch) -> np.ndarray:
@@ -104,8 +106,13 @@ class GraspAndLiftEnv(SingleSlotRendering, gym.Env):
     obs_names = LIFT_OBS_NAMES
     action_names = LIFT_ACTION_NAMES
 
-    def __init__(self, config: LiftEnvConfig | dict | None = None, render_mode: str | None = None,
-                 camera: str = "overview", skill: GraspSkill | None = None):
+    def __init__(
+        self,
+        config: LiftEnvConfig | dict | None = None,
+        render_mode: str | None = None,
+        camera: str = "overview",
+        skill: GraspSkill | None = None,
+    ):
         self.config = _config(config)
         self.sim = LiftBatch(self.config, num_envs=1, nthread=1, skill=skill)
         self.observation_space = observation_space()
@@ -144,8 +151,13 @@ class GraspAndLiftVectorEnv(gym.vector.VectorEnv):
 
     metadata = {"autoreset_mode": gym.vector.AutoresetMode.SAME_STEP}
 
-    def __init__(self, num_envs: int, config: LiftEnvConfig | dict | None = None, nthread: int | None = None,
-                 skill: GraspSkill | None = None):
+    def __init__(
+        self,
+        num_envs: int,
+        config: LiftEnvConfig | dict | None = None,
+        nthread: int | None = None,
+        skill: GraspSkill | None = None,
+    ):
         self.config = _config(config)
         self.sim = LiftBatch(self.config, num_envs=num_envs, nthread=nthread, skill=skill)
         self.num_envs = num_envs
@@ -159,7 +171,9 @@ class GraspAndLiftVectorEnv(gym.vector.VectorEnv):
 
     def reset(self, *, seed: int | list[int] | None = None, options: dict | None = None):
         if seed is not None:
-            seeds: list[int | None] = list(seed) if isinstance(seed, (list, tuple)) else [seed + i for i in range(self.num_envs)]
+            seeds: list[int | None] = (
+                list(seed) if isinstance(seed, (list, tuple)) else [seed + i for i in range(self.num_envs)]
+            )
             self._rngs = [np.random.default_rng(s) for s in seeds]
             self._seeds = seeds
         self._options = {k: v for k, v in (options or {}).items() if k == "task"}

@@ -18,7 +18,9 @@ from vrdemo.envs.lift_geometry import palm_pose, pitch_yaw, solve_arm
 from vrdemo.envs.lift_sim import GRASP, REACH, LiftBatch
 
 GAP = 0.012  # palm face to the object, as the hand stage's spawn (0.008-0.025)
-SIDE_LIFT = 0.01  # side grasp: palm centre this far above the cylinder's centre (keeps the palm off the table)
+SIDE_LIFT = (
+    0.01  # side grasp: palm centre this far above the cylinder's centre (keeps the palm off the table)
+)
 CLEARANCE = 0.10  # height of the pre-grasp pose over the object's top
 STANDOFF = 0.10  # side grasp: pre-grasp distance from the cylinder surface
 SETTLE = 0.008  # palm within this of the IK target before activating (the servos sag a few mm under the hand's weight)
@@ -124,7 +126,9 @@ class LiftExpert:
         return actions
 
 
-def run_lift_expert(config, episodes: int, seed: int = 0, num_envs: int = 50, task: str | None = None, progress=None) -> list[dict]:
+def run_lift_expert(
+    config, episodes: int, seed: int = 0, num_envs: int = 50, task: str | None = None, progress=None
+) -> list[dict]:
     """Run the reach expert (with the scripted grasp skill) on `episodes` scenes drawn with `seed`."""
     num_envs = max(1, min(num_envs, episodes))
     batch = LiftBatch(config, num_envs=num_envs)
@@ -145,11 +149,17 @@ def run_lift_expert(config, episodes: int, seed: int = 0, num_envs: int = 50, ta
                 over |= ended
             for i in range(num_envs):
                 if len(outcomes) < episodes:
-                    outcomes.append({
-                        "task": batch.scenes[i].task, "success": bool(success[i]), "activated": bool(batch.activated[i]),
-                        "correct": bool(batch.correct[i]), "lifted": bool(batch.lifted[i]), "held": batch.held[i].tolist(),
-                        "steps": int(batch.step_count[i]),
-                    })
+                    outcomes.append(
+                        {
+                            "task": batch.scenes[i].task,
+                            "success": bool(success[i]),
+                            "activated": bool(batch.activated[i]),
+                            "correct": bool(batch.correct[i]),
+                            "lifted": bool(batch.lifted[i]),
+                            "held": batch.held[i].tolist(),
+                            "steps": int(batch.step_count[i]),
+                        }
+                    )
             if progress is not None:
                 progress(num_envs)
     finally:

@@ -40,7 +40,9 @@ def pitch_yaw(rotation: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return pitch, yaw
 
 
-def solve_arm(q: np.ndarray, target: np.ndarray, pitch: np.ndarray, yaw: np.ndarray, sweeps: int, elbow_weight: float):
+def solve_arm(
+    q: np.ndarray, target: np.ndarray, pitch: np.ndarray, yaw: np.ndarray, sweeps: int, elbow_weight: float
+):
     """Joint angles putting the palm centre at `target` with the hand turned by pitch/yaw.
 
     CCD over J1-J4 places the wrist centre (the palm is WRIST_TO_PALM along the
@@ -56,11 +58,29 @@ def solve_arm(q: np.ndarray, target: np.ndarray, pitch: np.ndarray, yaw: np.ndar
         # One hinted sweep, then plain sweeps: the hint steers the redundant
         # elbow without leaving the wrist centre off its target.
         q = solve_ccd(
-            q, wrist, np.zeros(3), joints=(0, 1, 2, 3), iterations=1, tolerance=0.0, tool_frame=5, base=ARM_BASE,
-            hint_frame=4, hint_target=wrist - FOREARM * forearm, hint_weight=elbow_weight,
+            q,
+            wrist,
+            np.zeros(3),
+            joints=(0, 1, 2, 3),
+            iterations=1,
+            tolerance=0.0,
+            tool_frame=5,
+            base=ARM_BASE,
+            hint_frame=4,
+            hint_target=wrist - FOREARM * forearm,
+            hint_weight=elbow_weight,
         ).q
         sweeps -= 1
-    ccd = solve_ccd(q, wrist, np.zeros(3), joints=(0, 1, 2, 3), iterations=max(sweeps, 1), tolerance=0.0, tool_frame=5, base=ARM_BASE)
+    ccd = solve_ccd(
+        q,
+        wrist,
+        np.zeros(3),
+        joints=(0, 1, 2, 3),
+        iterations=max(sweeps, 1),
+        tolerance=0.0,
+        tool_frame=5,
+        base=ARM_BASE,
+    )
     return solve_wrist(ccd.q, rot, base=ARM_BASE)
 
 

@@ -85,7 +85,9 @@ def build_lift_model(config: LiftEnvConfig) -> LiftModel:
         object_geom=model.geom("object").id,
         touch_adr=np.array([model.sensor_adr[model.sensor(HAND_PREFIX + n).id] for n in BUMPERS]),
         force_adr=np.array([model.sensor_adr[model.sensor(f"{HAND_PREFIX}{n}_frc").id] for n in HAND_JOINTS]),
-        force_range=np.array([model.actuator_forcerange[model.actuator(HAND_PREFIX + n).id, 1] for n in HAND_JOINTS]),
+        force_range=np.array(
+            [model.actuator_forcerange[model.actuator(HAND_PREFIX + n).id, 1] for n in HAND_JOINTS]
+        ),
         palm_site=model.site(HAND_PREFIX + "palm_center").id,
     )
 
@@ -103,6 +105,10 @@ def _draw_spawn_area(spec: mujoco.MjSpec, config: LiftEnvConfig) -> None:
     ]
     for cx, cy, hx, hy in edges:
         spec.worldbody.add_geom(
-            type=mujoco.mjtGeom.mjGEOM_BOX, pos=[cx, cy, z], size=[hx, hy, 0.0005],
-            rgba=[0.85, 0.15, 0.15, 1], contype=0, conaffinity=0,
+            type=mujoco.mjtGeom.mjGEOM_BOX,
+            pos=[cx, cy, z],
+            size=[hx, hy, 0.0005],
+            rgba=[0.85, 0.15, 0.15, 1],
+            contype=0,
+            conaffinity=0,
         )

@@ -24,18 +24,36 @@ def _add_zone_geoms(scene: mujoco.MjvScene, batch: LiftBatch, index: int, which:
     band = max(h - z.side_height_margin, 0.01)
     shapes = {
         # top: a disc of radius top_radius between top_gap[0] and top_gap[1] over the top face
-        "top": (np.array([z.top_radius, (z.top_gap[1] - z.top_gap[0]) / 2, 0]), c + [0, 0, h + sum(z.top_gap) / 2], TOP_RGBA),
+        "top": (
+            np.array([z.top_radius, (z.top_gap[1] - z.top_gap[0]) / 2, 0]),
+            c + [0, 0, h + sum(z.top_gap) / 2],
+            TOP_RGBA,
+        ),
         # side: a ring from r + side_gap[0] to r + side_gap[1] within the height band (drawn as its outer cylinder)
         "side": (np.array([r + z.side_gap[1], band, 0]), c.copy(), SIDE_RGBA),
     }
     for size, centre, rgba in (shapes[w] for w in which):
         if scene.ngeom >= scene.maxgeom:
             return
-        mujoco.mjv_initGeom(scene.geoms[scene.ngeom], mujoco.mjtGeom.mjGEOM_CYLINDER, size, centre, np.eye(3).ravel(), np.array(rgba, np.float32))
+        mujoco.mjv_initGeom(
+            scene.geoms[scene.ngeom],
+            mujoco.mjtGeom.mjGEOM_CYLINDER,
+            size,
+            centre,
+            np.eye(3).ravel(),
+            np.array(rgba, np.float32),
+        )
         scene.ngeom += 1
 
 
-def _render(batch: LiftBatch, index: int, camera: mujoco.MjvCamera | str, width: int, height: int, zones: tuple[str, ...]) -> np.ndarray:
+def _render(
+    batch: LiftBatch,
+    index: int,
+    camera: mujoco.MjvCamera | str,
+    width: int,
+    height: int,
+    zones: tuple[str, ...],
+) -> np.ndarray:
     data = mujoco.MjData(batch.models[index])
     model = batch.load_into(index, data)
     with mujoco.Renderer(model, height, width) as renderer:
@@ -101,7 +119,9 @@ def lift_picture(out: Path, seed: int = 0, width: int = 400, height: int = 320) 
             break
     renderer.close()
     batch.close()
-    Image.fromarray(np.concatenate([shots.get(i, np.zeros((height, width, 3), np.uint8)) for i in range(2)], axis=1)).save(out)
+    Image.fromarray(
+        np.concatenate([shots.get(i, np.zeros((height, width, 3), np.uint8)) for i in range(2)], axis=1)
+    ).save(out)
     return out
 
 
@@ -118,28 +138,62 @@ def zone_schematic(out: Path, radius: float = 0.032, half_length: float = 0.08) 
     band = max(half_length - z.side_height_margin, 0.01) * 100
     fig, ax = plt.subplots(figsize=(6.4, 4.6), dpi=120)
     ax.add_patch(Rectangle((-r, -h), 2 * r, 2 * h, color=(0.25, 0.55, 0.85), label="cylinder"))
-    ax.add_patch(Rectangle((-z.top_radius * 100, h + z.top_gap[0] * 100), 2 * z.top_radius * 100, (z.top_gap[1] - z.top_gap[0]) * 100,
-                           color=TOP_RGBA[:3], alpha=0.6, label="top zone (palm centre)"))
+    ax.add_patch(
+        Rectangle(
+            (-z.top_radius * 100, h + z.top_gap[0] * 100),
+            2 * z.top_radius * 100,
+            (z.top_gap[1] - z.top_gap[0]) * 100,
+            color=TOP_RGBA[:3],
+            alpha=0.6,
+            label="top zone (palm centre)",
+        )
+    )
     for sign in (-1, 1):
         x0 = sign * (r + z.side_gap[0] * 100) if sign > 0 else -(r + z.side_gap[1] * 100)
-        ax.add_patch(Rectangle((x0, -band), (z.side_gap[1] - z.side_gap[0]) * 100, 2 * band, color=SIDE_RGBA[:3], alpha=0.6,
-                               label="side zone (palm centre)" if sign > 0 else None))
+        ax.add_patch(
+            Rectangle(
+                (x0, -band),
+                (z.side_gap[1] - z.side_gap[0]) * 100,
+                2 * band,
+                color=SIDE_RGBA[:3],
+                alpha=0.6,
+                label="side zone (palm centre)" if sign > 0 else None,
+            )
+        )
     ax.add_patch(FancyArrowPatch((0, h + 9), (0, h + 4.2), arrowstyle="-|>", mutation_scale=14, color="k"))
     ax.add_patch(FancyArrowPatch((r + 9, 0), (r + 4.2, 0), arrowstyle="-|>", mutation_scale=14, color="k"))
     ax.text(0.6, h + 7, f"palm normal within {np.degrees(z.max_angle):.0f}° of down", fontsize=8)
-    ax.text(r + 4.5, 1.0, f"palm normal within {np.degrees(z.max_angle):.0f}°\nof the axis direction;\nfingers close level", fontsize=8)
+    ax.text(
+        r + 4.5,
+        1.0,
+        f"palm normal within {np.degrees(z.max_angle):.0f}°\nof the axis direction;\nfingers close level",
+        fontsize=8,
+    )
     ax.plot([-12, 12], [-h, -h], color=(0.62, 0.5, 0.38), lw=3)
     ax.text(-11.5, -h - 1.6, "table", fontsize=8)
-    ax.annotate(f"{z.top_gap[0] * 100:.1f}–{z.top_gap[1] * 100:.1f} cm above the top, ≤ {z.top_radius * 100:.1f} cm off the axis",
-                (0, h + z.top_gap[1] * 100), (-11.5, h + 11), fontsize=8, arrowprops={"arrowstyle": "-", "lw": 0.6})
-    ax.annotate(f"{z.side_gap[0] * 100:.1f}–{z.side_gap[1] * 100:.1f} cm from the surface,\n{z.side_height_margin * 100:.0f} cm inside the faces, any azimuth",
-                (-(r + z.side_gap[1] * 100), band * 0.6), (-12.2, h * 0.55), fontsize=8, arrowprops={"arrowstyle": "-", "lw": 0.6})
+    ax.annotate(
+        f"{z.top_gap[0] * 100:.1f}–{z.top_gap[1] * 100:.1f} cm above the top, ≤ {z.top_radius * 100:.1f} cm off the axis",
+        (0, h + z.top_gap[1] * 100),
+        (-11.5, h + 11),
+        fontsize=8,
+        arrowprops={"arrowstyle": "-", "lw": 0.6},
+    )
+    ax.annotate(
+        f"{z.side_gap[0] * 100:.1f}–{z.side_gap[1] * 100:.1f} cm from the surface,\n{z.side_height_margin * 100:.0f} cm inside the faces, any azimuth",
+        (-(r + z.side_gap[1] * 100), band * 0.6),
+        (-12.2, h * 0.55),
+        fontsize=8,
+        arrowprops={"arrowstyle": "-", "lw": 0.6},
+    )
     ax.set_xlim(-13, 14)
     ax.set_ylim(-h - 3, h + 13)
     ax.set_aspect("equal")
     ax.set_xlabel("cm (a section through the cylinder axis)")
     ax.legend(loc="lower right", fontsize=7)
-    ax.set_title(f"Grasp zones (cylinder r = {radius * 100:.1f} cm, height {2 * half_length * 100:.0f} cm)", fontsize=10)
+    ax.set_title(
+        f"Grasp zones (cylinder r = {radius * 100:.1f} cm, height {2 * half_length * 100:.0f} cm)",
+        fontsize=10,
+    )
     fig.tight_layout()
     fig.savefig(out)
     plt.close(fig)

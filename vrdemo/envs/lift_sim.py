@@ -87,8 +87,16 @@ class LiftScene(SceneRecord):
     def check(self) -> None:
         if self.task not in TASKS:
             raise ConfigError(f"scene: task must be one of {', '.join(TASKS)}, got {self.task!r}")
-        check_scene_values(self.position, self.quat, {"radius": self.radius, "half_length": self.half_length, "mass": self.mass,
-                                                      "friction": self.friction})
+        check_scene_values(
+            self.position,
+            self.quat,
+            {
+                "radius": self.radius,
+                "half_length": self.half_length,
+                "mass": self.mass,
+                "friction": self.friction,
+            },
+        )
 
 
 @dataclass
@@ -107,11 +115,37 @@ class LiftBatch(BatchSim):
     control_spec = CONTROL_SPEC
     scene_type = LiftScene
     state_fields = BatchSim.state_fields + (
-        "target", "pitch", "yaw", "q_cmd", "hand_targets", "phase", "phase_step", "reach_steps", "task_index", "activated",
-        "correct", "activation_zones", "lifted", "held", "radius", "half_length", "mass", "object_start", "test_pos",
-        "test_quat", "_palm_prev_pos", "_palm_prev_quat")
+        "target",
+        "pitch",
+        "yaw",
+        "q_cmd",
+        "hand_targets",
+        "phase",
+        "phase_step",
+        "reach_steps",
+        "task_index",
+        "activated",
+        "correct",
+        "activation_zones",
+        "lifted",
+        "held",
+        "radius",
+        "half_length",
+        "mass",
+        "object_start",
+        "test_pos",
+        "test_quat",
+        "_palm_prev_pos",
+        "_palm_prev_quat",
+    )
 
-    def __init__(self, config: LiftEnvConfig | None = None, num_envs: int = 1, nthread: int | None = None, skill: GraspSkill | None = None):
+    def __init__(
+        self,
+        config: LiftEnvConfig | None = None,
+        num_envs: int = 1,
+        nthread: int | None = None,
+        skill: GraspSkill | None = None,
+    ):
         self.config = config or LiftEnvConfig()
         self.config.validate()
         c = self.config
@@ -122,7 +156,9 @@ class LiftBatch(BatchSim):
         self._force_columns = m.nu + 6 * self.lm.object_body + np.arange(3)
         self.hand_step = c.joint_speed * c.dt_fixed
         self.hand_lo, self.hand_hi = self.lm.hand_range[:, 0], self.lm.hand_range[:, 1]
-        self.skill: GraspSkill = skill or ScriptedGraspSkill(self.lm.hand_range, c.hand_initial_targets, self.hand_step, n)
+        self.skill: GraspSkill = skill or ScriptedGraspSkill(
+            self.lm.hand_range, c.hand_initial_targets, self.hand_step, n
+        )
         self.target_step = c.target_speed * c.dt_fixed
         self.wrist_step = c.wrist_speed * c.dt_fixed
         self.ws_lo, self.ws_hi = np.asarray(c.workspace_low), np.asarray(c.workspace_high)
@@ -158,17 +194,30 @@ class LiftBatch(BatchSim):
         q = solve_arm(seed, target, np.zeros(1), np.zeros(1), 200, self.config.ik_elbow_weight)
         error = np.linalg.norm(palm_pose(q)[0][0] - target[0])
         if error > 0.005:
-            raise ConfigError(f"initial_target {self.config.initial_target} is out of the arm's reach (IK error {error * 100:.1f} cm)")
+            raise ConfigError(
+                f"initial_target {self.config.initial_target} is out of the arm's reach (IK error {error * 100:.1f} cm)"
+            )
         return q[0]
 
     # ------------------------------------------------------------------ scenes
-    def sample_scene(self, rng: np.random.Generator, seed: int | None = None, task: str | None = None) -> LiftScene:
+    def sample_scene(
+        self, rng: np.random.Generator, seed: int | None = None, task: str | None = None
+    ) -> LiftScene:
         sp = self.config.spawn
         task = task or self.config.tasks[int(rng.integers(len(self.config.tasks)))]
         radius, half = rng.uniform(*sp.radius), rng.uniform(*sp.half_length)
         pos = [rng.uniform(*sp.x), rng.uniform(*sp.y), TABLE_TOP + half]
         quat = canonical(axis_angle_quat([0, 0, 1], rng.uniform(0, 2 * np.pi)))
-        return LiftScene(task, [float(v) for v in pos], quat.tolist(), float(radius), float(half), float(rng.uniform(*sp.mass)), self.config.friction, seed)
+        return LiftScene(
+            task,
+            [float(v) for v in pos],
+            quat.tolist(),
+            float(radius),
+            float(half),
+            float(rng.uniform(*sp.mass)),
+            self.config.friction,
+            seed,
+        )
 
     def reset(self, index: int, scene: LiftScene) -> None:
         scene.check()
@@ -219,13 +268,21 @@ class LiftBatch(BatchSim):
             self._activate(np.flatnonzero(activate))
         if move.any():
             mv = np.flatnonzero(move)
-            self.target[mv] = np.clip(self.target[mv] + DIRECTION[actions[mv, :3]] * self.target_step, self.ws_lo, self.ws_hi)
-            self.pitch[mv] = np.clip(self.pitch[mv] + DIRECTION[actions[mv, 3]] * self.wrist_step, *c.pitch_range)
+            self.target[mv] = np.clip(
+                self.target[mv] + DIRECTION[actions[mv, :3]] * self.target_step, self.ws_lo, self.ws_hi
+            )
+            self.pitch[mv] = np.clip(
+                self.pitch[mv] + DIRECTION[actions[mv, 3]] * self.wrist_step, *c.pitch_range
+            )
             self.yaw[mv] = np.clip(self.yaw[mv] + DIRECTION[actions[mv, 4]] * self.wrist_step, -np.pi, np.pi)
         grasp = np.flatnonzero(self.phase == GRASP)
         if len(grasp):
-            hand_actions = np.asarray(self.skill.act(self.hand_observation(grasp), grasp, self.phase_step[grasp] == 0))
-            self.hand_targets[grasp] = apply_actions(self.hand_targets[grasp], hand_actions, self.hand_step, self.hand_lo, self.hand_hi)
+            hand_actions = np.asarray(
+                self.skill.act(self.hand_observation(grasp), grasp, self.phase_step[grasp] == 0)
+            )
+            self.hand_targets[grasp] = apply_actions(
+                self.hand_targets[grasp], hand_actions, self.hand_step, self.hand_lo, self.hand_hi
+            )
         lift = self.phase == LIFT
         self.target[lift, 2] += c.lift_height / c.lift_steps
         self.q_cmd = solve_arm(self.q_cmd, self.target, self.pitch, self.yaw, c.ik_sweeps, c.ik_elbow_weight)
@@ -276,7 +333,9 @@ class LiftBatch(BatchSim):
             disp = np.linalg.norm(pos[ends] - self.test_pos[ends], axis=1)
             rot = quat_angle(quat[ends], self.test_quat[ends])
             kept = (disp <= c.hold_max_displacement) & (rot <= c.hold_max_rotation)
-            kept &= np.where(direction > 0, self.held[ends, np.maximum(direction - 1, 0)], True)  # held through all so far
+            kept &= np.where(
+                direction > 0, self.held[ends, np.maximum(direction - 1, 0)], True
+            )  # held through all so far
             self.held[ends, direction] = kept
             over = ends[direction == 5]
             self.phase[over] = DONE
@@ -296,7 +355,9 @@ class LiftBatch(BatchSim):
         self.phase[fell | truncated] = DONE
         obs = self.observe()
         extra = {"fell": fell}
-        return LiftStepResult(obs, success.astype(np.float32), terminated, truncated & ~terminated, success, extra)
+        return LiftStepResult(
+            obs, success.astype(np.float32), terminated, truncated & ~terminated, success, extra
+        )
 
     # ------------------------------------------------------------- observation
     def object_pose(self) -> tuple[np.ndarray, np.ndarray]:
@@ -315,7 +376,9 @@ class LiftBatch(BatchSim):
     def zones(self) -> np.ndarray:
         palm_pos, palm_rot = self.palm()
         pos, quat = self.object_pose()
-        return grasp_zones(palm_pos, palm_rot, pos, quat_to_mat(quat), self.radius, self.half_length, self.config.zones)
+        return grasp_zones(
+            palm_pos, palm_rot, pos, quat_to_mat(quat), self.radius, self.half_length, self.config.zones
+        )
 
     def hand_observation(self, idx: np.ndarray) -> np.ndarray:
         """The hand stage's 38 values for slots `idx`, in each slot's palm frame."""
@@ -351,7 +414,7 @@ class LiftBatch(BatchSim):
         rot = quat_to_mat(quat)
         half = np.stack([self.radius, self.radius, self.half_length], axis=1)
         palm_pos, palm_rot = self.palm()
-        palm_quat = (mat_to_quat(palm_rot))
+        palm_quat = mat_to_quat(palm_rot)
         dq = quat_mul(palm_quat, quat_conj(self._palm_prev_quat))
         dq *= np.where(dq[:, :1] < 0, -1.0, 1.0)
         angle = 2 * np.arctan2(np.linalg.norm(dq[:, 1:], axis=1), dq[:, 0])

@@ -41,7 +41,9 @@ class ObjectKind:
         return self.source == "primitive"
 
 
-def size_cylinder(model: mujoco.MjModel, geom: int, body: int, radius: float, half_length: float, mass: float) -> None:
+def size_cylinder(
+    model: mujoco.MjModel, geom: int, body: int, radius: float, half_length: float, mass: float
+) -> None:
     """Resize a compiled model's cylinder geom in place: size, bounds and its body's inertia (solid, `mass`)."""
     model.geom_size[geom] = [radius, half_length, 0]
     model.geom_rbound[geom] = np.hypot(radius, half_length)
@@ -65,7 +67,7 @@ def load_custom_object(path: str | Path) -> tuple[mujoco.MjSpec, ObjectKind]:
     text = spec.text("vrdemo_type")
     if text is None or text.data not in PRIMITIVE_TYPES:
         raise ConfigError(
-            f"{path}: needs <custom><text name=\"vrdemo_type\" data=\"cube|cylinder|sphere\"/></custom> "
+            f'{path}: needs <custom><text name="vrdemo_type" data="cube|cylinder|sphere"/></custom> '
             "naming the type reported in the observation"
         )
     try:

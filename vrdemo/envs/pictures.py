@@ -17,8 +17,11 @@ def _hand(out: Path, seed: int) -> list[Path]:
 def _lift(out: Path, seed: int) -> list[Path]:
     from vrdemo.envs.lift_pictures import lift_picture, zone_schematic, zones_picture
 
-    return [zones_picture(out / "lift_zones.png", seed=seed), lift_picture(out / "lift_grasps.png", seed=seed),
-            zone_schematic(out / "lift_zone_schematic.png")]
+    return [
+        zones_picture(out / "lift_zones.png", seed=seed),
+        lift_picture(out / "lift_grasps.png", seed=seed),
+        zone_schematic(out / "lift_zone_schematic.png"),
+    ]
 
 
 PICTURES = {stages.HAND.name: _hand, stages.LIFT.name: _lift}
@@ -27,6 +30,8 @@ PICTURES = {stages.HAND.name: _hand, stages.LIFT.name: _lift}
 def stage_pictures(stage: str, out: Path, seed: int = 0) -> list[Path]:
     """Write the stage's PNGs under `out`; hand: the scripted grasp of each object type; lift: the scene, the zones, the expert's grasps."""
     if stage not in PICTURES:
-        raise ConfigError(f"render: no pictures for the {stage} stage (stages with pictures: {', '.join(PICTURES)})")
+        raise ConfigError(
+            f"render: no pictures for the {stage} stage (stages with pictures: {', '.join(PICTURES)})"
+        )
     out.mkdir(parents=True, exist_ok=True)
     return PICTURES[stage](out, seed)

@@ -9,7 +9,9 @@ import numpy as np
 from vrdemo.config import ConfigError
 
 
-def check_scene_values(position: list[float], quat: list[float], positive: dict[str, float], others: Sequence[float] = ()) -> None:
+def check_scene_values(
+    position: list[float], quat: list[float], positive: dict[str, float], others: Sequence[float] = ()
+) -> None:
     """3-vector position, unit quaternion, everything finite, the named values positive."""
     if len(position) != 3 or len(quat) != 4:
         raise ConfigError("scene: position needs 3 values, quat 4")

@@ -12,13 +12,25 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
-GEOM_TYPES = {int(mujoco.mjtGeom.mjGEOM_PLANE): "plane", int(mujoco.mjtGeom.mjGEOM_SPHERE): "sphere",
-              int(mujoco.mjtGeom.mjGEOM_CAPSULE): "capsule", int(mujoco.mjtGeom.mjGEOM_ELLIPSOID): "ellipsoid",
-              int(mujoco.mjtGeom.mjGEOM_CYLINDER): "cylinder", int(mujoco.mjtGeom.mjGEOM_BOX): "box"}
+GEOM_TYPES = {
+    int(mujoco.mjtGeom.mjGEOM_PLANE): "plane",
+    int(mujoco.mjtGeom.mjGEOM_SPHERE): "sphere",
+    int(mujoco.mjtGeom.mjGEOM_CAPSULE): "capsule",
+    int(mujoco.mjtGeom.mjGEOM_ELLIPSOID): "ellipsoid",
+    int(mujoco.mjtGeom.mjGEOM_CYLINDER): "cylinder",
+    int(mujoco.mjtGeom.mjGEOM_BOX): "box",
+}
 
 
 def visible_geoms(model: mujoco.MjModel) -> np.ndarray:
-    return np.array([g for g in range(model.ngeom) if model.geom_rgba[g, 3] > 0 and int(model.geom_type[g]) in GEOM_TYPES], int)
+    return np.array(
+        [
+            g
+            for g in range(model.ngeom)
+            if model.geom_rgba[g, 3] > 0 and int(model.geom_type[g]) in GEOM_TYPES
+        ],
+        int,
+    )
 
 
 def describe_geoms(model: mujoco.MjModel, geoms: np.ndarray) -> list[dict]:
@@ -26,8 +38,15 @@ def describe_geoms(model: mujoco.MjModel, geoms: np.ndarray) -> list[dict]:
     for g in geoms:
         name = mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_GEOM, int(g)) or ""
         body = mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_BODY, int(model.geom_bodyid[g])) or ""
-        out.append({"type": GEOM_TYPES[int(model.geom_type[g])], "size": np.round(model.geom_size[g], 5).tolist(),
-                    "rgba": np.round(model.geom_rgba[g], 3).tolist(), "name": name, "body": body})
+        out.append(
+            {
+                "type": GEOM_TYPES[int(model.geom_type[g])],
+                "size": np.round(model.geom_size[g], 5).tolist(),
+                "rgba": np.round(model.geom_rgba[g], 3).tolist(),
+                "name": name,
+                "body": body,
+            }
+        )
     return out
 
 

@@ -59,13 +59,23 @@ class StageSpec:
     branches: tuple[int, ...]  # choices per action branch
     group_key: str  # the episode fact results are grouped by ("object", "task")
     outcome: Callable[[Any, int], dict]  # (sim, slot) -> the slot's episode facts, group_key among them
-    rates: Callable[[list[dict]], dict[str, float]] = no_rates  # outcomes -> the stage's extra rates (lift: p_grasp...)
-    control: Callable[[Any], np.ndarray] | None = None  # sim -> (N,) whose observation is an agent decision; None: all, always
-    truncates: bool = False  # the sim's step result has `truncated` (an episode can end by a limit, not by the task)
-    fixed_length: bool = False  # every episode is the same number of decisions (the time limit is part of the task)
+    rates: Callable[[list[dict]], dict[str, float]] = (
+        no_rates  # outcomes -> the stage's extra rates (lift: p_grasp...)
+    )
+    control: Callable[[Any], np.ndarray] | None = (
+        None  # sim -> (N,) whose observation is an agent decision; None: all, always
+    )
+    truncates: bool = (
+        False  # the sim's step result has `truncated` (an episode can end by a limit, not by the task)
+    )
+    fixed_length: bool = (
+        False  # every episode is the same number of decisions (the time limit is part of the task)
+    )
     skill_stage: str | None = None  # the stage whose policy this stage runs as its grasp skill
     operator_input: str = ""  # what the person drives in a recorded log ("hand_tracking", "controller")
-    continuous_names: tuple[str, ...] = ()  # the operator's continuous command per frame (dataset `action.continuous`)
+    continuous_names: tuple[
+        str, ...
+    ] = ()  # the operator's continuous command per frame (dataset `action.continuous`)
     task_template: str = "{task}"  # LeRobot's task string, formatted with an episode's outcome facts
     robot_type: str = ""  # LeRobot's robot_type
     train_config_path: Path | None = None  # the default training config, when not policies/<name>.yaml
@@ -73,7 +83,9 @@ class StageSpec:
 
     def __post_init__(self) -> None:
         if len(self.action_names) != len(self.branches):
-            raise ValueError(f"stage {self.name}: {len(self.action_names)} action names for {len(self.branches)} branches")
+            raise ValueError(
+                f"stage {self.name}: {len(self.action_names)} action names for {len(self.branches)} branches"
+            )
 
     @property
     def train_config(self) -> Path:
@@ -127,21 +139,54 @@ def load(name: str, num_envs: int, config=None, nthread: int | None = None, skil
     return get(name).make_sim(num_envs, config, nthread, skill)
 
 
-HAND = register(StageSpec(
-    name="hand", sim=HandBatch, scene=HandScene, sim_config=HandEnvConfig, scene_config=SpawnConfig,
-    obs_names=tuple(OBS_NAMES), action_names=HAND_JOINTS, branches=(3,) * NUM_BRANCHES,
-    group_key="object", outcome=hand_outcome, fixed_length=True,
-    operator_input="hand_tracking", continuous_names=tuple(f"theta.{n}" for n in HAND_JOINTS),
-    task_template="grasp the {object}", robot_type="barrett_hand",
-    description="proximity grasp: the BarrettHand closes on an object in front of its palm, then a force test",
-))
+HAND = register(
+    StageSpec(
+        name="hand",
+        sim=HandBatch,
+        scene=HandScene,
+        sim_config=HandEnvConfig,
+        scene_config=SpawnConfig,
+        obs_names=tuple(OBS_NAMES),
+        action_names=HAND_JOINTS,
+        branches=(3,) * NUM_BRANCHES,
+        group_key="object",
+        outcome=hand_outcome,
+        fixed_length=True,
+        operator_input="hand_tracking",
+        continuous_names=tuple(f"theta.{n}" for n in HAND_JOINTS),
+        task_template="grasp the {object}",
+        robot_type="barrett_hand",
+        description="proximity grasp: the BarrettHand closes on an object in front of its palm, then a force test",
+    )
+)
 
-LIFT = register(StageSpec(
-    name="lift", sim=LiftBatch, scene=LiftScene, sim_config=LiftEnvConfig, scene_config=LiftSpawnConfig,
-    obs_names=tuple(LIFT_OBS_NAMES), action_names=LIFT_ACTION_NAMES, branches=LIFT_BRANCHES,
-    group_key="task", outcome=lift_outcome, rates=lift_rates, control=agent_control, truncates=True, skill_stage=HAND.name,
-    operator_input="controller",
-    continuous_names=("controller.x", "controller.y", "controller.z", "thumbstick.x", "thumbstick.y", "grasp_button"),
-    task_template="{task} grasp and lift the cylinder", robot_type="barrett_wam_hand",
-    description="grasp and lift: the WAM reaches, activates the hand skill in a task's zone, lifts, force test",
-))
+LIFT = register(
+    StageSpec(
+        name="lift",
+        sim=LiftBatch,
+        scene=LiftScene,
+        sim_config=LiftEnvConfig,
+        scene_config=LiftSpawnConfig,
+        obs_names=tuple(LIFT_OBS_NAMES),
+        action_names=LIFT_ACTION_NAMES,
+        branches=LIFT_BRANCHES,
+        group_key="task",
+        outcome=lift_outcome,
+        rates=lift_rates,
+        control=agent_control,
+        truncates=True,
+        skill_stage=HAND.name,
+        operator_input="controller",
+        continuous_names=(
+            "controller.x",
+            "controller.y",
+            "controller.z",
+            "thumbstick.x",
+            "thumbstick.y",
+            "grasp_button",
+        ),
+        task_template="{task} grasp and lift the cylinder",
+        robot_type="barrett_wam_hand",
+        description="grasp and lift: the WAM reaches, activates the hand skill in a task's zone, lifts, force test",
+    )
+)

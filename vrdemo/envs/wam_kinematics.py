@@ -27,7 +27,9 @@ WAM_DH = np.array(
     ]
 )
 SHOULDER_HEIGHT = 0.346
-WAM_LIMITS = np.array([(-2.6, 2.6), (-2.0, 2.0), (-2.8, 2.8), (-0.9, 3.1), (-4.76, 1.24), (-1.6, 1.6), (-3.0, 3.0)])
+WAM_LIMITS = np.array(
+    [(-2.6, 2.6), (-2.0, 2.0), (-2.8, 2.8), (-0.9, 3.1), (-4.76, 1.24), (-1.6, 1.6), (-3.0, 3.0)]
+)
 
 
 def _link_transforms(q: np.ndarray) -> np.ndarray:
@@ -55,7 +57,11 @@ def forward_frames(q: np.ndarray, base: np.ndarray | None = None) -> np.ndarray:
     """(N, 8, 4, 4) frames 0..7 in the world; frame 0 is the shoulder, frame 7 the flange."""
     q = np.atleast_2d(q)
     n = q.shape[0]
-    frame = np.broadcast_to(np.eye(4), (n, 4, 4)).copy() if base is None else np.broadcast_to(base, (n, 4, 4)).copy()
+    frame = (
+        np.broadcast_to(np.eye(4), (n, 4, 4)).copy()
+        if base is None
+        else np.broadcast_to(base, (n, 4, 4)).copy()
+    )
     shoulder = np.eye(4)
     shoulder[2, 3] = SHOULDER_HEIGHT
     frame = frame @ shoulder
@@ -162,7 +168,9 @@ def _swing_terms(point, target, anchor, axis, weight):
     return weight * np.sum(axis * np.cross(e, t), axis=1), weight * np.sum(e * t, axis=1)
 
 
-def solve_wrist(q: np.ndarray, rotation: np.ndarray, base: np.ndarray | None = None, limits: np.ndarray = WAM_LIMITS) -> np.ndarray:
+def solve_wrist(
+    q: np.ndarray, rotation: np.ndarray, base: np.ndarray | None = None, limits: np.ndarray = WAM_LIMITS
+) -> np.ndarray:
     """Set J5-J7 so the flange takes `rotation` (N, 3, 3), given J1-J4 of `q`.
 
     The WAM wrist is spherical: its three axes meet at the origin of frame 5, and

@@ -49,7 +49,9 @@ class DemoOutputs:
         return (
             f"outputs: [bold]{self.index}[/] (the whole run: training curves, evaluation tables); datasets {self.datasets[HAND]} and "
             f"{self.datasets[LIFT]}; dataset reports {', '.join(map(str, self.reports))}; policies {self.runs[HAND].version} and "
-            f"{self.runs[LIFT].version}; {out}/eval_{HAND} and {out}/eval_{LIFT}; " + " and ".join(map(str, self.expert_files)) + "; "
+            f"{self.runs[LIFT].version}; {out}/eval_{HAND} and {out}/eval_{LIFT}; "
+            + " and ".join(map(str, self.expert_files))
+            + "; "
             + ", ".join(map(str, self.pictures))
         )
 
@@ -66,7 +68,9 @@ def run_demo(out: Path, budget: DemoBudget, console: Console) -> DemoOutputs:
     from vrdemo.evaluation.pipeline_report import write_pipeline_report
 
     index = write_pipeline_report(out, datasets, reports, runs, evals)
-    return DemoOutputs(index, datasets, reports, runs, [out / "expert.json", out / "lift_expert.json"], pictures)
+    return DemoOutputs(
+        index, datasets, reports, runs, [out / "expert.json", out / "lift_expert.json"], pictures
+    )
 
 
 def ingest_samples(out: Path, console: Console) -> tuple[dict[str, str], list[Path]]:
@@ -82,7 +86,11 @@ def ingest_samples(out: Path, console: Console) -> tuple[dict[str, str], list[Pa
         console.rule(f"{stage} stage: vrdemo ingest {samples_dir(stage)}")
         with progress_bar("reading logs", None, unit="logs") as advance:
             report = ingest([samples_dir(stage)], progress=advance)
-        state = "already there, reused" if report.reused else f"{report.successes}/{report.episodes} episodes replayed successfully in {report.seconds:.1f} s"
+        state = (
+            "already there, reused"
+            if report.reused
+            else f"{report.successes}/{report.episodes} episodes replayed successfully in {report.seconds:.1f} s"
+        )
         console.print(f"{report.version}: {state}")
         datasets[stage] = str(report.version)
         console.rule(f"vrdemo inspect {report.version}")
@@ -98,7 +106,11 @@ def augment_lift(dataset: str, total: int, console: Console) -> str:
     console.rule(f"lift stage: vrdemo augment {dataset} --total {total}")
     with progress_bar("accepted", total, unit="episodes") as advance:
         augmented = augment(dataset, AugmentConfig(total=total), progress=advance)
-    state = "already there, reused" if augmented.reused else f"{augmented.generated} generated in {augmented.seconds:.1f} s"
+    state = (
+        "already there, reused"
+        if augmented.reused
+        else f"{augmented.generated} generated in {augmented.seconds:.1f} s"
+    )
     console.print(f"{augmented.version}: {state}")
     return str(augmented.version)
 
@@ -143,13 +155,21 @@ def lift_expert(out: Path, episodes: int, console: Console) -> list[Path]:
             continue
         wins = sum(o["success"] for o in rows)
         correct = sum(o["correct"] for o in rows)
-        table.add_row(task, str(len(rows)), f"{wins / len(rows):.1%}", f"{correct / len(rows):.1%}", f"{wins / correct:.1%}" if correct else "-")
+        table.add_row(
+            task,
+            str(len(rows)),
+            f"{wins / len(rows):.1%}",
+            f"{correct / len(rows):.1%}",
+            f"{wins / correct:.1%}" if correct else "-",
+        )
     console.print(table)
     (out / "lift_expert.json").write_text(json.dumps(lift_outcomes, indent=1))
     return [zones_picture(out / "lift_zones.png"), lift_picture(out / "lift_grasps.png")]
 
 
-def train_and_test(out: Path, datasets: dict[str, str], budget: DemoBudget, console: Console) -> tuple[dict, dict]:
+def train_and_test(
+    out: Path, datasets: dict[str, str], budget: DemoBudget, console: Console
+) -> tuple[dict, dict]:
     """Train the hand policy, then the lift policy on it as its skill; test each with the paper's protocol."""
     from vrdemo.evaluation.protocol import PAPER_SEEDS, run_eval, write_report_files
     from vrdemo.paths import PROJECT_ROOT
@@ -158,20 +178,39 @@ def train_and_test(out: Path, datasets: dict[str, str], budget: DemoBudget, cons
 
     runs, evals = {}, {}
     for stage, steps in ((HAND, budget.hand_steps), (LIFT, budget.lift_steps)):
-        console.rule(f"vrdemo {'finetune' if stages.get(stage).uses_skill else 'train'} --stage {stage} --steps {steps:,}")
+        console.rule(
+            f"vrdemo {'finetune' if stages.get(stage).uses_skill else 'train'} --stage {stage} --steps {steps:,}"
+        )
         # Many (augmented) demonstrations: the lift config made for them (20 pretraining epochs, not 200).
-        many = PROJECT_ROOT / "policies" / "lift-many-demos.yaml" if stage == LIFT and budget.lift_augment else None
+        many = (
+            PROJECT_ROOT / "policies" / "lift-many-demos.yaml"
+            if stage == LIFT and budget.lift_augment
+            else None
+        )
         cfg = load_train_config(stage, many, [("max_steps", steps), ("eval_episodes", budget.eval_episodes)])
         skill = runs[HAND].version / "hand.pt" if stage == LIFT else None
         with progress_bar(f"{stage} training", steps, unit="steps") as advance:
-            report = train_stage(cfg, dataset=Path(datasets[stage]), skill=skill, progress=lambda n, row: advance(n),
-                                 run_name=f"demo-{time.strftime('%Y%m%d-%H%M%S')}")
+            report = train_stage(
+                cfg,
+                dataset=Path(datasets[stage]),
+                skill=skill,
+                progress=lambda n, row: advance(n),
+                run_name=f"demo-{time.strftime('%Y%m%d-%H%M%S')}",
+            )
         runs[stage] = report
-        state = "reused (trained before with this config and data)" if report.reused else f"{report.wall_s / 60:.1f} min"
+        state = (
+            "reused (trained before with this config and data)"
+            if report.reused
+            else f"{report.wall_s / 60:.1f} min"
+        )
         console.print(f"{report.version}: {report.eval_success:.1%} success at seed 1241 ({state})")
-        console.rule(f"vrdemo eval --stage {stage} --policy {report.version} --episodes {budget.eval_episodes}")
+        console.rule(
+            f"vrdemo eval --stage {stage} --policy {report.version} --episodes {budget.eval_episodes}"
+        )
         with progress_bar("seeds", len(PAPER_SEEDS), unit="tests") as advance:
-            evals[f"{stage} stage"] = run_eval(stage, report.version, budget.eval_episodes, PAPER_SEEDS, progress=advance)
+            evals[f"{stage} stage"] = run_eval(
+                stage, report.version, budget.eval_episodes, PAPER_SEEDS, progress=advance
+            )
         write_report_files(evals[f"{stage} stage"], out / f"eval_{stage}")
         console.print(evals[f"{stage} stage"].markdown())
     return runs, evals

@@ -53,8 +53,14 @@ class Trial:
         return f"{self.group}, seed {self.config.seed}"
 
     def key(self, code: str) -> str:
-        identity = {"config": to_dict(self.config), "dataset": self.dataset, "skill": self.skill, "episodes": self.episodes,
-                    "eval_seeds": list(self.eval_seeds), "code": code}
+        identity = {
+            "config": to_dict(self.config),
+            "dataset": self.dataset,
+            "skill": self.skill,
+            "episodes": self.episodes,
+            "eval_seeds": list(self.eval_seeds),
+            "code": code,
+        }
         return hashlib.sha256(json.dumps(identity, sort_keys=True).encode()).hexdigest()[:16]
 
     def run_name(self, key: str) -> str:
@@ -98,9 +104,17 @@ def write_json(path: Path, data) -> None:
     os.replace(tmp, path)
 
 
-def run_trial(trial: Trial, key: str, store: str, threads: int | None = None, on_event: Callable[[dict], None] | None = None) -> dict:
+def run_trial(
+    trial: Trial,
+    key: str,
+    store: str,
+    threads: int | None = None,
+    on_event: Callable[[dict], None] | None = None,
+) -> dict:
     """Train (or resume, or reuse) and test one trial in `store`; write and return its record."""
-    os.environ["VRDEMO_HOME"] = str(store)  # a worker process serves trials of any experiment: this one's store
+    os.environ["VRDEMO_HOME"] = str(
+        store
+    )  # a worker process serves trials of any experiment: this one's store
     emit = on_event or (lambda event: None)
     run_name = trial.run_name(key)
     cpu_started = time.process_time()  # all this process's threads: what the trial used of its cores
@@ -110,21 +124,50 @@ def run_trial(trial: Trial, key: str, store: str, threads: int | None = None, on
 
     resumed_from = 0
     try:
-        report = train_stage(trial.config, dataset=trial.dataset, skill=trial.skill, run_name=run_name, progress=progress, threads=threads)
+        report = train_stage(
+            trial.config,
+            dataset=trial.dataset,
+            skill=trial.skill,
+            run_name=run_name,
+            progress=progress,
+            threads=threads,
+        )
     except UnfinishedRun as unfinished:  # a worker running this trial died: go on from its last checkpoint
         resumed_from = int(load_training_state(unfinished.run_dir / "checkpoint.pt")["train"]["steps"])
         emit({"resumed_from": resumed_from, "steps": resumed_from})
         report = train_stage(trial.config, resume=str(unfinished.run_dir), progress=progress, threads=threads)
     emit({"steps": trial.config.max_steps, "phase": "test"})
-    test = run_eval(trial.config.stage, report.version, trial.episodes, trial.eval_seeds, skill=trial.skill, threads=threads)
+    test = run_eval(
+        trial.config.stage,
+        report.version,
+        trial.episodes,
+        trial.eval_seeds,
+        skill=trial.skill,
+        threads=threads,
+    )
     record = {
-        "key": key, "experiment": trial.experiment, "group": trial.group, "train_seed": trial.config.seed,
-        "stage": trial.config.stage, "config": to_dict(trial.config), "dataset": trial.dataset, "skill": trial.skill,
-        "version": str(report.version), "run": str(report.run_dir), "reused": report.reused, "resumed_from_step": resumed_from,
-        "train": {"steps": report.steps, "minutes": report.wall_s / 60, "success": report.eval_success, "by_group": report.eval_by_group},
+        "key": key,
+        "experiment": trial.experiment,
+        "group": trial.group,
+        "train_seed": trial.config.seed,
+        "stage": trial.config.stage,
+        "config": to_dict(trial.config),
+        "dataset": trial.dataset,
+        "skill": trial.skill,
+        "version": str(report.version),
+        "run": str(report.run_dir),
+        "reused": report.reused,
+        "resumed_from_step": resumed_from,
+        "train": {
+            "steps": report.steps,
+            "minutes": report.wall_s / 60,
+            "success": report.eval_success,
+            "by_group": report.eval_by_group,
+        },
         "cpu_s": time.process_time() - cpu_started,
         "test": {k: v for k, v in test.to_dict().items() if k != "failures"},
-        "code": vrdemo.code_revision(), "finished": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+        "code": vrdemo.code_revision(),
+        "finished": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
     }
     write_json(record_path(Path(store), key), record)
     return record
@@ -181,13 +224,30 @@ def aggregate(outcomes: list[Outcome]) -> list[Row]:
             continue
         keys = sorted({k for t in tests for k in t["groups"]})
         extra_keys = sorted({k for t in tests for k in t.get("extra", {})})
-        per_seed = [{"train_seed": o.record["train_seed"], "version": o.record["version"], "overall": tuple(o.record["test"]["overall"]),
-                     "minutes": o.record["train"]["minutes"]} for o in mine if o.state == "done"]
-        rows.append(Row(
-            group, _over_seeds([t["overall"] for t in tests]),
-            {k: _over_seeds([t["groups"][k] for t in tests if k in t["groups"]]) for k in keys},
-            {k: _over_seeds([t["extra"][k] for t in tests if k in t.get("extra", {})]) for k in extra_keys},
-            per_seed, float(sum(s["minutes"] for s in per_seed)), failed))
+        per_seed = [
+            {
+                "train_seed": o.record["train_seed"],
+                "version": o.record["version"],
+                "overall": tuple(o.record["test"]["overall"]),
+                "minutes": o.record["train"]["minutes"],
+            }
+            for o in mine
+            if o.state == "done"
+        ]
+        rows.append(
+            Row(
+                group,
+                _over_seeds([t["overall"] for t in tests]),
+                {k: _over_seeds([t["groups"][k] for t in tests if k in t["groups"]]) for k in keys},
+                {
+                    k: _over_seeds([t["extra"][k] for t in tests if k in t.get("extra", {})])
+                    for k in extra_keys
+                },
+                per_seed,
+                float(sum(s["minutes"] for s in per_seed)),
+                failed,
+            )
+        )
     return rows
 
 
@@ -221,8 +281,13 @@ def curves(rows: list[Row], path: Path, title: str) -> None:
     for i, r in enumerate(rows):
         for j, version in enumerate(r.versions):  # one colour per row
             history = json.loads((Path(version) / "metrics.json").read_text())["history"]
-            ax.plot([h["steps"] for h in history], [h.get("env/success_recent", 0) for h in history], color=f"C{i % 10}",
-                    lw=1.2 if len(r.versions) == 1 else 0.8, label=r.group if j == 0 else None)
+            ax.plot(
+                [h["steps"] for h in history],
+                [h.get("env/success_recent", 0) for h in history],
+                color=f"C{i % 10}",
+                lw=1.2 if len(r.versions) == 1 else 0.8,
+                label=r.group if j == 0 else None,
+            )
     ax.set_xlabel("environment steps")
     ax.set_ylabel("success (last 200 episodes)")
     ax.set_ylim(0, 1.02)
@@ -237,21 +302,44 @@ def curves(rows: list[Row], path: Path, title: str) -> None:
 def experiment_json(name: str, outcomes: list[Outcome], rows: list[Row], store: Path) -> dict:
     trials = []
     for o in outcomes:
-        entry = {"key": o.key, "group": o.trial.group, "train_seed": o.trial.config.seed, "state": o.state, "skipped": o.skipped,
-                 "attempts": o.attempts, "config": to_dict(o.trial.config), "dataset": o.trial.dataset, "skill": o.trial.skill,
-                 "episodes": o.trial.episodes, "eval_seeds": list(o.trial.eval_seeds)}
+        entry = {
+            "key": o.key,
+            "group": o.trial.group,
+            "train_seed": o.trial.config.seed,
+            "state": o.state,
+            "skipped": o.skipped,
+            "attempts": o.attempts,
+            "config": to_dict(o.trial.config),
+            "dataset": o.trial.dataset,
+            "skill": o.trial.skill,
+            "episodes": o.trial.episodes,
+            "eval_seeds": list(o.trial.eval_seeds),
+        }
         if o.record is not None:
             entry.update({k: o.record[k] for k in ("version", "run", "resumed_from_step", "train", "test")})
         if o.error is not None:
             entry["error"] = o.error
         trials.append(entry)
-    return {"experiment": name, "written": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()), "store": str(store),
-            "code": vrdemo.code_revision(), "rows": [row_json(r) for r in rows], "trials": trials}
+    return {
+        "experiment": name,
+        "written": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+        "store": str(store),
+        "code": vrdemo.code_revision(),
+        "rows": [row_json(r) for r in rows],
+        "trials": trials,
+    }
 
 
 def row_json(row: Row) -> dict:
-    return {"group": row.group, "overall": row.overall, "groups": row.groups, "extra": row.extra, "per_seed": row.per_seed,
-            "minutes": row.minutes, "failed": row.failed}
+    return {
+        "group": row.group,
+        "overall": row.overall,
+        "groups": row.groups,
+        "extra": row.extra,
+        "per_seed": row.per_seed,
+        "minutes": row.minutes,
+        "failed": row.failed,
+    }
 
 
 def failures_text(outcomes: list[Outcome]) -> str:
@@ -292,7 +380,9 @@ def outcomes_of(planned: Planned, results: dict[str, Outcome]) -> list[Outcome]:
     return out
 
 
-def run_experiment(name: str, trials: list[Trial], store: Path, runner, out_json: Path, on_status=None) -> tuple[list[Outcome], list[Row]]:
+def run_experiment(
+    name: str, trials: list[Trial], store: Path, runner, out_json: Path, on_status=None
+) -> tuple[list[Outcome], list[Row]]:
     """Skip the trials finished earlier, run the others on `runner` (a RayRunner), write `out_json`."""
     planned = plan(trials, store)
     results = runner.run(planned.to_run, store, on_status)

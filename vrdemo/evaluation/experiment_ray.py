@@ -23,9 +23,13 @@ from typing import Callable
 from vrdemo.config import ConfigError
 from vrdemo.evaluation.experiment import Outcome, Trial, run_trial
 
-RAY_MISSING = ("experiments run their trials on Ray, which is not installed here: pip install -e '.[ray]' "
-               "(vrdemo's `ray` extra; `make test` installs it)")
-EMBEDDED_OBJECT_STORE = 200 * 1024**2  # trials pass only small records: Ray's default (30% of RAM) is not needed
+RAY_MISSING = (
+    "experiments run their trials on Ray, which is not installed here: pip install -e '.[ray]' "
+    "(vrdemo's `ray` extra; `make test` installs it)"
+)
+EMBEDDED_OBJECT_STORE = (
+    200 * 1024**2
+)  # trials pass only small records: Ray's default (30% of RAM) is not needed
 
 
 def import_ray():
@@ -68,8 +72,10 @@ class ExperimentStatus:
         return sum(t.max_steps for t in self.trials.values())
 
     def summary(self) -> str:
-        return (f"{self.count('pending')} pending · {self.count('running')} running · {self.count('done')} done · "
-                f"{self.count('failed')} failed")
+        return (
+            f"{self.count('pending')} pending · {self.count('running')} running · {self.count('done')} done · "
+            f"{self.count('failed')} failed"
+        )
 
 
 def _board_class(ray):
@@ -113,7 +119,12 @@ class RayRunner:
     def __post_init__(self) -> None:
         import_ray()  # a missing Ray is said before anything else is looked at
 
-    def run(self, trials: list[tuple[str, Trial]], store: Path, on_status: Callable[[ExperimentStatus], None] | None = None) -> dict[str, Outcome]:
+    def run(
+        self,
+        trials: list[tuple[str, Trial]],
+        store: Path,
+        on_status: Callable[[ExperimentStatus], None] | None = None,
+    ) -> dict[str, Outcome]:
         if not trials:
             return {}
         ray = import_ray()
@@ -128,8 +139,14 @@ class RayRunner:
     def _connect(self, ray) -> None:
         if self.address is None:
             os.environ.setdefault("RAY_USAGE_STATS_ENABLED", "0")
-            ray.init(address="local", num_cpus=self.num_cpus or os.cpu_count(), include_dashboard=False, log_to_driver=False,
-                     object_store_memory=EMBEDDED_OBJECT_STORE, logging_level=logging.WARNING)
+            ray.init(
+                address="local",
+                num_cpus=self.num_cpus or os.cpu_count(),
+                include_dashboard=False,
+                log_to_driver=False,
+                object_store_memory=EMBEDDED_OBJECT_STORE,
+                logging_level=logging.WARNING,
+            )
             return
         try:
             ray.init(address=self.address, log_to_driver=False, logging_level=logging.WARNING)
@@ -139,13 +156,19 @@ class RayRunner:
     def _check_threads(self, ray) -> None:
         largest = max((n["Resources"].get("CPU", 0) for n in ray.nodes() if n["Alive"]), default=0)
         if self.threads < 1 or self.threads > largest:
-            raise ConfigError(f"--threads-per-trial {self.threads}: a trial must fit this machine, which has {largest:g} CPUs")
+            raise ConfigError(
+                f"--threads-per-trial {self.threads}: a trial must fit this machine, which has {largest:g} CPUs"
+            )
 
     def _run(self, ray, trials, store, on_status) -> dict[str, Outcome]:
         board = _board_class(ray).remote()
-        task = ray.remote(num_cpus=self.threads, max_retries=self.max_retries, retry_exceptions=False)(_trial_task)
+        task = ray.remote(num_cpus=self.threads, max_retries=self.max_retries, retry_exceptions=False)(
+            _trial_task
+        )
         by_ref = {task.remote(trial, key, store, self.threads, board): (key, trial) for key, trial in trials}
-        status = ExperimentStatus({key: TrialStatus(trial.label, trial.config.max_steps) for key, trial in trials})
+        status = ExperimentStatus(
+            {key: TrialStatus(trial.label, trial.config.max_steps) for key, trial in trials}
+        )
         results: dict[str, Outcome] = {}
         waiting = list(by_ref)
         while waiting:
@@ -180,7 +203,10 @@ class RayRunner:
             cause = exc.cause if getattr(exc, "cause", None) is not None else exc
             t.state, t.error = "failed", f"{type(cause).__name__}: {cause}"
         except ray.exceptions.RayError as exc:  # its worker or node died more than max_retries times
-            t.state, t.error = "failed", f"{type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''} (after {t.attempts} attempts)"
+            t.state, t.error = (
+                "failed",
+                f"{type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''} (after {t.attempts} attempts)",
+            )
         else:
             t.state, t.steps = "done", trial.config.max_steps
             return Outcome(trial, key, "done", record, attempts=t.attempts)

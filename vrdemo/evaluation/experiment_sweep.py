@@ -36,7 +36,10 @@ from vrdemo.paths import store_root
 from vrdemo.policies.config import TrainConfig
 from vrdemo.policies.run import latest_dataset
 
-NOT_IN_GRID = {"stage": "the grid file's own `stage:` sets it", "seed": "use `train_seeds:` (seeds base seed, +1, ...)"}
+NOT_IN_GRID = {
+    "stage": "the grid file's own `stage:` sets it",
+    "seed": "use `train_seeds:` (seeds base seed, +1, ...)",
+}
 
 
 @dataclass
@@ -44,13 +47,25 @@ class SweepConfig:
     """A grid file (docs/experiments.md)."""
 
     stage: str = field(stages.HAND.name, doc="hand or lift.")
-    base: str | None = field(None, doc="Training config YAML the grid changes (default: policies/<stage>.yaml); relative paths are relative to the grid file.")
-    dataset: str | None = field(None, doc="Demonstrations (default: the stage's newest dataset version in the store).")
-    skill: str | None = field(None, doc="Lift stage: the hand skill, policies/hand/vN/hand.pt (required there).")
+    base: str | None = field(
+        None,
+        doc="Training config YAML the grid changes (default: policies/<stage>.yaml); relative paths are relative to the grid file.",
+    )
+    dataset: str | None = field(
+        None, doc="Demonstrations (default: the stage's newest dataset version in the store)."
+    )
+    skill: str | None = field(
+        None, doc="Lift stage: the hand skill, policies/hand/vN/hand.pt (required there)."
+    )
     train_seeds: int = field(1, doc="Training seeds per grid point: the base config's seed, seed + 1, ...")
     episodes: int = field(200, doc="Test episodes per test seed (the paper: 200).")
-    eval_seeds: list[int] = field(factory=lambda: list(PAPER_SEEDS), doc="Test seeds (the paper's 1241, 824, 3567).")
-    grid: dict[str, Any] = field(factory=dict, doc="Training config keys (dotted, e.g. ppo.learning_rate) to lists of values; every combination is a grid point.")
+    eval_seeds: list[int] = field(
+        factory=lambda: list(PAPER_SEEDS), doc="Test seeds (the paper's 1241, 824, 3567)."
+    )
+    grid: dict[str, Any] = field(
+        factory=dict,
+        doc="Training config keys (dotted, e.g. ppo.learning_rate) to lists of values; every combination is a grid point.",
+    )
 
     def validate(self) -> None:
         if self.stage not in stages.names():
@@ -61,7 +76,9 @@ class SweepConfig:
             raise ConfigError("grid: no keys; give at least one training config key with a list of values")
         spec = stages.get(self.stage)
         if spec.uses_skill and not self.skill:
-            raise ConfigError(f"a {self.stage}-stage sweep needs `skill:` (policies/{spec.skill_stage}/vN/{spec.skill_stage}.pt)")
+            raise ConfigError(
+                f"a {self.stage}-stage sweep needs `skill:` (policies/{spec.skill_stage}/vN/{spec.skill_stage}.pt)"
+            )
 
 
 def config_keys() -> list[str]:
@@ -83,7 +100,11 @@ def check_grid(grid: dict[str, Any], base: TrainConfig, where: str) -> None:
             raise ConfigError(f"{where}: grid key {key!r} cannot be swept here: {NOT_IN_GRID[key]}")
         if key not in known:
             near = difflib.get_close_matches(key, known, n=3)
-            hint = f"; did you mean {', '.join(near)}?" if near else f"; the keys (vrdemo/policies/config.py): {', '.join(known)}"
+            hint = (
+                f"; did you mean {', '.join(near)}?"
+                if near
+                else f"; the keys (vrdemo/policies/config.py): {', '.join(known)}"
+            )
             raise ConfigError(f"{where}: grid key {key!r} is not a training config key{hint}")
         if not isinstance(values, list):
             raise ConfigError(f"{where}: grid key {key!r}: expected a list of values, got {values!r}")
@@ -112,7 +133,9 @@ def grid_points(grid: dict[str, list], base: TrainConfig, where: str) -> list[tu
         label = ", ".join(f"{k}={v}" for k, v in zip(keys, values))
         try:
             points.append((label, from_dict(TrainConfig, data, "config")))
-        except ConfigError as exc:  # each value was fine alone, this combination is not (batch_size > buffer_size, say)
+        except (
+            ConfigError
+        ) as exc:  # each value was fine alone, this combination is not (batch_size > buffer_size, say)
             raise ConfigError(f"{where}: grid point {label}: {exc}") from None
     return points
 
@@ -122,9 +145,15 @@ def load_sweep(path: Path) -> tuple[SweepConfig, TrainConfig]:
     base_path = Path(sweep.base) if sweep.base else stages.get(sweep.stage).train_config
     if not base_path.is_absolute() and sweep.base:
         base_path = path.parent / base_path
-    base = load_yaml(TrainConfig, base_path) if base_path.is_file() or sweep.base else TrainConfig(stage=sweep.stage)
+    base = (
+        load_yaml(TrainConfig, base_path)
+        if base_path.is_file() or sweep.base
+        else TrainConfig(stage=sweep.stage)
+    )
     if base.stage != sweep.stage:
-        raise ConfigError(f"{path}: base {base_path} is a {base.stage}-stage config, the sweep's stage is {sweep.stage}")
+        raise ConfigError(
+            f"{path}: base {base_path} is a {base.stage}-stage config, the sweep's stage is {sweep.stage}"
+        )
     check_grid(sweep.grid, base, str(path))
     return sweep, base
 
@@ -139,18 +168,24 @@ def sweep_trials(path: Path, name: str | None = None) -> tuple[SweepConfig, list
         for offset in range(sweep.train_seeds):
             seeded = copy.deepcopy(cfg)
             seeded.seed = base.seed + offset
-            trials.append(Trial(name, label, seeded, dataset, sweep.skill, sweep.episodes, tuple(sweep.eval_seeds)))
+            trials.append(
+                Trial(name, label, seeded, dataset, sweep.skill, sweep.episodes, tuple(sweep.eval_seeds))
+            )
     return sweep, trials
 
 
-def run_sweep(path: Path, out: Path, runner=None, store: Path | None = None, on_status=None) -> tuple[list[Outcome], list[Row]]:
+def run_sweep(
+    path: Path, out: Path, runner=None, store: Path | None = None, on_status=None
+) -> tuple[list[Outcome], list[Row]]:
     """Run the grid (default: on an embedded local Ray); write sweep.md, sweep.json and sweep_curves.png under `out`."""
     from vrdemo.evaluation.experiment_ray import RayRunner
 
     sweep, trials = sweep_trials(path)
     store = Path(store or store_root()).resolve()
     out.mkdir(parents=True, exist_ok=True)
-    outcomes, rows = run_experiment(path.stem, trials, store, runner or RayRunner(), out / "sweep.json", on_status)
+    outcomes, rows = run_experiment(
+        path.stem, trials, store, runner or RayRunner(), out / "sweep.json", on_status
+    )
     (out / "sweep.md").write_text(markdown(path, sweep, outcomes, rows) + failures_text(outcomes))
     curves(rows, out / "sweep_curves.png", f"{sweep.stage} stage: {path.name}")
     return outcomes, rows
@@ -161,13 +196,26 @@ def markdown(path: Path, sweep: SweepConfig, outcomes: list[Outcome], rows: list
     group_keys = sorted({g for r in rows for g in r.groups})
     extra_keys = sorted({g for r in rows for g in r.extra})
     by_seed = sweep.train_seeds > 1
-    head = keys + ["all"] + group_keys + extra_keys + (["per training seed"] if by_seed else []) + ["minutes", "versions"]
-    lines = [f"Sweep `{path.name}`, {sweep.stage} stage, {sweep.episodes} episodes per test seed ({spread_note(outcomes)})", "",
-             "| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    head = (
+        keys
+        + ["all"]
+        + group_keys
+        + extra_keys
+        + (["per training seed"] if by_seed else [])
+        + ["minutes", "versions"]
+    )
+    lines = [
+        f"Sweep `{path.name}`, {sweep.stage} stage, {sweep.episodes} episodes per test seed ({spread_note(outcomes)})",
+        "",
+        "| " + " | ".join(head) + " |",
+        "|" + "---|" * len(head),
+    ]
     values_of = {o.trial.group: o.trial.config for o in outcomes}
     for r in rows:
         cfg = to_dict(values_of[r.group])
-        cells = [str(_get(cfg, k)) for k in keys] + [pm(r.overall)] + [pm(r.groups.get(g)) for g in group_keys]
+        cells = (
+            [str(_get(cfg, k)) for k in keys] + [pm(r.overall)] + [pm(r.groups.get(g)) for g in group_keys]
+        )
         cells += [pm(r.extra.get(g)) for g in extra_keys]
         if by_seed:
             cells.append(per_seed_text(r) + (f" ({r.failed} failed)" if r.failed else ""))

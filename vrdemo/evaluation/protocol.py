@@ -38,25 +38,42 @@ class EvalReport:
     episodes: int
     overall: tuple[float, float]  # mean, std over seeds
     groups: dict[str, tuple[float, float]]  # per object / task
-    extra: dict[str, tuple[float, float]] = field(default_factory=dict)  # the stage's rates (lift: correct activation, p_grasp)
+    extra: dict[str, tuple[float, float]] = field(
+        default_factory=dict
+    )  # the stage's rates (lift: correct activation, p_grasp)
     per_seed: list[dict] = field(default_factory=list)
     failures: list[dict] = field(default_factory=list)  # seed, episode, scene
 
     def to_dict(self) -> dict:
-        return {"stage": self.stage, "policy": self.policy, "seeds": self.seeds, "episodes": self.episodes,
-                "overall": self.overall, "groups": self.groups, "extra": self.extra, "per_seed": self.per_seed, "failures": self.failures}
+        return {
+            "stage": self.stage,
+            "policy": self.policy,
+            "seeds": self.seeds,
+            "episodes": self.episodes,
+            "overall": self.overall,
+            "groups": self.groups,
+            "extra": self.extra,
+            "per_seed": self.per_seed,
+            "failures": self.failures,
+        }
 
     def markdown(self) -> str:
         key = stages.get(self.stage).group_key
         head = ["all"] + list(self.groups) + list(self.extra)
-        cells = [_pm(self.overall)] + [_pm(v) for v in self.groups.values()] + [_pm(v) for v in self.extra.values()]
-        return "\n".join([
-            f"Policy `{self.policy}`, {self.episodes} episodes × seeds {', '.join(map(str, self.seeds))} (mean ± std over seeds; columns per {key})",
-            "",
-            "| " + " | ".join(head) + " |",
-            "|" + "---|" * len(head),
-            "| " + " | ".join(cells) + " |",
-        ])
+        cells = (
+            [_pm(self.overall)]
+            + [_pm(v) for v in self.groups.values()]
+            + [_pm(v) for v in self.extra.values()]
+        )
+        return "\n".join(
+            [
+                f"Policy `{self.policy}`, {self.episodes} episodes × seeds {', '.join(map(str, self.seeds))} (mean ± std over seeds; columns per {key})",
+                "",
+                "| " + " | ".join(head) + " |",
+                "|" + "---|" * len(head),
+                "| " + " | ".join(cells) + " |",
+            ]
+        )
 
 
 def _pm(value: tuple[float, float]) -> str:
@@ -72,8 +89,17 @@ def policy_file(path: str | Path, stage: str) -> Path:
     return path / f"{stage}.pt" if path.is_dir() else path
 
 
-def run_eval(stage: str, policy: str | Path, episodes: int = 200, seeds=PAPER_SEEDS, objects: list[str] | None = None,
-             friction: float | None = None, skill: str | Path | None = None, progress=None, threads: int | None = None) -> EvalReport:
+def run_eval(
+    stage: str,
+    policy: str | Path,
+    episodes: int = 200,
+    seeds=PAPER_SEEDS,
+    objects: list[str] | None = None,
+    friction: float | None = None,
+    skill: str | Path | None = None,
+    progress=None,
+    threads: int | None = None,
+) -> EvalReport:
     spec = stages.get(stage)
     path = policy_file(policy, stage)
     net, meta = load_policy(path, stage=stage)
@@ -89,7 +115,9 @@ def run_eval(stage: str, policy: str | Path, episodes: int = 200, seeds=PAPER_SE
     if spec.uses_skill:
         skill_path = skill or meta.get("skill")
         if not skill_path:
-            raise ConfigError(f"{path}: names no {spec.skill_stage} skill; pass --skill policies/{spec.skill_stage}/vN/{spec.skill_stage}.pt")
+            raise ConfigError(
+                f"{path}: names no {spec.skill_stage} skill; pass --skill policies/{spec.skill_stage}/vN/{spec.skill_stage}.pt"
+            )
     key = spec.group_key
     per_seed, failures, rates = [], [], {}
     for seed in seeds:
@@ -98,19 +126,34 @@ def run_eval(stage: str, policy: str | Path, episodes: int = 200, seeds=PAPER_SE
             from vrdemo.policies.skill import PolicySkill
 
             skill_obj = PolicySkill(skill_path, 50, seed=seed)
-        outcomes = evaluate(net, stage, episodes, seed, env_config=env_config, skill=skill_obj, nthread=threads)
+        outcomes = evaluate(
+            net, stage, episodes, seed, env_config=env_config, skill=skill_obj, nthread=threads
+        )
         row = {"seed": seed, "success": float(np.mean([o["success"] for o in outcomes]))}
-        row["groups"] = {g: float(np.mean([o["success"] for o in outcomes if o[key] == g])) for g in sorted({o[key] for o in outcomes})}
+        row["groups"] = {
+            g: float(np.mean([o["success"] for o in outcomes if o[key] == g]))
+            for g in sorted({o[key] for o in outcomes})
+        }
         rates = spec.rates(outcomes)
         row.update(rates)
         per_seed.append(row)
-        failures += [{"seed": seed, "episode": i, key: o[key], "scene": o["scene"]} for i, o in enumerate(outcomes) if not o["success"]]
+        failures += [
+            {"seed": seed, "episode": i, key: o[key], "scene": o["scene"]}
+            for i, o in enumerate(outcomes)
+            if not o["success"]
+        ]
         if progress is not None:
             progress(1)
     groups = sorted({g for r in per_seed for g in r["groups"]})
     report = EvalReport(
-        stage, str(path), list(seeds), episodes, _mean_std([r["success"] for r in per_seed]),
-        {g: _mean_std([r["groups"].get(g, 0.0) for r in per_seed]) for g in groups}, per_seed=per_seed, failures=failures,
+        stage,
+        str(path),
+        list(seeds),
+        episodes,
+        _mean_std([r["success"] for r in per_seed]),
+        {g: _mean_std([r["groups"].get(g, 0.0) for r in per_seed]) for g in groups},
+        per_seed=per_seed,
+        failures=failures,
     )
     report.extra = {RATE_LABELS.get(r, r): _mean_std([row[r] for row in per_seed]) for r in rates}
     return report

@@ -48,13 +48,21 @@ def combination_config(base: TrainConfig, algorithm: str, bc_strength: float, ls
     if not cfg.uses_bc:
         cfg.pretrain.epochs = 0
     if not lstm:
-        cfg.network = NetworkConfig(hidden_units=cfg.network.hidden_units, num_layers=cfg.network.num_layers, lstm=False)
+        cfg.network = NetworkConfig(
+            hidden_units=cfg.network.hidden_units, num_layers=cfg.network.num_layers, lstm=False
+        )
     cfg.validate()
     return cfg
 
 
-def table1_trials(base: TrainConfig, dataset: Path, episodes: int = 200, seeds=PAPER_SEEDS, only: list[str] | None = None,
-                  train_seeds: int = 1) -> list[Trial]:
+def table1_trials(
+    base: TrainConfig,
+    dataset: Path,
+    episodes: int = 200,
+    seeds=PAPER_SEEDS,
+    only: list[str] | None = None,
+    train_seeds: int = 1,
+) -> list[Trial]:
     """Every combination (or those in `only`) x training seeds base.seed, base.seed + 1, ..."""
     trials = []
     for name, algorithm, strength, lstm in COMBINATIONS:
@@ -67,26 +75,47 @@ def table1_trials(base: TrainConfig, dataset: Path, episodes: int = 200, seeds=P
     return trials
 
 
-def run_table1(base: TrainConfig, dataset: Path, out: Path, episodes: int = 200, seeds=PAPER_SEEDS, on_status=None,
-               only: list[str] | None = None, train_seeds: int = 1, runner=None, store: Path | None = None) -> list[Row]:
+def run_table1(
+    base: TrainConfig,
+    dataset: Path,
+    out: Path,
+    episodes: int = 200,
+    seeds=PAPER_SEEDS,
+    on_status=None,
+    only: list[str] | None = None,
+    train_seeds: int = 1,
+    runner=None,
+    store: Path | None = None,
+) -> list[Row]:
     """Run the trials (default: on an embedded local Ray) and write table1.md, table1.json and table1_curves.png."""
     from vrdemo.evaluation.experiment_ray import RayRunner
 
     trials = table1_trials(base, dataset, episodes, seeds, only, train_seeds)
     store = Path(store or store_root()).resolve()
     out.mkdir(parents=True, exist_ok=True)
-    outcomes, rows = run_experiment("table1", trials, store, runner or RayRunner(), out / "table1.json", on_status)
+    outcomes, rows = run_experiment(
+        "table1", trials, store, runner or RayRunner(), out / "table1.json", on_status
+    )
     (out / "table1.md").write_text(markdown(rows, episodes, seeds, train_seeds) + failures_text(outcomes))
     curves(rows, out / "table1_curves.png", "hand stage: the paper's combinations")
     return rows
 
 
 def markdown(rows: list[Row], episodes: int, seeds, train_seeds: int = 1) -> str:
-    spread = "mean ± std over test seeds" if train_seeds == 1 else f"mean ± std over {train_seeds} training seeds of each one's mean over the test seeds"
+    spread = (
+        "mean ± std over test seeds"
+        if train_seeds == 1
+        else f"mean ± std over {train_seeds} training seeds of each one's mean over the test seeds"
+    )
     by_seed = train_seeds > 1
-    lines = [f"Hand stage, {episodes} episodes × test seeds {', '.join(map(str, seeds))} (ours: {spread}; the paper's in parentheses)", "",
-             "| Training | all objects | spheres | cubes | cylinders |" + (" per training seed |" if by_seed else "") + " minutes | version |",
-             "|---|---|---|---|---|" + ("---|" if by_seed else "") + "---|---|"]
+    lines = [
+        f"Hand stage, {episodes} episodes × test seeds {', '.join(map(str, seeds))} (ours: {spread}; the paper's in parentheses)",
+        "",
+        "| Training | all objects | spheres | cubes | cylinders |"
+        + (" per training seed |" if by_seed else "")
+        + " minutes | version |",
+        "|---|---|---|---|---|" + ("---|" if by_seed else "") + "---|---|",
+    ]
     for r in rows:
         paper = PAPER[r.group]
         cells = [f"{pm(r.overall)} ({paper[0]}%)"]

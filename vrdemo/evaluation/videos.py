@@ -21,8 +21,17 @@ class RenderedEpisode:
 
 
 @torch.no_grad()
-def render_episodes(net, stage: str, scenes: list[dict], out: Path, seed: int = 0, env_config=None, skill=None,
-                    wanted: list[bool | None] | None = None, attempts: int = 5) -> list[RenderedEpisode]:
+def render_episodes(
+    net,
+    stage: str,
+    scenes: list[dict],
+    out: Path,
+    seed: int = 0,
+    env_config=None,
+    skill=None,
+    wanted: list[bool | None] | None = None,
+    attempts: int = 5,
+) -> list[RenderedEpisode]:
     """One MP4 per scene: the policy acting in it (sampled actions, seeded), outcome in the last frame.
 
     The evaluation's own episode cannot be replayed frame for frame (its actions were sampled
@@ -45,7 +54,9 @@ def render_episodes(net, stage: str, scenes: list[dict], out: Path, seed: int = 
     return rendered
 
 
-def _rollout(net, stage: str, scene: dict, generator: torch.Generator, env_config, skill) -> tuple[list[np.ndarray], bool]:
+def _rollout(
+    net, stage: str, scene: dict, generator: torch.Generator, env_config, skill
+) -> tuple[list[np.ndarray], bool]:
     from vrdemo.envs import stages
     from vrdemo.envs.render import SlotRenderer
 
@@ -60,8 +71,12 @@ def _rollout(net, stage: str, scene: dict, generator: torch.Generator, env_confi
             logits, _, state = net(torch.from_numpy(obs)[:, None], state)
             action = sample_actions(net, logits[:, 0], generator).numpy()
             if spec.control is not None and not spec.control(sim)[0]:
-                action[:] = 0  # not the policy's decision (the lift's skill, lift and force test run themselves)
-            frames.append(_overlay(renderer.render(0), f"{stage} step {step}  action {' '.join(map(str, action[0]))}"))
+                action[:] = (
+                    0  # not the policy's decision (the lift's skill, lift and force test run themselves)
+                )
+            frames.append(
+                _overlay(renderer.render(0), f"{stage} step {step}  action {' '.join(map(str, action[0]))}")
+            )
             result = sim.step(action)
             obs = result.obs
             ended = result.terminated[0] or (getattr(result, "truncated", np.zeros(1, bool))[0])

@@ -35,8 +35,15 @@ from vrdemo.readers.raw_log import SAFE_NAME
 POSES = ("flat", "fist", "spread", "pinch", "thumb_across")
 CALIBRATION_FORMAT = "vrdemo.operator_calibration"
 MIN_CLOSING = 1.0  # rad of closure a fist must add to the flat hand (a real one adds about 3)
-MIN_SPAN = {"spread": 0.15, "index_closure": 1.0, "middle_closure": 1.0, "index_curl": 0.5, "middle_curl": 0.5,
-            "thumb_opposition": 0.1, "thumb_curl": 0.2}
+MIN_SPAN = {
+    "spread": 0.15,
+    "index_closure": 1.0,
+    "middle_closure": 1.0,
+    "index_curl": 0.5,
+    "middle_curl": 0.5,
+    "thumb_opposition": 0.1,
+    "thumb_curl": 0.2,
+}
 
 
 def pose_of(log: RawLog) -> str | None:
@@ -56,7 +63,11 @@ def pose_features(logs: list[RawLog]) -> tuple[dict[str, np.ndarray], str]:
             raise LogError(log.path, 1, "calibration needs hand-tracking logs")
         pose = pose_of(log)
         if pose not in POSES:
-            raise LogError(log.path, 1, f"which pose is this? name it in the header (calibration_pose: one of {', '.join(POSES)}) or the file name")
+            raise LogError(
+                log.path,
+                1,
+                f"which pose is this? name it in the header (calibration_pose: one of {', '.join(POSES)}) or the file name",
+            )
         if pose in by_pose:
             raise LogError(log.path, 1, f"a second {pose} log (the first: {by_pose[pose].path})")
         by_pose[pose] = log
@@ -79,24 +90,33 @@ def pose_features(logs: list[RawLog]) -> tuple[dict[str, np.ndarray], str]:
 def ranges_from_poses(poses: dict[str, np.ndarray]) -> dict[str, list[float]]:
     """The anatomical features' [low, high] from the poses' median features; refuses what no hand does."""
     f = {pose: dict(zip(ANATOMICAL_FEATURES, values)) for pose, values in poses.items()}
-    closing = min(f["fist"]["index_closure"] - f["flat"]["index_closure"], f["fist"]["middle_closure"] - f["flat"]["middle_closure"])
+    closing = min(
+        f["fist"]["index_closure"] - f["flat"]["index_closure"],
+        f["fist"]["middle_closure"] - f["flat"]["middle_closure"],
+    )
     if closing < MIN_CLOSING:
         raise ConfigError(
             f"the fist is not closed: its fingers close {closing:.2f} rad more than the flat hand's "
-            f"(index {f['fist']['index_closure']:.2f} vs {f['flat']['index_closure']:.2f}; a fist adds about 3); record the fist again")
+            f"(index {f['fist']['index_closure']:.2f} vs {f['flat']['index_closure']:.2f}; a fist adds about 3); record the fist again"
+        )
     ranges = {
         "spread": [f["flat"]["spread"] + SPREAD_REST * 0.5, f["spread"]["spread"]],
         "index_closure": [f["flat"]["index_closure"], f["fist"]["index_closure"]],
         "middle_closure": [f["flat"]["middle_closure"], f["fist"]["middle_closure"]],
         "index_curl": [f["flat"]["index_curl"], f["fist"]["index_curl"]],
         "middle_curl": [f["flat"]["middle_curl"], f["fist"]["middle_curl"]],
-        "thumb_opposition": [f["flat"]["thumb_opposition"], max(f["pinch"]["thumb_opposition"], f["thumb_across"]["thumb_opposition"])],
+        "thumb_opposition": [
+            f["flat"]["thumb_opposition"],
+            max(f["pinch"]["thumb_opposition"], f["thumb_across"]["thumb_opposition"]),
+        ],
         "thumb_curl": [f["flat"]["thumb_curl"], f["fist"]["thumb_curl"]],
     }
     for name, (low, high) in ranges.items():
         if not high - low >= MIN_SPAN[name]:
-            raise ConfigError(f"calibration: {name} spans [{low:.2f}, {high:.2f}], "
-                              f"{'inverted' if high < low else 'too little'} (at least {MIN_SPAN[name]} expected); record its poses again")
+            raise ConfigError(
+                f"calibration: {name} spans [{low:.2f}, {high:.2f}], "
+                f"{'inverted' if high < low else 'too little'} (at least {MIN_SPAN[name]} expected); record its poses again"
+            )
     return {name: [round(float(lo), 4), round(float(hi), 4)] for name, (lo, hi) in ranges.items()}
 
 
@@ -105,8 +125,15 @@ def calibrate(logs: list[RawLog], operator: str) -> dict:
     if not SAFE_NAME.match(operator):
         raise ConfigError(f"operator {operator!r} is not a safe name (letters, digits, . _ -; at most 64)")
     poses, hand = pose_features(logs)
-    return {"format": CALIBRATION_FORMAT, "version": 1, "operator": operator, "hand": hand, "method": "anatomical",
-            "ranges": ranges_from_poses(poses), "poses": {pose_of(log): {"file": log.path.name, "sha256": log.sha256} for log in logs}}
+    return {
+        "format": CALIBRATION_FORMAT,
+        "version": 1,
+        "operator": operator,
+        "hand": hand,
+        "method": "anatomical",
+        "ranges": ranges_from_poses(poses),
+        "poses": {pose_of(log): {"file": log.path.name, "sha256": log.sha256} for log in logs},
+    }
 
 
 def calibration_path(folder: str | Path, operator: str) -> Path:
@@ -126,23 +153,35 @@ def write_calibration(folder: str | Path, calibration: dict) -> Path:
     return path
 
 
-def load_calibration(folder: str | Path, operator: str, hand: str | None = None) -> dict[str, tuple[float, float]]:
+def load_calibration(
+    folder: str | Path, operator: str, hand: str | None = None
+) -> dict[str, tuple[float, float]]:
     """An operator's ranges {feature: (low, high)}; checks the file and, given one, the hand."""
     path = calibration_path(folder, operator)
     if not path.is_file():
-        raise ConfigError(f"{path}: no calibration for operator {operator!r} (make one with vrdemo calibrate)")
+        raise ConfigError(
+            f"{path}: no calibration for operator {operator!r} (make one with vrdemo calibrate)"
+        )
     try:
         data = yaml.safe_load(path.read_text())
     except yaml.YAMLError as exc:
         raise ConfigError(f"{path}: not YAML ({exc})") from None
-    if not isinstance(data, dict) or data.get("format") != CALIBRATION_FORMAT or not isinstance(data.get("ranges"), dict):
+    if (
+        not isinstance(data, dict)
+        or data.get("format") != CALIBRATION_FORMAT
+        or not isinstance(data.get("ranges"), dict)
+    ):
         raise ConfigError(f"{path}: not a vrdemo operator calibration")
     if hand is not None and data.get("hand") != hand:
-        raise ConfigError(f"{path}: calibrated on the {data.get('hand')} hand, the log tracks the {hand} hand")
+        raise ConfigError(
+            f"{path}: calibrated on the {data.get('hand')} hand, the log tracks the {hand} hand"
+        )
     out = {}
     for name, value in data["ranges"].items():
         if name not in ANATOMICAL_FEATURES or not isinstance(value, list) or len(value) != 2:
-            raise ConfigError(f"{path}: ranges: {name}: expected one of {', '.join(ANATOMICAL_FEATURES)} with [low, high]")
+            raise ConfigError(
+                f"{path}: ranges: {name}: expected one of {', '.join(ANATOMICAL_FEATURES)} with [low, high]"
+            )
         if not float(value[1]) > float(value[0]):
             raise ConfigError(f"{path}: ranges: {name}: empty or inverted range {value}")
         out[name] = (float(value[0]), float(value[1]))

@@ -30,9 +30,15 @@ class ControllerConfig:
     """Controller -> lift-stage commands (docs/ingest.md)."""
 
     scale: float = field(1.0, doc="Metres of IK target motion per metre of controller motion.")
-    heading: float = field(0.0, doc="Rotation (rad, about the vertical) from the operator's forward to the robot's +x, when the operator did not face the robot's forward.")
+    heading: float = field(
+        0.0,
+        doc="Rotation (rad, about the vertical) from the operator's forward to the robot's +x, when the operator did not face the robot's forward.",
+    )
     stick_dead_zone: float = field(0.5, doc="Thumbstick deflection below which pitch and yaw are kept.")
-    grasp_button: str = field("primary", doc="Button that activates the grasp: primary (A/X), secondary (B/Y), trigger, grip or stick.")
+    grasp_button: str = field(
+        "primary",
+        doc="Button that activates the grasp: primary (A/X), secondary (B/Y), trigger, grip or stick.",
+    )
 
     def validate(self) -> None:
         if self.scale <= 0:
@@ -49,12 +55,16 @@ def robot_from_tracking(config: ControllerConfig) -> np.ndarray:
     return config.scale * turn @ TRACKING_TO_ROBOT
 
 
-def controller_targets(position: np.ndarray, origin: np.ndarray, start_target: np.ndarray, config: ControllerConfig) -> np.ndarray:
+def controller_targets(
+    position: np.ndarray, origin: np.ndarray, start_target: np.ndarray, config: ControllerConfig
+) -> np.ndarray:
     """(K, 3) controller positions in robot space: start_target + R (p - origin)."""
     return start_target + (np.asarray(position) - origin) @ robot_from_tracking(config).T
 
 
-def tracking_from_robot(targets: np.ndarray, origin: np.ndarray, start_target: np.ndarray, config: ControllerConfig) -> np.ndarray:
+def tracking_from_robot(
+    targets: np.ndarray, origin: np.ndarray, start_target: np.ndarray, config: ControllerConfig
+) -> np.ndarray:
     """The inverse of controller_targets (the scripted operator's hand positions)."""
     return origin + (np.asarray(targets) - start_target) @ np.linalg.inv(robot_from_tracking(config)).T
 

@@ -43,7 +43,9 @@ class Demonstration:
     method: str | None = None  # hand: the retargeting method that read the log (retarget.METHODS)
 
 
-def hand_theta(log: RawLog, retarget: RetargetConfig, calibration: dict | None = None) -> tuple[np.ndarray, str]:
+def hand_theta(
+    log: RawLog, retarget: RetargetConfig, calibration: dict | None = None
+) -> tuple[np.ndarray, str]:
     """(T, 8) theta of every frame of a hand-tracking log, and the retargeting method that read it.
 
     `calibration` (feature ranges) replaces the header's own where given."""
@@ -51,7 +53,9 @@ def hand_theta(log: RawLog, retarget: RetargetConfig, calibration: dict | None =
     features = log_features(log, method)
     if calibration is None:
         calibration = _operator_calibration(log, retarget)
-    retargeter = HandRetargeter(retarget, calibration=_calibration(log) if calibration is None else calibration, method=method)
+    retargeter = HandRetargeter(
+        retarget, calibration=_calibration(log) if calibration is None else calibration, method=method
+    )
     return retargeter.theta(features), method
 
 
@@ -62,7 +66,11 @@ def log_features(log: RawLog, method: str) -> np.ndarray:
     rotations = None
     if method == "joint_rotations":
         if log.header.skeleton not in ("openxr26", "webxr25"):
-            raise LogError(log.path, None, f"the joint_rotations method reads OpenXR joint axes; a {log.header.skeleton} log has its runtime's own")
+            raise LogError(
+                log.path,
+                None,
+                f"the joint_rotations method reads OpenXR joint axes; a {log.header.skeleton} log has its runtime's own",
+            )
         index = joint_index(log.header.skeleton)
         rotations = {name: quats[:, index[name]] for name in ROTATION_JOINTS}
     return method_features(method, joints, rotations, log.header.hand)
@@ -84,7 +92,9 @@ def _calibration(log: RawLog) -> dict:
         raise LogError(log.path, None, "header: calibration must map feature names to [low, high]") from None
 
 
-def from_hand_log(log: RawLog, dt: float, decisions: int, retarget: RetargetConfig, clock_jump: float) -> Demonstration:
+def from_hand_log(
+    log: RawLog, dt: float, decisions: int, retarget: RetargetConfig, clock_jump: float
+) -> Demonstration:
     stream = log.stream
     try:
         theta, method = hand_theta(log, retarget)
@@ -93,11 +103,25 @@ def from_hand_log(log: RawLog, dt: float, decisions: int, retarget: RetargetConf
         raise LogError(log.path, None, str(exc)) from None
     except ValueError as exc:
         raise LogError(log.path, None, str(exc)) from None
-    counts = dict(log.counts, **picked.counts, frames=len(stream.t), beyond_episode=int(np.sum(stream.t > picked.times[-1] + dt)))
-    return Demonstration(log, HAND.name, decisions, theta=smooth_sequence(theta[picked.index], retarget.smoothing), counts=counts, method=method)
+    counts = dict(
+        log.counts,
+        **picked.counts,
+        frames=len(stream.t),
+        beyond_episode=int(np.sum(stream.t > picked.times[-1] + dt)),
+    )
+    return Demonstration(
+        log,
+        HAND.name,
+        decisions,
+        theta=smooth_sequence(theta[picked.index], retarget.smoothing),
+        counts=counts,
+        method=method,
+    )
 
 
-def from_controller_log(log: RawLog, dt: float, start_target: np.ndarray, config: ControllerConfig, clock_jump: float) -> Demonstration:
+def from_controller_log(
+    log: RawLog, dt: float, start_target: np.ndarray, config: ControllerConfig, clock_jump: float
+) -> Demonstration:
     stream = log.stream
     try:
         picked = resample(stream.t, stream.tracked, dt, None, clock_jump)
@@ -105,12 +129,23 @@ def from_controller_log(log: RawLog, dt: float, start_target: np.ndarray, config
         raise LogError(log.path, None, str(exc)) from None
     if config.grasp_button not in stream.buttons:
         buttons = ", ".join(sorted(stream.buttons)) or "none"
-        raise LogError(log.path, None, f"the grasp button {config.grasp_button!r} never appears in this log (buttons seen: {buttons})")
+        raise LogError(
+            log.path,
+            None,
+            f"the grasp button {config.grasp_button!r} never appears in this log (buttons seen: {buttons})",
+        )
     i = picked.index
     origin = stream.position[np.flatnonzero(stream.tracked)[0]]
     pitch, yaw = stick_actions(stream.thumbstick[i], config.stick_dead_zone)
     counts = dict(log.counts, **picked.counts, frames=len(stream.t))
     return Demonstration(
-        log, LIFT.name, len(i), controller=controller_targets(stream.position[i], origin, start_target, config),
-        pitch=pitch, yaw=yaw, grasp=stream.buttons[config.grasp_button][i], stick=stream.thumbstick[i], counts=counts,
+        log,
+        LIFT.name,
+        len(i),
+        controller=controller_targets(stream.position[i], origin, start_target, config),
+        pitch=pitch,
+        yaw=yaw,
+        grasp=stream.buttons[config.grasp_button][i],
+        stick=stream.thumbstick[i],
+        counts=counts,
     )

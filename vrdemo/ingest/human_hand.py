@@ -16,8 +16,18 @@ import numpy as np
 from vrdemo.readers.skeletons import FINGERS
 
 # Knuckles (MCP) of a right hand in its hand frame (m); the middle one on the x axis.
-KNUCKLES = {"index": (0.094, 0.0, -0.021), "middle": (0.098, 0.0, 0.0), "ring": (0.092, 0.0, 0.018), "little": (0.082, 0.0, 0.035)}
-BONES = {"index": (0.040, 0.024, 0.020), "middle": (0.045, 0.028, 0.022), "ring": (0.042, 0.026, 0.021), "little": (0.033, 0.020, 0.018)}
+KNUCKLES = {
+    "index": (0.094, 0.0, -0.021),
+    "middle": (0.098, 0.0, 0.0),
+    "ring": (0.092, 0.0, 0.018),
+    "little": (0.082, 0.0, 0.035),
+}
+BONES = {
+    "index": (0.040, 0.024, 0.020),
+    "middle": (0.045, 0.028, 0.022),
+    "ring": (0.042, 0.026, 0.021),
+    "little": (0.033, 0.020, 0.018),
+}
 ABDUCTION_SHARE = {"index": -0.5, "middle": 0.0, "ring": 0.25, "little": 0.5}  # of the spread
 THUMB_BASE = np.array([0.025, -0.015, -0.025])
 THUMB_BONES = (0.040, 0.032, 0.025)

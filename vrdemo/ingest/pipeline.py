@@ -34,11 +34,19 @@ DATASET_SCHEMA = 1  # bump when the written features change
 class IngestConfig:
     """Parameters of an ingest; all of them enter the dataset's fingerprint."""
 
-    retarget: RetargetConfig = field(factory=RetargetConfig, doc="Human hand -> BarrettHand mapping and calibration.")
+    retarget: RetargetConfig = field(
+        factory=RetargetConfig, doc="Human hand -> BarrettHand mapping and calibration."
+    )
     controller: ControllerConfig = field(factory=ControllerConfig, doc="Controller -> lift commands.")
-    clock_jump: float = field(0.5, doc="A forward gap between frames longer than this (s) is a clock jump and is closed up.")
-    hand_env: HandEnvConfig = field(factory=HandEnvConfig, doc="The hand-stage env the demonstrations are replayed in.")
-    lift_env: LiftEnvConfig = field(factory=LiftEnvConfig, doc="The lift-stage env the demonstrations are replayed in.")
+    clock_jump: float = field(
+        0.5, doc="A forward gap between frames longer than this (s) is a clock jump and is closed up."
+    )
+    hand_env: HandEnvConfig = field(
+        factory=HandEnvConfig, doc="The hand-stage env the demonstrations are replayed in."
+    )
+    lift_env: LiftEnvConfig = field(
+        factory=LiftEnvConfig, doc="The lift-stage env the demonstrations are replayed in."
+    )
 
     def validate(self) -> None:
         if self.clock_jump <= 0:
@@ -56,7 +64,9 @@ class IngestReport:
     reused: bool
     episodes: int
     successes: int
-    failed: list[str] = dc_field(default_factory=list)  # logs whose replay failed (kept and flagged unless dropped)
+    failed: list[str] = dc_field(
+        default_factory=list
+    )  # logs whose replay failed (kept and flagged unless dropped)
     dropped: list[str] = dc_field(default_factory=list)
     warnings: list[str] = dc_field(default_factory=list)
     frames_in: int = 0
@@ -108,12 +118,18 @@ def decide_stage(logs: list[RawLog], override: str | None) -> str:
     if override is not None:
         wrong = [str(log.path) for log in logs if log.header.stage != override]
         if wrong and len(stages) > 1:
-            raise LogError(wrong[0], 1, f"--stage {override} given, but the logs mix stages ({', '.join(sorted(stages))})")
+            raise LogError(
+                wrong[0],
+                1,
+                f"--stage {override} given, but the logs mix stages ({', '.join(sorted(stages))})",
+            )
         return override
     if len(stages) > 1:
         by = {s: next(str(log.path) for log in logs if log.header.stage == s) for s in sorted(stages)}
         detail = "; ".join(f"{s}: e.g. {p}" for s, p in by.items())
-        raise LogError(logs[0].path.parent, None, f"the logs mix stages ({detail}); ingest one stage at a time")
+        raise LogError(
+            logs[0].path.parent, None, f"the logs mix stages ({detail}); ingest one stage at a time"
+        )
     return stages.pop()
 
 
@@ -135,13 +151,17 @@ def _hand_demonstration(log: RawLog, config: IngestConfig) -> Demonstration:
 
 def _lift_demonstration(log: RawLog, config: IngestConfig) -> Demonstration:
     env = config.lift_env
-    return from_controller_log(log, env.dt_fixed, np.asarray(env.initial_target, float), config.controller, config.clock_jump)
+    return from_controller_log(
+        log, env.dt_fixed, np.asarray(env.initial_target, float), config.controller, config.clock_jump
+    )
 
 
 # Each stage's part of ingest, by registry name: a log's demonstration, and the replay of all of them in its env.
 DEMONSTRATIONS = {HAND.name: _hand_demonstration, LIFT.name: _lift_demonstration}
-REPLAYS = {HAND.name: lambda demos, config: replay_hand(demos, config.hand_env),
-           LIFT.name: lambda demos, config: replay_lift(demos, config.lift_env)}
+REPLAYS = {
+    HAND.name: lambda demos, config: replay_hand(demos, config.hand_env),
+    LIFT.name: lambda demos, config: replay_lift(demos, config.lift_env),
+}
 
 
 def demonstrations(logs: list[RawLog], stage: str, config: IngestConfig) -> list[Demonstration]:
@@ -151,7 +171,9 @@ def demonstrations(logs: list[RawLog], stage: str, config: IngestConfig) -> list
     out = []
     for log in logs:
         if log.header.input != spec.operator_input:
-            raise LogError(log.path, 1, f"the {stage} stage needs a {spec.operator_input.replace('_', '-')} log")
+            raise LogError(
+                log.path, 1, f"the {stage} stage needs a {spec.operator_input.replace('_', '-')} log"
+            )
         out.append(DEMONSTRATIONS[stage](log, config))
     return out
 
@@ -164,8 +186,10 @@ def live_mismatches(episodes: list[Episode]) -> list[str]:
         live = ep.demo.log.header.extra.get("live_outcome")
         if isinstance(live, dict) and "success" in live and bool(live["success"]) != ep.success:
             seen = "succeeded" if live["success"] else "failed"
-            out.append(f"{source_name(ep.demo.log)}: the operator saw this episode {seen} live, its replay {'succeeded' if ep.success else 'failed'} "
-                       "(the env or the ingest parameters differ from the recording's)")
+            out.append(
+                f"{source_name(ep.demo.log)}: the operator saw this episode {seen} live, its replay {'succeeded' if ep.success else 'failed'} "
+                "(the env or the ingest parameters differ from the recording's)"
+            )
     return out
 
 
@@ -194,7 +218,9 @@ def episode_metadata(ep: Episode, index: int) -> dict:
         "reordered_frames": int(ep.demo.counts.get("reordered", 0)),
         "clock_jumps": int(ep.demo.counts.get("clock_jumps", 0)),
         "outcome": {k: v for k, v in ep.info.items() if k not in ("object", "task")},
-        "live_outcome": h.extra.get("live_outcome"),  # what `vrdemo record` showed the operator (vrdemo quality compares)
+        "live_outcome": h.extra.get(
+            "live_outcome"
+        ),  # what `vrdemo record` showed the operator (vrdemo quality compares)
         "session": h.extra.get("session"),  # a session log's file, episode number and lines, else None
     }
 
@@ -216,7 +242,9 @@ def ingest(
     stage = decide_stage(whole, stage)
     logs = episode_logs(whole)
     if not logs:
-        raise LogError(files[0], None, "no complete episode in these logs (every episode_start lacks its episode_end)")
+        raise LogError(
+            files[0], None, "no complete episode in these logs (every episode_start lacks its episode_end)"
+        )
     root = Path(out) if out is not None else dataset_store(stage)
     digest = fingerprint(stage, whole, config, drop_failed)
     warnings = [w for log in whole for w in log.warnings]
@@ -224,8 +252,17 @@ def ingest(
     recorded = float(sum(log.stream.t[-1] - log.stream.t[0] for log in whole))
     existing = find_fingerprint(root, digest)
     if existing is not None:
-        return IngestReport(stage, existing, True, 0, 0, warnings=warnings, frames_in=frames_in, seconds=time.perf_counter() - start,
-                            recorded_seconds=recorded)
+        return IngestReport(
+            stage,
+            existing,
+            True,
+            0,
+            0,
+            warnings=warnings,
+            frames_in=frames_in,
+            seconds=time.perf_counter() - start,
+            recorded_seconds=recorded,
+        )
     mark = time.perf_counter()
     demos = demonstrations(logs, stage, config)
     timings["retarget"] = time.perf_counter() - mark
@@ -236,9 +273,14 @@ def ingest(
     warnings += live_mismatches(episodes)
     kept = [ep for ep in episodes if ep.success or not drop_failed]
     if not kept:
-        raise LogError(root, None, "every episode's replay failed and --drop-failed drops them all; nothing to write")
+        raise LogError(
+            root, None, "every episode's replay failed and --drop-failed drops them all; nothing to write"
+        )
     meta = [episode_metadata(ep, i) for i, ep in enumerate(kept)]
-    counts = {key: int(sum(ep.demo.counts.get(key, 0) for ep in episodes)) for key in ("held", "untracked", "duplicates", "reordered", "clock_jumps")}
+    counts = {
+        key: int(sum(ep.demo.counts.get(key, 0) for ep in episodes))
+        for key in ("held", "untracked", "duplicates", "reordered", "clock_jumps")
+    }
     manifest = {
         "fingerprint": digest,
         "stage": stage,
@@ -253,7 +295,10 @@ def ingest(
         "failed_replays": failed,
         "dropped": [source_name(ep.demo.log) for ep in episodes if ep not in kept],
         "counts": counts,
-        "retarget_methods": {m: sum(ep.demo.method == m for ep in kept) for m in sorted({ep.demo.method for ep in kept} - {None})},
+        "retarget_methods": {
+            m: sum(ep.demo.method == m for ep in kept)
+            for m in sorted({ep.demo.method for ep in kept} - {None})
+        },
         "warnings": warnings,
     }
 
@@ -265,6 +310,17 @@ def ingest(
     version = build_version(root, build)
     timings["write"] = time.perf_counter() - mark
     return IngestReport(
-        stage, version, False, len(kept), int(sum(ep.success for ep in kept)), failed,
-        manifest["dropped"], warnings, frames_in, time.perf_counter() - start, counts, timings, recorded,
+        stage,
+        version,
+        False,
+        len(kept),
+        int(sum(ep.success for ep in kept)),
+        failed,
+        manifest["dropped"],
+        warnings,
+        frames_in,
+        time.perf_counter() - start,
+        counts,
+        timings,
+        recorded,
     )

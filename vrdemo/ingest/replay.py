@@ -59,7 +59,9 @@ def hand_actions(batch: HandBatch, theta: np.ndarray) -> np.ndarray:
     return discretize(theta, batch.targets, batch.step_size)
 
 
-def lift_actions(batch: LiftBatch, target: np.ndarray, pitch: np.ndarray, yaw: np.ndarray, grasp: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def lift_actions(
+    batch: LiftBatch, target: np.ndarray, pitch: np.ndarray, yaw: np.ndarray, grasp: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
     """The decision's (N, 6) actions from the controller's commands, and where the agent has control
     (the reach phase; the env ignores actions while the skill runs, so they are recorded as 0)."""
     control = batch.phase == REACH
@@ -70,7 +72,9 @@ def lift_actions(batch: LiftBatch, target: np.ndarray, pitch: np.ndarray, yaw: n
     return actions, control
 
 
-def replay_hand(demos: list[Demonstration], config: HandEnvConfig, nthread: int | None = None) -> list[Episode]:
+def replay_hand(
+    demos: list[Demonstration], config: HandEnvConfig, nthread: int | None = None
+) -> list[Episode]:
     batch = HandBatch(config, num_envs=len(demos), nthread=nthread)
     try:
         scenes = [build_hand_scene(d, batch) for d in demos]
@@ -100,8 +104,18 @@ def run_hand_commands(batch: HandBatch, scenes: list[HandScene], theta: np.ndarr
         reward[:, k], done[:, k] = result.reward[:n], result.terminated[:n]
         current = result.obs[:n]
     return [
-        Episode(None, scenes[i].to_dict(), obs[i], actions[i], theta[i].astype(np.float32), reward[i], done[i],
-                np.ones(K, bool), bool(result.success[i]), {"object": scenes[i].kind, "force_test": result.force_test[i].tolist()})
+        Episode(
+            None,
+            scenes[i].to_dict(),
+            obs[i],
+            actions[i],
+            theta[i].astype(np.float32),
+            reward[i],
+            done[i],
+            np.ones(K, bool),
+            bool(result.success[i]),
+            {"object": scenes[i].kind, "force_test": result.force_test[i].tolist()},
+        )
         for i in range(n)
     ]
 
@@ -114,14 +128,18 @@ def _pad_rows(values: np.ndarray, rows: int) -> np.ndarray:
     return np.concatenate([values, np.repeat(values[:1], rows - len(values), axis=0)])
 
 
-def replay_lift(demos: list[Demonstration], config: LiftEnvConfig, nthread: int | None = None) -> list[Episode]:
+def replay_lift(
+    demos: list[Demonstration], config: LiftEnvConfig, nthread: int | None = None
+) -> list[Episode]:
     scenes = [build_lift_scene(d) for d in demos]
     # Commands padded to a common length; a log that ends early holds its last command.
     length = np.array([d.decisions for d in demos])
     width = int(length.max())
 
     def pad(get):
-        return np.stack([np.concatenate([get(d), np.repeat(get(d)[-1:], width - d.decisions, axis=0)]) for d in demos])
+        return np.stack(
+            [np.concatenate([get(d), np.repeat(get(d)[-1:], width - d.decisions, axis=0)]) for d in demos]
+        )
 
     target, stick = pad(lambda d: d.controller), pad(lambda d: d.stick)
     pitch, yaw, grasp = pad(lambda d: d.pitch), pad(lambda d: d.yaw), pad(lambda d: d.grasp)
@@ -129,7 +147,9 @@ def replay_lift(demos: list[Demonstration], config: LiftEnvConfig, nthread: int 
 
     def decide(k: int, batch: LiftBatch) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         j = np.minimum(k, length - 1)
-        continuous = np.concatenate([target[rows, j], stick[rows, j], grasp[rows, j, None]], axis=1).astype(np.float32)
+        continuous = np.concatenate([target[rows, j], stick[rows, j], grasp[rows, j, None]], axis=1).astype(
+            np.float32
+        )
         actions, control = lift_actions(batch, target[rows, j], pitch[rows, j], yaw[rows, j], grasp[rows, j])
         return actions, continuous, control
 
@@ -149,12 +169,14 @@ def run_lift_commands(batch: LiftBatch, scenes: list[LiftScene], decide) -> list
     n = batch.num_envs
     config = batch.config
     limit = config.n_pos + config.n_grasp + config.lift_steps + 6 * config.force_test_decisions + 1
-    records: list[dict[str, list]] = [{k: [] for k in ("obs", "action", "continuous", "reward", "done", "control")} for _ in range(n)]
+    records: list[dict[str, list]] = [
+        {k: [] for k in ("obs", "action", "continuous", "reward", "done", "control")} for _ in range(n)
+    ]
     over = np.zeros(n, bool)
     success = np.zeros(n, bool)
     for i in range(n):
         batch.reset(i, scenes[i] if i < len(scenes) else scenes[0])
-    over[len(scenes):] = True
+    over[len(scenes) :] = True
     current = batch.observe()
     for k in range(limit):
         if over.all():
@@ -177,9 +199,18 @@ def run_lift_commands(batch: LiftBatch, scenes: list[LiftScene], decide) -> list
     for i, scene in enumerate(scenes):
         r = records[i]
         outcome = lift_outcome(batch, i)
-        episodes.append(Episode(
-            None, scene.to_dict(), np.array(r["obs"], np.float32), np.array(r["action"], np.int64),
-            np.array(r["continuous"], np.float32), np.array(r["reward"], np.float32), np.array(r["done"], bool),
-            np.array(r["control"], bool), bool(success[i]), dict(outcome, object="cylinder"),
-        ))
+        episodes.append(
+            Episode(
+                None,
+                scene.to_dict(),
+                np.array(r["obs"], np.float32),
+                np.array(r["action"], np.int64),
+                np.array(r["continuous"], np.float32),
+                np.array(r["reward"], np.float32),
+                np.array(r["done"], bool),
+                np.array(r["control"], bool),
+                bool(success[i]),
+                dict(outcome, object="cylinder"),
+            )
+        )
     return episodes

@@ -37,7 +37,9 @@ def close_clock_jumps(t: np.ndarray, clock_jump: float) -> tuple[np.ndarray, int
     return np.concatenate([[t[0]], t[0] + np.cumsum(fixed)]), int(jumps.sum())
 
 
-def resample(t: np.ndarray, tracked: np.ndarray, dt: float, decisions: int | None = None, clock_jump: float = 0.5) -> Resampled:
+def resample(
+    t: np.ndarray, tracked: np.ndarray, dt: float, decisions: int | None = None, clock_jump: float = 0.5
+) -> Resampled:
     """Choose the frame of each decision. `decisions` fixes the count (the env's episode length);
     by default the log's duration decides (one decision per dt from the first frame to the last)."""
     t, jumps = close_clock_jumps(np.asarray(t, float), clock_jump)
@@ -55,4 +57,9 @@ def resample(t: np.ndarray, tracked: np.ndarray, dt: float, decisions: int | Non
     interval = float(np.median(np.diff(t))) if len(t) > 1 else dt
     age = times - t[index]
     held = (age > 1.5 * max(interval, dt)) | (position < 0)
-    return Resampled(index, held, times, {"held": int(held.sum()), "untracked": int((~tracked).sum()), "clock_jumps": jumps})
+    return Resampled(
+        index,
+        held,
+        times,
+        {"held": int(held.sum()), "untracked": int((~tracked).sum()), "clock_jumps": jumps},
+    )

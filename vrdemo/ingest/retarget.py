@@ -52,9 +52,29 @@ from vrdemo.envs.geometry import quat_to_mat
 from vrdemo.envs.hand_model import HAND_JOINTS, hand_joint_ranges
 
 FEATURES = ("spread", "index_mcp", "middle_mcp", "index_curl", "middle_curl", "thumb_mcp", "thumb_ip")
-ANATOMICAL_FEATURES = ("spread", "index_closure", "middle_closure", "index_curl", "middle_curl", "thumb_opposition", "thumb_curl")
-ROTATION_FEATURES = ("spread_rot", "index_mcp_rot", "middle_mcp_rot", "index_curl_rot", "middle_curl_rot", "thumb_mcp_rot", "thumb_ip_rot")
-METHOD_FEATURES = {"joint_angles": FEATURES, "anatomical": ANATOMICAL_FEATURES, "joint_rotations": ROTATION_FEATURES}
+ANATOMICAL_FEATURES = (
+    "spread",
+    "index_closure",
+    "middle_closure",
+    "index_curl",
+    "middle_curl",
+    "thumb_opposition",
+    "thumb_curl",
+)
+ROTATION_FEATURES = (
+    "spread_rot",
+    "index_mcp_rot",
+    "middle_mcp_rot",
+    "index_curl_rot",
+    "middle_curl_rot",
+    "thumb_mcp_rot",
+    "thumb_ip_rot",
+)
+METHOD_FEATURES = {
+    "joint_angles": FEATURES,
+    "anatomical": ANATOMICAL_FEATURES,
+    "joint_rotations": ROTATION_FEATURES,
+}
 METHODS = tuple(METHOD_FEATURES)
 ALL_FEATURES = tuple(dict.fromkeys(FEATURES + ANATOMICAL_FEATURES + ROTATION_FEATURES))
 # Logs that name no method: the scripted operator's were written by inverting mapping 1.
@@ -69,8 +89,13 @@ class MappingRow:
 
     robot: str = field("f1_prox", doc="BarrettHand joint (branch name).")
     feature: str = field("index_mcp", doc="Human feature that drives it (retarget.FEATURES).")
-    human: tuple[float, float] = field((0.0, 1.4), doc="Feature range (rad) of a typical operator: low maps to robot low, high to robot high. Per-operator calibration replaces it.")
-    robot_range: tuple[float, float] | None = field(None, doc="Robot range (rad) it maps onto; the joint's limits when null.")
+    human: tuple[float, float] = field(
+        (0.0, 1.4),
+        doc="Feature range (rad) of a typical operator: low maps to robot low, high to robot high. Per-operator calibration replaces it.",
+    )
+    robot_range: tuple[float, float] | None = field(
+        None, doc="Robot range (rad) it maps onto; the joint's limits when null."
+    )
 
 
 def default_mapping() -> list[MappingRow]:
@@ -100,21 +125,48 @@ def default_anatomical_mapping() -> list[MappingRow]:
 
 
 def default_rotation_mapping() -> list[MappingRow]:
-    return [MappingRow(row.robot, ROTATION_FEATURES[FEATURES.index(row.feature)], row.human) for row in default_mapping()]
+    return [
+        MappingRow(row.robot, ROTATION_FEATURES[FEATURES.index(row.feature)], row.human)
+        for row in default_mapping()
+    ]
 
 
 @dataclass
 class RetargetConfig:
     """Human hand -> BarrettHand mapping (docs/ingest.md)."""
 
-    method: str = field("auto", doc="joint_angles (mapping 1, the shipped samples'), anatomical (mapping 2, built for people), joint_rotations (the paper's joint rotation angles, from the logged orientations) or auto: a log header's retarget_method, else joint_angles for logs of vrdemo synth's scripted operator (written by inverting mapping 1) and anatomical for every other log.")
-    mapping: list[MappingRow] = field(factory=default_mapping, doc="joint_angles: one row per BarrettHand joint, which human feature drives it and over which ranges. The spread drives both F1 and F2 spread; the thumb drives F3 (the hand's opposing finger).")
-    anatomical: list[MappingRow] = field(factory=default_anatomical_mapping, doc="anatomical: the same table over ANATOMICAL_FEATURES. Closures and curls in rad, thumb_opposition in palm lengths, spread rises from a relaxed hand's natural fan (0.3 rad).")
-    joint_rotations: list[MappingRow] = field(factory=default_rotation_mapping, doc="joint_rotations: the same table over ROTATION_FEATURES (joint rotation angles, rad).")
-    calibration: dict[str, tuple[float, float]] = field(factory=dict, doc="Per-operator feature ranges {feature: [low, high]} that replace the table's human ranges (a log header's own calibration is applied first, this on top).")
-    operator_calibration: str | None = field(None, doc="Apply this operator's calibration file (vrdemo calibrate) to every log; a log header's operator_calibration names one for its own log. Its ranges replace the header's calibration; `calibration` above still applies on top.")
-    calibration_dir: str = field("calibrations", doc="Folder of operator calibration files (<operator>.yaml), relative to where ingest runs.")
-    smoothing: float = field(0.7, doc="Exponential smoothing of theta at the decision rate: theta_k = s * theta_(k-1) + (1 - s) * retargeted_k. Hand tracking jitters by a few millimetres, which a 4 cm finger bone turns into a few hundredths of a radian, about the dead band of one action step; 0.7 cuts that jitter to about 40% for a lag of about 3 decisions (60 ms). 0 turns it off.")
+    method: str = field(
+        "auto",
+        doc="joint_angles (mapping 1, the shipped samples'), anatomical (mapping 2, built for people), joint_rotations (the paper's joint rotation angles, from the logged orientations) or auto: a log header's retarget_method, else joint_angles for logs of vrdemo synth's scripted operator (written by inverting mapping 1) and anatomical for every other log.",
+    )
+    mapping: list[MappingRow] = field(
+        factory=default_mapping,
+        doc="joint_angles: one row per BarrettHand joint, which human feature drives it and over which ranges. The spread drives both F1 and F2 spread; the thumb drives F3 (the hand's opposing finger).",
+    )
+    anatomical: list[MappingRow] = field(
+        factory=default_anatomical_mapping,
+        doc="anatomical: the same table over ANATOMICAL_FEATURES. Closures and curls in rad, thumb_opposition in palm lengths, spread rises from a relaxed hand's natural fan (0.3 rad).",
+    )
+    joint_rotations: list[MappingRow] = field(
+        factory=default_rotation_mapping,
+        doc="joint_rotations: the same table over ROTATION_FEATURES (joint rotation angles, rad).",
+    )
+    calibration: dict[str, tuple[float, float]] = field(
+        factory=dict,
+        doc="Per-operator feature ranges {feature: [low, high]} that replace the table's human ranges (a log header's own calibration is applied first, this on top).",
+    )
+    operator_calibration: str | None = field(
+        None,
+        doc="Apply this operator's calibration file (vrdemo calibrate) to every log; a log header's operator_calibration names one for its own log. Its ranges replace the header's calibration; `calibration` above still applies on top.",
+    )
+    calibration_dir: str = field(
+        "calibrations",
+        doc="Folder of operator calibration files (<operator>.yaml), relative to where ingest runs.",
+    )
+    smoothing: float = field(
+        0.7,
+        doc="Exponential smoothing of theta at the decision rate: theta_k = s * theta_(k-1) + (1 - s) * retargeted_k. Hand tracking jitters by a few millimetres, which a 4 cm finger bone turns into a few hundredths of a radian, about the dead band of one action step; 0.7 cuts that jitter to about 40% for a lag of about 3 decisions (60 ms). 0 turns it off.",
+    )
 
     def validate(self) -> None:
         if not 0 <= self.smoothing < 1:
@@ -126,15 +178,21 @@ class RetargetConfig:
             rows = self.table(method)
             robots = [row.robot for row in rows]
             if sorted(robots) != sorted(ROBOT_JOINTS):
-                raise ConfigError(f"{key}: needs exactly one row per BarrettHand joint ({', '.join(ROBOT_JOINTS)}), got {', '.join(robots)}")
+                raise ConfigError(
+                    f"{key}: needs exactly one row per BarrettHand joint ({', '.join(ROBOT_JOINTS)}), got {', '.join(robots)}"
+                )
             for row in rows:
                 if row.feature not in METHOD_FEATURES[method]:
-                    raise ConfigError(f"{key}: {row.robot}: unknown feature {row.feature!r}; features: {', '.join(METHOD_FEATURES[method])}")
+                    raise ConfigError(
+                        f"{key}: {row.robot}: unknown feature {row.feature!r}; features: {', '.join(METHOD_FEATURES[method])}"
+                    )
                 if row.human[1] <= row.human[0]:
                     raise ConfigError(f"{key}: {row.robot}: human range must rise, got {list(row.human)}")
         for name, (lo, hi) in self.calibration.items():
             if name not in ALL_FEATURES:
-                raise ConfigError(f"calibration: unknown feature {name!r}; features: {', '.join(ALL_FEATURES)}")
+                raise ConfigError(
+                    f"calibration: unknown feature {name!r}; features: {', '.join(ALL_FEATURES)}"
+                )
             if hi <= lo:
                 raise ConfigError(f"calibration: {name}: range must rise, got {[lo, hi]}")
 
@@ -152,7 +210,9 @@ class RetargetConfig:
         named = header.extra.get("retarget_method")
         if named is not None:
             if named not in METHODS:
-                raise ConfigError(f"header: retarget_method must be one of {', '.join(METHODS)}, got {named!r}")
+                raise ConfigError(
+                    f"header: retarget_method must be one of {', '.join(METHODS)}, got {named!r}"
+                )
             return named
         return "joint_angles" if SYNTH_DEVICE_MARK in header.device else "anatomical"
 
@@ -160,7 +220,12 @@ class RetargetConfig:
 class HandRetargeter:
     """Features <-> theta with one operator's calibration applied."""
 
-    def __init__(self, config: RetargetConfig | None = None, calibration: dict | None = None, method: str = "joint_angles"):
+    def __init__(
+        self,
+        config: RetargetConfig | None = None,
+        calibration: dict | None = None,
+        method: str = "joint_angles",
+    ):
         self.config = config or RetargetConfig()
         self.config.validate()
         if method not in METHODS:
@@ -237,7 +302,9 @@ def hand_frame(joints: dict[str, np.ndarray], hand: str) -> np.ndarray:
     return np.stack([x, y, z], axis=-1)
 
 
-def knuckle_angles(joints: dict[str, np.ndarray], frame: np.ndarray, finger: str) -> tuple[np.ndarray, np.ndarray]:
+def knuckle_angles(
+    joints: dict[str, np.ndarray], frame: np.ndarray, finger: str
+) -> tuple[np.ndarray, np.ndarray]:
     """(T,) flexion below the palm plane and abduction (in it) of a finger's proximal bone."""
     d = np.einsum("tji,tj->ti", frame, joints[f"{finger}_intermediate"] - joints[f"{finger}_proximal"])
     flex = np.arctan2(-d[:, 1], np.hypot(d[:, 0], d[:, 2]))
@@ -264,15 +331,18 @@ def hand_features(joints: dict[str, np.ndarray], hand: str) -> np.ndarray:
     middle_flex, _ = flex_and_abduction("middle")
     _, little_abd = flex_and_abduction("little")
     m, p, d, t = (joints[f"thumb_{j}"] for j in ("metacarpal", "proximal", "distal", "tip"))
-    return np.stack([
-        side * (little_abd - index_abd),
-        index_flex,
-        middle_flex,
-        curl("index"),
-        curl("middle"),
-        _angle(p - m, d - p),
-        _angle(d - p, t - d),
-    ], axis=1)
+    return np.stack(
+        [
+            side * (little_abd - index_abd),
+            index_flex,
+            middle_flex,
+            curl("index"),
+            curl("middle"),
+            _angle(p - m, d - p),
+            _angle(d - p, t - d),
+        ],
+        axis=1,
+    )
 
 
 def _segment_distance(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -296,7 +366,9 @@ SPREAD_REST = 0.3  # rad: a relaxed hand's natural fan of index and little finge
 # of its depth below the palm beyond this many palm lengths (a relaxed thumb hangs that low),
 # plus its touch of the index or middle fingertip.
 THUMB_REST_DEPTH = 0.35
-THUMB_TOUCH_REACH = 0.3  # palm lengths: a thumb tip this far from the index and middle fingertips touches nothing
+THUMB_TOUCH_REACH = (
+    0.3  # palm lengths: a thumb tip this far from the index and middle fingertips touches nothing
+)
 THUMB_TOUCH_WEIGHT = 0.35  # a touch adds as much opposition as the table's whole range
 
 
@@ -305,7 +377,13 @@ def thumb_touch(joints: dict[str, np.ndarray]) -> np.ndarray:
     the approach of a pinch, which a thumb that meets the index below its knuckle (as Leap's do)
     shows better than where the tip lies."""
     palm = np.linalg.norm(joints["middle_proximal"] - joints["wrist"], axis=-1)
-    gap = np.min([_segment_distance(joints["thumb_tip"], joints[f"{f}_distal"], joints[f"{f}_tip"]) for f in ("index", "middle")], axis=0)
+    gap = np.min(
+        [
+            _segment_distance(joints["thumb_tip"], joints[f"{f}_distal"], joints[f"{f}_tip"])
+            for f in ("index", "middle")
+        ],
+        axis=0,
+    )
     return np.clip(1.0 - gap / (THUMB_TOUCH_REACH * palm), 0.0, 1.0)
 
 
@@ -326,10 +404,23 @@ def anatomical_features(joints: dict[str, np.ndarray], hand: str) -> np.ndarray:
     shadow = np.clip(np.cos(index_mcp) * np.cos(little_mcp), 0.0, 1.0) ** 2
     spread = SPREAD_REST + (spread - SPREAD_REST) * shadow
     tip = thumb_tip_in_palm_lengths(joints, hand)
-    opposition = (tip[:, 2] + 0.5 * np.maximum(0.0, -tip[:, 1] - THUMB_REST_DEPTH)
-                  + THUMB_TOUCH_WEIGHT * thumb_touch(joints))
-    return np.stack([spread, index_mcp + index_curl, middle_mcp + middle_curl, index_curl, middle_curl,
-                     opposition, thumb_mcp + thumb_ip], axis=1)
+    opposition = (
+        tip[:, 2]
+        + 0.5 * np.maximum(0.0, -tip[:, 1] - THUMB_REST_DEPTH)
+        + THUMB_TOUCH_WEIGHT * thumb_touch(joints)
+    )
+    return np.stack(
+        [
+            spread,
+            index_mcp + index_curl,
+            middle_mcp + middle_curl,
+            index_curl,
+            middle_curl,
+            opposition,
+            thumb_mcp + thumb_ip,
+        ],
+        axis=1,
+    )
 
 
 def _xyzw_to_matrix(q: np.ndarray) -> np.ndarray:
@@ -360,27 +451,44 @@ def rotation_features(quats: dict[str, np.ndarray], hand: str) -> np.ndarray:
     _, little_abd = relative("little_metacarpal", "little_proximal")
 
     def curl(finger):
-        return relative(f"{finger}_proximal", f"{finger}_intermediate")[0] + relative(f"{finger}_intermediate", f"{finger}_distal")[0]
+        return (
+            relative(f"{finger}_proximal", f"{finger}_intermediate")[0]
+            + relative(f"{finger}_intermediate", f"{finger}_distal")[0]
+        )
 
-    return np.stack([
-        little_abd - index_abd, index_mcp, middle_mcp, curl("index"), curl("middle"),
-        relative("thumb_metacarpal", "thumb_proximal")[0], relative("thumb_proximal", "thumb_distal")[0],
-    ], axis=1)
+    return np.stack(
+        [
+            little_abd - index_abd,
+            index_mcp,
+            middle_mcp,
+            curl("index"),
+            curl("middle"),
+            relative("thumb_metacarpal", "thumb_proximal")[0],
+            relative("thumb_proximal", "thumb_distal")[0],
+        ],
+        axis=1,
+    )
 
 
 ROTATION_JOINTS = (
-    "thumb_metacarpal", "thumb_proximal", "thumb_distal",
+    "thumb_metacarpal",
+    "thumb_proximal",
+    "thumb_distal",
     *[f"{f}_{j}" for f in ("index", "middle", "little") for j in ("metacarpal", "proximal")],
     *[f"{f}_{j}" for f in ("index", "middle") for j in ("intermediate", "distal")],
 )
 
 
-def method_features(method: str, joints: dict[str, np.ndarray], quats: dict[str, np.ndarray] | None, hand: str) -> np.ndarray:
+def method_features(
+    method: str, joints: dict[str, np.ndarray], quats: dict[str, np.ndarray] | None, hand: str
+) -> np.ndarray:
     """(T, 7) the features `method` maps (METHOD_FEATURES[method] order)."""
     if method == "joint_angles":
         return hand_features(joints, hand)
     if method == "anatomical":
         return anatomical_features(joints, hand)
     if quats is None:
-        raise ConfigError("the joint_rotations method reads joint orientations in OpenXR's joint axes (openxr26 or webxr25 logs)")
+        raise ConfigError(
+            "the joint_rotations method reads joint orientations in OpenXR's joint axes (openxr26 or webxr25 logs)"
+        )
     return rotation_features(quats, hand)

@@ -26,7 +26,9 @@ def masked_mean(x: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
 
 
 # --------------------------------------------------------------------------- BC
-def bc_loss(net: PolicyNet, obs: torch.Tensor, actions: torch.Tensor, mask: torch.Tensor, reduction: str = "sum") -> tuple[torch.Tensor, torch.Tensor]:
+def bc_loss(
+    net: PolicyNet, obs: torch.Tensor, actions: torch.Tensor, mask: torch.Tensor, reduction: str = "sum"
+) -> tuple[torch.Tensor, torch.Tensor]:
     """Cross-entropy summed (or, `reduction` "mean", as ML-Agents averaged) over branches, and per-branch accuracy.
 
     obs (E, L, D): whole demonstration episodes from a zero LSTM state, so the
@@ -36,15 +38,26 @@ def bc_loss(net: PolicyNet, obs: torch.Tensor, actions: torch.Tensor, mask: torc
     loss = torch.zeros(obs.shape[:2])
     correct = torch.zeros(obs.shape[:2])
     for j, part in enumerate(net.split(logits)):
-        loss = loss + nn.functional.cross_entropy(part.reshape(-1, part.shape[-1]), actions[..., j].reshape(-1), reduction="none").reshape(obs.shape[:2])
+        loss = loss + nn.functional.cross_entropy(
+            part.reshape(-1, part.shape[-1]), actions[..., j].reshape(-1), reduction="none"
+        ).reshape(obs.shape[:2])
         correct = correct + (part.argmax(-1) == actions[..., j]).float()
     if reduction == "mean":
         loss = loss / len(net.branches)
     return masked_mean(loss, mask), masked_mean(correct / len(net.branches), mask)
 
 
-def bc_epochs(net: PolicyNet, optimizer: torch.optim.Optimizer, demos: Demos, epochs: int, episodes_per_batch: int,
-              generator: torch.Generator, episodes_per_pass: int = 0, max_grad_norm: float = 0.5, reduction: str = "sum") -> float:
+def bc_epochs(
+    net: PolicyNet,
+    optimizer: torch.optim.Optimizer,
+    demos: Demos,
+    epochs: int,
+    episodes_per_batch: int,
+    generator: torch.Generator,
+    episodes_per_pass: int = 0,
+    max_grad_norm: float = 0.5,
+    reduction: str = "sum",
+) -> float:
     """`epochs` passes over the demonstration episodes (or over `episodes_per_pass` of them, drawn afresh
     each pass, when that is positive); the last pass's mean loss. `max_grad_norm` 0: no clipping (ML-Agents)."""
     mean = 0.0
@@ -66,41 +79,68 @@ def bc_epochs(net: PolicyNet, optimizer: torch.optim.Optimizer, demos: Demos, ep
 
 
 # ------------------------------------------------------------------------- GAIL
-def gail_reward(disc: Discriminator, obs: torch.Tensor, actions: torch.Tensor | None, strength: float) -> torch.Tensor:
+def gail_reward(
+    disc: Discriminator, obs: torch.Tensor, actions: torch.Tensor | None, strength: float
+) -> torch.Tensor:
     """strength * -log(1 - D(s)), D the probability that s came from the expert."""
     with torch.no_grad():
         d = torch.sigmoid(disc(disc.inputs(obs, actions)))
     return -torch.log(1.0 - d + EPS) * strength
 
 
-def gradient_penalty(disc: Discriminator, policy_in: torch.Tensor, expert_in: torch.Tensor, generator: torch.Generator,
-                     on: str = "logit", interpolation: str = "per_sample") -> torch.Tensor:
+def gradient_penalty(
+    disc: Discriminator,
+    policy_in: torch.Tensor,
+    expert_in: torch.Tensor,
+    generator: torch.Generator,
+    on: str = "logit",
+    interpolation: str = "per_sample",
+) -> torch.Tensor:
     """mean((|grad_x f(x)| - 1)^2) at x = alpha * expert + (1 - alpha) * policy, f the logit or (ML-Agents) sigmoid(logit);
     alpha one per sample or (ML-Agents) one per element."""
-    alpha = torch.rand(policy_in.shape if interpolation == "per_element" else (policy_in.shape[0], 1), generator=generator)
+    alpha = torch.rand(
+        policy_in.shape if interpolation == "per_element" else (policy_in.shape[0], 1), generator=generator
+    )
     mixed = (alpha * expert_in + (1 - alpha) * policy_in).requires_grad_(True)
     out = disc(mixed) if on == "logit" else torch.sigmoid(disc(mixed))
     grad = torch.autograd.grad(out.sum(), mixed, create_graph=True)[0]
     return ((torch.sqrt((grad**2).sum(-1) + EPS) - 1) ** 2).mean()
 
 
-def gail_update(disc: Discriminator, optimizer: torch.optim.Optimizer, policy_obs: torch.Tensor, policy_actions: torch.Tensor,
-                expert_obs: torch.Tensor, expert_actions: torch.Tensor, penalty: float, generator: torch.Generator,
-                penalty_on: str = "logit", penalty_interpolation: str = "per_sample") -> dict:
+def gail_update(
+    disc: Discriminator,
+    optimizer: torch.optim.Optimizer,
+    policy_obs: torch.Tensor,
+    policy_actions: torch.Tensor,
+    expert_obs: torch.Tensor,
+    expert_actions: torch.Tensor,
+    penalty: float,
+    generator: torch.Generator,
+    penalty_on: str = "logit",
+    penalty_interpolation: str = "per_sample",
+) -> dict:
     """One discriminator step: binary cross-entropy (expert 1, policy 0) + gradient penalty."""
     policy_in = disc.inputs(policy_obs, policy_actions)
     expert_in = disc.inputs(expert_obs, expert_actions)
     d_policy = torch.sigmoid(disc(policy_in))
     d_expert = torch.sigmoid(disc(expert_in))
     loss = -(torch.log(d_expert + EPS) + torch.log(1.0 - d_policy + EPS)).mean()
-    total = loss + penalty * gradient_penalty(disc, policy_in, expert_in, generator, penalty_on, penalty_interpolation)
+    total = loss + penalty * gradient_penalty(
+        disc, policy_in, expert_in, generator, penalty_on, penalty_interpolation
+    )
     optimizer.zero_grad()
     total.backward()
     optimizer.step()
     with torch.no_grad():
         expert_right, policy_right = (d_expert > 0.5).float().mean(), (d_policy < 0.5).float().mean()
-    return {"gail/loss": loss.item(), "gail/accuracy": (0.5 * (expert_right + policy_right)).item(), "gail/accuracy_expert": expert_right.item(),
-            "gail/accuracy_policy": policy_right.item(), "gail/expert_d": d_expert.mean().item(), "gail/policy_d": d_policy.mean().item()}
+    return {
+        "gail/loss": loss.item(),
+        "gail/accuracy": (0.5 * (expert_right + policy_right)).item(),
+        "gail/accuracy_expert": expert_right.item(),
+        "gail/accuracy_policy": policy_right.item(),
+        "gail/expert_d": d_expert.mean().item(),
+        "gail/policy_d": d_policy.mean().item(),
+    }
 
 
 # -------------------------------------------------------------------------- PPO
@@ -122,8 +162,14 @@ class PPOTerms(NamedTuple):
     branch_log_ratio: torch.Tensor | None = None  # (P, L, B) with ratio_clip per_branch
 
 
-def ppo_loss(net: PolicyNet, batch: Sequences, index: np.ndarray, epsilon: float, beta: float,
-             ratio_clip: str = "joint") -> tuple[torch.Tensor, dict, PPOTerms]:
+def ppo_loss(
+    net: PolicyNet,
+    batch: Sequences,
+    index: np.ndarray,
+    epsilon: float,
+    beta: float,
+    ratio_clip: str = "joint",
+) -> tuple[torch.Tensor, dict, PPOTerms]:
     """Clipped surrogate + clipped value loss per signal (averaged) - beta * entropy.
 
     `ratio_clip` "joint": one ratio pi(a|s) / pi_old(a|s) over all branches; "per_branch" (ML-Agents): one
@@ -155,6 +201,21 @@ def ppo_loss(net: PolicyNet, batch: Sequences, index: np.ndarray, epsilon: float
     value_loss = masked_mean(value_losses.mean(-1), value_mask)  # averaged over signals
     entropy_mean = masked_mean(entropy, policy_mask)
     loss = policy_loss + 0.5 * value_loss - beta * entropy_mean
-    terms = PPOTerms(logits.detach(), logp.detach(), old_logp, policy_mask, value_losses.detach(), value_mask,
-                     None if log_ratio is None else log_ratio.detach())
-    return loss, {"loss/policy": policy_loss.item(), "loss/value": value_loss.item(), "policy/entropy": entropy_mean.item()}, terms
+    terms = PPOTerms(
+        logits.detach(),
+        logp.detach(),
+        old_logp,
+        policy_mask,
+        value_losses.detach(),
+        value_mask,
+        None if log_ratio is None else log_ratio.detach(),
+    )
+    return (
+        loss,
+        {
+            "loss/policy": policy_loss.item(),
+            "loss/value": value_loss.item(),
+            "policy/entropy": entropy_mean.item(),
+        },
+        terms,
+    )

@@ -36,8 +36,12 @@ class Rollout:
     next_values: np.ndarray  # (N, S) value of the observation after the last step
     start_h: np.ndarray | None  # (N, H) LSTM state at the rollout's first step
     start_c: np.ndarray | None
-    logp_branches: np.ndarray | None = None  # (T, N, B) per-branch log-probabilities (ppo.ratio_clip: per_branch)
-    end_values: np.ndarray | None = None  # (T, N, S) value to bootstrap an episode that ended after step t with (0: terminal)
+    logp_branches: np.ndarray | None = (
+        None  # (T, N, B) per-branch log-probabilities (ppo.ratio_clip: per_branch)
+    )
+    end_values: np.ndarray | None = (
+        None  # (T, N, S) value to bootstrap an episode that ended after step t with (0: terminal)
+    )
 
 
 def gae(rollout: Rollout, gammas: list[float], lambd: float) -> tuple[np.ndarray, np.ndarray]:
@@ -56,7 +60,9 @@ def gae(rollout: Rollout, gammas: list[float], lambd: float) -> tuple[np.ndarray
             # By default every episode end is terminal: the hand stage ends with its force test, and
             # the lift's n_pos timeout ends it unrewarded, with no reward left to come. `end_values`
             # (ppo.bootstrap_truncated, gail.terminal_at_end false) bootstraps chosen ends instead.
-            bootstrap = np.where(ended, 0.0 if rollout.end_values is None else rollout.end_values[t, :, s], next_value)
+            bootstrap = np.where(
+                ended, 0.0 if rollout.end_values is None else rollout.end_values[t, :, s], next_value
+            )
             delta = rollout.rewards[t, :, s] + step_gamma[t] * bootstrap - rollout.values[t, :, s]
             last = delta + step_gamma[t] * step_lambda[t] * np.where(ended, 0.0, last)
             advantages[t, :, s] = last
@@ -117,9 +123,17 @@ def to_sequences(rollout: Rollout, returns: np.ndarray, advantages: np.ndarray) 
             if a == 0:  # continues the episode that was running when the rollout began
                 h0[p], c0[p] = rollout.start_h[i], rollout.start_c[i]
     return Sequences(
-        obs=pad(rollout.obs), actions=pad(rollout.actions), logp=pad(rollout.logp.astype(np.float32)),
-        values=pad(rollout.values), returns=pad(returns), advantages=pad(adv), policy_mask=pad(rollout.control) & mask,
-        value_mask=mask, h0=h0, c0=c0, logp_branches=None if rollout.logp_branches is None else pad(rollout.logp_branches),
+        obs=pad(rollout.obs),
+        actions=pad(rollout.actions),
+        logp=pad(rollout.logp.astype(np.float32)),
+        values=pad(rollout.values),
+        returns=pad(returns),
+        advantages=pad(adv),
+        policy_mask=pad(rollout.control) & mask,
+        value_mask=mask,
+        h0=h0,
+        c0=c0,
+        logp_branches=None if rollout.logp_branches is None else pad(rollout.logp_branches),
     )
 
 

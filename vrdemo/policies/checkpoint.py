@@ -79,7 +79,9 @@ def _safe_load(path: Path, what: str):
         return torch.load(path, map_location="cpu", weights_only=True)
     except Exception as exc:
         if "weights_only" in str(exc) or "Unsupported global" in str(exc):
-            raise ConfigError(f"{path}: refused: it holds objects that loading would have to run code for (vrdemo files hold only tensors and plain values)") from None
+            raise ConfigError(
+                f"{path}: refused: it holds objects that loading would have to run code for (vrdemo files hold only tensors and plain values)"
+            ) from None
         raise ConfigError(f"{path}: not a readable vrdemo {what} ({type(exc).__name__})") from None
 
 

@@ -20,14 +20,33 @@ ALGORITHMS = ("ppo", "ppo+bc", "ppo+gail", "ppo+gail+bc")
 
 @dataclass
 class NetworkConfig:
-    hidden_units: int = field(128, doc="Units per fully connected layer (ML-Agents hidden_units; the paper: 128 hand, 512 lift).")
+    hidden_units: int = field(
+        128, doc="Units per fully connected layer (ML-Agents hidden_units; the paper: 128 hand, 512 lift)."
+    )
     num_layers: int = field(2, doc="Fully connected layers (the paper: 2 hand, 3 lift).")
-    lstm: bool = field(True, doc="An LSTM after the fully connected layers (the paper: yes for the hand, no for the lift, where it failed to learn).")
-    memory_size: int = field(128, doc="ML-Agents memory_size: LSTM hidden + cell state, so the LSTM's hidden size is memory_size / 2 = 64.")
-    sequence_length: int = field(64, doc="Steps per training sequence of the LSTM (ML-Agents sequence_length).")
-    normalize: bool = field(False, doc="Running mean/std normalisation of the observation (ML-Agents normalize, default false; the observations are already scaled to [-1, 1]).")
-    critic: str = field("shared", doc="'shared': the value heads on the policy's body and LSTM; 'separate' (ML-Agents' PPO default, shared_critic false): their own body and LSTM of the same shape, with their own memory.")
-    init: str = field("torch", doc="Initial weights: 'torch' (PyTorch's defaults, policy head orthogonal x 0.01) or 'mlagents' (ML-Agents' layers.py: Kaiming-normal body, Xavier LSTM with forget-gate bias +1, policy heads x 0.1, Xavier value heads; the discriminator likewise).")
+    lstm: bool = field(
+        True,
+        doc="An LSTM after the fully connected layers (the paper: yes for the hand, no for the lift, where it failed to learn).",
+    )
+    memory_size: int = field(
+        128,
+        doc="ML-Agents memory_size: LSTM hidden + cell state, so the LSTM's hidden size is memory_size / 2 = 64.",
+    )
+    sequence_length: int = field(
+        64, doc="Steps per training sequence of the LSTM (ML-Agents sequence_length)."
+    )
+    normalize: bool = field(
+        False,
+        doc="Running mean/std normalisation of the observation (ML-Agents normalize, default false; the observations are already scaled to [-1, 1]).",
+    )
+    critic: str = field(
+        "shared",
+        doc="'shared': the value heads on the policy's body and LSTM; 'separate' (ML-Agents' PPO default, shared_critic false): their own body and LSTM of the same shape, with their own memory.",
+    )
+    init: str = field(
+        "torch",
+        doc="Initial weights: 'torch' (PyTorch's defaults, policy head orthogonal x 0.01) or 'mlagents' (ML-Agents' layers.py: Kaiming-normal body, Xavier LSTM with forget-gate bias +1, policy heads x 0.1, Xavier value heads; the discriminator likewise).",
+    )
 
     def validate(self) -> None:
         if self.hidden_units < 1 or self.num_layers < 1:
@@ -42,20 +61,40 @@ class NetworkConfig:
 
 @dataclass
 class PPOConfig:
-    batch_size: int = field(128, doc="Experiences per gradient step (the paper). With an LSTM, batch_size / sequence_length sequences.")
+    batch_size: int = field(
+        128,
+        doc="Experiences per gradient step (the paper). With an LSTM, batch_size / sequence_length sequences.",
+    )
     buffer_size: int = field(16000, doc="Experiences collected before each update (the paper).")
     learning_rate: float = field(1e-4, doc="Adam learning rate (the paper).")
     beta: float = field(0.01, doc="Entropy bonus weight (the paper).")
     epsilon: float = field(0.2, doc="PPO clip range (ML-Agents default).")
     lambd: float = field(0.95, doc="GAE lambda (ML-Agents default).")
     num_epoch: int = field(3, doc="Passes over the buffer per update (ML-Agents default).")
-    time_horizon: int = field(64, doc="Steps after which a trajectory is cut and bootstrapped with the value estimate (ML-Agents default 64).")
+    time_horizon: int = field(
+        64,
+        doc="Steps after which a trajectory is cut and bootstrapped with the value estimate (ML-Agents default 64).",
+    )
     gamma: float = field(0.995, doc="Discount of the extrinsic (force test) reward (the paper).")
-    schedule: str = field("linear", doc="'linear': learning rate, beta and epsilon decay as initial x (1 - t/T), held at their floors 1e-10, 0.1, 1e-5; 'linear_to_floor': ML-Agents' (initial - floor) x (1 - t/T) + floor; 'constant' keeps them.")
-    schedule_steps: int = field(0, doc="T of the schedules in environment steps; 0 means max_steps (ML-Agents: max_steps; the paper's 10M schedule stopped at 7M is schedule_steps 10M, max_steps 7M).")
-    max_grad_norm: float = field(0.5, doc="Gradient-norm clipping of the PPO step; 0 turns it off (ML-Agents does not clip).")
-    bootstrap_truncated: bool = field(False, doc="An episode cut by a time limit (the lift's n_pos timeout) is bootstrapped for every signal with the value of its last observation, as ML-Agents treats an interrupted (MaxStep) episode; false: terminal, like every other end.")
-    ratio_clip: str = field("joint", doc="'joint': one probability ratio over all branches, clipped; 'per_branch': ML-Agents' ratio per action branch, each clipped, the surrogate averaged over branches.")
+    schedule: str = field(
+        "linear",
+        doc="'linear': learning rate, beta and epsilon decay as initial x (1 - t/T), held at their floors 1e-10, 0.1, 1e-5; 'linear_to_floor': ML-Agents' (initial - floor) x (1 - t/T) + floor; 'constant' keeps them.",
+    )
+    schedule_steps: int = field(
+        0,
+        doc="T of the schedules in environment steps; 0 means max_steps (ML-Agents: max_steps; the paper's 10M schedule stopped at 7M is schedule_steps 10M, max_steps 7M).",
+    )
+    max_grad_norm: float = field(
+        0.5, doc="Gradient-norm clipping of the PPO step; 0 turns it off (ML-Agents does not clip)."
+    )
+    bootstrap_truncated: bool = field(
+        False,
+        doc="An episode cut by a time limit (the lift's n_pos timeout) is bootstrapped for every signal with the value of its last observation, as ML-Agents treats an interrupted (MaxStep) episode; false: terminal, like every other end.",
+    )
+    ratio_clip: str = field(
+        "joint",
+        doc="'joint': one probability ratio over all branches, clipped; 'per_branch': ML-Agents' ratio per action branch, each clipped, the surrogate averaged over branches.",
+    )
 
     def validate(self) -> None:
         if self.batch_size < 1 or self.buffer_size < self.batch_size:
@@ -71,14 +110,29 @@ class PPOConfig:
 @dataclass
 class GAILConfig:
     strength: float = field(0.01, doc="Weight of the GAIL reward -log(1 - D(s)) (the paper).")
-    gamma: float = field(0.99, doc="Discount of the GAIL reward signal (ML-Agents' GAIL default; its own value head).")
+    gamma: float = field(
+        0.99, doc="Discount of the GAIL reward signal (ML-Agents' GAIL default; its own value head)."
+    )
     hidden_units: int = field(128, doc="Discriminator width (2 layers).")
     learning_rate: float = field(3e-4, doc="Discriminator Adam learning rate (ML-Agents default).")
-    use_actions: bool = field(False, doc="Also show the discriminator the actions (ML-Agents default: observations only).")
-    gradient_penalty: float = field(10.0, doc="Weight of the gradient penalty on interpolated samples (ML-Agents' value).")
-    terminal_at_end: bool = field(True, doc="GAIL's value is cut at an episode's end (ML-Agents since Release 15, so the paper's Release 20); false bootstraps it with the value of the episode's last observation (ML-Agents before Release 15, ignore_done).")
-    penalty_on: str = field("logit", doc="What the gradient penalty differentiates: the discriminator's 'logit' or, as ML-Agents, its 'sigmoid' output D.")
-    penalty_interpolation: str = field("per_sample", doc="Interpolation of expert and policy inputs: one alpha 'per_sample' or, as ML-Agents, 'per_element'.")
+    use_actions: bool = field(
+        False, doc="Also show the discriminator the actions (ML-Agents default: observations only)."
+    )
+    gradient_penalty: float = field(
+        10.0, doc="Weight of the gradient penalty on interpolated samples (ML-Agents' value)."
+    )
+    terminal_at_end: bool = field(
+        True,
+        doc="GAIL's value is cut at an episode's end (ML-Agents since Release 15, so the paper's Release 20); false bootstraps it with the value of the episode's last observation (ML-Agents before Release 15, ignore_done).",
+    )
+    penalty_on: str = field(
+        "logit",
+        doc="What the gradient penalty differentiates: the discriminator's 'logit' or, as ML-Agents, its 'sigmoid' output D.",
+    )
+    penalty_interpolation: str = field(
+        "per_sample",
+        doc="Interpolation of expert and policy inputs: one alpha 'per_sample' or, as ML-Agents, 'per_element'.",
+    )
 
     def validate(self) -> None:
         _one_of("gail.penalty_on", self.penalty_on, ("logit", "sigmoid"))
@@ -87,14 +141,32 @@ class GAILConfig:
 
 @dataclass
 class BCConfig:
-    strength: float = field(0.1, doc="Weight of the BC update during PPO (the paper: 0.1; its ablation 0.2, 0.3): a separate Adam step at learning_rate x strength after each PPO update (ML-Agents).")
-    steps: int = field(0, doc="Environment steps over which the strength anneals linearly to 0; 0 means max_steps. (The paper annealed over 10M and stopped at 7M.)")
-    num_epoch: int = field(3, doc="Passes over the demonstrations per BC update (ML-Agents: PPO's num_epoch).")
+    strength: float = field(
+        0.1,
+        doc="Weight of the BC update during PPO (the paper: 0.1; its ablation 0.2, 0.3): a separate Adam step at learning_rate x strength after each PPO update (ML-Agents).",
+    )
+    steps: int = field(
+        0,
+        doc="Environment steps over which the strength anneals linearly to 0; 0 means max_steps. (The paper annealed over 10M and stopped at 7M.)",
+    )
+    num_epoch: int = field(
+        3, doc="Passes over the demonstrations per BC update (ML-Agents: PPO's num_epoch)."
+    )
     batch_size: int = field(128, doc="Demonstration experiences per BC step (ML-Agents: PPO's batch_size).")
-    samples_per_update: int = field(0, doc="At most this many demonstration experiences per pass (ML-Agents' samples_per_update); 0 means all. Caps BC's cost when the demonstrations are many.")
-    learning_rate_schedule: str = field("decayed_ppo", doc="'decayed_ppo': PPO's decayed learning rate x the annealed strength; 'mlagents': PPO's initial rate x strength, decayed linearly to 1e-10 over bc.steps, constant when bc.steps is 0 (ML-Agents' BCModule).")
-    loss_reduction: str = field("sum", doc="Cross-entropy 'sum' or (ML-Agents) 'mean' over the action branches.")
-    max_grad_norm: float = field(0.5, doc="Gradient-norm clipping of the BC step; 0 turns it off (ML-Agents does not clip).")
+    samples_per_update: int = field(
+        0,
+        doc="At most this many demonstration experiences per pass (ML-Agents' samples_per_update); 0 means all. Caps BC's cost when the demonstrations are many.",
+    )
+    learning_rate_schedule: str = field(
+        "decayed_ppo",
+        doc="'decayed_ppo': PPO's decayed learning rate x the annealed strength; 'mlagents': PPO's initial rate x strength, decayed linearly to 1e-10 over bc.steps, constant when bc.steps is 0 (ML-Agents' BCModule).",
+    )
+    loss_reduction: str = field(
+        "sum", doc="Cross-entropy 'sum' or (ML-Agents) 'mean' over the action branches."
+    )
+    max_grad_norm: float = field(
+        0.5, doc="Gradient-norm clipping of the BC step; 0 turns it off (ML-Agents does not clip)."
+    )
 
     def validate(self) -> None:
         if self.samples_per_update < 0 or self.max_grad_norm < 0:
@@ -105,9 +177,15 @@ class BCConfig:
 
 @dataclass
 class PretrainConfig:
-    epochs: int = field(200, doc="BC pretraining passes over the demonstrations before PPO (the issue's addition; 0 skips it).")
+    epochs: int = field(
+        200,
+        doc="BC pretraining passes over the demonstrations before PPO (the issue's addition; 0 skips it).",
+    )
     learning_rate: float = field(1e-3, doc="Adam learning rate of the pretraining.")
-    val_fraction: float = field(0.2, doc="Demonstration episodes held out to report the pretraining's accuracy (they are still used during PPO's BC).")
+    val_fraction: float = field(
+        0.2,
+        doc="Demonstration episodes held out to report the pretraining's accuracy (they are still used during PPO's BC).",
+    )
 
 
 @dataclass
@@ -115,12 +193,21 @@ class TrainConfig:
     """A whole training run (docs/training.md)."""
 
     stage: str = field(stages.HAND.name, doc="hand or lift.")
-    algorithm: str = field("ppo+gail+bc", doc="Which parts run: ppo, ppo+bc, ppo+gail, ppo+gail+bc (the paper's ablation).")
-    max_steps: int = field(2_000_000, doc="Environment steps of the run (the paper: 7M of a 10M schedule for the hand; 40-50M for the lift).")
+    algorithm: str = field(
+        "ppo+gail+bc", doc="Which parts run: ppo, ppo+bc, ppo+gail, ppo+gail+bc (the paper's ablation)."
+    )
+    max_steps: int = field(
+        2_000_000,
+        doc="Environment steps of the run (the paper: 7M of a 10M schedule for the hand; 40-50M for the lift).",
+    )
     num_envs: int = field(64, doc="Scenes stepped together in the batched simulator.")
     seed: int = field(0, doc="Seed of the network, the scenes and the sampling.")
-    checkpoint_every: int = field(200_000, doc="Environment steps between checkpoints (atomic; --resume starts from the last).")
-    eval_episodes: int = field(200, doc="Episodes of the evaluation run after training (the paper's test size).")
+    checkpoint_every: int = field(
+        200_000, doc="Environment steps between checkpoints (atomic; --resume starts from the last)."
+    )
+    eval_episodes: int = field(
+        200, doc="Episodes of the evaluation run after training (the paper's test size)."
+    )
     network: NetworkConfig = field(factory=NetworkConfig, doc="Policy network.")
     ppo: PPOConfig = field(factory=PPOConfig, doc="PPO.")
     gail: GAILConfig = field(factory=GAILConfig, doc="GAIL.")
@@ -153,7 +240,9 @@ def _one_of(key: str, value: str, allowed: tuple[str, ...]) -> None:
         raise ConfigError(f"{key} must be one of {', '.join(allowed)}, got {value!r}")
 
 
-def load_train_config(stage: str, path: str | Path | None = None, overrides: list[tuple] | tuple = ()) -> TrainConfig:
+def load_train_config(
+    stage: str, path: str | Path | None = None, overrides: list[tuple] | tuple = ()
+) -> TrainConfig:
     """The training config of `stage`: `path`, else the stage's own (policies/<stage>.yaml; else the defaults), with overrides applied in order."""
     from vrdemo.config import apply_overrides, load_yaml
 

@@ -29,7 +29,9 @@ class Demos:
     def frames(self) -> tuple[torch.Tensor, torch.Tensor]:
         """All decision frames flattened: obs (F, D), actions (F, B)."""
         m = self.mask.reshape(-1)
-        return self.obs.reshape(-1, self.obs.shape[-1])[m], self.actions.reshape(-1, self.actions.shape[-1])[m]
+        return self.obs.reshape(-1, self.obs.shape[-1])[m], self.actions.reshape(-1, self.actions.shape[-1])[
+            m
+        ]
 
     def subset(self, index: list[int]) -> "Demos":
         return Demos(self.obs[index], self.actions[index], self.mask[index], self.source, self.fingerprint)
@@ -38,7 +40,13 @@ class Demos:
         """Every decision as an episode of its own: (F, 1, D). A policy without memory needs no
         episode context, and BC batches then hold exactly batch_size experiences, no padding."""
         obs, actions = self.frames()
-        return Demos(obs[:, None], actions[:, None], torch.ones(len(obs), 1, dtype=torch.bool), self.source, self.fingerprint)
+        return Demos(
+            obs[:, None],
+            actions[:, None],
+            torch.ones(len(obs), 1, dtype=torch.bool),
+            self.source,
+            self.fingerprint,
+        )
 
 
 def load_demos(path: str | Path, stage: str) -> Demos:
@@ -61,5 +69,9 @@ def load_demos(path: str | Path, stage: str) -> Demos:
         actions[k, :n] = f["action"].reshape(n, -1)
         control = f.get("agent_control")
         mask[k, :n] = True if control is None else control.reshape(n).astype(bool)
-    fingerprint = ds.manifest.get("fingerprint") or hashlib.sha256(obs.tobytes() + actions.tobytes()).hexdigest()
-    return Demos(torch.from_numpy(obs), torch.from_numpy(actions), torch.from_numpy(mask), str(path), fingerprint)
+    fingerprint = (
+        ds.manifest.get("fingerprint") or hashlib.sha256(obs.tobytes() + actions.tobytes()).hexdigest()
+    )
+    return Demos(
+        torch.from_numpy(obs), torch.from_numpy(actions), torch.from_numpy(mask), str(path), fingerprint
+    )

@@ -26,9 +26,17 @@ SIGNALS = ("extrinsic", "gail")  # reward signals in their value-head order
 
 
 @torch.no_grad()
-def policy_step(logits: torch.Tensor, logp: torch.Tensor, old_logp: torch.Tensor, policy_mask: torch.Tensor,
-                value_losses: torch.Tensor, value_mask: torch.Tensor, branch_log_ratio: torch.Tensor | None, epsilon: float,
-                branches: tuple[int, ...]) -> dict:
+def policy_step(
+    logits: torch.Tensor,
+    logp: torch.Tensor,
+    old_logp: torch.Tensor,
+    policy_mask: torch.Tensor,
+    value_losses: torch.Tensor,
+    value_mask: torch.Tensor,
+    branch_log_ratio: torch.Tensor | None,
+    epsilon: float,
+    branches: tuple[int, ...],
+) -> dict:
     """logits (P, L, A); logp, old_logp, masks (P, L); value_losses (P, L, S) before the mean over signals;
     branch_log_ratio (P, L, B) when the ratio is clipped per branch (ppo.ratio_clip), else None.
 
@@ -36,13 +44,24 @@ def policy_step(logits: torch.Tensor, logp: torch.Tensor, old_logp: torch.Tensor
     minibatch, so it costs a handful of tensor operations, not one per number."""
     log_ratio = logp - old_logp
     ratio = torch.exp(log_ratio)
-    columns = [((ratio - 1) - log_ratio)[..., None], ((ratio - 1).abs() > epsilon).float()[..., None], _branch_entropies(logits, branches)]
-    names = ["policy/approx_kl", "policy/clip_fraction"] + [f"policy/entropy_branch{j}" for j in range(len(branches))]
+    columns = [
+        ((ratio - 1) - log_ratio)[..., None],
+        ((ratio - 1).abs() > epsilon).float()[..., None],
+        _branch_entropies(logits, branches),
+    ]
+    names = ["policy/approx_kl", "policy/clip_fraction"] + [
+        f"policy/entropy_branch{j}" for j in range(len(branches))
+    ]
     if branch_log_ratio is not None:
         columns.append(((torch.exp(branch_log_ratio) - 1).abs() > epsilon).float().mean(-1, keepdim=True))
         names.append("policy/clip_fraction_per_branch")
     row = dict(zip(names, _masked_means(torch.cat(columns, -1), policy_mask)))
-    row.update(zip([f"value/loss_{SIGNALS[s]}" for s in range(value_losses.shape[-1])], _masked_means(value_losses, value_mask)))
+    row.update(
+        zip(
+            [f"value/loss_{SIGNALS[s]}" for s in range(value_losses.shape[-1])],
+            _masked_means(value_losses, value_mask),
+        )
+    )
     return row
 
 
@@ -64,12 +83,17 @@ def _masked_means(x: torch.Tensor, mask: torch.Tensor) -> list[float]:
 def buffer_stats(batch: Sequences) -> dict:
     """Explained variance and advantage mean/std per signal over the update's experiences."""
     valid = batch.value_mask
-    returns, values = batch.returns[valid].astype(np.float64), batch.values[valid].astype(np.float64)  # (n, S)
+    returns, values = (
+        batch.returns[valid].astype(np.float64),
+        batch.values[valid].astype(np.float64),
+    )  # (n, S)
     row = {}
     for s in range(returns.shape[-1]):
         spread = returns[:, s].var()
         # Constant returns (no reward seen yet) explain nothing either way: report 0, not NaN.
-        row[f"value/explained_variance_{SIGNALS[s]}"] = float(1.0 - (returns[:, s] - values[:, s]).var() / spread) if spread > 0 else 0.0
+        row[f"value/explained_variance_{SIGNALS[s]}"] = (
+            float(1.0 - (returns[:, s] - values[:, s]).var() / spread) if spread > 0 else 0.0
+        )
         advantage = returns[:, s] - values[:, s]
         row[f"advantage/mean_{SIGNALS[s]}"] = float(advantage.mean())
         row[f"advantage/std_{SIGNALS[s]}"] = float(advantage.std())

@@ -70,7 +70,9 @@ class PolicyNet(nn.Module):
         self.critic_lstm: nn.LSTM | None = None
         if config.critic == "separate":
             self.critic_body = _body(obs_dim, config)
-            self.critic_lstm = nn.LSTM(width, config.memory_size // 2, batch_first=True) if config.lstm else None
+            self.critic_lstm = (
+                nn.LSTM(width, config.memory_size // 2, batch_first=True) if config.lstm else None
+            )
         if config.init == "mlagents":
             self._init_like_mlagents()
         else:
@@ -138,7 +140,9 @@ class PolicyNet(nn.Module):
             H = self.lstm.hidden_size
             (h, c) = state
             actor, (h_actor, c_actor) = self.lstm(actor, (h[..., :H].contiguous(), c[..., :H].contiguous()))
-            critic, (h_critic, c_critic) = self.critic_lstm(critic, (h[..., H:].contiguous(), c[..., H:].contiguous()))
+            critic, (h_critic, c_critic) = self.critic_lstm(
+                critic, (h[..., H:].contiguous(), c[..., H:].contiguous())
+            )
             state = (torch.cat([h_actor, h_critic], -1), torch.cat([c_actor, c_critic], -1))
         return self.policy_head(actor), self.value_head(critic), state
 
@@ -151,7 +155,9 @@ def _uniform_branches(net: PolicyNet) -> int | None:
     return sizes.pop() if len(sizes) == 1 else None
 
 
-def sample_actions(net: PolicyNet, logits: torch.Tensor, generator: torch.Generator | None, greedy: bool = False) -> torch.Tensor:
+def sample_actions(
+    net: PolicyNet, logits: torch.Tensor, generator: torch.Generator | None, greedy: bool = False
+) -> torch.Tensor:
     """(..., branches) int64 actions, one categorical draw per branch (Gumbel-max: one draw for all branches)."""
     size = _uniform_branches(net)
     if size is not None:
@@ -163,17 +169,29 @@ def sample_actions(net: PolicyNet, logits: torch.Tensor, generator: torch.Genera
     parts = net.split(logits)
     if greedy:
         return torch.stack([p.argmax(-1) for p in parts], -1)
-    flat = [torch.multinomial(torch.softmax(p.reshape(-1, p.shape[-1]), -1), 1, generator=generator).reshape(p.shape[:-1]) for p in parts]
+    flat = [
+        torch.multinomial(torch.softmax(p.reshape(-1, p.shape[-1]), -1), 1, generator=generator).reshape(
+            p.shape[:-1]
+        )
+        for p in parts
+    ]
     return torch.stack(flat, -1)
 
 
 def branch_log_probs(net: PolicyNet, logits: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
     """log pi_j(a_j|s) per branch: (..., branches)."""
-    return torch.stack([torch.log_softmax(part, -1).gather(-1, actions[..., j : j + 1]).squeeze(-1)
-                        for j, part in enumerate(net.split(logits))], -1)
+    return torch.stack(
+        [
+            torch.log_softmax(part, -1).gather(-1, actions[..., j : j + 1]).squeeze(-1)
+            for j, part in enumerate(net.split(logits))
+        ],
+        -1,
+    )
 
 
-def log_prob_entropy(net: PolicyNet, logits: torch.Tensor, actions: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+def log_prob_entropy(
+    net: PolicyNet, logits: torch.Tensor, actions: torch.Tensor
+) -> tuple[torch.Tensor, torch.Tensor]:
     """Summed over branches: log pi(a|s) (...,) and entropy (...,)."""
     size = _uniform_branches(net)
     if size is not None:
@@ -207,13 +225,19 @@ def _kaiming_linear(weight: torch.Tensor, gain: float) -> None:
 class Discriminator(nn.Module):
     """GAIL's D(s[, a]): 2 x hidden SiLU layers, one logit (expert = 1)."""
 
-    def __init__(self, obs_dim: int, branches: tuple[int, ...], hidden: int, use_actions: bool, init: str = "torch"):
+    def __init__(
+        self, obs_dim: int, branches: tuple[int, ...], hidden: int, use_actions: bool, init: str = "torch"
+    ):
         super().__init__()
         self.branches = tuple(branches)
         self.use_actions = use_actions
         width = obs_dim + (sum(branches) if use_actions else 0)
-        self.net = nn.Sequential(nn.Linear(width, hidden), nn.SiLU(), nn.Linear(hidden, hidden), nn.SiLU(), nn.Linear(hidden, 1))
-        if init == "mlagents":  # its encoder Kaiming-normal, its estimator Xavier x 0.2 (gail_reward_provider.py)
+        self.net = nn.Sequential(
+            nn.Linear(width, hidden), nn.SiLU(), nn.Linear(hidden, hidden), nn.SiLU(), nn.Linear(hidden, 1)
+        )
+        if (
+            init == "mlagents"
+        ):  # its encoder Kaiming-normal, its estimator Xavier x 0.2 (gail_reward_provider.py)
             with torch.no_grad():
                 layers = [m for m in self.net if isinstance(m, nn.Linear)]
                 for layer in layers[:-1]:

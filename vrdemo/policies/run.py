@@ -56,7 +56,9 @@ class UnfinishedRun(ConfigError):
 def latest_dataset(stage: str) -> Path:
     found = versions(dataset_store(stage))
     if not found:
-        raise ConfigError(f"no {stage}-stage dataset in {dataset_store(stage)}; run `vrdemo ingest datasets/samples/{stage}` first, or pass --dataset")
+        raise ConfigError(
+            f"no {stage}-stage dataset in {dataset_store(stage)}; run `vrdemo ingest datasets/samples/{stage}` first, or pass --dataset"
+        )
     return found[-1]
 
 
@@ -67,7 +69,14 @@ def runs_root(stage: str) -> Path:
 def resolve_run(stage: str, resume: str) -> Path:
     if resume == "last":
         root = runs_root(stage)
-        candidates = sorted((p for p in root.iterdir() if (p / "checkpoint.pt").is_file()), key=lambda p: p.stat().st_mtime) if root.is_dir() else []
+        candidates = (
+            sorted(
+                (p for p in root.iterdir() if (p / "checkpoint.pt").is_file()),
+                key=lambda p: p.stat().st_mtime,
+            )
+            if root.is_dir()
+            else []
+        )
         if not candidates:
             raise ConfigError(f"no {stage}-stage run with a checkpoint under {root} to resume")
         return candidates[-1]
@@ -85,25 +94,43 @@ def _groups(outcomes: list[dict], key: str) -> dict:
     return out
 
 
-def train_stage(config: TrainConfig, dataset: Path | None = None, skill: Path | None = None, resume: str | None = None,
-                progress=None, run_name: str | None = None, threads: int | None = None) -> RunReport:
+def train_stage(
+    config: TrainConfig,
+    dataset: Path | None = None,
+    skill: Path | None = None,
+    resume: str | None = None,
+    progress=None,
+    run_name: str | None = None,
+    threads: int | None = None,
+) -> RunReport:
     """`threads`: MuJoCo threads of the training and evaluation envs (default: all cores; results do not depend on it)."""
     stage = config.stage
     spec = stages.get(stage)
     key = spec.group_key
     if spec.uses_skill and skill is None:
-        raise ConfigError(f"the {stage} stage needs a {spec.skill_stage} skill: --skill policies/{spec.skill_stage}/vN/{spec.skill_stage}.pt")
+        raise ConfigError(
+            f"the {stage} stage needs a {spec.skill_stage} skill: --skill policies/{spec.skill_stage}/vN/{spec.skill_stage}.pt"
+        )
     if resume:
         run_dir = resolve_run(stage, resume)
         saved = yaml.safe_load((run_dir / "config.yaml").read_text())
         # Read through the dataclass, so a run saved before a config field existed resumes with that field's default.
         if to_dict(from_dict(TrainConfig, saved["train"], str(run_dir / "config.yaml"))) != to_dict(config):
-            raise ConfigError(f"{run_dir}: it was started with another config; resume it with the same options (see its config.yaml)")
+            raise ConfigError(
+                f"{run_dir}: it was started with another config; resume it with the same options (see its config.yaml)"
+            )
         dataset = Path(saved["dataset"]) if saved.get("dataset") else None
         skill = Path(saved["skill"]) if saved.get("skill") else None
     else:
-        dataset = Path(dataset) if dataset else (latest_dataset(stage) if config.algorithm != "ppo" or config.pretrain.epochs > 0 else None)
-        run_dir = runs_root(stage) / (run_name or f"{config.algorithm.replace('+', '-')}-seed{config.seed}-{time.strftime('%Y%m%d-%H%M%S')}")
+        dataset = (
+            Path(dataset)
+            if dataset
+            else (latest_dataset(stage) if config.algorithm != "ppo" or config.pretrain.epochs > 0 else None)
+        )
+        run_dir = runs_root(stage) / (
+            run_name
+            or f"{config.algorithm.replace('+', '-')}-seed{config.seed}-{time.strftime('%Y%m%d-%H%M%S')}"
+        )
     demos = load_demos(dataset, stage) if dataset else None
     skill_sha = None
     if skill is not None:
@@ -112,20 +139,48 @@ def train_stage(config: TrainConfig, dataset: Path | None = None, skill: Path | 
         skill_sha = file_sha256(skill)
     # Training is deterministic (tested by --resume): the same config, data, skill and code
     # find the version they made before instead of training it again.
-    fingerprint = hashlib.sha256(json.dumps({"config": to_dict(config), "dataset": demos.fingerprint if demos else None,
-                                             "skill": skill_sha, "code": vrdemo.code_revision()}, sort_keys=True).encode()).hexdigest()
+    fingerprint = hashlib.sha256(
+        json.dumps(
+            {
+                "config": to_dict(config),
+                "dataset": demos.fingerprint if demos else None,
+                "skill": skill_sha,
+                "code": vrdemo.code_revision(),
+            },
+            sort_keys=True,
+        ).encode()
+    ).hexdigest()
     existing = find_fingerprint(policy_store(stage), fingerprint) if not resume else None
     if existing is not None:
         metrics = json.loads((existing / "metrics.json").read_text())
-        return RunReport(existing, run_dir, metrics["steps"], metrics["wall_s"], metrics["pretrain"], metrics["eval"]["success"],
-                         metrics["eval"].get(f"by_{key}", {}), reused=True)
+        return RunReport(
+            existing,
+            run_dir,
+            metrics["steps"],
+            metrics["wall_s"],
+            metrics["pretrain"],
+            metrics["eval"]["success"],
+            metrics["eval"].get(f"by_{key}", {}),
+            reused=True,
+        )
     if not resume:
         if (run_dir / "checkpoint.pt").is_file():
-            raise UnfinishedRun(f"{run_dir} holds an unfinished run; continue it with --resume {run_dir} (or pick another --run name)", run_dir)
+            raise UnfinishedRun(
+                f"{run_dir} holds an unfinished run; continue it with --resume {run_dir} (or pick another --run name)",
+                run_dir,
+            )
         shutil.rmtree(run_dir, ignore_errors=True)  # a run that died before its first checkpoint
         run_dir.mkdir(parents=True)
-        (run_dir / "config.yaml").write_text(yaml.safe_dump({"train": to_dict(config), "dataset": str(dataset) if dataset else None,
-                                                             "skill": str(skill) if skill else None}, sort_keys=False))
+        (run_dir / "config.yaml").write_text(
+            yaml.safe_dump(
+                {
+                    "train": to_dict(config),
+                    "dataset": str(dataset) if dataset else None,
+                    "skill": str(skill) if skill else None,
+                },
+                sort_keys=False,
+            )
+        )
     slot_skill = eval_skill = None
     if spec.uses_skill:
         from vrdemo.policies.skill import PolicySkill
@@ -141,18 +196,33 @@ def train_stage(config: TrainConfig, dataset: Path | None = None, skill: Path | 
             trainer.pretrain()
         trainer.train(checkpoint=run_dir / "checkpoint.pt", progress=progress)
         trainer.save(run_dir / "checkpoint.pt")
-        outcomes = evaluate(trainer.net, stage, config.eval_episodes, EVAL_SEED, skill=eval_skill, nthread=threads)
+        outcomes = evaluate(
+            trainer.net, stage, config.eval_episodes, EVAL_SEED, skill=eval_skill, nthread=threads
+        )
     finally:
         trainer.close()
     success = float(np.mean([o["success"] for o in outcomes]))
     groups = _groups(outcomes, key)
-    metrics = {"pretrain": trainer.pretrain_report, "history": trainer.state.history, "steps": trainer.state.steps,
-               "wall_s": trainer.state.wall, "eval": {"seed": EVAL_SEED, "episodes": len(outcomes), "success": success, f"by_{key}": groups}}
+    metrics = {
+        "pretrain": trainer.pretrain_report,
+        "history": trainer.state.history,
+        "steps": trainer.state.steps,
+        "wall_s": trainer.state.wall,
+        "eval": {"seed": EVAL_SEED, "episodes": len(outcomes), "success": success, f"by_{key}": groups},
+    }
     metrics["eval"].update(spec.rates(outcomes))
-    meta = {"fingerprint": fingerprint, "algorithm": config.algorithm, "steps": trainer.state.steps, "dataset": str(dataset) if dataset else None,
-            "dataset_fingerprint": demos.fingerprint if demos else None, "skill": str(skill) if skill else None,
-            "skill_sha256": slot_skill.sha256 if slot_skill else None, "code_version": vrdemo.code_revision(),
-            "config": to_dict(config), "eval_success": success}
+    meta = {
+        "fingerprint": fingerprint,
+        "algorithm": config.algorithm,
+        "steps": trainer.state.steps,
+        "dataset": str(dataset) if dataset else None,
+        "dataset_fingerprint": demos.fingerprint if demos else None,
+        "skill": str(skill) if skill else None,
+        "skill_sha256": slot_skill.sha256 if slot_skill else None,
+        "code_version": vrdemo.code_revision(),
+        "config": to_dict(config),
+        "eval_success": success,
+    }
     summary = f"{config.algorithm}, {trainer.state.steps:,} steps, {trainer.state.wall / 60:.1f} min: {success:.1%} success ({len(outcomes)} episodes, seed {EVAL_SEED})"
 
     def build(folder: Path) -> None:
@@ -163,12 +233,19 @@ def train_stage(config: TrainConfig, dataset: Path | None = None, skill: Path | 
         if (run_dir / "tensorboard").is_dir():
             shutil.copytree(run_dir / "tensorboard", folder / "tensorboard")
         _curve(metrics, folder / "training_curve.png", config)
-        manifest = dict(meta, created=time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()), run=str(run_dir), summary=summary,
-                        parents=[p for p in (meta["dataset"], meta["skill"]) if p])
+        manifest = dict(
+            meta,
+            created=time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+            run=str(run_dir),
+            summary=summary,
+            parents=[p for p in (meta["dataset"], meta["skill"]) if p],
+        )
         (folder / "vrdemo_manifest.json").write_text(json.dumps(manifest, indent=1))
 
     version = build_version(policy_store(stage), build)
-    return RunReport(version, run_dir, trainer.state.steps, trainer.state.wall, trainer.pretrain_report, success, groups)
+    return RunReport(
+        version, run_dir, trainer.state.steps, trainer.state.wall, trainer.pretrain_report, success, groups
+    )
 
 
 def _curve(metrics: dict, path: Path, config: TrainConfig) -> None:
@@ -183,9 +260,16 @@ def _curve(metrics: dict, path: Path, config: TrainConfig) -> None:
         return
     steps = [h["steps"] for h in history]
     fig, ax = plt.subplots(figsize=(6, 3.2), dpi=110)
-    ax.plot(steps, [h.get("env/success_recent", 0) for h in history], label="success (last 200 training episodes)")
+    ax.plot(
+        steps, [h.get("env/success_recent", 0) for h in history], label="success (last 200 training episodes)"
+    )
     if any("schedule/bc_strength" in h for h in history):
-        ax.plot(steps, [h.get("schedule/bc_strength", 0) / max(config.bc.strength, 1e-9) for h in history], ":", label="BC strength (relative)")
+        ax.plot(
+            steps,
+            [h.get("schedule/bc_strength", 0) / max(config.bc.strength, 1e-9) for h in history],
+            ":",
+            label="BC strength (relative)",
+        )
     ax.set_xlabel("environment steps")
     ax.set_ylim(0, 1.02)
     ax.set_title(f"{config.stage} stage, {config.algorithm}", fontsize=10)

@@ -55,4 +55,7 @@ class PolicySkill:
     def set_state(self, state: dict) -> None:
         self.generator.set_state(torch.from_numpy(np.asarray(state["generator"], np.uint8)))
         if "h" in state:
-            self.state = (torch.from_numpy(np.asarray(state["h"]).copy()), torch.from_numpy(np.asarray(state["c"]).copy()))
+            self.state = (
+                torch.from_numpy(np.asarray(state["h"]).copy()),
+                torch.from_numpy(np.asarray(state["c"]).copy()),
+            )

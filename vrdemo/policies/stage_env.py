@@ -25,13 +25,17 @@ class StepOutcome:
     terminated: np.ndarray  # (N,) ended by the task (no bootstrap); done & ~terminated is a time limit
     success: np.ndarray  # (N,) outcome where done
     control: np.ndarray  # (N,) the returned observation is an agent decision
-    final_obs: np.ndarray | None = None  # (N, D) the observation the step ended in, before any reset (obs where not done)
+    final_obs: np.ndarray | None = (
+        None  # (N, D) the observation the step ended in, before any reset (obs where not done)
+    )
 
 
 class StageEnv:
     """N slots of a stage's simulator with same-step auto-reset."""
 
-    def __init__(self, stage: str, num_envs: int, seed: int, env_config=None, skill=None, nthread: int | None = None):
+    def __init__(
+        self, stage: str, num_envs: int, seed: int, env_config=None, skill=None, nthread: int | None = None
+    ):
         self.stage = stage
         self.spec = stages.get(stage)
         self.num_envs = num_envs
@@ -71,7 +75,11 @@ class StageEnv:
     # ------------------------------------------------------------- resume
     def get_state(self) -> dict:
         """The sim's own state (its get_state: arrays, scenes, skill), the scene generators and the episode counts."""
-        return dict(self.sim.get_state(), rngs=[r.bit_generator.state for r in self.rngs], episode_index=self.episode_index.copy())
+        return dict(
+            self.sim.get_state(),
+            rngs=[r.bit_generator.state for r in self.rngs],
+            episode_index=self.episode_index.copy(),
+        )
 
     def set_state(self, state: dict) -> None:
         self.sim.set_state(state)

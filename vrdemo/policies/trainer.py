@@ -59,7 +59,9 @@ class TrainState:
     steps: int = 0
     updates: int = 0
     episodes: int = 0
-    recent: collections.deque = field(default_factory=lambda: collections.deque(maxlen=200))  # recent episode successes
+    recent: collections.deque = field(
+        default_factory=lambda: collections.deque(maxlen=200)
+    )  # recent episode successes
     history: list = field(default_factory=list)  # one row per update: steps, success, losses, wall time
     wall: float = 0.0
 
@@ -74,9 +76,22 @@ def decayed(initial: float, floor: float, steps: int, max_steps: int, schedule: 
 
 
 class Trainer:
-    def __init__(self, config: TrainConfig, demos: Demos | None, env_config=None, skill=None, log_dir: Path | None = None, env=None,
-                 nthread: int | None = None, diagnostics: bool = True):
-        if (config.uses_gail or config.uses_bc or config.pretrain.epochs > 0) and demos is None and config.algorithm != "ppo":
+    def __init__(
+        self,
+        config: TrainConfig,
+        demos: Demos | None,
+        env_config=None,
+        skill=None,
+        log_dir: Path | None = None,
+        env=None,
+        nthread: int | None = None,
+        diagnostics: bool = True,
+    ):
+        if (
+            (config.uses_gail or config.uses_bc or config.pretrain.epochs > 0)
+            and demos is None
+            and config.algorithm != "ppo"
+        ):
             raise ValueError(f"algorithm {config.algorithm} needs demonstrations")
         self.config = config
         self.demos = demos
@@ -89,22 +104,42 @@ class Trainer:
         self.rng = np.random.default_rng([config.seed, 99])
         # `env`: anything with StageEnv's interface (the tests pass a tiny one).
         # `nthread`: MuJoCo's rollout threads (default: all cores; an experiment's trial uses the CPUs it was given).
-        self.env = env if env is not None else StageEnv(config.stage, config.num_envs, config.seed, env_config, skill, nthread)
+        self.env = (
+            env
+            if env is not None
+            else StageEnv(config.stage, config.num_envs, config.seed, env_config, skill, nthread)
+        )
         self.signals = 2 if config.uses_gail else 1
         self.gammas = [config.ppo.gamma] + ([config.gail.gamma] if config.uses_gail else [])
         self.net = PolicyNet(self.env.obs_dim, self.env.branches, config.network, self.signals)
         self.per_branch = config.ppo.ratio_clip == "per_branch"
-        self.bootstraps_ends = config.ppo.bootstrap_truncated or (config.uses_gail and not config.gail.terminal_at_end)
+        self.bootstraps_ends = config.ppo.bootstrap_truncated or (
+            config.uses_gail and not config.gail.terminal_at_end
+        )
         self.optimizer = torch.optim.Adam(self.net.parameters(), lr=config.ppo.learning_rate, foreach=True)
         self.disc: Discriminator | None = None
         self.disc_optimizer: torch.optim.Adam | None = None
         if config.uses_gail:
             assert demos is not None, "GAIL trains its discriminator on the demonstrations"
-            self.disc = Discriminator(self.env.obs_dim, self.env.branches, config.gail.hidden_units, config.gail.use_actions, config.network.init)
-            self.disc_optimizer = torch.optim.Adam(self.disc.parameters(), lr=config.gail.learning_rate, foreach=True)
+            self.disc = Discriminator(
+                self.env.obs_dim,
+                self.env.branches,
+                config.gail.hidden_units,
+                config.gail.use_actions,
+                config.network.init,
+            )
+            self.disc_optimizer = torch.optim.Adam(
+                self.disc.parameters(), lr=config.gail.learning_rate, foreach=True
+            )
             self.expert_obs, self.expert_actions = demos.frames()
         self.bc_demos = self._bc_view(demos) if demos is not None else None
-        self.bc_optimizer = torch.optim.Adam(self.net.parameters(), lr=config.ppo.learning_rate * config.bc.strength, foreach=True) if config.uses_bc else None
+        self.bc_optimizer = (
+            torch.optim.Adam(
+                self.net.parameters(), lr=config.ppo.learning_rate * config.bc.strength, foreach=True
+            )
+            if config.uses_bc
+            else None
+        )
         self.state = TrainState()
         self.lstm_state = self.net.initial_state(config.num_envs)
         self.pretrain_report: dict = {}
@@ -133,8 +168,14 @@ class Trainer:
             first_loss = loss if first_loss is None else first_loss
         with torch.no_grad():
             train_loss, train_acc = bc_loss(self.net, train_demos.obs, train_demos.actions, train_demos.mask)
-            report = {"pretrain/first_loss": first_loss, "pretrain/train_loss": train_loss.item(), "pretrain/train_accuracy": train_acc.item(),
-                      "pretrain/episodes": len(train), "pretrain/val_episodes": len(val), "pretrain/seconds": time.perf_counter() - started}
+            report = {
+                "pretrain/first_loss": first_loss,
+                "pretrain/train_loss": train_loss.item(),
+                "pretrain/train_accuracy": train_acc.item(),
+                "pretrain/episodes": len(train),
+                "pretrain/val_episodes": len(val),
+                "pretrain/seconds": time.perf_counter() - started,
+            }
             if val:
                 v = self.demos.subset(val)
                 val_loss, val_acc = bc_loss(self.net, v.obs, v.actions, v.mask)
@@ -158,7 +199,11 @@ class Trainer:
         dones = np.zeros((T, N), bool)
         control = np.zeros((T, N), bool)
         end_values = np.zeros((T, N, S), np.float32) if self.bootstraps_ends else None
-        start = None if self.lstm_state is None else (self.lstm_state[0][0].numpy().copy(), self.lstm_state[1][0].numpy().copy())
+        start = (
+            None
+            if self.lstm_state is None
+            else (self.lstm_state[0][0].numpy().copy(), self.lstm_state[1][0].numpy().copy())
+        )
         control_now = env.control()
         for t in range(T):
             obs[t] = env.obs
@@ -184,11 +229,28 @@ class Trainer:
         _, next_v, _ = net(torch.from_numpy(env.obs)[:, None], self.lstm_state)
         if self.config.uses_gail:
             assert self.disc is not None
-            rewards[:, :, 1] = gail_reward(self.disc, torch.from_numpy(obs), torch.from_numpy(actions), self.config.gail.strength).numpy() * control
+            rewards[:, :, 1] = (
+                gail_reward(
+                    self.disc, torch.from_numpy(obs), torch.from_numpy(actions), self.config.gail.strength
+                ).numpy()
+                * control
+            )
         self.state.steps += T * N
         start_h, start_c = start if start is not None else (None, None)
-        return Rollout(obs, actions, logp, values, rewards, dones, control, next_v[:, 0].numpy(), start_h, start_c, logp_branches,
-                       end_values)
+        return Rollout(
+            obs,
+            actions,
+            logp,
+            values,
+            rewards,
+            dones,
+            control,
+            next_v[:, 0].numpy(),
+            start_h,
+            start_c,
+            logp_branches,
+            end_values,
+        )
 
     @torch.no_grad()
     def _end_values(self, out) -> np.ndarray:
@@ -266,8 +328,16 @@ class Trainer:
         self._bc_step(bc_lr, logs)
         self.state.updates += 1
         row = {k: float(np.mean(v)) for k, v in logs.items()}
-        row.update({"schedule/learning_rate": lr, "schedule/epsilon": epsilon, "schedule/beta": beta, "schedule/bc_strength": strength,
-                    "env/success_recent": self.success_rate(), "env/episodes": self.state.episodes})
+        row.update(
+            {
+                "schedule/learning_rate": lr,
+                "schedule/epsilon": epsilon,
+                "schedule/beta": beta,
+                "schedule/bc_strength": strength,
+                "env/success_recent": self.success_rate(),
+                "env/episodes": self.state.episodes,
+            }
+        )
         if self.diagnostics:
             row.update(buffer_stats(batch))
             if self.bc_optimizer is not None:
@@ -300,8 +370,18 @@ class Trainer:
             return
         pick = torch.from_numpy(self.rng.integers(0, len(self.expert_obs), len(policy_obs)))
         assert self.disc is not None and self.disc_optimizer is not None
-        info = gail_update(self.disc, self.disc_optimizer, policy_obs, policy_actions, self.expert_obs[pick], self.expert_actions[pick],
-                           cfg.gradient_penalty, self.generator, cfg.penalty_on, cfg.penalty_interpolation)
+        info = gail_update(
+            self.disc,
+            self.disc_optimizer,
+            policy_obs,
+            policy_actions,
+            self.expert_obs[pick],
+            self.expert_actions[pick],
+            cfg.gradient_penalty,
+            self.generator,
+            cfg.penalty_on,
+            cfg.penalty_interpolation,
+        )
         for k, v in info.items():
             logs[k].append(v)
 
@@ -309,15 +389,28 @@ class Trainer:
         """BC's passes over the demonstrations at `bc_lr`."""
         cfg = self.config.bc
         # ML-Agents stops BC once its rate is down to the floor; ours once the strength is 0.
-        if self.bc_optimizer is None or bc_lr <= (FLOORS["learning_rate"] if cfg.learning_rate_schedule == "mlagents" else 0.0):
+        if self.bc_optimizer is None or bc_lr <= (
+            FLOORS["learning_rate"] if cfg.learning_rate_schedule == "mlagents" else 0.0
+        ):
             return
         assert self.bc_demos is not None  # BC is on only with demonstrations
         for group in self.bc_optimizer.param_groups:
             group["lr"] = bc_lr
         per = self._episodes_per_batch(cfg.batch_size)
         per_pass = self._episodes_per_batch(cfg.samples_per_update) if cfg.samples_per_update else 0
-        logs["loss/bc"].append(bc_epochs(self.net, self.bc_optimizer, self.bc_demos, cfg.num_epoch, per, self.generator, per_pass,
-                                         cfg.max_grad_norm, cfg.loss_reduction))
+        logs["loss/bc"].append(
+            bc_epochs(
+                self.net,
+                self.bc_optimizer,
+                self.bc_demos,
+                cfg.num_epoch,
+                per,
+                self.generator,
+                per_pass,
+                cfg.max_grad_norm,
+                cfg.loss_reduction,
+            )
+        )
 
     def _bc_view(self, demos: Demos) -> Demos:
         """What BC trains on: whole episodes for a recurrent policy, single decisions otherwise."""
@@ -353,7 +446,9 @@ class Trainer:
         return float(np.mean(self.state.recent)) if self.state.recent else 0.0
 
     # ------------------------------------------------------------------- loop
-    def train(self, checkpoint: Path | None = None, progress=None, stop_after_updates: int | None = None) -> TrainState:
+    def train(
+        self, checkpoint: Path | None = None, progress=None, stop_after_updates: int | None = None
+    ) -> TrainState:
         cfg = self.config
         next_checkpoint = (self.state.steps // cfg.checkpoint_every + 1) * cfg.checkpoint_every
         done_updates = 0
@@ -398,8 +493,14 @@ class Trainer:
             "torch_rng": torch.get_rng_state(),
             "lstm": list(self.lstm_state) if self.lstm_state is not None else [],
             "env": self.env.get_state(),
-            "train": {"steps": self.state.steps, "updates": self.state.updates, "episodes": self.state.episodes,
-                      "recent": [bool(x) for x in self.state.recent], "history": self.state.history, "wall": self.state.wall},
+            "train": {
+                "steps": self.state.steps,
+                "updates": self.state.updates,
+                "episodes": self.state.episodes,
+                "recent": [bool(x) for x in self.state.recent],
+                "history": self.state.history,
+                "wall": self.state.wall,
+            },
             "pretrain": self.pretrain_report,
         }
         save_training_state(path, state)
@@ -420,7 +521,14 @@ class Trainer:
         self.lstm_state = tuple(state["lstm"]) if state["lstm"] else None
         self.env.set_state(state["env"])
         t = state["train"]
-        self.state = TrainState(t["steps"], t["updates"], t["episodes"], collections.deque(t["recent"], maxlen=200), list(t["history"]), t["wall"])
+        self.state = TrainState(
+            t["steps"],
+            t["updates"],
+            t["episodes"],
+            collections.deque(t["recent"], maxlen=200),
+            list(t["history"]),
+            t["wall"],
+        )
         self.pretrain_report = state.get("pretrain", {})
 
     def close(self) -> None:
@@ -436,14 +544,33 @@ def _flatten(batch: Sequences) -> Sequences:
     def pick(a: np.ndarray) -> np.ndarray:
         return a[keep][:, None]
 
-    return Sequences(pick(batch.obs), pick(batch.actions), pick(batch.logp), pick(batch.values), pick(batch.returns),
-                     pick(batch.advantages), pick(batch.policy_mask), pick(batch.value_mask), None, None,
-                     None if batch.logp_branches is None else pick(batch.logp_branches))
+    return Sequences(
+        pick(batch.obs),
+        pick(batch.actions),
+        pick(batch.logp),
+        pick(batch.values),
+        pick(batch.returns),
+        pick(batch.advantages),
+        pick(batch.policy_mask),
+        pick(batch.value_mask),
+        None,
+        None,
+        None if batch.logp_branches is None else pick(batch.logp_branches),
+    )
 
 
 @torch.no_grad()
-def evaluate(net: PolicyNet, stage: str, episodes: int, seed: int, num_envs: int = 50, env_config=None, skill=None, greedy: bool = False,
-             nthread: int | None = None) -> list[dict]:
+def evaluate(
+    net: PolicyNet,
+    stage: str,
+    episodes: int,
+    seed: int,
+    num_envs: int = 50,
+    env_config=None,
+    skill=None,
+    greedy: bool = False,
+    nthread: int | None = None,
+) -> list[dict]:
     """Run `episodes` episodes with the policy; one outcome per episode (the scene's seed included)."""
     num_envs = max(1, min(num_envs, episodes))
     env = StageEnv(stage, num_envs, seed, env_config, skill, nthread)

@@ -15,7 +15,16 @@ from vrdemo.readers.raw_log import ControllerStream, HandStream, LogError, LogHe
 
 LOG_SUFFIXES = (".jsonl", ".log", ".logcat", ".txt")
 
-__all__ = ["ControllerStream", "HandStream", "LogError", "LogHeader", "RawLog", "find_logs", "read_log", "write_jsonl"]
+__all__ = [
+    "ControllerStream",
+    "HandStream",
+    "LogError",
+    "LogHeader",
+    "RawLog",
+    "find_logs",
+    "read_log",
+    "write_jsonl",
+]
 
 
 def read_log(path: str | Path) -> RawLog:
@@ -36,13 +45,19 @@ def read_log(path: str | Path) -> RawLog:
         return read_jsonl(path)
     if is_logcat(first_lines):
         return read_logcat(path)
-    raise LogError(path, 1, "not a raw log: neither a vrdemo JSON Lines log nor an oculus_reader logcat stream")
+    raise LogError(
+        path, 1, "not a raw log: neither a vrdemo JSON Lines log nor an oculus_reader logcat stream"
+    )
 
 
 def find_logs(folder: str | Path) -> list[Path]:
     """The raw logs in `folder` (recursively), sorted; sidecar headers are not logs."""
     folder = Path(folder)
     return sorted(
-        p for p in folder.rglob("*")
-        if p.is_file() and p.suffix in LOG_SUFFIXES and not p.name.endswith(".header.json") and not p.name.startswith(".")
+        p
+        for p in folder.rglob("*")
+        if p.is_file()
+        and p.suffix in LOG_SUFFIXES
+        and not p.name.endswith(".header.json")
+        and not p.name.startswith(".")
     )

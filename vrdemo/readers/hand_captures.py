@@ -36,10 +36,18 @@ LEAP_FINGERS = ("thumb", *FINGERS)  # Leap's pointable type 0..4
 # thumb a zero-length metacarpal, so its "mcp" is the thumb's base (CMC joint),
 # OpenXR's THUMB_METACARPAL; its "pip" is the thumb's MCP joint, and so on.
 LEAP_FINGER_JOINTS = {
-    "carpPosition": "metacarpal", "mcpPosition": "proximal", "pipPosition": "intermediate",
-    "dipPosition": "distal", "btipPosition": "tip",
+    "carpPosition": "metacarpal",
+    "mcpPosition": "proximal",
+    "pipPosition": "intermediate",
+    "dipPosition": "distal",
+    "btipPosition": "tip",
 }
-LEAP_THUMB_JOINTS = {"mcpPosition": "metacarpal", "pipPosition": "proximal", "dipPosition": "distal", "btipPosition": "tip"}
+LEAP_THUMB_JOINTS = {
+    "mcpPosition": "metacarpal",
+    "pipPosition": "proximal",
+    "dipPosition": "distal",
+    "btipPosition": "tip",
+}
 
 
 class CaptureError(ValueError):
@@ -54,7 +62,9 @@ class LeapTrack:
     """One hand of a Leap recording, frame by frame."""
 
     t: np.ndarray  # (T,) seconds (the recording's microsecond clock)
-    joints: dict[str, np.ndarray]  # WebXR-25 names (wrist, thumb_metacarpal, ...) -> (T, 3) m; NaN where missing
+    joints: dict[
+        str, np.ndarray
+    ]  # WebXR-25 names (wrist, thumb_metacarpal, ...) -> (T, 3) m; NaN where missing
     palm: np.ndarray  # (T, 3) m, Leap's palm position
     grab: np.ndarray  # (T,) Leap's grabStrength 0..1
     pinch: np.ndarray  # (T,) Leap's pinchStrength 0..1
@@ -70,7 +80,9 @@ def leap_frames(path: str | Path) -> tuple[dict, list[dict]]:
         try:
             import lzstring
         except ImportError:
-            raise CaptureError(path, "a .json.lz recording needs the lzstring package (pip install lzstring)") from None
+            raise CaptureError(
+                path, "a .json.lz recording needs the lzstring package (pip install lzstring)"
+            ) from None
         text = lzstring.LZString().decompressFromBase64(text.strip())
         if not text:
             raise CaptureError(path, "not LZString base64 data")
@@ -93,11 +105,14 @@ def _unpack(frames: list) -> list[dict]:
     finger_keys = next(k["pointables"][0] for k in keys if isinstance(k, dict) and "pointables" in k)
     out = []
     for packed in frames[1:]:
-        out.append({
-            "id": packed[0], "timestamp": packed[1],
-            "hands": [dict(zip(hand_keys, h)) for h in packed[2]],
-            "pointables": [dict(zip(finger_keys, p)) for p in packed[3]],
-        })
+        out.append(
+            {
+                "id": packed[0],
+                "timestamp": packed[1],
+                "hands": [dict(zip(hand_keys, h)) for h in packed[2]],
+                "pointables": [dict(zip(finger_keys, p)) for p in packed[3]],
+            }
+        )
     return out
 
 
@@ -116,7 +131,11 @@ def leap_track(frames: list[dict], hand: str = "right", wrist_back: float = 0.05
         if h is None:
             continue
         # Packed recordings leave out a finger's type; Leap numbers fingers hand id * 10 + type.
-        fingers = {p.get("type", p["id"] % 10): p for p in f.get("pointables", []) if p.get("handId") == h["id"] and "mcpPosition" in p}
+        fingers = {
+            p.get("type", p["id"] % 10): p
+            for p in f.get("pointables", [])
+            if p.get("handId") == h["id"] and "mcpPosition" in p
+        }
         if len(fingers) < 5:
             continue
         rows.append((f["timestamp"] * 1e-6, h, fingers))
@@ -141,15 +160,28 @@ def leap_track(frames: list[dict], hand: str = "right", wrist_back: float = 0.05
             joints["wrist"][i] = np.asarray(h["wrist"]) * MM
         else:
             joints["wrist"][i] = palm[i] - wrist_back * np.asarray(h["direction"])
-            filled.add(f"wrist {wrist_back * 1000:.0f} mm behind the palm centre along the hand direction (not recorded)")
+            filled.add(
+                f"wrist {wrist_back * 1000:.0f} mm behind the palm centre along the hand direction (not recorded)"
+            )
     for finger in FINGERS:
         missing = np.isnan(joints[f"{finger}_metacarpal"][:, 0])
         if missing.any():
-            joints[f"{finger}_metacarpal"][missing] = joints["wrist"][missing] + (joints[f"{finger}_proximal"][missing] - joints["wrist"][missing]) / 3
-            filled.add("finger metacarpal bases a third of the way from the wrist to the knuckle (not recorded)")
-    return LeapTrack(t, joints, palm,
-                     np.array([r[1].get("grabStrength", 0.0) for r in rows]), np.array([r[1].get("pinchStrength", 0.0) for r in rows]),
-                     hand, sorted(filled))
+            joints[f"{finger}_metacarpal"][missing] = (
+                joints["wrist"][missing]
+                + (joints[f"{finger}_proximal"][missing] - joints["wrist"][missing]) / 3
+            )
+            filled.add(
+                "finger metacarpal bases a third of the way from the wrist to the knuckle (not recorded)"
+            )
+    return LeapTrack(
+        t,
+        joints,
+        palm,
+        np.array([r[1].get("grabStrength", 0.0) for r in rows]),
+        np.array([r[1].get("pinchStrength", 0.0) for r in rows]),
+        hand,
+        sorted(filled),
+    )
 
 
 @dataclass
@@ -190,6 +222,13 @@ def handy_work_pose(path: str | Path, names: list[str] | None = None) -> list[Ca
         raise CaptureError(path, "not a handy-work .handpose file (25 joints, two hands of 4x4 matrices)")
     out = []
     for k, hand in enumerate(("left", "right")):
-        matrices = data[1 + k * 400: 1 + (k + 1) * 400].reshape(25, 4, 4).transpose(0, 2, 1)  # column-major
-        out.append(CapturedPose(names or [Path(path).stem], hand, matrices[:, :3, 3].astype(float), matrices[:, :3, :3].astype(float)))
+        matrices = data[1 + k * 400 : 1 + (k + 1) * 400].reshape(25, 4, 4).transpose(0, 2, 1)  # column-major
+        out.append(
+            CapturedPose(
+                names or [Path(path).stem],
+                hand,
+                matrices[:, :3, 3].astype(float),
+                matrices[:, :3, :3].astype(float),
+            )
+        )
     return out

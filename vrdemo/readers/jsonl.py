@@ -71,16 +71,28 @@ def _read_jsonl(path: Path) -> RawLog:
     records = _parse_lines(raw.split(b"\n"), raw.endswith(b"\n"), path, warnings)
     first_line, first = records[0]
     if first.get("format") != FORMAT:
-        raise LogError(path, first_line, f"not a vrdemo raw log (the header's format is {first.get('format')!r}, expected {FORMAT!r})")
+        raise LogError(
+            path,
+            first_line,
+            f"not a vrdemo raw log (the header's format is {first.get('format')!r}, expected {FORMAT!r})",
+        )
     version = first.get("version")
     if version not in VERSIONS:
-        raise LogError(path, first_line, f"unknown format version {version!r}; this vrdemo reads version {', '.join(map(str, VERSIONS))}")
+        raise LogError(
+            path,
+            first_line,
+            f"unknown format version {version!r}; this vrdemo reads version {', '.join(map(str, VERSIONS))}",
+        )
     header = parse_header(first, path, first_line, version)
     frames = [(n, r) for n, r in records[1:] if MARKER not in r]
     markers = [(n, r) for n, r in records[1:] if MARKER in r]
     if not frames:
         raise LogError(path, None, "the log has a header but no frames")
-    unordered = _hand_stream(frames, header, path) if header.input == "hand_tracking" else _controller_stream(frames, path)
+    unordered = (
+        _hand_stream(frames, header, path)
+        if header.input == "hand_tracking"
+        else _controller_stream(frames, path)
+    )
     stream, counts = order_frames(unordered, path)
     log = RawLog(path, hashlib.sha256(raw).hexdigest(), "vrdemo-jsonl", header, stream, warnings, counts)
     if markers:
@@ -88,7 +100,9 @@ def _read_jsonl(path: Path) -> RawLog:
     return log
 
 
-def _parse_lines(lines: list[bytes], complete: bool, path: Path, warnings: list[str]) -> list[tuple[int, dict]]:
+def _parse_lines(
+    lines: list[bytes], complete: bool, path: Path, warnings: list[str]
+) -> list[tuple[int, dict]]:
     """(line number, record) of every non-blank line. orjson parses; a line it refuses is parsed
     again by the standard library, whose message (or acceptance) is what the log gets."""
     records: list[tuple[int, dict]] = []
@@ -107,7 +121,9 @@ def _parse_lines(lines: list[bytes], complete: bool, path: Path, warnings: list[
     return records
 
 
-def _parse_line_slowly(line: bytes, number: int, count: int, complete: bool, have_records: bool, path: Path, warnings: list[str]) -> dict | None:
+def _parse_line_slowly(
+    line: bytes, number: int, count: int, complete: bool, have_records: bool, path: Path, warnings: list[str]
+) -> dict | None:
     try:
         return json.loads(line.decode("utf-8"), parse_constant=_reject_constant)
     except json.JSONDecodeError as exc:
@@ -121,7 +137,9 @@ def _parse_line_slowly(line: bytes, number: int, count: int, complete: bool, hav
         raise LogError(path, number, str(exc)) from None
 
 
-def _pair_markers(markers: list[tuple[int, dict]], path: Path, warnings: list[str]) -> list[tuple[int, dict, int, dict]]:
+def _pair_markers(
+    markers: list[tuple[int, dict]], path: Path, warnings: list[str]
+) -> list[tuple[int, dict, int, dict]]:
     """(start line, start marker, end line, end marker) of each episode of a session log."""
     pairs = []
     open_at: tuple[int, dict] | None = None
@@ -131,13 +149,21 @@ def _pair_markers(markers: list[tuple[int, dict]], path: Path, warnings: list[st
             raise LogError(path, line, f"marker must be one of {', '.join(MARKERS)}, got {kind!r}")
         episode = m.get("episode")
         if episode is not None and not SAFE_NAME.match(str(episode)):
-            raise LogError(path, line, f"{kind}: episode {episode!r} is not a safe name (letters, digits, . _ -; at most 64)")
+            raise LogError(
+                path,
+                line,
+                f"{kind}: episode {episode!r} is not a safe name (letters, digits, . _ -; at most 64)",
+            )
         for key in ("scene", "live_outcome"):
             if key in m and not isinstance(m[key], dict):
                 raise LogError(path, line, f"{kind}: {key} must be an object")
         if kind == "episode_start":
             if open_at is not None:
-                raise LogError(path, line, f"episode_start while the episode started at line {open_at[0]} is still open (end it with episode_end first)")
+                raise LogError(
+                    path,
+                    line,
+                    f"episode_start while the episode started at line {open_at[0]} is still open (end it with episode_end first)",
+                )
             open_at = (line, m)
         else:
             if open_at is None:
@@ -145,7 +171,9 @@ def _pair_markers(markers: list[tuple[int, dict]], path: Path, warnings: list[st
             pairs.append((*open_at, line, m))
             open_at = None
     if open_at is not None:
-        warnings.append(f"{path}:{open_at[0]}: the episode started here has no episode_end (the recording stopped); left out")
+        warnings.append(
+            f"{path}:{open_at[0]}: the episode started here has no episode_end (the recording stopped); left out"
+        )
     return pairs
 
 
@@ -162,7 +190,9 @@ def session_episodes(log: RawLog, unordered, pairs: list[tuple[int, dict, int, d
         if "live_outcome" in end:
             extra["live_outcome"] = end["live_outcome"]
         name = str(start.get("episode") or f"{log.header.episode or log.path.stem}-{i:03d}")
-        header = dataclasses.replace(log.header, scene=start.get("scene", log.header.scene), episode=name, extra=extra)
+        header = dataclasses.replace(
+            log.header, scene=start.get("scene", log.header.scene), episode=name, extra=extra
+        )
         stream, counts = order_frames(take(unordered, chosen), log.path)
         out.append(RawLog(log.path, log.sha256, log.format, header, stream, [], counts))
     return out
@@ -201,7 +231,11 @@ def parse_hand_frame(rec: dict, skeleton: str, path: Path, line: int) -> tuple[f
     if not isinstance(joints, list):
         raise LogError(path, line, "frame: missing field 'joints' (a list of [x, y, z, qx, qy, qz, qw])")
     if len(joints) != joint_count:
-        raise LogError(path, line, f"frame has {len(joints)} joints; the {skeleton} skeleton the header declares has {joint_count}")
+        raise LogError(
+            path,
+            line,
+            f"frame has {len(joints)} joints; the {skeleton} skeleton the header declares has {joint_count}",
+        )
     try:
         arr = np.asarray(joints, dtype=float)
     except (TypeError, ValueError):
@@ -215,7 +249,9 @@ def parse_hand_frame(rec: dict, skeleton: str, path: Path, line: int) -> tuple[f
     flag = rec.get("tracked", True)
     if isinstance(flag, list):
         if len(flag) != joint_count or not all(isinstance(f, bool) for f in flag):
-            raise LogError(path, line, f"frame: tracked must be true/false or a list of {joint_count} booleans")
+            raise LogError(
+                path, line, f"frame: tracked must be true/false or a list of {joint_count} booleans"
+            )
         flag = all(flag)
     elif not isinstance(flag, bool):
         raise LogError(path, line, "frame: tracked must be true or false")
@@ -237,7 +273,11 @@ def _hand_arrays(frames: list[tuple[int, dict]], joint_count: int) -> HandStream
     records = [r for _, r in frames]
     times = [r.get("t") for r in records]
     joints: list = [r.get("joints") for r in records]
-    if not set(map(type, times)) <= {float, int} or set(map(type, joints)) != {list} or set(map(len, joints)) != {joint_count}:
+    if (
+        not set(map(type, times)) <= {float, int}
+        or set(map(type, joints)) != {list}
+        or set(map(len, joints)) != {joint_count}
+    ):
         return None
     rows = list(chain.from_iterable(joints))
     if set(map(type, rows)) != {list} or set(map(len, rows)) != {7}:
@@ -254,17 +294,27 @@ def _hand_arrays(frames: list[tuple[int, dict]], joint_count: int) -> HandStream
         return None
     flags = [r.get("tracked", True) for r in records]
     if not all(type(f) is bool for f in flags):
-        if not all(type(f) is bool or (type(f) is list and len(f) == joint_count and all(type(x) is bool for x in f)) for f in flags):
+        if not all(
+            type(f) is bool or (type(f) is list and len(f) == joint_count and all(type(x) is bool for x in f))
+            for f in flags
+        ):
             return None
         flags = [f if type(f) is bool else all(f) for f in flags]
-    return HandStream(t, poses[:, :, :3], poses[:, :, 3:], np.array(flags, bool), np.array([n for n, _ in frames]))
+    return HandStream(
+        t, poses[:, :, :3], poses[:, :, 3:], np.array(flags, bool), np.array([n for n, _ in frames])
+    )
 
 
 def hand_stream(parsed: list[tuple[float, np.ndarray, bool]], lines: list[int]) -> HandStream:
     """The stream of parsed hand frames (parse_hand_frame), in the order given."""
     poses = np.array([arr for _, arr, _ in parsed])
-    return HandStream(np.array([t for t, _, _ in parsed]), poses[:, :, :3], poses[:, :, 3:],
-                      np.array([flag for _, _, flag in parsed], bool), np.asarray(lines))
+    return HandStream(
+        np.array([t for t, _, _ in parsed]),
+        poses[:, :, :3],
+        poses[:, :, 3:],
+        np.array([flag for _, _, flag in parsed], bool),
+        np.asarray(lines),
+    )
 
 
 def parse_controller_frame(rec: dict, path: Path, line: int) -> dict:
@@ -281,7 +331,10 @@ def parse_controller_frame(rec: dict, path: Path, line: int) -> dict:
     if not isinstance(pressed, dict) or not all(isinstance(v, bool) for v in pressed.values()):
         raise LogError(path, line, "frame: buttons must be an object of name: true/false")
     return {
-        "t": _number(rec["t"], path, line, "t"), "pose": pose, "tracked": flag, "buttons": pressed,
+        "t": _number(rec["t"], path, line, "t"),
+        "pose": pose,
+        "tracked": flag,
+        "buttons": pressed,
         "trigger": _number(rec.get("trigger", 0.0), path, line, "trigger"),
         "grip": _number(rec.get("grip", 0.0), path, line, "grip"),
         "thumbstick": _vector(rec.get("thumbstick", [0.0, 0.0]), 2, path, line, "thumbstick"),
@@ -297,11 +350,15 @@ def controller_stream(parsed: list[dict], lines: list[int]) -> ControllerStream:
     """The stream of parsed controller frames (parse_controller_frame); a button never named is never pressed."""
     names = sorted({name for p in parsed for name in p["buttons"]})
     return ControllerStream(
-        np.array([p["t"] for p in parsed]), np.array([p["pose"][:3] for p in parsed]), np.array([p["pose"][3:] for p in parsed]),
+        np.array([p["t"] for p in parsed]),
+        np.array([p["pose"][:3] for p in parsed]),
+        np.array([p["pose"][3:] for p in parsed]),
         np.array([p["tracked"] for p in parsed], bool),
         {name: np.array([bool(p["buttons"].get(name, False)) for p in parsed], bool) for name in names},
-        np.array([p["trigger"] for p in parsed]), np.array([p["grip"] for p in parsed]),
-        np.array([p["thumbstick"] for p in parsed]), np.asarray(lines),
+        np.array([p["trigger"] for p in parsed]),
+        np.array([p["grip"] for p in parsed]),
+        np.array([p["thumbstick"] for p in parsed]),
+        np.asarray(lines),
     )
 
 
@@ -315,7 +372,11 @@ def order_frames(stream, path: Path):
     back = running_max - t
     if np.any(back > REORDER_WINDOW):
         i = int(np.argmax(back > REORDER_WINDOW))
-        raise LogError(path, int(stream.lines[i]), f"timestamps go backwards by {back[i]:.3f} s (from {running_max[i]:.3f} to {t[i]:.3f}); a clock reset splits a recording into two logs")
+        raise LogError(
+            path,
+            int(stream.lines[i]),
+            f"timestamps go backwards by {back[i]:.3f} s (from {running_max[i]:.3f} to {t[i]:.3f}); a clock reset splits a recording into two logs",
+        )
     if len(t) < 2 or np.all(t[1:] > t[:-1]):
         return stream, {"reordered": 0, "duplicates": 0}  # the usual log: in order, nothing to copy
     reordered = int(np.sum(back > 0))
@@ -329,10 +390,12 @@ def order_frames(stream, path: Path):
 
 def take(stream, index: np.ndarray):
     """The frames `index` of a stream (a HandStream or ControllerStream), as a stream of the same kind."""
-    return type(stream)(**{
-        name: ({k: v[index] for k, v in value.items()} if isinstance(value, dict) else value[index])
-        for name, value in stream.__dict__.items()
-    })
+    return type(stream)(
+        **{
+            name: ({k: v[index] for k, v in value.items()} if isinstance(value, dict) else value[index])
+            for name, value in stream.__dict__.items()
+        }
+    )
 
 
 def openxr_hand(log: RawLog) -> tuple[np.ndarray, np.ndarray]:

@@ -37,8 +37,22 @@ THREADTIME = re.compile(r"^(\d\d)-(\d\d)\s+(\d\d):(\d\d):(\d\d)\.(\d{3})\s")
 EPOCH = re.compile(r"^\s*(\d{9,}\.\d+)\s")
 # oculus_reader's button tokens -> vrdemo's names (primary = A/X, secondary = B/Y).
 BUTTONS = {
-    "right": {"A": "primary", "B": "secondary", "RTr": "trigger", "RG": "grip", "RThU": "thumb_up", "RJ": "stick"},
-    "left": {"X": "primary", "Y": "secondary", "LTr": "trigger", "LG": "grip", "LThU": "thumb_up", "LJ": "stick"},
+    "right": {
+        "A": "primary",
+        "B": "secondary",
+        "RTr": "trigger",
+        "RG": "grip",
+        "RThU": "thumb_up",
+        "RJ": "stick",
+    },
+    "left": {
+        "X": "primary",
+        "Y": "secondary",
+        "LTr": "trigger",
+        "LG": "grip",
+        "LThU": "thumb_up",
+        "LJ": "stick",
+    },
 }
 ANALOG = {"right": ("rightJS", "rightTrig", "rightGrip"), "left": ("leftJS", "leftTrig", "leftGrip")}
 
@@ -55,7 +69,11 @@ def read_logcat(path: str | Path) -> RawLog:
     path = Path(path)
     side = sidecar_path(path)
     if not side.exists():
-        raise LogError(path, None, f"an oculus_reader logcat stream needs its sidecar header {side.name} (docs/raw-log-format.md)")
+        raise LogError(
+            path,
+            None,
+            f"an oculus_reader logcat stream needs its sidecar header {side.name} (docs/raw-log-format.md)",
+        )
     try:
         header_data = json.loads(side.read_text())
     except (json.JSONDecodeError, UnicodeDecodeError) as exc:
@@ -64,7 +82,12 @@ def read_logcat(path: str | Path) -> RawLog:
         raise LogError(side, None, "the sidecar header must be a JSON object")
     header = parse_header(dict(header_data, input="controller"), side, 1, 1)
     if header.stage != "lift":
-        raise LogError(side, 1, "an oculus_reader controller stream records the lift stage; the header says " + repr(header.stage))
+        raise LogError(
+            side,
+            1,
+            "an oculus_reader controller stream records the lift stage; the header says "
+            + repr(header.stage),
+        )
     side_name = header.hand
     text = path.read_text(errors="replace")
     lines = text.split("\n")
@@ -102,19 +125,37 @@ def read_logcat(path: str | Path) -> RawLog:
             pressed[name].append(name in frame["buttons"])
         lines_used.append(number)
     if not t:
-        raise LogError(path, None, f"no {TAG} lines for the {side_name} controller: not an oculus_reader stream")
+        raise LogError(
+            path, None, f"no {TAG} lines for the {side_name} controller: not an oculus_reader stream"
+        )
     matrices: np.ndarray = np.array(pose).reshape(-1, 4, 4)
     bad = _non_rotations(matrices)
     if len(bad) and lines_used[bad[0]] == len(lines) and not complete and len(t) > 1:
-        warnings.append(f"{path}:{lines_used[-1]}: truncated last line ignored")  # what a crash mid-line leaves
+        warnings.append(
+            f"{path}:{lines_used[-1]}: truncated last line ignored"
+        )  # what a crash mid-line leaves
         keep = slice(0, -1)
-        t, matrices, stick, trig, grip, lines_used = t[keep], matrices[keep], stick[keep], trig[keep], grip[keep], lines_used[keep]
+        t, matrices, stick, trig, grip, lines_used = (
+            t[keep],
+            matrices[keep],
+            stick[keep],
+            trig[keep],
+            grip[keep],
+            lines_used[keep],
+        )
         pressed = {k: v[keep] for k, v in pressed.items()}
     else:
         _first_non_rotation(pose, lines_used, side_name, path)
     stream = ControllerStream(
-        np.array(t), matrices[:, :3, 3], _quats_xyzw(matrices[:, :3, :3]), np.ones(len(t), bool),
-        {k: np.array(v, bool) for k, v in pressed.items()}, np.array(trig), np.array(grip), np.array(stick), np.array(lines_used),
+        np.array(t),
+        matrices[:, :3, 3],
+        _quats_xyzw(matrices[:, :3, :3]),
+        np.ones(len(t), bool),
+        {k: np.array(v, bool) for k, v in pressed.items()},
+        np.array(trig),
+        np.array(grip),
+        np.array(stick),
+        np.array(lines_used),
     )
     stream, counts = order_frames(stream, path)
     digest = file_sha256(path)
@@ -148,11 +189,15 @@ def _parse_payload(payload: str, side: str) -> dict:
             continue
         numbers = [v for v in values.split() if v]
         if len(numbers) != 16:
-            raise ValueError(f"controller {key!r}: expected 16 numbers of a 4x4 transform, got {len(numbers)}")
+            raise ValueError(
+                f"controller {key!r}: expected 16 numbers of a 4x4 transform, got {len(numbers)}"
+            )
         try:
             matrix = [float(v) for v in numbers]
         except ValueError:
-            raise ValueError(f"controller {key!r}: the transform holds something that is not a number") from None
+            raise ValueError(
+                f"controller {key!r}: the transform holds something that is not a number"
+            ) from None
         if not all(map(math.isfinite, matrix)):
             raise ValueError(f"controller {key!r}: the transform is not finite")
         poses[key] = matrix
@@ -162,7 +207,14 @@ def _parse_payload(payload: str, side: str) -> dict:
     tokens = [tok.strip() for tok in fields[1].split(",") if tok.strip()]
     js_name, trig_name, grip_name = ANALOG[side]
     # The matrix (row-major 4x4) is checked for a rotation and turned into a pose for all frames at once.
-    frame: dict[str, Any] = {"matrix": poses[key], "thumbstick": [0.0, 0.0], "trigger": 0.0, "grip": 0.0, "buttons": set(), "device_ns": None}
+    frame: dict[str, Any] = {
+        "matrix": poses[key],
+        "thumbstick": [0.0, 0.0],
+        "trigger": 0.0,
+        "grip": 0.0,
+        "buttons": set(),
+        "device_ns": None,
+    }
     for tok in tokens:
         name, *args = tok.split()
         if name in BUTTONS[side] and not args:

@@ -82,7 +82,9 @@ class RawLog:
     stream: HandStream | ControllerStream
     warnings: list[str] = field(default_factory=list)
     counts: dict = field(default_factory=dict)  # duplicates, reordered, clock jumps, ...
-    episodes: list["RawLog"] | None = None  # a session log's episodes, split at its markers; None for a one-episode log
+    episodes: list["RawLog"] | None = (
+        None  # a session log's episodes, split at its markers; None for a one-episode log
+    )
 
 
 def file_sha256(path: Path) -> str:
@@ -95,6 +97,7 @@ def file_sha256(path: Path) -> str:
 
 def parse_header(data: dict, path: Path, line: int, version: int) -> LogHeader:
     """Check and build a header; every problem names the file, line and key."""
+
     def need(key: str):
         if key not in data:
             raise LogError(path, line, f"header: missing field {key!r}")
@@ -105,42 +108,84 @@ def parse_header(data: dict, path: Path, line: int, version: int) -> LogHeader:
         raise LogError(path, line, f"header: stage must be one of {', '.join(STAGES)}, got {stage!r}")
     kind = data.get("input", INPUTS[stage])
     if kind != INPUTS[stage]:
-        raise LogError(path, line, f"header: the {stage} stage is recorded with {INPUTS[stage]} input, not {kind!r}")
+        raise LogError(
+            path, line, f"header: the {stage} stage is recorded with {INPUTS[stage]} input, not {kind!r}"
+        )
     operator = str(need("operator"))
     if not SAFE_NAME.match(operator):
-        raise LogError(path, line, f"header: operator {operator!r} is not a safe name (letters, digits, . _ -; at most 64)")
+        raise LogError(
+            path,
+            line,
+            f"header: operator {operator!r} is not a safe name (letters, digits, . _ -; at most 64)",
+        )
     episode = data.get("episode")
     if episode is not None and not SAFE_NAME.match(str(episode)):
-        raise LogError(path, line, f"header: episode {episode!r} is not a safe name (letters, digits, . _ -; at most 64)")
+        raise LogError(
+            path, line, f"header: episode {episode!r} is not a safe name (letters, digits, . _ -; at most 64)"
+        )
     hand = need("hand")
     if hand not in HANDS:
         raise LogError(path, line, f"header: hand must be left or right, got {hand!r}")
     coordinates = data.get("coordinates", "openxr")
     if coordinates not in COORDINATES:
-        raise LogError(path, line, f"header: coordinates must be one of {', '.join(COORDINATES)}, got {coordinates!r}")
+        raise LogError(
+            path, line, f"header: coordinates must be one of {', '.join(COORDINATES)}, got {coordinates!r}"
+        )
     skeleton = data.get("skeleton")
     if kind == "hand_tracking":
         skeleton = need("skeleton")
         if skeleton not in SKELETONS:
-            raise LogError(path, line, f"header: skeleton must be one of {', '.join(SKELETONS)}, got {skeleton!r}")
+            raise LogError(
+                path, line, f"header: skeleton must be one of {', '.join(SKELETONS)}, got {skeleton!r}"
+            )
         if skeleton == "ovr24" and coordinates != "unity":
-            raise LogError(path, line, "header: an ovr24 skeleton is logged in Unity coordinates; say coordinates: unity")
+            raise LogError(
+                path, line, "header: an ovr24 skeleton is logged in Unity coordinates; say coordinates: unity"
+            )
     controller_frame = data.get("controller_frame")
     if kind == "controller":
         controller_frame = need("controller_frame")
         if controller_frame not in CONTROLLER_FRAMES:
-            raise LogError(path, line, f"header: controller_frame must be one of {', '.join(CONTROLLER_FRAMES)}, got {controller_frame!r}")
+            raise LogError(
+                path,
+                line,
+                f"header: controller_frame must be one of {', '.join(CONTROLLER_FRAMES)}, got {controller_frame!r}",
+            )
     scene = need("scene")
     if not isinstance(scene, dict):
         raise LogError(path, line, "header: scene must be an object")
     calibration = data.get("calibration") or {}
     if not isinstance(calibration, dict):
         raise LogError(path, line, "header: calibration must be an object of feature: [low, high]")
-    known = {"format", "version", "stage", "input", "device", "operator", "hand", "scene", "skeleton", "coordinates",
-             "controller_frame", "episode", "recorded_at", "calibration"}
+    known = {
+        "format",
+        "version",
+        "stage",
+        "input",
+        "device",
+        "operator",
+        "hand",
+        "scene",
+        "skeleton",
+        "coordinates",
+        "controller_frame",
+        "episode",
+        "recorded_at",
+        "calibration",
+    }
     return LogHeader(
-        version=version, stage=stage, input=kind, device=str(need("device")), operator=operator, hand=hand,
-        scene=scene, skeleton=skeleton, coordinates=coordinates, controller_frame=controller_frame,
-        episode=None if episode is None else str(episode), recorded_at=data.get("recorded_at"),
-        calibration=calibration, extra={k: v for k, v in data.items() if k not in known},
+        version=version,
+        stage=stage,
+        input=kind,
+        device=str(need("device")),
+        operator=operator,
+        hand=hand,
+        scene=scene,
+        skeleton=skeleton,
+        coordinates=coordinates,
+        controller_frame=controller_frame,
+        episode=None if episode is None else str(episode),
+        recorded_at=data.get("recorded_at"),
+        calibration=calibration,
+        extra={k: v for k, v in data.items() if k not in known},
     )

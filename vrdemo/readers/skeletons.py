@@ -21,31 +21,56 @@ from __future__ import annotations
 import numpy as np
 
 FINGERS = ("index", "middle", "ring", "little")
-OPENXR26 = (
-    ["palm", "wrist", "thumb_metacarpal", "thumb_proximal", "thumb_distal", "thumb_tip"]
-    + [f"{f}_{j}" for f in FINGERS for j in ("metacarpal", "proximal", "intermediate", "distal", "tip")]
-)
+OPENXR26 = ["palm", "wrist", "thumb_metacarpal", "thumb_proximal", "thumb_distal", "thumb_tip"] + [
+    f"{f}_{j}" for f in FINGERS for j in ("metacarpal", "proximal", "intermediate", "distal", "tip")
+]
 WEBXR25 = OPENXR26[1:]
 # OVR bone -> canonical joint: each OVR bone's position is the joint where it starts.
 OVR24 = (
-    "wrist", "forearm_stub", "thumb_trapezium", "thumb_metacarpal", "thumb_proximal", "thumb_distal",
-    "index_proximal", "index_intermediate", "index_distal",
-    "middle_proximal", "middle_intermediate", "middle_distal",
-    "ring_proximal", "ring_intermediate", "ring_distal",
-    "little_metacarpal", "little_proximal", "little_intermediate", "little_distal",
-    "thumb_tip", "index_tip", "middle_tip", "ring_tip", "little_tip",
+    "wrist",
+    "forearm_stub",
+    "thumb_trapezium",
+    "thumb_metacarpal",
+    "thumb_proximal",
+    "thumb_distal",
+    "index_proximal",
+    "index_intermediate",
+    "index_distal",
+    "middle_proximal",
+    "middle_intermediate",
+    "middle_distal",
+    "ring_proximal",
+    "ring_intermediate",
+    "ring_distal",
+    "little_metacarpal",
+    "little_proximal",
+    "little_intermediate",
+    "little_distal",
+    "thumb_tip",
+    "index_tip",
+    "middle_tip",
+    "ring_tip",
+    "little_tip",
 )
-SKELETONS: dict[str, tuple[str, ...]] = {"openxr26": tuple(OPENXR26), "webxr25": tuple(WEBXR25), "ovr24": OVR24}
+SKELETONS: dict[str, tuple[str, ...]] = {
+    "openxr26": tuple(OPENXR26),
+    "webxr25": tuple(WEBXR25),
+    "ovr24": OVR24,
+}
 COORDINATES = ("openxr", "unity")
 # WebXR's own joint names, for readers of WebXR logs that name their joints.
-WEBXR_NAMES = (
-    ["wrist", "thumb-metacarpal", "thumb-phalanx-proximal", "thumb-phalanx-distal", "thumb-tip"]
-    + [f"{f}-{j}" for f in ("index-finger", "middle-finger", "ring-finger", "pinky-finger")
-       for j in ("metacarpal", "phalanx-proximal", "phalanx-intermediate", "phalanx-distal", "tip")]
-)
+WEBXR_NAMES = ["wrist", "thumb-metacarpal", "thumb-phalanx-proximal", "thumb-phalanx-distal", "thumb-tip"] + [
+    f"{f}-{j}"
+    for f in ("index-finger", "middle-finger", "ring-finger", "pinky-finger")
+    for j in ("metacarpal", "phalanx-proximal", "phalanx-intermediate", "phalanx-distal", "tip")
+]
 # The joints retargeting needs; every skeleton has them.
 REQUIRED = (
-    "wrist", "thumb_metacarpal", "thumb_proximal", "thumb_distal", "thumb_tip",
+    "wrist",
+    "thumb_metacarpal",
+    "thumb_proximal",
+    "thumb_distal",
+    "thumb_tip",
     *[f"{f}_{j}" for f in FINGERS for j in ("proximal", "intermediate", "distal", "tip")],
 )
 

@@ -19,10 +19,21 @@ from pathlib import Path
 from websockets.sync.client import connect
 
 FLAGS = [
-    "--headless", "--no-sandbox", "--enable-unsafe-swiftshader", "--use-angle=swiftshader", "--ignore-gpu-blocklist",
-    "--no-first-run", "--no-default-browser-check", "--disable-background-networking", "--disable-component-update",
-    "--disable-sync", "--disable-default-apps", "--metrics-recording-only", "--disable-features=Translate,MediaRouter",
-    "--window-size=1200,800", "--remote-debugging-port=0",
+    "--headless",
+    "--no-sandbox",
+    "--enable-unsafe-swiftshader",
+    "--use-angle=swiftshader",
+    "--ignore-gpu-blocklist",
+    "--no-first-run",
+    "--no-default-browser-check",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+    "--disable-default-apps",
+    "--metrics-recording-only",
+    "--disable-features=Translate,MediaRouter",
+    "--window-size=1200,800",
+    "--remote-debugging-port=0",
 ]
 
 
@@ -38,8 +49,12 @@ class Browser:
         if self.executable is None:
             raise RuntimeError("no chromium found (Debian: apt-get install chromium)")
         self.profile = tempfile.TemporaryDirectory(prefix="vrdemo-chromium-", ignore_cleanup_errors=True)
-        self.process = subprocess.Popen([self.executable, *FLAGS, f"--user-data-dir={self.profile.name}", "about:blank"],
-                                        stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+        self.process = subprocess.Popen(
+            [self.executable, *FLAGS, f"--user-data-dir={self.profile.name}", "about:blank"],
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.PIPE,
+            text=True,
+        )
         self.console: list[str] = []
         port = self._devtools_port()
         page = self._page_socket(port)
@@ -89,7 +104,9 @@ class Browser:
                 self.console.append(" ".join(str(a.get("value", a.get("description", ""))) for a in args))
             elif message.get("method") == "Runtime.exceptionThrown":
                 details = message["params"]["exceptionDetails"]
-                self.console.append("exception: " + details.get("exception", {}).get("description", details.get("text", "")))
+                self.console.append(
+                    "exception: " + details.get("exception", {}).get("description", details.get("text", ""))
+                )
             if message.get("id") == ident:
                 if "error" in message:
                     raise RuntimeError(f"{method}: {message['error']}")
@@ -100,10 +117,18 @@ class Browser:
 
     def evaluate(self, expression: str, timeout: float = 60.0):
         """The value of `expression` (a promise is awaited)."""
-        result = self.call("Runtime.evaluate", expression=expression, awaitPromise=True, returnByValue=True, timeout=int(timeout * 1000))
+        result = self.call(
+            "Runtime.evaluate",
+            expression=expression,
+            awaitPromise=True,
+            returnByValue=True,
+            timeout=int(timeout * 1000),
+        )
         if "exceptionDetails" in result:
             details = result["exceptionDetails"]
-            raise RuntimeError(f"page error: {details.get('exception', {}).get('description', details.get('text'))}")
+            raise RuntimeError(
+                f"page error: {details.get('exception', {}).get('description', details.get('text'))}"
+            )
         return result.get("result", {}).get("value")
 
     def wait_for(self, expression: str, timeout: float = 60.0, interval: float = 0.1):
@@ -113,7 +138,9 @@ class Browser:
             if value:
                 return value
             time.sleep(interval)
-        raise TimeoutError(f"waited {timeout:.0f} s for: {expression}\nconsole:\n" + "\n".join(self.console[-20:]))
+        raise TimeoutError(
+            f"waited {timeout:.0f} s for: {expression}\nconsole:\n" + "\n".join(self.console[-20:])
+        )
 
     def screenshot(self, path: str | Path) -> Path:
         data = self.call("Page.captureScreenshot", format="png")["data"]

@@ -15,46 +15,101 @@ from vrdemo.webguard import normalize_origin, token_problem, token_required
 
 @dataclass
 class RecordConfig:
-    stage: str = field(stages.HAND.name, doc="hand (hand tracking drives the BarrettHand) or lift (a controller drives the WAM's end effector).")
-    host: str = field("127.0.0.1", doc="Address the server binds to. Localhost by default: over USB `adb reverse` reaches it; --lan binds 0.0.0.0.")
+    stage: str = field(
+        stages.HAND.name,
+        doc="hand (hand tracking drives the BarrettHand) or lift (a controller drives the WAM's end effector).",
+    )
+    host: str = field(
+        "127.0.0.1",
+        doc="Address the server binds to. Localhost by default: over USB `adb reverse` reaches it; --lan binds 0.0.0.0.",
+    )
     port: int = field(8765, doc="TCP port of the page and its WebSocket.")
-    https: bool = field(False, doc="Serve HTTPS with a self-signed certificate (WebXR needs a secure context; http://localhost is one, a LAN address is not).")
-    cert_dir: str | None = field(None, doc="Where the self-signed certificate is kept; ~/.cache/vrdemo/record when null.")
-    out: str = field("raw_logs", doc="Folder the raw logs are written to, one file per episode, or one per session with session_log (partial episodes go to its discarded/ folder).")
-    session_log: bool = field(False, doc="Write the session's kept episodes into one raw log, <out>/<stage>-<time>-session-<operator>.jsonl, each between episode_start and episode_end markers (docs/raw-log-format.md), instead of one log per episode; it is rewritten aside and renamed into place after each episode. Discarded episodes stay out of it (in discarded/); a scene recorded again (retry) replaces its episode. An episode that cannot follow in the same log (the device clock restarted: the page was reloaded; another device) starts the next one, session2, ...")
-    operator: str = field("operator", doc="Operator name written into every log header (letters, digits, . _ -).")
-    hand: str = field("right", doc="Hand stage: the tracked hand that drives the robot (the other hand's pinch starts/ends episodes). Lift: the controller that drives the arm.")
-    calibration: dict[str, tuple[float, float]] = field(factory=dict, doc="This operator's feature ranges {feature: [low, high]} (docs/ingest.md), written into every log header so ingest applies them too; empty: the mapping table's typical ranges.")
-    calibrate: bool = field(False, doc="Hand stage: walk the operator through the calibration poses (flat, fist, spread, pinch, thumb_across; the episode's name says which) instead of recording demonstrations, the robot following live; each pose's log goes to <calibration_dir>/<operator>/, and once all five are in, <calibration_dir>/<operator>.yaml (what vrdemo calibrate makes of them).")
-    calibration_dir: str = field("calibrations", doc="Where --calibrate writes the operator's calibration (ingest's retarget.calibration_dir).")
-    seed: int = field(0, doc="Seed of the scene draws from the env's spawn distribution (episode i uses seed + i).")
-    scenes: str | None = field(None, doc="Optional list of scenes to record instead of random draws: a JSON/YAML list of scene objects, or a folder of raw logs whose headers' scenes are replayed in order.")
-    token: str | None = field(None, doc="Session token the page, its API and the WebSocket require (it is in the printed URLs; never logged). Null: a fresh random one at every start; '' (--no-token): none, the origin check alone, only on a loopback host.")
-    allow_origins: list[str] = field(factory=list, doc="Page origins allowed besides the server's own (--allow-origin), e.g. https://quest.local:8765; each still needs the token.")
-    max_message_bytes: int = field(65536, doc="Messages larger than this are refused (with a notice; the connection stays).")
-    input_backlog: int = field(8, doc="Frames waiting to be processed beyond this are dropped oldest first and counted, so a slow moment never queues input without bound.")
+    https: bool = field(
+        False,
+        doc="Serve HTTPS with a self-signed certificate (WebXR needs a secure context; http://localhost is one, a LAN address is not).",
+    )
+    cert_dir: str | None = field(
+        None, doc="Where the self-signed certificate is kept; ~/.cache/vrdemo/record when null."
+    )
+    out: str = field(
+        "raw_logs",
+        doc="Folder the raw logs are written to, one file per episode, or one per session with session_log (partial episodes go to its discarded/ folder).",
+    )
+    session_log: bool = field(
+        False,
+        doc="Write the session's kept episodes into one raw log, <out>/<stage>-<time>-session-<operator>.jsonl, each between episode_start and episode_end markers (docs/raw-log-format.md), instead of one log per episode; it is rewritten aside and renamed into place after each episode. Discarded episodes stay out of it (in discarded/); a scene recorded again (retry) replaces its episode. An episode that cannot follow in the same log (the device clock restarted: the page was reloaded; another device) starts the next one, session2, ...",
+    )
+    operator: str = field(
+        "operator", doc="Operator name written into every log header (letters, digits, . _ -)."
+    )
+    hand: str = field(
+        "right",
+        doc="Hand stage: the tracked hand that drives the robot (the other hand's pinch starts/ends episodes). Lift: the controller that drives the arm.",
+    )
+    calibration: dict[str, tuple[float, float]] = field(
+        factory=dict,
+        doc="This operator's feature ranges {feature: [low, high]} (docs/ingest.md), written into every log header so ingest applies them too; empty: the mapping table's typical ranges.",
+    )
+    calibrate: bool = field(
+        False,
+        doc="Hand stage: walk the operator through the calibration poses (flat, fist, spread, pinch, thumb_across; the episode's name says which) instead of recording demonstrations, the robot following live; each pose's log goes to <calibration_dir>/<operator>/, and once all five are in, <calibration_dir>/<operator>.yaml (what vrdemo calibrate makes of them).",
+    )
+    calibration_dir: str = field(
+        "calibrations",
+        doc="Where --calibrate writes the operator's calibration (ingest's retarget.calibration_dir).",
+    )
+    seed: int = field(
+        0, doc="Seed of the scene draws from the env's spawn distribution (episode i uses seed + i)."
+    )
+    scenes: str | None = field(
+        None,
+        doc="Optional list of scenes to record instead of random draws: a JSON/YAML list of scene objects, or a folder of raw logs whose headers' scenes are replayed in order.",
+    )
+    token: str | None = field(
+        None,
+        doc="Session token the page, its API and the WebSocket require (it is in the printed URLs; never logged). Null: a fresh random one at every start; '' (--no-token): none, the origin check alone, only on a loopback host.",
+    )
+    allow_origins: list[str] = field(
+        factory=list,
+        doc="Page origins allowed besides the server's own (--allow-origin), e.g. https://quest.local:8765; each still needs the token.",
+    )
+    max_message_bytes: int = field(
+        65536, doc="Messages larger than this are refused (with a notice; the connection stays)."
+    )
+    input_backlog: int = field(
+        8,
+        doc="Frames waiting to be processed beyond this are dropped oldest first and counted, so a slow moment never queues input without bound.",
+    )
 
     def validate(self) -> None:
         if self.stage not in STAGES:
             raise ConfigError(f"stage must be one of {', '.join(STAGES)}, got {self.stage!r}")
         if not SAFE_NAME.match(self.operator):
-            raise ConfigError(f"operator {self.operator!r} is not a safe name (letters, digits, . _ -; at most 64)")
+            raise ConfigError(
+                f"operator {self.operator!r} is not a safe name (letters, digits, . _ -; at most 64)"
+            )
         if self.calibrate and not live_stage(self.stage).retargets:
             raise ConfigError("calibrate: only the hand stage is calibrated (hand tracking)")
         if self.calibrate and self.session_log:
-            raise ConfigError("session_log: --calibrate writes one log per calibration pose (under calibration_dir); drop --session-log")
+            raise ConfigError(
+                "session_log: --calibrate writes one log per calibration pose (under calibration_dir); drop --session-log"
+            )
         if self.hand not in HANDS:
             raise ConfigError(f"hand must be left or right, got {self.hand!r}")
         for name, (low, high) in self.calibration.items():
             if name not in ALL_FEATURES:
-                raise ConfigError(f"calibration: unknown feature {name!r}; features: {', '.join(ALL_FEATURES)}")
+                raise ConfigError(
+                    f"calibration: unknown feature {name!r}; features: {', '.join(ALL_FEATURES)}"
+                )
             if not high > low:
                 raise ConfigError(f"calibration: {name}: range must rise, got {[low, high]}")
         if not 0 < self.port < 65536:
             raise ConfigError(f"port must lie in 1..65535, got {self.port}")
         if self.token == "" and token_required(self.host):
-            raise ConfigError(f"a server on {self.host} (--lan, or a --host other machines reach) needs a session token: drop --no-token "
-                              "(a random token is made and printed) or give one with --token")
+            raise ConfigError(
+                f"a server on {self.host} (--lan, or a --host other machines reach) needs a session token: drop --no-token "
+                "(a random token is made and printed) or give one with --token"
+            )
         if self.token:
             problem = token_problem(self.token)
             if problem is not None:

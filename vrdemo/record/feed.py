@@ -38,14 +38,23 @@ def log_frames(path: str | Path) -> tuple[dict, list[dict]]:
     return json.loads(lines[0]), [json.loads(line) for line in lines[1:] if line.strip()]
 
 
-async def feed(url: str, frames: list[dict], stage: str, pace: float | None = 1.0, timeout: float = 60.0, start: bool = True) -> FeedResult:
+async def feed(
+    url: str,
+    frames: list[dict],
+    stage: str,
+    pace: float | None = 1.0,
+    timeout: float = 60.0,
+    start: bool = True,
+) -> FeedResult:
     """Send `frames` as one episode; `pace` 1.0 is real time, None waits for each answer instead."""
     result = FeedResult(None, 0)
     sent_at: dict[float, float] = {}
     done = asyncio.Event()
     answered = asyncio.Event()
     async with aiohttp.ClientSession() as http, http.ws_connect(url, max_msg_size=0) as ws:
-        await ws.send_json({"type": "hello", "stage": stage, "role": "operator", "device": "vrdemo feed (headless operator)"})
+        await ws.send_json(
+            {"type": "hello", "stage": stage, "role": "operator", "device": "vrdemo feed (headless operator)"}
+        )
 
         async def listen():
             async for msg in ws:
@@ -63,7 +72,14 @@ async def feed(url: str, frames: list[dict], stage: str, pace: float | None = 1.
                     if data["state"] == "done" and data.get("outcome"):
                         result.outcome = data["outcome"]
                         done.set()
-                    elif data["state"] == "idle" and result.sent and not done.is_set() and any("discard" in n["message"] or "disconnect" in n["message"] for n in result.notices):
+                    elif (
+                        data["state"] == "idle"
+                        and result.sent
+                        and not done.is_set()
+                        and any(
+                            "discard" in n["message"] or "disconnect" in n["message"] for n in result.notices
+                        )
+                    ):
                         done.set()
 
         listener = asyncio.create_task(listen())

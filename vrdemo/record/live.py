@@ -65,12 +65,16 @@ class LiveEpisode:
         self.header = dict(header, stage=stage, scene=scene)
         self.name = str(self.header["episode"])
         self.path = Path(f"{self.name}.jsonl")  # names problems in messages; the log is written elsewhere
-        self.parsed_header = parse_header(dict(self.header, format="vrdemo.raw_log", version=1), self.path, 1, 1)
+        self.parsed_header = parse_header(
+            dict(self.header, format="vrdemo.raw_log", version=1), self.path, 1, 1
+        )
         self.part = live_stage(stage)
         if self.part.retargets and "retarget_method" not in self.header:
             # the log names how its hand was retargeted live, so ingest reads it so whatever its defaults become
             self.header["retarget_method"] = config.retarget.method_for(self.parsed_header)
-            self.parsed_header = parse_header(dict(self.header, format="vrdemo.raw_log", version=1), self.path, 1, 1)
+            self.parsed_header = parse_header(
+                dict(self.header, format="vrdemo.raw_log", version=1), self.path, 1, 1
+            )
         self.records: list[dict] = []
         self._t: list[float] = []
         self._values: list = []
@@ -111,7 +115,9 @@ class LiveEpisode:
     def _log_so_far(self) -> RawLog:
         lines = list(range(2, len(self._t) + 2))
         stream = self.part.stream(self._t, self._values, self._tracked, lines)
-        return RawLog(self.path, "", "vrdemo-jsonl", self.parsed_header, stream, [], {"reordered": 0, "duplicates": 0})
+        return RawLog(
+            self.path, "", "vrdemo-jsonl", self.parsed_header, stream, [], {"reordered": 0, "duplicates": 0}
+        )
 
     def _step_ready(self) -> int:
         ready = min(self._available(), self.limit)
@@ -154,7 +160,9 @@ class LiveEpisode:
         """Keep a partial episode aside (`discarded/NAME.jsonl.discarded`): ingest never reads it as a log."""
         if not self.records:
             return None
-        return write_jsonl(Path(folder) / "discarded" / f"{self.name}.jsonl.discarded", self.log_header(reason), self.records)
+        return write_jsonl(
+            Path(folder) / "discarded" / f"{self.name}.jsonl.discarded", self.log_header(reason), self.records
+        )
 
 
 def new_batch(stage: str, config: IngestConfig):
@@ -186,7 +194,11 @@ def _follow_hand(episode: LiveEpisode, log: RawLog, ready: int) -> int:
         episode.actions.append(actions[0])
         stepped += 1
         if result.terminated[0]:
-            episode.outcome = Outcome(bool(result.success[0]), k + 1, {"object": episode.header["scene"]["kind"], "force_test": result.force_test[0].tolist()})
+            episode.outcome = Outcome(
+                bool(result.success[0]),
+                k + 1,
+                {"object": episode.header["scene"]["kind"], "force_test": result.force_test[0].tolist()},
+            )
             break
     return stepped
 
@@ -195,11 +207,15 @@ def _follow_lift(episode: LiveEpisode, log: RawLog, ready: int) -> int:
     """Step the lift decisions up to `ready` from the controller log so far; returns how many."""
     c = episode.config
     stepped = 0
-    demo = from_controller_log(log, c.lift_env.dt_fixed, np.asarray(c.lift_env.initial_target, float), c.controller, c.clock_jump)
+    demo = from_controller_log(
+        log, c.lift_env.dt_fixed, np.asarray(c.lift_env.initial_target, float), c.controller, c.clock_jump
+    )
     b = episode.batch
     for k in range(episode.decided, min(ready, demo.decisions)):
         start = time.perf_counter()
-        actions, _ = lift_actions(b, demo.controller[k][None], demo.pitch[k:k + 1], demo.yaw[k:k + 1], demo.grasp[k:k + 1])
+        actions, _ = lift_actions(
+            b, demo.controller[k][None], demo.pitch[k : k + 1], demo.yaw[k : k + 1], demo.grasp[k : k + 1]
+        )
         result = b.step(actions)
         episode.step_seconds.append(time.perf_counter() - start)
         episode.actions.append(actions[0])
@@ -219,7 +235,9 @@ def _lift_limit(config: IngestConfig) -> int:
 class LiveStage:
     """A stage's part of live recording: how its frames are read and its decisions followed."""
 
-    parse_frame: Callable[[dict, Path, int], tuple[float, Any, bool]]  # (record, path, line) -> (t, value, tracked)
+    parse_frame: Callable[
+        [dict, Path, int], tuple[float, Any, bool]
+    ]  # (record, path, line) -> (t, value, tracked)
     stream: Callable[[list, list, list, list], Any]  # (times, values, tracked, lines) -> the log's stream
     limit: Callable[[IngestConfig], int]  # decisions an episode lasts at most
     follow: Callable[[LiveEpisode, RawLog, int], int]  # (episode, log so far, ready) -> decisions stepped
@@ -229,10 +247,21 @@ class LiveStage:
 
 # By registry name; a stage without one cannot be recorded live.
 LIVE_STAGES = {
-    stages.HAND.name: LiveStage(_hand_frame, lambda times, values, tracked, lines: hand_stream(list(zip(times, values, tracked)), lines),
-                                lambda config: config.hand_env.n_grasp, _follow_hand, lambda batch: "grasping", retargets=True),
-    stages.LIFT.name: LiveStage(_controller_frame, lambda times, values, tracked, lines: controller_stream(values, lines),
-                                _lift_limit, _follow_lift, lambda batch: PHASE_NAMES.get(int(batch.phase[0]), "running")),
+    stages.HAND.name: LiveStage(
+        _hand_frame,
+        lambda times, values, tracked, lines: hand_stream(list(zip(times, values, tracked)), lines),
+        lambda config: config.hand_env.n_grasp,
+        _follow_hand,
+        lambda batch: "grasping",
+        retargets=True,
+    ),
+    stages.LIFT.name: LiveStage(
+        _controller_frame,
+        lambda times, values, tracked, lines: controller_stream(values, lines),
+        _lift_limit,
+        _follow_lift,
+        lambda batch: PHASE_NAMES.get(int(batch.phase[0]), "running"),
+    ),
 }
 
 

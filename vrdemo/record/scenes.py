@@ -42,7 +42,9 @@ def load_scene_list(path: str | Path, stage: str) -> list[dict]:
         for log_path in find_logs(path):
             log = read_log(log_path)
             if log.header.stage != stage:
-                raise LogError(log_path, 1, f"a {log.header.stage}-stage log; this session records the {stage} stage")
+                raise LogError(
+                    log_path, 1, f"a {log.header.stage}-stage log; this session records the {stage} stage"
+                )
             scenes.append(log.header.scene)
         if not scenes:
             raise ConfigError(f"{path}: no raw logs to take scenes from")

@@ -37,8 +37,13 @@ from vrdemo.webguard import Guard, local_hosts, new_token, url_with_token
 
 PROTOCOL = 1
 WEB_ROOT = Path(__file__).parent / "web"
-SCRIPTS = ("app.js", "emulate.js")  # the built bundle: served without the token (no secret in it); the origin is still checked
-PUBLIC = {f"/{name}" for name in SCRIPTS} | {"/favicon.ico"}  # a browser asks for the icon without the query: a quiet 404
+SCRIPTS = (
+    "app.js",
+    "emulate.js",
+)  # the built bundle: served without the token (no secret in it); the origin is still checked
+PUBLIC = {f"/{name}" for name in SCRIPTS} | {
+    "/favicon.ico"
+}  # a browser asks for the icon without the query: a quiet 404
 
 
 @dataclass
@@ -117,21 +122,37 @@ class RecordServer:
 
     async def index(self, request: web.Request) -> web.Response:
         # the token is in this page's URL: keep it out of caches and of any Referer
-        return web.FileResponse(WEB_ROOT / "index.html", headers={"Cache-Control": "no-store", "Referrer-Policy": "no-referrer"})
+        return web.FileResponse(
+            WEB_ROOT / "index.html", headers={"Cache-Control": "no-store", "Referrer-Policy": "no-referrer"}
+        )
 
     async def script(self, request: web.Request) -> web.StreamResponse:
         path = WEB_ROOT / "dist" / request.match_info["name"]
         if not path.is_file():
             message = f"// vrdemo record: the web app is not built ({path} is missing). Run `make web` (Node.js 20 + npm).\n"
-            return web.Response(text=message + f"document.body.innerText = {json.dumps(message)};", content_type="application/javascript", status=503)
+            return web.Response(
+                text=message + f"document.body.innerText = {json.dumps(message)};",
+                content_type="application/javascript",
+                status=503,
+            )
         return web.FileResponse(path, headers={"Cache-Control": "no-cache"})
 
     async def status(self, request: web.Request) -> web.Response:
         s = self.session
-        return web.json_response({"stage": s.stage, "state": s.state, "episode": s.episode_name, "saved": [str(p) for p in s.saved],
-                                  "discarded": [str(p) for p in s.discarded], "frames": self.stats.frames,
-                                  "dropped_backlog": self.stats.dropped_backlog, "refused": self.stats.refused,
-                                  "operator": self.operator is not None, "clients": len(self.channels)})
+        return web.json_response(
+            {
+                "stage": s.stage,
+                "state": s.state,
+                "episode": s.episode_name,
+                "saved": [str(p) for p in s.saved],
+                "discarded": [str(p) for p in s.discarded],
+                "frames": self.stats.frames,
+                "dropped_backlog": self.stats.dropped_backlog,
+                "refused": self.stats.refused,
+                "operator": self.operator is not None,
+                "clients": len(self.channels),
+            }
+        )
 
     # ------------------------------------------------------------ websocket
     async def websocket(self, request: web.Request) -> web.WebSocketResponse:
@@ -142,21 +163,34 @@ class RecordServer:
             async for msg in ws:
                 if msg.type != WSMsgType.TEXT:
                     if msg.type == WSMsgType.BINARY:
-                        await ws.send_json(_notice("warning", "binary messages are not part of the protocol; send JSON text"))
+                        await ws.send_json(
+                            _notice("warning", "binary messages are not part of the protocol; send JSON text")
+                        )
                     continue
                 if len(msg.data) > self.config.max_message_bytes:
                     self.stats.refused += 1
-                    await ws.send_json(_notice("warning", f"a message of {len(msg.data)} bytes is over the limit of {self.config.max_message_bytes}; ignored"))
+                    await ws.send_json(
+                        _notice(
+                            "warning",
+                            f"a message of {len(msg.data)} bytes is over the limit of {self.config.max_message_bytes}; ignored",
+                        )
+                    )
                     continue
                 try:
                     data = json.loads(msg.data)
                 except json.JSONDecodeError as exc:
                     self.stats.refused += 1
-                    await ws.send_json(_notice("warning", f"a message is not JSON ({exc.msg} at column {exc.colno}); ignored"))
+                    await ws.send_json(
+                        _notice(
+                            "warning", f"a message is not JSON ({exc.msg} at column {exc.colno}); ignored"
+                        )
+                    )
                     continue
                 if not isinstance(data, dict) or not isinstance(data.get("type"), str):
                     self.stats.refused += 1
-                    await ws.send_json(_notice("warning", "a message must be a JSON object with a 'type'; ignored"))
+                    await ws.send_json(
+                        _notice("warning", "a message must be a JSON object with a 'type'; ignored")
+                    )
                     continue
                 if channel is None:
                     channel = await self._hello(ws, data)
@@ -171,28 +205,48 @@ class RecordServer:
 
     async def _hello(self, ws: web.WebSocketResponse, data: dict) -> Channel | None:
         if data["type"] != "hello":
-            await ws.send_json(_notice("error", "the first message must be a hello: {\"type\": \"hello\", \"stage\": ...}"))
+            await ws.send_json(
+                _notice("error", 'the first message must be a hello: {"type": "hello", "stage": ...}')
+            )
             await ws.close(code=4000, message=b"hello expected")
             return None
         stage = data.get("stage", self.session.stage)
         if stage != self.session.stage:
-            await ws.send_json(_notice("error", f"this server records the {self.session.stage} stage, the page asked for {stage!r}; "
-                                                f"restart with `vrdemo record --stage {stage}` or open the right page"))
+            await ws.send_json(
+                _notice(
+                    "error",
+                    f"this server records the {self.session.stage} stage, the page asked for {stage!r}; "
+                    f"restart with `vrdemo record --stage {stage}` or open the right page",
+                )
+            )
             await ws.close(code=4001, message=b"stage mismatch")
             return None
         role = "spectator" if data.get("role") == "spectator" or self.operator is not None else "operator"
         channel = Channel(ws, role)
         channel.sender = asyncio.create_task(self._send(channel))
         self.channels.append(channel)
-        channel.put({"type": "welcome", "role": role, "stage": self.session.stage, "protocol": PROTOCOL,
-                     "operator": self.config.operator, "hand": self.config.hand})
+        channel.put(
+            {
+                "type": "welcome",
+                "role": role,
+                "stage": self.session.stage,
+                "protocol": PROTOCOL,
+                "operator": self.config.operator,
+                "hand": self.config.hand,
+            }
+        )
         if role == "operator":
             self.operator = channel
             device = str(data.get("device") or "")[:120]
             if device:
                 self.session.device = device
         elif data.get("role") != "spectator":
-            channel.put(_notice("warning", "another operator is connected: you are watching (spectator); your input is ignored"))
+            channel.put(
+                _notice(
+                    "warning",
+                    "another operator is connected: you are watching (spectator); your input is ignored",
+                )
+            )
         channel.put(self.session.scene_message())
         channel.put(self.session.state_message())
         return channel
@@ -246,10 +300,18 @@ class RecordServer:
                         self._control(item)
                 except Exception as exc:  # noqa: BLE001 - e.g. the disk is full: say so, keep serving
                     logging.getLogger("vrdemo.record").exception("processing a %s failed", item.kind)
-                    self._broadcast(_notice("error", f"the server could not process a {item.kind}: {type(exc).__name__}: {exc}"))
+                    self._broadcast(
+                        _notice(
+                            "error",
+                            f"the server could not process a {item.kind}: {type(exc).__name__}: {exc}",
+                        )
+                    )
             if self.operator is None and last_frame is None:
                 continue
-            if (self.session.scene_index, self.session.state) != scene_before and self.session.state == "idle":
+            if (
+                self.session.scene_index,
+                self.session.state,
+            ) != scene_before and self.session.state == "idle":
                 self._broadcast(self.session.scene_message())
             state = self.session.state_message()
             if last_frame is not None:
@@ -268,7 +330,9 @@ class RecordServer:
             if before == "recording" and self.session.state == "done":
                 outcome = self.session.last_outcome or {}
                 word = "success" if outcome.get("success") else "failed"
-                self._broadcast(_notice("info", f"episode {outcome.get('episode')}: {word}; saved {outcome.get('path')}"))
+                self._broadcast(
+                    _notice("info", f"episode {outcome.get('episode')}: {word}; saved {outcome.get('path')}")
+                )
         except LogError as exc:
             self.stats.refused += 1
             if self.operator is not None:
@@ -304,7 +368,9 @@ def _notice(level: str, message: str) -> dict:
     return {"type": "notice", "level": level, "message": message}
 
 
-async def start_server(server: RecordServer, host: str, port: int, ssl_context=None) -> tuple[web.AppRunner, int]:
+async def start_server(
+    server: RecordServer, host: str, port: int, ssl_context=None
+) -> tuple[web.AppRunner, int]:
     """Start serving (port 0 picks a free one); returns the runner and the port. Pages are
     allowed from the origins the server is reached by on that port (and config.allow_origins)."""
     runner = web.AppRunner(server.app(), access_log=None)

@@ -33,7 +33,14 @@ from vrdemo.record.live import SKELETON, LiveEpisode, new_batch
 from vrdemo.record.scenes import SceneSource, load_scene_list
 
 CONTROLS = ("toggle", "start", "discard", "next", "retry")
-EPISODE_FIELDS = ("episode", "scene", "recorded_at", "live_outcome", "stale_frames_dropped", "discarded")  # a session log's markers carry these
+EPISODE_FIELDS = (
+    "episode",
+    "scene",
+    "recorded_at",
+    "live_outcome",
+    "stale_frames_dropped",
+    "discarded",
+)  # a session log's markers carry these
 
 
 class SessionLog:
@@ -65,7 +72,12 @@ class SessionLog:
         self.kept[episode.name] = [
             {"marker": "episode_start", "t": first, "episode": episode.name, "scene": header["scene"]},
             *episode.records,
-            {"marker": "episode_end", "t": last, "live_outcome": header["live_outcome"], "stale_frames_dropped": header["stale_frames_dropped"]},
+            {
+                "marker": "episode_end",
+                "t": last,
+                "live_outcome": header["live_outcome"],
+                "stale_frames_dropped": header["stale_frames_dropped"],
+            },
         ]
         write_jsonl(self.path, self.header, [line for lines in self.kept.values() for line in lines])
         return self.path
@@ -104,7 +116,11 @@ class RecordSession:
         self.saved: list[Path] = []
         self.discarded: list[Path] = []
         self.last_outcome: dict | None = None
-        self.session_log = SessionLog(config.out_path, self.stage, self.stamp, config.operator) if config.session_log else None
+        self.session_log = (
+            SessionLog(config.out_path, self.stage, self.stamp, config.operator)
+            if config.session_log
+            else None
+        )
         self._data = mujoco.MjData(self.batch.models[0])
         self._show_scene()
 
@@ -119,7 +135,11 @@ class RecordSession:
     @property
     def calibration_pose(self) -> str | None:
         """In a calibration walk, the pose this episode records (one per scene, the last one repeats)."""
-        return CALIBRATION_POSES[min(self.scene_index, len(CALIBRATION_POSES) - 1)] if self.config.calibrate else None
+        return (
+            CALIBRATION_POSES[min(self.scene_index, len(CALIBRATION_POSES) - 1)]
+            if self.config.calibrate
+            else None
+        )
 
     @property
     def episode_name(self) -> str:
@@ -209,14 +229,20 @@ class RecordSession:
         """Write a finished episode where it belongs; returns the log it is in."""
         if self.session_log is not None:
             return self.session_log.add(episode)
-        folder = Path(self.config.calibration_dir) / self.config.operator if self.config.calibrate else self.config.out_path
+        folder = (
+            Path(self.config.calibration_dir) / self.config.operator
+            if self.config.calibrate
+            else self.config.out_path
+        )
         return episode.write(folder)
 
     def _calibrate(self) -> dict:
         """Once every pose has a log: the operator's calibration file, or what is wrong with the poses."""
         latest = {}
         for path in self.saved:
-            latest[path.stem.split("-")[1]] = path  # calibrate-<pose>-<operator>: a pose recorded again replaces the last
+            latest[path.stem.split("-")[1]] = (
+                path  # calibrate-<pose>-<operator>: a pose recorded again replaces the last
+            )
         missing = [p for p in CALIBRATION_POSES if p not in latest]
         if missing:
             return {"missing": missing}
@@ -224,24 +250,44 @@ class RecordSession:
             calibration = calibrate([read_log(latest[p]) for p in CALIBRATION_POSES], self.config.operator)
         except (ConfigError, LogError) as exc:
             return {"error": str(exc)}
-        return {"path": str(write_calibration(self.config.calibration_dir, calibration)), "ranges": calibration["ranges"]}
+        return {
+            "path": str(write_calibration(self.config.calibration_dir, calibration)),
+            "ranges": calibration["ranges"],
+        }
 
     # --------------------------------------------------------------- outputs
     def scene_message(self) -> dict:
-        return {"type": "scene", "stage": self.stage, "index": self.scene_index, "episode": self.episode_name,
-                "scene": self.scene, "geoms": describe_geoms(self.batch.models[0], self.geoms),
-                "anchor": self.anchor(), "xr_from_robot": self.xr_from_robot(), "hand": self.config.hand}
+        return {
+            "type": "scene",
+            "stage": self.stage,
+            "index": self.scene_index,
+            "episode": self.episode_name,
+            "scene": self.scene,
+            "geoms": describe_geoms(self.batch.models[0], self.geoms),
+            "anchor": self.anchor(),
+            "xr_from_robot": self.xr_from_robot(),
+            "hand": self.config.hand,
+        }
 
     def state_message(self) -> dict:
         self.batch.load_into(0, self._data)
         ep = self.episode
-        status = {"idle": "ready", "done": (self.last_outcome or {}).get("success") and "success" or "fail"}.get(self.state)
+        status = {
+            "idle": "ready",
+            "done": (self.last_outcome or {}).get("success") and "success" or "fail",
+        }.get(self.state)
         if self.state == "recording" and ep is not None:
             status = ep.status
         return {
-            "type": "state", "state": self.state, "status": status, "episode": self.episode_name,
-            "decision": ep.decided if ep else 0, "progress": round(ep.progress(), 3) if ep else 0.0,
-            "poses": geom_poses(self._data, self.geoms), "saved": len(self.saved), "discarded": len(self.discarded),
+            "type": "state",
+            "state": self.state,
+            "status": status,
+            "episode": self.episode_name,
+            "decision": ep.decided if ep else 0,
+            "progress": round(ep.progress(), 3) if ep else 0.0,
+            "poses": geom_poses(self._data, self.geoms),
+            "saved": len(self.saved),
+            "discarded": len(self.discarded),
             "outcome": self.last_outcome if self.state == "done" else None,
         }
 
@@ -265,6 +311,11 @@ def _hand_header(session: RecordSession) -> dict:
 
 # Each stage's part of a session, by registry name: the log header fields of its input, and the
 # robot point the page puts at the operator's hand or controller (the palm centre; the arm's start target).
-HEADERS = {stages.HAND.name: _hand_header, stages.LIFT.name: lambda session: {"controller_frame": "tracking_origin"}}
-ANCHORS = {stages.HAND.name: lambda session: session.batch.hm.palm_pos.tolist(),
-           stages.LIFT.name: lambda session: list(session.ingest_config.lift_env.initial_target)}
+HEADERS = {
+    stages.HAND.name: _hand_header,
+    stages.LIFT.name: lambda session: {"controller_frame": "tracking_origin"},
+}
+ANCHORS = {
+    stages.HAND.name: lambda session: session.batch.hm.palm_pos.tolist(),
+    stages.LIFT.name: lambda session: list(session.ingest_config.lift_env.initial_target),
+}

@@ -23,10 +23,31 @@ def ensure_certificate(folder: Path, address: str) -> tuple[Path, Path]:
         return cert, key
     openssl = shutil.which("openssl")
     if openssl is None:
-        raise RuntimeError("openssl is needed to make the HTTPS certificate (Debian: apt-get install openssl); or record over USB with adb reverse")
-    subprocess.run([openssl, "req", "-x509", "-newkey", "rsa:2048", "-nodes", "-days", "825", "-subj", "/CN=vrdemo record",
-                    "-addext", f"subjectAltName={wanted}", "-keyout", str(key), "-out", str(cert)],
-                   check=True, capture_output=True)
+        raise RuntimeError(
+            "openssl is needed to make the HTTPS certificate (Debian: apt-get install openssl); or record over USB with adb reverse"
+        )
+    subprocess.run(
+        [
+            openssl,
+            "req",
+            "-x509",
+            "-newkey",
+            "rsa:2048",
+            "-nodes",
+            "-days",
+            "825",
+            "-subj",
+            "/CN=vrdemo record",
+            "-addext",
+            f"subjectAltName={wanted}",
+            "-keyout",
+            str(key),
+            "-out",
+            str(cert),
+        ],
+        check=True,
+        capture_output=True,
+    )
     key.chmod(0o600)
     names.write_text(wanted)
     return cert, key

@@ -32,7 +32,11 @@ def features(stage: str) -> dict:
     return {
         "observation.state": {"dtype": "float32", "shape": (spec.obs_size,), "names": list(spec.obs_names)},
         "action": {"dtype": "int64", "shape": (len(spec.action_names),), "names": list(spec.action_names)},
-        "action.continuous": {"dtype": "float32", "shape": (len(spec.continuous_names),), "names": list(spec.continuous_names)},
+        "action.continuous": {
+            "dtype": "float32",
+            "shape": (len(spec.continuous_names),),
+            "names": list(spec.continuous_names),
+        },
         "next.reward": {"dtype": "float32", "shape": (1,), "names": None},
         "next.done": {"dtype": "bool", "shape": (1,), "names": None},
         "next.success": {"dtype": "bool", "shape": (1,), "names": None},
@@ -86,7 +90,11 @@ def _fast_episode_saves():
     from lerobot.datasets import dataset_writer
     from lerobot.datasets.dataset_metadata import LeRobotDatasetMetadata
 
-    saved = dataset_writer.embed_images, arrow_dataset.generate_fingerprint, LeRobotDatasetMetadata.get_task_index
+    saved = (
+        dataset_writer.embed_images,
+        arrow_dataset.generate_fingerprint,
+        LeRobotDatasetMetadata.get_task_index,
+    )
     lookup = saved[2]
 
     def remembered_task_index(meta, task):
@@ -104,30 +112,47 @@ def _fast_episode_saves():
     try:
         yield
     finally:
-        dataset_writer.embed_images, arrow_dataset.generate_fingerprint, LeRobotDatasetMetadata.get_task_index = saved
+        (
+            dataset_writer.embed_images,
+            arrow_dataset.generate_fingerprint,
+            LeRobotDatasetMetadata.get_task_index,
+        ) = saved
 
 
-def write_dataset(root: Path, stage: str, episodes: list, episode_meta: list[dict], robot_type: str | None = None) -> None:
+def write_dataset(
+    root: Path, stage: str, episodes: list, episode_meta: list[dict], robot_type: str | None = None
+) -> None:
     """Write `episodes` (replay.Episode) to a new LeRobot dataset at `root` (must not exist); robot_type: the stage's by default."""
     LeRobotDataset = _lerobot_dataset()
     spec = stages.get(stage)
     robot_type = robot_type or spec.robot_type
     with quiet_lerobot(), _fast_episode_saves():
-        ds = LeRobotDataset.create(repo_id(stage), fps=FPS, features=features(stage), root=root, robot_type=robot_type, use_videos=False)
+        ds = LeRobotDataset.create(
+            repo_id(stage),
+            fps=FPS,
+            features=features(stage),
+            root=root,
+            robot_type=robot_type,
+            use_videos=False,
+        )
         for ep, meta in zip(episodes, episode_meta):
-            task = spec.task_template.format(object=ep.info.get("object", "object"), task=ep.info.get("task", ""))
+            task = spec.task_template.format(
+                object=ep.info.get("object", "object"), task=ep.info.get("task", "")
+            )
             last = len(ep.obs) - 1
             for k in range(len(ep.obs)):
-                ds.add_frame({
-                    "observation.state": ep.obs[k].astype(np.float32),
-                    "action": ep.action[k].astype(np.int64),
-                    "action.continuous": ep.continuous[k].astype(np.float32),
-                    "next.reward": np.array([ep.reward[k]], np.float32),
-                    "next.done": np.array([bool(ep.done[k]) or k == last]),
-                    "next.success": np.array([ep.success and k == last]),
-                    "agent_control": np.array([bool(ep.agent_control[k])]),
-                    "task": task,
-                })
+                ds.add_frame(
+                    {
+                        "observation.state": ep.obs[k].astype(np.float32),
+                        "action": ep.action[k].astype(np.int64),
+                        "action.continuous": ep.continuous[k].astype(np.float32),
+                        "next.reward": np.array([ep.reward[k]], np.float32),
+                        "next.done": np.array([bool(ep.done[k]) or k == last]),
+                        "next.success": np.array([ep.success and k == last]),
+                        "agent_control": np.array([bool(ep.agent_control[k])]),
+                        "task": task,
+                    }
+                )
             ds.save_episode()
         ds.finalize()
     with open(root / "meta" / EPISODES_FILE, "w") as f:
@@ -147,7 +172,9 @@ def load_dataset(root: Path, stage: str | None = None):
 
 def stage_of_actions(size: int) -> str:
     """The registered stage with `size` action branches (the first stage when none has)."""
-    return next((name for name in stages.names() if len(stages.get(name).branches) == size), stages.names()[0])
+    return next(
+        (name for name in stages.names() if len(stages.get(name).branches) == size), stages.names()[0]
+    )
 
 
 def read_episode_meta(root: Path) -> list[dict]:

@@ -83,7 +83,7 @@ def clean_interrupted(root: Path) -> list[Path]:
         return removed
     for p in root.iterdir():
         if p.name.startswith(BUILDING_PREFIX):
-            pid = p.name[len(BUILDING_PREFIX):].split("-")[0]
+            pid = p.name[len(BUILDING_PREFIX) :].split("-")[0]
             if pid.isdigit() and _alive(int(pid)) and int(pid) != os.getpid():
                 continue
             _make_writable(p)

@@ -51,7 +51,9 @@ DECIMALS = 5  # 10 micrometres
 class HandOperator:
     """Turns wanted robot joint angles into logged human hands for one recording."""
 
-    def __init__(self, rng: np.random.Generator, skeleton: str, retargeter: HandRetargeter, decisions: int, dt: float):
+    def __init__(
+        self, rng: np.random.Generator, skeleton: str, retargeter: HandRetargeter, decisions: int, dt: float
+    ):
         self.rng = rng
         self.skeleton = skeleton
         self.coordinates = "unity" if skeleton == "ovr24" else "openxr"
@@ -66,12 +68,16 @@ class HandOperator:
         angle = 0.08 * np.sin(1.3 * (times - times[0]) + self.phase)
         wobble = quat_to_mat(axis_angle_quat(self.wobble_axis, angle))
         rotation = wobble @ HAND_BASE
-        wrist = WRIST + 0.02 * np.stack([np.sin(0.7 * times), np.sin(0.5 * times + 1), np.cos(0.6 * times)], axis=1)
+        wrist = WRIST + 0.02 * np.stack(
+            [np.sin(0.7 * times), np.sin(0.5 * times + 1), np.cos(0.6 * times)], axis=1
+        )
         return rotation, wrist
 
     def log_frames(self, decision: int, theta: np.ndarray, and_later: bool = False) -> None:
         """Log the frames whose content is for `decision` (and, with and_later, every later one) with a hand wanting `theta`."""
-        idx = np.flatnonzero((self.clock.decision >= decision) if and_later else (self.clock.decision == decision))
+        idx = np.flatnonzero(
+            (self.clock.decision >= decision) if and_later else (self.clock.decision == decision)
+        )
         if len(idx) == 0:
             return
         features = np.repeat(self.retargeter.features(theta[None]), len(idx), axis=0)
@@ -93,7 +99,11 @@ class HandOperator:
     def decision_theta(self, decision: int, dt: float) -> np.ndarray:
         """What ingest will retarget for `decision`: the latest tracked logged frame at or before it."""
         t_k = self.clock.times[0] + decision * dt
-        usable = np.flatnonzero(self.clock.tracked & (self.clock.times <= t_k + 1e-9) & np.array([p is not None for p in self.positions]))
+        usable = np.flatnonzero(
+            self.clock.tracked
+            & (self.clock.times <= t_k + 1e-9)
+            & np.array([p is not None for p in self.positions])
+        )
         frame = self.positions[usable[-1]][None]
         joints = canonical_positions(frame, self.skeleton, self.coordinates)
         theta = self.retargeter.theta(hand_features(joints, "right"))[0]
@@ -119,7 +129,9 @@ class HandOperator:
         return out
 
 
-def synth_hand_logs(out: Path, per_object: int = 5, seed: int = 0, batch_size: int = 12, progress=None) -> list[Path]:
+def synth_hand_logs(
+    out: Path, per_object: int = 5, seed: int = 0, batch_size: int = 12, progress=None
+) -> list[Path]:
     """Write `per_object` successful hand-stage recordings per object type into `out`."""
     config = HandEnvConfig()
     retargeter = HandRetargeter(RetargetConfig(), calibration=CALIBRATION)
@@ -137,8 +149,16 @@ def synth_hand_logs(out: Path, per_object: int = 5, seed: int = 0, batch_size: i
                 scene = batch.sample_scene(rng, seed=int(rng.integers(2**31)))
                 scenes.append(scene)
                 batch.reset(i, scene)
-            operators = [HandOperator(np.random.default_rng([seed, attempt, i]), skeletons[(attempt * batch_size + i) % 3], retargeter,
-                                      config.n_grasp, config.dt_fixed) for i in range(batch_size)]
+            operators = [
+                HandOperator(
+                    np.random.default_rng([seed, attempt, i]),
+                    skeletons[(attempt * batch_size + i) % 3],
+                    retargeter,
+                    config.n_grasp,
+                    config.dt_fixed,
+                )
+                for i in range(batch_size)
+            ]
             attempt += 1
             expert = HandExpert.for_batch(batch)
             obs = batch.observe()
@@ -151,16 +171,26 @@ def synth_hand_logs(out: Path, per_object: int = 5, seed: int = 0, batch_size: i
                 result = batch.step(discretize(theta, batch.targets, batch.step_size))
                 obs = result.obs
             for i, op in enumerate(operators):
-                op.log_frames(config.n_grasp, wanted[i], and_later=True)  # the hand holds its last pose in the tail
+                op.log_frames(
+                    config.n_grasp, wanted[i], and_later=True
+                )  # the hand holds its last pose in the tail
             for i, op in enumerate(operators):
                 kind = scenes[i].kind
                 if not result.success[i] or written[kind] >= per_object:
                     continue
                 name = f"hand_{kind}_{written[kind]:02d}"
                 header = {
-                    "stage": HAND.name, "input": HAND.operator_input, "device": DEVICE, "operator": OPERATOR, "hand": "right",
-                    "skeleton": op.skeleton, "coordinates": op.coordinates, "episode": name,
-                    "recorded_at": "2026-12-12T00:00:00Z", "scene": scenes[i].to_dict(), "calibration": CALIBRATION,
+                    "stage": HAND.name,
+                    "input": HAND.operator_input,
+                    "device": DEVICE,
+                    "operator": OPERATOR,
+                    "hand": "right",
+                    "skeleton": op.skeleton,
+                    "coordinates": op.coordinates,
+                    "episode": name,
+                    "recorded_at": "2026-12-12T00:00:00Z",
+                    "scene": scenes[i].to_dict(),
+                    "calibration": CALIBRATION,
                 }
                 paths.append(write_jsonl(out / f"{name}.jsonl", header, op.frames()))
                 written[kind] += 1
@@ -174,8 +204,9 @@ def synth_hand_logs(out: Path, per_object: int = 5, seed: int = 0, batch_size: i
 HUMAN_DEVICE = "Meta Quest 3 (human-like operator, vrdemo synth)"
 
 
-def synth_human_hand_logs(out: Path, per_object: int = 5, seed: int = 0, batch_size: int = 12, operators: int = 4,
-                          progress=None) -> tuple[list[Path], dict[str, list[int]]]:
+def synth_human_hand_logs(
+    out: Path, per_object: int = 5, seed: int = 0, batch_size: int = 12, operators: int = 4, progress=None
+) -> tuple[list[Path], dict[str, list[int]]]:
     """Write `per_object` recordings per object type of the human-like operator (human.py) whose replay holds the object.
 
     `operators` people, each with a hand of their own, take turns. Their logs name
@@ -202,19 +233,31 @@ def synth_human_hand_logs(out: Path, per_object: int = 5, seed: int = 0, batch_s
             for i in range(batch_size):
                 scene = batch.sample_scene(rng, seed=int(rng.integers(2**31)))
                 batch.reset(i, scene)
-                wanted_spread, _ = HandExpert._preshape(batch.observe()[i:i + 1])
+                wanted_spread, _ = HandExpert._preshape(batch.observe()[i : i + 1])
                 person = made % operators
                 op_rng = np.random.default_rng([seed, made])
                 plan = GraspPlan.draw(op_rng, float(wanted_spread[0]))
                 op = HandOperator(op_rng, skeletons[made % 3], None, config.n_grasp, config.dt_fixed)
                 t = op.clock.times - op.clock.times[0]
                 anatomy = people[person]
-                op.log_hand(np.arange(len(t)), hand_joints(anatomy, plan.grip(t), plan.fan_at(t), plan.opposition(t, anatomy)))
+                op.log_hand(
+                    np.arange(len(t)),
+                    hand_joints(anatomy, plan.grip(t), plan.fan_at(t), plan.opposition(t, anatomy)),
+                )
                 header = {
-                    "stage": HAND.name, "input": HAND.operator_input, "device": HUMAN_DEVICE, "operator": f"human{person + 1:02d}",
-                    "hand": "right", "skeleton": op.skeleton, "coordinates": op.coordinates, "episode": f"draft{made:05d}",
-                    "recorded_at": "2026-12-16T00:00:00Z", "scene": scene.to_dict(), "retarget_method": "anatomical",
-                    "operator_anatomy": asdict(anatomy), "grasp_plan": asdict(plan),
+                    "stage": HAND.name,
+                    "input": HAND.operator_input,
+                    "device": HUMAN_DEVICE,
+                    "operator": f"human{person + 1:02d}",
+                    "hand": "right",
+                    "skeleton": op.skeleton,
+                    "coordinates": op.coordinates,
+                    "episode": f"draft{made:05d}",
+                    "recorded_at": "2026-12-16T00:00:00Z",
+                    "scene": scene.to_dict(),
+                    "retarget_method": "anatomical",
+                    "operator_anatomy": asdict(anatomy),
+                    "grasp_plan": asdict(plan),
                 }
                 drafts.append(write_jsonl(aside / f"draft{made:05d}.jsonl", header, op.frames()))
                 made += 1
@@ -230,7 +273,9 @@ def synth_human_hand_logs(out: Path, per_object: int = 5, seed: int = 0, batch_s
                 lines = path.read_text().split("\n", 1)
                 header = json.loads(lines[0])
                 header["episode"] = name
-                (aside / f"{name}.jsonl").write_text(json.dumps(header, separators=(",", ":")) + "\n" + lines[1])
+                (aside / f"{name}.jsonl").write_text(
+                    json.dumps(header, separators=(",", ":")) + "\n" + lines[1]
+                )
                 os.replace(aside / f"{name}.jsonl", out / f"{name}.jsonl")
                 paths.append(out / f"{name}.jsonl")
                 written[kind] += 1

@@ -47,9 +47,14 @@ class HandAnatomy:
     @classmethod
     def draw(cls, rng: np.random.Generator) -> "HandAnatomy":
         return cls(
-            scale=float(rng.uniform(0.88, 1.12)), rest_fan=float(rng.uniform(0.12, 0.35)), max_fan=float(rng.uniform(0.7, 0.95)),
-            mcp_max=float(rng.uniform(1.3, 1.6)), pip_max=float(rng.uniform(1.6, 1.9)), dip_ratio=float(rng.uniform(0.6, 0.75)),
-            rest_curl=float(rng.uniform(0.05, 0.25)), thumb_open=float(rng.uniform(0.05, 0.25)),
+            scale=float(rng.uniform(0.88, 1.12)),
+            rest_fan=float(rng.uniform(0.12, 0.35)),
+            max_fan=float(rng.uniform(0.7, 0.95)),
+            mcp_max=float(rng.uniform(1.3, 1.6)),
+            pip_max=float(rng.uniform(1.6, 1.9)),
+            dip_ratio=float(rng.uniform(0.6, 0.75)),
+            rest_curl=float(rng.uniform(0.05, 0.25)),
+            thumb_open=float(rng.uniform(0.05, 0.25)),
         )
 
 
@@ -57,7 +62,9 @@ def _unit(v: np.ndarray) -> np.ndarray:
     return v / np.linalg.norm(v, axis=-1, keepdims=True)
 
 
-def hand_joints(anatomy: HandAnatomy, grip: np.ndarray, fan: np.ndarray, opposition: np.ndarray, hand: str = "right") -> dict[str, np.ndarray]:
+def hand_joints(
+    anatomy: HandAnatomy, grip: np.ndarray, fan: np.ndarray, opposition: np.ndarray, hand: str = "right"
+) -> dict[str, np.ndarray]:
     """{canonical joint: (T, 3)} in the hand frame for (T,) grip 0..1, fan 0..1 and thumb opposition 0..1."""
     a = anatomy
     t = len(grip)
@@ -75,13 +82,18 @@ def hand_joints(anatomy: HandAnatomy, grip: np.ndarray, fan: np.ndarray, opposit
         phi = np.zeros(t)
         for name, length, bend in zip(("intermediate", "distal", "tip"), BONES[finger], bends):
             phi = phi + bend
-            direction = np.stack([np.cos(phi) * np.cos(abduction), -np.sin(phi), np.cos(phi) * np.sin(abduction)], axis=1)
+            direction = np.stack(
+                [np.cos(phi) * np.cos(abduction), -np.sin(phi), np.cos(phi) * np.sin(abduction)], axis=1
+            )
             point = point + length * a.scale * direction
             joints[f"{finger}_{name}"] = point.copy()
     o = np.clip(opposition, 0, 1)[:, None]
     base_dir = _unit((1 - o) * _unit(THUMB_OPEN) + o * _unit(THUMB_OPPOSED))
     # the thumb's joints bend towards the palm's middle, about an axis across the thumb
-    towards_palm = _unit(np.array([0.2, -1.0, 0.6]) - np.sum(np.array([0.2, -1.0, 0.6]) * base_dir, axis=1, keepdims=True) * base_dir)
+    towards_palm = _unit(
+        np.array([0.2, -1.0, 0.6])
+        - np.sum(np.array([0.2, -1.0, 0.6]) * base_dir, axis=1, keepdims=True) * base_dir
+    )
     flex = np.clip(grip, 0, 1.1) * 0.6 * o[:, 0] + 0.1
     angles = (np.zeros(t), flex, 2.0 * flex)
     point = np.tile(THUMB_BASE * a.scale, (t, 1))
@@ -98,7 +110,7 @@ def hand_joints(anatomy: HandAnatomy, grip: np.ndarray, fan: np.ndarray, opposit
 def minimum_jerk(s: np.ndarray) -> np.ndarray:
     """0..1 -> 0..1 with zero speed and acceleration at both ends (a reaching movement's profile)."""
     s = np.clip(s, 0.0, 1.0)
-    return s ** 3 * (10 - 15 * s + 6 * s ** 2)
+    return s**3 * (10 - 15 * s + 6 * s**2)
 
 
 @dataclass
@@ -121,11 +133,19 @@ class GraspPlan:
         reaction = float(np.clip(rng.normal(0.24, 0.06), 0.12, 0.45))
         fan = float(np.clip(wanted_spread / (np.pi / 2) * rng.uniform(0.85, 1.15), 0.0, 1.0))
         return cls(
-            fan=fan, reaction=reaction, preshape=float(rng.uniform(0.2, 0.35)),
-            close_start=reaction + float(rng.uniform(0.05, 0.2)), close_time=float(rng.uniform(0.45, 0.8)),
-            overshoot=float(rng.uniform(0.0, 0.08)), hold=float(rng.uniform(0.9, 1.0)),
-            hesitation=(float(rng.uniform(0.3, 0.6)), float(rng.uniform(0.08, 0.2))) if rng.uniform() < 0.35 else None,
-            regrasp=(float(rng.uniform(0.05, 0.15)), float(rng.uniform(0.4, 0.6))) if rng.uniform() < 0.12 else None,
+            fan=fan,
+            reaction=reaction,
+            preshape=float(rng.uniform(0.2, 0.35)),
+            close_start=reaction + float(rng.uniform(0.05, 0.2)),
+            close_time=float(rng.uniform(0.45, 0.8)),
+            overshoot=float(rng.uniform(0.0, 0.08)),
+            hold=float(rng.uniform(0.9, 1.0)),
+            hesitation=(float(rng.uniform(0.3, 0.6)), float(rng.uniform(0.08, 0.2)))
+            if rng.uniform() < 0.35
+            else None,
+            regrasp=(float(rng.uniform(0.05, 0.15)), float(rng.uniform(0.4, 0.6)))
+            if rng.uniform() < 0.12
+            else None,
         )
 
     def grip(self, t: np.ndarray) -> np.ndarray:
@@ -152,5 +172,7 @@ class GraspPlan:
 
     def opposition(self, t: np.ndarray, anatomy: HandAnatomy) -> np.ndarray:
         """The thumb turns towards the fingers with the preshape, then all the way with the grip."""
-        shaped = anatomy.thumb_open + (0.45 - anatomy.thumb_open) * minimum_jerk((t - self.reaction) / self.preshape)
+        shaped = anatomy.thumb_open + (0.45 - anatomy.thumb_open) * minimum_jerk(
+            (t - self.reaction) / self.preshape
+        )
         return shaped + (1.0 - shaped) * np.clip(self.grip(t) / max(self.hold, 1e-6), 0.0, 1.0)

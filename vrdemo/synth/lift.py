@@ -37,12 +37,21 @@ from vrdemo.synth.timing import frame_clock
 
 LEAD = 1.5  # steps the controller is held ahead of the target on a moving axis
 NOISE = 0.0003  # m
-ORIGIN = np.array([0.12, 1.05, -0.32])  # where the operator holds the controller at the start (tracking frame)
+ORIGIN = np.array(
+    [0.12, 1.05, -0.32]
+)  # where the operator holds the controller at the start (tracking frame)
 TAIL_AFTER_GRASP = 0.4  # s of frames logged after the grasp button goes down
 
 
 class ControllerOperator:
-    def __init__(self, rng: np.random.Generator, start_target: np.ndarray, config: ControllerConfig, max_decisions: int, dt: float):
+    def __init__(
+        self,
+        rng: np.random.Generator,
+        start_target: np.ndarray,
+        config: ControllerConfig,
+        max_decisions: int,
+        dt: float,
+    ):
         self.rng = rng
         self.start_target = start_target
         self.config = config
@@ -63,12 +72,18 @@ class ControllerOperator:
         if decision == 0:
             noisy[0] = ORIGIN  # the first frame defines where the controller starts
         self.position[idx] = np.round(noisy, 5)
-        self.stick[idx] = np.round(stick_for(np.array([actions[3]]), np.array([actions[4]])) + self.rng.normal(0, 0.02, (len(idx), 2)), 4)
+        self.stick[idx] = np.round(
+            stick_for(np.array([actions[3]]), np.array([actions[4]]))
+            + self.rng.normal(0, 0.02, (len(idx), 2)),
+            4,
+        )
         self.grasp[idx] = actions[5] == 1
 
     def decision_command(self, decision: int, dt: float) -> tuple[np.ndarray, int, int, bool]:
         t_k = self.clock.times[0] + decision * dt
-        usable = np.flatnonzero(self.clock.tracked & (self.clock.times <= t_k + 1e-9) & ~np.isnan(self.position[:, 0]))
+        usable = np.flatnonzero(
+            self.clock.tracked & (self.clock.times <= t_k + 1e-9) & ~np.isnan(self.position[:, 0])
+        )
         i = usable[-1]
         origin = self.position[np.flatnonzero(self.clock.tracked & ~np.isnan(self.position[:, 0]))[0]]
         target = controller_targets(self.position[i][None], origin, self.start_target, self.config)[0]
@@ -83,12 +98,15 @@ class ControllerOperator:
 
 def _quat_wobble(rng, t):
     angle = 0.05 * np.sin(0.9 * t)
-    return np.stack([np.sin(angle / 2) * 0.3, np.sin(angle / 2), np.zeros_like(t), np.cos(angle / 2)], axis=1) / np.sqrt(
-        (np.sin(angle / 2) * 0.3) ** 2 + np.sin(angle / 2) ** 2 + np.cos(angle / 2) ** 2
-    )[:, None]
+    return (
+        np.stack([np.sin(angle / 2) * 0.3, np.sin(angle / 2), np.zeros_like(t), np.cos(angle / 2)], axis=1)
+        / np.sqrt((np.sin(angle / 2) * 0.3) ** 2 + np.sin(angle / 2) ** 2 + np.cos(angle / 2) ** 2)[:, None]
+    )
 
 
-def synth_lift_logs(out: Path, per_task: int = 15, seed: int = 0, batch_size: int = 16, logcat_every: int = 5, progress=None) -> list[Path]:
+def synth_lift_logs(
+    out: Path, per_task: int = 15, seed: int = 0, batch_size: int = 16, logcat_every: int = 5, progress=None
+) -> list[Path]:
     """Write `per_task` successful lift recordings per task into `out`; every
     `logcat_every`-th one as an oculus_reader logcat stream, the rest as JSON Lines."""
     config = LiftEnvConfig()
@@ -102,10 +120,18 @@ def synth_lift_logs(out: Path, per_task: int = 15, seed: int = 0, batch_size: in
     dt = config.dt_fixed
     try:
         while min(written.values()) < per_task:
-            scenes = [batch.sample_scene(rng, seed=int(rng.integers(2**31)), task=("top", "side")[i % 2]) for i in range(batch_size)]
+            scenes = [
+                batch.sample_scene(rng, seed=int(rng.integers(2**31)), task=("top", "side")[i % 2])
+                for i in range(batch_size)
+            ]
             for i, scene in enumerate(scenes):
                 batch.reset(i, scene)
-            operators = [ControllerOperator(np.random.default_rng([seed, attempt, i]), start_target, controller, config.n_pos, dt) for i in range(batch_size)]
+            operators = [
+                ControllerOperator(
+                    np.random.default_rng([seed, attempt, i]), start_target, controller, config.n_pos, dt
+                )
+                for i in range(batch_size)
+            ]
             for op in operators:
                 op.step = batch.target_step
             attempt += 1
@@ -113,7 +139,9 @@ def synth_lift_logs(out: Path, per_task: int = 15, seed: int = 0, batch_size: in
             grasped_at = np.full(batch_size, -1)
             over = np.zeros(batch_size, bool)
             success = np.zeros(batch_size, bool)
-            for k in range(config.n_pos + config.n_grasp + config.lift_steps + 6 * config.force_test_decisions + 1):
+            for k in range(
+                config.n_pos + config.n_grasp + config.lift_steps + 6 * config.force_test_decisions + 1
+            ):
                 intended = expert.act(batch)
                 if k == 0:
                     intended[:] = 0  # the operator starts still
@@ -144,8 +172,14 @@ def synth_lift_logs(out: Path, per_task: int = 15, seed: int = 0, batch_size: in
                 keep = op.logged()
                 keep = keep[op.clock.times[keep] <= op.clock.times[0] + grasped_at[i] * dt + TAIL_AFTER_GRASP]
                 header = {
-                    "stage": LIFT.name, "input": LIFT.operator_input, "device": DEVICE, "operator": OPERATOR, "hand": "right",
-                    "controller_frame": "tracking_origin", "episode": name, "recorded_at": "2026-12-12T00:00:00Z",
+                    "stage": LIFT.name,
+                    "input": LIFT.operator_input,
+                    "device": DEVICE,
+                    "operator": OPERATOR,
+                    "hand": "right",
+                    "controller_frame": "tracking_origin",
+                    "episode": name,
+                    "recorded_at": "2026-12-12T00:00:00Z",
                     "scene": scenes[i].to_dict(),
                 }
                 index = written["top"] + written["side"]
@@ -165,15 +199,23 @@ def _write_jsonl(path: Path, header: dict, op: ControllerOperator, keep: np.ndar
     quats = _quat_wobble(op.rng, op.clock.times[keep])
     frames = []
     for j, i in enumerate(keep):
-        frames.append({
-            "t": round(float(op.clock.times[i]), 6),
-            "pose": [*op.position[i].tolist(), *np.round(quats[j], 6).tolist()],
-            "tracked": bool(op.clock.tracked[i]),
-            "buttons": {"primary": bool(op.grasp[i]), "secondary": False, "trigger": False, "grip": False, "stick": False},
-            "trigger": 0.0,
-            "grip": 0.0,
-            "thumbstick": op.stick[i].tolist(),
-        })
+        frames.append(
+            {
+                "t": round(float(op.clock.times[i]), 6),
+                "pose": [*op.position[i].tolist(), *np.round(quats[j], 6).tolist()],
+                "tracked": bool(op.clock.tracked[i]),
+                "buttons": {
+                    "primary": bool(op.grasp[i]),
+                    "secondary": False,
+                    "trigger": False,
+                    "grip": False,
+                    "stick": False,
+                },
+                "trigger": 0.0,
+                "grip": 0.0,
+                "thumbstick": op.stick[i].tolist(),
+            }
+        )
     return write_jsonl(path, header, frames)
 
 
@@ -202,7 +244,19 @@ def _write_logcat(path: Path, header: dict, op: ControllerOperator, keep: np.nda
         left[:3, 3] = [-0.2, 1.0, -0.3]
         buttons = ["A"] if op.grasp[i] else []
         sx, sy = op.stick[i]
-        fields = ",".join(["R", *buttons, f"rightJS {sx:.4f} {sy:.4f}", "rightTrig 0.0", "rightGrip 0.0", "L", "leftJS 0.0 0.0", "leftTrig 0.0", "leftGrip 0.0"])
+        fields = ",".join(
+            [
+                "R",
+                *buttons,
+                f"rightJS {sx:.4f} {sy:.4f}",
+                "rightTrig 0.0",
+                "rightGrip 0.0",
+                "L",
+                "leftJS 0.0 0.0",
+                "leftTrig 0.0",
+                "leftGrip 0.0",
+            ]
+        )
         t = op.clock.times[i]
         stamp = f"12-12 {logcat_clock(t)}"
         r = " ".join(f"{v:.5f}" for v in matrix.ravel())

@@ -18,8 +18,15 @@ class FrameClock:
     decision: np.ndarray  # (F,) index of the decision each frame's content is for
 
 
-def frame_clock(rng: np.random.Generator, decisions: int, dt: float, tail: float = 0.3, start: float | None = None,
-                jitter: float = 0.0015, dropouts: int = 2) -> FrameClock:
+def frame_clock(
+    rng: np.random.Generator,
+    decisions: int,
+    dt: float,
+    tail: float = 0.3,
+    start: float | None = None,
+    jitter: float = 0.0015,
+    dropouts: int = 2,
+) -> FrameClock:
     """Frames covering `decisions` decision intervals plus a tail.
 
     Decision k happens at t_0 + k dt (t_0 = the first frame) and uses the latest
