@@ -201,9 +201,8 @@ def test_the_hand_facts_have_one_source():
         assert LiftEnvConfig().hand_initial_targets == HandEnvConfig().initial_targets
         sim.reset(0, sim.sample_scene(np.random.default_rng(0)))
         actions = np.random.default_rng(1).integers(0, 3, (60, 8))
-        actions[:40, 2:5] = (
-            1  # close the proximal joints into their limits, so the coupling and the clipping both act
-        )
+        # close the proximal joints into their limits, so the coupling and the clipping both act
+        actions[:40, 2:5] = 1
         expected = []
         for a in actions:
             expected.append(sim.targets[0].copy())

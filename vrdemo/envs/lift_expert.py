@@ -18,9 +18,8 @@ from vrdemo.envs.lift_geometry import palm_pose, pitch_yaw, solve_arm
 from vrdemo.envs.lift_sim import GRASP, REACH, LiftBatch
 
 GAP = 0.012  # palm face to the object, as the hand stage's spawn (0.008-0.025)
-SIDE_LIFT = (
-    0.01  # side grasp: palm centre this far above the cylinder's centre (keeps the palm off the table)
-)
+# side grasp: palm centre this far above the cylinder's centre (keeps the palm off the table)
+SIDE_LIFT = 0.01
 CLEARANCE = 0.10  # height of the pre-grasp pose over the object's top
 STANDOFF = 0.10  # side grasp: pre-grasp distance from the cylinder surface
 SETTLE = 0.008  # palm within this of the IK target before activating (the servos sag a few mm under the hand's weight)

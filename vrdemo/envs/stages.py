@@ -59,18 +59,14 @@ class StageSpec:
     branches: tuple[int, ...]  # choices per action branch
     group_key: str  # the episode fact results are grouped by ("object", "task")
     outcome: Callable[[Any, int], dict]  # (sim, slot) -> the slot's episode facts, group_key among them
-    rates: Callable[[list[dict]], dict[str, float]] = (
-        no_rates  # outcomes -> the stage's extra rates (lift: p_grasp...)
-    )
-    control: Callable[[Any], np.ndarray] | None = (
-        None  # sim -> (N,) whose observation is an agent decision; None: all, always
-    )
-    truncates: bool = (
-        False  # the sim's step result has `truncated` (an episode can end by a limit, not by the task)
-    )
-    fixed_length: bool = (
-        False  # every episode is the same number of decisions (the time limit is part of the task)
-    )
+    # outcomes -> the stage's extra rates (lift: p_grasp...)
+    rates: Callable[[list[dict]], dict[str, float]] = no_rates
+    # sim -> (N,) whose observation is an agent decision; None: all, always
+    control: Callable[[Any], np.ndarray] | None = None
+    # the sim's step result has `truncated` (an episode can end by a limit, not by the task)
+    truncates: bool = False
+    # every episode is the same number of decisions (the time limit is part of the task)
+    fixed_length: bool = False
     skill_stage: str | None = None  # the stage whose policy this stage runs as its grasp skill
     operator_input: str = ""  # what the person drives in a recorded log ("hand_tracking", "controller")
     continuous_names: tuple[

@@ -71,9 +71,8 @@ def _rollout(
             logits, _, state = net(torch.from_numpy(obs)[:, None], state)
             action = sample_actions(net, logits[:, 0], generator).numpy()
             if spec.control is not None and not spec.control(sim)[0]:
-                action[:] = (
-                    0  # not the policy's decision (the lift's skill, lift and force test run themselves)
-                )
+                # not the policy's decision (the lift's skill, lift and force test run themselves)
+                action[:] = 0
             frames.append(
                 _overlay(renderer.render(0), f"{stage} step {step}  action {' '.join(map(str, action[0]))}")
             )

@@ -366,9 +366,8 @@ SPREAD_REST = 0.3  # rad: a relaxed hand's natural fan of index and little finge
 # of its depth below the palm beyond this many palm lengths (a relaxed thumb hangs that low),
 # plus its touch of the index or middle fingertip.
 THUMB_REST_DEPTH = 0.35
-THUMB_TOUCH_REACH = (
-    0.3  # palm lengths: a thumb tip this far from the index and middle fingertips touches nothing
-)
+# palm lengths: a thumb tip this far from the index and middle fingertips touches nothing
+THUMB_TOUCH_REACH = 0.3
 THUMB_TOUCH_WEIGHT = 0.35  # a touch adds as much opposition as the table's whole range
 
 

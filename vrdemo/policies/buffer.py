@@ -36,12 +36,10 @@ class Rollout:
     next_values: np.ndarray  # (N, S) value of the observation after the last step
     start_h: np.ndarray | None  # (N, H) LSTM state at the rollout's first step
     start_c: np.ndarray | None
-    logp_branches: np.ndarray | None = (
-        None  # (T, N, B) per-branch log-probabilities (ppo.ratio_clip: per_branch)
-    )
-    end_values: np.ndarray | None = (
-        None  # (T, N, S) value to bootstrap an episode that ended after step t with (0: terminal)
-    )
+    # (T, N, B) per-branch log-probabilities (ppo.ratio_clip: per_branch)
+    logp_branches: np.ndarray | None = None
+    # (T, N, S) value to bootstrap an episode that ended after step t with (0: terminal)
+    end_values: np.ndarray | None = None
 
 
 def gae(rollout: Rollout, gammas: list[float], lambd: float) -> tuple[np.ndarray, np.ndarray]:

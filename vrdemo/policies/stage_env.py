@@ -25,9 +25,8 @@ class StepOutcome:
     terminated: np.ndarray  # (N,) ended by the task (no bootstrap); done & ~terminated is a time limit
     success: np.ndarray  # (N,) outcome where done
     control: np.ndarray  # (N,) the returned observation is an agent decision
-    final_obs: np.ndarray | None = (
-        None  # (N, D) the observation the step ended in, before any reset (obs where not done)
-    )
+    # (N, D) the observation the step ended in, before any reset (obs where not done)
+    final_obs: np.ndarray | None = None
 
 
 class StageEnv:

@@ -82,9 +82,8 @@ class RawLog:
     stream: HandStream | ControllerStream
     warnings: list[str] = field(default_factory=list)
     counts: dict = field(default_factory=dict)  # duplicates, reordered, clock jumps, ...
-    episodes: list["RawLog"] | None = (
-        None  # a session log's episodes, split at its markers; None for a one-episode log
-    )
+    # a session log's episodes, split at its markers; None for a one-episode log
+    episodes: list["RawLog"] | None = None
 
 
 def file_sha256(path: Path) -> str:

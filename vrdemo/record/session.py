@@ -240,9 +240,8 @@ class RecordSession:
         """Once every pose has a log: the operator's calibration file, or what is wrong with the poses."""
         latest = {}
         for path in self.saved:
-            latest[path.stem.split("-")[1]] = (
-                path  # calibrate-<pose>-<operator>: a pose recorded again replaces the last
-            )
+            # calibrate-<pose>-<operator>: a pose recorded again replaces the last
+            latest[path.stem.split("-")[1]] = path
         missing = [p for p in CALIBRATION_POSES if p not in latest]
         if missing:
             return {"missing": missing}
