@@ -1,6 +1,8 @@
 # Lift stage from many demonstrations (about 1,000; docs/results.md): policies/lift.yaml with 20 pretraining
 # epochs instead of 200 (its cost grows with the demonstrations; 20 already fit) and 2.5M steps.
 # `vrdemo finetune --config policies/lift-many-demos.yaml --skill policies/hand/vN/hand.pt --dataset ...`
+# Training semantics: vrdemo's own from before #15 (shared critic, joint ratio, ...; docs/training.md), with which
+# this file's figures in docs/results.md were measured; ML-Agents' (the defaults now) are not measured here yet.
 stage: lift
 algorithm: ppo+gail+bc
 max_steps: 2500000
@@ -9,10 +11,12 @@ seed: 0
 checkpoint_every: 200000
 eval_episodes: 200
 network: {hidden_units: 512, num_layers: 3, lstm: false, memory_size: 128, sequence_length: 64,
-  normalize: false}
+  normalize: false, critic: shared, init: torch}
 ppo: {batch_size: 128, buffer_size: 16000, learning_rate: 0.0001, beta: 0.01, epsilon: 0.2,
-  lambd: 0.95, num_epoch: 3, time_horizon: 64, gamma: 0.995, schedule: linear, max_grad_norm: 0.5}
+  lambd: 0.95, num_epoch: 3, time_horizon: 64, gamma: 0.995, schedule: linear, max_grad_norm: 0.5,
+  ratio_clip: joint}
 gail: {strength: 0.01, gamma: 0.99, hidden_units: 128, learning_rate: 0.0003, use_actions: false,
-  gradient_penalty: 10.0}
-bc: {strength: 0.1, steps: 0, num_epoch: 3, batch_size: 128}
+  gradient_penalty: 10.0, penalty_on: logit, penalty_interpolation: per_sample}
+bc: {strength: 0.1, steps: 0, num_epoch: 3, batch_size: 128,
+  learning_rate_schedule: decayed_ppo, loss_reduction: sum, max_grad_norm: 0.5}
 pretrain: {epochs: 20, learning_rate: 0.001, val_fraction: 0.2}

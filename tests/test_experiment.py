@@ -19,10 +19,10 @@ from typer.testing import CliRunner
 
 import vrdemo
 from vrdemo.cli import app
-from vrdemo.config import ConfigError
-from vrdemo.evaluation.experiment import Outcome, Trial, aggregate
+from vrdemo.config import ConfigError, to_dict
+from vrdemo.evaluation.experiment import Outcome, Row, Trial, aggregate
 from vrdemo.evaluation.experiment_ray import RayRunner
-from vrdemo.evaluation.experiment_sweep import load_sweep, run_sweep, sweep_trials
+from vrdemo.evaluation.experiment_sweep import load_sweep, markdown, run_sweep, sweep_trials
 from vrdemo.evaluation.protocol import run_eval
 from vrdemo.evaluation.table1 import markdown as table1_markdown
 from vrdemo.policies.checkpoint import load_policy
@@ -314,6 +314,65 @@ def test_the_cli_refuses_a_bad_grid_and_a_missing_ray_names_the_extra(tmp_path, 
         ["experiment", "sweep", str(_grid(tmp_path, dataset, {"ppo.gamma": [0.99]})), "--address", "auto"],
     )
     assert result.exit_code == 2 and "pip install -e '.[ray]'" in " ".join(result.output.split())
+
+
+def _variants_grid(folder: Path, dataset: Path, variants: dict, grid: dict | None = None) -> Path:
+    path = _grid(folder, dataset, grid or {})
+    data = yaml.safe_load(path.read_text())
+    data["variants"] = variants
+    path.write_text(yaml.safe_dump(data, sort_keys=False))
+    return path
+
+
+def test_variants_change_one_thing_each_and_cross_the_grid(tmp_path, dataset):
+    variants = {"base": {}, "short λ": {"ppo.lambd": 0.8}, "two": {"ppo.num_epoch": 1, "bc.strength": 0.3}}
+    path = _variants_grid(tmp_path, dataset, variants, {"ppo.gamma": [0.9, 0.99]})
+    sweep, trials = sweep_trials(path)
+    assert len(trials) == 3 * 2 * 2  # variants x grid values x training seeds
+    groups = list(dict.fromkeys(t.group for t in trials))
+    assert groups[:3] == ["base, ppo.gamma=0.9", "base, ppo.gamma=0.99", "short λ, ppo.gamma=0.9"]
+    by_group = {t.group: t.config for t in trials}
+    base, short, two = (
+        by_group["base, ppo.gamma=0.99"],
+        by_group["short λ, ppo.gamma=0.99"],
+        by_group["two, ppo.gamma=0.9"],
+    )
+    assert base.ppo.lambd == 0.95 and short.ppo.lambd == 0.8
+    assert to_dict(short) | {"ppo": to_dict(short)["ppo"] | {"lambd": 0.95}} == to_dict(
+        base
+    )  # nothing else moved
+    assert (two.ppo.num_epoch, two.bc.strength, two.ppo.gamma) == (1, 0.3, 0.9)
+    # the table names each variant and what it changes, read from hand-made results
+    outcomes = [Outcome(t, t.key("c"), "done") for t in trials]
+    rows = [Row(g, (0.5, 0.1), {}, {}, [], 1.0) for g in groups]
+    text = markdown(path, sweep, outcomes, rows)
+    assert "| variant | changes | ppo.gamma | all |" in text
+    assert "| short λ | ppo.lambd=0.8 | 0.9 | 50.0% ± 10.0 |" in text
+    assert (
+        "| base | (the base) | 0.99 |" in text and "| two | ppo.num_epoch=1, bc.strength=0.3 | 0.9 |" in text
+    )
+    # variants alone, without a grid
+    _, alone = sweep_trials(_variants_grid(tmp_path, dataset, {"a": {}, "b": {"ppo.gamma": 0.9}}))
+    assert [t.group for t in alone] == ["a", "a", "b", "b"] and alone[2].config.ppo.gamma == 0.9
+
+
+@pytest.mark.parametrize(
+    "variants, message",
+    [
+        (
+            {"x": {"ppo.learnin_rate": 0.1}},
+            "variant 'x': key 'ppo.learnin_rate' is not a training config key",
+        ),
+        ({"x": {"ppo.learning_rate": "fast"}}, "variant 'x': config.ppo"),
+        ({"x": [0.1]}, "variant 'x': expected a mapping of config keys to values"),
+        ({"x": {"seed": 3}}, "variant 'x': key 'seed' cannot be swept here"),
+    ],
+)
+def test_bad_variants_are_refused_naming_the_variant(tmp_path, dataset, variants, message):
+    path = _variants_grid(tmp_path, dataset, variants)
+    with pytest.raises(ConfigError) as info:
+        load_sweep(path)
+    assert message in str(info.value) and str(path) in str(info.value)
 
 
 def test_grid_points_cross_keys_and_seeds(tmp_path, dataset):

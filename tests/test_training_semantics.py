@@ -8,11 +8,12 @@ import torch
 from torch import nn
 
 from tiny_training import train_config
-from vrdemo.config import ConfigError
+from vrdemo.config import ConfigError, to_dict
 from vrdemo.ingest.pipeline import ingest
 from vrdemo.paths import samples_dir
 from vrdemo.policies.algorithms import bc_epochs, bc_loss, clipped_surrogate, gradient_penalty
-from vrdemo.policies.config import NetworkConfig, TrainConfig
+from vrdemo.policies.config import BEFORE_MLAGENTS_DEFAULTS as OURS
+from vrdemo.policies.config import NetworkConfig, TrainConfig, saved_network_config, saved_train_config
 from vrdemo.policies.demos import load_demos
 from vrdemo.policies.networks import Discriminator, PolicyNet
 from vrdemo.policies.stage_env import StepOutcome
@@ -26,18 +27,40 @@ def hand_demos(tmp_path_factory):
 
 
 def config(**changes) -> TrainConfig:
+    """A tiny hand-stage config with vrdemo's semantics from before #15 ("ours"), so that each test
+    switches on the ML-Agents behaviour it checks (the defaults now) and compares the two."""
     return train_config(
         {
             "stage": "hand",
             "max_steps": 4096,
             "num_envs": 4,
             "checkpoint_every": 10**9,
-            "ppo": {"buffer_size": 64, "time_horizon": 8, "batch_size": 16},
-            "network": {"sequence_length": 8, "hidden_units": 16},
+            "ppo": {"buffer_size": 64, "time_horizon": 8, "batch_size": 16, **OURS["ppo"]},
+            "network": {"sequence_length": 8, "hidden_units": 16, **OURS["network"]},
+            "gail": dict(OURS["gail"]),
+            "bc": dict(OURS["bc"]),
             "pretrain": {"epochs": 0},
         },
         **changes,
     )
+
+
+def test_the_defaults_are_mlagents_behaviours_and_old_files_keep_ours(tmp_path):
+    mlagents = {
+        "network": {"critic": "separate", "init": "mlagents"},
+        "ppo": {"schedule": "linear_to_floor", "max_grad_norm": 0.0, "ratio_clip": "per_branch"},
+        "gail": {"penalty_on": "sigmoid", "penalty_interpolation": "per_element"},
+        "bc": {"learning_rate_schedule": "mlagents", "loss_reduction": "mean", "max_grad_norm": 0.0},
+    }
+    defaults = to_dict(TrainConfig())
+    assert {s: {k: defaults[s][k] for k in keys} for s, keys in mlagents.items()} == mlagents
+    assert set(OURS) == set(mlagents) and all(set(OURS[s]) == set(mlagents[s]) for s in mlagents)
+    # a run folder's config.yaml or a policy file from before these keys existed read as what they ran with
+    old = defaults | {s: {k: v for k, v in defaults[s].items() if k not in mlagents[s]} for s in mlagents}
+    restored = to_dict(saved_train_config(old, "config.yaml"))
+    assert all(restored[s][k] == OURS[s][k] for s in OURS for k in OURS[s])
+    assert saved_network_config({"hidden_units": 8}, "x").critic == "shared"
+    assert saved_network_config({"critic": "separate"}, "x").critic == "separate"
 
 
 class TwoBranchEnv:
@@ -296,8 +319,8 @@ def test_bc_learning_rate_at_a_given_step(hand_demos):
     ppo_lr = decayed(1e-4, 1e-10, 5_000_000, 7_000_000, "linear")
     assert ours.bc_learning_rate(ppo_lr) == pytest.approx(1e-4 * (2 / 7) * 0.05)
     assert theirs.bc_learning_rate(ppo_lr) == pytest.approx((1e-5 - 1e-10) * 0.5 + 1e-10)
-    theirs.config.bc.steps = 0  # ML-Agents: no annealing steps means a constant rate
-    assert theirs.bc_learning_rate(ppo_lr) == pytest.approx(1e-5)
+    theirs.config.bc.steps = 0  # over the run's 7M steps (ML-Agents would keep a constant rate)
+    assert theirs.bc_learning_rate(ppo_lr) == pytest.approx((1e-5 - 1e-10) * (2 / 7) + 1e-10)
     ours.close()
     theirs.close()
 
@@ -435,7 +458,7 @@ def test_mlagents_initialisation():
     disc = Discriminator(38, (3,) * 8, 128, False, init="mlagents")
     assert disc.net[-1].weight.abs().max().item() <= 0.2 * math.sqrt(6 / 129)
     torch.manual_seed(0)
-    default = PolicyNet(38, (3,) * 8, NetworkConfig(), 2)
+    default = PolicyNet(38, (3,) * 8, NetworkConfig(init="torch"), 2)
     assert not torch.all(default.lstm.bias_ih_l0[H : 2 * H] == 1.0)  # the default stays PyTorch's
 
 

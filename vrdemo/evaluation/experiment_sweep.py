@@ -6,7 +6,9 @@ A grid file (docs/experiments.md) names the stage, the config the grid changes, 
 combination of values is a grid point; each point is trained with `train_seeds`
 seeds and tested with the paper's protocol. The grid is checked whole before
 anything runs: an unknown key, an empty list of values or a value of the wrong type
-is refused with the file and the key named.
+is refused with the file and the key named. `variants:` names sets of changes to the
+base (an ablation: one change at a time); each variant is a grid point of its own,
+crossed with `grid:` when both are given.
 """
 
 from __future__ import annotations
@@ -66,14 +68,20 @@ class SweepConfig:
         factory=dict,
         doc="Training config keys (dotted, e.g. ppo.learning_rate) to lists of values; every combination is a grid point.",
     )
+    variants: dict[str, Any] = field(
+        factory=dict,
+        doc="Named sets of changes to the base ({name: {dotted key: value}}, {} for the base itself): one grid point each, crossed with grid when both are given; an ablation is one variant per change.",
+    )
 
     def validate(self) -> None:
         if self.stage not in stages.names():
             raise ConfigError(f"stage must be one of {', '.join(stages.names())}, got {self.stage!r}")
         if self.train_seeds < 1 or self.episodes < 1 or not self.eval_seeds:
             raise ConfigError("train_seeds and episodes must be at least 1, eval_seeds not empty")
-        if not self.grid:
-            raise ConfigError("grid: no keys; give at least one training config key with a list of values")
+        if not self.grid and not self.variants:
+            raise ConfigError(
+                "grid: no keys and no variants; give a training config key with a list of values, or variants"
+            )
         spec = stages.get(self.stage)
         if spec.uses_skill and not self.skill:
             raise ConfigError(
@@ -92,20 +100,43 @@ def _set(data: dict, dotted: str, value) -> None:
     data[last] = value
 
 
+def _check_key(key: str, where: str) -> None:
+    known = config_keys()
+    if key in NOT_IN_GRID:
+        raise ConfigError(f"{where} {key!r} cannot be swept here: {NOT_IN_GRID[key]}")
+    if key not in known:
+        near = difflib.get_close_matches(key, known, n=3)
+        hint = (
+            f"; did you mean {', '.join(near)}?"
+            if near
+            else f"; the keys (vrdemo/policies/config.py): {', '.join(known)}"
+        )
+        raise ConfigError(f"{where} {key!r} is not a training config key{hint}")
+
+
+def check_variants(variants: dict[str, Any], base: TrainConfig, where: str) -> None:
+    """Refuse a variant that is not a mapping, or one with an unknown key or a value of the wrong type."""
+    for name, changes in variants.items():
+        if changes is None:
+            continue
+        if not isinstance(changes, dict):
+            raise ConfigError(
+                f"{where}: variant {name!r}: expected a mapping of config keys to values, got {changes!r}"
+            )
+        data = to_dict(base)
+        for key, value in changes.items():
+            _check_key(key, f"{where}: variant {name!r}: key")
+            _set(data, key, value)
+        try:
+            from_dict(TrainConfig, data, "config")
+        except ConfigError as exc:
+            raise ConfigError(f"{where}: variant {name!r}: {exc}") from None
+
+
 def check_grid(grid: dict[str, Any], base: TrainConfig, where: str) -> None:
     """Refuse an unknown key, an empty list of values or a value of the wrong type, naming the key."""
-    known = config_keys()
     for key, values in grid.items():
-        if key in NOT_IN_GRID:
-            raise ConfigError(f"{where}: grid key {key!r} cannot be swept here: {NOT_IN_GRID[key]}")
-        if key not in known:
-            near = difflib.get_close_matches(key, known, n=3)
-            hint = (
-                f"; did you mean {', '.join(near)}?"
-                if near
-                else f"; the keys (vrdemo/policies/config.py): {', '.join(known)}"
-            )
-            raise ConfigError(f"{where}: grid key {key!r} is not a training config key{hint}")
+        _check_key(key, f"{where}: grid key")
         if not isinstance(values, list):
             raise ConfigError(f"{where}: grid key {key!r}: expected a list of values, got {values!r}")
         if not values:
@@ -122,21 +153,26 @@ def check_grid(grid: dict[str, Any], base: TrainConfig, where: str) -> None:
                 raise ConfigError(f"{where}: grid key {key!r}, value {value!r}: {exc}") from None
 
 
-def grid_points(grid: dict[str, list], base: TrainConfig, where: str) -> list[tuple[str, TrainConfig]]:
-    """(label, config) of every combination, in the grid file's order."""
+def grid_points(
+    grid: dict[str, list], base: TrainConfig, where: str, variants: dict[str, Any] | None = None
+) -> list[tuple[str, TrainConfig]]:
+    """(label, config) of every variant x combination, in the grid file's order."""
     points = []
     keys = list(grid)
-    for values in itertools.product(*(grid[k] for k in keys)):
-        data = to_dict(base)
-        for key, value in zip(keys, values):
-            _set(data, key, value)
-        label = ", ".join(f"{k}={v}" for k, v in zip(keys, values))
-        try:
-            points.append((label, from_dict(TrainConfig, data, "config")))
-        except (
-            ConfigError
-        ) as exc:  # each value was fine alone, this combination is not (batch_size > buffer_size, say)
-            raise ConfigError(f"{where}: grid point {label}: {exc}") from None
+    for name, changes in (variants or {None: None}).items():
+        for values in itertools.product(*(grid[k] for k in keys)):
+            data = to_dict(base)
+            for key, value in list((changes or {}).items()) + list(zip(keys, values)):
+                _set(data, key, value)
+            label = ", ".join(
+                ([name] if name is not None else []) + [f"{k}={v}" for k, v in zip(keys, values)]
+            )
+            try:
+                points.append((label, from_dict(TrainConfig, data, "config")))
+            except (
+                ConfigError
+            ) as exc:  # each value was fine alone, this combination is not (batch_size > buffer_size, say)
+                raise ConfigError(f"{where}: grid point {label}: {exc}") from None
     return points
 
 
@@ -154,6 +190,7 @@ def load_sweep(path: Path) -> tuple[SweepConfig, TrainConfig]:
         raise ConfigError(
             f"{path}: base {base_path} is a {base.stage}-stage config, the sweep's stage is {sweep.stage}"
         )
+    check_variants(sweep.variants, base, str(path))
     check_grid(sweep.grid, base, str(path))
     return sweep, base
 
@@ -164,7 +201,7 @@ def sweep_trials(path: Path, name: str | None = None) -> tuple[SweepConfig, list
     name = name or path.stem
     dataset = sweep.dataset or str(latest_dataset(sweep.stage))
     trials = []
-    for label, cfg in grid_points(sweep.grid, base, str(path)):
+    for label, cfg in grid_points(sweep.grid, base, str(path), sweep.variants):
         for offset in range(sweep.train_seeds):
             seeded = copy.deepcopy(cfg)
             seeded.seed = base.seed + offset
@@ -193,11 +230,13 @@ def run_sweep(
 
 def markdown(path: Path, sweep: SweepConfig, outcomes: list[Outcome], rows: list[Row]) -> str:
     keys = list(sweep.grid)
+    named = bool(sweep.variants)
     group_keys = sorted({g for r in rows for g in r.groups})
     extra_keys = sorted({g for r in rows for g in r.extra})
     by_seed = sweep.train_seeds > 1
     head = (
-        keys
+        (["variant", "changes"] if named else [])
+        + keys
         + ["all"]
         + group_keys
         + extra_keys
@@ -211,9 +250,15 @@ def markdown(path: Path, sweep: SweepConfig, outcomes: list[Outcome], rows: list
         "|" + "---|" * len(head),
     ]
     values_of = {o.trial.group: o.trial.config for o in outcomes}
+    variant_of = {label: name for label, name in _variant_labels(sweep)}
     for r in rows:
         cfg = to_dict(values_of[r.group])
-        cells = (
+        cells = []
+        if named:
+            name = variant_of.get(r.group, r.group)
+            changes = sweep.variants.get(name) or {}
+            cells += [name, ", ".join(f"{k}={v}" for k, v in changes.items()) or "(the base)"]
+        cells += (
             [str(_get(cfg, k)) for k in keys] + [pm(r.overall)] + [pm(r.groups.get(g)) for g in group_keys]
         )
         cells += [pm(r.extra.get(g)) for g in extra_keys]
@@ -222,6 +267,16 @@ def markdown(path: Path, sweep: SweepConfig, outcomes: list[Outcome], rows: list
         cells += [f"{r.minutes:.1f}", ", ".join(f"`{v}`" for v in r.versions) or "—"]
         lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"
+
+
+def _variant_labels(sweep: SweepConfig) -> list[tuple[str, str]]:
+    """(row label, variant name) for every variant x grid combination, as grid_points labels them."""
+    keys = list(sweep.grid)
+    return [
+        (", ".join([name] + [f"{k}={v}" for k, v in zip(keys, values)]), name)
+        for name in sweep.variants
+        for values in itertools.product(*(sweep.grid[k] for k in keys))
+    ]
 
 
 def _get(data: dict, dotted: str):

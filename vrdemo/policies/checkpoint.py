@@ -19,8 +19,8 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from vrdemo.config import ConfigError, from_dict, to_dict
-from vrdemo.policies.config import NetworkConfig
+from vrdemo.config import ConfigError, to_dict
+from vrdemo.policies.config import saved_network_config
 from vrdemo.policies.networks import PolicyNet
 
 FORMAT = "vrdemo.policy"
@@ -90,7 +90,7 @@ def load_policy(path: str | Path, stage: str | None = None) -> tuple[PolicyNet, 
     data = read_checkpoint(path)
     if stage is not None and data["stage"] != stage:
         raise ConfigError(f"{path}: a {data['stage']}-stage policy, but a {stage}-stage one is needed here")
-    network = from_dict(NetworkConfig, json.loads(data["network"]), f"{path}: network")
+    network = saved_network_config(json.loads(data["network"]), f"{path}: network")
     net = PolicyNet(int(data["obs_dim"]), tuple(data["branches"]), network, int(data["signals"]))
     net.load_state_dict(data["state_dict"])
     net.eval()

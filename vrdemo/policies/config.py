@@ -12,7 +12,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
-from vrdemo.config import ConfigError, field
+from vrdemo.config import ConfigError, field, from_dict
 from vrdemo.envs import stages
 
 ALGORITHMS = ("ppo", "ppo+bc", "ppo+gail", "ppo+gail+bc")
@@ -40,12 +40,12 @@ class NetworkConfig:
         doc="Running mean/std normalisation of the observation (ML-Agents normalize, default false; the observations are already scaled to [-1, 1]).",
     )
     critic: str = field(
-        "shared",
-        doc="'shared': the value heads on the policy's body and LSTM; 'separate' (ML-Agents' PPO default, shared_critic false): their own body and LSTM of the same shape, with their own memory.",
+        "separate",
+        doc="'separate' (ML-Agents' PPO default, shared_critic false): the value heads on their own body and LSTM of the same shape, with their own memory; 'shared': on the policy's body and LSTM (vrdemo before #15).",
     )
     init: str = field(
-        "torch",
-        doc="Initial weights: 'torch' (PyTorch's defaults, policy head orthogonal x 0.01) or 'mlagents' (ML-Agents' layers.py: Kaiming-normal body, Xavier LSTM with forget-gate bias +1, policy heads x 0.1, Xavier value heads; the discriminator likewise).",
+        "mlagents",
+        doc="Initial weights: 'mlagents' (ML-Agents' layers.py: Kaiming-normal body, Xavier LSTM with forget-gate bias +1, policy heads x 0.1, Xavier value heads; the discriminator likewise) or 'torch' (PyTorch's defaults, policy head orthogonal x 0.01; vrdemo before #15).",
     )
 
     def validate(self) -> None:
@@ -77,23 +77,24 @@ class PPOConfig:
     )
     gamma: float = field(0.995, doc="Discount of the extrinsic (force test) reward (the paper).")
     schedule: str = field(
-        "linear",
-        doc="'linear': learning rate, beta and epsilon decay as initial x (1 - t/T), held at their floors 1e-10, 0.1, 1e-5; 'linear_to_floor': ML-Agents' (initial - floor) x (1 - t/T) + floor; 'constant' keeps them.",
+        "linear_to_floor",
+        doc="'linear_to_floor': ML-Agents' (initial - floor) x (1 - t/T) + floor for learning rate, epsilon and beta (floors 1e-10, 0.1, 1e-5); 'linear': initial x (1 - t/T), held at the floors (vrdemo before #15); 'constant' keeps them.",
     )
     schedule_steps: int = field(
         0,
         doc="T of the schedules in environment steps; 0 means max_steps (ML-Agents: max_steps; the paper's 10M schedule stopped at 7M is schedule_steps 10M, max_steps 7M).",
     )
     max_grad_norm: float = field(
-        0.5, doc="Gradient-norm clipping of the PPO step; 0 turns it off (ML-Agents does not clip)."
+        0.0,
+        doc="Gradient-norm clipping of the PPO step; 0 turns it off (ML-Agents does not clip; vrdemo before #15: 0.5).",
     )
     bootstrap_truncated: bool = field(
         False,
         doc="An episode cut by a time limit (the lift's n_pos timeout) is bootstrapped for every signal with the value of its last observation, as ML-Agents treats an interrupted (MaxStep) episode; false: terminal, like every other end.",
     )
     ratio_clip: str = field(
-        "joint",
-        doc="'joint': one probability ratio over all branches, clipped; 'per_branch': ML-Agents' ratio per action branch, each clipped, the surrogate averaged over branches.",
+        "per_branch",
+        doc="'per_branch': ML-Agents' ratio per action branch, each clipped, the surrogate averaged over branches; 'joint': one probability ratio over all branches, clipped (vrdemo before #15).",
     )
 
     def validate(self) -> None:
@@ -126,12 +127,12 @@ class GAILConfig:
         doc="GAIL's value is cut at an episode's end (ML-Agents since Release 15, so the paper's Release 20); false bootstraps it with the value of the episode's last observation (ML-Agents before Release 15, ignore_done).",
     )
     penalty_on: str = field(
-        "logit",
-        doc="What the gradient penalty differentiates: the discriminator's 'logit' or, as ML-Agents, its 'sigmoid' output D.",
+        "sigmoid",
+        doc="What the gradient penalty differentiates: as ML-Agents, the discriminator's 'sigmoid' output D, or its 'logit' (vrdemo before #15).",
     )
     penalty_interpolation: str = field(
-        "per_sample",
-        doc="Interpolation of expert and policy inputs: one alpha 'per_sample' or, as ML-Agents, 'per_element'.",
+        "per_element",
+        doc="Interpolation of expert and policy inputs: as ML-Agents, one alpha 'per_element', or one 'per_sample' (vrdemo before #15).",
     )
 
     def validate(self) -> None:
@@ -147,7 +148,7 @@ class BCConfig:
     )
     steps: int = field(
         0,
-        doc="Environment steps over which the strength anneals linearly to 0; 0 means max_steps. (The paper annealed over 10M and stopped at 7M.)",
+        doc="Environment steps over which BC anneals linearly (its strength, or with learning_rate_schedule mlagents its learning rate, to 1e-10); 0 means max_steps (ML-Agents' 0 keeps BC constant). The paper annealed over 10M and stopped at 7M.",
     )
     num_epoch: int = field(
         3, doc="Passes over the demonstrations per BC update (ML-Agents: PPO's num_epoch)."
@@ -158,14 +159,15 @@ class BCConfig:
         doc="At most this many demonstration experiences per pass (ML-Agents' samples_per_update); 0 means all. Caps BC's cost when the demonstrations are many.",
     )
     learning_rate_schedule: str = field(
-        "decayed_ppo",
-        doc="'decayed_ppo': PPO's decayed learning rate x the annealed strength; 'mlagents': PPO's initial rate x strength, decayed linearly to 1e-10 over bc.steps, constant when bc.steps is 0 (ML-Agents' BCModule).",
+        "mlagents",
+        doc="'mlagents': PPO's initial rate x strength, decayed linearly to 1e-10 over bc.steps (ML-Agents' BCModule); 'decayed_ppo': PPO's decayed learning rate x the annealed strength (vrdemo before #15).",
     )
     loss_reduction: str = field(
-        "sum", doc="Cross-entropy 'sum' or (ML-Agents) 'mean' over the action branches."
+        "mean", doc="Cross-entropy 'mean' (ML-Agents) or 'sum' (vrdemo before #15) over the action branches."
     )
     max_grad_norm: float = field(
-        0.5, doc="Gradient-norm clipping of the BC step; 0 turns it off (ML-Agents does not clip)."
+        0.0,
+        doc="Gradient-norm clipping of the BC step; 0 turns it off (ML-Agents does not clip; vrdemo before #15: 0.5).",
     )
 
     def validate(self) -> None:
@@ -233,6 +235,29 @@ class TrainConfig:
         self.ppo.validate()
         self.gail.validate()
         self.bc.validate()
+
+
+# vrdemo's own training semantics before #15 made ML-Agents' the defaults (2026-12-16): what a
+# policy file or run folder written before these keys existed means by leaving them out.
+BEFORE_MLAGENTS_DEFAULTS: dict[str, dict[str, object]] = {
+    "network": {"critic": "shared", "init": "torch"},
+    "ppo": {"schedule": "linear", "max_grad_norm": 0.5, "ratio_clip": "joint"},
+    "gail": {"penalty_on": "logit", "penalty_interpolation": "per_sample"},
+    "bc": {"learning_rate_schedule": "decayed_ppo", "loss_reduction": "sum", "max_grad_norm": 0.5},
+}
+
+
+def saved_network_config(data: dict, where: str) -> NetworkConfig:
+    """A network config read back from a file: keys it lacks take the values they had when it was written."""
+    return from_dict(NetworkConfig, {**BEFORE_MLAGENTS_DEFAULTS["network"], **data}, where)
+
+
+def saved_train_config(data: dict, where: str) -> TrainConfig:
+    """A training config read back from a run folder, keys it lacks as in saved_network_config."""
+    filled = dict(data)
+    for section, old in BEFORE_MLAGENTS_DEFAULTS.items():
+        filled[section] = {**old, **(data.get(section) or {})}
+    return from_dict(TrainConfig, filled, where)
 
 
 def _one_of(key: str, value: str, allowed: tuple[str, ...]) -> None:

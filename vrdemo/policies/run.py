@@ -21,11 +21,11 @@ import numpy as np
 import yaml
 
 import vrdemo
-from vrdemo.config import ConfigError, from_dict, to_dict
+from vrdemo.config import ConfigError, to_dict
 from vrdemo.envs import stages
 from vrdemo.paths import dataset_store, policy_store, store_root
 from vrdemo.policies.checkpoint import save_policy
-from vrdemo.policies.config import TrainConfig
+from vrdemo.policies.config import TrainConfig, saved_train_config
 from vrdemo.policies.demos import load_demos
 from vrdemo.policies.trainer import Trainer, evaluate
 from vrdemo.store.versions import build_version, find_fingerprint, versions
@@ -114,8 +114,8 @@ def train_stage(
     if resume:
         run_dir = resolve_run(stage, resume)
         saved = yaml.safe_load((run_dir / "config.yaml").read_text())
-        # Read through the dataclass, so a run saved before a config field existed resumes with that field's default.
-        if to_dict(from_dict(TrainConfig, saved["train"], str(run_dir / "config.yaml"))) != to_dict(config):
+        # Read through the dataclass: a field the run's config.yaml lacks takes the value it had when the run began.
+        if to_dict(saved_train_config(saved["train"], str(run_dir / "config.yaml"))) != to_dict(config):
             raise ConfigError(
                 f"{run_dir}: it was started with another config; resume it with the same options (see its config.yaml)"
             )

@@ -431,16 +431,16 @@ class Trainer:
 
     def bc_learning_rate(self, ppo_lr: float) -> float:
         """'decayed_ppo': this update's PPO rate x the annealed strength; 'mlagents': PPO's initial rate x strength,
-        decayed linearly to 1e-10 over bc.steps (constant when bc.steps is 0), as ML-Agents' BCModule."""
+        decayed linearly to 1e-10 over bc.steps as ML-Agents' BCModule (bc.steps 0: over max_steps, where ML-Agents
+        would keep it constant, so that BC anneals over the run as the paper's did)."""
         cfg = self.config
         if not cfg.uses_bc:
             return 0.0
         if cfg.bc.learning_rate_schedule == "decayed_ppo":
             return ppo_lr * self.bc_strength()
         initial = cfg.ppo.learning_rate * cfg.bc.strength
-        if cfg.bc.steps == 0:
-            return initial
-        return decayed(initial, FLOORS["learning_rate"], self.state.steps, cfg.bc.steps, "linear_to_floor")
+        horizon = cfg.bc.steps or cfg.max_steps
+        return decayed(initial, FLOORS["learning_rate"], self.state.steps, horizon, "linear_to_floor")
 
     def success_rate(self) -> float:
         return float(np.mean(self.state.recent)) if self.state.recent else 0.0

@@ -1,0 +1,19 @@
+# #15's ablation (docs/results.md): PPO + GAIL on the hand stage from vrdemo's semantics before #15
+# (policies/hand-before-mlagents.yaml: 0.2% and 0.0% with training seeds 0 and 1), one ML-Agents
+# behaviour at a time, and all of them (policies/hand.yaml's semantics now).
+# `vrdemo experiment sweep policies/ablation-ppo-gail.yaml`
+stage: hand
+base: hand-before-mlagents.yaml
+dataset: datasets/hand/v1   # the 15 shipped samples, relative to the store
+train_seeds: 1
+episodes: 200
+grid:
+  algorithm: [ppo+gail]
+  pretrain.epochs: [0]
+variants:
+  ML-Agents' initialisation: {network.init: mlagents}
+  separate critic: {network.critic: separate}
+  ratio clipped per branch: {ppo.ratio_clip: per_branch}
+  schedules to their floors: {ppo.schedule: linear_to_floor}
+  no gradient clipping: {ppo.max_grad_norm: 0.0}
+  GAIL penalty on D, per element: {gail.penalty_on: sigmoid, gail.penalty_interpolation: per_element}
