@@ -371,22 +371,13 @@ def test_train_command_writes_a_version(temporary_store):
     del (
         written["train"]["ppo"]["ratio_clip"],
         written["train"]["bc"]["loss_reduction"],
-    )  # as a run from before these options
+    )  # as a run from before these options: it ran with vrdemo's semantics of then (joint, sum)
     saved.write_text(yaml.safe_dump(written))
-    again = runner.invoke(
-        app,
-        [
-            "train",
-            "--resume",
-            "last",
-            "--steps",
-            "2048",
-            "--envs",
-            "16",
-            "--config",
-            str(_tiny_config(temporary_store)),
-        ],
-    )
+    resume = ["train", "--resume", "last", "--steps", "2048", "--envs", "16"]
+    resume += ["--config", str(_tiny_config(temporary_store))]
+    refused = runner.invoke(app, resume)  # today's defaults are ML-Agents' (per_branch, mean)
+    assert refused.exit_code == 2 and "started with another config" in " ".join(refused.output.split())
+    again = runner.invoke(app, resume + ["--set", "ppo.ratio_clip=joint", "--set", "bc.loss_reduction=sum"])
     assert again.exit_code == 0, again.stdout  # resuming a finished run only re-evaluates and writes v2
     assert (temporary_store / "policies" / "hand" / "v2" / "hand.pt").is_file()
 
