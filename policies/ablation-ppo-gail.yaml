@@ -1,6 +1,6 @@
 # #15's ablation (docs/results.md): PPO + GAIL on the hand stage from vrdemo's semantics before #15
 # (policies/hand-before-mlagents.yaml: 0.2% and 0.0% with training seeds 0 and 1), one ML-Agents
-# behaviour at a time, and all of them (policies/hand.yaml's semantics now).
+# behaviour at a time, at half the hand stage's budget (500k steps, the schedules over them).
 # `vrdemo experiment sweep policies/ablation-ppo-gail.yaml`
 stage: hand
 base: hand-before-mlagents.yaml
@@ -10,6 +10,7 @@ episodes: 200
 grid:
   algorithm: [ppo+gail]
   pretrain.epochs: [0]
+  max_steps: [500000]
 variants:
   ML-Agents' initialisation: {network.init: mlagents}
   separate critic: {network.critic: separate}
