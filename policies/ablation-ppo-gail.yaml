@@ -12,9 +12,13 @@ grid:
   pretrain.epochs: [0]
   max_steps: [500000]
 variants:
+  vrdemo's own semantics: {}
   ML-Agents' initialisation: {network.init: mlagents}
   separate critic: {network.critic: separate}
   ratio clipped per branch: {ppo.ratio_clip: per_branch}
   schedules to their floors: {ppo.schedule: linear_to_floor}
   no gradient clipping: {ppo.max_grad_norm: 0.0}
   GAIL penalty on D, per element: {gail.penalty_on: sigmoid, gail.penalty_interpolation: per_element}
+  every ML-Agents behaviour: {network.init: mlagents, network.critic: separate, ppo.ratio_clip: per_branch,
+    ppo.schedule: linear_to_floor, ppo.max_grad_norm: 0.0, gail.penalty_on: sigmoid,
+    gail.penalty_interpolation: per_element}
