@@ -180,6 +180,10 @@ def sample_actions(
 
 def branch_log_probs(net: PolicyNet, logits: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
     """log pi_j(a_j|s) per branch: (..., branches)."""
+    size = _uniform_branches(net)
+    if size is not None:  # one log-softmax for all branches (the per-branch ratio's every minibatch)
+        log_soft = torch.log_softmax(logits.reshape(*logits.shape[:-1], len(net.branches), size), -1)
+        return log_soft.gather(-1, actions.unsqueeze(-1)).squeeze(-1)
     return torch.stack(
         [
             torch.log_softmax(part, -1).gather(-1, actions[..., j : j + 1]).squeeze(-1)
