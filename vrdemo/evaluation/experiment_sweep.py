@@ -164,9 +164,7 @@ def grid_points(
             data = to_dict(base)
             for key, value in list((changes or {}).items()) + list(zip(keys, values)):
                 _set(data, key, value)
-            label = ", ".join(
-                ([name] if name is not None else []) + [f"{k}={v}" for k, v in zip(keys, values)]
-            )
+            label = _point_label(name, keys, values)
             try:
                 points.append((label, from_dict(TrainConfig, data, "config")))
             except (
@@ -269,11 +267,16 @@ def markdown(path: Path, sweep: SweepConfig, outcomes: list[Outcome], rows: list
     return "\n".join(lines) + "\n"
 
 
+def _point_label(name: str | None, keys: list[str], values: tuple) -> str:
+    """A grid point's row: its variant's name (if any), then key=value of each grid key."""
+    return ", ".join(([name] if name is not None else []) + [f"{k}={v}" for k, v in zip(keys, values)])
+
+
 def _variant_labels(sweep: SweepConfig) -> list[tuple[str, str]]:
-    """(row label, variant name) for every variant x grid combination, as grid_points labels them."""
+    """(row label, variant name) for every variant x grid combination."""
     keys = list(sweep.grid)
     return [
-        (", ".join([name] + [f"{k}={v}" for k, v in zip(keys, values)]), name)
+        (_point_label(name, keys, values), name)
         for name in sweep.variants
         for values in itertools.product(*(sweep.grid[k] for k in keys))
     ]
