@@ -31,7 +31,7 @@ def sources(tmp_path_factory):
     """Four shipped lift samples (two per task) and three hand samples, ingested once."""
     root = tmp_path_factory.mktemp("sources")
     lift = ingest([samples_dir("lift") / name for name in LIFT_LOGS], out=root / "lift").version
-    hand_logs = sorted(samples_dir("hand").glob("*.jsonl"))[:3]
+    hand_logs = sorted(samples_dir("hand-scripted").glob("*.jsonl"))[:3]
     hand = ingest(hand_logs, out=root / "hand").version
     return {"lift": lift, "hand": hand}
 

@@ -93,7 +93,7 @@ def test_table1_runs_every_combination_and_puts_the_paper_beside(temporary_store
         ppo.pretrain.epochs == 0 and base.pretrain.epochs == 2
     )  # no BC, no pretraining; the base is untouched
     assert combination_config(base, "ppo+gail+bc", 0.3, False).network.lstm is False and base.network.lstm
-    data = ingest([samples_dir("hand")]).version
+    data = ingest([samples_dir("hand-scripted")]).version
     only = ["PPO", "PPO+GAIL+BC (0.1), no LSTM"]
     rows = run_table1(base, data, tmp_path / "t1", episodes=4, seeds=(1, 2), only=only)
     assert [r.name for r in rows] == only

@@ -124,7 +124,7 @@ def dataset(tmp_path_factory):
     from vrdemo.ingest.pipeline import ingest
     from vrdemo.paths import samples_dir
 
-    return ingest([samples_dir("hand")], out=tmp_path_factory.mktemp("data") / "hand").version
+    return ingest([samples_dir("hand-scripted")], out=tmp_path_factory.mktemp("data") / "hand").version
 
 
 @pytest.fixture(scope="module")
@@ -432,6 +432,9 @@ def test_training_seeds_aggregate_to_mean_and_std_of_each_seeds_mean():
         and "per training seed" in text
     )
     assert "s0 50.0% (1 failed)" in text
+    (bc,) = aggregate([_outcome("BC pretraining only", 0, (0.7, 0.01), {"cube": (0.6, 0.0)})])
+    line = next(x for x in table1_markdown([bc], 200, (1,)).splitlines() if x.startswith("| BC pretraining"))
+    assert "| 70.0% ± 1.0 |" in line and "None" not in line  # no paper figure to put beside
 
 
 def test_the_shipped_grid_loads_and_the_docs_name_every_grid_file_key():
@@ -461,6 +464,11 @@ def test_table1_trains_each_combination_with_each_training_seed(tmp_path):
         t.config.algorithm == "ppo" and t.config.pretrain.epochs == 0 for t in ppo
     )
     assert base.seed == 5 and all(t.episodes == 10 and t.eval_seeds == (1, 2) for t in trials)
+    bc_only = [t for t in trials if t.group == "BC pretraining only"]
+    assert len(bc_only) == 3 and all(
+        t.config.max_steps == 0 and t.config.pretrain.epochs > 0 for t in bc_only
+    )
+    assert all(t.config.max_steps == base.max_steps for t in trials if t.group != "BC pretraining only")
 
 
 def test_the_progress_counts_trials_by_state_and_their_steps():

@@ -24,7 +24,7 @@ from vrdemo.store.lerobot_io import load_dataset, read_episode_meta
 from vrdemo.store.versions import versions
 
 runner = CliRunner()
-HAND = samples_dir("hand")
+HAND = samples_dir("hand-scripted")
 LIFT = samples_dir("lift")
 
 

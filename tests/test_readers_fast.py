@@ -15,7 +15,7 @@ from vrdemo.readers.jsonl import hand_stream, parse_hand_frame
     "name", ["hand_cube_00.jsonl", "hand_cube_01.jsonl", "hand_cube_03.jsonl"]
 )  # webxr25, openxr26, ovr24
 def test_array_checks_read_what_frame_checks_read(name):
-    path = samples_dir("hand") / name
+    path = samples_dir("hand-scripted") / name
     log = read_log(path)
     records = [json.loads(line) for line in path.read_text().splitlines()]
     parsed = [parse_hand_frame(r, log.header.skeleton, path, i + 2) for i, r in enumerate(records[1:])]
@@ -31,7 +31,8 @@ def test_array_checks_read_what_frame_checks_read(name):
 
 def test_per_joint_tracking_flags_and_integer_times_take_the_array_path(tmp_path, monkeypatch):
     records = [
-        json.loads(line) for line in (samples_dir("hand") / "hand_cube_00.jsonl").read_text().splitlines()
+        json.loads(line)
+        for line in (samples_dir("hand-scripted") / "hand_cube_00.jsonl").read_text().splitlines()
     ]
     records[3]["tracked"] = [True] * 24 + [False]
     shift = np.ceil(records[4]["t"]) - records[4]["t"]

@@ -157,7 +157,7 @@ def test_which_method_reads_a_log(tmp_path):
     from vrdemo.paths import samples_dir
     from vrdemo.readers import LogError
 
-    sample_path = next(samples_dir("hand").glob("*.jsonl"))
+    sample_path = next(samples_dir("hand-scripted").glob("*.jsonl"))
     sample = read_log(sample_path)
     config = RetargetConfig()
     assert (
@@ -179,7 +179,9 @@ def test_which_method_reads_a_log(tmp_path):
         else:
             with pytest.raises(ConfigError, match="retarget_method must be one of"):
                 config.method_for(log.header)
-    ovr = next(p for p in samples_dir("hand").glob("*.jsonl") if read_log(p).header.skeleton == "ovr24")
+    ovr = next(
+        p for p in samples_dir("hand-scripted").glob("*.jsonl") if read_log(p).header.skeleton == "ovr24"
+    )
     with pytest.raises(LogError, match="joint_rotations method reads OpenXR joint axes"):
         hand_theta(read_log(ovr), RetargetConfig(method="joint_rotations"))
 
@@ -190,7 +192,7 @@ def test_the_dataset_names_the_method_of_each_episode(tmp_path, temporary_store)
     from vrdemo.store.lerobot_io import read_episode_meta
     from vrdemo.store.versions import read_manifest
 
-    sample = next(samples_dir("hand").glob("*.jsonl"))
+    sample = next(samples_dir("hand-scripted").glob("*.jsonl"))
     (tmp_path / "logs").mkdir()
     (tmp_path / "logs" / sample.name).write_bytes(sample.read_bytes())
     other = model_log_beside(sample, tmp_path / "logs")

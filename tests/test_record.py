@@ -25,7 +25,7 @@ from vrdemo.record.live import LiveEpisode, new_batch
 from vrdemo.record.server import RecordServer
 from vrdemo.store.lerobot_io import load_dataset
 
-HAND_LOG = samples_dir("hand") / "hand_cube_00.jsonl"  # a webxr25 sample, as the Quest Browser sends
+HAND_LOG = samples_dir("hand-scripted") / "hand_cube_00.jsonl"  # a webxr25 sample, as the Quest Browser sends
 LIFT_LOG = samples_dir("lift") / "lift_top_00.jsonl"
 
 
@@ -602,7 +602,7 @@ def _record_a_session(config: RecordConfig, first: list[dict], second: list[dict
 @pytest.mark.slow
 def test_a_session_log_holds_the_kept_episodes_and_ingests_as_the_per_episode_logs(tmp_path):
     first = _in_order(log_frames(HAND_LOG)[1])
-    other = samples_dir("hand") / "hand_cylinder_03.jsonl"
+    other = samples_dir("hand-scripted") / "hand_cylinder_03.jsonl"
     second = _in_order(log_frames(other)[1])
     shift = first[-1]["t"] + 10.0 - second[0]["t"]  # the session's clock runs on
     second, again = ([dict(f, t=round(f["t"] + s, 6)) for f in second] for s in (shift, shift + 10.0))

@@ -24,7 +24,7 @@ def _write(path, records):
 
 
 def test_a_session_splits_into_the_episodes_it_marks(tmp_path):
-    sources = [samples_dir("hand") / name for name in SOURCES]
+    sources = [samples_dir("hand-scripted") / name for name in SOURCES]
     path, episodes = session_log(tmp_path / "session.jsonl", 1, sources)
     assert episodes == 1
     path, episodes = session_log(
@@ -49,7 +49,7 @@ def test_a_session_splits_into_the_episodes_it_marks(tmp_path):
 
 
 def test_markers_carry_scene_name_and_live_outcome(tmp_path):
-    records = _lines(samples_dir("hand") / SOURCES[0])
+    records = _lines(samples_dir("hand-scripted") / SOURCES[0])
     header, frames = records[0], records[1:]
     scene = dict(header["scene"], friction=0.7)
     start = {"marker": "episode_start", "t": frames[0]["t"], "episode": "first", "scene": scene}
@@ -94,7 +94,7 @@ def test_markers_carry_scene_name_and_live_outcome(tmp_path):
     ],
 )
 def test_bad_markers_are_named(tmp_path, change, message):
-    records = _lines(samples_dir("hand") / SOURCES[0])
+    records = _lines(samples_dir("hand-scripted") / SOURCES[0])
     with pytest.raises(LogError, match=message) as info:
         read_log(_write(tmp_path / "bad.jsonl", [records[0], *change(records[1:])]))
     assert str(tmp_path / "bad.jsonl") in str(info.value)

@@ -27,7 +27,7 @@ runner = CliRunner()
 @pytest.fixture(scope="module")
 def hand_demos(tmp_path_factory):
     root = tmp_path_factory.mktemp("demos")
-    return load_demos(ingest([samples_dir("hand")], out=root / "hand").version, "hand")
+    return load_demos(ingest([samples_dir("hand-scripted")], out=root / "hand").version, "hand")
 
 
 def small(stage="hand", **changes) -> TrainConfig:
@@ -331,7 +331,7 @@ def test_lift_run_refuses_a_skill_of_the_wrong_stage(tmp_path):
 
 @pytest.mark.slow
 def test_train_command_writes_a_version(temporary_store):
-    ingest([samples_dir("hand")])
+    ingest([samples_dir("hand-scripted")])
     result = runner.invoke(
         app,
         [
@@ -392,3 +392,29 @@ def _tiny_config(root):
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(yaml.safe_dump(to_dict(cfg)))
     return path
+
+
+def test_zero_steps_trains_bc_pretraining_only(temporary_store):
+    with pytest.raises(ConfigError, match="BC pretraining only"):
+        small(max_steps=0, algorithm="ppo+gail")  # no BC to pretrain with
+    with pytest.raises(ConfigError, match="BC pretraining only"):
+        small(max_steps=0)  # pretrain.epochs 0
+    ingest([samples_dir("hand-scripted")])
+    result = runner.invoke(
+        app, ["train", "--steps", "0", "--run", "bc", "--config", str(_tiny_config(temporary_store))]
+    )
+    assert result.exit_code == 0, result.stdout
+    said = " ".join(result.stdout.split())
+    assert "BC pretraining: action accuracy" in said and "after BC pretraining only (no RL steps)" in said
+    version = temporary_store / "policies" / "hand" / "v1"
+    metrics = json.loads((version / "metrics.json").read_text())
+    assert metrics["steps"] == 0 and metrics["history"] == [] and metrics["pretrain"]["pretrain/episodes"] > 0
+    assert 0.0 <= metrics["eval"]["success"] <= 1.0 and metrics["eval"]["episodes"] == 16
+    # exactly the pretrained network: the same pretraining again, without the run, gives the same weights
+    cfg = small(pretrain={"epochs": 5}, eval_episodes=16, max_steps=0)
+    trainer = Trainer(cfg, load_demos(temporary_store / "datasets" / "hand" / "v1", "hand"))
+    trainer.pretrain()
+    net, _ = load_policy(version / "hand.pt", stage="hand")
+    for (name, a), b in zip(trainer.net.state_dict().items(), net.state_dict().values()):
+        assert torch.equal(a, b), name
+    trainer.close()

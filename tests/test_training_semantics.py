@@ -23,7 +23,7 @@ from vrdemo.policies.trainer import Trainer, decayed
 @pytest.fixture(scope="module")
 def hand_demos(tmp_path_factory):
     root = tmp_path_factory.mktemp("demos")
-    return load_demos(ingest([samples_dir("hand")], out=root / "hand").version, "hand")
+    return load_demos(ingest([samples_dir("hand-scripted")], out=root / "hand").version, "hand")
 
 
 def config(**changes) -> TrainConfig:

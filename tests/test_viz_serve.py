@@ -23,7 +23,7 @@ runner = CliRunner()
 
 @pytest.fixture(scope="module")
 def hand(tmp_path_factory):
-    return ingest([samples_dir("hand")], out=tmp_path_factory.mktemp("viz") / "hand").version
+    return ingest([samples_dir("hand-scripted")], out=tmp_path_factory.mktemp("viz") / "hand").version
 
 
 class VizThread:
@@ -167,7 +167,10 @@ def test_the_page_lists_scrubs_flags_and_writes_the_filtered_version(hand, tmp_p
 
 def test_foreign_pages_and_missing_tokens_are_refused(tmp_path):
     hand = ingest(
-        [samples_dir("hand") / "hand_cube_00.jsonl", samples_dir("hand") / "hand_cube_01.jsonl"],
+        [
+            samples_dir("hand-scripted") / "hand_cube_00.jsonl",
+            samples_dir("hand-scripted") / "hand_cube_01.jsonl",
+        ],
         out=tmp_path / "two",
     ).version
     with VizThread(hand) as running:
@@ -196,7 +199,7 @@ def test_bad_input_gets_a_clear_message(hand, tmp_path):
         port = taken.getsockname()[1]
         result = runner.invoke(app, ["viz", "serve", str(hand), "--port", str(port)])
     assert result.exit_code == 2 and f"cannot listen on 127.0.0.1:{port}" in result.stdout
-    other = ingest([samples_dir("hand") / "hand_cube_00.jsonl"], out=tmp_path / "other").version
+    other = ingest([samples_dir("hand-scripted") / "hand_cube_00.jsonl"], out=tmp_path / "other").version
     stray = tmp_path / "stray.flags.json"
     stray.write_text(
         json.dumps(

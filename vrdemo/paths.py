@@ -32,5 +32,6 @@ def policy_store(stage: str) -> Path:
     return store_root() / "policies" / stage
 
 
-def samples_dir(stage: str) -> Path:
-    return PROJECT_ROOT / "datasets" / "samples" / stage
+def samples_dir(name: str) -> Path:
+    """Shipped raw logs: `hand` (the human-like operator's), `hand-scripted` (the scripted operator's) or `lift`."""
+    return PROJECT_ROOT / "datasets" / "samples" / name

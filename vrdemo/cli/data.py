@@ -254,17 +254,18 @@ def synth_command(
         "all", help="hand, lift or all."
     ),  # the stages synth writes logs for
     out: Path = typer.Option(
-        Path("datasets/samples"), help="Folder that gets hand/ and lift/ sub-folders of raw logs."
+        Path("datasets/samples"),
+        help="Folder that gets hand/ (or hand-scripted/ with --operator scripted) and lift/ sub-folders of raw logs.",
     ),
     seed: int = typer.Option(0, help="Seed of the scenes and of the operator's noise."),
     hand_per_object: int = typer.Option(5, help="Hand-stage logs per object type."),
     lift_per_task: int = typer.Option(15, help="Lift-stage logs per task."),
     operator: str = typer.Option(
-        "scripted",
-        help="Hand stage: scripted (poses made by inverting mapping 1, the shipped samples') or human (an anatomical hand with human timing, docs/ingest.md).",
+        "human",
+        help="Hand stage: human (an anatomical hand with human timing: datasets/samples/hand/, docs/ingest.md) or scripted (poses made by inverting mapping 1: datasets/samples/hand-scripted/, which the figures before 2026-12-18 were measured on).",
     ),
 ) -> None:
-    """Write sample raw logs with the scripted operator (what a Quest would have logged)."""
+    """Write the sample raw logs (what a Quest would have logged): hand-tracking logs of the human-like or scripted operator, the lift's controller logs."""
     from vrdemo.progress import progress_bar
     from vrdemo.synth.hand import synth_hand_logs, synth_human_hand_logs
     from vrdemo.synth.lift import synth_lift_logs
@@ -282,8 +283,10 @@ def synth_command(
                     f"human-like operator: {kept} of {made} recordings held their object in ingest's replay"
                 )
             else:
-                paths = synth_hand_logs(out / "hand", per_object=hand_per_object, seed=seed, progress=advance)
-        console.print(f"wrote {len(paths)} hand-stage logs to {out / 'hand'}")
+                paths = synth_hand_logs(
+                    out / "hand-scripted", per_object=hand_per_object, seed=seed, progress=advance
+                )
+        console.print(f"wrote {len(paths)} hand-stage logs to {paths[0].parent if paths else out}")
     if stage in ("lift", "all"):
         with progress_bar("lift-stage logs", 2 * lift_per_task, unit="logs") as advance:
             paths = synth_lift_logs(out / "lift", per_task=lift_per_task, seed=seed, progress=advance)

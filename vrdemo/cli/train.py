@@ -69,9 +69,12 @@ def _run_training(cfg, dataset, skill, resume, run_name) -> None:
             f"{p.get('pretrain/val_accuracy', float('nan')):.1%} on {p.get('pretrain/val_episodes')} held out"
         )
     groups = ", ".join(f"{k} {v:.1%}" for k, v in report.eval_by_group.items())
-    console.print(
-        f"evaluation: {report.eval_success:.1%} success ({groups}) after {report.steps:,} steps in {report.wall_s / 60:.1f} min"
+    trained = (
+        f"after {report.steps:,} steps in {report.wall_s / 60:.1f} min"
+        if report.steps
+        else "after BC pretraining only (no RL steps)"
     )
+    console.print(f"evaluation: {report.eval_success:.1%} success ({groups}) {trained}")
     console.print(
         f"wrote [bold]{report.version}[/] (run log and checkpoint: {report.run_dir}; tensorboard --logdir {report.run_dir / 'tensorboard'})"
     )
@@ -85,7 +88,9 @@ def train_command(
     config: Optional[Path] = typer.Option(
         None, help="Training config YAML (default: policies/<stage>.yaml)."
     ),
-    steps: Optional[int] = typer.Option(None, help="Environment steps (overrides max_steps)."),
+    steps: Optional[int] = typer.Option(
+        None, help="Environment steps (overrides max_steps); 0: BC pretraining only."
+    ),
     envs: Optional[int] = typer.Option(None, help="Batched environments (overrides num_envs)."),
     seed: Optional[int] = typer.Option(None, help="Seed (overrides the config's)."),
     algorithm: Optional[str] = typer.Option(None, help="ppo, ppo+bc, ppo+gail or ppo+gail+bc."),
@@ -115,7 +120,9 @@ def finetune_command(
         None, help="Demonstrations (default: the stage's newest dataset version)."
     ),
     config: Optional[Path] = typer.Option(None, help="Training config YAML (default: policies/lift.yaml)."),
-    steps: Optional[int] = typer.Option(None, help="Environment steps (overrides max_steps)."),
+    steps: Optional[int] = typer.Option(
+        None, help="Environment steps (overrides max_steps); 0: BC pretraining only."
+    ),
     envs: Optional[int] = typer.Option(None, help="Batched environments (overrides num_envs)."),
     seed: Optional[int] = typer.Option(None, help="Seed (overrides the config's)."),
     algorithm: Optional[str] = typer.Option(None, help="ppo, ppo+bc, ppo+gail or ppo+gail+bc."),

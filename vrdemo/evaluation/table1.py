@@ -1,7 +1,8 @@
 """`vrdemo experiment table1`: the paper's ablation of the hand stage (Table I, Fig. 5).
 
-Trains the six combinations (PPO, PPO+GAIL, PPO+BC 0.1, PPO+GAIL+BC 0.1/0.2/0.3)
-and PPO+GAIL+BC 0.1 without the LSTM, each with K training seeds, evaluates each
+Trains the six combinations (PPO, PPO+GAIL, PPO+BC 0.1, PPO+GAIL+BC 0.1/0.2/0.3),
+PPO+GAIL+BC 0.1 without the LSTM and, as a baseline the paper does not give, BC
+pretraining alone (no reinforcement learning), each with K training seeds, evaluates each
 run with the paper's protocol, and writes a table in Table I's layout with the
 paper's numbers beside ours (with K > 1: mean ± std over the training seeds, each
 seed's figure beside), one JSON file with every trial, and the training curves as
@@ -29,7 +30,9 @@ PAPER = {  # Table I (all, spheres, cubes, cylinders) and the no-LSTM variant (a
     "PPO+GAIL": (63.2, 46.9, 73.5, 70.4),
     "PPO": (60.8, 41.7, 63.4, 80.1),
     "PPO+GAIL+BC (0.1), no LSTM": (82.0, None, None, None),
+    "BC pretraining only": (None, None, None, None),
 }
+BC_ONLY = "BC pretraining only"  # max_steps 0: what the demonstrations give before any RL
 COMBINATIONS = [
     ("PPO+GAIL+BC (0.1)", "ppo+gail+bc", 0.1, True),
     ("PPO+BC (0.1)", "ppo+bc", 0.1, True),
@@ -38,6 +41,7 @@ COMBINATIONS = [
     ("PPO+GAIL", "ppo+gail", 0.1, True),
     ("PPO", "ppo", 0.1, True),
     ("PPO+GAIL+BC (0.1), no LSTM", "ppo+gail+bc", 0.1, False),
+    (BC_ONLY, "ppo+gail+bc", 0.1, True),
 ]
 
 
@@ -71,6 +75,8 @@ def table1_trials(
         for offset in range(train_seeds):
             cfg = combination_config(base, algorithm, strength, lstm)
             cfg.seed = base.seed + offset
+            if name == BC_ONLY:
+                cfg.max_steps = 0
             trials.append(Trial("table1", name, cfg, str(dataset), None, episodes, tuple(seeds)))
     return trials
 
@@ -118,7 +124,7 @@ def markdown(rows: list[Row], episodes: int, seeds, train_seeds: int = 1) -> str
     ]
     for r in rows:
         paper = PAPER[r.group]
-        cells = [f"{pm(r.overall)} ({paper[0]}%)"]
+        cells = [f"{pm(r.overall)} ({paper[0]}%)" if paper[0] is not None else pm(r.overall)]
         for j, key in enumerate(("sphere", "cube", "cylinder"), start=1):
             ours = r.groups.get(key)
             cells.append(f"{pm(ours)} ({paper[j]}%)" if paper[j] is not None else pm(ours))

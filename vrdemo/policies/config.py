@@ -200,7 +200,7 @@ class TrainConfig:
     )
     max_steps: int = field(
         2_000_000,
-        doc="Environment steps of the run (the paper: 7M of a 10M schedule for the hand; 40-50M for the lift).",
+        doc="Environment steps of the run (the paper: 7M of a 10M schedule for the hand; 40-50M for the lift); 0: BC pretraining only (a BC baseline), no reinforcement learning.",
     )
     num_envs: int = field(64, doc="Scenes stepped together in the batched simulator.")
     seed: int = field(0, doc="Seed of the network, the scenes and the sampling.")
@@ -229,8 +229,12 @@ class TrainConfig:
             raise ConfigError(f"stage must be one of {', '.join(stages.names())}, got {self.stage!r}")
         if self.algorithm not in ALGORITHMS:
             raise ConfigError(f"algorithm must be one of {', '.join(ALGORITHMS)}, got {self.algorithm!r}")
-        if self.max_steps < 1 or self.num_envs < 1:
-            raise ConfigError("max_steps and num_envs must be at least 1")
+        if self.max_steps < 0 or self.num_envs < 1:
+            raise ConfigError("max_steps must be 0 or more and num_envs at least 1")
+        if self.max_steps == 0 and not (self.uses_bc and self.pretrain.epochs > 0):
+            raise ConfigError(
+                "max_steps 0 trains BC pretraining only: it needs an algorithm with bc and pretrain.epochs > 0"
+            )
         self.network.validate()
         self.ppo.validate()
         self.gail.validate()
