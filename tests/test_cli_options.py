@@ -148,7 +148,7 @@ def test_the_named_options_are_overrides_like_set(monkeypatch):
     assert (
         seen[-1].ppo.learning_rate == 3e-4 and seen[-1].max_steps == 100
     )  # --set comes after the named options
-    for bad, name in ((["--steps", "0"], "--steps 0"), (["--algorithm", "sac"], "--algorithm sac")):
+    for bad, name in ((["--steps", "-1"], "--steps -1"), (["--algorithm", "sac"], "--algorithm sac")):
         result = runner.invoke(app, ["train", "--stage", "hand", *bad])
         assert result.exit_code == 2 and name in result.output
 
