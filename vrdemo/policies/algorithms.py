@@ -15,7 +15,7 @@ from torch import nn
 
 from vrdemo.policies.buffer import Sequences
 from vrdemo.policies.demos import Demos
-from vrdemo.policies.networks import Discriminator, PolicyNet, branch_log_probs, log_prob_entropy
+from vrdemo.policies.networks import Discriminator, PolicyNet, branch_log_probs_entropy
 
 EPS = 1e-7
 
@@ -181,7 +181,8 @@ def ppo_loss(
         state = (torch.from_numpy(batch.h0[index])[None], torch.from_numpy(batch.c0[index])[None])
     logits, values, _ = net(obs, state)
     actions = torch.from_numpy(batch.actions[index])
-    logp, entropy = log_prob_entropy(net, logits, actions)
+    per_branch, entropy = branch_log_probs_entropy(net, logits, actions)  # one log-softmax for both
+    logp = per_branch.sum(-1)
     policy_mask = torch.from_numpy(batch.policy_mask[index])
     value_mask = torch.from_numpy(batch.value_mask[index])
     advantages = torch.from_numpy(batch.advantages[index])
@@ -189,7 +190,7 @@ def ppo_loss(
     log_ratio = None
     if ratio_clip == "per_branch":
         assert batch.logp_branches is not None, "a per-branch ratio needs the rollout's per-branch log-probs"
-        log_ratio = branch_log_probs(net, logits, actions) - torch.from_numpy(batch.logp_branches[index])
+        log_ratio = per_branch - torch.from_numpy(batch.logp_branches[index])
         surrogate = clipped_surrogate(log_ratio, advantages[..., None], epsilon).mean(-1)
     else:
         surrogate = clipped_surrogate(logp - old_logp, advantages, epsilon)

@@ -45,13 +45,18 @@ from vrdemo.policies.diagnostics import buffer_stats, policy_step
 from vrdemo.policies.networks import (
     Discriminator,
     PolicyNet,
-    branch_log_probs,
-    log_prob_entropy,
+    branch_log_probs_entropy,
     sample_actions,
 )
 from vrdemo.policies.stage_env import StageEnv
 
 FLOORS = {"learning_rate": 1e-10, "epsilon": 0.1, "beta": 1e-5}
+
+
+def adam(params, lr: float) -> torch.optim.Adam:
+    """Adam as one fused kernel per step: the updates are bound by small ops, and on 2 cores the
+    multi-tensor (foreach) step cost 1.5 ms against 0.5 ms (docs/benchmarks.md); equal to it up to rounding."""
+    return torch.optim.Adam(params, lr=lr, fused=True)
 
 
 @dataclass
@@ -116,7 +121,7 @@ class Trainer:
         self.bootstraps_ends = config.ppo.bootstrap_truncated or (
             config.uses_gail and not config.gail.terminal_at_end
         )
-        self.optimizer = torch.optim.Adam(self.net.parameters(), lr=config.ppo.learning_rate, foreach=True)
+        self.optimizer = adam(self.net.parameters(), config.ppo.learning_rate)
         self.disc: Discriminator | None = None
         self.disc_optimizer: torch.optim.Adam | None = None
         if config.uses_gail:
@@ -128,15 +133,11 @@ class Trainer:
                 config.gail.use_actions,
                 config.network.init,
             )
-            self.disc_optimizer = torch.optim.Adam(
-                self.disc.parameters(), lr=config.gail.learning_rate, foreach=True
-            )
+            self.disc_optimizer = adam(self.disc.parameters(), config.gail.learning_rate)
             self.expert_obs, self.expert_actions = demos.frames()
         self.bc_demos = self._bc_view(demos) if demos is not None else None
         self.bc_optimizer = (
-            torch.optim.Adam(
-                self.net.parameters(), lr=config.ppo.learning_rate * config.bc.strength, foreach=True
-            )
+            adam(self.net.parameters(), config.ppo.learning_rate * config.bc.strength)
             if config.uses_bc
             else None
         )
@@ -160,7 +161,7 @@ class Trainer:
         n_val = int(round(self.demos.episodes * cfg.val_fraction)) if self.demos.episodes > 2 else 0
         val, train = sorted(order[:n_val].tolist()), sorted(order[n_val:].tolist())
         train_demos = self._bc_view(self.demos.subset(train))
-        optimizer = torch.optim.Adam(self.net.parameters(), lr=cfg.learning_rate)
+        optimizer = adam(self.net.parameters(), cfg.learning_rate)
         per_batch = self._episodes_per_batch(self.config.ppo.batch_size)
         first_loss = None
         for epoch in range(cfg.epochs):
@@ -211,10 +212,10 @@ class Trainer:
             x = torch.from_numpy(obs[t])[:, None]
             logits, v, self.lstm_state = net(x, self.lstm_state)
             a = sample_actions(net, logits[:, 0], self.generator)
-            lp, _ = log_prob_entropy(net, logits[:, 0], a)
-            actions[t], logp[t], values[t] = a.numpy(), lp.numpy(), v[:, 0].numpy()
+            per_branch, _ = branch_log_probs_entropy(net, logits[:, 0], a)
+            actions[t], logp[t], values[t] = a.numpy(), per_branch.sum(-1).numpy(), v[:, 0].numpy()
             if logp_branches is not None:
-                logp_branches[t] = branch_log_probs(net, logits[:, 0], a).numpy()
+                logp_branches[t] = per_branch.numpy()
             out = env.step(actions[t])
             rewards[t, :, 0] = out.reward
             dones[t] = out.done
