@@ -153,7 +153,7 @@ def clipped_surrogate(log_ratio: torch.Tensor, advantages: torch.Tensor, epsilon
 class PPOTerms(NamedTuple):
     """The loss's intermediate tensors, detached, for the diagnostics (vrdemo/policies/diagnostics.py)."""
 
-    logits: torch.Tensor  # (P, L, A)
+    branch_entropy: torch.Tensor  # (P, L, B)
     logp: torch.Tensor  # (P, L) under the current parameters
     old_logp: torch.Tensor  # (P, L) when the rollout sampled
     policy_mask: torch.Tensor
@@ -181,8 +181,8 @@ def ppo_loss(
         state = (torch.from_numpy(batch.h0[index])[None], torch.from_numpy(batch.c0[index])[None])
     logits, values, _ = net(obs, state)
     actions = torch.from_numpy(batch.actions[index])
-    per_branch, entropy = branch_log_probs_entropy(net, logits, actions)  # one log-softmax for both
-    logp = per_branch.sum(-1)
+    per_branch, branch_entropy = branch_log_probs_entropy(net, logits, actions)  # one log-softmax for both
+    logp, entropy = per_branch.sum(-1), branch_entropy.sum(-1)
     policy_mask = torch.from_numpy(batch.policy_mask[index])
     value_mask = torch.from_numpy(batch.value_mask[index])
     advantages = torch.from_numpy(batch.advantages[index])
@@ -203,7 +203,7 @@ def ppo_loss(
     entropy_mean = masked_mean(entropy, policy_mask)
     loss = policy_loss + 0.5 * value_loss - beta * entropy_mean
     terms = PPOTerms(
-        logits.detach(),
+        branch_entropy.detach(),
         logp.detach(),
         old_logp,
         policy_mask,

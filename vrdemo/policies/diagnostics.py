@@ -27,7 +27,7 @@ SIGNALS = ("extrinsic", "gail")  # reward signals in their value-head order
 
 @torch.no_grad()
 def policy_step(
-    logits: torch.Tensor,
+    branch_entropy: torch.Tensor,
     logp: torch.Tensor,
     old_logp: torch.Tensor,
     policy_mask: torch.Tensor,
@@ -37,7 +37,7 @@ def policy_step(
     epsilon: float,
     branches: tuple[int, ...],
 ) -> dict:
-    """logits (P, L, A); logp, old_logp, masks (P, L); value_losses (P, L, S) before the mean over signals;
+    """branch_entropy (P, L, B); logp, old_logp, masks (P, L); value_losses (P, L, S) before the mean over signals;
     branch_log_ratio (P, L, B) when the ratio is clipped per branch (ppo.ratio_clip), else None.
 
     Everything per decision is stacked into one (P, L, K) tensor and averaged at once: this runs on every
@@ -47,7 +47,7 @@ def policy_step(
     columns = [
         ((ratio - 1) - log_ratio)[..., None],
         ((ratio - 1).abs() > epsilon).float()[..., None],
-        _branch_entropies(logits, branches),
+        branch_entropy,
     ]
     names = ["policy/approx_kl", "policy/clip_fraction"] + [
         f"policy/entropy_branch{j}" for j in range(len(branches))
@@ -63,15 +63,6 @@ def policy_step(
         )
     )
     return row
-
-
-def _branch_entropies(logits: torch.Tensor, branches: tuple[int, ...]) -> torch.Tensor:
-    """(P, L, B) entropy of each branch's categorical."""
-    if len(set(branches)) == 1:
-        log_soft = torch.log_softmax(logits.reshape(*logits.shape[:-1], len(branches), branches[0]), -1)
-        return -(log_soft.exp() * log_soft).sum(-1)
-    parts = [torch.log_softmax(part, -1) for part in torch.split(logits, list(branches), dim=-1)]
-    return torch.stack([-(p.exp() * p).sum(-1) for p in parts], -1)
 
 
 def _masked_means(x: torch.Tensor, mask: torch.Tensor) -> list[float]:

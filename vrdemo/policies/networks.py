@@ -181,31 +181,18 @@ def sample_actions(
 def branch_log_probs_entropy(
     net: PolicyNet, logits: torch.Tensor, actions: torch.Tensor
 ) -> tuple[torch.Tensor, torch.Tensor]:
-    """log pi_j(a_j|s) per branch (..., branches) and the entropy summed over branches (...,), from one log-softmax."""
+    """log pi_j(a_j|s) and the entropy of each branch, both (..., branches), from one log-softmax."""
     size = _uniform_branches(net)
     if size is not None:  # one log-softmax for all branches
         log_soft = torch.log_softmax(logits.reshape(*logits.shape[:-1], len(net.branches), size), -1)
-        entropy = -(log_soft.exp() * log_soft).sum((-1, -2))
+        entropy = -(log_soft.exp() * log_soft).sum(-1)
         return log_soft.gather(-1, actions.unsqueeze(-1)).squeeze(-1), entropy
-    per_branch, entropy = [], torch.zeros(logits.shape[:-1])
+    per_branch, entropies = [], []
     for j, part in enumerate(net.split(logits)):
         log_soft = torch.log_softmax(part, -1)
         per_branch.append(log_soft.gather(-1, actions[..., j : j + 1]).squeeze(-1))
-        entropy = entropy - (log_soft.exp() * log_soft).sum(-1)
-    return torch.stack(per_branch, -1), entropy
-
-
-def branch_log_probs(net: PolicyNet, logits: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
-    """log pi_j(a_j|s) per branch: (..., branches)."""
-    return branch_log_probs_entropy(net, logits, actions)[0]
-
-
-def log_prob_entropy(
-    net: PolicyNet, logits: torch.Tensor, actions: torch.Tensor
-) -> tuple[torch.Tensor, torch.Tensor]:
-    """Summed over branches: log pi(a|s) (...,) and entropy (...,)."""
-    per_branch, entropy = branch_log_probs_entropy(net, logits, actions)
-    return per_branch.sum(-1), entropy
+        entropies.append(-(log_soft.exp() * log_soft).sum(-1))
+    return torch.stack(per_branch, -1), torch.stack(entropies, -1)
 
 
 def _body(obs_dim: int, config: NetworkConfig) -> nn.Sequential:
