@@ -15,7 +15,7 @@ from vrdemo.policies.algorithms import bc_epochs, bc_loss, clipped_surrogate, gr
 from vrdemo.policies.config import BEFORE_MLAGENTS_DEFAULTS as OURS
 from vrdemo.policies.config import NetworkConfig, TrainConfig, saved_network_config, saved_train_config
 from vrdemo.policies.demos import load_demos
-from vrdemo.policies.networks import Discriminator, PolicyNet
+from vrdemo.policies.networks import Discriminator, PolicyNet, branch_log_probs_entropy
 from vrdemo.policies.stage_env import StepOutcome
 from vrdemo.policies.trainer import Trainer, decayed
 
@@ -480,3 +480,15 @@ def test_mlagents_initialisation():
 def test_unknown_option_values_are_refused_by_name(changes, key):
     with pytest.raises(ConfigError, match=key):
         config(**changes).validate()
+
+
+@pytest.mark.parametrize("branches", [(3, 3, 3), (2, 3)])
+def test_branch_log_probs_and_entropies_are_each_branchs_categorical(branches):
+    net = PolicyNet(4, branches, NetworkConfig(lstm=False), 1)
+    logits = torch.randn(5, 7, sum(branches), generator=torch.Generator().manual_seed(1))
+    actions = torch.stack([torch.randint(0, n, (5, 7)) for n in branches], -1)
+    per_branch, entropy = branch_log_probs_entropy(net, logits, actions)
+    for j, part in enumerate(torch.split(logits, list(branches), -1)):
+        dist = torch.distributions.Categorical(logits=part)
+        torch.testing.assert_close(per_branch[..., j], dist.log_prob(actions[..., j]))
+        torch.testing.assert_close(entropy[..., j], dist.entropy())
