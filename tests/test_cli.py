@@ -62,3 +62,22 @@ def test_ingest_and_synth_reject_unknown_stages(tmp_path):
     assert runner.invoke(app, ["synth", "--stage", "arm", "--out", str(tmp_path)]).exit_code == 2
     result = runner.invoke(app, ["ingest", str(tmp_path)])
     assert result.exit_code == 2 and "no raw logs" in result.stdout
+
+
+@pytest.mark.slow
+def test_bench_train_times_the_config_it_is_given(temporary_store):
+    from vrdemo.ingest.pipeline import ingest
+    from vrdemo.paths import PROJECT_ROOT, samples_dir
+
+    data = ingest([samples_dir("hand")]).version
+    old = PROJECT_ROOT / "policies" / "hand-before-mlagents.yaml"
+    args = ["bench", "train", "--no-sb3", "--updates", "1", "--envs", "8", "--dataset", str(data)]
+    for extra, critic in (([], "critic separate"), (["--config", str(old)], "critic shared")):
+        result = runner.invoke(app, args + extra)
+        said = " ".join(result.stdout.split())
+        assert result.exit_code == 0, result.stdout
+        assert critic in said and "steps/s" in said and "loop / env =" in said
+    lift = runner.invoke(app, args + ["--config", str(PROJECT_ROOT / "policies" / "lift.yaml")])
+    assert lift.exit_code == 2 and "lift.yaml: a config for the lift stage, not hand" in " ".join(
+        lift.stdout.split()
+    )

@@ -14,25 +14,28 @@ from __future__ import annotations
 
 import time
 
-from vrdemo.config import from_dict, to_dict
+from vrdemo.config import to_dict
 from vrdemo.envs.stages import HAND
 
 
-def vrdemo_loop_rate(num_envs: int, updates: int, demos_path, progress=None) -> dict:
+def vrdemo_loop_rate(num_envs: int, updates: int, demos_path, progress=None, base=None) -> dict:
+    """`base`: the training config to time (default: TrainConfig's defaults), on the hand stage;
+    its envs, steps and checkpoints are the bench's, and BC pretraining is skipped."""
+    import dataclasses
+
     from vrdemo.policies.config import TrainConfig
     from vrdemo.policies.demos import load_demos
     from vrdemo.policies.trainer import Trainer
 
-    cfg = from_dict(
-        TrainConfig,
-        {
-            "stage": HAND.name,
-            "num_envs": num_envs,
-            "max_steps": 10**9,
-            "checkpoint_every": 10**12,
-            "pretrain": {"epochs": 0},
-        },
+    base = base or TrainConfig(stage=HAND.name)
+    cfg = dataclasses.replace(
+        base,
+        num_envs=num_envs,
+        max_steps=10**9,
+        checkpoint_every=10**12,
+        pretrain=dataclasses.replace(base.pretrain, epochs=0),
     )
+    cfg.validate()
     trainer = Trainer(cfg, load_demos(demos_path, HAND.name))
     timings = {"rollout": 0.0, "update": 0.0}
     original_rollout = trainer._rollout
@@ -62,6 +65,9 @@ def vrdemo_loop_rate(num_envs: int, updates: int, demos_path, progress=None) -> 
         "rollout_s": timings["rollout"],
         "update_s": total - timings["rollout"],
         "config": to_dict(cfg.ppo),
+        "algorithm": cfg.algorithm,
+        "lstm": cfg.network.lstm,
+        "critic": cfg.network.critic,
     }
 
 

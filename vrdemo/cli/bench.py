@@ -175,26 +175,32 @@ def bench_train_command(
     dataset: Optional[Path] = typer.Option(
         None, help="Demonstrations for GAIL and BC (default: the newest hand dataset)."
     ),
+    config: Optional[Path] = typer.Option(
+        None,
+        help="A hand-stage training config to time (default: the built-in defaults), e.g. policies/hand-before-mlagents.yaml.",
+    ),
 ) -> None:
     """Steps/s of the training loop, of the env alone, and of SB3 RecurrentPPO, in one run."""
     from vrdemo.bench.env_bench import env_rate
     from vrdemo.bench.machine import machine_line
     from vrdemo.bench.train_bench import sb3_recurrent_rate, vrdemo_loop_rate
     from vrdemo.envs.hand_config import HandEnvConfig
+    from vrdemo.policies.config import load_train_config
     from vrdemo.policies.run import latest_dataset
     from vrdemo.progress import progress_bar
 
     try:
         demos = dataset or latest_dataset(stages.HAND.name)
+        base = load_train_config(stages.HAND.name, config) if config else None
     except ConfigError as exc:
         fail(str(exc))
     with progress_bar("updates", updates, unit="updates") as advance:
-        loop = vrdemo_loop_rate(envs, updates, demos, progress=advance)
+        loop = vrdemo_loop_rate(envs, updates, demos, progress=advance, base=base)
     import os
 
     env_only = env_rate(HandEnvConfig(), envs, os.cpu_count() or 1, seconds=4.0)
     console.print(
-        f"vrdemo loop ({envs} envs, ppo+gail+bc, LSTM): [bold]{loop['steps_per_s']:,.0f} steps/s[/] "
+        f"vrdemo loop ({envs} envs, {loop['algorithm']}, {'LSTM' if loop['lstm'] else 'no LSTM'}, critic {loop['critic']}): [bold]{loop['steps_per_s']:,.0f} steps/s[/] "
         f"({loop['steps']:,} steps in {loop['seconds']:.1f} s: rollout {loop['rollout_s']:.1f} s, update {loop['update_s']:.1f} s)"
     )
     console.print(
