@@ -4,7 +4,7 @@
 # `vrdemo experiment sweep policies/ablation-ppo-gail.yaml`
 stage: hand
 base: hand-before-mlagents.yaml
-dataset: datasets/hand/v1   # the 15 shipped samples, relative to the store
+dataset: datasets/hand/v1   # relative to the store: the scripted operator's 15 (vrdemo ingest datasets/samples/hand-scripted into a fresh store)
 train_seeds: 1
 episodes: 200
 grid:
