@@ -242,6 +242,44 @@ def test_resume_after_a_kill_matches_an_uninterrupted_run(hand_demos, tmp_path):
     resumed.close()
 
 
+@pytest.mark.slow
+@pytest.mark.parametrize("critic", ["separate", "shared"])
+def test_update_threads_train_bit_identical(hand_demos, critic):
+    """The update's chains (the actor's, a separate critic's, the discriminator's) side by side on threads train
+    exactly what one thread trains: weights, optimizer moments, random states and every logged number."""
+    cfg = small(max_steps=1024 * 2, network={"critic": critic})
+    one, two = Trainer(cfg, hand_demos, update_threads=1), Trainer(cfg, hand_demos, update_threads=2)
+    assert bool(two._part_optimizers) == (critic == "separate") and not one._part_optimizers
+    for trainer in (one, two):
+        trainer.train()
+        trainer.close()
+    for mine, theirs in ((one.net, two.net), (one.disc, two.disc)):
+        for (name, a), b in zip(mine.state_dict().items(), theirs.state_dict().values()):
+            assert torch.equal(a, b), name
+    for mine, theirs in ((one.optimizer, two.optimizer), (one.disc_optimizer, two.disc_optimizer)):
+        states = mine.state_dict()["state"], theirs.state_dict()["state"]
+        assert states[0].keys() == states[1].keys() and len(states[0]) == len(
+            list(mine.param_groups[0]["params"])
+        )
+        for a, b in zip(states[0].values(), states[1].values()):
+            assert all(torch.equal(a[k], b[k]) for k in a)
+    assert torch.equal(one.generator.get_state(), two.generator.get_state())
+    assert one.rng.bit_generator.state == two.rng.bit_generator.state
+    assert _numbers(one.state.history) == _numbers(two.state.history) and len(one.state.history) == 2
+
+
+def test_a_failing_update_chain_raises_its_error(hand_demos):
+    trainer = Trainer(small(), hand_demos, update_threads=2)
+
+    def broken(*args):
+        raise RuntimeError("discriminator step failed")
+
+    trainer._gail_step = broken  # type: ignore[method-assign]
+    with pytest.raises(RuntimeError, match="discriminator step failed"):
+        trainer.update()
+    trainer.close()
+
+
 def _numbers(history: list[dict]) -> list[dict]:
     """A run's per-update rows without the wall-clock times."""
     return [{k: v for k, v in row.items() if k != "wall_s"} for row in history]

@@ -150,41 +150,47 @@ def clipped_surrogate(log_ratio: torch.Tensor, advantages: torch.Tensor, epsilon
     return torch.min(ratio * advantages, torch.clamp(ratio, 1 - epsilon, 1 + epsilon) * advantages)
 
 
-class PPOTerms(NamedTuple):
-    """The loss's intermediate tensors, detached, for the diagnostics (vrdemo/policies/diagnostics.py)."""
+class PolicyTerms(NamedTuple):
+    """The policy loss's intermediate tensors, detached, for the diagnostics (vrdemo/policies/diagnostics.py)."""
 
     branch_entropy: torch.Tensor  # (P, L, B)
     logp: torch.Tensor  # (P, L) under the current parameters
     old_logp: torch.Tensor  # (P, L) when the rollout sampled
     policy_mask: torch.Tensor
-    value_losses: torch.Tensor  # (P, L, S) clipped value loss per signal
-    value_mask: torch.Tensor
     branch_log_ratio: torch.Tensor | None = None  # (P, L, B) with ratio_clip per_branch
 
 
-def ppo_loss(
+class ValueTerms(NamedTuple):
+    value_losses: torch.Tensor  # (P, L, S) clipped value loss per signal, detached
+    value_mask: torch.Tensor
+
+
+def minibatch_inputs(batch: Sequences, index: np.ndarray) -> tuple[torch.Tensor, tuple | None]:
+    """The minibatch's observations (P, L, D) and, for a recurrent policy, the memories its sequences start from."""
+    obs = torch.from_numpy(batch.obs[index])
+    if batch.h0 is None:
+        return obs, None
+    assert batch.c0 is not None
+    return obs, (torch.from_numpy(batch.h0[index])[None], torch.from_numpy(batch.c0[index])[None])
+
+
+def policy_loss(
     net: PolicyNet,
     batch: Sequences,
     index: np.ndarray,
+    logits: torch.Tensor,
     epsilon: float,
     beta: float,
     ratio_clip: str = "joint",
-) -> tuple[torch.Tensor, dict, PPOTerms]:
-    """Clipped surrogate + clipped value loss per signal (averaged) - beta * entropy.
+) -> tuple[torch.Tensor, dict, PolicyTerms]:
+    """Clipped surrogate - beta * entropy, from the minibatch's logits (P, L, A).
 
     `ratio_clip` "joint": one ratio pi(a|s) / pi_old(a|s) over all branches; "per_branch" (ML-Agents): one
     ratio per branch, each clipped, the surrogate averaged over the branches."""
-    obs = torch.from_numpy(batch.obs[index])
-    state = None
-    if batch.h0 is not None:
-        assert batch.c0 is not None
-        state = (torch.from_numpy(batch.h0[index])[None], torch.from_numpy(batch.c0[index])[None])
-    logits, values, _ = net(obs, state)
     actions = torch.from_numpy(batch.actions[index])
     per_branch, branch_entropy = branch_log_probs_entropy(net, logits, actions)  # one log-softmax for both
     logp, entropy = per_branch.sum(-1), branch_entropy.sum(-1)
     policy_mask = torch.from_numpy(batch.policy_mask[index])
-    value_mask = torch.from_numpy(batch.value_mask[index])
     advantages = torch.from_numpy(batch.advantages[index])
     old_logp = torch.from_numpy(batch.logp[index])
     log_ratio = None
@@ -194,29 +200,68 @@ def ppo_loss(
         surrogate = clipped_surrogate(log_ratio, advantages[..., None], epsilon).mean(-1)
     else:
         surrogate = clipped_surrogate(logp - old_logp, advantages, epsilon)
-    policy_loss = -masked_mean(surrogate, policy_mask)
-    old_values = torch.from_numpy(batch.values[index])
-    returns = torch.from_numpy(batch.returns[index])
-    clipped = old_values + torch.clamp(values - old_values, -epsilon, epsilon)
-    value_losses = torch.max((returns - values) ** 2, (returns - clipped) ** 2)
-    value_loss = masked_mean(value_losses.mean(-1), value_mask)  # averaged over signals
+    surrogate_loss = -masked_mean(surrogate, policy_mask)
     entropy_mean = masked_mean(entropy, policy_mask)
-    loss = policy_loss + 0.5 * value_loss - beta * entropy_mean
-    terms = PPOTerms(
+    terms = PolicyTerms(
         branch_entropy.detach(),
         logp.detach(),
         old_logp,
         policy_mask,
-        value_losses.detach(),
-        value_mask,
         None if log_ratio is None else log_ratio.detach(),
     )
-    return (
-        loss,
-        {
-            "loss/policy": policy_loss.item(),
-            "loss/value": value_loss.item(),
-            "policy/entropy": entropy_mean.item(),
-        },
-        terms,
-    )
+    info = {"loss/policy": surrogate_loss.item(), "policy/entropy": entropy_mean.item()}
+    return surrogate_loss - beta * entropy_mean, info, terms
+
+
+def value_loss(
+    batch: Sequences, index: np.ndarray, values: torch.Tensor, epsilon: float
+) -> tuple[torch.Tensor, dict, ValueTerms]:
+    """0.5 x the clipped value loss, averaged over the signals, from the minibatch's values (P, L, S)."""
+    value_mask = torch.from_numpy(batch.value_mask[index])
+    old_values = torch.from_numpy(batch.values[index])
+    returns = torch.from_numpy(batch.returns[index])
+    clipped = old_values + torch.clamp(values - old_values, -epsilon, epsilon)
+    value_losses = torch.max((returns - values) ** 2, (returns - clipped) ** 2)
+    loss = masked_mean(value_losses.mean(-1), value_mask)
+    return 0.5 * loss, {"loss/value": loss.item()}, ValueTerms(value_losses.detach(), value_mask)
+
+
+def ppo_loss(
+    net: PolicyNet,
+    batch: Sequences,
+    index: np.ndarray,
+    epsilon: float,
+    beta: float,
+    ratio_clip: str = "joint",
+) -> tuple[torch.Tensor, dict, PolicyTerms, ValueTerms]:
+    """PPO's whole loss from one forward pass: the policy loss + the value loss (see both)."""
+    obs, state = minibatch_inputs(batch, index)
+    logits, values, _ = net(obs, state)
+    actor, actor_info, policy_terms = policy_loss(net, batch, index, logits, epsilon, beta, ratio_clip)
+    critic, critic_info, value_terms = value_loss(batch, index, values, epsilon)
+    return actor + critic, {**actor_info, **critic_info}, policy_terms, value_terms
+
+
+def actor_loss(
+    net: PolicyNet,
+    batch: Sequences,
+    index: np.ndarray,
+    epsilon: float,
+    beta: float,
+    ratio_clip: str = "joint",
+) -> tuple[torch.Tensor, dict, PolicyTerms]:
+    """The policy loss through a separate critic's actor alone: its gradients are those of `ppo_loss`."""
+    obs, state = minibatch_inputs(batch, index)
+    actor_state = None if state is None else net.halves(state)[0]
+    logits, _ = net.actor(obs, actor_state)
+    return policy_loss(net, batch, index, logits, epsilon, beta, ratio_clip)
+
+
+def critic_loss(
+    net: PolicyNet, batch: Sequences, index: np.ndarray, epsilon: float
+) -> tuple[torch.Tensor, dict, ValueTerms]:
+    """The value loss through a separate critic alone: its gradients are those of `ppo_loss`."""
+    obs, state = minibatch_inputs(batch, index)
+    critic_state = None if state is None else net.halves(state)[1]
+    values, _ = net.critic(obs, critic_state)
+    return value_loss(batch, index, values, epsilon)

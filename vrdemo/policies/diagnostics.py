@@ -1,6 +1,6 @@
 """What an update did, for reading a run that does not learn (docs/training.md, "Diagnostics").
 
-Per PPO minibatch (`policy_step`): CleanRL's approximate KL, the mean of
+Per PPO minibatch (`policy_step`, `value_step`): CleanRL's approximate KL, the mean of
 (r - 1) - log r over the decisions (>= 0, 0 when the policy did not move); the
 clip fraction, the share of decisions whose joint ratio left [1 - eps, 1 + eps]
 (with ppo.ratio_clip per_branch also the share of branch ratios that did);
@@ -31,14 +31,12 @@ def policy_step(
     logp: torch.Tensor,
     old_logp: torch.Tensor,
     policy_mask: torch.Tensor,
-    value_losses: torch.Tensor,
-    value_mask: torch.Tensor,
     branch_log_ratio: torch.Tensor | None,
     epsilon: float,
     branches: tuple[int, ...],
 ) -> dict:
-    """branch_entropy (P, L, B); logp, old_logp, masks (P, L); value_losses (P, L, S) before the mean over signals;
-    branch_log_ratio (P, L, B) when the ratio is clipped per branch (ppo.ratio_clip), else None.
+    """branch_entropy (P, L, B); logp, old_logp, policy_mask (P, L); branch_log_ratio (P, L, B) when the ratio is
+    clipped per branch (ppo.ratio_clip), else None (the fields of algorithms.PolicyTerms).
 
     Everything per decision is stacked into one (P, L, K) tensor and averaged at once: this runs on every
     minibatch, so it costs a handful of tensor operations, not one per number."""
@@ -55,14 +53,18 @@ def policy_step(
     if branch_log_ratio is not None:
         columns.append(((torch.exp(branch_log_ratio) - 1).abs() > epsilon).float().mean(-1, keepdim=True))
         names.append("policy/clip_fraction_per_branch")
-    row = dict(zip(names, _masked_means(torch.cat(columns, -1), policy_mask)))
-    row.update(
+    return dict(zip(names, _masked_means(torch.cat(columns, -1), policy_mask)))
+
+
+@torch.no_grad()
+def value_step(value_losses: torch.Tensor, value_mask: torch.Tensor) -> dict:
+    """The clipped value loss of each reward signal: value_losses (P, L, S) before the mean over signals."""
+    return dict(
         zip(
             [f"value/loss_{SIGNALS[s]}" for s in range(value_losses.shape[-1])],
             _masked_means(value_losses, value_mask),
         )
     )
-    return row
 
 
 def _masked_means(x: torch.Tensor, mask: torch.Tensor) -> list[float]:

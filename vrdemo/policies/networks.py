@@ -130,21 +130,55 @@ class PolicyNet(nn.Module):
         return self.policy_head(x), self.value_head(x), state
 
     def _forward_separate(self, obs: torch.Tensor, state):
-        assert self.critic_body is not None
-        x = self.norm(obs)
-        actor, critic = self.body(x), self.critic_body(x)
+        if state is None and self.lstm is not None:
+            state = self.initial_state(obs.shape[0])
+        actor_state, critic_state = self.halves(state)
+        logits, actor_state = self.actor(obs, actor_state)
+        values, critic_state = self.critic(obs, critic_state)
+        if actor_state is None or critic_state is None:
+            return logits, values, None
+        joined = tuple(torch.cat([a, c], -1) for a, c in zip(actor_state, critic_state))
+        return logits, values, joined
+
+    def halves(self, state):
+        """A separate critic's state (h, c), each (1, B, memory_size), as the actor's and the critic's (h, c)."""
+        if state is None:
+            return None, None
+        H = self.memory_half
+        h, c = state
+        return (h[..., :H].contiguous(), c[..., :H].contiguous()), (
+            h[..., H:].contiguous(),
+            c[..., H:].contiguous(),
+        )
+
+    @property
+    def memory_half(self) -> int:
+        return self.config.memory_size // 2
+
+    def halves_parameters(self) -> tuple[list[nn.Parameter], list[nn.Parameter]]:
+        """A separate critic's net as the actor's parameters and the critic's (together: all of them)."""
+        actor = [
+            *self.body.parameters(),
+            *(self.lstm.parameters() if self.lstm else ()),
+            *self.policy_head.parameters(),
+        ]
+        critic = [p for p in self.parameters() if all(p is not q for q in actor)]
+        return actor, critic
+
+    def actor(self, obs: torch.Tensor, state=None):
+        """A separate critic's actor alone: obs (B, T, D), its (h, c) -> logits (B, T, A), next (h, c)."""
+        x = self.body(self.norm(obs))
         if self.lstm is not None:
-            assert self.critic_lstm is not None
-            if state is None:
-                state = self.initial_state(obs.shape[0])
-            H = self.lstm.hidden_size
-            (h, c) = state
-            actor, (h_actor, c_actor) = self.lstm(actor, (h[..., :H].contiguous(), c[..., :H].contiguous()))
-            critic, (h_critic, c_critic) = self.critic_lstm(
-                critic, (h[..., H:].contiguous(), c[..., H:].contiguous())
-            )
-            state = (torch.cat([h_actor, h_critic], -1), torch.cat([c_actor, c_critic], -1))
-        return self.policy_head(actor), self.value_head(critic), state
+            x, state = self.lstm(x, state)
+        return self.policy_head(x), state
+
+    def critic(self, obs: torch.Tensor, state=None):
+        """A separate critic alone: obs (B, T, D), its (h, c) -> values (B, T, S), next (h, c)."""
+        assert self.critic_body is not None, "the critic shares the actor's body (network.critic: shared)"
+        x = self.critic_body(self.norm(obs))
+        if self.critic_lstm is not None:
+            x, state = self.critic_lstm(x, state)
+        return self.value_head(x), state
 
     def split(self, logits: torch.Tensor) -> list[torch.Tensor]:
         return list(torch.split(logits, list(self.branches), dim=-1))

@@ -28,7 +28,10 @@ Everything random draws from generators whose states the checkpoint keeps, so
 from __future__ import annotations
 
 import collections
+import concurrent.futures
+import os
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -36,12 +39,20 @@ import numpy as np
 import torch
 
 from vrdemo.config import to_dict
-from vrdemo.policies.algorithms import bc_epochs, bc_loss, gail_reward, gail_update, ppo_loss
+from vrdemo.policies.algorithms import (
+    actor_loss,
+    bc_epochs,
+    bc_loss,
+    critic_loss,
+    gail_reward,
+    gail_update,
+    ppo_loss,
+)
 from vrdemo.policies.buffer import Rollout, Sequences, concat, gae, to_sequences
 from vrdemo.policies.checkpoint import load_training_state, save_training_state
 from vrdemo.policies.config import TrainConfig
 from vrdemo.policies.demos import Demos
-from vrdemo.policies.diagnostics import buffer_stats, policy_step
+from vrdemo.policies.diagnostics import buffer_stats, policy_step, value_step
 from vrdemo.policies.networks import (
     Discriminator,
     PolicyNet,
@@ -91,6 +102,7 @@ class Trainer:
         env=None,
         nthread: int | None = None,
         diagnostics: bool = True,
+        update_threads: int | None = None,
     ):
         if (
             (config.uses_gail or config.uses_bc or config.pretrain.epochs > 0)
@@ -104,6 +116,11 @@ class Trainer:
         # The networks are small: one torch thread is fastest and leaves the cores
         # to MuJoCo's rollout threads (measured: 2 torch threads made updates slower).
         torch.set_num_threads(1)
+        # An update's chains of steps that share no parameter (the discriminator's, a separate critic's, the
+        # actor's) run side by side on threads when the trainer has two CPUs or more: the same results bit for
+        # bit, in about half the time (docs/benchmarks.md). The rollout's MuJoCo threads are idle meanwhile.
+        self.update_threads = update_threads or (2 if (nthread or os.cpu_count() or 1) >= 2 else 1)
+        self._pool: concurrent.futures.ThreadPoolExecutor | None = None
         torch.manual_seed(config.seed)
         self.generator = torch.Generator().manual_seed(config.seed)
         self.rng = np.random.default_rng([config.seed, 99])
@@ -122,6 +139,14 @@ class Trainer:
             config.uses_gail and not config.gail.terminal_at_end
         )
         self.optimizer = adam(self.net.parameters(), config.ppo.learning_rate)
+        # With threads, a separate critic's actor and critic step on threads of their own, each through an Adam
+        # over its half that keeps its moments in `self.optimizer`'s state (one Adam, as checkpoints hold it).
+        # A gradient-norm clip joins the halves, so with one, they step together.
+        self._part_optimizers: tuple[torch.optim.Adam, ...] = ()
+        if self.update_threads > 1 and self.net.critic_body is not None and config.ppo.max_grad_norm == 0:
+            self._part_optimizers = tuple(
+                adam(part, config.ppo.learning_rate) for part in self.net.halves_parameters()
+            )
         self.disc: Discriminator | None = None
         self.disc_optimizer: torch.optim.Adam | None = None
         if config.uses_gail:
@@ -315,15 +340,18 @@ class Trainer:
         lr = decayed(cfg.ppo.learning_rate, FLOORS["learning_rate"], steps, horizon, cfg.ppo.schedule)
         epsilon = decayed(cfg.ppo.epsilon, FLOORS["epsilon"], steps, horizon, cfg.ppo.schedule)
         beta = decayed(cfg.ppo.beta, FLOORS["beta"], steps, horizon, cfg.ppo.schedule)
-        for group in self.optimizer.param_groups:
-            group["lr"] = lr
+        for optimizer in (self.optimizer, *self._part_optimizers):
+            for group in optimizer.param_groups:
+                group["lr"] = lr
+        for part in self._part_optimizers:
+            part.state = self.optimizer.state  # bound afresh: loading a checkpoint replaces it
+        if (
+            self._part_optimizers
+        ):  # the moments in parameter order, as one Adam keeps them, not in the threads' order
+            for param in self.optimizer.param_groups[0]["params"]:
+                self.optimizer.state.setdefault(param, {})
         self.net.norm.update(torch.from_numpy(batch.obs[batch.value_mask]))
-        logs: dict[str, list[float]] = collections.defaultdict(list)
-        for _ in range(cfg.ppo.num_epoch):
-            for index in self._minibatches(batch):
-                self._ppo_step(batch, index, epsilon, beta, logs)
-                if self.disc is not None:
-                    self._gail_step(batch, index, logs)
+        logs = self._run(self._chains(batch, epsilon, beta))
         strength = self.bc_strength()
         bc_lr = self.bc_learning_rate(lr)
         self._bc_step(bc_lr, logs)
@@ -348,28 +376,113 @@ class Trainer:
             row["reward/gail"] = self._gail_reward_mean
         return row
 
+    def _chains(self, batch: Sequences, epsilon: float, beta: float) -> list[Callable[[dict], None]]:
+        """The update's epochs of minibatch steps as chains that share no parameter, each writing its own logs:
+        the policy's (or, split, the actor's and the separate critic's) and the discriminator's."""
+        plan = self._plan(batch)
+        minibatches = [index for index, _ in plan]
+
+        def ppo(logs: dict) -> None:
+            for index in minibatches:
+                self._ppo_step(batch, index, epsilon, beta, logs)
+
+        def actor(logs: dict) -> None:
+            for index in minibatches:
+                self._actor_step(batch, index, epsilon, beta, logs)
+
+        def critic(logs: dict) -> None:
+            for index in minibatches:
+                self._critic_step(batch, index, epsilon, logs)
+
+        def discriminator(logs: dict) -> None:
+            for index, pick in plan:
+                if pick is not None:
+                    self._gail_step(batch, index, pick, logs)
+
+        chains = [actor, critic] if self._part_optimizers else [ppo]
+        return chains + ([discriminator] if self.disc is not None else [])
+
+    def _run(self, chains: list[Callable[[dict], None]]) -> collections.defaultdict:
+        """Runs the chains, side by side on `update_threads` threads or one after the other: the same results
+        bit for bit (each chain steps its own parameters on its own draws); their logs merged in chain order."""
+        logs: list[collections.defaultdict] = [collections.defaultdict(list) for _ in chains]
+        if self.update_threads > 1 and len(chains) > 1:
+            if self._pool is None:
+                self._pool = concurrent.futures.ThreadPoolExecutor(2, thread_name_prefix="update")
+            futures = [self._pool.submit(chain, log) for chain, log in zip(chains[1:], logs[1:])]
+            try:
+                chains[0](logs[0])
+            finally:
+                errors = [future.exception() for future in futures]  # waits for every chain
+            for error in errors:
+                if error is not None:
+                    raise error
+        else:
+            for chain, log in zip(chains, logs):
+                chain(log)
+        merged: collections.defaultdict = collections.defaultdict(list)
+        for log in logs:
+            merged.update(log)
+        return merged
+
     def _ppo_step(self, batch: Sequences, index: np.ndarray, epsilon: float, beta: float, logs: dict) -> None:
         cfg = self.config.ppo
-        loss, info, terms = ppo_loss(self.net, batch, index, epsilon, beta, cfg.ratio_clip)
+        loss, info, policy_terms, value_terms = ppo_loss(
+            self.net, batch, index, epsilon, beta, cfg.ratio_clip
+        )
         self.optimizer.zero_grad()
         loss.backward()
         if cfg.max_grad_norm > 0:
             torch.nn.utils.clip_grad_norm_(self.net.parameters(), cfg.max_grad_norm)
         self.optimizer.step()
         if self.diagnostics:
-            info.update(policy_step(*terms, epsilon, self.net.branches))
-        for k, v in info.items():
-            logs[k].append(v)
+            info.update(policy_step(*policy_terms, epsilon, self.net.branches))
+            info.update(value_step(*value_terms))
+        _append(logs, info)
 
-    def _gail_step(self, batch: Sequences, index: np.ndarray, logs: dict) -> None:
-        """One discriminator step on the minibatch's decisions against as many expert frames."""
+    def _actor_step(
+        self, batch: Sequences, index: np.ndarray, epsilon: float, beta: float, logs: dict
+    ) -> None:
+        """`_ppo_step` for a separate critic's actor alone (its gradients are the same: no loss term joins them)."""
+        loss, info, terms = actor_loss(self.net, batch, index, epsilon, beta, self.config.ppo.ratio_clip)
+        optimizer = self._part_optimizers[0]
+        optimizer.zero_grad()
+        loss.backward()
+        optimizer.step()
+        if self.diagnostics:
+            info.update(policy_step(*terms, epsilon, self.net.branches))
+        _append(logs, info)
+
+    def _critic_step(self, batch: Sequences, index: np.ndarray, epsilon: float, logs: dict) -> None:
+        loss, info, terms = critic_loss(self.net, batch, index, epsilon)
+        optimizer = self._part_optimizers[1]
+        optimizer.zero_grad()
+        loss.backward()
+        optimizer.step()
+        if self.diagnostics:
+            info.update(value_step(*terms))
+        _append(logs, info)
+
+    def _plan(self, batch: Sequences) -> list[tuple[np.ndarray, torch.Tensor | None]]:
+        """Every minibatch of the update's epochs with the expert frames its discriminator step draws (None: no
+        step, no decision in it), drawn from `self.rng` in the order the steps take them one after the other,
+        so that the discriminator's steps can run beside the policy's and train exactly the same."""
+        plan = []
+        for _ in range(self.config.ppo.num_epoch):
+            for index in self._minibatches(batch):
+                pick = None
+                decisions = int(batch.policy_mask[index].sum())
+                if self.disc is not None and decisions:
+                    pick = torch.from_numpy(self.rng.integers(0, len(self.expert_obs), decisions))
+                plan.append((index, pick))
+        return plan
+
+    def _gail_step(self, batch: Sequences, index: np.ndarray, pick: torch.Tensor, logs: dict) -> None:
+        """One discriminator step on the minibatch's decisions against as many expert frames (`pick`)."""
         cfg = self.config.gail
         mask = batch.policy_mask[index]
         policy_obs = torch.from_numpy(batch.obs[index][mask])
         policy_actions = torch.from_numpy(batch.actions[index][mask])
-        if not len(policy_obs):
-            return
-        pick = torch.from_numpy(self.rng.integers(0, len(self.expert_obs), len(policy_obs)))
         assert self.disc is not None and self.disc_optimizer is not None
         info = gail_update(
             self.disc,
@@ -383,8 +496,7 @@ class Trainer:
             cfg.penalty_on,
             cfg.penalty_interpolation,
         )
-        for k, v in info.items():
-            logs[k].append(v)
+        _append(logs, info)
 
     def _bc_step(self, bc_lr: float, logs: dict) -> None:
         """BC's passes over the demonstrations at `bc_lr`."""
@@ -534,8 +646,15 @@ class Trainer:
 
     def close(self) -> None:
         self.env.close()
+        if self._pool is not None:
+            self._pool.shutdown()
         if self.writer is not None:
             self.writer.close()
+
+
+def _append(logs: dict, info: dict) -> None:
+    for k, v in info.items():
+        logs[k].append(v)
 
 
 def _flatten(batch: Sequences) -> Sequences:
