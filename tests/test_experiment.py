@@ -451,6 +451,15 @@ def test_the_shipped_grid_loads_and_the_docs_name_every_grid_file_key():
     )
     docs = (PROJECT_ROOT / "docs" / "experiments.md").read_text()
     assert all(f"| `{f.name}` |" in docs for f in dataclasses.fields(SweepConfig))
+    grids = [
+        path
+        for path in sorted((PROJECT_ROOT / "policies").glob("*.yaml"))
+        if {"grid", "variants"} & set(yaml.safe_load(path.read_text()))
+    ]
+    assert len(grids) >= 5  # every grid file the docs give as a command loads, base and keys checked
+    for path in grids:
+        sweep, base = load_sweep(path)
+        assert sweep.grid or sweep.variants, path
 
 
 def test_table1_trains_each_combination_with_each_training_seed(tmp_path):

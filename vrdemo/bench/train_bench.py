@@ -68,6 +68,7 @@ def vrdemo_loop_rate(num_envs: int, updates: int, demos_path, progress=None, bas
         "algorithm": cfg.algorithm,
         "lstm": cfg.network.lstm,
         "critic": cfg.network.critic,
+        "update_threads": trainer.update_threads,
     }
 
 

@@ -201,10 +201,10 @@ def bench_train_command(
     env_only = env_rate(HandEnvConfig(), envs, os.cpu_count() or 1, seconds=4.0)
     console.print(
         f"vrdemo loop ({envs} envs, {loop['algorithm']}, {'LSTM' if loop['lstm'] else 'no LSTM'}, critic {loop['critic']}): [bold]{loop['steps_per_s']:,.0f} steps/s[/] "
-        f"({loop['steps']:,} steps in {loop['seconds']:.1f} s: rollout {loop['rollout_s']:.1f} s, update {loop['update_s']:.1f} s)"
+        f"({loop['steps']:,} steps in {loop['seconds']:.1f} s: rollout {loop['rollout_s']:.1f} s, update {loop['update_s']:.1f} s on {loop['update_threads']} threads)"
     )
     console.print(
-        f"env alone ({envs} batched): {env_only:,.0f} decisions/s; loop / env = [bold]{loop['steps_per_s'] / env_only:.2f}[/] (target >= 0.50)"
+        f"env alone ({envs} batched): {env_only:,.0f} decisions/s; loop / env = [bold]{loop['steps_per_s'] / env_only:.2f}[/] (target >= 0.60)"
     )
     if sb3:
         with console.status("SB3 RecurrentPPO (2 subprocess envs, one update of 16,000 steps)"):
@@ -214,7 +214,7 @@ def bench_train_command(
         else:
             console.print(
                 f"SB3 RecurrentPPO: {ref['steps_per_s']:,.0f} steps/s ({ref['steps']:,} steps in {ref['seconds']:.1f} s); "
-                f"vrdemo / SB3 = [bold]{loop['steps_per_s'] / ref['steps_per_s']:.1f}x[/] (target >= 10x)"
+                f"vrdemo / SB3 = [bold]{loop['steps_per_s'] / ref['steps_per_s']:.1f}x[/] (target >= 15x)"
             )
     console.print(f"machine: {machine_line()}")
 
