@@ -11,11 +11,20 @@ from tiny_training import train_config
 from vrdemo.config import ConfigError, to_dict
 from vrdemo.ingest.pipeline import ingest
 from vrdemo.paths import samples_dir
-from vrdemo.policies.algorithms import bc_epochs, bc_loss, clipped_surrogate, gradient_penalty
+from vrdemo.policies.algorithms import (
+    VAIL_BETA_STEP,
+    VAIL_INFORMATION,
+    bc_epochs,
+    bc_loss,
+    clipped_surrogate,
+    gail_update,
+    gradient_penalty,
+    vail_kl,
+)
 from vrdemo.policies.config import BEFORE_MLAGENTS_DEFAULTS as OURS
 from vrdemo.policies.config import NetworkConfig, TrainConfig, saved_network_config, saved_train_config
 from vrdemo.policies.demos import load_demos
-from vrdemo.policies.networks import Discriminator, PolicyNet, branch_log_probs_entropy
+from vrdemo.policies.networks import VAIL_CODE, Discriminator, PolicyNet, branch_log_probs_entropy
 from vrdemo.policies.stage_env import StepOutcome
 from vrdemo.policies.trainer import Trainer, decayed
 
@@ -428,6 +437,71 @@ def test_per_element_interpolation_draws_one_alpha_per_input():
     assert (
         per_element[:, 0] - per_element[:, 1]
     ).abs().mean() > 0.2  # E|a - b| = 1/3 for independent uniforms
+
+
+# ---------------------------------------------------------------------- VAIL
+def test_vail_kl_is_the_two_codes_gaussian_kls_by_hand():
+    """sigma = (1, 2), expert mean (1, 0), policy mean (0, 2): KL(N(mu, s^2) || N(0, 1)) = 0.5 sum(mu^2 + s^2 - 1 - ln s^2)
+    is 0.5 (1 + 3 - ln 4) = 1.3069 for the expert and 0.5 (4 + 3 - ln 4) = 2.8069 for the policy: 4.1137 together."""
+    sigma = torch.tensor([1.0, 2.0])
+    kl = vail_kl(sigma, torch.tensor([[0.0, 2.0]]), torch.tensor([[1.0, 0.0]]))
+    assert kl.item() == pytest.approx(0.5 * (1 + 3 - math.log(4)) + 0.5 * (4 + 3 - math.log(4)), rel=1e-6)
+    normal = torch.distributions.Normal
+    both = sum(
+        torch.distributions.kl_divergence(normal(torch.tensor(mean), sigma), normal(0.0, 1.0)).sum()
+        for mean in ([0.0, 2.0], [1.0, 0.0])
+    )
+    assert kl.item() == pytest.approx(both.item(), rel=1e-6)
+
+
+def test_vail_discriminator_step_and_its_dual_weight():
+    """beta starts at 0, so the KL term weighs nothing in the first step, and beta takes one dual step:
+    max(0, 0.0005 (KL - 0.5)). ML-Agents' initialisation gives z's mean a gain of 0.1, so a fresh code carries
+    less than 0.5 nats and beta stays 0; a code ten times larger carries more and beta grows.
+    The reward reads z's mean (no noise: the same twice), training a sampled z."""
+    for gain, grows in ((1.0, False), (10.0, True)):
+        torch.manual_seed(0)
+        disc = Discriminator(5, (3, 3), 16, use_actions=True, init="mlagents", use_vail=True)
+        assert (
+            disc.net[-1].out_features == VAIL_CODE and disc.estimator is not None and disc.beta.item() == 0.0
+        )
+        assert {"z_sigma", "estimator.weight", "beta"} <= set(disc.state_dict())
+        with torch.no_grad():
+            disc.net[-1].weight.mul_(gain)
+        optimizer = torch.optim.Adam(disc.parameters(), lr=1e-3)
+        gen = torch.Generator().manual_seed(1)
+        obs, actions = torch.randn(32, 5, generator=gen), torch.randint(0, 3, (32, 2), generator=gen)
+        x, expert_x = disc.inputs(obs, actions), disc.inputs(obs + 1.0, actions)
+        assert torch.equal(disc(x), disc(x)) and not torch.equal(disc(x, gen), disc(x))
+        with torch.no_grad():
+            expected_kl = vail_kl(disc.z_sigma, disc.net(x), disc.net(expert_x)).item()
+        info = gail_update(
+            disc, optimizer, obs, actions, obs + 1.0, actions, 10.0, gen, "sigmoid", "per_element"
+        )
+        assert info["gail/vail_beta"] == 0.0 and info["gail/vail_kl"] == pytest.approx(expected_kl, rel=1e-5)
+        assert disc.beta.item() == pytest.approx(max(0.0, VAIL_BETA_STEP * (expected_kl - VAIL_INFORMATION)))
+        assert (disc.beta.item() > 0) == grows and (expected_kl > VAIL_INFORMATION) == grows
+
+
+def test_training_with_vail_logs_its_kl_and_resumes_exactly(hand_demos, tmp_path):
+    cfg = config(algorithm="ppo+gail", max_steps=64 * 3, gail={**OURS["gail"], "use_vail": True})
+    straight, first = Trainer(cfg, hand_demos), Trainer(cfg, hand_demos)
+    for trainer in (straight, first):  # a code that carries more than VAIL's 0.5 nats, so that beta moves
+        with torch.no_grad():
+            trainer.disc.net[-1].weight.mul_(10.0)
+    straight.train(stop_after_updates=2)
+    first.train(stop_after_updates=1)
+    first.save(tmp_path / "checkpoint.pt")
+    resumed = Trainer(cfg, hand_demos)
+    resumed.load(tmp_path / "checkpoint.pt")
+    resumed.train(stop_after_updates=1)
+    assert straight.disc.beta.item() > 0 and torch.equal(straight.disc.beta, resumed.disc.beta)
+    for (name, a), b in zip(straight.disc.state_dict().items(), resumed.disc.state_dict().values()):
+        assert torch.equal(a, b), name
+    row = straight.state.history[-1]
+    assert np.isfinite(row["gail/vail_kl"]) and row["gail/vail_kl"] > 0 and "gail/vail_beta" in row
+    for trainer in (straight, first, resumed):
+        trainer.close()
 
 
 # ---------------------------------------------------------------- 8. initialisation

@@ -79,6 +79,18 @@ def bc_epochs(
 
 
 # ------------------------------------------------------------------------- GAIL
+VAIL_INFORMATION = 0.5  # the KL (nats) VAIL's beta holds the code to: ML-Agents' mutual_information
+VAIL_BETA_STEP = 0.0005  # beta's dual ascent step per discriminator step: ML-Agents' alpha
+
+
+def vail_kl(sigma: torch.Tensor, policy_mean: torch.Tensor, expert_mean: torch.Tensor) -> torch.Tensor:
+    """KL(N(mu, sigma^2) || N(0, 1)) of the policy's and the expert's codes, summed over z and the two, averaged
+    over the minibatch (as ML-Agents: one sigma for every input)."""
+    variance = sigma**2
+    per_input = 1 + variance.log() - 0.5 * expert_mean**2 - 0.5 * policy_mean**2 - variance
+    return -per_input.sum(-1).mean()
+
+
 def gail_reward(
     disc: Discriminator, obs: torch.Tensor, actions: torch.Tensor | None, strength: float
 ) -> torch.Tensor:
@@ -102,7 +114,9 @@ def gradient_penalty(
         policy_in.shape if interpolation == "per_element" else (policy_in.shape[0], 1), generator=generator
     )
     mixed = (alpha * expert_in + (1 - alpha) * policy_in).requires_grad_(True)
-    out = disc(mixed) if on == "logit" else torch.sigmoid(disc(mixed))
+    # VAIL: through a sampled code, as D trains
+    logit = disc(mixed, generator) if disc.use_vail else disc(mixed)
+    out = logit if on == "logit" else torch.sigmoid(logit)
     grad = torch.autograd.grad(out.sum(), mixed, create_graph=True)[0]
     return ((torch.sqrt((grad**2).sum(-1) + EPS) - 1) ** 2).mean()
 
@@ -119,21 +133,32 @@ def gail_update(
     penalty_on: str = "logit",
     penalty_interpolation: str = "per_sample",
 ) -> dict:
-    """One discriminator step: binary cross-entropy (expert 1, policy 0) + gradient penalty."""
+    """One discriminator step: binary cross-entropy (expert 1, policy 0) + gradient penalty (+ with VAIL the
+    bottleneck's beta x (KL - VAIL_INFORMATION), then beta's dual step)."""
     policy_in = disc.inputs(policy_obs, policy_actions)
     expert_in = disc.inputs(expert_obs, expert_actions)
-    d_policy = torch.sigmoid(disc(policy_in))
-    d_expert = torch.sigmoid(disc(expert_in))
+    policy_code, expert_code = disc.net(policy_in), disc.net(expert_in)
+    noise = generator if disc.use_vail else None
+    d_policy = torch.sigmoid(disc.logit(policy_code, noise))
+    d_expert = torch.sigmoid(disc.logit(expert_code, noise))
     loss = -(torch.log(d_expert + EPS) + torch.log(1.0 - d_policy + EPS)).mean()
     total = loss + penalty * gradient_penalty(
         disc, policy_in, expert_in, generator, penalty_on, penalty_interpolation
     )
+    vail = {}
+    if disc.use_vail:
+        kl = vail_kl(disc.z_sigma, policy_code, expert_code)
+        total = total + disc.beta * (kl - VAIL_INFORMATION)
+        vail = {"gail/vail_kl": kl.item(), "gail/vail_beta": disc.beta.item()}
     optimizer.zero_grad()
     total.backward()
     optimizer.step()
     with torch.no_grad():
+        if disc.use_vail:
+            disc.beta.copy_(torch.clamp(disc.beta + VAIL_BETA_STEP * (kl - VAIL_INFORMATION), min=0.0))
         expert_right, policy_right = (d_expert > 0.5).float().mean(), (d_policy < 0.5).float().mean()
     return {
+        **vail,
         "gail/loss": loss.item(),
         "gail/accuracy": (0.5 * (expert_right + policy_right)).item(),
         "gail/accuracy_expert": expert_right.item(),

@@ -119,6 +119,10 @@ class GAILConfig:
     use_actions: bool = field(
         False, doc="Also show the discriminator the actions (ML-Agents default: observations only)."
     )
+    use_vail: bool = field(
+        False,
+        doc="A variational bottleneck in the discriminator (VAIL; ML-Agents' use_vail, its default off): a code of 128, its KL held near 0.5 nats by a dual weight (step 0.0005), so D cannot win by details a policy cannot copy.",
+    )
     gradient_penalty: float = field(
         10.0, doc="Weight of the gradient penalty on interpolated samples (ML-Agents' value)."
     )

@@ -243,26 +243,57 @@ def _kaiming_linear(weight: torch.Tensor, gain: float) -> None:
     weight.mul_(gain)
 
 
+VAIL_CODE = 128  # the size of VAIL's code z (ML-Agents' DiscriminatorNetwork.z_size)
+
+
 class Discriminator(nn.Module):
-    """GAIL's D(s[, a]): 2 x hidden SiLU layers, one logit (expert = 1)."""
+    """GAIL's D(s[, a]): 2 x hidden SiLU layers, one logit (expert = 1).
+
+    With `use_vail` (VAIL, Peng et al. 2018; ML-Agents' `use_vail`) the layers end in the mean of a code z of
+    VAIL_CODE numbers, z = mean + sigma * noise while D trains (the mean alone for the reward), and the logit is
+    read from z: a bottleneck whose information about the input a KL term holds near a target, so that D cannot
+    win by details a policy cannot copy."""
+
+    beta: torch.Tensor
 
     def __init__(
-        self, obs_dim: int, branches: tuple[int, ...], hidden: int, use_actions: bool, init: str = "torch"
+        self,
+        obs_dim: int,
+        branches: tuple[int, ...],
+        hidden: int,
+        use_actions: bool,
+        init: str = "torch",
+        use_vail: bool = False,
     ):
         super().__init__()
         self.branches = tuple(branches)
         self.use_actions = use_actions
+        self.use_vail = use_vail
         width = obs_dim + (sum(branches) if use_actions else 0)
         self.net = nn.Sequential(
-            nn.Linear(width, hidden), nn.SiLU(), nn.Linear(hidden, hidden), nn.SiLU(), nn.Linear(hidden, 1)
+            nn.Linear(width, hidden),
+            nn.SiLU(),
+            nn.Linear(hidden, hidden),
+            nn.SiLU(),
+            nn.Linear(hidden, VAIL_CODE if use_vail else 1),
         )
+        self.estimator: nn.Linear | None = None
+        if use_vail:
+            self.z_sigma = nn.Parameter(torch.ones(VAIL_CODE))
+            self.estimator = nn.Linear(VAIL_CODE, 1)
+            self.register_buffer(
+                "beta", torch.zeros(())
+            )  # the KL term's weight, a dual variable (not trained)
         if (
             init == "mlagents"
-        ):  # its encoder Kaiming-normal, its estimator Xavier x 0.2 (gail_reward_provider.py)
+        ):  # gail_reward_provider.py: encoder Kaiming-normal, z's mean x 0.1, estimator Xavier x 0.2
             with torch.no_grad():
                 layers = [m for m in self.net if isinstance(m, nn.Linear)]
                 for layer in layers[:-1]:
                     _kaiming_linear(layer.weight, 1.0)
+                if self.estimator is not None:
+                    _kaiming_linear(layers[-1].weight, 0.1)
+                    layers.append(self.estimator)
                 nn.init.xavier_uniform_(layers[-1].weight)
                 layers[-1].weight.mul_(0.2)
                 for layer in layers:
@@ -275,5 +306,14 @@ class Discriminator(nn.Module):
         onehots = [nn.functional.one_hot(actions[..., j], n).float() for j, n in enumerate(self.branches)]
         return torch.cat([obs, *onehots], -1)
 
-    def forward(self, x: torch.Tensor) -> torch.Tensor:
-        return self.net(x).squeeze(-1)
+    def forward(self, x: torch.Tensor, generator: torch.Generator | None = None) -> torch.Tensor:
+        """The logit; with VAIL read from z's mean, or from a sampled z when a generator is given."""
+        return self.logit(self.net(x), generator)
+
+    def logit(self, code: torch.Tensor, generator: torch.Generator | None = None) -> torch.Tensor:
+        """The logit from the layers' output: the logit itself, or with VAIL the mean of z."""
+        if self.estimator is None:
+            return code.squeeze(-1)
+        if generator is not None:
+            code = code + torch.randn(code.shape, generator=generator) * self.z_sigma
+        return self.estimator(code).squeeze(-1)

@@ -157,6 +157,7 @@ class Trainer:
                 config.gail.hidden_units,
                 config.gail.use_actions,
                 config.network.init,
+                config.gail.use_vail,
             )
             self.disc_optimizer = adam(self.disc.parameters(), config.gail.learning_rate)
             self.expert_obs, self.expert_actions = demos.frames()
