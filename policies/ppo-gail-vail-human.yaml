@@ -7,7 +7,7 @@
 stage: hand
 base: hand.yaml
 dataset: datasets/hand/v1   # relative to the store: the human-like operator's 15 in a fresh store
-train_seeds: 3
+train_seeds: 1   # measured with seed 0 (0.0%, docs/results.md)
 episodes: 200
 grid:
   algorithm: [ppo+gail]
