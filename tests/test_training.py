@@ -17,6 +17,7 @@ from vrdemo.policies.buffer import Rollout, gae, to_sequences
 from vrdemo.policies.checkpoint import load_policy, save_policy
 from vrdemo.policies.config import TrainConfig
 from vrdemo.policies.demos import load_demos
+from vrdemo.policies.diagnostics import advice
 from vrdemo.policies.networks import Discriminator
 from vrdemo.policies.stage_env import StepOutcome
 from vrdemo.policies.trainer import Trainer, evaluate
@@ -278,6 +279,23 @@ def test_a_failing_update_chain_raises_its_error(hand_demos):
     with pytest.raises(RuntimeError, match="discriminator step failed"):
         trainer.update()
     trainer.close()
+
+
+def test_advice_for_a_gail_run_whose_discriminator_wins():
+    """The measured failure (PPO + GAIL, no success, D on states telling the policy's frames apart) gets a hint
+    naming the change that made it learn; a run that learned, a D that does not win, or one already reading the
+    actions or with BC gets none."""
+    won = [{"gail/accuracy_policy": 0.5}] * 3 + [{"gail/accuracy_policy": 0.95}] * 5
+    said = advice(small(algorithm="ppo+gail"), won, 0.0)
+    assert len(said) == 1 and "gail.use_actions=true" in said[0] and "95%" in said[0]
+    assert advice(small(algorithm="ppo+gail"), won, 0.4) == []
+    assert advice(small(algorithm="ppo+gail"), [{"gail/accuracy_policy": 0.6}] * 5, 0.0) == []
+    assert advice(small(algorithm="ppo+gail", gail={"use_actions": True}), won, 0.0) == []
+    assert (
+        advice(small(algorithm="ppo+gail+bc"), won, 0.0) == []
+        and advice(small(algorithm="ppo"), won, 0.0) == []
+    )
+    assert advice(small(algorithm="ppo+gail"), [], 0.0) == []
 
 
 def _numbers(history: list[dict]) -> list[dict]:

@@ -75,6 +75,8 @@ def _run_training(cfg, dataset, skill, resume, run_name) -> None:
         else "after BC pretraining only (no RL steps)"
     )
     console.print(f"evaluation: {report.eval_success:.1%} success ({groups}) {trained}")
+    for line in _advice(cfg, report):
+        console.print(f"[yellow]{line}[/]")
     console.print(
         f"wrote [bold]{report.version}[/] (run log and checkpoint: {report.run_dir}; tensorboard --logdir {report.run_dir / 'tensorboard'})"
     )
@@ -153,3 +155,14 @@ def finetune_command(
     except ConfigError as exc:
         fail(str(exc))
     _run_training(cfg, dataset, skill, resume, run)
+
+
+def _advice(cfg, report) -> list[str]:
+    """What the run's diagnostics suggest trying, when it did not learn (vrdemo.policies.diagnostics.advice)."""
+    import json
+
+    from vrdemo.policies.diagnostics import advice
+
+    metrics = report.version / "metrics.json"
+    history = json.loads(metrics.read_text()).get("history", []) if metrics.exists() else []
+    return advice(cfg, history, report.eval_success)

@@ -21,6 +21,7 @@ import numpy as np
 import torch
 
 from vrdemo.policies.buffer import Sequences
+from vrdemo.policies.config import TrainConfig
 
 SIGNALS = ("extrinsic", "gail")  # reward signals in their value-head order
 
@@ -91,3 +92,23 @@ def buffer_stats(batch: Sequences) -> dict:
         row[f"advantage/mean_{SIGNALS[s]}"] = float(advantage.mean())
         row[f"advantage/std_{SIGNALS[s]}"] = float(advantage.std())
     return row
+
+
+def advice(config: TrainConfig, history: list[dict], success: float) -> list[str]:
+    """What to try after a run that did not learn, read from its last updates (docs/training.md, "Diagnostics").
+
+    The one case measured so far: PPO + GAIL without BC that never succeeds while its discriminator, on states
+    alone, tells the policy's frames apart (docs/results.md: the human-like samples, 0.0% with every seed;
+    with the actions in D's input, 66.8%)."""
+    if not history or success >= 0.05 or not config.uses_gail or config.uses_bc or config.gail.use_actions:
+        return []
+    last = history[-min(5, len(history)) :]
+    told_apart = float(np.mean([row.get("gail/accuracy_policy", 0.0) for row in last]))
+    if told_apart < 0.9:
+        return []
+    return [
+        f"PPO + GAIL found no success and its discriminator still tells {told_apart:.0%} of the policy's frames "
+        "from the demonstrations': on states alone it can win by what a policy cannot copy step by step (an "
+        "operator's timing). Try `--set gail.use_actions=true` (D reads the actions too; 0.0% -> 66.8% on the "
+        "human-like samples, docs/results.md), or BC (`--algorithm ppo+gail+bc`)."
+    ]
