@@ -344,13 +344,7 @@ class Trainer:
         for optimizer in (self.optimizer, *self._part_optimizers):
             for group in optimizer.param_groups:
                 group["lr"] = lr
-        for part in self._part_optimizers:
-            part.state = self.optimizer.state  # bound afresh: loading a checkpoint replaces it
-        if (
-            self._part_optimizers
-        ):  # the moments in parameter order, as one Adam keeps them, not in the threads' order
-            for param in self.optimizer.param_groups[0]["params"]:
-                self.optimizer.state.setdefault(param, {})
+        self._bind_part_optimizers()
         self.net.norm.update(torch.from_numpy(batch.obs[batch.value_mask]))
         logs = self._run(self._chains(batch, epsilon, beta))
         strength = self.bc_strength()
@@ -376,6 +370,17 @@ class Trainer:
         if self.disc is not None:
             row["reward/gail"] = self._gail_reward_mean
         return row
+
+    def _bind_part_optimizers(self) -> None:
+        """The actor's and the critic's Adam keep their moments in the one optimizer's state: bound afresh each
+        update (loading a checkpoint replaces that state), its entries made in parameter order first, as one Adam
+        would make them, not in the order the threads reach them."""
+        if not self._part_optimizers:
+            return
+        for part in self._part_optimizers:
+            part.state = self.optimizer.state
+        for param in self.optimizer.param_groups[0]["params"]:
+            self.optimizer.state.setdefault(param, {})
 
     def _chains(self, batch: Sequences, epsilon: float, beta: float) -> list[Callable[[dict], None]]:
         """The update's epochs of minibatch steps as chains that share no parameter, each writing its own logs:
