@@ -144,16 +144,12 @@ class PolicyNet(nn.Module):
         """A separate critic's state (h, c), each (1, B, memory_size), as the actor's and the critic's (h, c)."""
         if state is None:
             return None, None
-        H = self.memory_half
+        H = self.config.memory_size // 2
         h, c = state
         return (h[..., :H].contiguous(), c[..., :H].contiguous()), (
             h[..., H:].contiguous(),
             c[..., H:].contiguous(),
         )
-
-    @property
-    def memory_half(self) -> int:
-        return self.config.memory_size // 2
 
     def halves_parameters(self) -> tuple[list[nn.Parameter], list[nn.Parameter]]:
         """A separate critic's net as the actor's parameters and the critic's (together: all of them)."""
@@ -281,9 +277,8 @@ class Discriminator(nn.Module):
         if use_vail:
             self.z_sigma = nn.Parameter(torch.ones(VAIL_CODE))
             self.estimator = nn.Linear(VAIL_CODE, 1)
-            self.register_buffer(
-                "beta", torch.zeros(())
-            )  # the KL term's weight, a dual variable (not trained)
+            # the KL term's weight: a dual variable, stepped by gail_update, not by the optimizer
+            self.register_buffer("beta", torch.zeros(()))
         if (
             init == "mlagents"
         ):  # gail_reward_provider.py: encoder Kaiming-normal, z's mean x 0.1, estimator Xavier x 0.2
@@ -311,7 +306,8 @@ class Discriminator(nn.Module):
         return self.logit(self.net(x), generator)
 
     def logit(self, code: torch.Tensor, generator: torch.Generator | None = None) -> torch.Tensor:
-        """The logit from the layers' output: the logit itself, or with VAIL the mean of z."""
+        """The logit from the layers' output (`code`): that output itself, or with VAIL the estimator's reading
+        of z, the code (z's mean) plus sigma * noise when a generator is given."""
         if self.estimator is None:
             return code.squeeze(-1)
         if generator is not None:
