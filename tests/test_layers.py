@@ -12,6 +12,7 @@ LAYERS = {
     "paths": 0,
     "progress": 0,
     "webguard": 0,
+    "jsonsafe": 0,
     "readers": 1,
     "envs": 1,
     "store": 2,
