@@ -31,6 +31,9 @@ from vrdemo.envs.lift_env import agent_control, lift_outcome, lift_rates
 from vrdemo.envs.lift_sim import LIFT_ACTION_NAMES, LIFT_BRANCHES, LIFT_OBS_NAMES, LiftBatch, LiftScene
 from vrdemo.paths import PROJECT_ROOT
 
+# Observation names of the object: its box, pose, motion and kind.
+OBJECT_PREFIXES = ("bbox.", "object.", "type.")
+
 
 def no_rates(outcomes: list[dict]) -> dict[str, float]:
     """A stage whose episodes have nothing to report but success."""
@@ -72,6 +75,9 @@ class StageSpec:
     continuous_names: tuple[
         str, ...
     ] = ()  # the operator's continuous command per frame (dataset `action.continuous`)
+    # The observation's values the robot does not sense itself (the object, the task): LeRobot's
+    # `observation.environment_state`; the rest, in observation order, is `observation.state`.
+    environment_names: tuple[str, ...] = ()
     task_template: str = "{task}"  # LeRobot's task string, formatted with an episode's outcome facts
     robot_type: str = ""  # LeRobot's robot_type
     train_config_path: Path | None = None  # the default training config, when not policies/<name>.yaml
@@ -82,6 +88,9 @@ class StageSpec:
             raise ValueError(
                 f"stage {self.name}: {len(self.action_names)} action names for {len(self.branches)} branches"
             )
+        unknown = sorted(set(self.environment_names) - set(self.obs_names))
+        if unknown:
+            raise ValueError(f"stage {self.name}: environment names not in the observation: {unknown}")
 
     @property
     def train_config(self) -> Path:
@@ -91,6 +100,22 @@ class StageSpec:
     @property
     def obs_size(self) -> int:
         return len(self.obs_names)
+
+    @property
+    def state_names(self) -> tuple[str, ...]:
+        """The robot's own senses (LeRobot's `observation.state`), in observation order."""
+        environment = set(self.environment_names)
+        return tuple(n for n in self.obs_names if n not in environment)
+
+    @property
+    def state_index(self) -> np.ndarray:
+        """Where `state_names` sit in the observation vector."""
+        return np.array([self.obs_names.index(n) for n in self.state_names], dtype=np.int64)
+
+    @property
+    def environment_index(self) -> np.ndarray:
+        """Where `environment_names` sit in the observation vector."""
+        return np.array([self.obs_names.index(n) for n in self.environment_names], dtype=np.int64)
 
     @property
     def uses_skill(self) -> bool:
@@ -150,6 +175,7 @@ HAND = register(
         fixed_length=True,
         operator_input="hand_tracking",
         continuous_names=tuple(f"theta.{n}" for n in HAND_JOINTS),
+        environment_names=tuple(n for n in OBS_NAMES if n.startswith(OBJECT_PREFIXES)),
         task_template="grasp the {object}",
         robot_type="barrett_hand",
         description="proximity grasp: the BarrettHand closes on an object in front of its palm, then a force test",
@@ -181,6 +207,7 @@ LIFT = register(
             "thumbstick.y",
             "grasp_button",
         ),
+        environment_names=tuple(n for n in LIFT_OBS_NAMES if n.startswith(OBJECT_PREFIXES + ("task.",))),
         task_template="{task} grasp and lift the cylinder",
         robot_type="barrett_wam_hand",
         description="grasp and lift: the WAM reaches, activates the hand skill in a task's zone, lifts, force test",
