@@ -86,11 +86,15 @@ test-fast: $(STAMP) system-deps web
 	@set +e; $(PY) -m pytest -m 'not slow and not corpus' $(PYTEST_ARGS); rc=$$?; \
 	if [ $$rc -eq 5 ]; then echo "pytest collected no tests: that is a failure here" >&2; exit 1; fi; exit $$rc
 
-# ruff's lint and format check (rules in pyproject.toml) and mypy (the packages in [tool.mypy] files); .ci/run runs it.
+# ruff's lint and format check (rules in pyproject.toml), mypy (the packages in [tool.mypy] files), and the
+# docs: links, pictures and the README's commands (tools/check_docs.py), the generated pages current; .ci/run runs it.
 lint: $(STAMP)
 	$(VENV)/bin/ruff check .
 	$(VENV)/bin/ruff format --check .
 	$(VENV)/bin/mypy
+	$(PY) tools/check_docs.py
+	$(VENV)/bin/vrdemo report results --check
+	$(VENV)/bin/vrdemo report cli --check
 
 # Rewrites files: sorts imports and applies ruff's formatter ([tool.ruff.format]).
 format: $(STAMP)

@@ -1,12 +1,12 @@
 """The `vrdemo` command line, one module per command group, each thin: parse, call the library, print.
 
 data (ingest, calibrate, inspect, validate, quality, augment, versions, synth), train (train, finetune),
-evaluate (eval, render, demo), record, config, and the groups bench, experiment, edit and viz. The table
+evaluate (eval, render, demo), record, config, and the groups bench, experiment, edit, viz and report. The table
 below is the order `vrdemo --help` lists the commands in. `vrdemo` (pyproject's script) is `run`;
 `python -m vrdemo.cli` is the same.
 """
 
-from vrdemo.cli import bench, config, data, edit, evaluate, experiment, record, train, viz
+from vrdemo.cli import bench, config, data, edit, evaluate, experiment, record, report, train, viz
 from vrdemo.cli.common import app, command, run
 
 COMMANDS = (
@@ -32,5 +32,6 @@ app.add_typer(bench.app, name="bench")
 app.add_typer(experiment.app, name="experiment")
 app.add_typer(edit.app, name="edit")
 app.add_typer(viz.app, name="viz")
+app.add_typer(report.app, name="report")
 
 __all__ = ["app", "run"]

@@ -37,6 +37,10 @@ def eval_command(
     out: Optional[Path] = typer.Option(
         None, help="Folder for eval.md, eval.json and videos (default: outputs/eval/<stage>-<version>)."
     ),
+    record: Optional[Path] = typer.Option(
+        None,
+        help="Also write the figures as a run record, docs/results/NAME.json (merged into it if it exists).",
+    ),
 ) -> None:
     """The paper's test: success mean +- std over seeds, per object or task; failed scenes kept for replay."""
     from vrdemo.evaluation.protocol import PAPER_SEEDS, object_kinds, run_eval, write_report_files
@@ -78,6 +82,23 @@ def eval_command(
                     "(actions are sampled); it shows the last"
                 )
     console.print(f"wrote {md} and {js}")
+    if record is not None:
+        from vrdemo.evaluation.records import command_line, from_eval, run_provenance, write_record
+
+        try:
+            written = write_record(
+                from_eval(
+                    report.to_dict(),
+                    name,
+                    run_provenance([command_line()], f"run: {js}"),
+                    " ".join(objects) if objects else None,
+                    friction,
+                ),
+                record,
+            )
+        except ConfigError as exc:
+            fail(str(exc))
+        console.print(f"wrote {written}")
 
 
 def render(

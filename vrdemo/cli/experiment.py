@@ -18,6 +18,7 @@ ADDRESS_HELP = "Ray cluster to run the trials on: auto, HOST:PORT or ray://HOST:
 STORE_HELP = "Store root the trials write to (default: $VRDEMO_HOME or the project folder); on a cluster, a shared filesystem mounted at the same path on every node."
 THREADS_HELP = "CPUs per trial, the MuJoCo threads it uses; trials run side by side on the rest."
 RETRIES_HELP = "Times a trial whose worker or node died is started again (from its last checkpoint)."
+RECORD_HELP = "Also write the rows as a run record, docs/results/NAME.json (merged into it if it exists)."
 
 
 def _experiment_store(store: Optional[Path]) -> None:
@@ -50,6 +51,20 @@ def _experiment_display():
         bar["update"](status.steps, status.summary())
 
     return stack, on_status
+
+
+def _write_record(experiment_json: Path, record: Optional[Path]) -> None:
+    """--record: the experiment's rows as a run record, with this command line and machine."""
+    if record is None:
+        return
+    from vrdemo.evaluation.records import command_line, from_experiment, run_provenance, write_record
+
+    data = json.loads(experiment_json.read_text())
+    try:
+        provenance = run_provenance([command_line()], f"run: {experiment_json}", data.get("code"))
+        console.print(f"wrote {write_record(from_experiment(data, provenance), record)}")
+    except ConfigError as exc:
+        fail(str(exc))
 
 
 def _experiment_report(markdown: Path, record: Path, written: str) -> None:
@@ -88,6 +103,7 @@ def experiment_table1(
     store: Optional[Path] = typer.Option(None, help=STORE_HELP),
     threads_per_trial: int = typer.Option(1, min=1, help=THREADS_HELP),
     max_retries: int = typer.Option(3, min=0, help=RETRIES_HELP),
+    record: Optional[Path] = typer.Option(None, help=RECORD_HELP),
 ) -> None:
     """Train and evaluate the paper's Table I combinations on Ray; the paper's numbers beside ours."""
     from vrdemo.evaluation.experiment_ray import RayRunner
@@ -113,6 +129,7 @@ def experiment_table1(
             )
     except (ConfigError,) + dataset_errors() as exc:
         fail(str(exc))
+    _write_record(out / "table1.json", record)
     _experiment_report(
         out / "table1.md",
         out / "table1.json",
@@ -134,6 +151,7 @@ def experiment_sweep(
     store: Optional[Path] = typer.Option(None, help=STORE_HELP),
     threads_per_trial: int = typer.Option(1, min=1, help=THREADS_HELP),
     max_retries: int = typer.Option(3, min=0, help=RETRIES_HELP),
+    record: Optional[Path] = typer.Option(None, help=RECORD_HELP),
 ) -> None:
     """Train and test every grid point x training seed on Ray: any training config keys, either stage."""
     from vrdemo.evaluation.experiment_ray import RayRunner
@@ -147,6 +165,7 @@ def experiment_sweep(
             run_sweep(grid, folder, RayRunner(address, threads_per_trial, max_retries), on_status=on_status)
     except (ConfigError,) + dataset_errors() as exc:
         fail(str(exc))
+    _write_record(folder / "sweep.json", record)
     _experiment_report(
         folder / "sweep.md",
         folder / "sweep.json",

@@ -18,21 +18,16 @@ import copy
 from pathlib import Path
 
 from vrdemo.evaluation.experiment import Row, Trial, curves, failures_text, per_seed_text, pm, run_experiment
+from vrdemo.evaluation.paper import TABLE1
 from vrdemo.evaluation.protocol import PAPER_SEEDS
 from vrdemo.paths import store_root
 from vrdemo.policies.config import NetworkConfig, TrainConfig
 
-PAPER = {  # Table I (all, spheres, cubes, cylinders) and the no-LSTM variant (all only)
-    "PPO+GAIL+BC (0.1)": (88.5, 78.9, 92.0, 96.4),
-    "PPO+BC (0.1)": (84.5, 75.9, 94.8, 88.6),
-    "PPO+GAIL+BC (0.3)": (72.5, 54.5, 84.7, 79.9),
-    "PPO+GAIL+BC (0.2)": (72.2, 51.2, 72.7, 93.3),
-    "PPO+GAIL": (63.2, 46.9, 73.5, 70.4),
-    "PPO": (60.8, 41.7, 63.4, 80.1),
-    "PPO+GAIL+BC (0.1), no LSTM": (82.0, None, None, None),
-    "BC pretraining only": (None, None, None, None),
-}
 BC_ONLY = "BC pretraining only"  # max_steps 0: what the demonstrations give before any RL
+PAPER = {  # Table I's means (all, spheres, cubes, cylinders); None where the paper gives none
+    name: (figure.overall[0], *(figure.groups.get(k, (None,))[0] for k in ("sphere", "cube", "cylinder")))
+    for name, figure in TABLE1.items()
+} | {BC_ONLY: (None, None, None, None)}
 COMBINATIONS = [
     ("PPO+GAIL+BC (0.1)", "ppo+gail+bc", 0.1, True),
     ("PPO+BC (0.1)", "ppo+bc", 0.1, True),
