@@ -311,3 +311,37 @@ def test_report_results_check_fails_when_a_record_changes(tmp_path):
     assert result.exit_code == 1 and "docs/results.md" in result.output
     assert runner.invoke(app, ["report", "results", "--root", str(tmp_path)]).exit_code == 0
     assert "12.3% ± 0.4" in (tmp_path / "docs" / "results.md").read_text()
+
+
+def test_experiment_record_option_writes_the_experiments_rows(tmp_path, monkeypatch):
+    from vrdemo.evaluation import table1
+    from vrdemo.evaluation.experiment import Outcome, Trial, aggregate, experiment_json
+    from vrdemo.policies.config import TrainConfig
+
+    def fake_run_table1(base, dataset, out, episodes, **kwargs):  # the experiment's files, without training
+        test = {k: v for k, v in EVAL.items() if k != "failures"}
+        record = {
+            "version": "policies/hand/v3",
+            "run": "runs/x",
+            "resumed_from_step": 0,
+            "train_seed": 0,
+            "train": {"steps": 1024, "minutes": 2.0, "success": 0.85, "by_group": {}},
+            "test": test,
+        }
+        trial = Trial("table1", "PPO+BC (0.1)", TrainConfig(), str(dataset), None, 10, (1241, 824))
+        outcomes = [Outcome(trial, "k", "done", record)]
+        out.mkdir(parents=True, exist_ok=True)
+        (out / "table1.json").write_text(
+            json.dumps(experiment_json("table1", outcomes, aggregate(outcomes), out))
+        )
+        (out / "table1.md").write_text("| PPO+BC (0.1) |\n")
+
+    monkeypatch.setattr(table1, "run_table1", fake_run_table1)
+    record_path = tmp_path / "docs" / "results" / "t1.json"
+    args = ["experiment", "table1", "--dataset", "datasets/hand/v1", "--out", str(tmp_path / "t1")]
+    result = runner.invoke(app, [*args, "--record", str(record_path)])
+    assert result.exit_code == 0, result.output
+    record = load_record(record_path)
+    assert [r.name for r in record.rows] == ["PPO+BC (0.1)"] and record.rows[0].paper == "table1/PPO+BC (0.1)"
+    assert record.provenance.recorded_from == f"run: {tmp_path / 't1' / 'table1.json'}"
+    assert record.kind == "experiment" and record.rows[0].per_train_seed[0].overall == (0.85, 0.05)
