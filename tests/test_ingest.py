@@ -12,7 +12,8 @@ from typer.testing import CliRunner
 
 from vrdemo.cli import app
 from vrdemo.envs.actions import apply_actions, discretize
-from vrdemo.ingest.controller import ControllerConfig, controller_targets, stick_actions, tracking_from_robot
+from vrdemo.envs.commands import stick_actions
+from vrdemo.ingest.controller import ControllerConfig, controller_targets, tracking_from_robot
 from vrdemo.ingest.human_hand import joints_in_hand_frame, place
 from vrdemo.ingest.pipeline import ingest
 from vrdemo.ingest.resample import resample
@@ -221,7 +222,8 @@ def test_ingest_sample_is_versioned_idempotent_and_loads_with_lerobot(tmp_path, 
     assert ds.num_episodes == 3 and len(ds) == 3 * 80
     assert ds.meta.fps == 50
     frame = ds[81]
-    assert frame["action"].dtype.is_floating_point is False and frame["observation.state"].shape == (38,)
+    assert frame["action.discrete"].dtype.is_floating_point is False and frame["action"].shape == (8,)
+    assert frame["observation.state"].shape == (19,) and frame["observation.environment_state"].shape == (19,)
     assert abs(float(frame["timestamp"]) - 1 / 50) < 1e-6  # frame_index / fps
     # the frames equal what the replay produced
     from vrdemo.ingest.pipeline import IngestConfig, demonstrations
@@ -237,8 +239,12 @@ def test_ingest_sample_is_versioned_idempotent_and_loads_with_lerobot(tmp_path, 
         index = by_file[ep.demo.log.path.name]
         rows = [ds[index * 80 + k] for k in (0, 40, 79)]
         for row, k in zip(rows, (0, 40, 79)):
-            np.testing.assert_allclose(row["observation.state"].numpy(), ep.obs[k], atol=1e-6)
-            np.testing.assert_array_equal(row["action"].numpy(), ep.action[k])
+            state = np.concatenate(
+                [row["observation.state"].numpy(), row["observation.environment_state"].numpy()]
+            )
+            np.testing.assert_allclose(state, ep.obs[k], atol=1e-6)  # the hand's state names come first
+            np.testing.assert_array_equal(row["action.discrete"].numpy(), ep.action[k])
+            np.testing.assert_allclose(row["action"].numpy(), ep.continuous[k], atol=1e-6)
         assert bool(rows[-1]["next.done"]) and bool(rows[-1]["next.success"]) == ep.success
     assert {m["source_sha256"] for m in meta} == {read_log(p).sha256 for p in logs.iterdir()}
     # a different parameter makes a new version; the old one is left as it was

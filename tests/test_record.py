@@ -30,7 +30,7 @@ LIFT_LOG = samples_dir("lift") / "lift_top_00.jsonl"
 
 
 def _actions(version: Path) -> np.ndarray:
-    return np.stack([np.asarray(a) for a in load_dataset(version).hf_dataset["action"]])
+    return np.stack([np.asarray(a) for a in load_dataset(version).hf_dataset["action.discrete"]])
 
 
 def _scene_file(tmp_path: Path, log: Path) -> str:

@@ -42,17 +42,17 @@ from vrdemo.augment.lift import (
     transform,
 )
 from vrdemo.config import ConfigError, field, from_dict, to_dict
-from vrdemo.dataset.loading import Dataset, DatasetError, open_dataset
+from vrdemo.dataset.loading import Dataset, DatasetError, open_dataset, stage_frames
 from vrdemo.envs.actions import DIRECTION
+from vrdemo.envs.commands import stick_for
 from vrdemo.envs.hand_config import HandEnvConfig
 from vrdemo.envs.hand_sim import HandBatch, HandScene
 from vrdemo.envs.lift_config import LiftEnvConfig
 from vrdemo.envs.lift_sim import REACH, LiftBatch, LiftScene
 from vrdemo.envs.stages import HAND, LIFT
-from vrdemo.ingest.controller import stick_for
 from vrdemo.ingest.replay import Episode, run_hand_commands, run_lift_commands
 from vrdemo.paths import dataset_store
-from vrdemo.store.lerobot_io import write_dataset
+from vrdemo.store.lerobot_io import LAYOUT, write_dataset
 from vrdemo.store.versions import build_version, find_fingerprint, write_manifest
 
 SCHEMA = 2  # bump when what augment generates changes (2: the re-planned approach)
@@ -198,14 +198,15 @@ class _Sources:
         """A source episode as written, to be carried into the new version."""
         f = self.ds.episode_frames(self.indices[position])
         n = len(f["index"])
+        read = stage_frames(self.ds, f)
         meta = self.meta(position)
         info = dict(meta.get("outcome") or {}, object=meta.get("object"), task=meta.get("task"))
         return Episode(
             None,
             self.scene(position),
-            f["observation.state"].astype(np.float32),
-            f["action"].reshape(n, -1).astype(np.int64),
-            f["action.continuous"].reshape(n, -1).astype(np.float32),
+            read.observation.astype(np.float32),
+            read.discrete.astype(np.int64),
+            read.continuous.astype(np.float32),
             f["next.reward"].reshape(n).astype(np.float32),
             f["next.done"].reshape(n).astype(bool),
             f["agent_control"].reshape(n).astype(bool),
@@ -244,7 +245,13 @@ def wanted_per_source(n: int, config: AugmentConfig) -> list[int]:
 
 def fingerprint(ds: Dataset, config: AugmentConfig) -> str:
     parent = ds.manifest.get("fingerprint") or str(ds.root.resolve())
-    payload = {"operation": "augment", "schema": SCHEMA, "parent": parent, "config": to_dict(config)}
+    payload = {
+        "operation": "augment",
+        "schema": SCHEMA,
+        "layout": LAYOUT,
+        "parent": parent,
+        "config": to_dict(config),
+    }
     return hashlib.sha256(json.dumps(payload, sort_keys=True).encode()).hexdigest()
 
 
@@ -290,6 +297,7 @@ def augment(
         "fingerprint": digest,
         "stage": sources.stage,
         "operation": "augment",
+        "layout": LAYOUT,
         "parameters": to_dict(config),
         "parents": [str(ds.root)],
         "parent_fingerprints": [ds.manifest.get("fingerprint")],
@@ -403,7 +411,7 @@ def _augment_lift(
                 lift_source(
                     episode,
                     scene,
-                    f["action"].reshape(n, -1),
+                    stage_frames(sources.ds, f).discrete,
                     f["agent_control"].reshape(n),
                     env,
                     config.segment_distance,
@@ -521,7 +529,7 @@ def _augment_hand(
                 f"{sources.ds.root}: episode {episode}: its scene cannot be built ({exc})"
             ) from None
         f = sources.ds.episode_frames(episode)
-        commanded = f["action.continuous"].reshape(len(f["index"]), -1)
+        commanded = stage_frames(sources.ds, f).continuous
         reports.append(SourceReport(episode, scene.kind, want))
         if len(commanded) != env.n_grasp:
             reports[

@@ -125,12 +125,19 @@ def _dataset_report(dataset: Path, make, show, json_out: bool) -> None:
         show(result)
 
 
-def validate_command(dataset: Path = typer.Argument(..., help="A dataset version folder.")) -> None:
+def validate_command(
+    dataset: Path = typer.Argument(..., help="A dataset version folder."),
+    lerobot: bool = typer.Option(
+        False,
+        "--lerobot",
+        help="Also check what lerobot-train's ACT and Diffusion Policy need (vrdemo's newest layout; docs/datasets.md).",
+    ),
+) -> None:
     """Check a dataset against LeRobot v3.0 and vrdemo's schema; one line per problem."""
     from vrdemo.dataset.validate import validate
 
     try:
-        problems = validate(dataset)
+        problems = validate(dataset, lerobot=lerobot)
     except dataset_errors() as exc:
         fail(str(exc))
     if problems:

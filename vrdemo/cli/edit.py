@@ -1,4 +1,4 @@
-"""`vrdemo edit`: new dataset versions from existing ones (filter, merge, split, trim); the inputs never change."""
+"""`vrdemo edit`: new dataset versions from existing ones (filter, merge, split, trim, convert); the inputs never change."""
 
 from __future__ import annotations
 
@@ -98,3 +98,15 @@ def edit_trim(
     from vrdemo.dataset.edit import trim_dataset
 
     _run_edit(trim_dataset, dataset, idle_lead, idle_tail, episodes, out)
+
+
+@command(app, "convert")
+def edit_convert(
+    dataset: Path = typer.Argument(..., help="A vrdemo dataset version of an older feature layout."),
+    out: Optional[Path] = typer.Option(None, help="Write under this folder instead of the stage's store."),
+) -> None:
+    """Write an older-layout version again in the newest layout (LeRobot's observation.state /
+    observation.environment_state, a continuous action, action.discrete) as a new version."""
+    from vrdemo.dataset.edit import convert_dataset
+
+    _run_edit(convert_dataset, dataset, out)

@@ -1,10 +1,11 @@
-"""`vrdemo edit filter | merge | split | trim`: new dataset versions from existing ones.
+"""`vrdemo edit filter | merge | split | trim | convert`: new dataset versions from existing ones.
 
 Each operation uses lerobot's own dataset tools (`lerobot.datasets.dataset_tools`:
 `delete_episodes` for filter, `merge_datasets` for merge, `split_dataset` with
 explicit, seeded episode lists for split; lerobot has no trim, so trim writes
 the kept frames again through `LeRobotDataset.add_frame`, which renumbers
-frames and timestamps and recomputes the stats), writes the result into the stage's
+frames and timestamps and recomputes the stats; convert writes every frame again
+in the newest feature layout, vrdemo/store/lerobot_io.py), writes the result into the stage's
 store as a new version (built aside, renamed into place, read-only), carries
 vrdemo's per-episode metadata along (re-indexed), and records the operation, its
 parameters and its parents (path and fingerprint) in the manifest. The inputs are
@@ -23,9 +24,16 @@ from pathlib import Path
 import numpy as np
 
 import vrdemo
-from vrdemo.dataset.loading import Dataset, DatasetError, open_dataset
+from vrdemo.dataset.loading import Dataset, DatasetError, open_dataset, stage_frames
 from vrdemo.paths import dataset_store
-from vrdemo.store.lerobot_io import EPISODES_FILE, load_dataset, quiet_lerobot
+from vrdemo.store.lerobot_io import (
+    EPISODES_FILE,
+    LAYOUT,
+    features,
+    load_dataset,
+    quiet_lerobot,
+    stage_features,
+)
 from vrdemo.store.versions import build_version, find_fingerprint, write_manifest
 
 
@@ -273,7 +281,7 @@ def idle_trim(
 
     f = ds.episode_frames(episode)
     n = len(f["index"])
-    action = f["action"].reshape(n, -1)
+    action = stage_frames(ds, f).commands
     control = f.get("agent_control", np.ones(n, bool)).astype(bool).reshape(-1)
     controlled = np.flatnonzero(control)
     continuous = not np.issubdtype(action.dtype, np.integer)
@@ -308,8 +316,8 @@ def trim_dataset(
             f"{ds.root}: the {ds.stage} stage's episodes are a fixed number of decisions long by definition (the env "
             "always runs them all, the time limit is part of the task), so trimming them would make episodes the env never produces"
         )
-    action = ds.frames.get("action")
-    if action is None or action.dtype == object:
+    action = stage_frames(ds).commands
+    if action is None:
         raise DatasetError(f"{ds.root}: trim needs an 'action' feature of numbers")
     unsupported = [k for k, v in ds.features.items() if v.get("dtype") in ("image", "video")]
     if unsupported:
@@ -323,7 +331,7 @@ def trim_dataset(
         raise DatasetError(f"{ds.root}: no episode {missing[0]} (it has episodes 0..{ds.num_episodes - 1})")
     scale = None
     if not np.issubdtype(action.dtype, np.integer):
-        flat = action.reshape(len(action), -1).astype(float)
+        flat = action.astype(float)
         scale = np.maximum(flat.max(axis=0) - flat.min(axis=0), 1e-12)
     cuts = {}
     for e in chosen:
@@ -361,11 +369,25 @@ def trim_dataset(
 
 def _write_trimmed(ds: Dataset, folder: Path, cuts: dict[int, tuple[np.ndarray, int, int]]) -> None:
     """Write every episode again through lerobot, less the cut decisions (new indices, timestamps, stats)."""
-    from vrdemo.store.lerobot_io import _fast_episode_saves, _lerobot_dataset
-
     features = {
         k: dict(v, shape=tuple(v["shape"])) for k, v in ds.features.items() if k not in LEROBOT_COLUMNS
     }
+    rewrite_frames(ds, folder, features, keep={e: cut[0] for e, cut in cuts.items()})
+
+
+def rewrite_frames(
+    ds: Dataset,
+    folder: Path,
+    features: dict,
+    columns: dict[str, np.ndarray] | None = None,
+    keep: dict[int, np.ndarray] | None = None,
+) -> None:
+    """A new LeRobot dataset at `folder` with `features`, every episode of `ds` written again through
+    lerobot (new indices, timestamps, stats): each feature's values from `columns` (N rows), else the
+    dataset's own column; `keep`: per episode, a mask of the frames that stay (default: all)."""
+    from vrdemo.store.lerobot_io import _fast_episode_saves, _lerobot_dataset
+
+    columns = columns or {}
     LeRobotDataset = _lerobot_dataset()
     with quiet_lerobot(), _fast_episode_saves():
         out = LeRobotDataset.create(
@@ -373,15 +395,17 @@ def _write_trimmed(ds: Dataset, folder: Path, cuts: dict[int, tuple[np.ndarray, 
             fps=ds.fps,
             features=features,
             root=folder,
-            robot_type=ds.info.get("robot_type"),
+            robot_type=ds.info.get("robot_type") or (ds.stage_spec.robot_type if ds.stage_spec else None),
             use_videos=False,
         )
         for e in (int(x) for x in ds.episodes["episode_index"]):
             s = ds.episode_slice(e)
-            keep = cuts[e][0] if e in cuts else np.ones(s.stop - s.start, bool)
-            for row in s.start + np.flatnonzero(keep):
+            mask = keep[e] if keep and e in keep else np.ones(s.stop - s.start, bool)
+            for row in s.start + np.flatnonzero(mask):
                 frame = {
-                    k: np.asarray(ds.frames[k][row], dtype=v["dtype"]).reshape(v["shape"])
+                    k: np.asarray(
+                        columns[k][row] if k in columns else ds.frames[k][row], dtype=v["dtype"]
+                    ).reshape(v["shape"])
                     for k, v in features.items()
                 }
                 frame["task"] = (
@@ -390,3 +414,42 @@ def _write_trimmed(ds: Dataset, folder: Path, cuts: dict[int, tuple[np.ndarray, 
                 out.add_frame(frame)
             out.save_episode()
         out.finalize()
+
+
+def convert_dataset(path, out: Path | None = None) -> tuple[Path, bool]:
+    """A new version of an older-layout vrdemo dataset in layout LAYOUT: the same episodes, frames,
+    tasks and metadata, the stage's features split and named as LeRobot's policies expect."""
+    ds = open_dataset(path)
+    spec = ds.stage_spec
+    if spec is None or not ds.manifest:
+        raise DatasetError(
+            f"{ds.root}: not a vrdemo dataset (no manifest or stage); convert reads vrdemo's layouts"
+        )
+    if ds.layout >= LAYOUT:
+        raise DatasetError(f"{ds.root}: already layout {ds.layout}; nothing to convert")
+    read = stage_frames(ds)
+    if read.observation is None or read.discrete is None or read.continuous is None:
+        raise DatasetError(
+            f"{ds.root}: layout {ds.layout} needs observation.state, action and action.continuous to convert"
+        )
+    unsupported = [k for k, v in ds.features.items() if v.get("dtype") in ("image", "video")]
+    if unsupported:
+        raise DatasetError(f"{ds.root}: convert does not handle image or video features ({unsupported[0]})")
+    parameters = {"layout": LAYOUT}
+    params = ds.manifest.get("env_parameters") or ds.manifest.get("parameters") or {}
+    env_parameters = {k: params[k] for k in ("hand_env", "lift_env") if k in params}
+    metas = list(ds.vrdemo_episodes)
+    columns = stage_features(spec, read.observation, read.discrete, read.continuous)
+
+    def build(folder: Path, digest: str) -> None:
+        rewrite_frames(ds, folder, features(spec.name), columns)
+        manifest = dict(
+            _manifest("convert", parameters, [ds], digest, metas, spec.name),
+            layout=LAYOUT,
+            from_layout=ds.layout,
+        )
+        if env_parameters:
+            manifest["env_parameters"] = env_parameters
+        _finish(folder, metas, manifest)
+
+    return _new_version("convert", parameters, [ds], out, build)

@@ -5,6 +5,10 @@
 vrdemo's own metadata where present. Every problem (not a folder, not a
 dataset, another format version, a missing meta file, a damaged parquet file)
 becomes a `DatasetError` naming the path and what is wrong.
+
+`stage_frames(ds, frames)` is the one reader of the stage's observation, its
+discrete commands and the operator's continuous command, from either layout of
+vrdemo's datasets (vrdemo/store/lerobot_io.py) or from anyone's dataset.
 """
 
 from __future__ import annotations
@@ -16,7 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from vrdemo.envs import stages
-from vrdemo.store.lerobot_io import EPISODES_FILE
+from vrdemo.store.lerobot_io import EPISODES_FILE, LAYOUT
 from vrdemo.store.versions import read_manifest
 
 FORMAT_VERSION = "v3.0"
@@ -53,14 +57,30 @@ class Dataset:
         return len(self.episodes.get("episode_index", []))
 
     @property
+    def layout(self) -> int:
+        """vrdemo's feature layout: 2 (LeRobot's split, `action.discrete`) or 1 (the whole observation in
+        `observation.state`, the discrete commands in `action`); the manifest's, else the features'."""
+        if self.manifest.get("layout"):
+            return int(self.manifest["layout"])
+        return LAYOUT if "action.discrete" in self.features else 1
+
+    @property
+    def discrete_key(self) -> str:
+        """The feature of the discrete commands: `action.discrete` (layout 2), else `action`."""
+        return "action.discrete" if "action.discrete" in self.features else "action"
+
+    @property
     def stage(self) -> str | None:
         if self.manifest.get("stage"):
             return self.manifest["stage"]
-        names = self.features.get("observation.state", {}).get("names") or []
+        names = [
+            *(self.features.get("observation.state", {}).get("names") or []),
+            *(self.features.get("observation.environment_state", {}).get("names") or []),
+        ]
         # A dataset without a manifest: the stage whose observation it holds (first name and size).
         for name in stages.names():
             spec = stages.get(name)
-            if names and names[0] == spec.obs_names[0] and len(names) == spec.obs_size:
+            if names and names[0] in (spec.obs_names[0], spec.state_names[0]) and len(names) == spec.obs_size:
                 return name
         return None
 
@@ -77,6 +97,69 @@ class Dataset:
     def episode_frames(self, episode: int) -> dict[str, np.ndarray]:
         s = self.episode_slice(episode)
         return {k: v[s] for k, v in self.frames.items()}
+
+
+@dataclass
+class StageFrames:
+    """What vrdemo reads of a dataset's frames, whatever its layout."""
+
+    observation: (
+        np.ndarray | None
+    )  # (N, obs_size) float32 in the stage's observation order; else observation.state
+    discrete: np.ndarray | None  # (N, B) int64 discrete commands, where the dataset has them
+    continuous: np.ndarray | None  # (N, C) float the operator's continuous command (or any float `action`)
+
+    @property
+    def commands(self) -> np.ndarray | None:
+        """The decisions' commands as the env took them: the discrete ones where the dataset has them, else
+        its continuous action (what idle, flicker and trim judge)."""
+        return self.discrete if self.discrete is not None else self.continuous
+
+
+def stage_frames(ds: Dataset, frames: dict[str, np.ndarray] | None = None) -> StageFrames:
+    """The stage's full observation, discrete and continuous commands of `frames` (default: all of `ds`),
+    from layout 2 (`observation.state` + `observation.environment_state`, `action.discrete`, `action`),
+    layout 1 (`observation.state`, `action`, `action.continuous`) or another LeRobot dataset."""
+    frames = ds.frames if frames is None else frames
+    n = len(frames["index"]) if "index" in frames else None
+
+    def rows(key: str) -> np.ndarray | None:
+        values = frames.get(key)
+        if values is None or values.dtype == object:
+            return None
+        return values.reshape(len(values) if n is None else n, -1)
+
+    state, environment = rows("observation.state"), rows("observation.environment_state")
+    action = rows("action")
+    if "action.discrete" in ds.features:
+        discrete, continuous = rows("action.discrete"), action
+    elif "action.continuous" in ds.features or (
+        action is not None and np.issubdtype(action.dtype, np.integer)
+    ):
+        discrete, continuous = action, rows("action.continuous")
+    else:
+        discrete, continuous = None, action
+    observation = state
+    if state is not None and environment is not None:
+        spec = ds.stage_spec
+        if spec is None:
+            observation = np.concatenate([state, environment], axis=1)
+        else:
+            observation = np.empty((len(state), spec.obs_size), np.float32)
+            observation[:, spec.state_index] = state
+            observation[:, spec.environment_index] = environment
+    if discrete is not None:
+        discrete = discrete.astype(np.int64)
+    return StageFrames(observation, discrete, continuous)
+
+
+def require_layout(ds: Dataset, layout: int = LAYOUT, purpose: str = "LeRobot's policies") -> None:
+    """A vrdemo dataset of an older layout is refused, naming the conversion that makes the new one."""
+    if ds.manifest and ds.layout < layout:
+        raise DatasetError(
+            f"{ds.root}: a layout-{ds.layout} vrdemo dataset; {purpose} need layout {layout} "
+            f"(observation.environment_state, a continuous action): convert it with `vrdemo edit convert {ds.root}`"
+        )
 
 
 def _read_parquet_files(folder: Path, what: str) -> dict[str, np.ndarray]:

@@ -37,7 +37,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from vrdemo.config import ConfigError, field
-from vrdemo.dataset.loading import Dataset
+from vrdemo.dataset.loading import Dataset, stage_frames
 from vrdemo.envs import stages
 from vrdemo.envs.geometry import quat_to_mat
 from vrdemo.envs.lift_config import ZoneConfig
@@ -189,7 +189,7 @@ def activation_distance(ds: Dataset, frames: dict, meta: dict) -> float | None:
     if control.all():
         return None  # never activated
     k = max(int(np.argmax(~control)) - 1, 0)  # the last decision the operator had control of
-    obs = frames["observation.state"][k].astype(float)
+    obs = stage_frames(ds, frames).observation[k].astype(float)
     palm = obs[18:21] * WORLD_SCALE
     centre = (obs[0:3] + obs[3:6]) / 2 * WORLD_SCALE
     axis = quat_to_mat(obs[6:10][None])[0][:, 2]
@@ -222,9 +222,9 @@ def episode_scores(ds: Dataset, episode: int, config: QualityConfig, scale: np.n
     dt = 1 / ds.fps
     n = len(frames["index"])
     out: dict = {"episode": int(episode), "frames": n, "duration_s": n * dt}
-    action = frames.get("action")
-    if action is not None and action.dtype != object:
-        action = action.reshape(n, -1)
+    read = stage_frames(ds, frames)
+    action = read.commands
+    if action is not None:
         control = frames.get("agent_control", np.ones(n, bool)).astype(bool).reshape(-1)
         controlled = action[control]
         continuous = not np.issubdtype(action.dtype, np.integer)
@@ -233,7 +233,7 @@ def episode_scores(ds: Dataset, episode: int, config: QualityConfig, scale: np.n
         )
         lead, tail = idle_runs(idle, activated=hands_over(ds, control))
         seconds = max(len(controlled) * dt, dt)
-        names = ds.features["action"].get("names")
+        names = ds.features[ds.discrete_key if read.discrete is not None else "action"].get("names")
         names = (
             list(names)
             if isinstance(names, list) and len(names) == action.shape[1]
@@ -267,17 +267,14 @@ def episode_scores(ds: Dataset, episode: int, config: QualityConfig, scale: np.n
     out["replay_success"] = _success(ds, frames, meta)
     live = meta.get("live_outcome")
     out["live_success"] = bool(live["success"]) if isinstance(live, dict) and "success" in live else None
-    command = frames.get("action.continuous")
+    command = read.continuous
     if command is not None:
-        command = command.reshape(n, -1)
         if ds.stage in POSITION_COMMANDS:
             command = command[
                 frames.get("agent_control", np.ones(n, bool)).astype(bool).reshape(-1),
                 : POSITION_COMMANDS[ds.stage],
             ]
         out["path_length"] = path_length(command.astype(float))
-    elif action is not None and action.dtype != object and not np.issubdtype(action.dtype, np.integer):
-        out["path_length"] = path_length(action.reshape(n, -1).astype(float))
     for name, score in STAGE_SCORES.get(ds.stage or "", {}).items():
         out[name] = score(ds, frames, meta)
     return out
@@ -322,9 +319,9 @@ def assess(ds: Dataset, config: QualityConfig | None = None) -> dict:
     config = config or QualityConfig()
     config.validate()
     scale = None
-    action = ds.frames.get("action")
-    if action is not None and action.dtype != object and not np.issubdtype(action.dtype, np.integer):
-        flat = action.reshape(len(action), -1).astype(float)
+    action = stage_frames(ds).commands
+    if action is not None and not np.issubdtype(action.dtype, np.integer):
+        flat = action.astype(float)
         scale = np.maximum(flat.max(axis=0) - flat.min(axis=0), 1e-12)
     rows = [episode_scores(ds, int(e), config, scale) for e in ds.episodes["episode_index"]]
     for row in rows:

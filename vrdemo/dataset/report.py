@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from vrdemo.dataset.loading import Dataset, open_dataset
+from vrdemo.dataset.loading import Dataset, open_dataset, stage_frames
 from vrdemo.dataset.summary import summarize
 from vrdemo.envs import stages
 from vrdemo.envs.actions import hand_targets_step
@@ -90,14 +90,14 @@ def _raster(ax, actions: np.ndarray, names: list[str], dt: float, bottom: bool =
 
 def hand_episode_plots(ds: Dataset, episode: int) -> list[tuple[str, str]]:
     plt = _plt()
-    f = ds.episode_frames(episode)
+    read = stage_frames(ds, ds.episode_frames(episode))
     dt = 1 / ds.fps
-    actions = f["action"].astype(int)
+    actions = read.discrete
     t = np.arange(len(actions)) * dt
-    theta = f.get("action.continuous")
+    theta = read.continuous
     tau = _hand_tau(ds, actions)
     lo, hi = _hand_limits()
-    names = ds.features["action"].get("names") or [f"joint {i}" for i in range(8)]
+    names = ds.features[ds.discrete_key].get("names") or [f"joint {i}" for i in range(8)]
     fig, axes = plt.subplots(2, 4, figsize=(11, 4.2), sharex=True)
     for j, ax in enumerate(axes.ravel()):
         ax.plot(t, tau[:, j], label="robot target τ", color="#2b8cbe")
@@ -110,7 +110,7 @@ def hand_episode_plots(ds: Dataset, episode: int) -> list[tuple[str, str]]:
         ax.set_xlabel("time (s)")
     fig.suptitle("operator's retargeted θ vs the robot's target τ (rad)", fontsize=10)
     plots = [("θ vs τ per joint", _png(fig))]
-    obs = f["observation.state"]
+    obs = read.observation
     fig, (a1, a2, a3) = plt.subplots(
         3, 1, figsize=(11, 5.2), sharex=True, gridspec_kw={"height_ratios": [2.2, 1, 1.2]}
     )
@@ -134,12 +134,11 @@ def hand_episode_plots(ds: Dataset, episode: int) -> list[tuple[str, str]]:
 def lift_episode_plots(ds: Dataset, episode: int) -> list[tuple[str, str]]:
     plt = _plt()
     f = ds.episode_frames(episode)
+    read = stage_frames(ds, f)
     dt = 1 / ds.fps
-    obs = f["observation.state"]
-    actions = f["action"].astype(int)
+    obs, actions, cont = read.observation, read.discrete, read.continuous
     t = np.arange(len(actions)) * dt
     control = f.get("agent_control", np.ones(len(t), bool)).astype(bool).reshape(-1)
-    cont = f.get("action.continuous")
     fig, axes = plt.subplots(1, 4, figsize=(12, 2.8))
     for j, axis in enumerate("xyz"):
         ax = axes[j]
@@ -162,7 +161,7 @@ def lift_episode_plots(ds: Dataset, episode: int) -> list[tuple[str, str]]:
     fig, (a1, a2) = plt.subplots(
         2, 1, figsize=(11, 3.8), sharex=True, gridspec_kw={"height_ratios": [1.6, 1]}
     )
-    names = ds.features["action"].get("names") or [f"branch {i}" for i in range(actions.shape[1])]
+    names = ds.features[ds.discrete_key].get("names") or [f"branch {i}" for i in range(actions.shape[1])]
     _raster(a1, actions, names, dt)
     a2.plot(t, (obs[:, 2] + obs[:, 5]) / 2 * 100, color="#31a354")
     a2.set_ylabel("cm", fontsize=8)
@@ -249,8 +248,7 @@ def episode_video(ds: Dataset, episode: int, width: int = 400, height: int = 300
         return None
     from vrdemo.envs.render import SlotRenderer
 
-    f = ds.episode_frames(episode)
-    actions = f["action"].astype(np.int64)
+    actions = stage_frames(ds, ds.episode_frames(episode)).discrete
     sim = spec.make_sim(1, nthread=1)
     sim.reset(0, spec.scene.from_dict(meta["scene"]))
     renderer = SlotRenderer(sim, width, height, camera="side")

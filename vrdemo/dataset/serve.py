@@ -31,7 +31,7 @@ from aiohttp import web
 from vrdemo.dataset import report
 from vrdemo.dataset.edit import filter_dataset
 from vrdemo.dataset.flags import flag, flags_path, read_flags, write_flags
-from vrdemo.dataset.loading import Dataset, DatasetError, open_dataset
+from vrdemo.dataset.loading import Dataset, DatasetError, open_dataset, stage_frames
 from vrdemo.dataset.quality import assess
 from vrdemo.envs.scene_geoms import describe_geoms, geom_poses, visible_geoms
 from vrdemo.webguard import Guard, local_hosts, new_token, url_with_token
@@ -82,7 +82,7 @@ def replay_poses(ds: Dataset, episode: int) -> dict:
             sim.load_into(0, data)
             poses.append(geom_poses(data, geoms))
 
-        for action in ds.episode_frames(episode)["action"].astype(np.int64):
+        for action in stage_frames(ds, ds.episode_frames(episode)).discrete:
             snapshot()
             sim.step(action[None])
         snapshot()

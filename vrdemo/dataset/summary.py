@@ -6,7 +6,7 @@ from collections import Counter, defaultdict
 
 import numpy as np
 
-from vrdemo.dataset.loading import Dataset
+from vrdemo.dataset.loading import Dataset, stage_frames
 
 BRANCH_VALUES = ("keep", "increase", "decrease")
 
@@ -35,6 +35,7 @@ def summarize(ds: Dataset) -> dict:
         "version": ds.root.name,
         "format": ds.info.get("codebase_version"),
         "robot_type": ds.info.get("robot_type"),
+        "layout": ds.layout if ds.manifest else None,  # vrdemo's feature layout (store/lerobot_io.py)
         "fps": ds.fps,
         "episodes": ds.num_episodes,
         "frames": ds.num_frames,
@@ -80,11 +81,11 @@ def _success(ds: Dataset, tasks: list[str]) -> dict:
 
 
 def _actions(ds: Dataset) -> dict:
-    action = ds.frames.get("action")
+    read = stage_frames(ds)
+    action = read.commands
     if action is None:
         return {}
-    action = action.reshape(len(action), -1)
-    names = _names(ds, "action", action.shape[1])
+    names = _names(ds, ds.discrete_key if read.discrete is not None else "action", action.shape[1])
     mask = ds.frames.get("agent_control")
     if mask is not None:
         action = action[mask.astype(bool).reshape(-1)]
@@ -155,7 +156,8 @@ def render(summary: dict, console) -> None:
     rows = [
         (
             "stage / version",
-            f"{summary.get('stage') or 'unknown'} / {summary['version']}  (LeRobot {summary['format']}, robot {summary.get('robot_type')})",
+            f"{summary.get('stage') or 'unknown'} / {summary['version']}  (LeRobot {summary['format']}, robot {summary.get('robot_type')}"
+            + (f", vrdemo layout {summary['layout']})" if summary.get("layout") else ")"),
         ),
         (
             "episodes / frames",

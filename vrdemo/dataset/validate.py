@@ -11,7 +11,8 @@ Each problem is one line naming where it is (episode, frame, file). Checks:
   feature but lerobot's bookkeeping columns (index, episode_index, ...);
 - discrete actions lie inside their branch sizes;
 - vrdemo datasets: the manifest's file hashes match the files, and the
-  per-episode metadata has one line per episode.
+  per-episode metadata has one line per episode; with `--lerobot`, a vrdemo
+  dataset of an older layout than LeRobot's policies need is refused (exit 2).
 """
 
 from __future__ import annotations
@@ -20,7 +21,7 @@ import json
 
 import numpy as np
 
-from vrdemo.dataset.loading import Dataset, DatasetError, open_dataset
+from vrdemo.dataset.loading import Dataset, DatasetError, open_dataset, require_layout, stage_frames
 from vrdemo.envs import stages
 from vrdemo.store.lerobot_io import features as vrdemo_features
 from vrdemo.store.versions import file_hashes
@@ -36,9 +37,12 @@ DTYPES = {
 }
 
 
-def validate(path) -> list[str]:
-    """Problems found (empty when valid). Raises DatasetError when it cannot be read at all."""
+def validate(path, lerobot: bool = False) -> list[str]:
+    """Problems found (empty when valid). Raises DatasetError when it cannot be read at all, or, with
+    `lerobot`, when a vrdemo dataset is of an older layout than LeRobot's policies need."""
     ds = open_dataset(path)
+    if lerobot:
+        require_layout(ds)
     problems: list[str] = []
     problems += _lerobot_opens(ds)
     problems += _features(ds)
@@ -65,9 +69,11 @@ def _features(ds: Dataset) -> list[str]:
     out = []
     expected = dict(ds.features)
     if ds.manifest and ds.stage in stages.names():
-        for name, spec in vrdemo_features(ds.stage).items():
+        for name, spec in vrdemo_features(ds.stage, ds.layout).items():
             if name not in expected:
-                out.append(f"feature {name!r}: missing from meta/info.json (vrdemo {ds.stage} schema)")
+                out.append(
+                    f"feature {name!r}: missing from meta/info.json (vrdemo {ds.stage} schema, layout {ds.layout})"
+                )
             elif (
                 list(expected[name]["shape"]) != list(spec["shape"])
                 or expected[name]["dtype"] != spec["dtype"]
@@ -184,11 +190,10 @@ def _stats(ds: Dataset) -> list[str]:
 
 
 def _branches(ds: Dataset) -> list[str]:
-    action = ds.frames.get("action")
-    if action is None or not np.issubdtype(action.dtype, np.integer):
+    action = stage_frames(ds).discrete
+    if action is None:
         return []
     sizes = stages.get(ds.stage).branches if ds.stage in stages.names() else None
-    action = action.reshape(len(action), -1)
     if sizes is None or len(sizes) != action.shape[1]:
         return (
             []

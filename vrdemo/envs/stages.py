@@ -74,7 +74,7 @@ class StageSpec:
     operator_input: str = ""  # what the person drives in a recorded log ("hand_tracking", "controller")
     continuous_names: tuple[
         str, ...
-    ] = ()  # the operator's continuous command per frame (dataset `action.continuous`)
+    ] = ()  # the operator's continuous command per frame (the dataset's `action`)
     # The observation's values the robot does not sense itself (the object, the task): LeRobot's
     # `observation.environment_state`; the rest, in observation order, is `observation.state`.
     environment_names: tuple[str, ...] = ()

@@ -19,7 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from vrdemo.config import ConfigError, field
-from vrdemo.envs.actions import DECREASE, INCREASE, KEEP
+from vrdemo.envs.commands import STICK_DEAD_ZONE
 
 # Robot-from-tracking rotation: robot x = -z_vr, y = -x_vr, z = y_vr.
 TRACKING_TO_ROBOT = np.array([[0.0, 0.0, -1.0], [-1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
@@ -34,7 +34,9 @@ class ControllerConfig:
         0.0,
         doc="Rotation (rad, about the vertical) from the operator's forward to the robot's +x, when the operator did not face the robot's forward.",
     )
-    stick_dead_zone: float = field(0.5, doc="Thumbstick deflection below which pitch and yaw are kept.")
+    stick_dead_zone: float = field(
+        STICK_DEAD_ZONE, doc="Thumbstick deflection below which pitch and yaw are kept."
+    )
     grasp_button: str = field(
         "primary",
         doc="Button that activates the grasp: primary (A/X), secondary (B/Y), trigger, grip or stick.",
@@ -67,18 +69,3 @@ def tracking_from_robot(
 ) -> np.ndarray:
     """The inverse of controller_targets (the scripted operator's hand positions)."""
     return origin + (np.asarray(targets) - start_target) @ np.linalg.inv(robot_from_tracking(config)).T
-
-
-def stick_actions(thumbstick: np.ndarray, dead_zone: float) -> tuple[np.ndarray, np.ndarray]:
-    """(pitch, yaw) actions (K,) each from thumbstick (K, 2)."""
-    x, y = thumbstick[:, 0], thumbstick[:, 1]
-    pitch = np.where(y > dead_zone, INCREASE, np.where(y < -dead_zone, DECREASE, KEEP))
-    yaw = np.where(x < -dead_zone, INCREASE, np.where(x > dead_zone, DECREASE, KEEP))
-    return pitch.astype(np.int64), yaw.astype(np.int64)
-
-
-def stick_for(pitch: np.ndarray, yaw: np.ndarray) -> np.ndarray:
-    """A thumbstick deflection (K, 2) that gives these actions (the scripted operator's)."""
-    y = np.select([pitch == INCREASE, pitch == DECREASE], [0.9, -0.9], 0.0)
-    x = np.select([yaw == INCREASE, yaw == DECREASE], [-0.9, 0.9], 0.0)
-    return np.stack([x, y], axis=1)

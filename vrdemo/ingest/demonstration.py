@@ -13,8 +13,9 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from vrdemo.config import ConfigError
+from vrdemo.envs.commands import stick_actions
 from vrdemo.envs.stages import HAND, LIFT
-from vrdemo.ingest.controller import ControllerConfig, controller_targets, stick_actions
+from vrdemo.ingest.controller import ControllerConfig, controller_targets
 from vrdemo.ingest.resample import resample
 from vrdemo.ingest.retarget import (
     ROTATION_JOINTS,

@@ -24,10 +24,8 @@ from vrdemo.ingest.replay import Episode, replay_hand, replay_lift
 from vrdemo.ingest.retarget import RetargetConfig
 from vrdemo.paths import dataset_store
 from vrdemo.readers import LogError, RawLog, find_logs, read_log
-from vrdemo.store.lerobot_io import write_dataset
+from vrdemo.store.lerobot_io import LAYOUT, write_dataset
 from vrdemo.store.versions import build_version, find_fingerprint, write_manifest
-
-DATASET_SCHEMA = 1  # bump when the written features change
 
 
 @dataclass
@@ -135,7 +133,7 @@ def decide_stage(logs: list[RawLog], override: str | None) -> str:
 
 def fingerprint(stage: str, logs: list[RawLog], config: IngestConfig, drop_failed: bool) -> str:
     payload = {
-        "schema": DATASET_SCHEMA,
+        "schema": LAYOUT,
         "stage": stage,
         "inputs": sorted(log.sha256 for log in logs),
         "config": to_dict(config),
@@ -284,7 +282,7 @@ def ingest(
     manifest = {
         "fingerprint": digest,
         "stage": stage,
-        "schema": DATASET_SCHEMA,
+        "layout": LAYOUT,
         "created": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
         "code_version": vrdemo.code_revision(),
         "python": platform.python_version(),

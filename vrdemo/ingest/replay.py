@@ -15,6 +15,7 @@ import numpy as np
 
 from vrdemo.config import ConfigError
 from vrdemo.envs.actions import discretize
+from vrdemo.envs.commands import hand_commands
 from vrdemo.envs.hand_config import HandEnvConfig
 from vrdemo.envs.hand_sim import HandBatch, HandScene
 from vrdemo.envs.lift_config import LiftEnvConfig
@@ -56,7 +57,7 @@ def build_lift_scene(demo: Demonstration) -> LiftScene:
 
 def hand_actions(batch: HandBatch, theta: np.ndarray) -> np.ndarray:
     """(N, 8) commanded theta -> the decision's (N, 8) actions against the current targets."""
-    return discretize(theta, batch.targets, batch.step_size)
+    return hand_commands(theta, batch.targets, batch.step_size)
 
 
 def lift_actions(

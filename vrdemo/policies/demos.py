@@ -10,7 +10,7 @@ import numpy as np
 import torch
 
 from vrdemo.config import ConfigError
-from vrdemo.dataset.loading import open_dataset
+from vrdemo.dataset.loading import open_dataset, stage_frames
 from vrdemo.envs import stages
 
 
@@ -54,19 +54,23 @@ def load_demos(path: str | Path, stage: str) -> Demos:
     if ds.stage is not None and ds.stage != stage:
         raise ConfigError(f"{path}: a {ds.stage}-stage dataset, not {stage}")
     obs_dim = stages.get(stage).obs_size
-    if ds.features.get("observation.state", {}).get("shape", [0])[0] != obs_dim:
-        raise ConfigError(f"{path}: observation.state is not the {stage} stage's {obs_dim} values")
+    read = stage_frames(ds)
+    if read.observation is None or read.observation.shape[1] != obs_dim:
+        raise ConfigError(f"{path}: the observation is not the {stage} stage's {obs_dim} values")
+    if read.discrete is None:
+        raise ConfigError(f"{path}: no discrete commands (action.discrete) to learn from")
     episodes = [int(e) for e in ds.episodes["episode_index"]]
     length = max(int(n) for n in ds.episodes["length"])
-    E, B = len(episodes), ds.frames["action"].reshape(ds.num_frames, -1).shape[1]
+    E, B = len(episodes), read.discrete.shape[1]
     obs = np.zeros((E, length, obs_dim), np.float32)
     actions = np.zeros((E, length, B), np.int64)
     mask = np.zeros((E, length), bool)
     for k, e in enumerate(episodes):
         f = ds.episode_frames(e)
         n = len(f["index"])
-        obs[k, :n] = f["observation.state"]
-        actions[k, :n] = f["action"].reshape(n, -1)
+        rows = ds.episode_slice(e)
+        obs[k, :n] = read.observation[rows]
+        actions[k, :n] = read.discrete[rows]
         control = f.get("agent_control")
         mask[k, :n] = True if control is None else control.reshape(n).astype(bool)
     fingerprint = (

@@ -1,12 +1,19 @@
 """vrdemo's episodes as LeRobot v3.0 datasets, written and read with lerobot itself.
 
-Frame features (per decision): `observation.state` (the stage's observation,
-named), `action` (int64 branches, named), `action.continuous` (what the
-operator asked for: hand theta, or controller target + thumbstick + button),
-`next.reward`, `next.done`, `next.success`, and `agent_control` (False where
-the lift env ignored the action because the skill ran). The task is LeRobot's
-task string. vrdemo's per-episode metadata and the manifest sit beside
-LeRobot's own files in `meta/` (`vrdemo_episodes.jsonl`, `vrdemo_manifest.json`).
+Frame features (per decision), layout 2 (LeRobot's conventions, docs/datasets.md):
+`observation.state` (the robot's own senses, the stage's `state_names`),
+`observation.environment_state` (what it does not sense itself: the object,
+the task; `environment_names`), `action` (float32: what the operator asked
+for, hand theta or controller target + thumbstick + button; what LeRobot's
+policies regress), `action.discrete` (int64 branches: the env's commands,
+what vrdemo's trainer learns from), `next.reward`, `next.done`,
+`next.success`, and `agent_control` (False where the lift env ignored the
+action because the skill ran). Layout 1, still read everywhere
+(`vrdemo.dataset.loading.stage_frames`), had the whole observation in
+`observation.state`, the discrete commands in `action` and the operator's
+command in `action.continuous`. The task is LeRobot's task string. vrdemo's
+per-episode metadata and the manifest (with `layout`) sit beside LeRobot's own
+files in `meta/` (`vrdemo_episodes.jsonl`, `vrdemo_manifest.json`).
 """
 
 from __future__ import annotations
@@ -24,23 +31,50 @@ from vrdemo.envs import stages
 
 FPS = 50  # 1 / dt_fixed of both stages
 EPISODES_FILE = "vrdemo_episodes.jsonl"
+LAYOUT = 2  # the features write_dataset writes (the module docstring); the manifest's `layout`
+# The features both layouts share.
+COMMON_FEATURES = {
+    "next.reward": {"dtype": "float32", "shape": (1,), "names": None},
+    "next.done": {"dtype": "bool", "shape": (1,), "names": None},
+    "next.success": {"dtype": "bool", "shape": (1,), "names": None},
+    "agent_control": {"dtype": "bool", "shape": (1,), "names": None},
+}
 
 
-def features(stage: str) -> dict:
-    """The frame features of a stage's dataset: names and sizes from its registry record."""
+def _vector(dtype: str, names) -> dict:
+    return {"dtype": dtype, "shape": (len(names),), "names": list(names)}
+
+
+def features(stage: str, layout: int = LAYOUT) -> dict:
+    """The frame features of a stage's dataset in `layout`: names and sizes from its registry record."""
     spec = stages.get(stage)
+    if layout == 1:
+        return {
+            "observation.state": _vector("float32", spec.obs_names),
+            "action": _vector("int64", spec.action_names),
+            "action.continuous": _vector("float32", spec.continuous_names),
+            **COMMON_FEATURES,
+        }
     return {
-        "observation.state": {"dtype": "float32", "shape": (spec.obs_size,), "names": list(spec.obs_names)},
-        "action": {"dtype": "int64", "shape": (len(spec.action_names),), "names": list(spec.action_names)},
-        "action.continuous": {
-            "dtype": "float32",
-            "shape": (len(spec.continuous_names),),
-            "names": list(spec.continuous_names),
-        },
-        "next.reward": {"dtype": "float32", "shape": (1,), "names": None},
-        "next.done": {"dtype": "bool", "shape": (1,), "names": None},
-        "next.success": {"dtype": "bool", "shape": (1,), "names": None},
-        "agent_control": {"dtype": "bool", "shape": (1,), "names": None},
+        "observation.state": _vector("float32", spec.state_names),
+        "observation.environment_state": _vector("float32", spec.environment_names),
+        "action": _vector("float32", spec.continuous_names),
+        "action.discrete": _vector("int64", spec.action_names),
+        **COMMON_FEATURES,
+    }
+
+
+def stage_features(
+    spec: stages.StageSpec, observation: np.ndarray, discrete: np.ndarray, continuous: np.ndarray
+) -> dict[str, np.ndarray]:
+    """One frame's (or a block of frames') layout-2 stage features from the whole observation, the
+    discrete commands and the operator's continuous command."""
+    observation = np.asarray(observation, np.float32)
+    return {
+        "observation.state": observation[..., spec.state_index],
+        "observation.environment_state": observation[..., spec.environment_index],
+        "action": np.asarray(continuous, np.float32),
+        "action.discrete": np.asarray(discrete, np.int64),
     }
 
 
@@ -143,9 +177,7 @@ def write_dataset(
             for k in range(len(ep.obs)):
                 ds.add_frame(
                     {
-                        "observation.state": ep.obs[k].astype(np.float32),
-                        "action": ep.action[k].astype(np.int64),
-                        "action.continuous": ep.continuous[k].astype(np.float32),
+                        **stage_features(spec, ep.obs[k], ep.action[k], ep.continuous[k]),
                         "next.reward": np.array([ep.reward[k]], np.float32),
                         "next.done": np.array([bool(ep.done[k]) or k == last]),
                         "next.success": np.array([ep.success and k == last]),
@@ -165,7 +197,9 @@ def load_dataset(root: Path, stage: str | None = None):
     LeRobotDataset = _lerobot_dataset()
     if stage is None:
         info = json.loads((Path(root) / "meta" / "info.json").read_text())
-        stage = stage_of_actions(info.get("features", {}).get("action", {}).get("shape", [0])[0])
+        features = info.get("features", {})
+        discrete = features.get("action.discrete") or features.get("action", {})  # layout 2, or 1
+        stage = stage_of_actions(discrete.get("shape", [0])[0])
     with quiet_lerobot():
         return LeRobotDataset(repo_id(stage), root=root)
 
