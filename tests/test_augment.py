@@ -11,7 +11,7 @@ from vrdemo.augment import AugmentConfig, augment
 from vrdemo.augment.lift import lift_source, snap_scene, spread_steps, transform
 from vrdemo.augment.pipeline import env_configs, replay_lift_candidates
 from vrdemo.cli import app
-from vrdemo.dataset.loading import DatasetError, open_dataset
+from vrdemo.dataset.loading import DatasetError, open_dataset, stage_frames
 from vrdemo.envs.hand_sim import HandBatch, HandScene
 from vrdemo.envs.lift_config import LiftEnvConfig
 from vrdemo.envs.lift_sim import LiftBatch, LiftScene
@@ -48,7 +48,7 @@ def _lift_source(ds, episode, config):
     n = len(f["index"])
     scene = LiftScene.from_dict(ds.vrdemo_episodes[episode]["scene"])
     return lift_source(
-        episode, scene, f["action"].reshape(n, -1), f["agent_control"].reshape(n), config, 0.08
+        episode, scene, stage_frames(ds, f).discrete, f["agent_control"].reshape(n), config, 0.08
     ), f
 
 
@@ -70,8 +70,9 @@ def test_identity_transform_reproduces_the_lift_demonstration(sources):
         batch.close()
     for ep, f in zip(episodes, frames):
         n = len(f["index"])
-        np.testing.assert_array_equal(ep.action, f["action"].reshape(n, -1))
-        np.testing.assert_array_equal(ep.obs, f["observation.state"])
+        read = stage_frames(ds, f)
+        np.testing.assert_array_equal(ep.action, read.discrete)
+        np.testing.assert_array_equal(ep.obs, read.observation)
         assert ep.success == bool(f["next.success"].reshape(n)[-1]) is True
 
 
@@ -80,13 +81,13 @@ def test_identity_scene_reproduces_the_hand_demonstration(sources):
     batch = HandBatch(num_envs=4)  # more slots than scenes: the idle one must not disturb the others
     try:
         scenes = [HandScene.from_dict(m["scene"]) for m in ds.vrdemo_episodes]
-        theta = np.stack([ds.episode_frames(e)["action.continuous"] for e in range(3)]).astype(float)
+        theta = np.stack([stage_frames(ds, ds.episode_frames(e)).continuous for e in range(3)]).astype(float)
         episodes = run_hand_commands(batch, scenes, theta)
     finally:
         batch.close()
     for e, ep in enumerate(episodes):
         f = ds.episode_frames(e)
-        np.testing.assert_array_equal(ep.action, f["action"])
+        np.testing.assert_array_equal(ep.action, stage_frames(ds, f).discrete)
         assert ep.success == bool(f["next.success"][-1])
 
 
@@ -163,7 +164,7 @@ def test_augment_lift_writes_verified_episodes_with_lineage(sources, tmp_path):
         for i, m in enumerate(generated, start=len(LIFT_LOGS)):
             f = ds.episode_frames(i)
             n = len(f["index"])
-            reach = f["action"].reshape(n, -1)[f["agent_control"].reshape(n).astype(bool)]
+            reach = stage_frames(ds, f).discrete[f["agent_control"].reshape(n).astype(bool)]
             reach = reach[: np.flatnonzero(reach[:, 5] == 1)[0] + 1]
             candidates.append(LiftCandidate(None, LiftScene.from_dict(m["scene"]), reach, np.zeros(3), 0))
         assert all(ep.success for ep in replay_lift_candidates(batch, candidates))
@@ -180,8 +181,8 @@ def test_augment_lift_writes_verified_episodes_with_lineage(sources, tmp_path):
     # the same source, parameters and seed find the version; another folder gets identical episodes
     assert augment(sources["lift"], config, out=tmp_path / "aug").reused
     again = open_dataset(augment(sources["lift"], config, out=tmp_path / "aug2").version)
-    np.testing.assert_array_equal(again.frames["action"], ds.frames["action"])
-    np.testing.assert_array_equal(again.frames["observation.state"], ds.frames["observation.state"])
+    for key in ("action", "action.discrete", "observation.state", "observation.environment_state"):
+        np.testing.assert_array_equal(again.frames[key], ds.frames[key])
     other = open_dataset(
         augment(
             sources["lift"], AugmentConfig(per_demo=3, seed=6, batch_size=16), out=tmp_path / "aug3"

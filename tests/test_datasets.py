@@ -113,7 +113,7 @@ def test_validate_accepts_samples_and_names_damage(samples, tmp_path):
     bad = _copy(samples["hand"], tmp_path / "bad")
 
     def damage(data):
-        data["action"][85][2] = 7  # episode 1, frame 5
+        data["action.discrete"][85][2] = 7  # episode 1, frame 5
         data["timestamp"][170] = 9.0  # episode 2, frame 10
 
     _rewrite_data(bad, damage)

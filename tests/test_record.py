@@ -663,7 +663,7 @@ def test_a_session_log_holds_the_kept_episodes_and_ingests_as_the_per_episode_lo
     a = open_dataset(ingest(session, out=tmp_path / "session_ds").version)
     b = open_dataset(ingest(single, out=tmp_path / "single_ds").version)
     assert a.num_episodes == b.num_episodes == 3
-    assert np.array_equal(a.frames["action"], b.frames["action"])  # the same decisions, episode by episode
+    assert np.array_equal(a.frames["action.discrete"], b.frames["action.discrete"])  # the same decisions
     assert np.array_equal(a.frames["episode_index"], b.frames["episode_index"])
     assert [m["scene"] for m in a.vrdemo_episodes] == [m["scene"] for m in b.vrdemo_episodes]
     assert [m["session"]["episode"] for m in a.vrdemo_episodes] == [0, 1, 0]

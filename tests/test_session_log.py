@@ -41,8 +41,10 @@ def test_a_session_splits_into_the_episodes_it_marks(tmp_path):
     single = ingest(sources, out=tmp_path / "single_ds")
     a, b = open_dataset(session.version), open_dataset(single.version)
     assert a.num_episodes == b.num_episodes == 3 and session.frames_in == len(log.stream.t)
-    assert np.array_equal(a.frames["action"], b.frames["action"])  # the same decisions as the separate logs
-    assert np.allclose(a.frames["observation.state"], b.frames["observation.state"], atol=1e-6)
+    # the same decisions as the separate logs
+    assert np.array_equal(a.frames["action.discrete"], b.frames["action.discrete"])
+    for key in ("observation.state", "observation.environment_state"):
+        assert np.allclose(a.frames[key], b.frames[key], atol=1e-6)
     assert [m["scene"] == n["scene"] for m, n in zip(a.vrdemo_episodes, b.vrdemo_episodes)] == [True] * 3
     assert [m["session"]["episode"] for m in a.vrdemo_episodes] == [0, 1, 2]
     assert len(a.manifest["inputs"]) == 1 and a.manifest["inputs"][0]["file"] == str(path)

@@ -34,8 +34,10 @@ def test_trim_cuts_the_idle_decisions(tmp_path, temporary_store):
     first = trimmed.episode_frames(0)
     original = open_dataset(source).episode_frames(0)
     kept = np.r_[5:15, 21:30]  # the moves, then the activation and the skill
-    assert np.array_equal(first["action"], original["action"][kept])
-    assert np.allclose(first["observation.state"], original["observation.state"][kept])
+    for key in ("action.discrete", "action"):
+        assert np.array_equal(first[key], original[key][kept])
+    for key in ("observation.state", "observation.environment_state"):
+        assert np.allclose(first[key], original[key][kept])
     assert list(first["frame_index"]) == list(range(19)) and np.allclose(
         first["timestamp"], np.arange(19) / 50
     )
