@@ -160,6 +160,9 @@ def test_convert_writes_a_new_version_and_keeps_the_old(samples, tmp_path):
         assert reused and again == version
     result = runner.invoke(app, ["edit", "convert", str(new["hand"])])
     assert result.exit_code == 2 and "already layout 2" in result.stdout
+    result = runner.invoke(app, ["edit", "merge", str(new["hand"]), str(old["hand"]), "--out", str(tmp_path)])
+    said = " ".join(result.stdout.split())
+    assert result.exit_code == 2 and f"convert the older with `vrdemo edit convert {old['hand']}`" in said
 
 
 def test_lerobot_check_refuses_the_old_layout_naming_the_conversion(samples):

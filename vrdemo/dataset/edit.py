@@ -78,6 +78,7 @@ def _manifest(
         "fingerprint": fingerprint,
         "stage": stage,
         "operation": operation,
+        "layout": parents[0].layout,  # the edits keep the features; convert says otherwise
         "parameters": parameters,
         "parents": [str(p.root) for p in parents],
         "parent_fingerprints": [p.manifest.get("fingerprint") for p in parents],
@@ -196,6 +197,12 @@ def merge_datasets(paths: list, out: Path | None = None) -> tuple[Path, bool]:
         raise DatasetError("merge needs at least two datasets")
     first = parents[0]
     for other in parents[1:]:
+        if other.manifest and first.manifest and other.layout != first.layout:
+            older = min((first, other), key=lambda p: p.layout)
+            raise DatasetError(
+                f"{other.root}: layout {other.layout}, but {first.root} is layout {first.layout}; merge needs one "
+                f"layout (convert the older with `vrdemo edit convert {older.root}`)"
+            )
         if other.fps != first.fps:
             raise DatasetError(
                 f"{other.root}: fps {other.fps}, but {first.root} has {first.fps}; merge needs one fps"
