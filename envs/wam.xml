@@ -56,6 +56,7 @@
                     <inertial pos="0 0 0.03" mass="0.1" diaginertia="0.0005 0.0005 0.0005"/>
                     <body name="flange" pos="0 0 0.06">
                       <site name="flange" size="0.01"/>
+                      <camera name="wrist" pos="0 0.075 0.03" xyaxes="1 0 0 0 -1 -0.3" fovy="70"/>
                     </body>
                   </body>
                 </body>
