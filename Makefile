@@ -52,12 +52,20 @@ lock:
 	  --custom-compile-command 'make lock' --quiet $(LOCK_ARGS) -o $(LOCK)
 
 # Offscreen rendering needs an EGL implementation (Mesa works without a GPU); the
-# dataset report's test opens it in a real headless browser (Debian's chromium).
-# Both are installed only when missing, and only where apt-get can (as root).
+# dataset report's test opens it in a real headless browser (Debian's chromium);
+# lerobot decodes camera videos with torchcodec, which loads FFmpeg's shared libraries
+# (libavcodec/-format/-util/-device/-filter, libswscale, libswresample of FFmpeg 4-8:
+# Debian 12's ffmpeg package brings 5.1). All are installed only when missing, and only
+# where apt-get can (as root).
 system-deps:
 	@if ! ldconfig -p 2>/dev/null | grep -q 'libEGL.so.1'; then \
 	  echo "installing Mesa EGL for offscreen rendering"; \
 	  apt-get update -qq && apt-get install -y -qq libegl1 libgl1-mesa-dri libegl-mesa0 >/dev/null; fi
+	@if ! ldconfig -p 2>/dev/null | grep -q 'libavdevice.so'; then \
+	  if command -v apt-get >/dev/null 2>&1 && [ "$$(id -u)" = 0 ]; then \
+	    echo "installing FFmpeg's libraries for decoding camera videos (torchcodec)"; \
+	    apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends ffmpeg >/dev/null; \
+	  else echo "no FFmpeg libraries and no way to install them here: camera videos will not decode (install ffmpeg)" >&2; fi; fi
 	@if ! command -v chromium >/dev/null 2>&1 && ! command -v chromium-browser >/dev/null 2>&1; then \
 	  if command -v apt-get >/dev/null 2>&1 && [ "$$(id -u)" = 0 ]; then \
 	    echo "installing chromium for the report's browser test"; \

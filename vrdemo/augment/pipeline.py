@@ -43,16 +43,18 @@ from vrdemo.augment.lift import (
 )
 from vrdemo.config import ConfigError, field, from_dict, to_dict
 from vrdemo.dataset.loading import Dataset, DatasetError, open_dataset
+from vrdemo.envs import stages
 from vrdemo.envs.actions import DIRECTION
 from vrdemo.envs.hand_config import HandEnvConfig
 from vrdemo.envs.hand_sim import HandBatch, HandScene
 from vrdemo.envs.lift_config import LiftEnvConfig
 from vrdemo.envs.lift_sim import REACH, LiftBatch, LiftScene
+from vrdemo.envs.render import CameraConfig
 from vrdemo.envs.stages import HAND, LIFT
 from vrdemo.ingest.controller import stick_for
 from vrdemo.ingest.replay import Episode, run_hand_commands, run_lift_commands
 from vrdemo.paths import dataset_store
-from vrdemo.store.lerobot_io import write_dataset
+from vrdemo.store.lerobot_io import dataset_cameras, write_dataset
 from vrdemo.store.versions import build_version, find_fingerprint, write_manifest
 
 SCHEMA = 2  # bump when what augment generates changes (2: the re-planned approach)
@@ -90,6 +92,10 @@ class AugmentConfig:
         False, doc="Leave out source episodes whose own replay failed (otherwise they are refused)."
     )
     batch_size: int = field(64, doc="Candidates replayed together in one batched env.")
+    cameras: CameraConfig = field(
+        factory=CameraConfig,
+        doc="Cameras of the new version (`--cameras`); no names: the source's own cameras, at its size.",
+    )
 
     def validate(self) -> None:
         if self.per_demo < 1:
@@ -235,6 +241,17 @@ def env_configs(ds: Dataset) -> tuple[HandEnvConfig, LiftEnvConfig]:
     return hand, lift
 
 
+def output_cameras(ds: Dataset, config: AugmentConfig) -> CameraConfig:
+    """The cameras named in `config`, else the source's (its video features), rendered the way
+    its own were (its manifest's camera settings: ingest's parameters, or augment's own)."""
+    if config.cameras.names:
+        return config.cameras
+    cameras = dataset_cameras(ds.features)
+    recorded = ds.manifest.get("cameras") or ds.manifest.get("parameters", {}).get("cameras") or {}
+    cameras.shadows = bool(recorded.get("shadows", cameras.shadows))
+    return cameras
+
+
 def wanted_per_source(n: int, config: AugmentConfig) -> list[int]:
     if not config.total:
         return [config.per_demo] * n
@@ -244,7 +261,10 @@ def wanted_per_source(n: int, config: AugmentConfig) -> list[int]:
 
 def fingerprint(ds: Dataset, config: AugmentConfig) -> str:
     parent = ds.manifest.get("fingerprint") or str(ds.root.resolve())
-    payload = {"operation": "augment", "schema": SCHEMA, "parent": parent, "config": to_dict(config)}
+    parameters = to_dict(config)
+    if not config.cameras.names:
+        del parameters["cameras"]  # the source's cameras: its fingerprint holds them
+    payload = {"operation": "augment", "schema": SCHEMA, "parent": parent, "config": parameters}
     return hashlib.sha256(json.dumps(payload, sort_keys=True).encode()).hexdigest()
 
 
@@ -263,6 +283,9 @@ def augment(
     if existing is not None:
         return AugmentReport(sources.stage, existing, True, [], 0, 0, time.perf_counter() - start)
     hand_env, lift_env = env_configs(ds)
+    config.cameras.check_names(
+        stages.get(sources.stage), {HAND.name: hand_env, LIFT.name: lift_env}[sources.stage]
+    )
     usable = [i for i, e in enumerate(sources.indices) if e not in sources.failed]
     if not usable:
         raise DatasetError(f"{ds.root}: no source episode replayed successfully; nothing to augment")
@@ -303,8 +326,12 @@ def augment(
         "inputs": ds.manifest.get("inputs", []),
     }
 
+    cameras = output_cameras(ds, config)
+    if cameras.names:
+        manifest["cameras"] = to_dict(cameras)
+
     def build(folder: Path) -> None:
-        write_dataset(folder, sources.stage, kept, meta)
+        write_dataset(folder, sources.stage, kept, meta, cameras=cameras, env_config=env)
         write_manifest(folder, manifest)
 
     mark = time.perf_counter()

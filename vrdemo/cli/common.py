@@ -174,6 +174,21 @@ def option_overrides(options: dict[str, tuple[str, object]]) -> list[tuple[str, 
     return [(key, value, f"{flag} {value}") for flag, (key, value) in options.items() if value is not None]
 
 
+CAMERAS_HELP = (
+    "Render these MuJoCo cameras of the scene into video features observation.images.<name> "
+    "(repeatable or comma-separated; hand: side, front; lift: overview, side, front, wrist); "
+    "size: --set cameras.width=W --set cameras.height=H."
+)
+
+
+def camera_overrides(cameras: Optional[list[str]]) -> list[tuple[str, object, str]]:
+    """--cameras NAME (repeated, or NAME,NAME) as the ingest config's `cameras.names` override."""
+    if not cameras:
+        return []
+    names = [n.strip() for item in cameras for n in item.split(",") if n.strip()]
+    return [("cameras.names", names, f"--cameras {','.join(names)}")]
+
+
 def parse_sets(sets: Optional[list[str]]) -> list[tuple[str, str, str]]:
     """--set KEY=VALUE options as (key, text, where); the config parses each text by its field's type."""
     pairs = []

@@ -10,10 +10,12 @@ import typer
 from rich.table import Table
 
 from vrdemo.cli.common import (
+    CAMERAS_HELP,
     SET_HELP,
     STAGES,
     ConfigError,
     Stage,
+    camera_overrides,
     console,
     dataset_errors,
     fail,
@@ -34,6 +36,7 @@ def ingest_command(
     drop_failed: bool = typer.Option(
         False, "--drop-failed", help="Leave out episodes whose replay failed (default: keep and flag them)."
     ),
+    cameras: Optional[list[str]] = typer.Option(None, "--cameras", help=CAMERAS_HELP),
     set_: Optional[list[str]] = typer.Option(None, "--set", help=SET_HELP),
 ) -> None:
     """Turn raw Quest logs into a new version of the stage's LeRobot dataset."""
@@ -43,7 +46,7 @@ def ingest_command(
     from vrdemo.readers import LogError
 
     try:
-        cfg = load_config(IngestConfig, config, parse_sets(set_))
+        cfg = load_config(IngestConfig, config, parse_sets(set_) + camera_overrides(cameras))
         with progress_bar("reading logs", None, unit="logs") as advance:
             report = ingest(
                 inputs, stage=stage, out=out, config=cfg, drop_failed=drop_failed, progress=advance
@@ -168,6 +171,9 @@ def augment_command(
     skip_failed: bool = typer.Option(
         False, "--skip-failed", help="Leave out source episodes whose replay failed instead of refusing."
     ),
+    cameras: Optional[list[str]] = typer.Option(
+        None, "--cameras", help=CAMERAS_HELP + " Default: the source dataset's cameras."
+    ),
     set_: Optional[list[str]] = typer.Option(None, "--set", help=SET_HELP),
 ) -> None:
     """Many physically checked demonstrations from a person's few: each re-anchored to new scenes, replayed, kept if it succeeds."""
@@ -186,7 +192,7 @@ def augment_command(
         )
         if per_demo is not None:
             changes.append(("total", 0, f"--per-demo {per_demo}"))
-        cfg = apply_overrides(cfg, changes + parse_sets(set_))
+        cfg = apply_overrides(cfg, changes + parse_sets(set_) + camera_overrides(cameras))
         with progress_bar("accepted", None, unit="episodes") as advance:
             report = augment(dataset, cfg, out=out, progress=advance)
     except (DatasetError, ConfigError) as exc:

@@ -7,7 +7,17 @@ from typing import Optional
 
 import typer
 
-from vrdemo.cli.common import SET_HELP, ConfigError, Stage, console, fail, parse_sets, serve_until_stopped
+from vrdemo.cli.common import (
+    CAMERAS_HELP,
+    SET_HELP,
+    ConfigError,
+    Stage,
+    camera_overrides,
+    console,
+    fail,
+    parse_sets,
+    serve_until_stopped,
+)
 
 
 def record_command(
@@ -61,12 +71,19 @@ def record_command(
     set_: Optional[list[str]] = typer.Option(
         None, "--set", help=SET_HELP + " Of the ingest config (give ingest the same)."
     ),
+    cameras: Optional[list[str]] = typer.Option(
+        None,
+        "--cameras",
+        help=CAMERAS_HELP
+        + " The logs hold no images: the cameras are rendered when ingest builds the dataset, and the command printed at the end passes them on.",
+    ),
 ) -> None:
     """Record demonstrations live from a Quest Browser (WebXR): serve the page, drive the env, write raw logs."""
     import asyncio
     import logging
 
     from vrdemo.config import load_config
+    from vrdemo.envs import stages
     from vrdemo.ingest.calibration import read_feature_ranges
     from vrdemo.ingest.pipeline import IngestConfig
     from vrdemo.readers import LogError
@@ -92,7 +109,8 @@ def record_command(
             calibrate=calibrate,
             session_log=session_log,
         )
-        ingest_config = load_config(IngestConfig, config, parse_sets(set_))
+        ingest_config = load_config(IngestConfig, config, parse_sets(set_) + camera_overrides(cameras))
+        ingest_config.cameras.check_names(stages.get(stage), ingest_config.env_config(stage))
         session = RecordSession(settings, ingest_config)
     except (ConfigError, LogError) as exc:
         fail(str(exc))
@@ -145,7 +163,9 @@ def record_command(
                 "  The token in these URLs is this session's key: only a page holding it can record.",
                 soft_wrap=True,
             )
-        console.print("  Ctrl-C stops; then: " + f"[bold]vrdemo ingest {out}[/]", soft_wrap=True)
+        named = ingest_config.cameras.names
+        then = f"vrdemo ingest {out}" + (f" --cameras {','.join(named)}" if named else "")
+        console.print("  Ctrl-C stops; then: " + f"[bold]{then}[/]", soft_wrap=True)
         await serve_until_stopped(runner)
 
     asyncio.run(serve())

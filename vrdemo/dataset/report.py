@@ -1,6 +1,7 @@
 """`vrdemo viz`: a self-contained HTML report of a dataset (one file, opens offline).
 
-Plots are matplotlib PNGs embedded as data URIs; `--video` replays episodes in
+Plots are matplotlib PNGs embedded as data URIs; a dataset's camera videos are shown
+per episode (its part of the video file, as an MP4 of its own); `--video` replays episodes in
 the MuJoCo env offscreen and embeds H.264 MP4s (PyAV) with a step/action overlay.
 For vrdemo datasets each episode shows the operator's target theta against the
 robot's target tau per joint (hand) or the controller against the IK target
@@ -24,6 +25,7 @@ from vrdemo.envs import stages
 from vrdemo.envs.actions import hand_targets_step
 from vrdemo.envs.hand_config import HandEnvConfig
 from vrdemo.envs.hand_model import hand_joint_ranges
+from vrdemo.store.lerobot_io import IMAGE_PREFIX
 
 MAX_DEFAULT_EPISODES = 12
 ACTION_COLOURS = ["#e8e8e8", "#2b8cbe", "#e34a33"]  # keep, increase, decrease
@@ -247,25 +249,60 @@ def episode_video(ds: Dataset, episode: int, width: int = 400, height: int = 300
     spec = ds.stage_spec
     if meta is None or spec is None:
         return None
-    from vrdemo.envs.render import SlotRenderer
+    from vrdemo.envs.render import SlotRenderer, replay_recorded
 
     f = ds.episode_frames(episode)
     actions = f["action"].astype(np.int64)
     sim = spec.make_sim(1, nthread=1)
-    sim.reset(0, spec.scene.from_dict(meta["scene"]))
     renderer = SlotRenderer(sim, width, height, camera="side")
+    end = f"end: {'success' if meta.get('replay_success') else 'failure'}"
     frames = []
     try:
-        for k, a in enumerate(actions):
-            frames.append(_overlay(renderer.render(0), f"step {k}  action {' '.join(map(str, a))}"))
-            sim.step(a[None])
-        frames.append(
-            _overlay(renderer.render(0), f"end: {'success' if meta.get('replay_success') else 'failure'}")
-        )
+        for k, _ in enumerate(replay_recorded(sim, spec.scene.from_dict(meta["scene"]), actions, final=True)):
+            label = f"step {k}  action {' '.join(map(str, actions[k]))}" if k < len(actions) else end
+            frames.append(_overlay(renderer.render(0), label))
     finally:
         renderer.close()
         sim.close()
     return "data:video/mp4;base64," + base64.b64encode(_encode_mp4(frames, ds.fps)).decode()
+
+
+def camera_names(ds: Dataset) -> list[str]:
+    """The dataset's camera videos (`observation.images.<name>` video features), by name."""
+    return [
+        key[len(IMAGE_PREFIX) :]
+        for key, spec in ds.features.items()
+        if key.startswith(IMAGE_PREFIX) and spec.get("dtype") == "video"
+    ]
+
+
+def camera_clip(ds: Dataset, episode: int, camera: str) -> bytes:
+    """An MP4 of one episode's frames of a camera: its part of the dataset's video file (LeRobot
+    v3 keeps many episodes in one file), decoded with PyAV and encoded on its own."""
+    import av
+
+    key = IMAGE_PREFIX + camera
+    row = int(np.flatnonzero(ds.episodes["episode_index"] == episode)[0])
+    column = {
+        name: ds.episodes[f"videos/{key}/{name}"][row]
+        for name in ("chunk_index", "file_index", "from_timestamp", "to_timestamp")
+    }
+    path = ds.root / ds.info["video_path"].format(
+        video_key=key, chunk_index=int(column["chunk_index"]), file_index=int(column["file_index"])
+    )
+    start, end = float(column["from_timestamp"]), float(column["to_timestamp"])
+    half = 0.5 / ds.fps
+    frames = []
+    with av.open(str(path)) as container:
+        stream = container.streams.video[0]
+        container.seek(int(start / float(stream.time_base)), stream=stream, backward=True)
+        for frame in container.decode(stream):
+            if frame.time is None or frame.time < start - half:
+                continue
+            if frame.time >= end - half:
+                break
+            frames.append(frame.to_ndarray(format="rgb24"))
+    return _encode_mp4(frames, ds.fps)
 
 
 def _overlay(image: np.ndarray, text: str) -> np.ndarray:
@@ -403,6 +440,12 @@ def write_report(
                 )
             body.append(_table(info))
         body += [f'<img alt="{html.escape(t)}" src="{src}">' for t, src in plotter(ds, e)]
+        for camera in camera_names(ds):
+            clip = "data:video/mp4;base64," + base64.b64encode(camera_clip(ds, e, camera)).decode()
+            body.append(
+                f'<figure style="display:inline-block"><video controls width="256" src="{clip}"></video>'
+                f"<figcaption class='small'>camera {html.escape(camera)} (the dataset's video)</figcaption></figure>"
+            )
         if video:
             clip = episode_video(ds, e)
             if clip:

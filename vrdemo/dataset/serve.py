@@ -14,7 +14,8 @@ bound to localhost, only its own page (same origin) may call it, and every call 
 the script needs the session token of the printed URL.
 
 API (JSON): GET /api/dataset, GET /api/episodes/{e}/plots, GET /api/episodes/{e}/replay,
-POST /api/flags {episode, reason} (an empty reason unflags), POST /api/filter.
+POST /api/flags {episode, reason} (an empty reason unflags), POST /api/filter; and
+GET /api/episodes/{e}/video/{camera}: the episode's camera video (MP4), where the dataset has one.
 """
 
 from __future__ import annotations
@@ -118,6 +119,7 @@ class VizServer:
         app.router.add_get("/api/dataset", self.dataset)
         app.router.add_get("/api/episodes/{episode:\\d+}/plots", self.plots)
         app.router.add_get("/api/episodes/{episode:\\d+}/replay", self.replay)
+        app.router.add_get("/api/episodes/{episode:\\d+}/video/{camera}", self.video)
         app.router.add_post("/api/flags", self.set_flag)
         app.router.add_post("/api/filter", self.filter)
         return app
@@ -154,6 +156,7 @@ class VizServer:
                 "episodes": self._rows(),
                 "flags_file": str(self.flags_file),
                 "replay": ds.stage_spec is not None and bool(ds.vrdemo_episodes),
+                "cameras": report.camera_names(ds),
             }
         )
 
@@ -184,6 +187,14 @@ class VizServer:
             return web.json_response(await self._cached("replay", episode, replay_poses))
         except DatasetError as exc:
             raise web.HTTPNotFound(text=f"{exc}\n") from None
+
+    async def video(self, request: web.Request) -> web.Response:
+        """An episode's part of a camera's video, as an MP4 of its own."""
+        episode, camera = self._episode(request), request.match_info["camera"]
+        if camera not in report.camera_names(self.ds):
+            raise web.HTTPNotFound(text=f"{self.ds.root} has no camera {camera!r}\n")
+        clip = await self._cached(f"video {camera}", episode, lambda ds, e: report.camera_clip(ds, e, camera))
+        return web.Response(body=clip, content_type="video/mp4")
 
     async def _body(self, request: web.Request) -> dict:
         try:

@@ -16,6 +16,7 @@ import vrdemo
 from vrdemo.config import ConfigError, field, to_dict
 from vrdemo.envs.hand_config import HandEnvConfig
 from vrdemo.envs.lift_config import LiftEnvConfig
+from vrdemo.envs.render import CameraConfig
 from vrdemo.envs.stages import HAND, LIFT
 from vrdemo.envs.stages import get as stage_spec
 from vrdemo.ingest.controller import ControllerConfig
@@ -46,6 +47,10 @@ class IngestConfig:
     )
     lift_env: LiftEnvConfig = field(
         factory=LiftEnvConfig, doc="The lift-stage env the demonstrations are replayed in."
+    )
+    cameras: CameraConfig = field(
+        factory=CameraConfig,
+        doc="MuJoCo cameras rendered at every frame into video features observation.images.<name> (`--cameras`).",
     )
 
     def validate(self) -> None:
@@ -133,12 +138,22 @@ def decide_stage(logs: list[RawLog], override: str | None) -> str:
     return stages.pop()
 
 
+def parameters(config: IngestConfig) -> dict:
+    """The config as the fingerprint and the manifest hold it. Without cameras the camera
+    settings change nothing written, so they are left out: a dataset without cameras is
+    fingerprinted by what shapes it alone."""
+    out = to_dict(config)
+    if not config.cameras.names:
+        del out["cameras"]
+    return out
+
+
 def fingerprint(stage: str, logs: list[RawLog], config: IngestConfig, drop_failed: bool) -> str:
     payload = {
         "schema": DATASET_SCHEMA,
         "stage": stage,
         "inputs": sorted(log.sha256 for log in logs),
-        "config": to_dict(config),
+        "config": parameters(config),
         "drop_failed": drop_failed,
     }
     return hashlib.sha256(json.dumps(payload, sort_keys=True).encode()).hexdigest()
@@ -245,6 +260,7 @@ def ingest(
         raise LogError(
             files[0], None, "no complete episode in these logs (every episode_start lacks its episode_end)"
         )
+    config.cameras.check_names(stage_spec(stage), config.env_config(stage))
     root = Path(out) if out is not None else dataset_store(stage)
     digest = fingerprint(stage, whole, config, drop_failed)
     warnings = [w for log in whole for w in log.warnings]
@@ -289,7 +305,7 @@ def ingest(
         "code_version": vrdemo.code_revision(),
         "python": platform.python_version(),
         "inputs": [{"file": str(log.path), "sha256": log.sha256, "format": log.format} for log in whole],
-        "parameters": dict(to_dict(config), drop_failed=drop_failed),
+        "parameters": dict(parameters(config), drop_failed=drop_failed),
         "episodes": len(kept),
         "replay_successes": int(sum(ep.success for ep in kept)),
         "failed_replays": failed,
@@ -302,13 +318,21 @@ def ingest(
         "warnings": warnings,
     }
 
+    rendering: dict = {}
+
     def build(folder: Path) -> None:
-        write_dataset(folder, stage, kept, meta)
+        rendering.update(
+            write_dataset(
+                folder, stage, kept, meta, cameras=config.cameras, env_config=config.env_config(stage)
+            )
+        )
         write_manifest(folder, manifest)
 
     mark = time.perf_counter()
     version = build_version(root, build)
     timings["write"] = time.perf_counter() - mark
+    if config.cameras.names:
+        timings["render"] = rendering["seconds"]  # part of write: stepping again and rendering
     return IngestReport(
         stage,
         version,

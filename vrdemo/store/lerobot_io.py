@@ -5,7 +5,8 @@ named), `action` (int64 branches, named), `action.continuous` (what the
 operator asked for: hand theta, or controller target + thumbstick + button),
 `next.reward`, `next.done`, `next.success`, and `agent_control` (False where
 the lift env ignored the action because the skill ran). The task is LeRobot's
-task string. vrdemo's per-episode metadata and the manifest sit beside
+task string. With cameras, `observation.images.<name>` video features hold the
+scene's MuJoCo cameras at every frame (`camera_features`), encoded by lerobot. vrdemo's per-episode metadata and the manifest sit beside
 LeRobot's own files in `meta/` (`vrdemo_episodes.jsonl`, `vrdemo_manifest.json`).
 """
 
@@ -21,6 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from vrdemo.envs import stages
+from vrdemo.envs.render import CameraConfig, EpisodeCameras
 
 FPS = 50  # 1 / dt_fixed of both stages
 EPISODES_FILE = "vrdemo_episodes.jsonl"
@@ -44,6 +46,32 @@ def features(stage: str) -> dict:
     }
 
 
+IMAGE_PREFIX = "observation.images."
+
+
+def camera_features(cameras: list[str], width: int, height: int) -> dict:
+    """The LeRobot video features of rendered cameras, `observation.images.<name>`."""
+    return {
+        IMAGE_PREFIX + name: {
+            "dtype": "video",
+            "shape": (height, width, 3),
+            "names": ["height", "width", "channels"],
+        }
+        for name in cameras
+    }
+
+
+def dataset_cameras(info_features: dict) -> CameraConfig:
+    """The cameras a written dataset holds (its `observation.images.*` video features)."""
+    videos = {
+        k: v for k, v in info_features.items() if k.startswith(IMAGE_PREFIX) and v.get("dtype") == "video"
+    }
+    if not videos:
+        return CameraConfig()
+    height, width = next(iter(videos.values()))["shape"][:2]
+    return CameraConfig([k[len(IMAGE_PREFIX) :] for k in videos], int(width), int(height))
+
+
 def repo_id(stage: str) -> str:
     return f"vrdemo/{stage}"
 
@@ -51,7 +79,7 @@ def repo_id(stage: str) -> str:
 @contextlib.contextmanager
 def quiet_lerobot():
     """lerobot's video back end probes FFmpeg libraries and prints tracebacks when
-    they are missing; vrdemo stores no video in its datasets, so keep that quiet."""
+    they are missing, which matters only to datasets with cameras: keep that quiet."""
     previous = logging.root.manager.disable
     logging.disable(logging.WARNING)
     sink = io.StringIO()
@@ -74,7 +102,8 @@ def _fast_episode_saves():
     """Two costs of lerobot's save_episode that do nothing for vrdemo's datasets:
 
     - it embeds image bytes row by row (datasets.map), ~1.8 ms per frame here,
-      although these datasets have no image features;
+      although these datasets have no image features (cameras are video features,
+      which it does not embed);
     - Hugging Face `datasets` fingerprints every new in-memory episode table by
       pickling its whole state (~19 ms per episode), a key for its own cache,
       which an episode about to be written to parquet never uses;
@@ -120,26 +149,47 @@ def _fast_episode_saves():
 
 
 def write_dataset(
-    root: Path, stage: str, episodes: list, episode_meta: list[dict], robot_type: str | None = None
-) -> None:
-    """Write `episodes` (replay.Episode) to a new LeRobot dataset at `root` (must not exist); robot_type: the stage's by default."""
+    root: Path,
+    stage: str,
+    episodes: list,
+    episode_meta: list[dict],
+    robot_type: str | None = None,
+    cameras: CameraConfig | None = None,
+    env_config=None,
+) -> dict:
+    """Write `episodes` (replay.Episode) to a new LeRobot dataset at `root` (must not exist); robot_type: the stage's by default.
+
+    With `cameras`, each episode is stepped again from its scene and actions in the stage's env
+    (`env_config`: the one it was replayed in) and the cameras rendered at every frame go into
+    lerobot's video features. Returns what rendering took ({"frames", "seconds"}; zeros without).
+    """
     LeRobotDataset = _lerobot_dataset()
     spec = stages.get(stage)
     robot_type = robot_type or spec.robot_type
+    names = cameras.names if cameras is not None else []
+    video = camera_features(names, cameras.width, cameras.height) if cameras is not None else {}
+    rig = EpisodeCameras(spec, cameras, env_config) if cameras is not None and names else None
+    if video:
+        # the AV1 encoder's banner and the MP4 muxer's notes, per episode and camera: errors only
+        import av.logging
+
+        os.environ.setdefault("SVT_LOG", "1")
+        av.logging.set_libav_level(av.logging.ERROR)
     with quiet_lerobot(), _fast_episode_saves():
         ds = LeRobotDataset.create(
             repo_id(stage),
             fps=FPS,
-            features=features(stage),
+            features=features(stage) | video,
             root=root,
             robot_type=robot_type,
-            use_videos=False,
+            use_videos=bool(video),
         )
         for ep, meta in zip(episodes, episode_meta):
             task = spec.task_template.format(
                 object=ep.info.get("object", "object"), task=ep.info.get("task", "")
             )
             last = len(ep.obs) - 1
+            images = rig.frames_of(ep.scene, ep.action, ep.obs) if rig is not None else None
             for k in range(len(ep.obs)):
                 ds.add_frame(
                     {
@@ -152,12 +202,21 @@ def write_dataset(
                         "agent_control": np.array([bool(ep.agent_control[k])]),
                         "task": task,
                     }
+                    | (_prefixed(next(images)) if images is not None else {})
                 )
-            ds.save_episode()
+            # one camera's encoder at a time: a process per camera and episode costs more than it saves on a few cores
+            ds.save_episode(parallel_encoding=False)
         ds.finalize()
+    if rig is not None:
+        rig.close()
     with open(root / "meta" / EPISODES_FILE, "w") as f:
         for meta in episode_meta:
             f.write(json.dumps(meta) + "\n")
+    return {"frames": rig.frames if rig else 0, "seconds": rig.seconds if rig else 0.0}
+
+
+def _prefixed(images: dict) -> dict:
+    return {IMAGE_PREFIX + name: image for name, image in images.items()}
 
 
 def load_dataset(root: Path, stage: str | None = None):

@@ -23,6 +23,12 @@ async function api(path, body) {
   return response.json();
 }
 
+async function apiVideo(path) {
+  const response = await fetch(path, { headers: { 'X-Vrdemo-Token': token } });
+  if (!response.ok) throw new Error(`${response.status}: ${(await response.text()).trim()}`);
+  return URL.createObjectURL(await response.blob());
+}
+
 class Replay {
   constructor(canvas) {
     this.canvas = canvas;
@@ -153,6 +159,20 @@ async function main(state) {
         return img;
       }));
     });
+    // the dataset's camera videos (observation.images.<name>), each the episode's part as an MP4
+    const cameras = Promise.all((info.cameras || []).map(async (camera) => {
+      const figure = document.createElement('figure');
+      const video = document.createElement('video');
+      Object.assign(video, { controls: true, muted: true, loop: true, width: 256 });
+      video.dataset.camera = camera;
+      const caption = document.createElement('figcaption');
+      caption.textContent = `camera ${camera}`;
+      figure.append(video, caption);
+      video.src = await apiVideo(`/api/episodes/${episode}/video/${encodeURIComponent(camera)}`);
+      return figure;
+    })).then((figures) => {
+      if (state.selected === episode) document.getElementById('cameras').replaceChildren(...figures);
+    });
     if (info.replay) {
       const data = await api(`/api/episodes/${episode}/replay`);
       if (state.selected !== episode) return;
@@ -164,7 +184,7 @@ async function main(state) {
       document.getElementById('play').disabled = false;
       showFrame(0);
     }
-    await plots;
+    await Promise.all([plots, cameras]);
   }
 
   function showFrame(k) {
