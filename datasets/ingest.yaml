@@ -107,4 +107,6 @@ retarget:
   smoothing: 0.7
 controller: {scale: 1.0, heading: 0.0, stick_dead_zone: 0.5, grasp_button: primary}
 clock_jump: 0.5
-
+# MuJoCo cameras rendered at every frame into video features observation.images.<name>
+# (vrdemo ingest --cameras front,side); none by default, and then nothing is rendered
+cameras: {names: [], width: 128, height: 128, shadows: false}

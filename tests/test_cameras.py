@@ -81,6 +81,8 @@ def test_an_unknown_camera_is_refused_naming_the_valid_ones(tmp_path):
         app, ["ingest", str(samples_dir("lift")), "--out", str(tmp_path), "--cameras", "front,hand"]
     )
     assert lift.exit_code == 2 and "its cameras: overview, side, front, wrist" in lift.stdout
+    record = runner.invoke(app, ["record", "--stage", "lift", "--cameras", "top", "--out", str(tmp_path)])
+    assert record.exit_code == 2 and "unknown camera 'top' for the lift stage" in record.stdout
     odd = runner.invoke(app, ["ingest", str(_logs(1)[0]), "--cameras", "front", "--set", "cameras.width=97"])
     assert odd.exit_code == 2 and "cameras.width must be even" in odd.stdout
     with pytest.raises(ConfigError, match="named twice"):
@@ -116,6 +118,12 @@ def test_augment_gives_its_episodes_the_source_cameras(with_cameras, tmp_path):
     ds = load_dataset(report.version)
     last = _decoded(ds, len(ds) - 1, "front")  # a generated episode's last frame
     assert last.shape == (SIZE, SIZE, 3) and last.mean() > 0.05
+
+
+def test_augment_refuses_an_unknown_camera(with_cameras, tmp_path):
+    result = runner.invoke(app, ["augment", str(with_cameras), "--out", str(tmp_path), "--cameras", "wrist"])
+    assert result.exit_code == 2 and "unknown camera 'wrist' for the hand stage" in result.stdout
+    assert not any(tmp_path.iterdir())
 
 
 def test_the_report_and_viz_serve_show_the_camera_video(with_cameras, tmp_path):

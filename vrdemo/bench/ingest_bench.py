@@ -11,6 +11,12 @@ Three measurements:
   the paper's demonstrations took about 12 s): each sample's frames, then the
   hand held in its last pose at 72 Hz to the length asked (ingest uses the first
   n_grasp decisions of each, and reads and retargets all of it);
+- **cameras** (`--cameras`): the samples ingested with the cameras and without,
+  in turn, `repeats` times each: rendered frames per second (each episode stepped
+  again and its cameras drawn), encoded frames per second (the write's extra time
+  beyond rendering, over the frames: lerobot's PNG staging and AV1 encoding), and
+  the whole ingest with and without, so that the cost without cameras is seen to
+  stay what it was;
 - **session**: reading one long session log (`session_frames` hand-tracking
   frames, the samples one after another between episode_start / episode_end
   markers, docs/raw-log-format.md): frames per second of `read_log` alone, and
@@ -24,8 +30,9 @@ import tempfile
 import time
 from pathlib import Path
 
+from vrdemo.envs.render import CameraConfig
 from vrdemo.envs.stages import HAND
-from vrdemo.ingest.pipeline import episode_logs, ingest
+from vrdemo.ingest.pipeline import IngestConfig, episode_logs, ingest
 from vrdemo.paths import samples_dir
 from vrdemo.readers import find_logs, read_log, write_jsonl
 
@@ -113,6 +120,45 @@ def _ingest_runs(inputs: list[Path], folder: Path, repeats: int, progress=None) 
 def bench_ingest(stage: str = HAND.name, repeats: int = 3, progress=None) -> dict:
     with tempfile.TemporaryDirectory() as tmp:
         return dict(_ingest_runs([samples_dir(stage)], Path(tmp), repeats, progress), stage=stage)
+
+
+def bench_cameras(stage: str, cameras: CameraConfig, repeats: int = 2, progress=None) -> dict:
+    """The stage's samples ingested with `cameras` and without, alternating, `repeats` of each
+    (after one warm-up of each); the fastest of each kind."""
+    plain_config, camera_config = IngestConfig(), IngestConfig(cameras=cameras)
+    runs: dict[str, list] = {"plain": [], "cameras": []}
+    with tempfile.TemporaryDirectory() as tmp:
+        for i in range(repeats + 1):
+            for kind, config in (("plain", plain_config), ("cameras", camera_config)):
+                cpu = time.process_time()
+                report = ingest([samples_dir(stage)], out=Path(tmp) / f"{kind}{i}", config=config)
+                cpu = time.process_time() - cpu
+                if progress is not None:
+                    progress(1)
+                if i > 0:
+                    runs[kind].append((report, cpu))
+    plain, plain_cpu = min(runs["plain"], key=lambda r: r[0].seconds)
+    best, cpu = min(runs["cameras"], key=lambda r: r[0].seconds)
+    frames = best.rendered_frames * len(cameras.names)
+    render = best.timings["render"]
+    encode = max(best.timings["write"] - render - plain.timings["write"], 1e-9)
+    return {
+        "stage": stage,
+        "cameras": list(cameras.names),
+        "size": [cameras.width, cameras.height],
+        "frames": best.rendered_frames,
+        "images": frames,
+        "plain_seconds": [round(r.seconds, 3) for r, _ in runs["plain"]],
+        "camera_seconds": [round(r.seconds, 3) for r, _ in runs["cameras"]],
+        "plain_cpu_seconds": plain_cpu,
+        "camera_cpu_seconds": cpu,
+        "render_seconds": render,
+        "encode_seconds": encode,
+        "rendered_images_per_second": frames / render,
+        "encoded_images_per_second": frames / encode,
+        "plain_timings": plain.timings,
+        "camera_timings": best.timings,
+    }
 
 
 def bench_realistic(seconds: float = 12.0, repeats: int = 3, progress=None) -> dict:

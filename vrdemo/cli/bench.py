@@ -81,11 +81,21 @@ def bench_ingest_command(
     session_frames: int = typer.Option(
         100_000, help="Frames of the long session log whose reading is timed (100,000: 23 min at 72 Hz)."
     ),
+    cameras: Optional[list[str]] = typer.Option(
+        None,
+        "--cameras",
+        help="Only measure cameras: the samples ingested with these cameras and without, in turn (repeatable or comma-separated).",
+    ),
+    size: int = typer.Option(128, help="With --cameras: the images' width and height in pixels."),
 ) -> None:
     """Raw-log frames read and ingested per second and the real-time factor: samples, realistic-length logs, a long session log."""
     from vrdemo.bench.ingest_bench import bench_ingest, bench_realistic, bench_session_read
     from vrdemo.bench.machine import machine_line
     from vrdemo.progress import progress_bar
+
+    if cameras:
+        _bench_cameras(stage, cameras, size, repeats)
+        return
 
     with progress_bar("ingest runs", 2 * (repeats + 1) + repeats, unit="runs") as advance:
         runs = [
@@ -110,6 +120,41 @@ def bench_ingest_command(
     )
     console.print(
         "targets: reading >= 30,000 frames/s; whole ingest of realistic-length hand logs >= 100x real time"
+    )
+    console.print(f"machine: {machine_line()}")
+
+
+def _bench_cameras(stage: str, cameras: list[str], size: int, repeats: int) -> None:
+    from vrdemo.bench.ingest_bench import bench_cameras
+    from vrdemo.bench.machine import machine_line
+    from vrdemo.cli.common import camera_overrides
+    from vrdemo.config import apply_overrides
+    from vrdemo.envs.render import CameraConfig
+    from vrdemo.progress import progress_bar
+
+    try:
+        names = camera_overrides(cameras)[0][1]
+        config = apply_overrides(CameraConfig(), [("names", names), ("width", size), ("height", size)])
+        config.check_names(stages.get(stage))
+        with progress_bar("ingest runs", 2 * (repeats + 1), unit="runs") as advance:
+            r = bench_cameras(stage, config, repeats, progress=advance)
+    except ConfigError as exc:
+        fail(str(exc))
+    plain = ", ".join(f"{s:.2f}" for s in r["plain_seconds"])
+    with_cameras = ", ".join(f"{s:.2f}" for s in r["camera_seconds"])
+    console.print(
+        f"{stage} samples, cameras {', '.join(r['cameras'])} at {size}x{size}: {r['frames']:,} frames, {r['images']:,} images",
+        soft_wrap=True,
+    )
+    console.print(
+        f"rendered (stepped again + drawn): [bold]{r['rendered_images_per_second']:,.0f} images/s[/] ({r['render_seconds']:.2f} s); "
+        f"encoded (lerobot's PNG staging + AV1): [bold]{r['encoded_images_per_second']:,.0f} images/s[/] ({r['encode_seconds']:.2f} s)",
+        soft_wrap=True,
+    )
+    console.print(
+        f"ingest without cameras: {plain} s; with: {with_cameras} s (runs in turn; CPU-s of the fastest: "
+        f"{r['plain_cpu_seconds']:.2f} without, {r['camera_cpu_seconds']:.2f} with)",
+        soft_wrap=True,
     )
     console.print(f"machine: {machine_line()}")
 

@@ -79,6 +79,7 @@ class IngestReport:
     counts: dict = dc_field(default_factory=dict)
     timings: dict = dc_field(default_factory=dict)  # seconds per step: read, retarget, replay, write
     recorded_seconds: float = 0.0  # total duration of the logs
+    rendered_frames: int = 0  # frames whose cameras were rendered (each frame: one image per camera)
 
 
 def read_logs(paths: list[Path], progress=None) -> list[RawLog]:
@@ -347,4 +348,5 @@ def ingest(
         counts,
         timings,
         recorded,
+        int(rendering.get("frames", 0)),
     )
