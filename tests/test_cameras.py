@@ -15,7 +15,7 @@ from typer.testing import CliRunner
 from vrdemo.augment import AugmentConfig, augment
 from vrdemo.cli import app
 from vrdemo.config import ConfigError, to_dict
-from vrdemo.dataset.loading import open_dataset
+from vrdemo.dataset.loading import open_dataset, stage_frames
 from vrdemo.dataset.report import camera_clip, write_report
 from vrdemo.envs import stages
 from vrdemo.envs.render import CameraConfig, EpisodeCameras
@@ -51,12 +51,10 @@ def test_frames_decode_through_lerobot_and_match_a_direct_render(with_cameras):
     ds = load_dataset(with_cameras)
     ours = open_dataset(with_cameras)
     assert len(ds) == ours.num_frames == 160
-    frames = ours.episode_frames(1)
+    frames = stage_frames(ours, ours.episode_frames(1))
     rig = EpisodeCameras(stages.get("hand"), CameraConfig(["front", "side"], SIZE, SIZE))
     try:
-        rendered = list(
-            rig.frames_of(ours.vrdemo_episodes[1]["scene"], frames["action"], frames["observation.state"])
-        )
+        rendered = list(rig.frames_of(ours.vrdemo_episodes[1]["scene"], frames.discrete, frames.observation))
     finally:
         rig.close()
     start = int(ours.episode_slice(1).start)

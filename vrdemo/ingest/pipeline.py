@@ -25,10 +25,8 @@ from vrdemo.ingest.replay import Episode, replay_hand, replay_lift
 from vrdemo.ingest.retarget import RetargetConfig
 from vrdemo.paths import dataset_store
 from vrdemo.readers import LogError, RawLog, find_logs, read_log
-from vrdemo.store.lerobot_io import write_dataset
+from vrdemo.store.lerobot_io import LAYOUT, write_dataset
 from vrdemo.store.versions import build_version, find_fingerprint, write_manifest
-
-DATASET_SCHEMA = 1  # bump when the written features change
 
 
 @dataclass
@@ -151,7 +149,7 @@ def parameters(config: IngestConfig) -> dict:
 
 def fingerprint(stage: str, logs: list[RawLog], config: IngestConfig, drop_failed: bool) -> str:
     payload = {
-        "schema": DATASET_SCHEMA,
+        "schema": LAYOUT,
         "stage": stage,
         "inputs": sorted(log.sha256 for log in logs),
         "config": parameters(config),
@@ -301,7 +299,7 @@ def ingest(
     manifest = {
         "fingerprint": digest,
         "stage": stage,
-        "schema": DATASET_SCHEMA,
+        "layout": LAYOUT,
         "created": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
         "code_version": vrdemo.code_revision(),
         "python": platform.python_version(),
