@@ -170,3 +170,27 @@ def test_lerobot_dataset_viz_saves_a_recording_of_the_cameras(with_cameras, tmp_
     assert result.returncode == 0, result.stderr[-2000:]
     recordings = list(tmp_path.glob("*.rrd"))
     assert len(recordings) == 1 and recordings[0].stat().st_size > 50_000  # 2 x 80 images in it
+
+
+@pytest.mark.slow
+def test_the_viz_page_plays_the_camera_videos(with_cameras):
+    from test_viz_serve import VizThread
+    from vrdemo.dataset.serve import BUNDLE
+    from vrdemo.record.browser import Browser, find_chromium
+
+    assert BUNDLE.is_file(), "the web app is not built: make web"
+    if find_chromium() is None:
+        pytest.skip("no chromium on this machine and the set-up could not install one (make system-deps)")
+    with VizThread(with_cameras) as running, Browser() as browser:
+        browser.open(running.server.url(running.port))
+        browser.wait_for("window.vizdemo && window.vizdemo.loaded", 60)
+        browser.evaluate("document.querySelector('#rows tr[data-episode=\"1\"]').click(), true")
+        browser.wait_for(
+            "[...document.querySelectorAll('#cameras video')].filter(v => v.readyState >= 1).length === 2",
+            120,
+        )
+        shown = browser.evaluate(
+            "JSON.stringify([...document.querySelectorAll('#cameras video')].map(v => [v.dataset.camera, v.videoWidth, v.videoHeight, v.duration]))"
+        )
+    assert [tuple(v[:3]) for v in json.loads(shown)] == [("front", SIZE, SIZE), ("side", SIZE, SIZE)]
+    assert all(abs(v[3] - 80 / 50) < 0.1 for v in json.loads(shown))  # the episode's 80 frames at 50 fps
