@@ -194,3 +194,17 @@ def test_the_viz_page_plays_the_camera_videos(with_cameras):
         )
     assert [tuple(v[:3]) for v in json.loads(shown)] == [("front", SIZE, SIZE), ("side", SIZE, SIZE)]
     assert all(abs(v[3] - 80 / 50) < 0.1 for v in json.loads(shown))  # the episode's 80 frames at 50 fps
+
+
+@pytest.mark.slow
+def test_a_lift_episode_gets_its_overview_and_wrist_videos(tmp_path):
+    log = sorted(samples_dir("lift").glob("*.jsonl"))[0]
+    config = IngestConfig(cameras=CameraConfig(["overview", "wrist"], 32, 32))
+    # the grasp skill's, the lift's and the force test's frames stepped again too: the observations checked
+    version = ingest([log], out=tmp_path, config=config).version
+    ds = load_dataset(version)
+    first, last = ds[0], ds[len(ds) - 1]
+    for camera in ("overview", "wrist"):
+        key = f"observation.images.{camera}"
+        assert last[key].shape == (3, 32, 32) and float(last[key].mean()) > 0.05
+        assert float((first[key] - last[key]).abs().mean()) > 0.01  # the arm moved
