@@ -125,7 +125,17 @@ def _sample_lines(name="hand_cube_00.jsonl"):
         ("invalid_json", r":3: invalid JSON"),
         ("unknown_version", r":1: unknown format version 7"),
         ("missing_field", r":1: header: missing field 'scene'"),
-        ("nan", r":2: NaN is not a number"),
+        ("nan", r":2: invalid JSON: NaN is not a number"),
+        ("infinite_calibration", r":1: invalid JSON: a number beyond a double's range"),
+        ("deep_nesting", r":3: invalid JSON: nested more than 64 levels deep"),
+        ("version_true", r":1: unknown format version True"),
+        ("boolean_joint", r":5: joint 2 must be a number, got True"),
+        ("boolean_time", r":4: t must be a number, got False"),
+        (
+            "boolean_calibration",
+            r":1: header: calibration: spread: expected \[low, high\], two finite numbers",
+        ),
+        ("boolean_scene", r":1: header: the scene cannot be built: .*expected a number, got True"),
         ("not_unit", r":4: joint 3: quaternion is not unit length"),
         ("joint_count", r":2: frame has 24 joints; the .* skeleton the header declares has (25|26)"),
         ("backwards", r":30: timestamps go backwards"),
@@ -143,6 +153,23 @@ def test_bad_input_is_named_and_nothing_is_written(tmp_path, temporary_store, ca
         path.write_text("")
     elif case == "invalid_json":
         _write(path, [header, frames[0], '{"t": 1.0, "joints": [[0, 0'] + frames[1:5])
+    elif case == "infinite_calibration":
+        spread = '"calibration": {"spread": [-1e999, 1e999]}, '
+        _write(path, ["{" + spread + json.dumps(header)[1:]] + frames)
+    elif case == "deep_nesting":
+        _write(path, [header, frames[0], "[" * 50_000] + frames[1:])
+    elif case == "version_true":
+        _write(path, [dict(header, version=True)] + frames)
+    elif case == "boolean_joint":
+        frames[3]["joints"][2][0] = True
+        _write(path, [header] + frames)
+    elif case == "boolean_time":
+        frames[2]["t"] = False
+        _write(path, [header] + frames)
+    elif case == "boolean_calibration":
+        _write(path, [dict(header, calibration={"spread": [False, True]})] + frames)
+    elif case == "boolean_scene":
+        _write(path, [dict(header, scene=dict(header["scene"], mass=True))] + frames)
     elif case == "unknown_version":
         _write(path, [dict(header, version=7)] + frames)
     elif case == "missing_field":

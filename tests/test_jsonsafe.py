@@ -9,8 +9,9 @@ from vrdemo import jsonsafe
     "text, reason",
     [
         (b'{"spread": [-1e999, 1e999]}', "infinity"),
-        (b"[NaN]", "expected a JSON value"),
-        (b"[Infinity]", "expected a JSON value"),
+        (b"[NaN]", "NaN is not a number"),
+        (b"[Infinity]", "Infinity is not a number"),
+        (b"[1, -Infinity]", "Infinity is not a number"),
         (b"[" * 50_000, "nested more than 64 levels deep"),
         (b"[" * 65 + b"]" * 65, "nested more than 64 levels deep"),
         (b'{"a": 1,}', ""),

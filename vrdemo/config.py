@@ -11,6 +11,7 @@ from __future__ import annotations
 import copy
 import dataclasses
 import difflib
+import math
 import types
 import typing
 from pathlib import Path
@@ -72,6 +73,8 @@ def _coerce(tp: Any, value: Any, where: str) -> Any:
     if tp is float:
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise ConfigError(f"{where}: expected a number, got {value!r}")
+        if not math.isfinite(value):  # YAML's .inf and .nan
+            raise ConfigError(f"{where}: expected a finite number, got {value!r}")
         return float(value)
     if tp is int:
         if isinstance(value, bool) or not isinstance(value, int):
@@ -191,7 +194,7 @@ def parse_value(tp: Any, text: str, where: str) -> Any:
         if tp is int:
             return int(text)
         if tp is float:
-            return float(text)
+            return _coerce(float, float(text), where)
     except (KeyError, ValueError):
         kind = {bool: "true or false", int: "an integer", float: "a number"}[tp]
         raise ConfigError(f"{where}: expected {kind}, got {text!r}") from None

@@ -106,6 +106,15 @@ def _too_deep_line(raw: bytes, max_depth: int) -> int | None:
 
 def _reason(exc: orjson.JSONDecodeError, max_depth: int) -> str:
     """orjson's message in a user's words; the position is the error's line and column."""
-    if "depth limit" in exc.msg:
+    if "depth limit" in exc.msg or "recursion limit" in exc.msg:
         return f"nested more than {max_depth} levels deep"
+    if "infinity when parsed" in exc.msg:
+        return "a number beyond a double's range (it would be infinity)"
+    at = exc.doc[exc.pos : exc.pos + 9] if isinstance(exc.doc, str) else ""
+    constant = next((word for word in _CONSTANTS if at.lstrip("-").startswith(word)), None)
+    if constant is not None:
+        return f"{constant} is not a number (JSON has no NaN or infinity)"
     return exc.msg
+
+
+_CONSTANTS = ("NaN", "Infinity", "nan", "inf")

@@ -35,12 +35,26 @@ from vrdemo.config import ConfigError
 
 STATE_SPEC = mujoco.mjtState.mjSTATE_FULLPHYSICS  # time, qpos, qvel, act, ...
 
+
+def _real(value: Any) -> float:
+    """A number as a float; a boolean or a numeral in a string is not one (`true` would be 1.0)."""
+    if isinstance(value, bool) or not isinstance(value, int | float | np.integer | np.floating):
+        raise TypeError(f"expected a number, got {value!r}")
+    return float(value)
+
+
+def _whole(value: Any) -> int:
+    if isinstance(value, bool) or not isinstance(value, int | np.integer):
+        raise TypeError(f"expected an integer, got {value!r}")
+    return int(value)
+
+
 # Readers of a scene field from its (string) annotation.
 _FIELD_READERS: dict[str, Callable[[Any], Any]] = {
     "str": str,
-    "float": float,
-    "list[float]": lambda value: [float(v) for v in value],
-    "int | None": lambda value: None if value is None else int(value),
+    "float": _real,
+    "list[float]": lambda value: [_real(v) for v in value],
+    "int | None": lambda value: None if value is None else _whole(value),
 }
 
 

@@ -26,6 +26,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
+from vrdemo import jsonsafe
 from vrdemo.config import ConfigError
 from vrdemo.ingest.demonstration import log_features
 from vrdemo.ingest.retarget import ANATOMICAL_FEATURES, SPREAD_REST
@@ -165,7 +166,7 @@ def load_calibration(
     try:
         data = yaml.safe_load(path.read_text())
     except yaml.YAMLError as exc:
-        raise ConfigError(f"{path}: not YAML ({exc})") from None
+        raise ConfigError(f"{path}: not YAML ({_first_line(exc)})") from None
     if (
         not isinstance(data, dict)
         or data.get("format") != CALIBRATION_FORMAT
@@ -182,6 +183,8 @@ def load_calibration(
             raise ConfigError(
                 f"{path}: ranges: {name}: expected one of {', '.join(ANATOMICAL_FEATURES)} with [low, high]"
             )
+        if not all(map(jsonsafe.number, value)):  # YAML's .inf / .nan, or true where a number belongs
+            raise ConfigError(f"{path}: ranges: {name}: low and high must be finite numbers, got {value}")
         if not float(value[1]) > float(value[0]):
             raise ConfigError(f"{path}: ranges: {name}: empty or inverted range {value}")
         out[name] = (float(value[0]), float(value[1]))
@@ -193,7 +196,17 @@ def read_feature_ranges(path: str | Path) -> dict[str, tuple[float, ...]]:
     path = Path(path)
     if not path.is_file():
         raise ConfigError(f"{path}: no such calibration file")
-    ranges = yaml.safe_load(path.read_text()) or {}
+    try:
+        ranges = yaml.safe_load(path.read_text()) or {}
+    except yaml.YAMLError as exc:
+        raise ConfigError(f"{path}: not YAML ({_first_line(exc)})") from None
     if not isinstance(ranges, dict):
         raise ConfigError(f"{path}: expected a mapping of feature: [low, high]")
-    return {str(k): tuple(float(x) for x in v) for k, v in ranges.items()}
+    for name, value in ranges.items():
+        if not (isinstance(value, list) and len(value) == 2 and all(map(jsonsafe.number, value))):
+            raise ConfigError(f"{path}: {name}: expected [low, high], two finite numbers, got {value!r}")
+    return {str(k): (float(v[0]), float(v[1])) for k, v in ranges.items()}
+
+
+def _first_line(exc: Exception) -> str:
+    return " ".join(str(exc).split())

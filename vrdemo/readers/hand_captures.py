@@ -21,13 +21,13 @@ filled in and said so by the caller; nothing here invents motion.
 
 from __future__ import annotations
 
-import json
 import re
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
+from vrdemo import jsonsafe
 from vrdemo.readers.skeletons import FINGERS, WEBXR25
 
 MM = 0.001
@@ -87,9 +87,12 @@ def leap_frames(path: str | Path) -> tuple[dict, list[dict]]:
         if not text:
             raise CaptureError(path, "not LZString base64 data")
     try:
-        data = json.loads(text)
-    except json.JSONDecodeError as exc:
-        raise CaptureError(path, f"not a LeapJS Playback recording (invalid JSON: {exc.msg})") from None
+        data = jsonsafe.loads(text)
+    except jsonsafe.JSONInputError as exc:
+        raise CaptureError(
+            path,
+            f"not a LeapJS Playback recording (invalid JSON at line {exc.line}, column {exc.column}: {exc})",
+        ) from None
     if not isinstance(data, dict) or "frames" not in data:
         raise CaptureError(path, "not a LeapJS Playback recording (no frames)")
     frames = data["frames"]
@@ -203,13 +206,22 @@ def handy_poses(path: str | Path) -> list[CapturedPose]:
         if not match:
             continue
         try:
-            pose = json.loads(match.group(1))
-        except json.JSONDecodeError as exc:
-            raise CaptureError(path, f"line {number}: not a Handy pose ({exc.msg})") from None
-        positions = np.asarray(pose["jointPositions"], float) * MM
-        if positions.shape != (25, 3):
-            raise CaptureError(path, f"line {number}: {positions.shape[0]} joints, a WebXR hand has 25")
-        out.append(CapturedPose(list(pose["names"]), pose["handedness"], positions))
+            pose = jsonsafe.loads(match.group(1))
+        except jsonsafe.JSONInputError as exc:
+            raise CaptureError(path, f"line {number}: not a Handy pose ({exc})") from None
+        joints = pose.get("jointPositions")
+        if not (
+            isinstance(joints, list)
+            and len(joints) == 25
+            and all(isinstance(j, list) and len(j) == 3 and all(map(jsonsafe.number, j)) for j in joints)
+        ):
+            raise CaptureError(path, f"line {number}: jointPositions must be 25 [x, y, z] of finite numbers")
+        names, hand = pose.get("names"), pose.get("handedness")
+        if not isinstance(names, list) or hand not in ("left", "right"):
+            raise CaptureError(
+                path, f"line {number}: a Handy pose needs its names and handedness (left or right)"
+            )
+        out.append(CapturedPose([str(n) for n in names], hand, np.asarray(joints, float) * MM))
     if not out:
         raise CaptureError(path, "no Handy.js poses in this file")
     return out

@@ -3,11 +3,11 @@
 The format is specified in docs/raw-log-format.md (version 1). The reader
 checks every line and names file, line and problem on the first error; it
 recovers from what a crash or a full disk leaves (a truncated last line) with a
-warning. Speed (a session log holds 100,000 frames): orjson parses each line
-with the cyclic garbage collector paused, and hand frames are checked in arrays;
-a line orjson refuses, or a log that fails any array check, is read again the
-slow way (the standard library, frame by frame), so every message is what it
-was. A session log's episode_start / episode_end markers split it into episodes
+warning. Every line is decoded by vrdemo.jsonsafe (strict JSON: finite numbers,
+bounded nesting), with no more lenient fallback. Speed (a session log holds
+100,000 frames): orjson parses each line with the cyclic garbage collector paused,
+and hand frames are checked in arrays; a log that fails any array check is
+checked again frame by frame, so its message names the first bad line. A session log's episode_start / episode_end markers split it into episodes
 (`RawLog.episodes`). The writer is what `vrdemo record` and the scripted operator use: it
 writes aside and renames, so a log appears whole or not at all.
 """
@@ -25,8 +25,8 @@ from itertools import chain
 from pathlib import Path
 
 import numpy as np
-import orjson
 
+from vrdemo import jsonsafe
 from vrdemo.readers.raw_log import SAFE_NAME, ControllerStream, HandStream, LogError, RawLog, parse_header
 from vrdemo.readers.skeletons import SKELETONS, unity_to_openxr_positions, unity_to_openxr_quats
 
@@ -40,8 +40,8 @@ MARKERS = ("episode_start", "episode_end")
 
 def is_vrdemo_log(first_line: str) -> bool:
     try:
-        data = json.loads(first_line)
-    except json.JSONDecodeError:
+        data = jsonsafe.loads(first_line)
+    except jsonsafe.JSONInputError:
         return False
     return isinstance(data, dict) and data.get("format") == FORMAT
 
@@ -77,7 +77,7 @@ def _read_jsonl(path: Path) -> RawLog:
             f"not a vrdemo raw log (the header's format is {first.get('format')!r}, expected {FORMAT!r})",
         )
     version = first.get("version")
-    if version not in VERSIONS:
+    if not jsonsafe.integer(version) or version not in VERSIONS:  # `true == 1`: a boolean is no version
         raise LogError(
             path,
             first_line,
@@ -88,8 +88,12 @@ def _read_jsonl(path: Path) -> RawLog:
     markers = [(n, r) for n, r in records[1:] if MARKER in r]
     if not frames:
         raise LogError(path, None, "the log has a header but no frames")
+    # Every `true` / `false` in the file that is not the header's, a marker's or a frame's
+    # tracking flag could be a boolean where a number belongs: the array checks count them.
+    words = raw.count(b"true") + raw.count(b"false")
+    spare = words - sum(_booleans(r) for _, r in [records[0], *markers])
     unordered = (
-        _hand_stream(frames, header, path)
+        _hand_stream(frames, header, path, spare)
         if header.input == "hand_tracking"
         else _controller_stream(frames, path)
     )
@@ -103,38 +107,35 @@ def _read_jsonl(path: Path) -> RawLog:
 def _parse_lines(
     lines: list[bytes], complete: bool, path: Path, warnings: list[str]
 ) -> list[tuple[int, dict]]:
-    """(line number, record) of every non-blank line. orjson parses; a line it refuses is parsed
-    again by the standard library, whose message (or acceptance) is what the log gets."""
+    """(line number, record) of every non-blank line, each decoded strictly (vrdemo.jsonsafe)."""
     records: list[tuple[int, dict]] = []
     for number, line in enumerate(lines, start=1):
         try:
-            record = orjson.loads(line)
-        except orjson.JSONDecodeError:
+            record = jsonsafe.loads(line)
+        except jsonsafe.JSONInputError as exc:
             if not line.strip():
                 continue
-            record = _parse_line_slowly(line, number, len(lines), complete, bool(records), path, warnings)
-            if record is None:
+            if number == len(lines) and not complete and records:
+                warnings.append(f"{path}:{number}: truncated last line ignored")
                 continue
+            if number == 1 and FORMAT.encode() not in line:
+                raise LogError(path, 1, f"not a vrdemo raw log (the first line is not JSON: {exc})") from None
+            raise LogError(path, number, f"invalid JSON: {exc} at column {exc.column}") from None
         if not isinstance(record, dict):
             raise LogError(path, number, "each line must be a JSON object")
         records.append((number, record))
     return records
 
 
-def _parse_line_slowly(
-    line: bytes, number: int, count: int, complete: bool, have_records: bool, path: Path, warnings: list[str]
-) -> dict | None:
-    try:
-        return json.loads(line.decode("utf-8"), parse_constant=_reject_constant)
-    except json.JSONDecodeError as exc:
-        if number == count and not complete and have_records:
-            warnings.append(f"{path}:{number}: truncated last line ignored")
-            return None
-        if number == 1:
-            raise LogError(path, 1, f"not a vrdemo raw log (the first line is not JSON: {exc.msg})") from None
-        raise LogError(path, number, f"invalid JSON: {exc.msg} at column {exc.colno}") from None
-    except ValueError as exc:
-        raise LogError(path, number, str(exc)) from None
+def _booleans(value) -> int:
+    """How many booleans a decoded document holds (its nesting is bounded by jsonsafe)."""
+    if type(value) is bool:
+        return 1
+    if isinstance(value, dict):
+        return sum(_booleans(v) for v in value.values())
+    if isinstance(value, list):
+        return sum(_booleans(v) for v in value)
+    return 0
 
 
 def _pair_markers(
@@ -198,10 +199,6 @@ def session_episodes(log: RawLog, unordered, pairs: list[tuple[int, dict, int, d
     return out
 
 
-def _reject_constant(name: str):
-    raise ValueError(f"{name} is not a number (NaN and infinity are not allowed)")
-
-
 def _number(value, path: Path, line: int, what: str) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         raise LogError(path, line, f"{what} must be a number, got {value!r}")
@@ -237,10 +234,15 @@ def parse_hand_frame(rec: dict, skeleton: str, path: Path, line: int) -> tuple[f
             f"frame has {len(joints)} joints; the {skeleton} skeleton the header declares has {joint_count}",
         )
     try:
-        arr = np.asarray(joints, dtype=float)
+        arr = np.asarray(joints, dtype=float)  # reads `true` as 1.0: the types are looked at below
     except (TypeError, ValueError):
         arr = None
-    if arr is None or arr.shape != (joint_count, 7) or not np.all(np.isfinite(arr)):
+    if (
+        arr is None
+        or arr.shape != (joint_count, 7)
+        or not np.all(np.isfinite(arr))
+        or bool in set(map(type, chain.from_iterable(joints)))
+    ):
         arr = np.array([_vector(j, 7, path, line, f"joint {i}") for i, j in enumerate(joints)])
     norms = np.linalg.norm(arr[:, 3:], axis=1)
     if np.any(np.abs(norms - 1) > QUAT_TOLERANCE):
@@ -258,17 +260,18 @@ def parse_hand_frame(rec: dict, skeleton: str, path: Path, line: int) -> tuple[f
     return _number(rec["t"], path, line, "t"), arr, flag
 
 
-def _hand_stream(frames: list[tuple[int, dict]], header, path: Path) -> HandStream:
+def _hand_stream(frames: list[tuple[int, dict]], header, path: Path, spare_booleans: int) -> HandStream:
     """Checked in arrays; a log that fails any check is read again frame by frame
-    (parse_hand_frame), so its message names the first bad line exactly as before."""
-    stream = _hand_arrays(frames, len(SKELETONS[header.skeleton]))
+    (parse_hand_frame), so its message names the first bad line exactly as before.
+    `spare_booleans`: the file's `true`/`false` words that are not the header's or a marker's."""
+    stream = _hand_arrays(frames, len(SKELETONS[header.skeleton]), spare_booleans)
     if stream is not None:
         return stream
     parsed = [parse_hand_frame(rec, header.skeleton, path, line) for line, rec in frames]
     return hand_stream(parsed, [line for line, _ in frames])
 
 
-def _hand_arrays(frames: list[tuple[int, dict]], joint_count: int) -> HandStream | None:
+def _hand_arrays(frames: list[tuple[int, dict]], joint_count: int, spare_booleans: int) -> HandStream | None:
     """The hand stream of well-formed frames, checked in arrays; None at the first doubt."""
     records = [r for _, r in frames]
     times = [r.get("t") for r in records]
@@ -300,6 +303,11 @@ def _hand_arrays(frames: list[tuple[int, dict]], joint_count: int) -> HandStream
         ):
             return None
         flags = [f if type(f) is bool else all(f) for f in flags]
+    # np.fromiter reads `true` as 1.0. A boolean among the joints would be a `true`/`false` word
+    # the tracking flags do not account for; only then are the values' types looked at one by one.
+    flag_words = sum(_booleans(r["tracked"]) for r in records if "tracked" in r)
+    if spare_booleans != flag_words and bool in set(map(type, chain.from_iterable(rows))):
+        return None
     return HandStream(
         t, poses[:, :, :3], poses[:, :, 3:], np.array(flags, bool), np.array([n for n, _ in frames])
     )

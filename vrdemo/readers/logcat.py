@@ -20,7 +20,6 @@ log's header); docs/raw-log-format.md describes both.
 
 from __future__ import annotations
 
-import json
 import math
 import re
 from datetime import datetime
@@ -29,12 +28,14 @@ from typing import Any
 
 import numpy as np
 
+from vrdemo import jsonsafe
 from vrdemo.readers.jsonl import order_frames
 from vrdemo.readers.raw_log import ControllerStream, LogError, RawLog, file_sha256, parse_header
 
 TAG = "wE9ryARX"
 THREADTIME = re.compile(r"^(\d\d)-(\d\d)\s+(\d\d):(\d\d):(\d\d)\.(\d{3})\s")
 EPOCH = re.compile(r"^\s*(\d{9,}\.\d+)\s")
+DEVICE_TIME = re.compile(r"(?:ts|t|timestamp)?[:= ]?(\d{6,19})")  # nanoseconds: at most int64's 19 digits
 # oculus_reader's button tokens -> vrdemo's names (primary = A/X, secondary = B/Y).
 BUTTONS = {
     "right": {
@@ -75,11 +76,16 @@ def read_logcat(path: str | Path) -> RawLog:
             f"an oculus_reader logcat stream needs its sidecar header {side.name} (docs/raw-log-format.md)",
         )
     try:
-        header_data = json.loads(side.read_text())
-    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-        raise LogError(side, None, f"invalid JSON in the sidecar header: {exc}") from None
+        header_data = jsonsafe.loads(side.read_bytes())
+    except jsonsafe.JSONInputError as exc:
+        raise LogError(
+            side, exc.line, f"invalid JSON in the sidecar header: {exc} at column {exc.column}"
+        ) from None
     if not isinstance(header_data, dict):
         raise LogError(side, None, "the sidecar header must be a JSON object")
+    version = header_data.get("version", 1)
+    if not jsonsafe.integer(version) or version != 1:
+        raise LogError(side, 1, f"unknown format version {version!r}; this vrdemo reads version 1")
     header = parse_header(dict(header_data, input="controller"), side, 1, 1)
     if header.stage != "lift":
         raise LogError(
@@ -113,8 +119,10 @@ def read_logcat(path: str | Path) -> RawLog:
             raise LogError(path, number, str(exc)) from None
         device_ns = frame.pop("device_ns")
         time_s = device_ns * 1e-9 if device_ns is not None else stamp
-        if time_s is None:
+        if time_s is None or not math.isfinite(time_s):
             _first_non_rotation(pose, lines_used, side_name, path)  # an earlier line's problem comes first
+            if time_s is not None:
+                raise LogError(path, number, "the logcat time prefix is not a finite number of seconds")
             raise LogError(path, number, "no timestamp: neither a logcat time prefix nor a device time field")
         t.append(time_s)
         pose.append(frame["matrix"])
@@ -227,7 +235,7 @@ def _parse_payload(payload: str, side: str) -> dict:
             frame["grip"] = _floats(args, 1, tok)[0]
     for extra in fields[2:]:
         extra = extra.strip()
-        m = re.fullmatch(r"(?:ts|t|timestamp)?[:= ]?(\d{6,})", extra)
+        m = DEVICE_TIME.fullmatch(extra)
         if m:
             frame["device_ns"] = int(m.group(1))
     return frame

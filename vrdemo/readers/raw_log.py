@@ -13,6 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
+from vrdemo import jsonsafe
 from vrdemo.readers.skeletons import COORDINATES, SKELETONS
 
 STAGES = ("hand", "lift")
@@ -156,6 +157,13 @@ def parse_header(data: dict, path: Path, line: int, version: int) -> LogHeader:
     calibration = data.get("calibration") or {}
     if not isinstance(calibration, dict):
         raise LogError(path, line, "header: calibration must be an object of feature: [low, high]")
+    for name, bounds in calibration.items():
+        if not (isinstance(bounds, list) and len(bounds) == 2 and all(map(jsonsafe.number, bounds))):
+            raise LogError(
+                path,
+                line,
+                f"header: calibration: {name}: expected [low, high], two finite numbers, got {bounds!r}",
+            )
     known = {
         "format",
         "version",
