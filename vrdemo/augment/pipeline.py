@@ -53,7 +53,7 @@ from vrdemo.ingest.controller import stick_for
 from vrdemo.ingest.replay import Episode, run_hand_commands, run_lift_commands
 from vrdemo.paths import dataset_store
 from vrdemo.store.lerobot_io import write_dataset
-from vrdemo.store.versions import build_version, find_fingerprint, write_manifest
+from vrdemo.store.versions import build_version, find_fingerprint, store_lock, write_manifest
 
 SCHEMA = 2  # bump when what augment generates changes (2: the re-planned approach)
 
@@ -259,57 +259,60 @@ def augment(
     sources = _Sources(ds, config.skip_failed)
     root = Path(out) if out is not None else dataset_store(sources.stage)
     digest = fingerprint(ds, config)
-    existing = find_fingerprint(root, digest)
-    if existing is not None:
-        return AugmentReport(sources.stage, existing, True, [], 0, 0, time.perf_counter() - start)
-    hand_env, lift_env = env_configs(ds)
-    usable = [i for i, e in enumerate(sources.indices) if e not in sources.failed]
-    if not usable:
-        raise DatasetError(f"{ds.root}: no source episode replayed successfully; nothing to augment")
-    wanted = wanted_per_source(len(usable), config)
-    mark = time.perf_counter()
-    env = {HAND.name: hand_env, LIFT.name: lift_env}[sources.stage]
-    reports, generated, replayed = AUGMENTERS[sources.stage](sources, usable, wanted, env, config, progress)
-    timings = {"generate": time.perf_counter() - mark}
-    kept = [sources.episode(i) for i in usable] if config.keep_sources else []
-    meta = (
-        [dict(sources.meta(i), augmented=False, source_episode=sources.indices[i]) for i in usable]
-        if config.keep_sources
-        else []
-    )
-    for ep, m in generated:
-        kept.append(ep)
-        meta.append(m)
-    for i, m in enumerate(meta):
-        m["episode_index"] = i
-    if not kept:
-        raise DatasetError(
-            f"{ds.root}: no augmentation was accepted and keep_sources is off; nothing to write"
+    with store_lock(root):  # a second identical augment waits, then finds this one's version
+        existing = find_fingerprint(root, digest)
+        if existing is not None:
+            return AugmentReport(sources.stage, existing, True, [], 0, 0, time.perf_counter() - start)
+        hand_env, lift_env = env_configs(ds)
+        usable = [i for i, e in enumerate(sources.indices) if e not in sources.failed]
+        if not usable:
+            raise DatasetError(f"{ds.root}: no source episode replayed successfully; nothing to augment")
+        wanted = wanted_per_source(len(usable), config)
+        mark = time.perf_counter()
+        env = {HAND.name: hand_env, LIFT.name: lift_env}[sources.stage]
+        reports, generated, replayed = AUGMENTERS[sources.stage](
+            sources, usable, wanted, env, config, progress
         )
-    manifest = {
-        "fingerprint": digest,
-        "stage": sources.stage,
-        "operation": "augment",
-        "parameters": to_dict(config),
-        "parents": [str(ds.root)],
-        "parent_fingerprints": [ds.manifest.get("fingerprint")],
-        "created": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
-        "code_version": vrdemo.code_revision(),
-        "episodes": len(kept),
-        "generated": len(generated),
-        "replay_successes": int(sum(bool(m.get("replay_success")) for m in meta)),
-        "acceptance": [r.to_dict() for r in reports],
-        "env_parameters": {"hand_env": to_dict(hand_env), "lift_env": to_dict(lift_env)},
-        "inputs": ds.manifest.get("inputs", []),
-    }
+        timings = {"generate": time.perf_counter() - mark}
+        kept = [sources.episode(i) for i in usable] if config.keep_sources else []
+        meta = (
+            [dict(sources.meta(i), augmented=False, source_episode=sources.indices[i]) for i in usable]
+            if config.keep_sources
+            else []
+        )
+        for ep, m in generated:
+            kept.append(ep)
+            meta.append(m)
+        for i, m in enumerate(meta):
+            m["episode_index"] = i
+        if not kept:
+            raise DatasetError(
+                f"{ds.root}: no augmentation was accepted and keep_sources is off; nothing to write"
+            )
+        manifest = {
+            "fingerprint": digest,
+            "stage": sources.stage,
+            "operation": "augment",
+            "parameters": to_dict(config),
+            "parents": [str(ds.root)],
+            "parent_fingerprints": [ds.manifest.get("fingerprint")],
+            "created": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+            "code_version": vrdemo.code_revision(),
+            "episodes": len(kept),
+            "generated": len(generated),
+            "replay_successes": int(sum(bool(m.get("replay_success")) for m in meta)),
+            "acceptance": [r.to_dict() for r in reports],
+            "env_parameters": {"hand_env": to_dict(hand_env), "lift_env": to_dict(lift_env)},
+            "inputs": ds.manifest.get("inputs", []),
+        }
 
-    def build(folder: Path) -> None:
-        write_dataset(folder, sources.stage, kept, meta)
-        write_manifest(folder, manifest)
+        def build(folder: Path) -> None:
+            write_dataset(folder, sources.stage, kept, meta)
+            write_manifest(folder, manifest)
 
-    mark = time.perf_counter()
-    version = build_version(root, build)
-    timings["write"] = time.perf_counter() - mark
+        mark = time.perf_counter()
+        version = build_version(root, build)
+        timings["write"] = time.perf_counter() - mark
     return AugmentReport(
         sources.stage,
         version,

@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import errno
 import sys
 import typing
+from pathlib import Path
 from typing import Optional
 
 import typer
@@ -44,6 +46,59 @@ def dataset_errors():
     from vrdemo.dataset.loading import DatasetError
 
     return (DatasetError, ConfigError)
+
+
+def input_errors() -> tuple[type[Exception], ...]:
+    """What bad input and a refusing disk raise anywhere below the commands: each is one line for the
+    user (`error_message`) and exit status 2, never a traceback. A version being written when one
+    comes is removed by the store (versions.build_version), so nothing is left half-written."""
+    from vrdemo.dataset.loading import DatasetError
+    from vrdemo.jsonsafe import JSONInputError
+    from vrdemo.readers.hand_captures import CaptureError
+    from vrdemo.readers.raw_log import LogError
+    from vrdemo.store.lerobot_io import NonFiniteError
+
+    return (ConfigError, LogError, DatasetError, JSONInputError, CaptureError, NonFiniteError, OSError)
+
+
+# What a refusing disk means, in a user's words (the system's own words follow in brackets).
+OS_REASONS = {
+    errno.ENOSPC: "no space left on the device",
+    errno.EDQUOT: "the disk quota is used up",
+    errno.EACCES: "permission denied (not writable or not readable by you)",
+    errno.EPERM: "operation not permitted",
+    errno.EROFS: "on a read-only file system",
+    errno.ENOTDIR: "a file stands where a folder is needed",
+    errno.EEXIST: "exists already (a file where a folder is needed?)",
+    errno.EISDIR: "a folder stands where a file is needed",
+    errno.ENOENT: "no such file or folder",
+}
+
+
+def error_message(exc: Exception) -> str:
+    """One line for an error of `input_errors()`."""
+    if not isinstance(exc, OSError):
+        return " ".join(str(exc).split())
+    where = exc.filename if exc.filename is not None else "the disk"
+    if exc.errno == errno.ENOTDIR and exc.filename is not None:
+        # Name the file in the way, not the folder that could not be made beneath it.
+        where = next((str(p) for p in Path(exc.filename).parents if p.exists() and not p.is_dir()), where)
+    reason = OS_REASONS.get(exc.errno or 0)
+    system = exc.strerror or type(exc).__name__
+    said = f"{where}: {reason} ({system})" if reason else f"{where}: {system}"
+    return _as_store_write(said, where)
+
+
+def _as_store_write(said: str, where: str) -> str:
+    """A failure inside a version being built names the store: the hidden folder is gone already."""
+    from vrdemo.store.versions import BUILDING_PREFIX
+
+    parts = Path(where).parts
+    hidden = next((i for i, part in enumerate(parts) if part.startswith(BUILDING_PREFIX)), None)
+    if hidden is None:
+        return said
+    store = Path(*parts[:hidden])
+    return said.replace(where, str(store), 1) + "; the version being written there was removed"
 
 
 def _version(value: bool) -> None:
@@ -130,7 +185,14 @@ def _is_list_value(option, token: str) -> bool:
 
 
 class ListOptionsCommand(TyperCommand):
-    """A command whose list options take their values either way: `--seeds 1 2 3` or `--seeds 1 --seeds 2 --seeds 3`."""
+    """A command whose list options take their values either way: `--seeds 1 2 3` or `--seeds 1 --seeds 2 --seeds 3`;
+    an error of `input_errors()` that the command leaves is its one-line message and exit 2."""
+
+    def invoke(self, ctx):
+        try:
+            return super().invoke(ctx)
+        except input_errors() as exc:
+            fail(error_message(exc))
 
     def parse_args(self, ctx, args):
         try:
@@ -200,10 +262,10 @@ async def serve_until_stopped(runner) -> None:
 
 
 def run() -> None:
-    from vrdemo.readers.raw_log import LogError
-
     try:
         app()
-    except (ConfigError, LogError) as exc:
-        console.print(f"[bold red]error:[/] {exc}", highlight=False)
-        sys.exit(2)
+    except input_errors() as exc:  # raised outside a command (while typer sets up)
+        try:
+            fail(error_message(exc))
+        except typer.Exit as done:
+            sys.exit(done.exit_code)

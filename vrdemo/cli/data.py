@@ -128,6 +128,7 @@ def _dataset_report(dataset: Path, make, show, json_out: bool) -> None:
 def validate_command(dataset: Path = typer.Argument(..., help="A dataset version folder.")) -> None:
     """Check a dataset against LeRobot v3.0 and vrdemo's schema; one line per problem."""
     from vrdemo.dataset.validate import validate
+    from vrdemo.store.versions import manifest_path
 
     try:
         problems = validate(dataset)
@@ -138,7 +139,12 @@ def validate_command(dataset: Path = typer.Argument(..., help="A dataset version
             console.print(f"{dataset}: {line}", highlight=False, soft_wrap=True)
         console.print(f"[bold red]{len(problems)} problem(s)[/]")
         raise typer.Exit(1)
-    console.print(f"{dataset}: valid")
+    if manifest_path(dataset).is_file():  # validate needs it wherever vrdemo's files or features are
+        console.print(f"{dataset}: valid")
+    else:
+        console.print(
+            f"{dataset}: valid as a LeRobot v3.0 dataset (not a vrdemo version: no manifest vouches for its files)"
+        )
 
 
 def quality_command(

@@ -26,7 +26,7 @@ import vrdemo
 from vrdemo.dataset.loading import Dataset, DatasetError, open_dataset
 from vrdemo.paths import dataset_store
 from vrdemo.store.lerobot_io import EPISODES_FILE, load_dataset, quiet_lerobot
-from vrdemo.store.versions import build_version, find_fingerprint, write_manifest
+from vrdemo.store.versions import build_version, find_fingerprint, store_lock, write_manifest
 
 
 def _fingerprint(operation: str, parameters: dict, parents: list[Dataset]) -> str:
@@ -52,10 +52,11 @@ def _new_version(
     """The version `build(folder, fingerprint)` writes, or (True) the one the same edit wrote before."""
     digest = _fingerprint(operation, parameters, parents)
     root = _target_root(parents[0], out)
-    existing = find_fingerprint(root, digest)
-    if existing is not None:
-        return existing, True
-    return build_version(root, lambda folder: build(folder, digest)), False
+    with store_lock(root):
+        existing = find_fingerprint(root, digest)
+        if existing is not None:
+            return existing, True
+        return build_version(root, lambda folder: build(folder, digest)), False
 
 
 def _manifest(

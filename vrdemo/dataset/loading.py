@@ -9,14 +9,14 @@ becomes a `DatasetError` naming the path and what is wrong.
 
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
+from vrdemo import jsonsafe
 from vrdemo.envs import stages
-from vrdemo.store.lerobot_io import EPISODES_FILE
+from vrdemo.store.lerobot_io import read_episode_meta
 from vrdemo.store.versions import read_manifest
 
 FORMAT_VERSION = "v3.0"
@@ -119,9 +119,11 @@ def open_dataset(path: str | Path) -> Dataset:
     if not info_path.is_file():
         raise DatasetError(f"{root}: not a LeRobot dataset (meta/info.json missing)")
     try:
-        info = json.loads(info_path.read_text())
-    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-        raise DatasetError(f"{info_path}: not valid JSON ({exc})") from None
+        info = jsonsafe.loads(info_path.read_bytes())
+    except jsonsafe.JSONInputError as exc:
+        raise DatasetError(f"{info_path}:{exc.line}: not valid JSON ({exc})") from None
+    if not isinstance(info, dict):
+        raise DatasetError(f"{info_path}: not a LeRobot info file (a JSON object)")
     version = info.get("codebase_version")
     if version != FORMAT_VERSION:
         raise DatasetError(
@@ -136,10 +138,10 @@ def open_dataset(path: str | Path) -> Dataset:
     if not tasks_path.is_file():
         raise DatasetError(f"{root}: meta/tasks.parquet missing")
     tasks = _read_tasks(tasks_path)
-    vrdemo_episodes = []
-    extra = root / "meta" / EPISODES_FILE
-    if extra.is_file():
-        vrdemo_episodes = [json.loads(line) for line in extra.read_text().splitlines() if line.strip()]
+    try:
+        vrdemo_episodes = read_episode_meta(root)
+    except jsonsafe.JSONInputError as exc:
+        raise DatasetError(str(exc)) from None
     return Dataset(root, info, episodes, frames, tasks, vrdemo_episodes, read_manifest(root))
 
 

@@ -10,20 +10,25 @@ Each problem is one line naming where it is (episode, frame, file). Checks:
 - the stats in meta/stats.json agree with the data (min, max, mean) for every
   feature but lerobot's bookkeeping columns (index, episode_index, ...);
 - discrete actions lie inside their branch sizes;
-- vrdemo datasets: the manifest's file hashes match the files, and the
-  per-episode metadata has one line per episode.
+- every number in the data is finite (no NaN, no infinity);
+- vrdemo datasets (those with any of vrdemo's files or features): the manifest
+  is there, is a manifest, and its sha256 of every file matches the file, no file
+  missing or added; the per-episode metadata has one line per episode.
 """
 
 from __future__ import annotations
 
-import json
-
 import numpy as np
 
+from vrdemo import jsonsafe
 from vrdemo.dataset.loading import Dataset, DatasetError, open_dataset
 from vrdemo.envs import stages
+from vrdemo.store.lerobot_io import EPISODES_FILE
 from vrdemo.store.lerobot_io import features as vrdemo_features
-from vrdemo.store.versions import file_hashes
+from vrdemo.store.versions import MANIFEST, manifest_problems
+
+# Features only vrdemo writes: a dataset that has them is a vrdemo version and needs its manifest.
+VRDEMO_ONLY_FEATURES = ("action.continuous", "agent_control")
 
 TOLERANCE_S = 1e-4
 LEROBOT_META_KEYS = {"index", "episode_index", "task_index", "frame_index", "timestamp"}
@@ -45,8 +50,19 @@ def validate(path) -> list[str]:
     problems += _indices(ds)
     problems += _stats(ds)
     problems += _branches(ds)
+    problems += _finite(ds)
     problems += _vrdemo(ds)
     return problems
+
+
+def is_vrdemo_dataset(ds: Dataset) -> bool:
+    """Whether a dataset carries any of vrdemo's files or features (then it must carry a manifest)."""
+    meta = ds.root / "meta"
+    return (
+        (meta / MANIFEST).exists()
+        or (meta / EPISODES_FILE).exists()
+        or any(name in ds.features for name in VRDEMO_ONLY_FEATURES)
+    )
 
 
 def _lerobot_opens(ds: Dataset) -> list[str]:
@@ -156,9 +172,11 @@ def _stats(ds: Dataset) -> list[str]:
     if not path.is_file():
         return ["meta/stats.json missing"]
     try:
-        stats = json.loads(path.read_text())
-    except json.JSONDecodeError as exc:
-        return [f"meta/stats.json: not valid JSON ({exc})"]
+        stats = jsonsafe.loads(path.read_bytes())
+    except jsonsafe.JSONInputError as exc:
+        return [f"meta/stats.json:{exc.line}: not valid JSON ({exc})"]
+    if not isinstance(stats, dict) or not all(isinstance(s, dict) for s in stats.values()):
+        return ["meta/stats.json: not an object of feature: {min, max, mean, ...}"]
     out = []
     for name, s in stats.items():
         # lerobot's own tools keep these bookkeeping columns' stats from the source
@@ -210,20 +228,27 @@ def _branches(ds: Dataset) -> list[str]:
     return out
 
 
-def _vrdemo(ds: Dataset) -> list[str]:
-    if not ds.manifest:
-        return []
+def _finite(ds: Dataset) -> list[str]:
     out = []
-    recorded = ds.manifest.get("files")
-    if recorded:
-        actual = file_hashes(ds.root)
-        for rel, digest in sorted(recorded.items()):
-            if rel not in actual:
-                out.append(f"{rel}: listed in the manifest but missing")
-            elif actual[rel] != digest:
-                out.append(f"{rel}: sha256 differs from the manifest (the file changed after it was written)")
-        for rel in sorted(set(actual) - set(recorded)):
-            out.append(f"{rel}: not in the manifest (added after the version was written)")
+    for name, column in ds.frames.items():
+        if column.dtype == object or not np.issubdtype(column.dtype, np.floating):
+            continue
+        rows = np.flatnonzero(~np.isfinite(column.reshape(len(column), -1)).all(axis=1))
+        if len(rows):
+            r = int(rows[0])
+            where = (
+                f"episode {int(ds.frames['episode_index'][r])}, frame {int(ds.frames['frame_index'][r])}"
+                if "episode_index" in ds.frames and "frame_index" in ds.frames
+                else f"frame {r}"
+            )
+            out.append(f"{where}: {name} is not finite (NaN or infinity), in {len(rows)} frame(s)")
+    return out
+
+
+def _vrdemo(ds: Dataset) -> list[str]:
+    if not is_vrdemo_dataset(ds):
+        return []
+    out = manifest_problems(ds.root)
     if ds.vrdemo_episodes and len(ds.vrdemo_episodes) != ds.num_episodes:
         out.append(
             f"meta/vrdemo_episodes.jsonl: {len(ds.vrdemo_episodes)} lines for {ds.num_episodes} episodes"

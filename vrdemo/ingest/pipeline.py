@@ -25,7 +25,7 @@ from vrdemo.ingest.retarget import RetargetConfig
 from vrdemo.paths import dataset_store
 from vrdemo.readers import LogError, RawLog, find_logs, read_log
 from vrdemo.store.lerobot_io import write_dataset
-from vrdemo.store.versions import build_version, find_fingerprint, write_manifest
+from vrdemo.store.versions import build_version, find_fingerprint, store_lock, write_manifest
 
 DATASET_SCHEMA = 1  # bump when the written features change
 
@@ -250,65 +250,66 @@ def ingest(
     warnings = [w for log in whole for w in log.warnings]
     frames_in = sum(len(log.stream.t) for log in whole)
     recorded = float(sum(log.stream.t[-1] - log.stream.t[0] for log in whole))
-    existing = find_fingerprint(root, digest)
-    if existing is not None:
-        return IngestReport(
-            stage,
-            existing,
-            True,
-            0,
-            0,
-            warnings=warnings,
-            frames_in=frames_in,
-            seconds=time.perf_counter() - start,
-            recorded_seconds=recorded,
-        )
-    mark = time.perf_counter()
-    demos = demonstrations(logs, stage, config)
-    timings["retarget"] = time.perf_counter() - mark
-    mark = time.perf_counter()
-    episodes = REPLAYS[stage](demos, config)
-    timings["replay"] = time.perf_counter() - mark
-    failed = [source_name(ep.demo.log) for ep in episodes if not ep.success]
-    warnings += live_mismatches(episodes)
-    kept = [ep for ep in episodes if ep.success or not drop_failed]
-    if not kept:
-        raise LogError(
-            root, None, "every episode's replay failed and --drop-failed drops them all; nothing to write"
-        )
-    meta = [episode_metadata(ep, i) for i, ep in enumerate(kept)]
-    counts = {
-        key: int(sum(ep.demo.counts.get(key, 0) for ep in episodes))
-        for key in ("held", "untracked", "duplicates", "reordered", "clock_jumps")
-    }
-    manifest = {
-        "fingerprint": digest,
-        "stage": stage,
-        "schema": DATASET_SCHEMA,
-        "created": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
-        "code_version": vrdemo.code_revision(),
-        "python": platform.python_version(),
-        "inputs": [{"file": str(log.path), "sha256": log.sha256, "format": log.format} for log in whole],
-        "parameters": dict(to_dict(config), drop_failed=drop_failed),
-        "episodes": len(kept),
-        "replay_successes": int(sum(ep.success for ep in kept)),
-        "failed_replays": failed,
-        "dropped": [source_name(ep.demo.log) for ep in episodes if ep not in kept],
-        "counts": counts,
-        "retarget_methods": {
-            m: sum(ep.demo.method == m for ep in kept)
-            for m in sorted({ep.demo.method for ep in kept} - {None})
-        },
-        "warnings": warnings,
-    }
+    with store_lock(root):  # a second identical ingest waits, then finds this one's version
+        existing = find_fingerprint(root, digest)
+        if existing is not None:
+            return IngestReport(
+                stage,
+                existing,
+                True,
+                0,
+                0,
+                warnings=warnings,
+                frames_in=frames_in,
+                seconds=time.perf_counter() - start,
+                recorded_seconds=recorded,
+            )
+        mark = time.perf_counter()
+        demos = demonstrations(logs, stage, config)
+        timings["retarget"] = time.perf_counter() - mark
+        mark = time.perf_counter()
+        episodes = REPLAYS[stage](demos, config)
+        timings["replay"] = time.perf_counter() - mark
+        failed = [source_name(ep.demo.log) for ep in episodes if not ep.success]
+        warnings += live_mismatches(episodes)
+        kept = [ep for ep in episodes if ep.success or not drop_failed]
+        if not kept:
+            raise LogError(
+                root, None, "every episode's replay failed and --drop-failed drops them all; nothing to write"
+            )
+        meta = [episode_metadata(ep, i) for i, ep in enumerate(kept)]
+        counts = {
+            key: int(sum(ep.demo.counts.get(key, 0) for ep in episodes))
+            for key in ("held", "untracked", "duplicates", "reordered", "clock_jumps")
+        }
+        manifest = {
+            "fingerprint": digest,
+            "stage": stage,
+            "schema": DATASET_SCHEMA,
+            "created": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+            "code_version": vrdemo.code_revision(),
+            "python": platform.python_version(),
+            "inputs": [{"file": str(log.path), "sha256": log.sha256, "format": log.format} for log in whole],
+            "parameters": dict(to_dict(config), drop_failed=drop_failed),
+            "episodes": len(kept),
+            "replay_successes": int(sum(ep.success for ep in kept)),
+            "failed_replays": failed,
+            "dropped": [source_name(ep.demo.log) for ep in episodes if ep not in kept],
+            "counts": counts,
+            "retarget_methods": {
+                m: sum(ep.demo.method == m for ep in kept)
+                for m in sorted({ep.demo.method for ep in kept} - {None})
+            },
+            "warnings": warnings,
+        }
 
-    def build(folder: Path) -> None:
-        write_dataset(folder, stage, kept, meta)
-        write_manifest(folder, manifest)
+        def build(folder: Path) -> None:
+            write_dataset(folder, stage, kept, meta)
+            write_manifest(folder, manifest)
 
-    mark = time.perf_counter()
-    version = build_version(root, build)
-    timings["write"] = time.perf_counter() - mark
+        mark = time.perf_counter()
+        version = build_version(root, build)
+        timings["write"] = time.perf_counter() - mark
     return IngestReport(
         stage,
         version,

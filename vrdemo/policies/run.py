@@ -86,6 +86,24 @@ def resolve_run(stage: str, resume: str) -> Path:
     return path
 
 
+def saved_run(run_dir: Path) -> dict:
+    """A run folder's config.yaml: {train: the config, dataset: path or None, skill: path or None}.
+    safe_load builds no objects: a tag (`!!python/object`) is refused, as is any other shape."""
+    path = run_dir / "config.yaml"
+    if not path.is_file():
+        raise ConfigError(f"{path}: missing; the run cannot be resumed without the config it began with")
+    try:
+        saved = yaml.safe_load(path.read_text())
+    except (yaml.YAMLError, UnicodeDecodeError) as exc:
+        raise ConfigError(f"{path}: not a run's config ({' '.join(str(exc).split())})") from None
+    if not isinstance(saved, dict) or not isinstance(saved.get("train"), dict):
+        raise ConfigError(f"{path}: not a run's config (a mapping with its train: section)")
+    for key in ("dataset", "skill"):
+        if saved.get(key) is not None and not isinstance(saved[key], str):
+            raise ConfigError(f"{path}: {key}: expected a path, got {saved[key]!r}")
+    return saved
+
+
 def _groups(outcomes: list[dict], key: str) -> dict:
     out = {}
     for value in sorted({o[key] for o in outcomes}):
@@ -113,7 +131,7 @@ def train_stage(
         )
     if resume:
         run_dir = resolve_run(stage, resume)
-        saved = yaml.safe_load((run_dir / "config.yaml").read_text())
+        saved = saved_run(run_dir)
         # Read through the dataclass: a field the run's config.yaml lacks takes the value it had when the run began.
         if to_dict(saved_train_config(saved["train"], str(run_dir / "config.yaml"))) != to_dict(config):
             raise ConfigError(

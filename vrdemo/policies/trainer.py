@@ -38,7 +38,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from vrdemo.config import to_dict
+from vrdemo.config import ConfigError, to_dict
 from vrdemo.policies.algorithms import (
     actor_loss,
     bc_epochs,
@@ -626,6 +626,16 @@ class Trainer:
 
     def load(self, path: Path) -> None:
         state = load_training_state(path)
+        try:
+            self._restore(state)
+        except (KeyError, IndexError, TypeError, ValueError, RuntimeError) as exc:
+            # The keys are checked (checkpoint.TRAINING_SCHEMA); what they hold must fit this run's nets and env.
+            detail = " ".join(str(exc).split())[:200]
+            raise ConfigError(
+                f"{path}: malformed training state: it does not fit this run ({type(exc).__name__}: {detail})"
+            ) from None
+
+    def _restore(self, state: dict) -> None:
         self.net.load_state_dict(state["net"])
         self.optimizer.load_state_dict(state["optimizer"])
         if self.disc is not None:

@@ -20,10 +20,32 @@ from pathlib import Path
 
 import numpy as np
 
+from vrdemo import jsonsafe
 from vrdemo.envs import stages
 
 FPS = 50  # 1 / dt_fixed of both stages
 EPISODES_FILE = "vrdemo_episodes.jsonl"
+
+
+class NonFiniteError(ValueError):
+    """An episode holds NaN or infinity where a dataset holds numbers; the message names its source."""
+
+
+def check_finite(episodes: list, episode_meta: list[dict]) -> None:
+    """Refuse, before anything is written, an episode with a value that is not finite."""
+    for i, (ep, meta) in enumerate(zip(episodes, episode_meta)):
+        for name, values in (
+            ("observation.state", ep.obs),
+            ("action.continuous", ep.continuous),
+            ("next.reward", ep.reward),
+        ):
+            bad = np.flatnonzero(~np.isfinite(np.asarray(values, float).reshape(len(values), -1)).all(axis=1))
+            if len(bad):
+                source = meta.get("source_path") or meta.get("source_file") or f"episode {i}"
+                raise NonFiniteError(
+                    f"{source}: {name} would hold NaN or infinity in {len(bad)} of {len(values)} frames "
+                    f"(the first at frame {int(bad[0])}); nothing written"
+                )
 
 
 def features(stage: str) -> dict:
@@ -123,6 +145,7 @@ def write_dataset(
     root: Path, stage: str, episodes: list, episode_meta: list[dict], robot_type: str | None = None
 ) -> None:
     """Write `episodes` (replay.Episode) to a new LeRobot dataset at `root` (must not exist); robot_type: the stage's by default."""
+    check_finite(episodes, episode_meta)
     LeRobotDataset = _lerobot_dataset()
     spec = stages.get(stage)
     robot_type = robot_type or spec.robot_type
@@ -135,36 +158,54 @@ def write_dataset(
             robot_type=robot_type,
             use_videos=False,
         )
-        for ep, meta in zip(episodes, episode_meta):
-            task = spec.task_template.format(
-                object=ep.info.get("object", "object"), task=ep.info.get("task", "")
-            )
-            last = len(ep.obs) - 1
-            for k in range(len(ep.obs)):
-                ds.add_frame(
-                    {
-                        "observation.state": ep.obs[k].astype(np.float32),
-                        "action": ep.action[k].astype(np.int64),
-                        "action.continuous": ep.continuous[k].astype(np.float32),
-                        "next.reward": np.array([ep.reward[k]], np.float32),
-                        "next.done": np.array([bool(ep.done[k]) or k == last]),
-                        "next.success": np.array([ep.success and k == last]),
-                        "agent_control": np.array([bool(ep.agent_control[k])]),
-                        "task": task,
-                    }
-                )
-            ds.save_episode()
-        ds.finalize()
+        try:
+            _add_episodes(ds, spec, episodes, episode_meta)
+            ds.finalize()
+        except BaseException:
+            _abandon(ds)
+            raise
     with open(root / "meta" / EPISODES_FILE, "w") as f:
         for meta in episode_meta:
             f.write(json.dumps(meta) + "\n")
+
+
+def _abandon(ds) -> None:
+    """Stop the writers of a dataset given up on (a full disk, an interrupt). Their safety net,
+    finalizing in `__del__`, would otherwise write buffered metadata into the folder after the
+    caller has removed it (at exit, when the traceback lets the dataset go)."""
+    with contextlib.suppress(Exception):
+        ds.finalize()
+    for part in (ds, getattr(ds, "writer", None), getattr(ds, "meta", None)):
+        if part is not None:
+            part._is_finalized = part._finalized = True
+
+
+def _add_episodes(ds, spec, episodes: list, episode_meta: list[dict]) -> None:
+    """Each episode's frames, then lerobot's save of the episode."""
+    for ep, _ in zip(episodes, episode_meta):
+        task = spec.task_template.format(object=ep.info.get("object", "object"), task=ep.info.get("task", ""))
+        last = len(ep.obs) - 1
+        for k in range(len(ep.obs)):
+            ds.add_frame(
+                {
+                    "observation.state": ep.obs[k].astype(np.float32),
+                    "action": ep.action[k].astype(np.int64),
+                    "action.continuous": ep.continuous[k].astype(np.float32),
+                    "next.reward": np.array([ep.reward[k]], np.float32),
+                    "next.done": np.array([bool(ep.done[k]) or k == last]),
+                    "next.success": np.array([ep.success and k == last]),
+                    "agent_control": np.array([bool(ep.agent_control[k])]),
+                    "task": task,
+                }
+            )
+        ds.save_episode()
 
 
 def load_dataset(root: Path, stage: str | None = None):
     """Open a written dataset with lerobot (offline)."""
     LeRobotDataset = _lerobot_dataset()
     if stage is None:
-        info = json.loads((Path(root) / "meta" / "info.json").read_text())
+        info = jsonsafe.loads((Path(root) / "meta" / "info.json").read_bytes())
         stage = stage_of_actions(info.get("features", {}).get("action", {}).get("shape", [0])[0])
     with quiet_lerobot():
         return LeRobotDataset(repo_id(stage), root=root)
@@ -178,7 +219,20 @@ def stage_of_actions(size: int) -> str:
 
 
 def read_episode_meta(root: Path) -> list[dict]:
+    """meta/vrdemo_episodes.jsonl, one object a line; a line that is not one is a
+    jsonsafe.JSONInputError whose line is the file's."""
     path = Path(root) / "meta" / EPISODES_FILE
     if not path.is_file():
         return []
-    return [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
+    out = []
+    for number, line in enumerate(path.read_bytes().split(b"\n"), start=1):
+        if not line.strip():
+            continue
+        try:
+            record = jsonsafe.loads(line)
+        except jsonsafe.JSONInputError as exc:
+            raise jsonsafe.JSONInputError(f"{path}:{number}: {exc}", number, exc.column) from None
+        if not isinstance(record, dict):
+            raise jsonsafe.JSONInputError(f"{path}:{number}: each line must be a JSON object", number)
+        out.append(record)
+    return out

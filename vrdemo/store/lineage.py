@@ -7,10 +7,10 @@ parent versions, the dataset a policy learned from, the skill it used).
 
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass
 from pathlib import Path
 
+from vrdemo import jsonsafe
 from vrdemo.paths import dataset_store, policy_store
 from vrdemo.store.versions import MANIFEST, versions
 
@@ -29,9 +29,10 @@ def _manifest(version: Path) -> dict:
     for path in (version / "meta" / MANIFEST, version / MANIFEST):
         if path.is_file():
             try:
-                return json.loads(path.read_text())
-            except json.JSONDecodeError:
+                data = jsonsafe.loads(path.read_bytes())
+            except jsonsafe.JSONInputError:
                 return {"broken": True}
+            return data if isinstance(data, dict) else {"broken": True}
     return {}
 
 

@@ -6,10 +6,19 @@ leaves only a hidden `.building-*` folder, which the next build removes. Each
 version carries a manifest with a fingerprint of its inputs and parameters;
 building the same thing again finds the existing version instead of writing a
 duplicate. Finished versions are made read-only.
+
+Builders of one store take its lock (`store_lock`, an exclusive flock on
+`<root>/.lock`) around "find the version with this fingerprint, else build and
+rename one into place", so two identical builds at once give one version and two
+different ones give the next two. The manifest lists the sha256 of every other file
+of the version; `manifest_problems` checks a version against it.
 """
 
 from __future__ import annotations
 
+import contextlib
+import errno
+import fcntl
 import hashlib
 import json
 import os
@@ -18,11 +27,15 @@ import shutil
 import stat
 import time
 from pathlib import Path
-from typing import Callable
+from typing import Callable, Iterator
+
+from vrdemo import jsonsafe
 
 VERSION = re.compile(r"^v(\d+)$")
 MANIFEST = "vrdemo_manifest.json"
 BUILDING_PREFIX = ".building-"
+LOCK_FILE = ".lock"
+SHA256 = re.compile(r"^[0-9a-f]{64}$")
 
 
 def versions(root: Path) -> list[Path]:
@@ -45,9 +58,41 @@ def read_manifest(version: Path) -> dict:
     if not path.is_file():
         return {}
     try:
-        return json.loads(path.read_text())
-    except (OSError, json.JSONDecodeError):
+        data = jsonsafe.loads(path.read_bytes())
+    except (OSError, jsonsafe.JSONInputError):
         return {}
+    return data if isinstance(data, dict) else {}
+
+
+def manifest_problems(version: Path) -> list[str]:
+    """What is wrong with a dataset version's manifest (meta/), checked against its files; [] when it
+    vouches for every file. A missing or unreadable manifest vouches for nothing: a problem."""
+    path = manifest_path(version)
+    rel = path.relative_to(version).as_posix()
+    if not path.is_file():
+        return [f"{rel}: missing (nothing vouches for this version's files)"]
+    try:
+        data = jsonsafe.loads(path.read_bytes())
+    except jsonsafe.JSONInputError as exc:
+        return [f"{rel}:{exc.line}: not valid JSON ({exc}); nothing vouches for this version's files"]
+    files = data.get("files") if isinstance(data, dict) else None
+    if not isinstance(data, dict) or not isinstance(data.get("fingerprint"), str):
+        return [f"{rel}: not a vrdemo manifest (an object with a fingerprint and files)"]
+    if not isinstance(files, dict) or not files:
+        return [f"{rel}: lists no files (an object of path: sha256 is needed)"]
+    bad = [name for name, digest in files.items() if not (isinstance(digest, str) and SHA256.match(digest))]
+    if bad:
+        return [f"{rel}: files: {bad[0]!r}: not a sha256 hex digest"]
+    out = []
+    actual = file_hashes(version)
+    for name, digest in sorted(files.items()):
+        if name not in actual:
+            out.append(f"{name}: listed in the manifest but missing")
+        elif actual[name] != digest:
+            out.append(f"{name}: sha256 differs from the manifest (the file changed after it was written)")
+    for name in sorted(set(actual) - set(files)):
+        out.append(f"{name}: not in the manifest (added after the version was written)")
+    return out
 
 
 def file_hashes(version: Path) -> dict[str, str]:
@@ -74,6 +119,25 @@ def find_fingerprint(root: Path, fingerprint: str) -> Path | None:
         if read_manifest(version).get("fingerprint") == fingerprint:
             return version
     return None
+
+
+@contextlib.contextmanager
+def store_lock(root: Path) -> Iterator[None]:
+    """Hold the store's exclusive lock (blocking until another builder lets it go). A store that
+    cannot be written (read-only) is taken unlocked: nobody can add a version to it."""
+    root.mkdir(parents=True, exist_ok=True)
+    try:
+        fd = os.open(root / LOCK_FILE, os.O_RDWR | os.O_CREAT, 0o644)
+    except OSError as exc:
+        if exc.errno not in (errno.EACCES, errno.EPERM, errno.EROFS):
+            raise
+        yield
+        return
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX)
+        yield
+    finally:
+        os.close(fd)  # closing the file lets the lock go
 
 
 def clean_interrupted(root: Path) -> list[Path]:
@@ -109,7 +173,9 @@ def build_version(root: Path, build: Callable[[Path], None]) -> Path:
             except OSError:
                 if not final.exists():
                     raise
-    except BaseException:
+    except BaseException as exc:
+        if isinstance(exc, OSError) and exc.filename is None:
+            exc.filename = str(aside)  # a library's write that names no file: the message names the store
         _make_writable(aside)
         shutil.rmtree(aside, ignore_errors=True)
         raise
