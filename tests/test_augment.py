@@ -20,7 +20,7 @@ from vrdemo.ingest.replay import run_hand_commands
 from vrdemo.paths import samples_dir
 from vrdemo.store import lerobot_io
 from vrdemo.store.lineage import describe_version
-from vrdemo.store.versions import versions
+from vrdemo.store.versions import LOCK_FILE, versions
 
 runner = CliRunner()
 LIFT_LOGS = ["lift_top_00.jsonl", "lift_top_01.jsonl", "lift_side_00.jsonl", "lift_side_01.jsonl"]
@@ -214,7 +214,8 @@ def test_an_interrupted_augment_leaves_nothing(sources, tmp_path, monkeypatch):
     monkeypatch.setattr("vrdemo.augment.pipeline.write_dataset", broken)
     with pytest.raises(KeyboardInterrupt):
         augment(sources["hand"], AugmentConfig(per_demo=1, batch_size=3), out=tmp_path / "aug")
-    assert versions(tmp_path / "aug") == [] and list((tmp_path / "aug").iterdir()) == []
+    # nothing but the store's lock file, which stays (a lock file removed could be locked twice)
+    assert versions(tmp_path / "aug") == [] and [p.name for p in (tmp_path / "aug").iterdir()] == [LOCK_FILE]
 
 
 def test_bad_sources_are_refused_naming_the_problem(sources, tmp_path):
