@@ -29,6 +29,7 @@ from pathlib import Path
 
 import numpy as np
 
+from vrdemo import jsonsafe
 from vrdemo.envs import stages
 from vrdemo.envs.render import CameraConfig, EpisodeCameras
 
@@ -42,6 +43,27 @@ COMMON_FEATURES = {
     "next.success": {"dtype": "bool", "shape": (1,), "names": None},
     "agent_control": {"dtype": "bool", "shape": (1,), "names": None},
 }
+
+
+class NonFiniteError(ValueError):
+    """An episode holds NaN or infinity where a dataset holds numbers; the message names its source."""
+
+
+def check_finite(episodes: list, episode_meta: list[dict]) -> None:
+    """Refuse, before anything is written, an episode with a value that is not finite."""
+    for i, (ep, meta) in enumerate(zip(episodes, episode_meta)):
+        for name, values in (
+            ("observation.state", ep.obs),
+            ("action", ep.continuous),
+            ("next.reward", ep.reward),
+        ):
+            bad = np.flatnonzero(~np.isfinite(np.asarray(values, float).reshape(len(values), -1)).all(axis=1))
+            if len(bad):
+                source = meta.get("source_path") or meta.get("source_file") or f"episode {i}"
+                raise NonFiniteError(
+                    f"{source}: {name} would hold NaN or infinity in {len(bad)} of {len(values)} frames "
+                    f"(the first at frame {int(bad[0])}); nothing written"
+                )
 
 
 def _vector(dtype: str, names) -> dict:
@@ -198,6 +220,7 @@ def write_dataset(
     (`env_config`: the one it was replayed in) and the cameras rendered at every frame go into
     lerobot's video features. Returns what rendering took ({"frames", "seconds"}; zeros without).
     """
+    check_finite(episodes, episode_meta)
     LeRobotDataset = _lerobot_dataset()
     spec = stages.get(stage)
     robot_type = robot_type or spec.robot_type
@@ -219,29 +242,15 @@ def write_dataset(
             robot_type=robot_type,
             use_videos=bool(video),
         )
-        for ep, meta in zip(episodes, episode_meta):
-            task = spec.task_template.format(
-                object=ep.info.get("object", "object"), task=ep.info.get("task", "")
-            )
-            last = len(ep.obs) - 1
-            images = rig.frames_of(ep.scene, ep.action, ep.obs) if rig is not None else None
-            for k in range(len(ep.obs)):
-                ds.add_frame(
-                    {
-                        **stage_features(spec, ep.obs[k], ep.action[k], ep.continuous[k]),
-                        "next.reward": np.array([ep.reward[k]], np.float32),
-                        "next.done": np.array([bool(ep.done[k]) or k == last]),
-                        "next.success": np.array([ep.success and k == last]),
-                        "agent_control": np.array([bool(ep.agent_control[k])]),
-                        "task": task,
-                    }
-                    | (_prefixed(next(images)) if images is not None else {})
-                )
-            # one camera's encoder at a time: a process per camera and episode costs more than it saves on a few cores
-            ds.save_episode(parallel_encoding=False)
-        ds.finalize()
-    if rig is not None:
-        rig.close()
+        try:
+            _add_episodes(ds, spec, episodes, rig)
+            ds.finalize()
+        except BaseException:
+            _abandon(ds)
+            raise
+        finally:
+            if rig is not None:
+                rig.close()
     with open(root / "meta" / EPISODES_FILE, "w") as f:
         for meta in episode_meta:
             f.write(json.dumps(meta) + "\n")
@@ -252,11 +261,44 @@ def _prefixed(images: dict) -> dict:
     return {IMAGE_PREFIX + name: image for name, image in images.items()}
 
 
+def _abandon(ds) -> None:
+    """Stop the writers of a dataset given up on (a full disk, an interrupt). Their safety net,
+    finalizing in `__del__`, would otherwise write buffered metadata into the folder after the
+    caller has removed it (at exit, when the traceback lets the dataset go)."""
+    with contextlib.suppress(Exception):
+        ds.finalize()
+    for part in (ds, getattr(ds, "writer", None), getattr(ds, "meta", None)):
+        if part is not None:
+            part._is_finalized = part._finalized = True
+
+
+def _add_episodes(ds, spec, episodes: list, rig) -> None:
+    """Each episode's frames (with its camera images where `rig` renders them), then lerobot's save."""
+    for ep in episodes:
+        task = spec.task_template.format(object=ep.info.get("object", "object"), task=ep.info.get("task", ""))
+        last = len(ep.obs) - 1
+        images = rig.frames_of(ep.scene, ep.action, ep.obs) if rig is not None else None
+        for k in range(len(ep.obs)):
+            ds.add_frame(
+                {
+                    **stage_features(spec, ep.obs[k], ep.action[k], ep.continuous[k]),
+                    "next.reward": np.array([ep.reward[k]], np.float32),
+                    "next.done": np.array([bool(ep.done[k]) or k == last]),
+                    "next.success": np.array([ep.success and k == last]),
+                    "agent_control": np.array([bool(ep.agent_control[k])]),
+                    "task": task,
+                }
+                | (_prefixed(next(images)) if images is not None else {})
+            )
+        # one camera's encoder at a time: a process per camera and episode costs more than it saves on a few cores
+        ds.save_episode(parallel_encoding=False)
+
+
 def load_dataset(root: Path, stage: str | None = None):
     """Open a written dataset with lerobot (offline)."""
     LeRobotDataset = _lerobot_dataset()
     if stage is None:
-        info = json.loads((Path(root) / "meta" / "info.json").read_text())
+        info = jsonsafe.loads((Path(root) / "meta" / "info.json").read_bytes())
         features = info.get("features", {})
         discrete = features.get("action.discrete") or features.get("action", {})  # layout 2, or 1
         stage = stage_of_actions(discrete.get("shape", [0])[0])
@@ -272,7 +314,20 @@ def stage_of_actions(size: int) -> str:
 
 
 def read_episode_meta(root: Path) -> list[dict]:
+    """meta/vrdemo_episodes.jsonl, one object a line; a line that is not one is a
+    jsonsafe.JSONInputError whose line is the file's."""
     path = Path(root) / "meta" / EPISODES_FILE
     if not path.is_file():
         return []
-    return [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
+    out = []
+    for number, line in enumerate(path.read_bytes().split(b"\n"), start=1):
+        if not line.strip():
+            continue
+        try:
+            record = jsonsafe.loads(line)
+        except jsonsafe.JSONInputError as exc:
+            raise jsonsafe.JSONInputError(f"{path}:{number}: {exc}", number, exc.column) from None
+        if not isinstance(record, dict):
+            raise jsonsafe.JSONInputError(f"{path}:{number}: each line must be a JSON object", number)
+        out.append(record)
+    return out
