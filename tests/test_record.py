@@ -179,8 +179,8 @@ def test_bad_messages_get_notices_and_the_connection_stays(tmp_path):
         ws.send(json.dumps(bad))
         assert "24 joints" in _until(ws, lambda m: m["type"] == "notice")["message"]
         nan = json.dumps(dict(frames[0], type="frame")).replace(str(frames[0]["joints"][3][0]), "NaN", 1)
-        ws.send(nan)
-        assert "frame ignored" in _until(ws, lambda m: m["type"] == "notice")["message"]
+        ws.send(nan)  # not JSON: the strict decoder takes no NaN
+        assert "message 8: not JSON" in _until(ws, lambda m: m["type"] == "notice")["message"]
         ws.send(json.dumps(dict(frames[0], type="frame")))  # a good frame still works
         state = _until(ws, lambda m: m["type"] == "state" and m.get("input_t") == frames[0]["t"])
         assert state["state"] == "recording"
@@ -325,40 +325,58 @@ def test_record_command_prints_the_token_in_its_urls_and_never_logs_it(tmp_path)
     assert token not in errors and token not in rest
 
 
-def test_second_client_watches_and_a_disconnect_mid_episode_is_kept_as_discarded(tmp_path):
-    _, frames = log_frames(HAND_LOG)
+def test_second_client_watches_and_a_disconnect_mid_episode_pauses_it_for_the_next_operator(tmp_path):
+    """The operator's connection ends mid-episode: the episode is kept, paused; the next operator
+    (a reloaded page: its clock starts again) goes on with it, and the log is whole."""
+    frames = _in_order(log_frames(HAND_LOG)[1])
     out = tmp_path / "raw"
-    with ServerThread(RecordConfig(stage="hand", out=str(out))) as running:
-        with connect(running.ws_url) as operator, connect(running.ws_url) as second:
-            _hello(operator)
-            welcome = _hello(second)  # it holds the token: it may watch
-            assert welcome["role"] == "spectator" and any("you are watching" in n for n in welcome["notices"])
-            assert _refused(running.ws_url.split("?")[0]) == 401  # without the token it may not even watch
-            assert running.server.operator is not None and len(running.server.channels) == 2
-            second.send(json.dumps({"type": "control", "action": "start"}))
-            assert (
-                "spectators cannot"
-                in _until(second, lambda m: m["type"] == "notice" and "spectator" in m["message"])["message"]
+    config = RecordConfig(stage="hand", out=str(out), scenes=_scene_file(tmp_path, HAND_LOG))
+    with ServerThread(config) as running:
+        with connect(running.ws_url) as second:
+            with connect(running.ws_url) as operator:
+                _hello(operator)
+                welcome = _hello(second)  # it holds the token: it may watch
+                assert welcome["role"] == "spectator" and any(
+                    "you are watching" in n for n in welcome["notices"]
+                )
+                assert (
+                    _refused(running.ws_url.split("?")[0]) == 401
+                )  # without the token it may not even watch
+                assert running.server.operator is not None and len(running.server.channels) == 2
+                second.send(json.dumps({"type": "control", "action": "start"}))
+                assert (
+                    "spectators cannot"
+                    in _until(second, lambda m: m["type"] == "notice" and "spectator" in m["message"])[
+                        "message"
+                    ]
+                )
+                operator.send(json.dumps({"type": "control", "action": "start"}))
+                for frame in frames[:30]:  # each answered before the next: none waits, none is dropped
+                    operator.send(json.dumps(dict(frame, type="frame")))
+                    _until(operator, lambda m: m["type"] == "state" and m.get("input_t") == frame["t"])
+                # the spectator sees the same episode running
+                assert (
+                    _until(second, lambda m: m["type"] == "state" and m["state"] == "recording")["decision"]
+                    >= 0
+                )
+            paused = _until(second, lambda m: m["type"] == "notice" and "paused" in m["message"])
+            assert "it disconnected" in paused["message"]
+            assert running.server.session.state == "recording" and not (out / "discarded").exists()
+            status = json.loads(
+                urllib.request.urlopen(running.page_url("127.0.0.1").replace("/?", "/status.json?")).read()
             )
-            operator.send(json.dumps({"type": "control", "action": "start"}))
-            for frame in frames[:30]:
-                operator.send(json.dumps(dict(frame, type="frame")))
-            _until(operator, lambda m: m["type"] == "state" and m.get("input_t") == frames[29]["t"])
-            # the spectator sees the same episode running
-            assert (
-                _until(second, lambda m: m["type"] == "state" and m["state"] == "recording")["decision"] >= 0
-            )
-        # the operator is gone mid-episode (the spectator too); the server keeps the partial episode aside
-        for _ in range(100):
-            if list((out / "discarded").glob("*.discarded")):
-                break
-            asyncio.run(asyncio.sleep(0.05))
-        kept = list((out / "discarded").glob("*.jsonl.discarded"))
-        assert len(kept) == 1
-        header = json.loads(kept[0].read_text().splitlines()[0])
-        assert "disconnected" in header["discarded"] and "live_outcome" not in header
-        assert find_logs(out) == []  # never read as a valid log
-        assert running.server.session.state == "idle"
+            assert status["paused"] and status["frames_recorded"] == 30
+            # a reloaded page: WebXR's clock starts again near 0
+            rest = [dict(f, t=round(f["t"] - frames[30]["t"] + 0.5, 6)) for f in frames[30:]]
+            result = asyncio.run(feed(running.ws_url, rest, "hand", pace=None, start=False))
+            assert any(n["message"].startswith("resuming") for n in result.notices)
+            assert result.outcome is not None
+    logs = find_logs(out)
+    assert len(logs) == 1 and not (out / "discarded").exists()
+    log = read_log(logs[0])
+    assert np.all(np.diff(log.stream.t) > 0) and len(log.stream.t) > 30  # one clock, running on
+    report = ingest(logs, out=tmp_path / "ds")
+    assert report.episodes == 1 and report.warnings == []  # ingest replays what the operator saw
 
 
 def test_input_backlog_drops_oldest_frames_never_controls(tmp_path):

@@ -76,7 +76,8 @@ def test_own_origin_with_the_token_passes_and_others_are_refused(caplog):
             await client.get("/", params={"token": token}, headers={"Origin": "null"})
         ).status
         results["no token"] = (await client.get("/")).status
-        results["wrong token"] = (await client.get("/", params={"token": "x" + token[1:]})).status
+        wrong = ("A" if token[0] != "A" else "B") + token[1:]
+        results["wrong token"] = (await client.get("/", params={"token": wrong})).status
         results["public without token"] = (await client.get("/app.js")).status
         results["public, evil page"] = (
             await client.get("/app.js", headers={"Origin": "http://evil.example"})
@@ -111,7 +112,7 @@ def test_own_origin_with_the_token_passes_and_others_are_refused(caplog):
         "evil websocket": 403,
         "websocket without token": 401,
     }
-    assert guard.refused == {"origin": 6, "token": 3}
+    assert guard.refused == {"origin": 6, "token": 3, "host": 0}
     assert "'http://evil.example'" in caplog.text and "a wrong token" in caplog.text
     assert token not in caplog.text and token[1:] not in caplog.text  # neither the token nor the wrong one
 
@@ -149,10 +150,10 @@ def test_before_serve_at_no_browser_page_is_allowed():
     guard = webguard.Guard(token="a" * 20)
 
     class Request:
-        headers = {"Origin": "http://localhost:8765"}
+        headers = {"Origin": "http://localhost:8765", "Host": "localhost:8765"}
         method, path, remote = "GET", "/ws", "127.0.0.1"
 
-    assert isinstance(guard.check(Request()), web.HTTPForbidden)
+    assert isinstance(guard.check(Request()), web.HTTPMisdirectedRequest)  # not even its own name yet
 
 
 def test_origins_hosts_and_tokens():

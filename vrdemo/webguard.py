@@ -3,7 +3,14 @@
 The threat (docs/record.md): browsers let any web page open a WebSocket to `localhost`
 (WebSockets are outside CORS) and send simple requests there, so any page open in the
 operator's browser could drive a local server; with a LAN address, anyone on the network
-could. Two checks stop that, both in one aiohttp middleware:
+could; and a page of a name the attacker controls can be rebound to 127.0.0.1 (DNS
+rebinding) and then read the server as its own origin. Three checks stop that, in one
+aiohttp middleware:
+
+- **Host**: every request, in every mode (`--no-token` too, and the public paths), must
+  name this server in its `Host` header: one of the names its own origins have (the
+  loopback names, the bound or LAN address, each with the port) or an `--allow-origin`
+  one. A rebound page sends `Host: evil.example:PORT` and gets HTTP 421, logged.
 
 - **Origin**: a request that carries an `Origin` header (every browser WebSocket handshake
   does, and every cross-origin fetch) must come from a page this server serves itself:
@@ -31,7 +38,7 @@ Use, in a server (see vrdemo/record/server.py):
     guard.serve_at("http", port, webguard.local_hosts(host), extra=allow_origins)
     print(webguard.url_with_token(f"http://localhost:{port}/", guard.token))
 
-Until `serve_at` is called no origin is allowed, so a browser can reach nothing. A page
+Until `serve_at` is called no origin and no Host is allowed, so nothing can reach it. A page
 served this way reads `token` from its own `location.search` and adds it to the URLs of
 its API calls and its WebSocket. `Guard(token=None)` checks the origin alone (only ever
 for a server bound to loopback; `token_required` says when a token is mandatory).
@@ -186,10 +193,14 @@ class Guard:
     public: frozenset[str] | set[str] = frozenset()  # paths served without the token (origin still checked)
     logger: str = "vrdemo.webguard"
     origins: frozenset[str] = frozenset()  # set by serve_at(); empty: every browser page is refused
-    refused: dict = field(default_factory=lambda: {"origin": 0, "token": 0})
+    hosts: frozenset[str] = frozenset()  # the Host header values allowed (host[:port]), set by serve_at()
+    scheme: str = "http"
+    refused: dict = field(default_factory=lambda: {"origin": 0, "token": 0, "host": 0})
 
     def serve_at(self, scheme: str, port: int, hosts: Iterable[str], extra: Iterable[str] = ()) -> None:
         self.origins = allowed_origins(scheme, port, hosts, extra)
+        self.scheme = scheme
+        self.hosts = frozenset(urlsplit(origin).netloc for origin in self.origins)
 
     @property
     def log(self) -> logging.Logger:
@@ -204,17 +215,38 @@ class Guard:
         except ValueError:  # "null" (a sandboxed frame, a file://), or garbage
             return False
 
-    def refuse_origin(self, request: web.BaseRequest) -> web.HTTPForbidden:
-        """The 403 for a page that is not this server's, logged with its origin."""
-        self.refused["origin"] += 1
-        origin = request.headers.get("Origin", "")[:200]
+    def host_allowed(self, request: web.BaseRequest) -> bool:
+        host = request.headers.get("Host")
+        if host is None:
+            return False
+        try:
+            return urlsplit(normalize_origin(f"{self.scheme}://{host}")).netloc in self.hosts
+        except ValueError:
+            return False
+
+    def _refuse_header(self, request: web.BaseRequest, header: str, why: str, allowed: frozenset[str]) -> str:
+        """Count and log a refusal for what `header` says (cut short); returns that value."""
+        self.refused[header.lower()] += 1
+        value = request.headers.get(header, "")[:200]
         self.log.warning(
-            "refused %s %s from origin %r: not a page this server serves (allowed: %s; --allow-origin adds one)",
+            "refused %s %s for %s %r: %s (allowed: %s; --allow-origin adds one)",
             request.method,
             request.path,
-            origin,
-            ", ".join(sorted(self.origins)) or "none yet",
+            header.lower(),
+            value,
+            why,
+            ", ".join(sorted(allowed)) or "none yet",
         )
+        return value
+
+    def refuse_host(self, request: web.BaseRequest) -> web.HTTPMisdirectedRequest:
+        """The 421 for a request naming another host (a DNS-rebound page), logged with the name."""
+        host = self._refuse_header(request, "Host", "not a name of this server", self.hosts)
+        return web.HTTPMisdirectedRequest(text=f"host {host!r} is not this server's name\n")
+
+    def refuse_origin(self, request: web.BaseRequest) -> web.HTTPForbidden:
+        """The 403 for a page that is not this server's, logged with its origin."""
+        origin = self._refuse_header(request, "Origin", "not a page this server serves", self.origins)
         return web.HTTPForbidden(text=f"origin {origin!r} may not use this server: only its own page may\n")
 
     def refuse_token(self, request: web.BaseRequest, given: str | None) -> web.HTTPUnauthorized:
@@ -229,6 +261,8 @@ class Guard:
 
     def check(self, request: web.BaseRequest) -> web.HTTPException | None:
         """The refusal `request` earns, or None when it may go on."""
+        if not self.host_allowed(request):
+            return self.refuse_host(request)
         if not self.origin_allowed(request):
             return self.refuse_origin(request)
         if self.token is None or request.path in self.public:
@@ -260,3 +294,11 @@ class Guard:
         """Check every request of `app`; keep the token out of aiohttp's log records while it runs."""
         app.middlewares.append(self.middleware)
         app.cleanup_ctx.append(self._redacting_logs)
+
+
+def app_runner(app: web.Application, request_timeout_s: float) -> web.AppRunner:
+    """The runner of a local web app: no access log (the token is in request lines), and a
+    connection that has not sent a whole request head `request_timeout_s` after connecting, or
+    after its last answer, is closed (aiohttp's keep-alive timer covers both), so slow or idle
+    connections (slow-loris) hold nothing. An upgraded WebSocket is its handler's to time out."""
+    return web.AppRunner(app, access_log=None, keepalive_timeout=request_timeout_s)

@@ -18,6 +18,7 @@ import tempfile
 import time
 from pathlib import Path
 
+from vrdemo import jsonsafe
 from vrdemo.dataset.loading import Dataset, DatasetError
 
 SUFFIX = ".flags.json"
@@ -38,9 +39,11 @@ def read_flags(path: Path, ds: Dataset) -> dict[int, dict]:
     if not path.is_file():
         raise DatasetError(f"{path}: no such flag file")
     try:
-        data = json.loads(path.read_text())
-    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-        raise DatasetError(f"{path}: not a flag file (not valid JSON: {exc})") from None
+        data = jsonsafe.loads(path.read_bytes())
+    except jsonsafe.JSONInputError as exc:
+        raise DatasetError(
+            f"{path}: not a flag file (not valid JSON: {exc.message}, line {exc.line or '?'})"
+        ) from None
     if not isinstance(data, dict) or not isinstance(data.get("flags"), dict) or "identity" not in data:
         raise DatasetError(
             f"{path}: not a flag file (expected an object with 'dataset', 'identity' and 'flags')"

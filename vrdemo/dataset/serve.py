@@ -28,19 +28,23 @@ import mujoco
 import numpy as np
 from aiohttp import web
 
+from vrdemo import jsonsafe
 from vrdemo.dataset import report
 from vrdemo.dataset.edit import filter_dataset
 from vrdemo.dataset.flags import flag, flags_path, read_flags, write_flags
 from vrdemo.dataset.loading import Dataset, DatasetError, open_dataset
 from vrdemo.dataset.quality import assess
 from vrdemo.envs.scene_geoms import describe_geoms, geom_poses, visible_geoms
-from vrdemo.webguard import Guard, local_hosts, new_token, url_with_token
+from vrdemo.webguard import Guard, app_runner, local_hosts, new_token, url_with_token
 
 WEB = Path(__file__).parent / "web"
 BUNDLE = (
     Path(__file__).parents[1] / "record" / "web" / "dist" / "viz.js"
 )  # built by `make web` with the record page's three.js
 PUBLIC = {"/viz.js", "/favicon.ico"}
+MAX_BODY_BYTES = 64 * 1024  # a flag is an episode number and a reason of at most 500 characters
+BODY_DEPTH = 4  # {episode, reason}: nothing in a body nests
+REQUEST_TIMEOUT_S = 5.0  # a connection without a whole request head this long is closed (webguard.app_runner)
 SCORES = (
     "rank",
     "episode",
@@ -97,6 +101,20 @@ def episode_plots(ds: Dataset, episode: int) -> list[dict]:
     return [{"title": title, "src": src} for title, src in make(ds, episode)]
 
 
+def parse_body(raw: bytes) -> dict:
+    """A POST body: a JSON object, strictly decoded (vrdemo.jsonsafe: finite numbers, shallow);
+    anything else is a 400 saying what is wrong. (aiohttp answers a body over MAX_BODY_BYTES
+    with 413 before this runs.)"""
+    try:
+        body = jsonsafe.loads(raw, max_depth=BODY_DEPTH)
+    except jsonsafe.JSONInputError as exc:
+        where = f" at line {exc.line}, column {exc.column}" if exc.column else ""
+        raise web.HTTPBadRequest(text=f"the body is not JSON: {exc.message}{where}\n") from None
+    if not isinstance(body, dict):
+        raise web.HTTPBadRequest(text="the body must be a JSON object\n")
+    return body
+
+
 class VizServer:
     def __init__(self, path, token: str | None = None):
         self.ds = open_dataset(path)
@@ -111,7 +129,7 @@ class VizServer:
         return url_with_token(f"http://{host}:{port}/", self.guard.token)
 
     def app(self) -> web.Application:
-        app = web.Application(client_max_size=64 * 1024)
+        app = web.Application(client_max_size=MAX_BODY_BYTES)
         self.guard.install(app)
         app.router.add_get("/", self.page)
         app.router.add_get("/viz.js", self.script)
@@ -186,22 +204,14 @@ class VizServer:
             raise web.HTTPNotFound(text=f"{exc}\n") from None
 
     async def _body(self, request: web.Request) -> dict:
-        try:
-            body = await request.json()
-        except (json.JSONDecodeError, UnicodeDecodeError):
-            raise web.HTTPBadRequest(text="the body must be JSON\n") from None
-        if not isinstance(body, dict):
-            raise web.HTTPBadRequest(text="the body must be a JSON object\n")
-        return body
+        return parse_body(await request.read())
 
     async def set_flag(self, request: web.Request) -> web.Response:
         body = await self._body(request)
         episode, reason = body.get("episode"), body.get("reason", "")
-        if (
-            not isinstance(episode, int)
-            or isinstance(episode, bool)
-            or episode not in {int(e) for e in self.ds.episodes["episode_index"]}
-        ):
+        if not jsonsafe.integer(episode) or episode not in {
+            int(e) for e in self.ds.episodes["episode_index"]
+        }:
             raise web.HTTPBadRequest(
                 text=f"episode must be one of {self.ds.root}'s episode numbers (0..{self.ds.num_episodes - 1})\n"
             )
@@ -238,7 +248,7 @@ async def start_server(
     server: VizServer, host: str = "127.0.0.1", port: int = 8766
 ) -> tuple[web.AppRunner, int]:
     """Start serving (port 0 picks a free one); only pages of this server's origin may call it."""
-    runner = web.AppRunner(server.app(), access_log=None)
+    runner = app_runner(server.app(), REQUEST_TIMEOUT_S)
     await runner.setup()
     site = web.TCPSite(runner, host, port)
     try:

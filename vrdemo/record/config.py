@@ -74,11 +74,28 @@ class RecordConfig:
         doc="Page origins allowed besides the server's own (--allow-origin), e.g. https://quest.local:8765; each still needs the token.",
     )
     max_message_bytes: int = field(
-        65536, doc="Messages larger than this are refused (with a notice; the connection stays)."
+        65536,
+        doc="Messages larger than this are refused with a notice; the connection and the episode being recorded stay.",
+    )
+    max_transport_bytes: int = field(
+        16 * 1024 * 1024,
+        doc="The most a message may hold at all: one announcing more cannot be skipped without reading it, so the connection is closed (code 1009) before it is read; the episode being recorded waits for the operator to reconnect (as after any disconnect).",
     )
     input_backlog: int = field(
         8,
         doc="Frames waiting to be processed beyond this are dropped oldest first and counted, so a slow moment never queues input without bound.",
+    )
+    max_frame_rate: float = field(
+        250.0,
+        doc="Frames closer than 1/max_frame_rate s (device time) to the last one kept are dropped and counted: no headset renders faster (Quest 3: 120 Hz), and it bounds an episode's frames under a flood.",
+    )
+    idle_timeout_s: float = field(
+        120.0,
+        doc="A connection that has not said hello, or the operator's, that sends no message for this long is closed with a notice (the episode being recorded waits for a reconnect); spectators only watch and are never idle.",
+    )
+    request_timeout_s: float = field(
+        5.0,
+        doc="A connection that has not sent a whole request head this long after connecting (or after its last answer) is closed: slow or idle connections (slow-loris) hold nothing.",
     )
 
     def validate(self) -> None:
@@ -121,8 +138,17 @@ class RecordConfig:
                 raise ConfigError(f"allow_origins: {exc}") from None
         if self.max_message_bytes < 4096:
             raise ConfigError("max_message_bytes must be at least 4096 (a 25-joint frame is about 2 KB)")
+        if self.max_transport_bytes < self.max_message_bytes:
+            raise ConfigError(
+                f"max_transport_bytes ({self.max_transport_bytes}) must be at least max_message_bytes ({self.max_message_bytes})"
+            )
         if self.input_backlog < 1:
             raise ConfigError("input_backlog must be at least 1")
+        if not 10 <= self.max_frame_rate <= 100_000:
+            raise ConfigError(f"max_frame_rate must lie in 10..100000 Hz, got {self.max_frame_rate}")
+        for name in ("idle_timeout_s", "request_timeout_s"):
+            if not 0 < getattr(self, name) <= 86400:
+                raise ConfigError(f"{name} must lie in (0, 86400] s, got {getattr(self, name)}")
 
     @property
     def out_path(self) -> Path:

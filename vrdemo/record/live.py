@@ -12,6 +12,8 @@ slow network delays the robot but never changes what it does.
 
 Frames that arrive with a time at or before the last one (stale or repeated)
 are dropped and counted, not logged: the log holds what the robot followed.
+So are frames closer than `min_interval` to the last one kept (faster than any
+headset renders): an episode's frames are bounded by its length in device time.
 """
 
 from __future__ import annotations
@@ -60,7 +62,9 @@ class Outcome:
 class LiveEpisode:
     """An episode being recorded in `batch` slot 0 (a HandBatch or LiftBatch of one)."""
 
-    def __init__(self, stage: str, batch, scene: dict, header: dict, config: IngestConfig):
+    def __init__(
+        self, stage: str, batch, scene: dict, header: dict, config: IngestConfig, min_interval: float = 0.0
+    ):
         self.stage, self.batch, self.config = stage, batch, config
         self.header = dict(header, stage=stage, scene=scene)
         self.name = str(self.header["episode"])
@@ -80,6 +84,8 @@ class LiveEpisode:
         self._values: list = []
         self._tracked: list[bool] = []
         self.stale = 0
+        self.min_interval = min_interval
+        self.crowded = 0  # frames dropped for following the last one within min_interval
         self.decided = 0
         self.outcome: Outcome | None = None
         self.actions: list[np.ndarray] = []
@@ -96,6 +102,9 @@ class LiveEpisode:
         t, value, tracked = self.part.parse_frame(record, self.path, line)
         if self._t and t <= self._t[-1]:
             self.stale += 1
+            return 0
+        if self._t and t < self._t[-1] + self.min_interval:
+            self.crowded += 1
             return 0
         self.records.append(record)
         self._t.append(t)
@@ -130,6 +139,10 @@ class LiveEpisode:
         return stepped
 
     # ----------------------------------------------------------------- status
+    @property
+    def last_t(self) -> float | None:
+        return self._t[-1] if self._t else None
+
     @property
     def status(self) -> str:
         if self.outcome is not None:

@@ -8,7 +8,9 @@ done -> next scene. `start`, `discard`, `next` and `retry` name them directly.
 With `calibrate`, the episodes are the calibration poses in turn (each episode's
 name says which) and the operator's calibration is written once all are in.
 With `session_log`, the kept episodes go into one session log (`SessionLog`)
-instead of a log each.
+instead of a log each. An episode outlives its operator's connection: `resume()`
+lets the next operator go on with it; a reloaded page's clock starts again, so its
+frames are shifted to follow the episode's last one (the log's time never runs back).
 """
 
 from __future__ import annotations
@@ -18,6 +20,7 @@ from pathlib import Path
 
 import mujoco
 
+from vrdemo import jsonsafe
 from vrdemo.config import ConfigError
 from vrdemo.envs import stages
 from vrdemo.envs.scene_geoms import describe_geoms, geom_poses, visible_geoms
@@ -33,6 +36,9 @@ from vrdemo.record.live import SKELETON, LiveEpisode, new_batch
 from vrdemo.record.scenes import SceneSource, load_scene_list
 
 CONTROLS = ("toggle", "start", "discard", "next", "retry")
+RESUME_GAP = (
+    1 / 72
+)  # s: where a resumed connection's first frame goes after the episode's last (a Quest frame)
 EPISODE_FIELDS = (
     "episode",
     "scene",
@@ -122,6 +128,8 @@ class RecordSession:
             else None
         )
         self._data = mujoco.MjData(self.batch.models[0])
+        self._clock_offset = 0.0  # added to the frames' t since a resume (a reloaded page's clock restarted)
+        self._rebase = False  # the next frame sets _clock_offset
         self._show_scene()
 
     # ---------------------------------------------------------------- scenes
@@ -167,7 +175,15 @@ class RecordSession:
         if action == "start":
             if self.state != "idle":
                 return f"cannot start: the session is {self.state}"
-            self.episode = LiveEpisode(self.stage, self.batch, self.scene, self._header(), self.ingest_config)
+            self.episode = LiveEpisode(
+                self.stage,
+                self.batch,
+                self.scene,
+                self._header(),
+                self.ingest_config,
+                min_interval=1.0 / self.config.max_frame_rate,
+            )
+            self._clock_offset, self._rebase = 0.0, False
             self.state = "recording"
             return f"recording {self.episode.name}"
         if action == "discard":
@@ -185,6 +201,16 @@ class RecordSession:
         self.scene_index += 1
         self._show_scene()
         return f"scene {self.scene_index}"
+
+    def resume(self) -> str | None:
+        """A new operator connection goes on with the running episode; what to tell it, or None."""
+        if self.state != "recording" or self.episode is None:
+            return None
+        self._rebase = True
+        return (
+            f"resuming {self.episode.name} ({len(self.episode.records)} frames, {self.episode.decided} decisions "
+            "recorded); Discard to start the scene again"
+        )
 
     def abandon(self, reason: str) -> str:
         """End a running episode without a valid log (kept under discarded/ for a look)."""
@@ -215,6 +241,12 @@ class RecordSession:
         """A frame from the operator; only a recording episode uses it. Returns decisions stepped."""
         if self.state != "recording" or self.episode is None:
             return 0
+        t, last = record.get("t"), self.episode.last_t
+        if self._rebase and jsonsafe.number(t) and last is not None:
+            self._rebase = False
+            self._clock_offset = last + RESUME_GAP - t if t <= last else 0.0
+        if self._clock_offset and jsonsafe.number(t):
+            record = dict(record, t=round(t + self._clock_offset, 6))
         stepped = self.episode.add_frame(record)
         if self.episode.outcome is not None:
             self.state = "done"
