@@ -26,6 +26,7 @@ from typing import Any, Callable
 
 import numpy as np
 
+from vrdemo import jsonsafe
 from vrdemo.envs import stages
 from vrdemo.envs.lift_env import lift_outcome
 from vrdemo.envs.lift_sim import GRASP, LIFT, REACH, TEST
@@ -98,13 +99,19 @@ class LiveEpisode:
         """Take one frame record (raw log format); step every decision it completes. Returns how many."""
         if self.outcome is not None:
             return 0
+        given = record.get("t")
+        if (
+            self._t
+            and jsonsafe.number(given)
+            and given > self._t[-1]
+            and given < self._t[-1] + self.min_interval
+        ):
+            self.crowded += 1  # before the frame's checks: a flood of them costs little
+            return 0
         line = len(self.records) + 2  # the line it will have in the log
         t, value, tracked = self.part.parse_frame(record, self.path, line)
         if self._t and t <= self._t[-1]:
             self.stale += 1
-            return 0
-        if self._t and t < self._t[-1] + self.min_interval:
-            self.crowded += 1
             return 0
         self.records.append(record)
         self._t.append(t)
