@@ -468,6 +468,8 @@ def test_emulated_quest_records_a_grasp_in_headless_chromium(tmp_path, caplog):
         (["--token", "too-short"], "at least 16 characters"),
         (["--allow-origin", "evil.example"], "is not an origin"),
         (["--calibrate", "--session-log"], "drop --session-log"),
+        (["--max-message-bytes", "100"], "max_message_bytes must be at least 4096"),
+        (["--idle-timeout", "0"], "idle_timeout_s must lie in (0, 86400]"),
     ],
 )
 def test_record_command_refuses_bad_settings(args, message, tmp_path):

@@ -4,7 +4,6 @@ messages, keys the server owns, floods, idle and slow connections, a rebound Hos
 from __future__ import annotations
 
 import asyncio
-import http.client
 import json
 import math
 import socket
@@ -17,6 +16,7 @@ from hypothesis import strategies as st
 from websockets.exceptions import ConnectionClosed
 from websockets.sync.client import connect
 
+from hostile import get_with_host, json_values
 from vrdemo.ingest.pipeline import ingest
 from vrdemo.paths import samples_dir
 from vrdemo.readers import find_logs, read_log
@@ -204,19 +204,6 @@ def test_slow_connections_are_closed_and_the_server_keeps_answering(tmp_path):
     assert len(closed) == 20, f"{len(closed)} of 20 closed after {elapsed:.1f} s"
 
 
-def _get(port: int, path: str, host: str, headers: dict | None = None) -> int:
-    connection = http.client.HTTPConnection("127.0.0.1", port, timeout=20)
-    try:
-        connection.putrequest("GET", path, skip_host=True)
-        connection.putheader("Host", host)
-        for name, value in (headers or {}).items():
-            connection.putheader(name, value)
-        connection.endheaders()
-        return connection.getresponse().status
-    finally:
-        connection.close()
-
-
 @pytest.mark.parametrize("token", ["", None], ids=["no-token", "token"])
 def test_a_rebound_host_is_refused_in_every_mode(token, tmp_path):
     """Issue 35, case 9: a DNS-rebound page (Host: evil.example:PORT, no Origin) read /status.json
@@ -225,17 +212,24 @@ def test_a_rebound_host_is_refused_in_every_mode(token, tmp_path):
         port, key = running.port, running.server.guard.token
         query = f"?token={key}" if key else ""
         evil = f"evil.example:{port}"
-        assert [_get(port, path + query, evil) for path in ("/", "/status.json", "/app.js")] == [421] * 3
+        assert [get_with_host(port, path + query, evil) for path in ("/", "/status.json", "/app.js")] == [
+            421
+        ] * 3
         upgrade = {
             "Upgrade": "websocket",
             "Connection": "Upgrade",
             "Sec-WebSocket-Key": "dGhlIHNhbXBsZSBub25jZQ==",
             "Sec-WebSocket-Version": "13",
         }
-        assert _get(port, "/ws" + query, evil, upgrade) == 421
-        own = [_get(port, "/status.json" + query, f"{name}:{port}") for name in ("localhost", "127.0.0.1")]
+        assert get_with_host(port, "/ws" + query, evil, upgrade) == 421
+        own = [
+            get_with_host(port, "/status.json" + query, f"{name}:{port}")
+            for name in ("localhost", "127.0.0.1")
+        ]
         assert own == [200, 200]
-        assert _get(port, "/status.json" + query, "localhost:1") == 421  # another port: another server
+        assert (
+            get_with_host(port, "/status.json" + query, "localhost:1") == 421
+        )  # another port: another server
         assert running.server.guard.refused["host"] == 5
 
 
@@ -254,17 +248,6 @@ def test_unsent_notices_are_bounded():
 
 # ------------------------------------------------------------------ property-based
 FRAME = dict(_frames()[0], type="frame")
-json_values = st.recursive(
-    st.none()
-    | st.booleans()
-    | st.integers(min_value=-(2**70), max_value=2**70)
-    | st.floats(allow_nan=True, allow_infinity=True)
-    | st.text(max_size=20),
-    lambda children: (
-        st.lists(children, max_size=4) | st.dictionaries(st.text(max_size=8), children, max_size=4)
-    ),
-    max_leaves=12,
-)
 
 
 @st.composite
@@ -276,18 +259,18 @@ def mutated_frames(draw) -> str:
         key = draw(st.sampled_from(sorted(frame)))
         if key != "type" and isinstance(frame[key], list) and frame[key] and draw(st.booleans()):
             index = draw(st.integers(0, len(frame[key]) - 1))
-            frame[key][index] = draw(json_values)
+            frame[key][index] = draw(json_values())
         else:
-            frame[key] = draw(json_values)
+            frame[key] = draw(json_values())
     elif how == "key":
         frame[draw(st.sampled_from(["marker", "format", "version", "extra", "t", "joints"]))] = draw(
-            json_values
+            json_values()
         )
     elif how == "nest":
         depth = draw(st.integers(1, 3000))
         return "[" * depth + "]" * draw(st.integers(0, depth))
     elif how == "any":
-        return json.dumps(draw(json_values))
+        return json.dumps(draw(json_values()))
     text = json.dumps(frame)
     if how == "bytes":
         chars = list(text)

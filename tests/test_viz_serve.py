@@ -214,3 +214,90 @@ def test_bad_input_gets_a_clear_message(hand, tmp_path):
     result = runner.invoke(app, ["edit", "filter", str(hand), "--flags", str(stray)])
     assert result.exit_code == 2 and "for another version" in result.stdout and str(other) in result.stdout
     assert file_hashes(hand) == before and not (hand.parent / "v2").exists()
+
+
+def _post_raw(url: str, body: bytes) -> tuple[int, str]:
+    request = urllib.request.Request(
+        url, data=body, headers={"Content-Type": "application/json"}, method="POST"
+    )
+    try:
+        with urllib.request.urlopen(request, timeout=60) as response:
+            return response.status, response.read().decode().strip()
+    except urllib.error.HTTPError as exc:
+        return exc.code, exc.read().decode().strip()
+
+
+def test_flag_bodies_are_decoded_strictly_and_a_rebound_host_is_refused(tmp_path):
+    """Issue 35: a deeply nested POST /api/flags body gave 500; malformed, non-finite and over-size
+    bodies get a 4xx with a message, random and mutated ones never a 500 (hypothesis); a page
+    rebound to this server (Host: evil.example:PORT) gets 421."""
+    from hypothesis import given, settings
+    from hypothesis import strategies as st
+
+    from hostile import get_with_host, json_values
+    from vrdemo import jsonsafe
+
+    hand = ingest(
+        [
+            samples_dir("hand-scripted") / "hand_cube_00.jsonl",
+            samples_dir("hand-scripted") / "hand_cube_01.jsonl",
+        ],
+        out=tmp_path / "two",
+    ).version
+    flags_file = hand.parent / f"{hand.name}.flags.json"
+    with VizThread(hand) as running:
+        port, token = running.port, running.server.guard.token
+        url = f"http://127.0.0.1:{port}/api/flags?token={token}"
+        assert get_with_host(port, f"/api/dataset?token={token}", f"evil.example:{port}") == 421
+        assert get_with_host(port, "/viz.js", f"evil.example:{port}") == 421
+        assert get_with_host(port, f"/api/dataset?token={token}", f"localhost:{port}") == 200
+        cases = {
+            b"[" * 60_000: "nested more than 4 levels deep",
+            b'{"episode": 0, "reason": {"a": {"b": {"c": {}}}}}': "nested more than 4 levels deep",
+            b'{"episode": NaN, "reason": "x"}': "the body is not JSON",
+            b'{"episode": 1e999, "reason": "x"}': "the body is not JSON",
+            b'{"episode": 0, "reason": "x"': "the body is not JSON",
+            b'{"episode": true, "reason": "x"}': "episode must be one of",
+            b'{"episode": 0.0, "reason": "x"}': "episode must be one of",
+            b"[0]": "must be a JSON object",
+            b"\xff\xfe": "the body is not JSON",
+        }
+        for body, message in cases.items():
+            status, text = _post_raw(url, body)
+            assert status == 400 and message in text, (body[:40], status, text)
+        status, text = _post_raw(url, b'{"episode": 0, "reason": "' + b"x" * 70_000 + b'"}')
+        assert status == 413 and "exceeded" in text
+        assert not flags_file.exists()  # nothing refused was written
+
+        values = json_values(max_leaves=8)
+
+        @st.composite
+        def bodies(draw) -> bytes:
+            how = draw(st.sampled_from(["value", "bytes", "any", "raw"]))
+            body = {"episode": draw(st.sampled_from([0, 1])), "reason": "hesitated"}
+            if how == "value":
+                body[draw(st.sampled_from(["episode", "reason", "extra"]))] = draw(values)
+            elif how == "any":
+                return json.dumps(draw(values)).encode()
+            elif how == "raw":
+                return draw(st.binary(max_size=200))
+            text = list(json.dumps(body))
+            if how == "bytes":
+                for _ in range(draw(st.integers(1, 4))):
+                    text[draw(st.integers(0, len(text) - 1))] = draw(
+                        st.sampled_from(list('[]{}",:0e.-\\ NI'))
+                    )
+            return "".join(text).encode()
+
+        @settings(max_examples=120, deadline=None)
+        @given(body=bodies())
+        def check(body):
+            status, text = _post_raw(url, body)
+            assert status in (200, 400), (body[:60], status, text)
+            assert text and "\n" not in text and "Traceback" not in text
+            if flags_file.exists():  # what was written reads back strictly: whole numbers, strings
+                written = jsonsafe.loads(flags_file.read_bytes())
+                for key, value in written["flags"].items():
+                    assert int(key) in (0, 1) and isinstance(value["reason"], str)
+
+        check()

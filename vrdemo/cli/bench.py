@@ -142,11 +142,38 @@ def bench_augment_command(
 def bench_record_command(
     stage: Stage = typer.Option("hand", help="Stage to record: hand or lift."),
     episodes: int = typer.Option(3, help="Sample logs fed through the server at their own pace."),
+    faults: bool = typer.Option(
+        False,
+        "--faults",
+        help="Instead: a 5,000 messages/s flood for 10 s (status latency, memory, the episode kept, discarding) and 150 slow-loris connections.",
+    ),
 ) -> None:
     """Input-to-render latency of `vrdemo record` on localhost (round trip and the server's share)."""
     from vrdemo.bench.machine import machine_line
     from vrdemo.bench.record_bench import bench_record
     from vrdemo.progress import progress_bar
+
+    if faults:
+        from vrdemo.bench.record_faults import flood, slow_loris
+        from vrdemo.paths import PROJECT_ROOT
+
+        f = flood(PROJECT_ROOT)
+        console.print(
+            f"flood: {f['rate']:,} messages/s taken for 10 s; /status.json p50 {f['status_p50_ms']:.1f} ms, "
+            f"p95 {f['status_p95_ms']:.1f} ms, max {f['status_max_ms']:.1f} ms (target p95 <= 50 ms); memory "
+            f"{f['memory_before_mb']:.0f} -> {f['memory_peak_mb']:.0f} MB (+{f['memory_growth_mb']:.1f}, target <= 20); "
+            f"episode {'saved' if f['episode_saved'] else 'LOST'}, connection {f['connection']}; discarding a flooded "
+            f"episode: longest status answer {f['discard_status_max_ms']:.0f} ms",
+            soft_wrap=True,
+        )
+        s = slow_loris(PROJECT_ROOT)
+        console.print(
+            f"slow-loris: {s['closed_within_10s']} of {s['connections']} connections closed within 10 s "
+            f"(the last after {s['last_closed_s']:.1f} s)",
+            soft_wrap=True,
+        )
+        console.print(f"machine: {machine_line()}")
+        return
 
     with progress_bar("episodes", episodes, unit="episodes") as advance:
         result = bench_record(stage, episodes, progress=advance)

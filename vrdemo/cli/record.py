@@ -61,6 +61,13 @@ def record_command(
     set_: Optional[list[str]] = typer.Option(
         None, "--set", help=SET_HELP + " Of the ingest config (give ingest the same)."
     ),
+    max_message_bytes: int = typer.Option(
+        65536, help="Messages larger than this get a notice and are ignored (the connection stays)."
+    ),
+    idle_timeout: float = typer.Option(
+        120.0,
+        help="Seconds without a message after which the operator's connection is closed (the episode waits).",
+    ),
 ) -> None:
     """Record demonstrations live from a Quest Browser (WebXR): serve the page, drive the env, write raw logs."""
     import asyncio
@@ -91,6 +98,8 @@ def record_command(
             allow_origins=list(allow_origin or []),
             calibrate=calibrate,
             session_log=session_log,
+            max_message_bytes=max_message_bytes,
+            idle_timeout_s=idle_timeout,
         )
         ingest_config = load_config(IngestConfig, config, parse_sets(set_))
         session = RecordSession(settings, ingest_config)
