@@ -147,6 +147,10 @@ class LiveEpisode:
 
     # ----------------------------------------------------------------- status
     @property
+    def frame_count(self) -> int:
+        return len(self.records)
+
+    @property
     def last_t(self) -> float | None:
         return self._t[-1] if self._t else None
 

@@ -65,6 +65,7 @@ MAX_QUEUED_CONTROLS = 64
 MAX_PENDING_NOTICES = 32
 KEPT_TIMINGS = 20_000  # latency samples kept for the bench (the newest)
 IDLE_CLOSE = 4002
+YIELD_EVERY_S = 0.002  # a reader with messages buffered hands the loop on at least this often
 
 
 class MessageRefused(ValueError):
@@ -216,7 +217,7 @@ class RecordServer:
                 "stage": s.stage,
                 "state": s.state,
                 "episode": s.episode_name,
-                "frames_recorded": len(episode.records) if episode is not None else 0,
+                "frames_recorded": episode.frame_count if episode is not None else 0,
                 "paused": s.state == "recording" and self.operator is None,
                 "saved": [str(p) for p in list(s.saved)],
                 "discarded": [str(p) for p in list(s.discarded)],
@@ -240,6 +241,7 @@ class RecordServer:
         number = 0
         last_message = loop.time()
         why = "it disconnected"  # why the connection ends, for a paused episode's notice
+        last_yield = last_message
         try:
             while True:
                 idle_watch = channel is None or channel is self.operator
@@ -288,8 +290,9 @@ class RecordServer:
                     await (
                         self.drained.wait()
                     )  # backpressure: the socket is not read until the worker catches up
-                else:
+                elif loop.time() - last_yield > YIELD_EVERY_S:
                     await asyncio.sleep(0)  # a flood of buffered messages must not hold the loop
+                    last_yield = loop.time()
         finally:
             if channel is not None:
                 await self._leave(channel, why)
@@ -417,8 +420,17 @@ class RecordServer:
 
     # ------------------------------------------------------------ processing
     async def _process(self) -> None:
+        loop = asyncio.get_running_loop()
+        # At most one batch per 1/max_frame_rate: a headset's frames (72-120 Hz) never wait, a
+        # flood's are thinned in the queue instead of each costing a state built and sent.
+        spacing = 1.0 / self.config.max_frame_rate
+        last_batch = -spacing
         while True:
             await self.work.wait()
+            wait = last_batch + spacing - loop.time()
+            if wait > 0:
+                await asyncio.sleep(wait)
+            last_batch = loop.time()
             self.work.clear()
             items = list(self.queue)
             self.queue.clear()

@@ -208,7 +208,7 @@ class RecordSession:
             return None
         self._rebase = True
         return (
-            f"resuming {self.episode.name} ({len(self.episode.records)} frames, {self.episode.decided} decisions "
+            f"resuming {self.episode.name} ({self.episode.frame_count} frames, {self.episode.decided} decisions "
             "recorded); Discard to start the scene again"
         )
 
