@@ -23,6 +23,7 @@ from __future__ import annotations
 import argparse
 import base64
 import json
+import multiprocessing
 import os
 import signal
 import socket
@@ -43,6 +44,12 @@ def _rss_mb(pid: int) -> float:
         if line.startswith("VmRSS:"):
             return int(line.split()[1]) / 1024
     return float("nan")
+
+
+def _cpu_s(pid: int) -> float:
+    """CPU seconds the process has used (user and system)."""
+    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
 
 
 def _free_port() -> int:
@@ -83,32 +90,46 @@ class Server:
             self.process.kill()
 
 
+def _poll(url: str, pid: int, stop, results) -> None:
+    """The poller's process: /status.json every 20 ms until `stop` is set; (time, latency) pairs
+    and the server's peak memory go back through `results`."""
+    samples, peak = [], 0.0
+    while not stop.is_set():
+        start = time.perf_counter()
+        try:
+            with urllib.request.urlopen(url, timeout=30) as response:
+                response.read()
+            samples.append((time.monotonic(), time.perf_counter() - start))
+        except OSError:
+            samples.append((time.monotonic(), float("inf")))
+        peak = max(peak, _rss_mb(pid))
+        stop.wait(0.02)
+    results.send((samples, peak))
+
+
 class Poller:
-    """Fetches /status.json every 20 ms on its own thread: latencies (s, with the time) and peak memory."""
+    """Fetches /status.json every 20 ms from a process of its own (the flood's sender would
+    otherwise delay its answers on this process's interpreter): latencies and peak memory."""
 
     def __init__(self, server: Server):
-        self.server, self.samples, self.peak_mb = server, [], 0.0
-        self._stop = threading.Event()
-        self._thread = threading.Thread(target=self._run, daemon=True)
-
-    def _run(self) -> None:
-        while not self._stop.is_set():
-            start = time.perf_counter()
-            try:
-                self.server.status()
-                self.samples.append((time.monotonic(), time.perf_counter() - start))
-            except OSError:
-                self.samples.append((time.monotonic(), float("inf")))
-            self.peak_mb = max(self.peak_mb, _rss_mb(self.server.process.pid))
-            self._stop.wait(0.02)
+        context = multiprocessing.get_context("fork")
+        self._stop = context.Event()
+        self._results, sender = context.Pipe(duplex=False)
+        self._process = context.Process(
+            target=_poll, args=(server.status_url(), server.process.pid, self._stop, sender), daemon=True
+        )
+        self.samples: list = []
+        self.peak_mb = 0.0
 
     def __enter__(self) -> "Poller":
-        self._thread.start()
+        self._process.start()
         return self
 
     def __exit__(self, *exc) -> None:
         self._stop.set()
-        self._thread.join(30)
+        if self._results.poll(60):
+            self.samples, self.peak_mb = self._results.recv()
+        self._process.join(30)
 
 
 class RawSocket:
@@ -257,9 +278,9 @@ def flood(code: Path, rate: int = 5000, seconds: float = 10.0) -> dict:
             time.sleep(1.0)
             before_mb = _rss_mb(server.process.pid)
             with Poller(server) as poller:
-                start = time.monotonic()
+                start, cpu_start = time.monotonic(), _cpu_s(server.process.pid)
                 kept = _flood(server.port, frame, rate, seconds, "finish")
-                flood_end = time.monotonic()
+                flood_end, cpu_end = time.monotonic(), _cpu_s(server.process.pid)
             status = server.status()
             latencies = [s for t, s in poller.samples if start <= t <= flood_end]
             result = {
@@ -267,6 +288,7 @@ def flood(code: Path, rate: int = 5000, seconds: float = 10.0) -> dict:
                 "status_p50_ms": 1000 * _percentile(latencies, 50),
                 "status_p95_ms": 1000 * _percentile(latencies, 95),
                 "status_max_ms": 1000 * max(latencies, default=float("nan")),
+                "server_cpu_share": (cpu_end - cpu_start) / (flood_end - start),  # of one core
                 "memory_before_mb": before_mb,
                 "memory_peak_mb": poller.peak_mb,
                 "memory_growth_mb": poller.peak_mb - before_mb,
