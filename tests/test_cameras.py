@@ -121,7 +121,7 @@ def test_augment_gives_its_episodes_the_source_cameras(with_cameras, tmp_path):
 def test_augment_refuses_an_unknown_camera(with_cameras, tmp_path):
     result = runner.invoke(app, ["augment", str(with_cameras), "--out", str(tmp_path), "--cameras", "wrist"])
     assert result.exit_code == 2 and "unknown camera 'wrist' for the hand stage" in result.stdout
-    assert not any(tmp_path.iterdir())
+    assert not any(tmp_path.iterdir())  # refused before the store is touched, its lock file included
 
 
 def test_the_report_and_viz_serve_show_the_camera_video(with_cameras, tmp_path):
@@ -142,6 +142,7 @@ def test_the_report_and_viz_serve_show_the_camera_video(with_cameras, tmp_path):
     async def check():
         server = VizServer(with_cameras, token="t" * 24)
         async with TestClient(TestServer(server.app())) as client:
+            server.guard.serve_at("http", client.port, ["127.0.0.1"])  # the Host the test client names
             headers = {"X-Vrdemo-Token": "t" * 24}
             info = await (await client.get("/api/dataset", headers=headers)).json()
             assert info["cameras"] == ["front", "side"]

@@ -286,14 +286,14 @@ def augment(
     sources = _Sources(ds, config.skip_failed)
     root = Path(out) if out is not None else dataset_store(sources.stage)
     digest = fingerprint(ds, config)
+    hand_env, lift_env = env_configs(ds)
+    config.cameras.check_names(
+        stages.get(sources.stage), {HAND.name: hand_env, LIFT.name: lift_env}[sources.stage]
+    )
     with store_lock(root):  # a second identical augment waits, then finds this one's version
         existing = find_fingerprint(root, digest)
         if existing is not None:
             return AugmentReport(sources.stage, existing, True, [], 0, 0, time.perf_counter() - start)
-        hand_env, lift_env = env_configs(ds)
-        config.cameras.check_names(
-            stages.get(sources.stage), {HAND.name: hand_env, LIFT.name: lift_env}[sources.stage]
-        )
         usable = [i for i, e in enumerate(sources.indices) if e not in sources.failed]
         if not usable:
             raise DatasetError(f"{ds.root}: no source episode replayed successfully; nothing to augment")

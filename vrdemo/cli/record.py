@@ -77,6 +77,16 @@ def record_command(
         help=CAMERAS_HELP
         + " The logs hold no images: the cameras are rendered when ingest builds the dataset, and the command printed at the end passes them on.",
     ),
+    max_message_bytes: Optional[int] = typer.Option(
+        None,
+        help="Messages larger than this get a notice and are ignored, the connection kept "
+        "(default: the record config's max_message_bytes).",
+    ),
+    idle_timeout: Optional[float] = typer.Option(
+        None,
+        help="Seconds without a message after which the operator's connection is closed, the episode "
+        "kept (default: the record config's idle_timeout_s).",
+    ),
 ) -> None:
     """Record demonstrations live from a Quest Browser (WebXR): serve the page, drive the env, write raw logs."""
     import asyncio
@@ -108,6 +118,11 @@ def record_command(
             allow_origins=list(allow_origin or []),
             calibrate=calibrate,
             session_log=session_log,
+            **{
+                key: value
+                for key, value in (("max_message_bytes", max_message_bytes), ("idle_timeout_s", idle_timeout))
+                if value is not None
+            },
         )
         ingest_config = load_config(IngestConfig, config, parse_sets(set_) + camera_overrides(cameras))
         ingest_config.cameras.check_names(stages.get(stage), ingest_config.env_config(stage))

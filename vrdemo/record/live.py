@@ -12,6 +12,8 @@ slow network delays the robot but never changes what it does.
 
 Frames that arrive with a time at or before the last one (stale or repeated)
 are dropped and counted, not logged: the log holds what the robot followed.
+So are frames closer than `min_interval` to the last one kept (faster than any
+headset renders): an episode's frames are bounded by its length in device time.
 """
 
 from __future__ import annotations
@@ -24,6 +26,7 @@ from typing import Any, Callable
 
 import numpy as np
 
+from vrdemo import jsonsafe
 from vrdemo.envs import stages
 from vrdemo.envs.lift_env import lift_outcome
 from vrdemo.envs.lift_sim import GRASP, LIFT, REACH, TEST
@@ -60,7 +63,9 @@ class Outcome:
 class LiveEpisode:
     """An episode being recorded in `batch` slot 0 (a HandBatch or LiftBatch of one)."""
 
-    def __init__(self, stage: str, batch, scene: dict, header: dict, config: IngestConfig):
+    def __init__(
+        self, stage: str, batch, scene: dict, header: dict, config: IngestConfig, min_interval: float = 0.0
+    ):
         self.stage, self.batch, self.config = stage, batch, config
         self.header = dict(header, stage=stage, scene=scene)
         self.name = str(self.header["episode"])
@@ -80,6 +85,8 @@ class LiveEpisode:
         self._values: list = []
         self._tracked: list[bool] = []
         self.stale = 0
+        self.min_interval = min_interval
+        self.crowded = 0  # frames dropped for following the last one within min_interval
         self.decided = 0
         self.outcome: Outcome | None = None
         self.actions: list[np.ndarray] = []
@@ -91,6 +98,15 @@ class LiveEpisode:
     def add_frame(self, record: dict) -> int:
         """Take one frame record (raw log format); step every decision it completes. Returns how many."""
         if self.outcome is not None:
+            return 0
+        given = record.get("t")
+        if (
+            self._t
+            and jsonsafe.number(given)
+            and given > self._t[-1]
+            and given < self._t[-1] + self.min_interval
+        ):
+            self.crowded += 1  # before the frame's checks: a flood of them costs little
             return 0
         line = len(self.records) + 2  # the line it will have in the log
         t, value, tracked = self.part.parse_frame(record, self.path, line)
@@ -130,6 +146,14 @@ class LiveEpisode:
         return stepped
 
     # ----------------------------------------------------------------- status
+    @property
+    def frame_count(self) -> int:
+        return len(self.records)
+
+    @property
+    def last_t(self) -> float | None:
+        return self._t[-1] if self._t else None
+
     @property
     def status(self) -> str:
         if self.outcome is not None:
