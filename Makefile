@@ -2,7 +2,7 @@
 #   make demo   create/update .venv, install vrdemo, run the pipeline on the shipped samples
 #   make test   create/update .venv, run the test suite
 # .venv is installed from requirements.lock (exact versions, hashed; `make lock` refreshes it),
-# then vrdemo itself with --no-deps.
+# then vrdemo itself and its LeRobot env plugin (plugins/lerobot_env_vrdemo) with --no-deps.
 SHELL := /bin/bash
 VENV := .venv
 PY := $(VENV)/bin/python
@@ -28,7 +28,9 @@ WEB_STAMP := $(WEB)/dist/.built
 
 venv: $(STAMP)
 
-$(STAMP): pyproject.toml $(LOCK)
+PLUGIN := plugins/lerobot_env_vrdemo
+
+$(STAMP): pyproject.toml $(LOCK) $(PLUGIN)/pyproject.toml
 	@if [ -z "$(PYTHON312)" ]; then \
 	  echo "vrdemo needs Python 3.12 (lerobot 0.6.1 requires >=3.12): none found as python3.12 on PATH or in pyenv." >&2; \
 	  echo "Install it, e.g. 'pyenv install 3.12' or your distribution's python3.12 package, then rerun." >&2; exit 1; fi
@@ -36,6 +38,7 @@ $(STAMP): pyproject.toml $(LOCK)
 	$(PY) -m pip install --quiet pip==$(PIP_VERSION)
 	$(PY) -m pip install --quiet --require-hashes -r $(LOCK)
 	$(PY) -m pip install --quiet --no-deps -e .
+	$(PY) -m pip install --quiet --no-deps -e $(PLUGIN)  # lerobot-eval --env.type=vrdemo_hand / vrdemo_lift
 	@$(PY) -m pip check >/dev/null || { $(PY) -m pip check; \
 	  echo "$(LOCK) does not satisfy pyproject.toml: run 'make lock' and commit $(LOCK)" >&2; exit 1; }
 	@touch $(STAMP)

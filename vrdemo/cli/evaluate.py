@@ -12,7 +12,10 @@ from vrdemo.cli.common import ConfigError, Stage, console, fail
 
 
 def eval_command(
-    policy: Path = typer.Option(..., help="A policy version folder (policies/hand/vN) or its .pt file."),
+    policy: Path = typer.Option(
+        ...,
+        help="A policy version folder (policies/hand/vN) or its .pt file, or a LeRobot pretrained_model folder (lerobot-train's checkpoints/N/pretrained_model).",
+    ),
     stage: Stage = typer.Option("hand", help="hand or lift."),
     episodes: int = typer.Option(200, help="Episodes per seed (the paper: 200)."),
     seeds: Optional[list[int]] = typer.Option(
@@ -39,10 +42,21 @@ def eval_command(
     ),
 ) -> None:
     """The paper's test: success mean +- std over seeds, per object or task; failed scenes kept for replay."""
-    from vrdemo.evaluation.protocol import PAPER_SEEDS, object_kinds, run_eval, write_report_files
+    from vrdemo.evaluation.protocol import (
+        PAPER_SEEDS,
+        is_lerobot_policy,
+        object_kinds,
+        report_name,
+        run_eval,
+        write_report_files,
+    )
     from vrdemo.progress import progress_bar
 
     seeds = seeds or list(PAPER_SEEDS)
+    if video and is_lerobot_policy(policy):
+        fail(
+            f"{policy}: --video renders vrdemo's own policies; lerobot-eval writes a LeRobot policy's videos"
+        )
     try:
         with progress_bar("seeds", len(seeds), unit="tests") as advance:
             report = run_eval(
@@ -50,8 +64,7 @@ def eval_command(
             )
     except ConfigError as exc:
         fail(str(exc))
-    name = policy.name if policy.is_dir() else policy.parent.name
-    folder = out or Path("outputs") / "eval" / f"{stage}-{name}"
+    folder = out or Path("outputs") / "eval" / f"{stage}-{report_name(policy)}"
     md, js = write_report_files(report, folder)
     table = Table(title=f"{stage} stage, {episodes} episodes x seeds {' '.join(map(str, seeds))}")
     for column in ["all", *report.groups, *report.extra]:

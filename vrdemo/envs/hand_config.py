@@ -88,6 +88,11 @@ class HandEnvConfig:
         return int(round(self.dt_fixed / self.physics_dt))
 
     @property
+    def max_decisions(self) -> int:
+        """Decisions of an episode (every episode has n_grasp)."""
+        return self.n_grasp
+
+    @property
     def force_test_steps(self) -> int:
         """Physics steps per force-test direction."""
         return max(1, int(round(self.force_test_seconds / self.physics_dt)))

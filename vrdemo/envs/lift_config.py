@@ -132,6 +132,11 @@ class LiftEnvConfig:
         """Decisions per force-test direction."""
         return int(round(self.force_test_seconds / self.dt_fixed))
 
+    @property
+    def max_decisions(self) -> int:
+        """An upper bound on an episode's decisions: the reach, the grasp, the lift and the force test."""
+        return self.n_pos + self.n_grasp + self.lift_steps + 6 * self.force_test_decisions + 1
+
     def validate(self) -> None:
         if self.dt_fixed <= 0 or self.physics_dt <= 0:
             raise ConfigError("dt_fixed and physics_dt must be positive")

@@ -46,9 +46,15 @@ class SingleSlotRendering:
     metadata: dict  # gymnasium.Env's, which the env classes also derive from
     sim: BatchSim  # the env's batch of one
 
-    def _init_rendering(self, render_mode: str | None, camera: str, dt_fixed: float) -> None:
+    _size: tuple[int, int] = (480, 360)
+
+    def _init_rendering(
+        self, render_mode: str | None, camera: str, dt_fixed: float, size: tuple[int, int] = (480, 360)
+    ) -> None:
+        """`size`: (width, height) of the rendered images."""
         self.render_mode = render_mode
         self._camera = camera
+        self._size = size
         self._renderer = None
         self.metadata = dict(self.metadata, render_fps=int(round(1 / dt_fixed)))
 
@@ -56,7 +62,7 @@ class SingleSlotRendering:
         if self.render_mode != "rgb_array":
             return None
         if self._renderer is None:
-            self._renderer = SlotRenderer(self.sim, camera=self._camera)
+            self._renderer = SlotRenderer(self.sim, *self._size, camera=self._camera)
         return self._renderer.render(0)
 
     def close(self):

@@ -1,5 +1,9 @@
 """`vrdemo eval`: the paper's test protocol (section IV) for a trained policy.
 
+The policy is vrdemo's own (a policy version folder or its .pt file) or LeRobot's (a
+`pretrained_model` folder from `lerobot-train`, evaluation/lerobot_policy.py), scored
+in the same scenes with the same report.
+
 A test is `episodes` episodes (200) with sampled actions; it is repeated with
 each seed (1241, 824, 3567) and reported as mean +- std over the seeds, overall
 and per object type (hand) or per task (lift, with the correct-activation rate
@@ -17,6 +21,7 @@ import numpy as np
 
 from vrdemo.config import ConfigError
 from vrdemo.envs import stages
+from vrdemo.evaluation.lerobot_policy import LeRobotPolicy, evaluate_lerobot, is_lerobot_policy
 from vrdemo.paths import assets_dir
 from vrdemo.policies.checkpoint import load_policy
 from vrdemo.policies.trainer import evaluate
@@ -89,6 +94,15 @@ def policy_file(path: str | Path, stage: str) -> Path:
     return path / f"{stage}.pt" if path.is_dir() else path
 
 
+def report_name(policy: Path) -> str:
+    """The name an evaluation's default folder takes from its policy: the version (v3), or for lerobot-train's
+    `<run>/checkpoints/<step>/pretrained_model` the run and the step."""
+    policy = Path(policy)
+    if is_lerobot_policy(policy) and policy.name == "pretrained_model":
+        return f"{policy.parent.parent.parent.name}-{policy.parent.name}"
+    return policy.name if policy.is_dir() else policy.parent.name
+
+
 def run_eval(
     stage: str,
     policy: str | Path,
@@ -101,8 +115,6 @@ def run_eval(
     threads: int | None = None,
 ) -> EvalReport:
     spec = stages.get(stage)
-    path = policy_file(policy, stage)
-    net, meta = load_policy(path, stage=stage)
     env_config = spec.sim_config()
     if objects:
         if not hasattr(env_config, "objects"):
@@ -111,6 +123,24 @@ def run_eval(
     if friction is not None:
         env_config.friction = friction
     env_config.validate()
+    if is_lerobot_policy(policy):
+        path = Path(policy)
+        lerobot_policy = LeRobotPolicy(path, stage)
+        meta: dict = {}
+
+        def episodes_of(seed: int, skill_obj) -> list[dict]:
+            return evaluate_lerobot(
+                lerobot_policy, stage, episodes, seed, env_config=env_config, skill=skill_obj, nthread=threads
+            )
+    else:
+        path = policy_file(policy, stage)
+        net, meta = load_policy(path, stage=stage)
+
+        def episodes_of(seed: int, skill_obj) -> list[dict]:
+            return evaluate(
+                net, stage, episodes, seed, env_config=env_config, skill=skill_obj, nthread=threads
+            )
+
     skill_path = None
     if spec.uses_skill:
         skill_path = skill or meta.get("skill")
@@ -126,9 +156,7 @@ def run_eval(
             from vrdemo.policies.skill import PolicySkill
 
             skill_obj = PolicySkill(skill_path, 50, seed=seed)
-        outcomes = evaluate(
-            net, stage, episodes, seed, env_config=env_config, skill=skill_obj, nthread=threads
-        )
+        outcomes = episodes_of(seed, skill_obj)
         row = {"seed": seed, "success": float(np.mean([o["success"] for o in outcomes]))}
         row["groups"] = {
             g: float(np.mean([o["success"] for o in outcomes if o[key] == g]))

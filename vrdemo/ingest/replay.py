@@ -168,7 +168,7 @@ def run_lift_commands(batch: LiftBatch, scenes: list[LiftScene], decide) -> list
     decision's (N, 6) actions, (N, 6) continuous commands and (N,) agent-control flags."""
     n = batch.num_envs
     config = batch.config
-    limit = config.n_pos + config.n_grasp + config.lift_steps + 6 * config.force_test_decisions + 1
+    limit = config.max_decisions
     records: list[dict[str, list]] = [
         {k: [] for k in ("obs", "action", "continuous", "reward", "done", "control")} for _ in range(n)
     ]

@@ -227,8 +227,7 @@ def _follow_lift(episode: LiveEpisode, log: RawLog, ready: int) -> int:
 
 
 def _lift_limit(config: IngestConfig) -> int:
-    c = config.lift_env
-    return c.n_pos + c.n_grasp + c.lift_steps + 6 * c.force_test_decisions + 1
+    return config.lift_env.max_decisions
 
 
 @dataclass(frozen=True)

@@ -139,9 +139,7 @@ def synth_lift_logs(
             grasped_at = np.full(batch_size, -1)
             over = np.zeros(batch_size, bool)
             success = np.zeros(batch_size, bool)
-            for k in range(
-                config.n_pos + config.n_grasp + config.lift_steps + 6 * config.force_test_decisions + 1
-            ):
+            for k in range(config.max_decisions):
                 intended = expert.act(batch)
                 if k == 0:
                     intended[:] = 0  # the operator starts still
