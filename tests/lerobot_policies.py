@@ -2,16 +2,15 @@
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 from vrdemo.envs.lerobot_env import lerobot_features
 
 
-def save_act_policy(folder: Path, stage: str, features: dict | None = None) -> Path:
-    """An untrained ACT policy (a small one) with the stage's features, or `features` as
-    {name: (type, shape)}, its weights, config and processors (normalisation statistics of
-    mean 0, std 1) in `folder`."""
+def save_act_policy(folder: Path, stage: str, action_mean: list[float] | None = None) -> Path:
+    """An untrained ACT policy (a small one) with the stage's features, its weights, config and
+    processors in `folder`. The normalisation statistics are mean 0, std 1, except that with
+    `action_mean` the action is that (std 0.001): the untrained net's output barely moves it."""
     import torch
     from lerobot.configs import FeatureType, PolicyFeature
     from lerobot.policies.act.configuration_act import ACTConfig
@@ -21,7 +20,7 @@ def save_act_policy(folder: Path, stage: str, features: dict | None = None) -> P
     torch.manual_seed(0)
     named = {
         name: PolicyFeature(FeatureType[kind], tuple(shape))
-        for name, (kind, shape) in (features or lerobot_features(stage)).items()
+        for name, (kind, shape) in lerobot_features(stage).items()
     }
     config = ACTConfig(
         input_features={k: f for k, f in named.items() if f.type is not FeatureType.ACTION},
@@ -38,12 +37,10 @@ def save_act_policy(folder: Path, stage: str, features: dict | None = None) -> P
     )
     policy = ACTPolicy(config)
     stats = {k: {"mean": torch.zeros(f.shape), "std": torch.ones(f.shape)} for k, f in named.items()}
+    if action_mean is not None:
+        stats["action"] = {"mean": torch.tensor(action_mean), "std": torch.full((len(action_mean),), 1e-3)}
     preprocessor, postprocessor = make_pre_post_processors(config, dataset_stats=stats)
     policy.save_pretrained(folder)
     preprocessor.save_pretrained(folder)
     postprocessor.save_pretrained(folder)
     return folder
-
-
-def read_json(path: Path):
-    return json.loads(Path(path).read_text())

@@ -13,9 +13,13 @@ from typer.testing import CliRunner
 from lerobot_policies import save_act_policy
 from vrdemo.cli import app
 from vrdemo.envs import stages
+from vrdemo.envs.actions import DIRECTION
+from vrdemo.envs.commands import stick_for
 from vrdemo.envs.hand_env import ProximityGraspEnv
 from vrdemo.envs.hand_expert import HandExpert
 from vrdemo.envs.lerobot_env import LeRobotStageEnv, feature_problems, lerobot_features
+from vrdemo.envs.lift_env import GraspAndLiftEnv
+from vrdemo.envs.lift_expert import LiftExpert
 from vrdemo.evaluation.lerobot_policy import evaluate_lerobot
 from vrdemo.policies.stage_env import StageEnv
 
@@ -70,6 +74,35 @@ def test_continuous_commands_drive_the_env_as_the_env_s_own_discrete_actions(see
             assert terminated == native_done and not truncated
             assert info["is_success"] == (native_done and native_info["success"])
         assert terminated and reward == native_reward
+    finally:
+        env.close()
+        native.close()
+
+
+def test_the_lift_s_controller_commands_drive_the_env_as_its_own_discrete_actions():
+    """The scripted reach expert's actions, given as the controller position, thumbstick and button
+    they stand for, make the very episode they make in vrdemo's own lift env, scripted grasp and all."""
+    env, native = LeRobotStageEnv("lift"), GraspAndLiftEnv()
+    expert, native_expert = LiftExpert(1), LiftExpert(1)
+    try:
+        obs, info = env.reset(seed=5)
+        full, native_info = native.reset(seed=5)
+        assert info["scene"] == native_info["scene"] and env._max_episode_steps == 442
+        assert env.task_description == f"{info['scene']['task']} grasp and lift the cylinder"
+        for k in range(env._max_episode_steps):
+            wanted = native_expert.act(native.sim)
+            assert (expert.act(env.sim) == wanted).all()
+            sim = env.sim
+            controller = sim.target[0] + DIRECTION[wanted[0, :3]] * 1.5 * sim.target_step
+            command = np.concatenate([controller, stick_for(wanted[:, 3], wanted[:, 4])[0], wanted[0, 5:]])
+            obs, reward, terminated, truncated, info = env.step(command.astype(np.float32))
+            full, _, native_terminated, native_truncated, native_info = native.step(wanted[0])
+            np.testing.assert_array_equal(_full_obs("lift", obs), full)
+            assert (terminated, truncated) == (native_terminated, native_truncated)
+            if terminated or truncated:
+                break
+        assert terminated and info["is_success"] == native_info["success"] is True
+        assert info["task"] == native_info["task"]
     finally:
         env.close()
         native.close()
@@ -138,8 +171,26 @@ def act_folders(tmp_path_factory):
     root = tmp_path_factory.mktemp("act")
     return {
         "hand": save_act_policy(root / "hand" / "pretrained_model", "hand"),
-        "lift": save_act_policy(root / "lift" / "pretrained_model", "lift"),
+        # it presses the grasp button at once, holding the IK target where it starts: a short episode
+        "lift": save_act_policy(
+            root / "lift" / "pretrained_model", "lift", action_mean=[0.42, 0.0, 0.48, 0, 0, 1]
+        ),
     }
+
+
+@pytest.fixture(scope="module")
+def hand_skill(tmp_path_factory):
+    """An untrained vrdemo hand policy for the lift's skill slot."""
+    import torch
+
+    from vrdemo.policies.checkpoint import save_policy
+    from vrdemo.policies.config import NetworkConfig
+    from vrdemo.policies.networks import PolicyNet
+
+    torch.manual_seed(0)
+    path = tmp_path_factory.mktemp("skill") / "hand.pt"
+    save_policy(path, PolicyNet(38, (3,) * 8, NetworkConfig(), 1), "hand", 38, {"note": "untrained"})
+    return path
 
 
 def _lerobot_eval(*args: str, out: Path) -> subprocess.CompletedProcess:
@@ -151,6 +202,10 @@ def _lerobot_eval(*args: str, out: Path) -> subprocess.CompletedProcess:
             "--policy.device=cpu",
             f"--output_dir={out}",
             "--eval.use_async_envs=false",
+            # lerobot-eval renders its first 10 episodes to MP4: small frames without shadows are quick
+            "--env.video_width=64",
+            "--env.video_height=48",
+            "--env.video_shadows=false",
         ],
         capture_output=True,
         text=True,
@@ -165,8 +220,6 @@ def test_lerobot_eval_runs_a_lerobot_policy_in_the_hand_env(act_folders, tmp_pat
         f"--policy.path={act_folders['hand']}",
         "--eval.n_episodes=2",
         "--eval.batch_size=2",
-        "--env.video_width=64",
-        "--env.video_height=48",
         out=tmp_path / "eval",
     )
     assert run.returncode == 0, run.stderr[-3000:]
@@ -180,6 +233,30 @@ def test_lerobot_eval_runs_a_lerobot_policy_in_the_hand_env(act_folders, tmp_pat
     assert len(overall["video_paths"]) == 2 and all(
         Path(p).stat().st_size > 0 for p in overall["video_paths"]
     )
+
+
+def test_lerobot_eval_runs_a_lerobot_policy_in_the_lift_env_with_the_hand_skill(
+    act_folders, hand_skill, tmp_path
+):
+    run = _lerobot_eval(
+        "--env.type=vrdemo_lift",
+        f"--env.skill={hand_skill}",
+        f"--policy.path={act_folders['lift']}",
+        "--eval.n_episodes=1",
+        "--eval.batch_size=1",
+        out=tmp_path / "eval",
+    )
+    assert run.returncode == 0, run.stderr[-3000:]
+    overall = json.loads((tmp_path / "eval" / "eval_info.json").read_text())["overall"]
+    assert overall["n_episodes"] == 1 and overall["pc_success"] in (0.0, 100.0)
+    missing = _lerobot_eval(
+        "--env.type=vrdemo_lift",
+        f"--env.skill={tmp_path / 'none.pt'}",
+        f"--policy.path={act_folders['lift']}",
+        "--eval.n_episodes=1",
+        out=tmp_path / "e2",
+    )
+    assert missing.returncode == 2 and "none.pt: no such policy file" in missing.stderr
 
 
 def test_lerobot_eval_refuses_a_policy_of_another_stage(act_folders, tmp_path):
@@ -220,6 +297,30 @@ def test_vrdemo_eval_scores_a_lerobot_policy_with_the_protocol(act_folders, tmp_
     assert len(report["failures"]) == sum(round((1 - r) * 3) for r in rates)
     assert set(report["groups"]) <= {"cube", "cylinder", "sphere"}
     assert (tmp_path / "e" / "eval.md").read_text().startswith(f"Policy `{act_folders['hand']}`")
+
+
+def test_vrdemo_eval_scores_a_lerobot_policy_in_the_lift_with_the_skill_it_is_given(
+    act_folders, hand_skill, tmp_path
+):
+    args = [
+        "eval",
+        "--policy",
+        str(act_folders["lift"]),
+        "--stage",
+        "lift",
+        "--episodes",
+        "2",
+        "--seeds",
+        "1",
+    ]
+    result = runner.invoke(app, args + ["--skill", str(hand_skill), "--out", str(tmp_path / "e")])
+    assert result.exit_code == 0, result.output
+    report = json.loads((tmp_path / "e" / "eval.json").read_text())
+    assert set(report["extra"]) == {"correct activation", "p_grasp"}
+    assert set(report["groups"]) <= {"top", "side"} and len(report["per_seed"]) == 1
+    assert 0.0 <= report["overall"][0] <= 1.0
+    result = runner.invoke(app, args)
+    assert result.exit_code == 2 and "names no hand skill; pass --skill" in result.output
 
 
 def test_vrdemo_eval_refuses_a_lerobot_policy_that_does_not_fit(act_folders, tmp_path):

@@ -10,8 +10,8 @@ discrete commands. `LeRobotStageEnv` is the bridge, for any registered stage:
   robot's own senses; `StageSpec.environment_names`: the object and the task);
 - action: the operator's continuous command (`StageSpec.continuous_names`: the hand's
   8 joint targets theta, the lift's controller position, thumbstick and grasp button),
-  turned into the env's discrete commands each decision by `command_actions`, the one
-  mapping ingest and `vrdemo record` apply to a person's commands;
+  turned into the env's discrete commands each decision by `commands.continuous_to_discrete`,
+  the one rule ingest and `vrdemo record` apply to a person's commands;
 - `info["is_success"]` on every step (True only on the last step of a successful
   episode), `task` and `task_description` (LeRobot's language task), and
   `_max_episode_steps` (the stage's longest episode), as `lerobot-eval` reads them.
@@ -23,13 +23,13 @@ before it runs.
 
 from __future__ import annotations
 
-from typing import Any, Callable
+from typing import Any
 
 import gymnasium as gym
 import numpy as np
 
 from vrdemo.envs import stages
-from vrdemo.envs.actions import discretize
+from vrdemo.envs.commands import continuous_to_discrete, sim_targets
 from vrdemo.envs.render import SingleSlotRendering
 
 # The gym observation keys LeRobot's preprocess_observation maps to its feature names.
@@ -38,24 +38,10 @@ OBS_STATE, OBS_ENVIRONMENT, ACTION = "observation.state", "observation.environme
 FEATURE_KEYS = {STATE_KEY: OBS_STATE, ENVIRONMENT_KEY: OBS_ENVIRONMENT, ACTION: ACTION}
 
 
-def hand_command_actions(sim, theta: np.ndarray) -> np.ndarray:
-    """(N, 8) wanted joint angles theta -> the (N, 8) branches against the current targets (eq. (1)'s inverse)."""
-    return discretize(theta, sim.targets, sim.step_size)
-
-
-# stage name -> (sim, (N, C) continuous commands) -> (N, B) discrete actions
-COMMAND_ACTIONS: dict[str, Callable[[Any, np.ndarray], np.ndarray]] = {
-    stages.HAND.name: hand_command_actions,
-}
-
-
 def command_actions(stage: str, sim, commands: np.ndarray) -> np.ndarray:
-    """The stage's discrete actions for the operator's continuous commands, against `sim`'s current state."""
-    try:
-        mapping = COMMAND_ACTIONS[stage]
-    except KeyError:
-        raise NotImplementedError(f"the {stage} stage has no mapping from continuous commands") from None
-    return mapping(sim, np.asarray(commands, dtype=np.float64))
+    """The stage's (N, B) discrete actions for (N, C) continuous commands, against `sim`'s current targets."""
+    targets, step = sim_targets(stage, sim)
+    return continuous_to_discrete(stage, np.asarray(commands, dtype=np.float64), targets, step)
 
 
 def lerobot_features(stage: str) -> dict[str, tuple[str, tuple[int, ...]]]:
@@ -75,8 +61,9 @@ def feature_problems(
 ) -> list[str]:
     """What stops a policy with these input and output features from running in the stage's env.
 
-    Every input must be one the env gives, of the same type and shape; the output must be
-    the stage's action. Empty: the policy fits."""
+    Every input must be one the env gives, of the same type and shape; the outputs must hold
+    the stage's `action` (others, such as a dataset's `action.discrete` that LeRobot also
+    counts as an action, are not sent to the env). Empty: the policy fits."""
     features = lerobot_features(stage)
     problems = []
     for name, (kind, shape) in sorted(inputs.items()):
@@ -101,9 +88,6 @@ def feature_problems(
             f"it gives {ACTION} {tuple(got[1])}; the {stage} env takes {want_shape} "
             f"({', '.join(stages.get(stage).continuous_names)})"
         )
-    extra = sorted(set(outputs) - {ACTION})
-    if extra:
-        problems.append(f"it gives {', '.join(extra)}, which the {stage} env does not take")
     return problems
 
 
@@ -123,7 +107,7 @@ class LeRobotStageEnv(SingleSlotRendering, gym.Env):
 
     `config` is the stage's env config (`StageSpec.sim_config`), `skill` the grasp skill of
     a stage that has a skill slot; `render()` gives `render_size` (width, height) images from
-    `camera` when `render_mode` is "rgb_array". `reset(seed=s)` draws the scene with PCG64 from `s`,
+    `camera` (with shadows unless `render_shadows` is False) when `render_mode` is "rgb_array". `reset(seed=s)` draws the scene with PCG64 from `s`,
     as the stage's own gymnasium env does; `reset(options={"scene": ...})` replays one.
     """
 
@@ -138,6 +122,7 @@ class LeRobotStageEnv(SingleSlotRendering, gym.Env):
         render_mode: str | None = None,
         camera: str = "side",
         render_size: tuple[int, int] = (480, 360),
+        render_shadows: bool = True,
     ):
         self.stage_spec = stages.get(stage)
         self.stage = stage
@@ -152,7 +137,7 @@ class LeRobotStageEnv(SingleSlotRendering, gym.Env):
         self.action_space = _vector_space(len(self.stage_spec.continuous_names))
         self.action_names = self.stage_spec.continuous_names
         self._max_episode_steps = self.config.max_decisions
-        self._init_rendering(render_mode, camera, self.config.dt_fixed, render_size)
+        self._init_rendering(render_mode, camera, self.config.dt_fixed, render_size, render_shadows)
 
     @property
     def task(self) -> str:

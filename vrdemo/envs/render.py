@@ -17,9 +17,11 @@ if TYPE_CHECKING:
 class SlotRenderer:
     """Renders slot `index` of a batched simulator (anything with `load_into`)."""
 
-    def __init__(self, sim, width: int = 480, height: int = 360, camera: str = "side"):
+    def __init__(self, sim, width: int = 480, height: int = 360, camera: str = "side", shadows: bool = True):
         self.sim = sim
         self.width, self.height, self.camera = width, height, camera
+        # Software rendering spends most of a frame on the light's shadow map, whatever the image size.
+        self.shadows = shadows
         self._data = mujoco.MjData(sim.models[0])
         self._renderers: dict[int, mujoco.Renderer] = {}
 
@@ -29,6 +31,7 @@ class SlotRenderer:
         key = id(model)
         if key not in self._renderers:
             self._renderers[key] = mujoco.Renderer(model, self.height, self.width)
+            self._renderers[key].scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = self.shadows
         renderer = self._renderers[key]
         renderer.update_scene(self._data, camera=camera or self.camera)
         return renderer.render().copy()
@@ -47,14 +50,20 @@ class SingleSlotRendering:
     sim: BatchSim  # the env's batch of one
 
     _size: tuple[int, int] = (480, 360)
+    _shadows: bool = True
 
     def _init_rendering(
-        self, render_mode: str | None, camera: str, dt_fixed: float, size: tuple[int, int] = (480, 360)
+        self,
+        render_mode: str | None,
+        camera: str,
+        dt_fixed: float,
+        size: tuple[int, int] = (480, 360),
+        shadows: bool = True,
     ) -> None:
         """`size`: (width, height) of the rendered images."""
         self.render_mode = render_mode
         self._camera = camera
-        self._size = size
+        self._size, self._shadows = size, shadows
         self._renderer = None
         self.metadata = dict(self.metadata, render_fps=int(round(1 / dt_fixed)))
 
@@ -62,7 +71,7 @@ class SingleSlotRendering:
         if self.render_mode != "rgb_array":
             return None
         if self._renderer is None:
-            self._renderer = SlotRenderer(self.sim, *self._size, camera=self._camera)
+            self._renderer = SlotRenderer(self.sim, *self._size, camera=self._camera, shadows=self._shadows)
         return self._renderer.render(0)
 
     def close(self):

@@ -54,6 +54,7 @@ class VrdemoEnvConfig(EnvConfig):
     camera: str = "side"  # the MuJoCo camera lerobot-eval's videos are rendered from
     video_width: int = 480  # lerobot-eval renders its first 10 episodes to MP4 at this size
     video_height: int = 360
+    video_shadows: bool = True  # without, a frame renders ~5x faster on a CPU
     friction: float | None = None  # the object's friction (the paper's novel-object test: 0.6)
     features: dict[str, PolicyFeature] = field(default_factory=dict)
     features_map: dict[str, str] = field(default_factory=lambda: dict(FEATURE_KEYS))
@@ -69,6 +70,7 @@ class VrdemoEnvConfig(EnvConfig):
             "render_mode": self.render_mode,
             "camera": self.camera,
             "render_size": (self.video_width, self.video_height),
+            "render_shadows": self.video_shadows,
         }
 
     def sim_config(self):
