@@ -28,6 +28,7 @@ WEB_STAMP := $(WEB)/dist/.built
 
 venv: $(STAMP)
 
+# LeRobot finds vrdemo's envs through this plugin (lerobot-eval --env.type=vrdemo_hand / vrdemo_lift).
 PLUGIN := plugins/lerobot_env_vrdemo
 
 $(STAMP): pyproject.toml $(LOCK) $(PLUGIN)/pyproject.toml
@@ -38,7 +39,7 @@ $(STAMP): pyproject.toml $(LOCK) $(PLUGIN)/pyproject.toml
 	$(PY) -m pip install --quiet pip==$(PIP_VERSION)
 	$(PY) -m pip install --quiet --require-hashes -r $(LOCK)
 	$(PY) -m pip install --quiet --no-deps -e .
-	$(PY) -m pip install --quiet --no-deps -e $(PLUGIN)  # lerobot-eval --env.type=vrdemo_hand / vrdemo_lift
+	$(PY) -m pip install --quiet --no-deps -e $(PLUGIN)
 	@$(PY) -m pip check >/dev/null || { $(PY) -m pip check; \
 	  echo "$(LOCK) does not satisfy pyproject.toml: run 'make lock' and commit $(LOCK)" >&2; exit 1; }
 	@touch $(STAMP)

@@ -346,6 +346,8 @@ def test_vrdemo_eval_refuses_a_lerobot_policy_that_does_not_fit(act_folders, tmp
         ],
     )
     assert result.exit_code == 2 and "does not fit the lift env" in result.output
+    result = runner.invoke(app, ["eval", "--policy", str(act_folders["hand"]), "--video", "1"])
+    assert result.exit_code == 2 and "lerobot-eval writes a LeRobot policy's videos" in result.output
 
 
 def test_vrdemo_eval_refuses_processors_that_would_import_a_class(act_folders, tmp_path):

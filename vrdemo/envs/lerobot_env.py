@@ -106,9 +106,10 @@ class LeRobotStageEnv(SingleSlotRendering, gym.Env):
     """One episode of a stage, with LeRobot's observation dict and continuous action.
 
     `config` is the stage's env config (`StageSpec.sim_config`), `skill` the grasp skill of
-    a stage that has a skill slot; `render()` gives `render_size` (width, height) images from
-    `camera` (with shadows unless `render_shadows` is False) when `render_mode` is "rgb_array". `reset(seed=s)` draws the scene with PCG64 from `s`,
-    as the stage's own gymnasium env does; `reset(options={"scene": ...})` replays one.
+    a stage that has a skill slot. `render()` gives `render_size` (width, height) images
+    from `camera` (with shadows unless `render_shadows` is False) when `render_mode` is
+    "rgb_array". `reset(seed=s)` draws the scene with PCG64 from `s`, as the stage's own
+    gymnasium env does; `reset(options={"scene": ...})` replays one.
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 50}
