@@ -12,6 +12,7 @@ from typer.testing import CliRunner
 
 from lerobot_policies import save_act_policy
 from vrdemo.cli import app
+from vrdemo.config import ConfigError
 from vrdemo.envs import stages
 from vrdemo.envs.actions import DIRECTION
 from vrdemo.envs.commands import stick_for
@@ -20,7 +21,7 @@ from vrdemo.envs.hand_expert import HandExpert
 from vrdemo.envs.lerobot_env import LeRobotStageEnv, feature_problems, lerobot_features
 from vrdemo.envs.lift_env import GraspAndLiftEnv
 from vrdemo.envs.lift_expert import LiftExpert
-from vrdemo.evaluation.lerobot_policy import evaluate_lerobot
+from vrdemo.evaluation.lerobot_policy import check_fits, evaluate_lerobot
 from vrdemo.policies.stage_env import StageEnv
 
 runner = CliRunner()
@@ -348,6 +349,35 @@ def test_vrdemo_eval_refuses_a_lerobot_policy_that_does_not_fit(act_folders, tmp
     assert result.exit_code == 2 and "does not fit the lift env" in result.output
     result = runner.invoke(app, ["eval", "--policy", str(act_folders["hand"]), "--video", "1"])
     assert result.exit_code == 2 and "lerobot-eval writes a LeRobot policy's videos" in result.output
+
+
+def test_a_policy_whose_dataset_names_its_features_otherwise_is_refused(act_folders, tmp_path):
+    import shutil
+
+    spec = stages.get("hand")
+    folder, root = tmp_path / "pretrained_model", tmp_path / "dataset"
+    shutil.copytree(act_folders["hand"], folder)
+    (folder / "train_config.json").write_text(
+        json.dumps({"dataset": {"repo_id": "local/x", "root": str(root)}})
+    )
+    names = {"observation.state": list(spec.state_names), "action": list(spec.continuous_names)}
+    names["observation.environment_state"] = list(spec.environment_names)
+    (root / "meta").mkdir(parents=True)
+
+    def write_info():
+        info = {
+            "features": {k: {"dtype": "float32", "shape": [len(v)], "names": v} for k, v in names.items()}
+        }
+        (root / "meta" / "info.json").write_text(json.dumps(info))
+
+    write_info()
+    assert check_fits(folder, "hand") == "act"
+    names["observation.state"][3:5] = names["observation.state"][4:2:-1]  # two joints swapped
+    write_info()
+    with pytest.raises(ConfigError, match="names observation.state otherwise than the hand env"):
+        check_fits(folder, "hand")
+    result = runner.invoke(app, ["eval", "--policy", str(folder), "--episodes", "1"])
+    assert result.exit_code == 2 and "joint.f2_spread for joint.f1_spread" in result.output
 
 
 def test_vrdemo_eval_refuses_processors_that_would_import_a_class(act_folders, tmp_path):

@@ -6,8 +6,10 @@ pipelines `policy_preprocessor.json` / `policy_postprocessor.json` with their
 safetensors states (normalisation statistics). Before anything is built,
 
 - the features in `config.json` must fit the stage's env (`lerobot_env.feature_problems`:
-  `observation.state` / `observation.environment_state` in, the stage's `action` out), so
-  a policy of another stage or of another dataset layout is refused with what differs;
+  `observation.state` / `observation.environment_state` in, the stage's `action` out), and
+  where its training dataset is at hand (`train_config.json`'s dataset root), the names of
+  those features must be the stage's, so a policy of another stage or of another dataset
+  layout is refused with what differs;
 - every processor step must be one LeRobot registered by name: a step given as a
   `"class": "module.Name"` would make loading import and call whatever it names.
 
@@ -29,6 +31,7 @@ from vrdemo import jsonsafe
 from vrdemo.config import ConfigError
 from vrdemo.envs import stages
 from vrdemo.envs.lerobot_env import (
+    ACTION,
     OBS_ENVIRONMENT,
     OBS_STATE,
     command_actions,
@@ -36,7 +39,7 @@ from vrdemo.envs.lerobot_env import (
     split_observation,
 )
 
-CONFIG_FILE, WEIGHTS_FILE = "config.json", "model.safetensors"
+CONFIG_FILE, WEIGHTS_FILE, TRAIN_CONFIG_FILE = "config.json", "model.safetensors", "train_config.json"
 PROCESSOR_FILES = ("policy_preprocessor.json", "policy_postprocessor.json")
 
 
@@ -87,10 +90,45 @@ def policy_features(
     )
 
 
+def dataset_name_problems(path: str | Path, stage: str, used: set[str]) -> list[str]:
+    """Where the policy's training dataset is at hand (lerobot-train's `train_config.json` names its
+    root), the names of the features the policy uses, against the stage's."""
+    train_config = Path(path) / TRAIN_CONFIG_FILE
+    if not train_config.is_file():
+        return []
+    config = _read_json(train_config)
+    dataset = config.get("dataset") if isinstance(config, dict) else None
+    root = dataset.get("root") if isinstance(dataset, dict) else None
+    info = Path(root) / "meta" / "info.json" if isinstance(root, str) else None
+    if info is None or not info.is_file():
+        return []
+    meta = _read_json(info)
+    features = meta.get("features") if isinstance(meta, dict) else None
+    if not isinstance(features, dict):
+        raise ConfigError(f"{info}: not a LeRobot dataset's info (no features)")
+    spec = stages.get(stage)
+    wanted = {
+        OBS_STATE: spec.state_names,
+        OBS_ENVIRONMENT: spec.environment_names,
+        ACTION: spec.continuous_names,
+    }
+    problems = []
+    for name in sorted(used & set(wanted)):
+        names = features.get(name, {}).get("names") if isinstance(features.get(name), dict) else None
+        if isinstance(names, list) and tuple(names) != wanted[name]:
+            differ = [f"{a} for {b}" for a, b in zip(names, wanted[name]) if a != b][:3]
+            problems.append(
+                f"its dataset {root} names {name} otherwise than the {stage} env ({', '.join(differ) or 'another count'})"
+            )
+    return problems
+
+
 def check_fits(path: str | Path, stage: str) -> str:
     """The policy's type, if its features fit the stage's env; else a ConfigError saying what differs."""
     kind, inputs, outputs = policy_features(path)
     problems = feature_problems(stage, inputs, outputs)
+    if not problems:
+        problems = dataset_name_problems(path, stage, set(inputs) | set(outputs))
     if problems:
         raise ConfigError(
             f"{path}: this LeRobot {kind} policy does not fit the {stage} env: {'; '.join(problems)}"
