@@ -254,7 +254,7 @@ def test_eval_record_option_writes_the_runs_figures(tmp_path):
     record = load_record(out)
     report = json.loads((tmp_path / "e" / "eval.json").read_text())
     assert record.rows[0].overall == tuple(report["overall"]) and record.protocol.episodes == 4
-    assert record.provenance.command[0].startswith("vrdemo ") and record.provenance.machine
+    assert record.provenance.command[0].split()[0] == "vrdemo" and record.provenance.machine
     assert record.provenance.recorded_from == f"run: {tmp_path / 'e' / 'eval.json'}"
 
 
