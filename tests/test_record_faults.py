@@ -10,6 +10,7 @@ import socket
 import time
 import urllib.request
 
+import orjson
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
@@ -338,7 +339,7 @@ def test_random_and_mutated_messages_over_the_socket_never_drop_the_connection(t
 
         check()
         episode = running.server.session.episode
-        records = episode.records if episode is not None else []
+        records = [orjson.loads(r) for r in episode.records] if episode is not None else []
         assert _finite(records) and all("marker" not in r and "format" not in r for r in records)
         status = _status(running)
         assert status["operator"] and status["clients"] == 1

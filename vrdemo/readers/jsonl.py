@@ -21,6 +21,7 @@ import json
 import math
 import os
 import tempfile
+from collections.abc import Sequence
 from itertools import chain
 from pathlib import Path
 
@@ -415,8 +416,9 @@ def openxr_hand(log: RawLog) -> tuple[np.ndarray, np.ndarray]:
     return stream.positions, stream.quats
 
 
-def write_jsonl(path: str | Path, header: dict, frames: list[dict]) -> Path:
-    """Write a raw log atomically (aside, then renamed into place)."""
+def write_jsonl(path: str | Path, header: dict, frames: Sequence[dict | bytes]) -> Path:
+    """Write a raw log atomically (aside, then renamed into place); a frame given as bytes is its
+    line's JSON, already encoded."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     header = dict(header, format=FORMAT, version=VERSIONS[-1])
@@ -425,7 +427,12 @@ def write_jsonl(path: str | Path, header: dict, frames: list[dict]) -> Path:
         with os.fdopen(fd, "w") as f:
             f.write(json.dumps(header, separators=(",", ":"), allow_nan=False) + "\n")
             for frame in frames:
-                f.write(json.dumps(frame, separators=(",", ":"), allow_nan=False) + "\n")
+                line = (
+                    frame.decode("utf-8")
+                    if isinstance(frame, bytes)
+                    else json.dumps(frame, separators=(",", ":"), allow_nan=False)
+                )
+                f.write(line + "\n")
         os.chmod(tmp, 0o644)
         os.replace(tmp, path)
     except BaseException:

@@ -25,6 +25,7 @@ from pathlib import Path
 from typing import Any, Callable
 
 import numpy as np
+import orjson
 
 from vrdemo import jsonsafe
 from vrdemo.envs import stages
@@ -80,7 +81,9 @@ class LiveEpisode:
             self.parsed_header = parse_header(
                 dict(self.header, format="vrdemo.raw_log", version=1), self.path, 1, 1
             )
-        self.records: list[dict] = []
+        # Each frame's log line as compact JSON: bytes hold a flooded episode in a quarter of the
+        # memory its parsed records would take.
+        self.records: list[bytes] = []
         self._t: list[float] = []
         self._values: list = []
         self._tracked: list[bool] = []
@@ -113,7 +116,7 @@ class LiveEpisode:
         if self._t and t <= self._t[-1]:
             self.stale += 1
             return 0
-        self.records.append(record)
+        self.records.append(orjson.dumps(record))
         self._t.append(t)
         self._values.append(value)
         self._tracked.append(tracked)
@@ -149,6 +152,10 @@ class LiveEpisode:
     @property
     def frame_count(self) -> int:
         return len(self.records)
+
+    @property
+    def first_t(self) -> float | None:
+        return self._t[0] if self._t else None
 
     @property
     def last_t(self) -> float | None:

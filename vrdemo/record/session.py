@@ -65,13 +65,15 @@ class SessionLog:
         self.part = 0
         self.path: Path | None = None
         self.header: dict | None = None
-        self.kept: dict[str, list[dict]] = {}  # episode name -> its marker and frame lines, in time order
+        self.kept: dict[
+            str, list[dict | bytes]
+        ] = {}  # episode name -> its marker and frame lines, in time order
 
     def add(self, episode: LiveEpisode) -> Path:
         """Append a finished episode; returns the log it is in (on disk when this returns)."""
         header = episode.log_header()
         shared = {k: v for k, v in header.items() if k not in EPISODE_FIELDS}
-        first, last = episode.records[0]["t"], episode.records[-1]["t"]
+        first, last = episode.first_t, episode.last_t
         if self.header is None or shared != self._shared() or first <= self._last_t():
             self._start_part(header, shared)
         self.kept.pop(episode.name, None)
