@@ -28,8 +28,7 @@ import yaml
 
 from vrdemo import jsonsafe
 from vrdemo.config import ConfigError
-from vrdemo.ingest.demonstration import log_features
-from vrdemo.ingest.retarget import ANATOMICAL_FEATURES, SPREAD_REST
+from vrdemo.ingest.retarget import ANATOMICAL_FEATURES, SPREAD_REST, log_features
 from vrdemo.readers import LogError, RawLog
 from vrdemo.readers.raw_log import SAFE_NAME
 

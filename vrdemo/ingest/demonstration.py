@@ -15,18 +15,11 @@ import numpy as np
 from vrdemo.config import ConfigError
 from vrdemo.envs.commands import stick_actions
 from vrdemo.envs.stages import HAND, LIFT
+from vrdemo.ingest.calibration import load_calibration
 from vrdemo.ingest.controller import ControllerConfig, controller_targets
 from vrdemo.ingest.resample import resample
-from vrdemo.ingest.retarget import (
-    ROTATION_JOINTS,
-    HandRetargeter,
-    RetargetConfig,
-    method_features,
-    smooth_sequence,
-)
+from vrdemo.ingest.retarget import HandRetargeter, RetargetConfig, log_features, smooth_sequence
 from vrdemo.readers import LogError, RawLog
-from vrdemo.readers.jsonl import openxr_hand
-from vrdemo.readers.skeletons import canonical_positions, joint_index
 
 
 @dataclass
@@ -60,27 +53,8 @@ def hand_theta(
     return retargeter.theta(features), method
 
 
-def log_features(log: RawLog, method: str) -> np.ndarray:
-    """(T, 7) the features `method` maps, of every frame of a hand-tracking log."""
-    positions, quats = openxr_hand(log)
-    joints = canonical_positions(positions, log.header.skeleton, "openxr")
-    rotations = None
-    if method == "joint_rotations":
-        if log.header.skeleton not in ("openxr26", "webxr25"):
-            raise LogError(
-                log.path,
-                None,
-                f"the joint_rotations method reads OpenXR joint axes; a {log.header.skeleton} log has its runtime's own",
-            )
-        index = joint_index(log.header.skeleton)
-        rotations = {name: quats[:, index[name]] for name in ROTATION_JOINTS}
-    return method_features(method, joints, rotations, log.header.hand)
-
-
 def _operator_calibration(log: RawLog, retarget: RetargetConfig) -> dict | None:
     """The ranges of the operator calibration a log's header or the config names, if any."""
-    from vrdemo.ingest.calibration import load_calibration  # it reads poses with log_features
-
     name = log.header.extra.get("operator_calibration") or retarget.operator_calibration
     return None if name is None else load_calibration(retarget.calibration_dir, str(name), log.header.hand)
 

@@ -50,6 +50,9 @@ import numpy as np
 from vrdemo.config import ConfigError, field
 from vrdemo.envs.geometry import quat_to_mat
 from vrdemo.envs.hand_model import HAND_JOINTS, hand_joint_ranges
+from vrdemo.readers import LogError, RawLog
+from vrdemo.readers.jsonl import openxr_hand
+from vrdemo.readers.skeletons import canonical_positions, joint_index
 
 FEATURES = ("spread", "index_mcp", "middle_mcp", "index_curl", "middle_curl", "thumb_mcp", "thumb_ip")
 ANATOMICAL_FEATURES = (
@@ -491,3 +494,20 @@ def method_features(
             "the joint_rotations method reads joint orientations in OpenXR's joint axes (openxr26 or webxr25 logs)"
         )
     return rotation_features(quats, hand)
+
+
+def log_features(log: RawLog, method: str) -> np.ndarray:
+    """(T, 7) the features `method` maps, of every frame of a hand-tracking log."""
+    positions, quats = openxr_hand(log)
+    joints = canonical_positions(positions, log.header.skeleton, "openxr")
+    rotations = None
+    if method == "joint_rotations":
+        if log.header.skeleton not in ("openxr26", "webxr25"):
+            raise LogError(
+                log.path,
+                None,
+                f"the joint_rotations method reads OpenXR joint axes; a {log.header.skeleton} log has its runtime's own",
+            )
+        index = joint_index(log.header.skeleton)
+        rotations = {name: quats[:, index[name]] for name in ROTATION_JOINTS}
+    return method_features(method, joints, rotations, log.header.hand)
