@@ -25,6 +25,7 @@ from vrdemo.envs import stages
 from vrdemo.envs.actions import hand_targets_step
 from vrdemo.envs.hand_config import HandEnvConfig
 from vrdemo.envs.hand_model import hand_joint_ranges
+from vrdemo.envs.render import SlotRenderer, encode_mp4, label_frame, replay_recorded
 from vrdemo.store.lerobot_io import IMAGE_PREFIX
 
 MAX_DEFAULT_EPISODES = 12
@@ -248,8 +249,6 @@ def episode_video(ds: Dataset, episode: int, width: int = 400, height: int = 300
     spec = ds.stage_spec
     if meta is None or spec is None:
         return None
-    from vrdemo.envs.render import SlotRenderer, replay_recorded
-
     actions = stage_frames(ds, ds.episode_frames(episode)).discrete
     sim = spec.make_sim(1, nthread=1)
     renderer = SlotRenderer(sim, width, height, camera="side")
@@ -258,11 +257,11 @@ def episode_video(ds: Dataset, episode: int, width: int = 400, height: int = 300
     try:
         for k, _ in enumerate(replay_recorded(sim, spec.scene.from_dict(meta["scene"]), actions, final=True)):
             label = f"step {k}  action {' '.join(map(str, actions[k]))}" if k < len(actions) else end
-            frames.append(_overlay(renderer.render(0), label))
+            frames.append(label_frame(renderer.render(0), label))
     finally:
         renderer.close()
         sim.close()
-    return "data:video/mp4;base64," + base64.b64encode(_encode_mp4(frames, ds.fps)).decode()
+    return "data:video/mp4;base64," + base64.b64encode(encode_mp4(frames, ds.fps)).decode()
 
 
 def camera_names(ds: Dataset) -> list[str]:
@@ -300,34 +299,7 @@ def camera_clip(ds: Dataset, episode: int, camera: str) -> bytes:
             if frame.time >= end - half:
                 break
             frames.append(frame.to_ndarray(format="rgb24"))
-    return _encode_mp4(frames, ds.fps)
-
-
-def _overlay(image: np.ndarray, text: str) -> np.ndarray:
-    from PIL import Image, ImageDraw
-
-    img = Image.fromarray(image)
-    draw = ImageDraw.Draw(img)
-    draw.rectangle((0, 0, img.width, 18), fill=(0, 0, 0))
-    draw.text((6, 3), text, fill=(255, 255, 255))
-    return np.asarray(img)
-
-
-def _encode_mp4(frames: list[np.ndarray], fps: int) -> bytes:
-    import av
-
-    buf = io.BytesIO()
-    with av.open(buf, mode="w", format="mp4") as container:
-        stream = container.add_stream("libx264", rate=fps)
-        stream.width, stream.height = frames[0].shape[1], frames[0].shape[0]
-        stream.pix_fmt = "yuv420p"
-        stream.options = {"crf": "28", "preset": "veryfast"}
-        for image in frames:
-            for packet in stream.encode(av.VideoFrame.from_ndarray(image, format="rgb24")):
-                container.mux(packet)
-        for packet in stream.encode():
-            container.mux(packet)
-    return buf.getvalue()
+    return encode_mp4(frames, ds.fps)
 
 
 PAGE = """<!doctype html>

@@ -1,7 +1,9 @@
-"""Offscreen rendering of simulator slots (MUJOCO_GL=egl renders without a display)."""
+"""Offscreen rendering of simulator slots (MUJOCO_GL=egl renders without a display), and MP4s of
+the frames (the dataset report's replays and camera clips, the evaluation's videos)."""
 
 from __future__ import annotations
 
+import io
 import os
 import time
 from dataclasses import dataclass
@@ -182,3 +184,32 @@ class EpisodeCameras:
     def close(self) -> None:
         self.renderer.close()
         self.sim.close()
+
+
+def label_frame(image: np.ndarray, text: str) -> np.ndarray:
+    """`image` with `text` in white on a black band across its top."""
+    from PIL import Image, ImageDraw
+
+    img = Image.fromarray(image)
+    draw = ImageDraw.Draw(img)
+    draw.rectangle((0, 0, img.width, 18), fill=(0, 0, 0))
+    draw.text((6, 3), text, fill=(255, 255, 255))
+    return np.asarray(img)
+
+
+def encode_mp4(frames: list[np.ndarray], fps: int) -> bytes:
+    """An H.264 MP4 (PyAV) of (H, W, 3) uint8 frames of one size."""
+    import av
+
+    buf = io.BytesIO()
+    with av.open(buf, mode="w", format="mp4") as container:
+        stream = container.add_stream("libx264", rate=fps)
+        stream.width, stream.height = frames[0].shape[1], frames[0].shape[0]
+        stream.pix_fmt = "yuv420p"
+        stream.options = {"crf": "28", "preset": "veryfast"}
+        for image in frames:
+            for packet in stream.encode(av.VideoFrame.from_ndarray(image, format="rgb24")):
+                container.mux(packet)
+        for packet in stream.encode():
+            container.mux(packet)
+    return buf.getvalue()

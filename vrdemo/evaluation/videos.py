@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from vrdemo.dataset.report import _encode_mp4, _overlay
+from vrdemo.envs.render import SlotRenderer, encode_mp4, label_frame
 from vrdemo.policies.networks import sample_actions
 
 
@@ -49,7 +49,7 @@ def render_episodes(
             if want is None or success == want:
                 break
         path = out / f"{stage}_{k:02d}_{'success' if success else 'failure'}.mp4"
-        path.write_bytes(_encode_mp4(frames, 50))
+        path.write_bytes(encode_mp4(frames, 50))
         rendered.append(RenderedEpisode(path, success, want, attempt))
     return rendered
 
@@ -58,7 +58,6 @@ def _rollout(
     net, stage: str, scene: dict, generator: torch.Generator, env_config, skill
 ) -> tuple[list[np.ndarray], bool]:
     from vrdemo.envs import stages
-    from vrdemo.envs.render import SlotRenderer
 
     spec = stages.get(stage)
     sim = spec.make_sim(1, env_config, nthread=1, skill=skill)
@@ -74,7 +73,9 @@ def _rollout(
                 # not the policy's decision (the lift's skill, lift and force test run themselves)
                 action[:] = 0
             frames.append(
-                _overlay(renderer.render(0), f"{stage} step {step}  action {' '.join(map(str, action[0]))}")
+                label_frame(
+                    renderer.render(0), f"{stage} step {step}  action {' '.join(map(str, action[0]))}"
+                )
             )
             result = sim.step(action)
             obs = result.obs
@@ -82,7 +83,7 @@ def _rollout(
             if ended:
                 success = bool(result.success[0])
                 break
-        frames.append(_overlay(renderer.render(0), "success" if success else "failure"))
+        frames.append(label_frame(renderer.render(0), "success" if success else "failure"))
     finally:
         renderer.close()
         sim.close()
