@@ -10,7 +10,6 @@ from typing import Optional
 
 import typer
 from rich.console import Console
-from typer._click.exceptions import BadParameter
 from typer.core import TyperCommand
 
 import vrdemo
@@ -197,7 +196,7 @@ class ListOptionsCommand(TyperCommand):
     def parse_args(self, ctx, args):
         try:
             return super().parse_args(ctx, spread_list_options(self, args))
-        except BadParameter as exc:
+        except typer.BadParameter as exc:
             choices = _choices(exc.param) if exc.param is not None else []
             if choices:  # --stage, --kind...: as the commands' own bad-input errors, on stdout, exit 2
                 flag = exc.param.opts[0]
