@@ -207,15 +207,22 @@ def parse_value(tp: Any, text: str, where: str) -> Any:
     return _coerce(tp, value, where)
 
 
-def validate_all(obj: Any) -> None:
-    """Run the `validate` of every config in the tree, innermost first, as loading does."""
+def validate_all(obj: Any, where: str | None = None) -> None:
+    """Run the `validate` of every config in the tree, innermost first, as loading does.
+
+    With `where`, a refusal names its section's place as `from_dict` names it (config.ppo: ...)."""
     for f in dataclasses.fields(obj):
         value = getattr(obj, f.name)
         if dataclasses.is_dataclass(value):
-            validate_all(value)
+            validate_all(value, None if where is None else f"{where}.{f.name}")
     validate = getattr(obj, "validate", None)
     if validate is not None:
-        validate()
+        try:
+            validate()
+        except ConfigError as exc:
+            if where is None:
+                raise
+            raise ConfigError(f"{where}: {exc}") from None
 
 
 def override(obj: T, key: str, value: Any, where: str | None = None) -> T:
@@ -226,22 +233,7 @@ def override(obj: T, key: str, value: Any, where: str | None = None) -> T:
     """
     where = where or key
     new = copy.deepcopy(obj)
-    *sections, name = key.split(".")
-    target = new
-    for depth, section in enumerate(sections):
-        target = _field_value(target, section, ".".join(sections[:depth]), where)
-        if not dataclasses.is_dataclass(target):
-            raise ConfigError(
-                f"{where}: {'.'.join(sections[: depth + 1])} is a value, not a section with keys"
-            )
-    _field_value(target, name, ".".join(sections), where)
-    tp = typing.get_type_hints(type(target))[name]
-    if dataclasses.is_dataclass(tp):
-        keys = ", ".join(f.name for f in dataclasses.fields(tp))
-        raise ConfigError(f"{where}: {key} is a section; set one of its keys ({keys})")
-    setattr(
-        target, name, parse_value(tp, value, where) if isinstance(value, str) else _coerce(tp, value, where)
-    )
+    _set_field(new, key, value, where, parse=True)
     try:
         validate_all(new)
     except ConfigError as exc:
@@ -249,10 +241,60 @@ def override(obj: T, key: str, value: Any, where: str | None = None) -> T:
     return new
 
 
+def with_values(obj: T, changes: dict[str, Any], where: str = "config") -> T:
+    """A copy of config `obj` with each dotted key of `changes` set to its value as a YAML file
+    gives it (checked against the field's type, a string never parsed), then validated whole;
+    each refusal names the place below `where` as loading the changed file would
+    (config.ppo.learning_rate: expected a number, ...)."""
+    new = copy.deepcopy(obj)
+    for key, value in changes.items():
+        _set_field(new, key, value, f"{where}.{key}", parse=False)
+    validate_all(new, where)
+    return new
+
+
+def value_at(obj: Any, key: str) -> Any:
+    """The value of the field at dotted `key` of config `obj`."""
+    target, name = _field_of(obj, key, key)
+    return getattr(target, name)
+
+
+def close_keys(name: str, names: list[str]) -> list[str]:
+    """The known names nearest a mistyped one (a refusal's "did you mean")."""
+    return difflib.get_close_matches(name, names, n=3)
+
+
+def _set_field(obj: Any, key: str, value: Any, where: str, parse: bool) -> None:
+    target, name = _field_of(obj, key, where)
+    tp = typing.get_type_hints(type(target))[name]
+    if dataclasses.is_dataclass(tp):
+        keys = ", ".join(f.name for f in dataclasses.fields(tp))
+        raise ConfigError(f"{where}: {key} is a section; set one of its keys ({keys})")
+    setattr(
+        target,
+        name,
+        parse_value(tp, value, where) if parse and isinstance(value, str) else _coerce(tp, value, where),
+    )
+
+
+def _field_of(obj: Any, key: str, where: str) -> tuple[Any, str]:
+    """The config holding dotted `key`'s field, and the field's name."""
+    *sections, name = key.split(".")
+    target = obj
+    for depth, section in enumerate(sections):
+        target = _field_value(target, section, ".".join(sections[:depth]), where)
+        if not dataclasses.is_dataclass(target):
+            raise ConfigError(
+                f"{where}: {'.'.join(sections[: depth + 1])} is a value, not a section with keys"
+            )
+    _field_value(target, name, ".".join(sections), where)
+    return target, name
+
+
 def _field_value(obj: Any, name: str, section: str, where: str) -> Any:
     names = [f.name for f in dataclasses.fields(obj)]
     if name not in names:
-        near = difflib.get_close_matches(name, names, n=3)
+        near = close_keys(name, names)
         hint = f"did you mean {', '.join(near)}? " if near else ""
         place = f"under {section}" if section else "at the top level"
         raise ConfigError(

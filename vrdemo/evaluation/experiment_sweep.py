@@ -14,13 +14,12 @@ crossed with `grid:` when both are given.
 from __future__ import annotations
 
 import copy
-import difflib
 import itertools
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from vrdemo.config import ConfigError, describe, field, from_dict, load_yaml, to_dict
+from vrdemo.config import ConfigError, close_keys, describe, field, load_yaml, to_dict, value_at, with_values
 from vrdemo.envs import stages
 from vrdemo.evaluation.experiment import (
     Outcome,
@@ -93,19 +92,12 @@ def config_keys() -> list[str]:
     return [key for key, _, _ in describe(TrainConfig)]
 
 
-def _set(data: dict, dotted: str, value) -> None:
-    *parents, last = dotted.split(".")
-    for part in parents:
-        data = data[part]
-    data[last] = value
-
-
 def _check_key(key: str, where: str) -> None:
     known = config_keys()
     if key in NOT_IN_GRID:
         raise ConfigError(f"{where} {key!r} cannot be swept here: {NOT_IN_GRID[key]}")
     if key not in known:
-        near = difflib.get_close_matches(key, known, n=3)
+        near = close_keys(key, known)
         hint = (
             f"; did you mean {', '.join(near)}?"
             if near
@@ -123,12 +115,10 @@ def check_variants(variants: dict[str, Any], base: TrainConfig, where: str) -> N
             raise ConfigError(
                 f"{where}: variant {name!r}: expected a mapping of config keys to values, got {changes!r}"
             )
-        data = to_dict(base)
-        for key, value in changes.items():
+        for key in changes:
             _check_key(key, f"{where}: variant {name!r}: key")
-            _set(data, key, value)
         try:
-            from_dict(TrainConfig, data, "config")
+            with_values(base, changes)
         except ConfigError as exc:
             raise ConfigError(f"{where}: variant {name!r}: {exc}") from None
 
@@ -145,10 +135,8 @@ def check_grid(grid: dict[str, Any], base: TrainConfig, where: str) -> None:
         if twice:
             raise ConfigError(f"{where}: grid key {key!r}: the value {twice[0]!r} is given twice")
         for value in values:
-            data = to_dict(base)
-            _set(data, key, value)
             try:
-                from_dict(TrainConfig, data, "config")
+                with_values(base, {key: value})
             except ConfigError as exc:
                 raise ConfigError(f"{where}: grid key {key!r}, value {value!r}: {exc}") from None
 
@@ -161,12 +149,9 @@ def grid_points(
     keys = list(grid)
     for name, changes in (variants or {None: None}).items():
         for values in itertools.product(*(grid[k] for k in keys)):
-            data = to_dict(base)
-            for key, value in list((changes or {}).items()) + list(zip(keys, values)):
-                _set(data, key, value)
             label = _point_label(name, keys, values)
             try:
-                points.append((label, from_dict(TrainConfig, data, "config")))
+                points.append((label, with_values(base, {**(changes or {}), **dict(zip(keys, values))})))
             except (
                 ConfigError
             ) as exc:  # each value was fine alone, this combination is not (batch_size > buffer_size, say)
@@ -247,17 +232,19 @@ def markdown(path: Path, sweep: SweepConfig, outcomes: list[Outcome], rows: list
         "| " + " | ".join(head) + " |",
         "|" + "---|" * len(head),
     ]
-    values_of = {o.trial.group: o.trial.config for o in outcomes}
+    config_of = {o.trial.group: o.trial.config for o in outcomes}
     variant_of = {label: name for label, name in _variant_labels(sweep)}
     for r in rows:
-        cfg = to_dict(values_of[r.group])
+        cfg = config_of[r.group]
         cells = []
         if named:
             name = variant_of.get(r.group, r.group)
             changes = sweep.variants.get(name) or {}
             cells += [name, ", ".join(f"{k}={v}" for k, v in changes.items()) or "(the base)"]
         cells += (
-            [str(_get(cfg, k)) for k in keys] + [pm(r.overall)] + [pm(r.groups.get(g)) for g in group_keys]
+            [str(to_dict(value_at(cfg, k))) for k in keys]
+            + [pm(r.overall)]
+            + [pm(r.groups.get(g)) for g in group_keys]
         )
         cells += [pm(r.extra.get(g)) for g in extra_keys]
         if by_seed:
@@ -280,9 +267,3 @@ def _variant_labels(sweep: SweepConfig) -> list[tuple[str, str]]:
         for name in sweep.variants
         for values in itertools.product(*(sweep.grid[k] for k in keys))
     ]
-
-
-def _get(data: dict, dotted: str):
-    for part in dotted.split("."):
-        data = data[part]
-    return data
