@@ -86,7 +86,11 @@ class ReachBatch:
         terminated = self.step_count >= self.config.steps
         success = terminated & (after < TOLERANCE)
         return SimpleNamespace(
-            obs=self.observe(), reward=(before - after) + success, terminated=terminated, success=success
+            obs=self.observe(),
+            reward=(before - after) + success,
+            terminated=terminated,
+            truncated=np.zeros_like(terminated),
+            success=success,
         )
 
     def get_state(self) -> dict:

@@ -100,7 +100,8 @@ class HandScene(SceneRecord):
 class StepResult:
     obs: np.ndarray  # (N, 38) float32
     reward: np.ndarray  # (N,) float32
-    terminated: np.ndarray  # (N,) bool
+    terminated: np.ndarray  # (N,) bool: the grasp's decisions are done and the force test ran
+    truncated: np.ndarray  # (N,) bool: never (no limit ends a grasp before its task does)
     success: np.ndarray  # (N,) bool, meaningful where terminated
     force_test: np.ndarray  # (N, 6) bool, per direction, meaningful where terminated
     extra: dict = field(default_factory=dict)
@@ -290,7 +291,7 @@ class HandBatch(BatchSim):
             force_test[idx] = self.force_test(idx)
             success[idx] = force_test[idx].all(axis=1)
         obs = self.observe()
-        return StepResult(obs, success.astype(np.float32), terminated, success, force_test)
+        return StepResult(obs, success.astype(np.float32), terminated, np.zeros(n, bool), success, force_test)
 
     def force_test(self, idx: np.ndarray) -> np.ndarray:
         """Support away, then the object's weight along +-x, +-y, +-z in turn (gravity cancelled).

@@ -168,7 +168,7 @@ class LeRobotStageEnv(SingleSlotRendering, gym.Env):
         commands = np.asarray(action, dtype=np.float64).reshape(1, len(self.action_names))
         result = self.sim.step(command_actions(self.stage, self.sim, commands))
         terminated = bool(result.terminated[0])
-        truncated = bool(result.truncated[0]) if self.stage_spec.truncates else False
+        truncated = bool(result.truncated[0])
         info: dict[str, Any] = {"is_success": bool((terminated or truncated) and result.success[0])}
         if terminated or truncated:
             info[self.stage_spec.group_key] = self.task

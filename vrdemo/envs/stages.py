@@ -47,7 +47,7 @@ class StageSpec:
     The sim is a batched simulator: `sim(config, num_envs=, nthread=)` (plus
     `skill=` when `skill_stage` is set), `sample_scene(rng)`, `reset(i, scene)`,
     `observe()` -> (N, obs_size), `step(actions)` -> a result with `obs`,
-    `reward`, `terminated`, `success` (and `truncated` when `truncates`),
+    `reward`, `terminated`, `truncated`, `success`,
     `scenes` (one scene per slot, with `to_dict`), `close()`. The scene class
     has `from_dict`.
     """
@@ -66,8 +66,6 @@ class StageSpec:
     rates: Callable[[list[dict]], dict[str, float]] = no_rates
     # sim -> (N,) whose observation is an agent decision; None: all, always
     control: Callable[[Any], np.ndarray] | None = None
-    # the sim's step result has `truncated` (an episode can end by a limit, not by the task)
-    truncates: bool = False
     # every episode is the same number of decisions (the time limit is part of the task)
     fixed_length: bool = False
     skill_stage: str | None = None  # the stage whose policy this stage runs as its grasp skill
@@ -196,7 +194,6 @@ LIFT = register(
         outcome=lift_outcome,
         rates=lift_rates,
         control=agent_control,
-        truncates=True,
         skill_stage=HAND.name,
         operator_input="controller",
         continuous_names=(

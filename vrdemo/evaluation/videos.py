@@ -79,8 +79,7 @@ def _rollout(
             )
             result = sim.step(action)
             obs = result.obs
-            ended = result.terminated[0] or (getattr(result, "truncated", np.zeros(1, bool))[0])
-            if ended:
+            if result.terminated[0] or result.truncated[0]:
                 success = bool(result.success[0])
                 break
         frames.append(label_frame(renderer.render(0), "success" if success else "failure"))

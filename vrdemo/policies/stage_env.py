@@ -54,12 +54,8 @@ class StageEnv:
 
     def step(self, actions: np.ndarray) -> StepOutcome:
         result = self.sim.step(actions)
-        if self.spec.truncates:
-            done = result.terminated | result.truncated
-            terminated = result.terminated.copy()
-        else:
-            done = result.terminated.copy()
-            terminated = done.copy()
+        done = result.terminated | result.truncated
+        terminated = result.terminated.copy()
         success = result.success.copy()
         reward = result.reward.astype(np.float32)
         obs = result.obs
