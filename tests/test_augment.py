@@ -170,6 +170,12 @@ def test_augment_lift_writes_verified_episodes_with_lineage(sources, tmp_path):
         assert all(ep.success for ep in replay_lift_candidates(batch, candidates))
     finally:
         batch.close()
+    for i in range(len(LIFT_LOGS), ds.num_episodes):  # the button, as a person holds it: from the activation on
+        f = ds.episode_frames(i)
+        read = stage_frames(ds, f)
+        activation = int(np.flatnonzero(read.discrete[:, 5] == 1)[0])
+        pressed = read.continuous[:, 5] > 0.5
+        assert not pressed[:activation].any() and pressed[activation:].all()
     manifest = ds.manifest
     assert manifest["operation"] == "augment" and manifest["parents"] == [str(sources["lift"])]
     assert manifest["generated"] == report.generated and len(manifest["acceptance"]) == len(LIFT_LOGS)

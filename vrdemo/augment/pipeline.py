@@ -486,7 +486,10 @@ def _augment_lift(
 
 def replay_lift_candidates(batch: LiftBatch, candidates: list[LiftCandidate]) -> list[Episode]:
     """Each candidate's reach stepped in `batch`; the continuous commands recorded are the IK
-    targets the actions ask for (no controller was held), the thumbstick and button that give them."""
+    targets the actions ask for (no controller was held), the thumbstick and button that give them.
+    The button reads held from the activation to the episode's end, as in a person's logs (they
+    hold the trigger while the hand grasps and the arm lifts): a policy that regresses `action`
+    learns a step, not a one-decision impulse among ~220 zeros."""
     plan = padded_actions(candidates, batch.num_envs)
     step = batch.target_step
 
@@ -495,8 +498,9 @@ def replay_lift_candidates(batch: LiftBatch, candidates: list[LiftCandidate]) ->
         actions = plan[:, k] if k < plan.shape[1] else np.zeros_like(plan[:, 0])
         actions = np.where(control[:, None], actions, 0)
         commanded = b.target + DIRECTION[actions[:, :3]] * step
+        button = np.where(control, actions[:, 5], 1)[:, None]
         continuous = np.concatenate(
-            [commanded, stick_for(actions[:, 3], actions[:, 4]), actions[:, 5:6]], axis=1
+            [commanded, stick_for(actions[:, 3], actions[:, 4]), button], axis=1
         ).astype(np.float32)
         return actions, continuous, control
 
