@@ -124,6 +124,16 @@ def test_augment_refuses_an_unknown_camera(with_cameras, tmp_path):
     assert not any(tmp_path.iterdir())  # refused before the store is touched, its lock file included
 
 
+def _mp4_frames(data: bytes) -> np.ndarray:
+    """An MP4's frames as (T, H, W, 3) uint8."""
+    import io
+
+    import av
+
+    with av.open(io.BytesIO(data)) as container:
+        return np.stack([f.to_ndarray(format="rgb24") for f in container.decode(video=0)])
+
+
 def test_the_report_and_viz_serve_show_the_camera_video(with_cameras, tmp_path):
     import asyncio
 
@@ -133,11 +143,8 @@ def test_the_report_and_viz_serve_show_the_camera_video(with_cameras, tmp_path):
 
     page = write_report(with_cameras, tmp_path, episodes=[0]).read_text()
     assert page.count("data:video/mp4;base64,") == 2 and "camera front" in page and "camera side" in page
-    clip = camera_clip(open_dataset(with_cameras), 1, "front")
-    import av
-
-    with av.open(__import__("io").BytesIO(clip)) as container:
-        assert sum(1 for _ in container.decode(video=0)) == 80  # the episode's frames, no more
+    clip = _mp4_frames(camera_clip(open_dataset(with_cameras), 1, "front"))
+    assert clip.shape == (80, SIZE, SIZE, 3)  # the episode's frames, no more
 
     async def check():
         server = VizServer(with_cameras, token="t" * 24)
@@ -148,7 +155,9 @@ def test_the_report_and_viz_serve_show_the_camera_video(with_cameras, tmp_path):
             assert info["cameras"] == ["front", "side"]
             video = await client.get("/api/episodes/1/video/front", headers=headers)
             assert video.status == 200 and video.content_type == "video/mp4"
-            assert await video.read() == clip
+            # The same episode's frames; not byte-equal files: decoding and encoding again may differ by a level.
+            served = _mp4_frames(await video.read())
+            assert served.shape == clip.shape and np.abs(served.astype(int) - clip).mean() < 1.0
             missing = await client.get("/api/episodes/1/video/top", headers=headers)
             assert missing.status == 404 and "no camera 'top'" in await missing.text()
 
