@@ -224,6 +224,48 @@ def test_report_record_writes_a_record_from_an_eval_json_and_refuses_garbage(tmp
     assert load_record(out) == record  # nothing written is lost
 
 
+def test_report_record_makes_one_row_of_a_recipes_training_seeds(tmp_path):
+    """LeRobot policies (lerobot-train's pretrained_model folders) tested by `vrdemo eval`: each
+    eval.json is a training seed, the seed read from the policy's train_config.json."""
+    runs = []
+    for seed, success in ((0, 0.6), (1, 0.8), (2, 0.7)):
+        model = tmp_path / f"act-s{seed}" / "pretrained_model"
+        model.mkdir(parents=True)
+        (model / "train_config.json").write_text(
+            json.dumps({"seed": seed, "steps": 2000, "dataset": {"root": "/data/hand/v1"}})
+        )
+        run = tmp_path / f"eval-s{seed}.json"
+        groups = {"cube": [success + 0.1, 0.0], "sphere": [success - 0.1, 0.0]}
+        run.write_text(json.dumps(dict(EVAL, policy=str(model), overall=[success, 0.02], groups=groups)))
+        runs.append(str(run))
+    out = tmp_path / "results" / "cmp.json"
+    args = ["report", "record", *runs, "--out", str(out), "--name", "ACT", "--train-seeds"]
+    result = runner.invoke(app, [*args, "--minutes", "8", "--minutes", "9", "--minutes", "10.25"])
+    assert result.exit_code == 0, result.output
+    (row,) = load_record(out).rows
+    assert row.name == "ACT" and row.overall == pytest.approx((0.7, 0.0816), abs=1e-4)
+    assert row.groups["cube"] == pytest.approx((0.8, 0.0816), abs=1e-4)
+    assert [(s.seed, s.minutes) for s in row.per_train_seed] == [(0, 8.0), (1, 9.0), (2, 10.2)]
+    assert row.minutes == 27.2 and row.steps == 2000 and row.dataset == "/data/hand/v1"
+    assert "s1 80.0% ± 2.0 (9.0 min)" in results_markdown({"cmp": load_record(out)})
+
+    result = runner.invoke(app, [*args[:-1], "--minutes", "8"])  # several evals, no --train-seeds
+    assert result.exit_code == 2 and "--train-seeds" in result.output
+    result = runner.invoke(app, [*args, "--minutes", "8"])
+    assert result.exit_code == 2 and "1 training times for 3 evals" in result.output
+    result = runner.invoke(
+        app, ["report", "record", runs[0], runs[0], "--out", str(out), "--name", "A", "--train-seeds"]
+    )
+    assert result.exit_code == 2 and "another training seed" in result.output
+    other = tmp_path / "other.json"
+    other.write_text(json.dumps(dict(json.loads(Path(runs[1]).read_text()), episodes=50)))
+    result = runner.invoke(
+        app, ["report", "record", runs[0], str(other), "--out", str(out), "--name", "A", "--train-seeds"]
+    )
+    assert result.exit_code == 2 and "differ in episodes" in result.output
+    assert load_record(out).rows[0].minutes == 27.2  # nothing written is lost
+
+
 def test_eval_record_option_writes_the_runs_figures(tmp_path):
     import torch
 

@@ -50,8 +50,10 @@ def report_results(
 
 @command(app, "record")
 def report_record(
-    run_json: Path = typer.Argument(
-        ..., help="A run's JSON: eval.json (vrdemo eval), table1.json or sweep.json (vrdemo experiment)."
+    run_json: list[Path] = typer.Argument(
+        ...,
+        help="A run's JSON: eval.json (vrdemo eval), table1.json or sweep.json (vrdemo experiment); "
+        "with --train-seeds, the eval.json of each training seed.",
     ),
     out: Path = typer.Option(
         ..., help="The record to write, docs/results/NAME.json (merged into it if it exists)."
@@ -60,12 +62,31 @@ def report_record(
     commands: Optional[list[str]] = typer.Option(
         None, "--command", help="The command line that made the run (repeatable, in order)."
     ),
+    train_seeds: bool = typer.Option(
+        False,
+        "--train-seeds",
+        help="The evals test one training recipe's seeds (each policy's seed read from the policy): "
+        "one row, mean ± std over the seeds.",
+    ),
+    minutes: Optional[list[float]] = typer.Option(
+        None, help="With --train-seeds: each seed's training wall time in minutes, in the evals' order."
+    ),
 ) -> None:
     """Write a run record from a run's JSON file written earlier."""
-    from vrdemo.evaluation.records import from_run_json, write_record
+    from vrdemo.evaluation.records import from_run_json, seed_evals_record, write_record
 
     try:
-        path = write_record(from_run_json(run_json, name, commands), out)
+        if train_seeds:
+            if not name:
+                raise ConfigError("--train-seeds needs --name: the row's name")
+            record = seed_evals_record(run_json, name, commands, minutes)
+        elif len(run_json) > 1 or minutes:
+            raise ConfigError(
+                "several evals (or --minutes) make one row only with --train-seeds; record one run at a time otherwise"
+            )
+        else:
+            record = from_run_json(run_json[0], name, commands)
+        path = write_record(record, out)
     except ConfigError as exc:
         fail(str(exc))
     console.print(f"wrote {path}")

@@ -6,7 +6,9 @@ mean ± std overall, per object or task, the stage's rates, each seed's figure, 
 and dataset's fingerprints where the run knew them. `vrdemo eval --record FILE` and
 `vrdemo experiment table1|sweep --record FILE` write one from the run itself (`from_eval`,
 `from_experiment`); `vrdemo report record RUN.json` from an eval.json, table1.json or sweep.json
-written earlier. `vrdemo report results` builds docs/results.md and README.md's table from them
+written earlier, and `vrdemo report record EVAL.json EVAL.json ...` one row from the evals of
+one training recipe's seeds (`from_seed_evals`: a policy trained outside vrdemo, such as
+`lerobot-train`'s, whose runs no vrdemo experiment made). `vrdemo report results` builds docs/results.md and README.md's table from them
 (`results_page`), so a figure is written once.
 
 Writing a run into an existing record keeps what a person wrote there (title, summary, notes,
@@ -60,6 +62,7 @@ class SeedResult:
     seed: int = field(0, doc="The seed.")
     overall: Figure = field((0.0, None), doc="Success [mean, std] (std over test seeds, or null).")
     groups: dict[str, float] = field(factory=dict, doc="Success per object or task, where known.")
+    minutes: float | None = field(None, doc="A training seed's training wall time in minutes, where known.")
 
 
 @dataclass
@@ -294,6 +297,30 @@ def _policy_facts(policy: str | None) -> dict:
     }
 
 
+def _training_facts(policy: str | None) -> dict:
+    """A tested policy's training seed, steps and dataset: from a vrdemo version's manifest and config,
+    or from a LeRobot pretrained_model's train_config.json (lerobot-train's)."""
+    if not policy:
+        return {}
+    folder = Path(policy)
+    folder = folder.parent if folder.suffix == ".pt" else folder
+    lerobot = folder / "train_config.json"
+    if lerobot.is_file():
+        config = _read_json(lerobot, "not JSON")
+        dataset = config.get("dataset") if isinstance(config, dict) else None
+        return {
+            "seed": config.get("seed"),
+            "steps": config.get("steps"),
+            "dataset": dataset.get("root") if isinstance(dataset, dict) else None,
+        }
+    facts = _policy_facts(str(folder))
+    from vrdemo.store.versions import read_manifest
+
+    manifest = read_manifest(folder) if folder.is_dir() else {}
+    config = manifest.get("config") if isinstance(manifest.get("config"), dict) else {}
+    return {"seed": config.get("seed", manifest.get("seed")), **facts}
+
+
 def from_eval(
     report: dict,
     name: str,
@@ -324,6 +351,80 @@ def from_eval(
         stage=report["stage"],
         kind="eval",
         protocol=Protocol(int(report["episodes"]), [int(s) for s in report["seeds"]], objects, friction),
+        provenance=provenance,
+        rows=[row],
+    )
+
+
+def _over_seeds(values: list[Figure]) -> Figure:
+    """Mean ± std of each training seed's mean (one seed: its own mean ± std over the test seeds)."""
+    if len(values) == 1:
+        return values[0]
+    means = [v[0] for v in values]
+    mean = sum(means) / len(means)
+    return mean, (sum((m - mean) ** 2 for m in means) / len(means)) ** 0.5
+
+
+def from_seed_evals(
+    reports: list[dict],
+    name: str,
+    provenance: Provenance,
+    minutes: list[float] | None = None,
+) -> RunRecord:
+    """One row from the evals (eval.json as dicts) of one recipe's training seeds, a seed per eval.
+
+    Each policy's training seed, steps and dataset are read from the policy itself (see
+    `_training_facts`); `minutes` are the seeds' training wall times, in the evals' order."""
+    if not reports:
+        raise ConfigError("no eval to record")
+    if minutes is not None and len(minutes) != len(reports):
+        raise ConfigError(f"{len(minutes)} training times for {len(reports)} evals: give one per eval")
+    first = reports[0]
+    for report in reports[1:]:
+        for key in ("stage", "episodes", "seeds"):
+            if report[key] != first[key]:
+                raise ConfigError(
+                    f"the evals differ in {key} ({first[key]} and {report[key]}): "
+                    "a row's training seeds must share one test"
+                )
+    facts = [_training_facts(r.get("policy")) for r in reports]
+    seeds = [f.get("seed") for f in facts]
+    if any(not isinstance(s, int) for s in seeds) or len(set(seeds)) != len(seeds):
+        raise ConfigError(
+            f"each eval must test a policy of another training seed, read from the policy; got {seeds}"
+        )
+    per_seed = [
+        SeedResult(
+            int(seed),
+            _figure(r["overall"]),
+            {k: float(v[0]) for k, v in r.get("groups", {}).items()},
+            None if minutes is None else round(float(minutes[i]), 1),
+        )
+        for i, (seed, r) in enumerate(zip(seeds, reports))
+    ]
+    keys = list(dict.fromkeys(k for r in reports for k in r.get("groups", {})))
+    extra_keys = list(dict.fromkeys(k for r in reports for k in r.get("extra", {})))
+    row = RecordRow(
+        name=name,
+        overall=_over_seeds([_figure(r["overall"]) for r in reports]),
+        groups={k: _over_seeds([_figure(r["groups"][k]) for r in reports if k in r["groups"]]) for k in keys},
+        extra={
+            k: _over_seeds([_figure(r["extra"][k]) for r in reports if k in r.get("extra", {})])
+            for k in extra_keys
+        },
+        per_test_seed=[],
+        per_train_seed=per_seed,
+        policy=", ".join(str(r.get("policy")) for r in reports),
+        dataset=facts[0].get("dataset"),
+        dataset_fingerprint=facts[0].get("dataset_fingerprint"),
+        steps=facts[0].get("steps"),
+        minutes=None if minutes is None else round(float(sum(minutes)), 1),
+    )
+    return RunRecord(
+        title=name,
+        stage=first["stage"],
+        kind="eval",
+        protocol=Protocol(int(first["episodes"]), [int(s) for s in first["seeds"]]),
         provenance=provenance,
         rows=[row],
     )
@@ -375,6 +476,23 @@ def from_experiment(experiment: dict, provenance: Provenance) -> RunRecord:
         provenance=provenance,
         rows=rows,
     )
+
+
+def seed_evals_record(
+    paths: list[Path], name: str, command: list[str] | None = None, minutes: list[float] | None = None
+) -> RunRecord:
+    """`from_seed_evals` from eval.json files written earlier (provenance as `from_run_json` gives it)."""
+    reports = []
+    for path in paths:
+        data = _read_json(path, "not JSON")
+        if not (isinstance(data, dict) and {"stage", "overall", "seeds", "episodes"} <= set(data)):
+            raise ConfigError(f"{path}: not an eval.json (vrdemo eval's)")
+        reports.append(data)
+    latest = max(Path(p).stat().st_mtime for p in paths)
+    written = datetime.datetime.fromtimestamp(latest, datetime.timezone.utc)
+    sources = ", ".join(str(p) for p in paths)
+    provenance = Provenance(list(command or []), None, None, written.strftime("%Y-%m-%d"), f"runs: {sources}")
+    return from_seed_evals(reports, name, provenance, minutes)
 
 
 def from_run_json(path: Path, name: str | None = None, command: list[str] | None = None) -> RunRecord:

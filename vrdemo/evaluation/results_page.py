@@ -110,6 +110,12 @@ def columns(record: RunRecord) -> tuple[list[str], list[str]]:
     return groups, extra
 
 
+def seed_text(seed) -> str:
+    """'s0 91.0%', with the seed's training time where the record knows it ('s0 91.0% (8.2 min)')."""
+    text = f"s{seed.seed} {pct(seed.overall)}"
+    return text + (f" ({seed.minutes:.1f} min)" if seed.minutes is not None else "")
+
+
 def record_table(record: RunRecord) -> str:
     groups, extra = columns(record)
     by_seed = any(r.per_train_seed for r in record.rows)
@@ -131,7 +137,7 @@ def record_table(record: RunRecord) -> str:
         cells += [pct(row.groups.get(g)) if g in row.groups else "" for g in groups]
         cells += [pct(row.extra.get(e)) if e in row.extra else "" for e in extra]
         if by_seed:
-            cells.append(", ".join(f"s{s.seed} {pct(s.overall)}" for s in row.per_train_seed))
+            cells.append(", ".join(seed_text(s) for s in row.per_train_seed))
         if has["steps"]:
             cells.append(f"{row.steps:,}" if row.steps is not None else "")
         if has["minutes"]:
