@@ -170,7 +170,9 @@ def test_augment_lift_writes_verified_episodes_with_lineage(sources, tmp_path):
         assert all(ep.success for ep in replay_lift_candidates(batch, candidates))
     finally:
         batch.close()
-    for i in range(len(LIFT_LOGS), ds.num_episodes):  # the button, as a person holds it: from the activation on
+    for i in range(
+        len(LIFT_LOGS), ds.num_episodes
+    ):  # the button, as a person holds it: from the activation on
         f = ds.episode_frames(i)
         read = stage_frames(ds, f)
         activation = int(np.flatnonzero(read.discrete[:, 5] == 1)[0])
