@@ -103,7 +103,9 @@ def _trial_task(trial: Trial, key: str, store: str, threads: int, board) -> dict
     import ray
 
     try:  # waited for, so that a trial which fails at once is still counted as started
-        ray.get(board.started.remote(key, os.getpid(), ray.get_runtime_context().get_node_id()[:8]), timeout=10)
+        ray.get(
+            board.started.remote(key, os.getpid(), ray.get_runtime_context().get_node_id()[:8]), timeout=10
+        )
     except Exception:  # the board is only for the display; the trial goes on without it
         pass
     return run_trial(trial, key, store, threads, on_event=lambda event: board.report.remote(key, event))
