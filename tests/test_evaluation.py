@@ -65,6 +65,56 @@ def test_novel_objects_and_friction(hand_policy):
     batch.close()
 
 
+def _object_folder(root, shapes: dict[str, str]):
+    """A folder of custom objects, one per subfolder, as ../shared/objects/ holds its scans."""
+    for name, geom in shapes.items():
+        (root / name).mkdir(parents=True)
+        (root / name / f"{name}.xml").write_text(
+            f"""<mujoco model="{name}"><custom><text name="vrdemo_type" data="cube"/></custom>
+  <worldbody><body name="object">{geom}</body></worldbody></mujoco>"""
+        )
+    return root
+
+
+def test_eval_over_a_folder_of_objects_puts_the_expert_beside_each(hand_policy, tmp_path):
+    from vrdemo.evaluation.records import from_eval, run_provenance
+
+    folder = _object_folder(
+        tmp_path / "objects",
+        {
+            "brick": '<geom type="box" size="0.025 0.04 0.025"/>',
+            "puck": '<geom type="cylinder" size="0.03 0.015"/>',
+        },
+    )
+    result = runner.invoke(
+        app,
+        ["eval", "--policy", str(hand_policy), "--objects", str(folder), "--friction", "0.6"]
+        + ["--episodes", "8", "--seeds", "3", "--seeds", "4", "--out", str(tmp_path / "e")],
+    )
+    assert result.exit_code == 0, result.stdout
+    data = json.loads((tmp_path / "e" / "eval.json").read_text())
+    assert set(data["groups"]) == {"brick", "puck"} and data["friction"] == 0.6
+    assert set(data["expert"]) == {"all", "brick", "puck"}
+    assert all(0 <= m <= 1 for m, _ in data["expert"].values())
+    md = (tmp_path / "e" / "eval.md").read_text()
+    assert "| object | policy | scripted expert |" in md and "| brick |" in md and "| puck |" in md
+    record = from_eval(data, "untrained", run_provenance(["vrdemo eval"], "test"))
+    assert [r.name for r in record.rows] == ["untrained", "scripted expert"]
+    assert record.protocol.objects == "brick puck" and record.protocol.friction == 0.6
+    assert record.rows[1].overall[0] == data["expert"]["all"][0]
+
+
+def test_an_empty_object_folder_is_refused_by_name(hand_policy, tmp_path):
+    (tmp_path / "empty").mkdir()
+    result = runner.invoke(app, ["eval", "--policy", str(hand_policy), "--objects", str(tmp_path / "empty")])
+    assert result.exit_code != 0 and "no object .xml files" in result.output and "empty" in result.output
+
+
+def test_the_expert_column_is_the_hand_stages(hand_policy):
+    with pytest.raises(ConfigError, match="--expert"):
+        run_eval("lift", hand_policy, episodes=2, seeds=(1,), expert=True)
+
+
 def test_eval_refuses_a_policy_of_the_other_stage(hand_policy):
     with pytest.raises(ConfigError, match="hand-stage policy"):
         run_eval("lift", hand_policy, episodes=2, seeds=(1,))

@@ -9,6 +9,7 @@ from vrdemo.envs.hand_config import HandEnvConfig
 from vrdemo.envs.hand_env import ProximityGraspEnv, ProximityGraspVectorEnv
 from vrdemo.envs.hand_expert import run_expert
 from vrdemo.envs.hand_sim import OBS_SIZE, HandBatch
+from vrdemo.envs.objects import load_custom_object
 
 
 def test_registered_lazily_and_spaces():
@@ -173,6 +174,24 @@ def test_custom_object_file(tmp_path):
     for _ in range(10):
         obs, *_ = env.step(np.zeros(8, np.int64))
     assert np.all(np.isfinite(obs))
+
+
+def test_a_mesh_object_is_measured_from_its_vertices(tmp_path):
+    """A lopsided mesh, which MuJoCo frames in tilted principal axes: its box is the vertices' own, not the
+    principal-axis box rotated back (which overstated a scanned carton by 2.5 cm)."""
+    vertices = [(0, 0, 0), (0.06, 0, 0), (0, 0.03, 0), (0, 0, 0.02), (0.01, 0.01, 0.02)]
+    (tmp_path / "wedge.obj").write_text("".join(f"v {x} {y} {z}\n" for x, y, z in vertices))
+    path = tmp_path / "wedge.xml"
+    path.write_text(
+        """<mujoco model="wedge">
+  <custom><text name="vrdemo_type" data="cube"/></custom>
+  <asset><mesh name="wedge" file="wedge.obj"/></asset>
+  <worldbody><body name="object"><geom type="mesh" mesh="wedge" density="500"/></body></worldbody>
+</mujoco>"""
+    )
+    _, kind = load_custom_object(path)
+    np.testing.assert_allclose(kind.half_extents, [0.03, 0.015, 0.01], atol=1e-6)
+    np.testing.assert_allclose(kind.center, [0.03, 0.015, 0.01], atol=1e-6)
 
 
 def test_custom_object_without_type_is_rejected(tmp_path):

@@ -24,7 +24,12 @@ def eval_command(
     objects: Optional[list[str]] = typer.Option(
         None,
         "--objects",
-        help="Hand stage: object kinds (cube, cylinder, sphere), object .xml files, or 'novel' (bottle, donut, hammer).",
+        help="Hand stage: object kinds (cube, cylinder, sphere), object .xml files, a folder of them (each in its own subfolder, as ../shared/objects/), or 'novel' (bottle, donut, hammer).",
+    ),
+    expert: Optional[bool] = typer.Option(
+        None,
+        "--expert/--no-expert",
+        help="Hand stage: the scripted expert takes the same test, a column beside the policy's (default: on with --objects).",
     ),
     friction: Optional[float] = typer.Option(
         None, help="Object friction (the paper's novel-object test: 0.6)."
@@ -57,30 +62,33 @@ def eval_command(
     from vrdemo.progress import progress_bar
 
     seeds = seeds or list(PAPER_SEEDS)
+    if expert is None:
+        expert = bool(objects) and stage == "hand"
     if video and is_lerobot_policy(policy):
         fail(
             f"{policy}: --video renders vrdemo's own policies; lerobot-eval writes a LeRobot policy's videos"
         )
     try:
-        with progress_bar("seeds", len(seeds), unit="tests") as advance:
+        with progress_bar("tests", len(seeds) * (2 if expert else 1), unit="tests") as advance:
             report = run_eval(
-                stage, policy, episodes, seeds, object_kinds(objects), friction, skill, progress=advance
+                stage,
+                policy,
+                episodes,
+                seeds,
+                object_kinds(objects),
+                friction,
+                skill,
+                progress=advance,
+                expert=expert,
             )
     except ConfigError as exc:
         fail(str(exc))
     name = report_name(policy)
     folder = out or Path("outputs") / "eval" / f"{stage}-{name}"
     md, js = write_report_files(report, folder)
-    table = Table(title=f"{stage} stage, {episodes} episodes x seeds {' '.join(map(str, seeds))}")
-    for column in ["all", *report.groups, *report.extra]:
-        table.add_column(column, justify="right")
-    table.add_row(
-        *[
-            f"{100 * m:.1f}% ± {100 * s:.1f}"
-            for m, s in [report.overall, *report.groups.values(), *report.extra.values()]
-        ]
+    console.print(
+        eval_table(report, f"{stage} stage, {episodes} episodes x seeds {' '.join(map(str, seeds))}")
     )
-    console.print(table)
     console.print(
         f"{len(report.failures)} failed episodes, their scenes in {js} (replay: reset(options={{'scene': ...}}))"
     )
@@ -113,6 +121,23 @@ def eval_command(
         except ConfigError as exc:
             fail(str(exc))
         console.print(f"wrote {written}")
+
+
+def eval_table(report, title: str) -> Table:
+    """The report on the console: one row of columns, or with the expert beside it a row per object."""
+    from vrdemo.evaluation.protocol import percent_pm
+
+    table = Table(title=title)
+    if report.expert:
+        for column in ("object", "policy", "scripted expert"):
+            table.add_column(column, justify="left" if column == "object" else "right")
+        for name, value in report.rows():
+            table.add_row(name, percent_pm(value), percent_pm(report.expert[name]) if name in report.expert else "–")
+        return table
+    for column in ["all", *report.groups, *report.extra]:
+        table.add_column(column, justify="right")
+    table.add_row(*[percent_pm(v) for v in [report.overall, *report.groups.values(), *report.extra.values()]])
+    return table
 
 
 def render(

@@ -52,6 +52,30 @@ def size_cylinder(
     model.body_inertia[body] = [side, side, 0.5 * mass * radius * radius]
 
 
+_BOX_SIGNS = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)], float)
+
+
+def object_box(
+    model: mujoco.MjModel, data: mujoco.MjData, body: int, geoms: list[int]
+) -> tuple[np.ndarray, np.ndarray]:
+    """The body-frame bounding box (low, high corners) of `geoms`. A mesh geom is measured from its vertices:
+    MuJoCo frames a mesh in its principal axes, so its own box, rotated back, would overstate the object."""
+    body_rot, body_pos = data.xmat[body].reshape(3, 3), data.xpos[body]
+    points = []
+    for g in geoms:
+        mesh = model.geom_dataid[g]
+        if model.geom_type[g] == mujoco.mjtGeom.mjGEOM_MESH and mesh >= 0:
+            start = model.mesh_vertadr[mesh]
+            local = model.mesh_vert[start : start + model.mesh_vertnum[mesh]].astype(float)
+        else:
+            aabb = model.geom_aabb[g]
+            local = aabb[:3] + _BOX_SIGNS * aabb[3:]
+        world = data.geom_xpos[g] + local @ data.geom_xmat[g].reshape(3, 3).T
+        points.append((world - body_pos) @ body_rot)
+    points = np.concatenate(points)
+    return points.min(0), points.max(0)
+
+
 def load_custom_object(path: str | Path) -> tuple[mujoco.MjSpec, ObjectKind]:
     """Read a custom object file; raise ConfigError naming the file on any problem."""
     path = Path(path)
@@ -80,17 +104,7 @@ def load_custom_object(path: str | Path) -> tuple[mujoco.MjSpec, ObjectKind]:
     geoms = [g for g in range(model.ngeom) if model.geom_bodyid[g] == bid]
     if not geoms:
         raise ConfigError(f"{path}: body 'object' has no geoms")
-    corners = []
-    signs = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)], float)
-    body_rot = data.xmat[bid].reshape(3, 3)
-    body_pos = data.xpos[bid]
-    for g in geoms:
-        aabb = model.geom_aabb[g]
-        local = aabb[:3] + signs * aabb[3:]
-        world = data.geom_xpos[g] + local @ data.geom_xmat[g].reshape(3, 3).T
-        corners.append((world - body_pos) @ body_rot)
-    corners = np.concatenate(corners)
-    lo, hi = corners.min(0), corners.max(0)
+    lo, hi = object_box(model, data, bid, geoms)
     mass = float(model.body_mass[bid])
     if mass <= 0:
         raise ConfigError(f"{path}: the object's geoms give it no mass")

@@ -48,6 +48,11 @@ class EvalReport:
     )  # the stage's rates (lift: correct activation, p_grasp)
     per_seed: list[dict] = field(default_factory=list)
     failures: list[dict] = field(default_factory=list)  # seed, episode, scene
+    expert: dict[str, tuple[float, float]] = field(
+        default_factory=dict
+    )  # the scripted expert in the same test: "all" and per object (empty unless asked)
+    objects: list[str] | None = None  # the hand stage's object kinds or files, if not the training kinds
+    friction: float | None = None  # the test's object friction, if not the env's default
 
     def to_dict(self) -> dict:
         return {
@@ -60,19 +65,33 @@ class EvalReport:
             "extra": self.extra,
             "per_seed": self.per_seed,
             "failures": self.failures,
+            "expert": self.expert,
+            "objects": self.objects,
+            "friction": self.friction,
         }
 
     def markdown(self) -> str:
         key = stages.get(self.stage).group_key
+        title = (
+            f"Policy `{self.policy}`, {self.episodes} episodes × seeds {', '.join(map(str, self.seeds))} "
+            f"(mean ± std over seeds; {'rows' if self.expert else 'columns'} per {key})"
+        )
+        if self.expert:  # a row per object reads better beside the expert, and for many objects
+            lines = [f"| {key} | policy | scripted expert |", "|---|---|---|"]
+            lines += [
+                f"| {name} | {percent_pm(value)} | {percent_pm(self.expert[name]) if name in self.expert else '–'} |"
+                for name, value in self.rows()
+            ]
+            return "\n".join([title, "", *lines])
         head = ["all"] + list(self.groups) + list(self.extra)
         cells = (
-            [_pm(self.overall)]
-            + [_pm(v) for v in self.groups.values()]
-            + [_pm(v) for v in self.extra.values()]
+            [percent_pm(self.overall)]
+            + [percent_pm(v) for v in self.groups.values()]
+            + [percent_pm(v) for v in self.extra.values()]
         )
         return "\n".join(
             [
-                f"Policy `{self.policy}`, {self.episodes} episodes × seeds {', '.join(map(str, self.seeds))} (mean ± std over seeds; columns per {key})",
+                title,
                 "",
                 "| " + " | ".join(head) + " |",
                 "|" + "---|" * len(head),
@@ -80,8 +99,12 @@ class EvalReport:
             ]
         )
 
+    def rows(self) -> list[tuple[str, tuple[float, float]]]:
+        """("all", overall) and each group's figure, in the report's order."""
+        return [("all", self.overall), *self.groups.items()]
 
-def _pm(value: tuple[float, float]) -> str:
+
+def percent_pm(value: tuple[float, float]) -> str:
     return f"{100 * value[0]:.1f}% ± {100 * value[1]:.1f}"
 
 
@@ -113,8 +136,12 @@ def run_eval(
     skill: str | Path | None = None,
     progress=None,
     threads: int | None = None,
+    expert: bool = False,
 ) -> EvalReport:
+    """The paper's test of `policy`; with `expert`, the stage's scripted expert takes the same test beside it."""
     spec = stages.get(stage)
+    if expert and stage != "hand":
+        raise ConfigError("--expert: the scripted expert's column is the hand stage's (its objects)")
     env_config = spec.sim_config()
     if objects:
         if not hasattr(env_config, "objects"):
@@ -182,9 +209,33 @@ def run_eval(
         {g: _mean_std([r["groups"].get(g, 0.0) for r in per_seed]) for g in groups},
         per_seed=per_seed,
         failures=failures,
+        objects=list(objects) if objects else None,
+        friction=friction,
     )
     report.extra = {RATE_LABELS.get(r, r): _mean_std([row[r] for row in per_seed]) for r in rates}
+    if expert:
+        report.expert = expert_rates(env_config, episodes, seeds, [*report.groups], progress)
     return report
+
+
+def expert_rates(
+    env_config, episodes: int, seeds, kinds: list[str], progress=None
+) -> dict[str, tuple[float, float]]:
+    """The hand stage's scripted expert over the same test (episodes x seeds, the same scene distribution):
+    "all" and each of `kinds`, mean ± std over the seeds."""
+    from vrdemo.envs.hand_expert import run_expert
+
+    runs = []
+    for seed in seeds:
+        runs.append(run_expert(env_config, episodes, seed))
+        if progress is not None:
+            progress(1)
+    rates = {"all": _mean_std([float(np.mean([o["success"] for o in run])) for run in runs])}
+    for kind in kinds:
+        drawn = [[o["success"] for o in run if o["kind"] == kind] for run in runs]
+        if any(drawn):  # a short test need not draw every kind
+            rates[kind] = _mean_std([float(np.mean(d)) for d in drawn if d])
+    return rates
 
 
 def write_report_files(report: EvalReport, out: Path) -> tuple[Path, Path]:
@@ -196,11 +247,24 @@ def write_report_files(report: EvalReport, out: Path) -> tuple[Path, Path]:
 
 
 def object_kinds(objects: list[str] | None) -> list[str] | None:
-    """`--objects` as env object kinds: comma lists split, 'novel' the novel objects' model files."""
+    """`--objects` as env object kinds: comma lists split, 'novel' the novel objects' model files, a folder
+    the object files in it and in its subfolders (one object per subfolder, as ../shared/objects/ holds them)."""
     if not objects:
         return None
     kinds = []
     for item in objects:
         for part in item.split(","):
-            kinds += novel_object_paths() if part == "novel" else [part]
+            if part == "novel":
+                kinds += novel_object_paths()
+            elif Path(part).is_dir():
+                kinds += object_files_in(Path(part))
+            else:
+                kinds.append(part)
     return kinds
+
+
+def object_files_in(folder: Path) -> list[str]:
+    files = sorted({*folder.glob("*.xml"), *folder.glob("*/*.xml")})
+    if not files:
+        raise ConfigError(f"{folder}: no object .xml files in it or in its subfolders")
+    return [str(f) for f in files]

@@ -350,10 +350,36 @@ def from_eval(
         title=name,
         stage=report["stage"],
         kind="eval",
-        protocol=Protocol(int(report["episodes"]), [int(s) for s in report["seeds"]], objects, friction),
+        protocol=_protocol(report, objects, friction),
         provenance=provenance,
-        rows=[row],
+        rows=[row, *_expert_rows(report)],
     )
+
+
+def _protocol(report: dict, objects: str | None = None, friction: float | None = None) -> Protocol:
+    """An eval's test; its objects and friction from the eval itself where the caller does not name them."""
+    tested = report.get("objects")
+    return Protocol(
+        int(report["episodes"]),
+        [int(s) for s in report["seeds"]],
+        objects or (" ".join(Path(o).stem for o in tested) if tested else None),
+        friction if friction is not None else report.get("friction"),
+    )
+
+
+def _expert_rows(report: dict) -> list[RecordRow]:
+    """The scripted expert's row, where the eval ran it beside the policy (`vrdemo eval --expert`)."""
+    expert = dict(report.get("expert") or {})
+    if not expert:
+        return []
+    return [
+        RecordRow(
+            name="scripted expert",
+            overall=_figure(expert.pop("all")),
+            groups={k: _figure(v) for k, v in expert.items()},
+            note="the hand stage's scripted expert in the same test",
+        )
+    ]
 
 
 def _over_seeds(values: list[Figure]) -> Figure:
@@ -381,8 +407,8 @@ def from_seed_evals(
         raise ConfigError(f"{len(minutes)} training times for {len(reports)} evals: give one per eval")
     first = reports[0]
     for report in reports[1:]:
-        for key in ("stage", "episodes", "seeds"):
-            if report[key] != first[key]:
+        for key in ("stage", "episodes", "seeds", "objects", "friction"):
+            if report.get(key) != first.get(key):
                 raise ConfigError(
                     f"the evals differ in {key} ({first[key]} and {report[key]}): "
                     "a row's training seeds must share one test"
@@ -424,9 +450,9 @@ def from_seed_evals(
         title=name,
         stage=first["stage"],
         kind="eval",
-        protocol=Protocol(int(first["episodes"]), [int(s) for s in first["seeds"]]),
+        protocol=_protocol(first),
         provenance=provenance,
-        rows=[row],
+        rows=[row, *_expert_rows(first)],
     )
 
 
