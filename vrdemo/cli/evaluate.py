@@ -132,7 +132,9 @@ def eval_table(report, title: str) -> Table:
         for column in ("object", "policy", "scripted expert"):
             table.add_column(column, justify="left" if column == "object" else "right")
         for name, value in report.rows():
-            table.add_row(name, percent_pm(value), percent_pm(report.expert[name]) if name in report.expert else "–")
+            table.add_row(
+                name, percent_pm(value), percent_pm(report.expert[name]) if name in report.expert else "–"
+            )
         return table
     for column in ["all", *report.groups, *report.extra]:
         table.add_column(column, justify="right")
