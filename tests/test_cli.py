@@ -81,3 +81,41 @@ def test_bench_train_times_the_config_it_is_given(temporary_store):
     assert lift.exit_code == 2 and "lift.yaml: a config for the lift stage, not hand" in " ".join(
         lift.stdout.split()
     )
+
+
+@pytest.mark.slow
+def test_bench_train_on_the_lift_says_where_the_time_goes(temporary_store, tmp_path):
+    import torch
+
+    from vrdemo.ingest.pipeline import ingest
+    from vrdemo.paths import samples_dir
+    from vrdemo.policies.checkpoint import save_policy
+    from vrdemo.policies.config import NetworkConfig
+    from vrdemo.policies.networks import PolicyNet
+
+    data = ingest([samples_dir("lift")], stage="lift").version
+    args = ["bench", "train", "--stage", "lift", "--updates", "1", "--envs", "4", "--dataset", str(data)]
+    refused = runner.invoke(app, args)
+    assert refused.exit_code == 2 and "--skill" in " ".join(refused.stdout.split())
+    torch.manual_seed(0)
+    skill = tmp_path / "hand.pt"
+    save_policy(skill, PolicyNet(38, (3,) * 8, NetworkConfig(), 1), "hand", 38, {"note": "untrained"})
+    config = tmp_path / "small-lift.yaml"
+    config.write_text(
+        "stage: lift\nnetwork: {hidden_units: 32, num_layers: 1, lstm: false, critic: shared}\n"
+        "ppo: {buffer_size: 256, time_horizon: 32, batch_size: 64, num_epoch: 1}\n"
+        "bc: {samples_per_update: 64}\n"
+    )
+    result = runner.invoke(app, args + ["--skill", str(skill), "--config", str(config)], terminal_width=200)
+    said = " ".join(result.stdout.split())
+    assert result.exit_code == 0, result.stdout
+    for part in (
+        "rollout: physics",
+        "rollout: ik",
+        "rollout: skill",
+        "rollout: policy",
+        "update: ppo",
+        "update: bc",
+    ):
+        assert part in said, part
+    assert "loop / env =" in said and "target >= 0.50" in said and "with the scripted grasp skill" in said

@@ -115,6 +115,20 @@ def test_the_expert_column_is_the_hand_stages(hand_policy):
         run_eval("lift", hand_policy, episodes=2, seeds=(1,), expert=True)
 
 
+def test_novel_objects_standing_are_reported_with_and_without_the_awkward_poses(hand_policy):
+    stand = [("spawn.custom_stand_prob", "1", "--set spawn.custom_stand_prob=1")]
+    report = run_eval("hand", hand_policy, 12, (4, 5), novel_object_paths(), 0.6, env_overrides=stand)
+    share, without = report.extra["awkward share"], report.extra["awkward poses left out"]
+    seeds = report.per_seed
+    assert 0 < share[0] < 1  # the bottle and the hammer stand awkwardly, the donut has no awkward part
+    donut = [r["groups"].get("donut") for r in seeds]
+    assert without[0] == pytest.approx(np.mean(donut))  # only donuts are left
+    flat = run_eval("hand", hand_policy, 12, (4,), novel_object_paths(), 0.6)
+    assert "awkward share" not in flat.extra  # lying as their files rest, none is awkward
+    with pytest.raises(ConfigError, match="spawn.nope"):
+        run_eval("hand", hand_policy, 2, (4,), env_overrides=[("spawn.nope", "1", "--set spawn.nope=1")])
+
+
 def test_eval_refuses_a_policy_of_the_other_stage(hand_policy):
     with pytest.raises(ConfigError, match="hand-stage policy"):
         run_eval("lift", hand_policy, episodes=2, seeds=(1,))

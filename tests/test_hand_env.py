@@ -3,7 +3,7 @@ import numpy as np
 import pytest
 
 import vrdemo  # noqa: F401  (registers the env ids)
-from vrdemo.config import ConfigError
+from vrdemo.config import ConfigError, from_dict
 from vrdemo.envs.actions import apply_actions, discretize
 from vrdemo.envs.hand_config import HandEnvConfig
 from vrdemo.envs.hand_env import ProximityGraspEnv, ProximityGraspVectorEnv
@@ -218,3 +218,69 @@ def test_passes_gymnasium_env_checker():
     env = gym.make("vrdemo/ProximityGrasp-v0", render_mode="rgb_array")
     check_env(env.unwrapped)
     env.close()
+
+
+def _placed(batch, kind: str, quat):
+    """Slot 0 with `kind`'s box centre 12 cm below the palm centre, turned by `quat` (w, x, y, z)."""
+    from vrdemo.envs.geometry import quat_to_mat
+    from vrdemo.envs.hand_sim import HandScene
+
+    centre = batch.hm.kinds[batch.kind_by_name(kind)].center
+    position = batch.hm.palm_pos - [0, 0, 0.12] - quat_to_mat(np.asarray(quat, float)) @ centre
+    batch.reset(0, HandScene(kind, position.tolist(), list(quat), [0, 0, 0], 0.2, 0.6))
+    return batch.awkward(0)
+
+
+def test_the_awkward_pose_is_the_neck_or_the_handle_pointing_at_the_palm():
+    """The paper's awkward pose (section IV-A), on hand-placed poses of the novel bottle and hammer."""
+    from vrdemo.envs.geometry import axis_angle_quat
+    from vrdemo.evaluation.protocol import novel_object_paths
+
+    batch = HandBatch(from_dict(HandEnvConfig, {"objects": novel_object_paths()}), num_envs=1)
+    lying = [1.0, 0.0, 0.0, 0.0]
+    neck_up = axis_angle_quat([0, -1, 0], np.pi / 2)  # the bottle's +x neck turned to +z, toward the palm
+    assert not _placed(batch, "bottle", lying)
+    assert _placed(batch, "bottle", neck_up)
+    assert not _placed(batch, "bottle", axis_angle_quat([0, 1, 0], np.pi / 2))  # neck down, base to the palm
+    assert _placed(batch, "bottle", axis_angle_quat([0, -1, 0], np.radians(60)))  # 30 deg from the palm
+    assert not _placed(batch, "bottle", axis_angle_quat([0, -1, 0], np.radians(30)))  # 60 deg from it
+    handle_up = axis_angle_quat([0, 1, 0], np.pi / 2)  # the handle (-x from the head) turned to +z
+    assert _placed(batch, "hammer", handle_up)
+    assert not _placed(batch, "hammer", lying)
+    assert not _placed(batch, "donut", neck_up)  # no awkward part declared
+    batch.close()
+
+
+def test_standing_novel_objects_are_drawn_only_when_asked():
+    from vrdemo.evaluation.protocol import novel_object_paths
+
+    def scenes(extra: dict):
+        batch = HandBatch(from_dict(HandEnvConfig, {"objects": novel_object_paths(), **extra}), num_envs=1)
+        rng = np.random.default_rng(5)
+        drawn = []
+        for _ in range(30):
+            scene = batch.sample_scene(rng)
+            batch.reset(0, scene)
+            drawn.append((scene.to_dict(), batch.awkward(0)))
+        batch.close()
+        return drawn
+
+    flat = scenes({})
+    assert scenes({"spawn": {"custom_stand_prob": 0.0}}) == flat  # the key's default changes no scene
+    assert not any(awkward for _, awkward in flat)
+    standing = scenes({"spawn": {"custom_stand_prob": 1.0}})
+    assert all(awkward == (s["kind"] != "donut") for s, awkward in standing)
+    assert scenes({"spawn": {"custom_stand_prob": 1.0}}) == standing  # the same seed, the same scenes
+
+
+def test_a_bad_awkward_axis_or_stand_probability_is_refused_by_name(tmp_path):
+    path = tmp_path / "rod.xml"
+    path.write_text(
+        """<mujoco><custom><text name="vrdemo_type" data="cylinder"/>
+  <numeric name="vrdemo_awkward_axis" data="0 0 0"/></custom>
+  <worldbody><body name="object"><geom type="capsule" size="0.01 0.05"/></body></worldbody></mujoco>"""
+    )
+    with pytest.raises(ConfigError, match="rod.xml: vrdemo_awkward_axis"):
+        load_custom_object(path)
+    with pytest.raises(ConfigError, match="spawn.custom_stand_prob"):
+        from_dict(HandEnvConfig, {"spawn": {"custom_stand_prob": 1.5}})

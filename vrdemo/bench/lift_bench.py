@@ -67,10 +67,11 @@ def raw_mujoco_rate(config: LiftEnvConfig, episodes: int = 16, seed: int = 1) ->
 
 
 def env_rate(
-    config: LiftEnvConfig, num_envs: int, nthread: int, seconds: float = 3.0, progress=None
+    config: LiftEnvConfig, num_envs: int, nthread: int, seconds: float = 3.0, progress=None, skill=None
 ) -> float:
-    """Decisions per second of LiftBatch driven by the expert, timing only the env."""
-    batch = LiftBatch(config, num_envs=num_envs, nthread=nthread)
+    """Decisions per second of LiftBatch driven by the expert, timing only the env; `skill` in its slot
+    (default: the scripted grasp)."""
+    batch = LiftBatch(config, num_envs=num_envs, nthread=nthread, skill=skill)
     rng = np.random.default_rng(1)
     for i in range(num_envs):
         batch.reset(i, batch.sample_scene(rng))

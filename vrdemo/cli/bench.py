@@ -241,44 +241,79 @@ def bench_record_command(
 
 @command(app, "train")
 def bench_train_command(
+    stage: Stage = typer.Option("hand", help="hand or lift."),
     envs: int = typer.Option(64, help="Batched environments of vrdemo's loop."),
-    updates: int = typer.Option(3, help="Timed PPO updates of 16,000 steps (after one warm-up)."),
-    sb3: bool = typer.Option(True, help="Also time SB3 RecurrentPPO (needs pip install -e '.[bench]')."),
+    updates: int = typer.Option(3, help="Timed PPO updates of one buffer each (after one warm-up)."),
+    sb3: bool = typer.Option(
+        True, help="Hand stage: also time SB3 RecurrentPPO (needs pip install -e '.[bench]')."
+    ),
     dataset: Optional[Path] = typer.Option(
-        None, help="Demonstrations for GAIL and BC (default: the newest hand dataset)."
+        None, help="Demonstrations for GAIL and BC (default: the stage's newest dataset)."
     ),
     config: Optional[Path] = typer.Option(
         None,
-        help="A hand-stage training config to time (default: the built-in defaults), e.g. policies/hand-before-mlagents.yaml.",
+        help="A training config of the stage to time (default: the hand's built-in defaults; the lift's policies/lift.yaml), e.g. policies/lift-many-demos.yaml.",
+    ),
+    skill: Optional[Path] = typer.Option(
+        None, help="Lift stage: the hand skill in the env's slot (default: the newest hand policy version)."
     ),
 ) -> None:
-    """Steps/s of the training loop, of the env alone, and of SB3 RecurrentPPO, in one run."""
-    from vrdemo.bench.env_bench import env_rate
+    """Steps/s of the training loop and where its time goes, of the env alone, and (hand) of SB3 RecurrentPPO, in one run."""
+    import os
+
     from vrdemo.bench.machine import machine_line
     from vrdemo.bench.train_bench import sb3_recurrent_rate, vrdemo_loop_rate
-    from vrdemo.envs.hand_config import HandEnvConfig
     from vrdemo.policies.config import load_train_config
     from vrdemo.policies.run import latest_dataset
     from vrdemo.progress import progress_bar
 
+    spec = stages.get(stage)
     try:
-        demos = dataset or latest_dataset(stages.HAND.name)
-        base = load_train_config(stages.HAND.name, config) if config else None
+        demos = dataset or latest_dataset(spec.name)
+        base = load_train_config(spec.name, config) if (config or spec.uses_skill) else None
+        skill_path = _bench_skill(skill) if spec.uses_skill else None
+        neural = None
+        if skill_path is not None:
+            from vrdemo.policies.skill import PolicySkill
+
+            neural = PolicySkill(skill_path, envs, seed=0)  # a wrong or foreign file fails here
     except ConfigError as exc:
         fail(str(exc))
     with progress_bar("updates", updates, unit="updates") as advance:
-        loop = vrdemo_loop_rate(envs, updates, demos, progress=advance, base=base)
-    import os
+        loop = vrdemo_loop_rate(
+            envs, updates, demos, progress=advance, base=base, stage=spec.name, skill=neural
+        )
+    threads = os.cpu_count() or 1
+    if spec.uses_skill:
+        from vrdemo.bench.lift_bench import env_rate as lift_env_rate
+        from vrdemo.envs.lift_config import LiftEnvConfig
+        from vrdemo.policies.skill import PolicySkill
 
-    env_only = env_rate(HandEnvConfig(), envs, os.cpu_count() or 1, seconds=4.0)
+        env_only = lift_env_rate(
+            LiftEnvConfig(), envs, threads, 4.0, skill=PolicySkill(skill_path, envs, seed=0)
+        )
+        scripted = lift_env_rate(LiftEnvConfig(), envs, threads, 4.0)
+    else:
+        from vrdemo.bench.env_bench import env_rate
+        from vrdemo.envs.hand_config import HandEnvConfig
+
+        env_only, scripted = env_rate(HandEnvConfig(), envs, threads, seconds=4.0), None
     console.print(
-        f"vrdemo loop ({envs} envs, {loop['algorithm']}, {'LSTM' if loop['lstm'] else 'no LSTM'}, critic {loop['critic']}): [bold]{loop['steps_per_s']:,.0f} steps/s[/] "
-        f"({loop['steps']:,} steps in {loop['seconds']:.1f} s: rollout {loop['rollout_s']:.1f} s, update {loop['update_s']:.1f} s on {loop['update_threads']} threads)"
+        f"vrdemo loop ({spec.name}, {envs} envs, {loop['algorithm']}, {'LSTM' if loop['lstm'] else 'no LSTM'}, "
+        f"{loop['hidden_units']} units, critic {loop['critic']}): [bold]{loop['steps_per_s']:,.0f} steps/s[/] "
+        f"({loop['steps']:,} steps in {loop['seconds']:.1f} s: rollout {loop['rollout_s']:.1f} s, update {loop['update_s']:.1f} s "
+        f"on {loop['update_threads']} threads; torch threads {loop['torch_threads']})",
+        soft_wrap=True,
     )
+    console.print(_parts_table(loop))
+    target = 0.5 if spec.uses_skill else 0.6
+    what = "with the neural skill in its slot" if spec.uses_skill else "driven by the scripted expert"
     console.print(
-        f"env alone ({envs} batched): {env_only:,.0f} decisions/s; loop / env = [bold]{loop['steps_per_s'] / env_only:.2f}[/] (target >= 0.60)"
+        f"env alone ({envs} batched, {what}): {env_only:,.0f} decisions/s; loop / env = [bold]{loop['steps_per_s'] / env_only:.2f}[/] (target >= {target:.2f})"
     )
-    if sb3:
+    if scripted is not None:
+        console.print(f"env alone with the scripted grasp skill: {scripted:,.0f} decisions/s")
+    if sb3 and not spec.uses_skill:
         with console.status("SB3 RecurrentPPO (2 subprocess envs, one update of 16,000 steps)"):
             ref = sb3_recurrent_rate()
         if "error" in ref:
@@ -289,6 +324,34 @@ def bench_train_command(
                 f"vrdemo / SB3 = [bold]{loop['steps_per_s'] / ref['steps_per_s']:.1f}x[/] (target >= 15x)"
             )
     console.print(f"machine: {machine_line()}")
+
+
+def _bench_skill(skill: Optional[Path]) -> Path:
+    from vrdemo.evaluation.protocol import policy_file
+    from vrdemo.paths import policy_store
+    from vrdemo.store.versions import versions
+
+    if skill is not None:
+        return policy_file(skill, stages.HAND.name)
+    found = versions(policy_store(stages.HAND.name))
+    if not found:
+        raise ConfigError(
+            "the lift stage's loop runs a hand policy in its skill slot: pass --skill policies/hand/vN/hand.pt "
+            "(none in the store yet; `vrdemo train --stage hand` makes one)"
+        )
+    return found[-1] / f"{stages.HAND.name}.pt"
+
+
+def _parts_table(loop: dict) -> Table:
+    """Where the loop's seconds went: the rollout's parts, then the update's (thread sums where they overlap)."""
+    table = Table(title="where the time goes (s; update parts summed over the threads they ran on)")
+    for column in ("part", "seconds", "share of the loop"):
+        table.add_column(column, justify="left" if column == "part" else "right")
+    for half, parts in (("rollout", loop["rollout_parts"]), ("update", loop["update_parts"])):
+        for name, seconds in parts.items():
+            if seconds > 0:
+                table.add_row(f"{half}: {name}", f"{seconds:.2f}", f"{seconds / loop['seconds']:.0%}")
+    return table
 
 
 @command(app, "experiment")

@@ -74,7 +74,7 @@ def reference_page() -> str:
         "- `vrdemo config --show [--stage S | FILE] [--kind K] [--set KEY=VALUE ...]` prints the effective config as YAML:",
         "  FILE (or the stage's default, or the defaults) with the overrides applied.",
         "- `--set KEY=VALUE` (repeatable; also `--set A=1 B=2`) overrides one key of the config a command loads:",
-        "  `vrdemo train`, `finetune`, `ingest`, `augment` and `record` (its ingest config). KEY is dotted (`ppo.learning_rate`); VALUE is parsed by the",
+        "  `vrdemo train`, `finetune`, `ingest`, `augment`, `record` (its ingest config) and `eval` (the stage's env config). KEY is dotted (`ppo.learning_rate`); VALUE is parsed by the",
         "  key's type (`3e-4` a number, `false` a bool, `[cube, sphere]` a list, `null` for an optional key). Each override is",
         "  checked as it is applied, in the order given, so an unknown key, a bad value or an invalid result (`ppo.batch_size`",
         "  above `ppo.buffer_size`) stops the command with exit 2 and names the key. The commands' own options",

@@ -8,7 +8,7 @@ from typing import Optional
 import typer
 from rich.table import Table
 
-from vrdemo.cli.common import ConfigError, Stage, console, fail
+from vrdemo.cli.common import ConfigError, Stage, console, fail, parse_sets
 
 
 def eval_command(
@@ -33,6 +33,11 @@ def eval_command(
     ),
     friction: Optional[float] = typer.Option(
         None, help="Object friction (the paper's novel-object test: 0.6)."
+    ),
+    set_: Optional[list[str]] = typer.Option(
+        None,
+        "--set",
+        help="Override one key of the stage's env config, KEY=VALUE (e.g. spawn.custom_stand_prob=0.5: the novel objects also stand in the paper's awkward pose); repeatable; every key: docs/config.md.",
     ),
     skill: Optional[Path] = typer.Option(
         None, help="Lift stage: the hand skill (default: the one the policy was trained with)."
@@ -80,6 +85,7 @@ def eval_command(
                 skill,
                 progress=advance,
                 expert=expert,
+                env_overrides=parse_sets(set_),
             )
     except ConfigError as exc:
         fail(str(exc))
@@ -131,7 +137,7 @@ def eval_table(report, title: str) -> Table:
     if report.expert:
         for column in ("object", "policy", "scripted expert"):
             table.add_column(column, justify="left" if column == "object" else "right")
-        for name, value in report.rows():
+        for name, value in [*report.rows(), *report.extra.items()]:
             table.add_row(
                 name, percent_pm(value), percent_pm(report.expert[name]) if name in report.expert else "–"
             )

@@ -27,6 +27,10 @@ class SpawnConfig:
         0.3, doc="Probability a cylinder stands along the palm normal (else it lies in the palm plane)."
     )
     mass: tuple[float, float] = field((0.05, 0.4), doc="Object mass in kg, uniform.")
+    custom_stand_prob: float = field(
+        0.0,
+        doc='Probability a custom object with an awkward part (vrdemo_awkward_axis in its file) stands with that part up, pointing at the palm: the paper\'s "awkward" pose (section IV-A). 0 keeps custom objects as their files rest, turned about the vertical only.',
+    )
 
     def validate(self) -> None:
         for name in ("gap", "cube_half", "sphere_radius", "cylinder_radius", "cylinder_half_length", "mass"):
@@ -39,8 +43,9 @@ class SpawnConfig:
                 raise ConfigError(f"spawn.{name}: must not be negative, got {lo}")
         if self.xy_range < 0:
             raise ConfigError(f"spawn.xy_range: must not be negative, got {self.xy_range}")
-        if not 0 <= self.cylinder_upright_prob <= 1:
-            raise ConfigError("spawn.cylinder_upright_prob: must lie in [0, 1]")
+        for name in ("cylinder_upright_prob", "custom_stand_prob"):
+            if not 0 <= getattr(self, name) <= 1:
+                raise ConfigError(f"spawn.{name}: must lie in [0, 1], got {getattr(self, name)}")
 
 
 @dataclass

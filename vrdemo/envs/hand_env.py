@@ -42,8 +42,8 @@ def _config(config: HandEnvConfig | dict | None) -> HandEnvConfig:
 
 
 def hand_outcome(sim: HandBatch, i: int) -> dict[str, Any]:
-    """Slot i's episode facts (results are grouped by the object's kind)."""
-    return {"object": sim.scenes[i].kind}
+    """Slot i's episode facts (results are grouped by the object's kind; `awkward`: the paper's awkward pose)."""
+    return {"object": sim.scenes[i].kind, "awkward": sim.awkward(i)}
 
 
 class ProximityGraspEnv(SingleSlotRendering, gym.Env):

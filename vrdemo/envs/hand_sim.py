@@ -47,6 +47,7 @@ TOUCH_THRESHOLD = 1e-3  # N, a bumper reads 1 above it
 FORCE_DIRECTIONS = np.array([[1, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0], [0, 0, 1], [0, 0, -1]], float)
 FORCE_DIRECTION_NAMES = ("+x", "-x", "+y", "-y", "+z", "-z")
 SUPPORT_AWAY = np.array([0.0, 0.0, -1.0])
+AWKWARD_COS = np.cos(np.radians(45.0))  # an awkward part within 45 deg of the direction to the palm
 CONTROL_SPEC = (
     mujoco.mjtState.mjSTATE_CTRL | mujoco.mjtState.mjSTATE_XFRC_APPLIED | mujoco.mjtState.mjSTATE_MOCAP_POS
 )
@@ -174,6 +175,10 @@ class HandBatch(BatchSim):
                 quat = quat_mul(quat, axis_angle_quat([1, 0, 0], np.pi / 2))
         else:
             half = cast(np.ndarray, chosen.half_extents)  # set for every custom kind
+            # Drawn only when asked for, so that the scenes of a config without it stay as they were.
+            if chosen.awkward_axis is not None and sp.custom_stand_prob > 0:
+                if rng.uniform() < sp.custom_stand_prob:
+                    quat = quat_mul(quat, _turn_to_up(chosen.awkward_axis))
         center = np.zeros(3) if chosen.is_primitive else cast(np.ndarray, chosen.center)
         corners = _box_corners(center, half) @ quat_to_mat(quat).T
         top = corners[:, 2].max()
@@ -190,6 +195,17 @@ class HandBatch(BatchSim):
             friction=self.config.friction,
             seed=seed,
         )
+
+    def awkward(self, index: int) -> bool:
+        """Slot `index` started in the paper's "awkward" pose (section IV-A): its object's awkward part (a bottle's
+        neck, a hammer's handle: `vrdemo_awkward_axis` in the object's file) points at the palm, within 45 deg."""
+        scene = self.scenes[index]
+        kind = self.hm.kinds[self.kind_by_name(scene.kind)]
+        if kind.awkward_axis is None:
+            return False
+        rot = quat_to_mat(np.asarray(scene.quat, float))
+        toward = self.hm.palm_pos - (np.asarray(scene.position) + rot @ cast(np.ndarray, kind.center))
+        return float((rot @ kind.awkward_axis) @ toward) >= AWKWARD_COS * float(np.linalg.norm(toward))
 
     def reset(self, index: int, scene: HandScene) -> None:
         """Put scene `scene` into slot `index` (model and state)."""
@@ -419,6 +435,15 @@ def hand_observation(
     obs[:, 35:38] = 0
     obs[np.arange(n), 35 + type_index] = 1
     return obs
+
+
+def _turn_to_up(axis: np.ndarray) -> np.ndarray:
+    """The quaternion of the shortest turn taking the unit vector `axis` to +z (up, toward the palm)."""
+    up = np.array([0.0, 0.0, 1.0])
+    cross = np.cross(axis, up)
+    if np.linalg.norm(cross) < 1e-9:  # already up, or straight down: half a turn about x
+        return np.array([1.0, 0, 0, 0]) if axis[2] > 0 else axis_angle_quat([1, 0, 0], np.pi)
+    return axis_angle_quat(cross, float(np.arccos(np.clip(axis @ up, -1, 1))))
 
 
 def _box_corners(center: np.ndarray, half: np.ndarray) -> np.ndarray:

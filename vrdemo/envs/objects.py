@@ -35,6 +35,9 @@ class ObjectKind:
     unit_inertia: np.ndarray | None = None  # (3,) principal inertia per kg
     inertia_pos: np.ndarray | None = None  # (3,) centre of mass in the object frame
     inertia_quat: np.ndarray | None = None  # (4,) principal axes in the object frame
+    # The direction (object frame, unit) of the part that, pointing at the palm, makes the paper's "awkward"
+    # pose (section IV-A: a bottle's neck, a hammer's handle); None where the object has no such part.
+    awkward_axis: np.ndarray | None = None
 
     @property
     def is_primitive(self) -> bool:
@@ -105,6 +108,7 @@ def load_custom_object(path: str | Path) -> tuple[mujoco.MjSpec, ObjectKind]:
     if not geoms:
         raise ConfigError(f"{path}: body 'object' has no geoms")
     lo, hi = object_box(model, data, bid, geoms)
+    awkward_axis = _awkward_axis(spec, path)
     mass = float(model.body_mass[bid])
     if mass <= 0:
         raise ConfigError(f"{path}: the object's geoms give it no mass")
@@ -117,5 +121,19 @@ def load_custom_object(path: str | Path) -> tuple[mujoco.MjSpec, ObjectKind]:
         unit_inertia=model.body_inertia[bid] / mass,
         inertia_pos=model.body_ipos[bid].copy(),
         inertia_quat=model.body_iquat[bid].copy(),
+        awkward_axis=awkward_axis,
     )
     return spec, kind
+
+
+def _awkward_axis(spec: mujoco.MjSpec, path: Path) -> np.ndarray | None:
+    """`<custom><numeric name="vrdemo_awkward_axis" data="x y z"/></custom>`, made unit; None if absent."""
+    numeric = spec.numeric("vrdemo_awkward_axis")
+    if numeric is None:
+        return None
+    axis = np.asarray(numeric.data, float)
+    if axis.shape != (3,) or not np.all(np.isfinite(axis)) or np.linalg.norm(axis) < 1e-9:
+        raise ConfigError(
+            f"{path}: vrdemo_awkward_axis needs 3 finite values, not all zero, got {list(axis)}"
+        )
+    return axis / np.linalg.norm(axis)

@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from vrdemo.config import ConfigError
+from vrdemo.config import ConfigError, apply_overrides
 from vrdemo.envs import stages
 from vrdemo.evaluation.lerobot_policy import LeRobotPolicy, evaluate_lerobot, is_lerobot_policy
 from vrdemo.paths import assets_dir
@@ -28,7 +28,11 @@ from vrdemo.policies.trainer import evaluate
 
 PAPER_SEEDS = (1241, 824, 3567)
 NOVEL_OBJECTS = ("bottle", "donut", "hammer")
-RATE_LABELS = {"correct_activation": "correct activation"}  # a stage's rate as the report's column names it
+RATE_LABELS = {  # a rate as the report's column names it
+    "correct_activation": "correct activation",
+    "without_awkward": "awkward poses left out",
+    "awkward_share": "awkward share",
+}
 
 
 def novel_object_paths() -> list[str]:
@@ -80,7 +84,7 @@ class EvalReport:
             lines = [f"| {key} | policy | scripted expert |", "|---|---|---|"]
             lines += [
                 f"| {name} | {percent_pm(value)} | {percent_pm(self.expert[name]) if name in self.expert else '–'} |"
-                for name, value in self.rows()
+                for name, value in [*self.rows(), *self.extra.items()]
             ]
             return "\n".join([title, "", *lines])
         head = ["all"] + list(self.groups) + list(self.extra)
@@ -137,6 +141,7 @@ def run_eval(
     progress=None,
     threads: int | None = None,
     expert: bool = False,
+    env_overrides: list[tuple] | tuple = (),
 ) -> EvalReport:
     """The paper's test of `policy`; with `expert`, the stage's scripted expert takes the same test beside it."""
     spec = stages.get(stage)
@@ -149,6 +154,7 @@ def run_eval(
         env_config.objects = list(objects)
     if friction is not None:
         env_config.friction = friction
+    env_config = apply_overrides(env_config, env_overrides)  # each (key, value, where) checked as applied
     env_config.validate()
     if is_lerobot_policy(policy):
         path = Path(policy)
@@ -176,7 +182,7 @@ def run_eval(
                 f"{path}: names no {spec.skill_stage} skill; pass --skill policies/{spec.skill_stage}/vN/{spec.skill_stage}.pt"
             )
     key = spec.group_key
-    per_seed, failures, rates = [], [], {}
+    per_seed, failures, rates, awkward = [], [], {}, []
     for seed in seeds:
         skill_obj = None
         if spec.uses_skill:
@@ -191,6 +197,7 @@ def run_eval(
         }
         rates = spec.rates(outcomes)
         row.update(rates)
+        awkward.append(_awkward_rates(outcomes))
         per_seed.append(row)
         failures += [
             {"seed": seed, "episode": i, key: o[key], "scene": o["scene"]}
@@ -213,9 +220,21 @@ def run_eval(
         friction=friction,
     )
     report.extra = {RATE_LABELS.get(r, r): _mean_std([row[r] for row in per_seed]) for r in rates}
+    if any(a["awkward_share"] > 0 for a in awkward):  # the paper's second reading of its novel test
+        for r in ("without_awkward", "awkward_share"):
+            report.extra[RATE_LABELS[r]] = _mean_std([a[r] for a in awkward])
     if expert:
         report.expert = expert_rates(env_config, episodes, seeds, [*report.groups], progress)
     return report
+
+
+def _awkward_rates(outcomes: list[dict]) -> dict[str, float]:
+    """Success without the episodes that started in the paper's awkward pose, and their share."""
+    rest = [o["success"] for o in outcomes if not o.get("awkward")]
+    return {
+        "without_awkward": float(np.mean(rest)) if rest else 0.0,
+        "awkward_share": float(np.mean([bool(o.get("awkward")) for o in outcomes])),
+    }
 
 
 def expert_rates(
