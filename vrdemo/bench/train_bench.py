@@ -97,7 +97,14 @@ def breakdown(seconds: dict, total: float) -> dict:
 
 
 def vrdemo_loop_rate(
-    num_envs: int, updates: int, demos_path, progress=None, base=None, stage: str = HAND.name, skill=None
+    num_envs: int,
+    updates: int,
+    demos_path,
+    progress=None,
+    base=None,
+    stage: str = HAND.name,
+    skill=None,
+    torch_threads: int | None = None,
 ) -> dict:
     """`base`: the training config to time (default: TrainConfig's defaults) of `stage`; its envs, steps and
     checkpoints are the bench's, and BC pretraining is skipped. `skill`: the lift's skill object."""
@@ -117,6 +124,10 @@ def vrdemo_loop_rate(
     )
     cfg.validate()
     trainer = Trainer(cfg, load_demos(demos_path, stage), skill=skill)
+    if (
+        torch_threads is not None
+    ):  # the results are the same at any count (docs/training.md); only the time differs
+        trainer.torch_threads = torch_threads
     watch = Stopwatch()
     _watch_trainer(watch, trainer)
     try:
@@ -148,7 +159,7 @@ def vrdemo_loop_rate(
         "hidden_units": cfg.network.hidden_units,
         "critic": cfg.network.critic,
         "update_threads": trainer.update_threads,
-        "torch_threads": getattr(trainer, "torch_threads", 1),
+        "torch_threads": trainer.torch_threads,
     }
 
 

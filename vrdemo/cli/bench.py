@@ -257,6 +257,11 @@ def bench_train_command(
     skill: Optional[Path] = typer.Option(
         None, help="Lift stage: the hand skill in the env's slot (default: the newest hand policy version)."
     ),
+    torch_threads: Optional[int] = typer.Option(
+        None,
+        min=1,
+        help="torch threads of the rollout and BC (default: the trainer's choice, every core for a wide policy without memory, else 1).",
+    ),
 ) -> None:
     """Steps/s of the training loop and where its time goes, of the env alone, and (hand) of SB3 RecurrentPPO, in one run."""
     import os
@@ -281,7 +286,14 @@ def bench_train_command(
         fail(str(exc))
     with progress_bar("updates", updates, unit="updates") as advance:
         loop = vrdemo_loop_rate(
-            envs, updates, demos, progress=advance, base=base, stage=spec.name, skill=neural
+            envs,
+            updates,
+            demos,
+            progress=advance,
+            base=base,
+            stage=spec.name,
+            skill=neural,
+            torch_threads=torch_threads,
         )
     threads = os.cpu_count() or 1
     if spec.uses_skill:
