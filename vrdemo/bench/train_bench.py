@@ -104,7 +104,6 @@ def vrdemo_loop_rate(
     base=None,
     stage: str = HAND.name,
     skill=None,
-    torch_threads: int | None = None,
 ) -> dict:
     """`base`: the training config to time (default: TrainConfig's defaults) of `stage`; its envs, steps and
     checkpoints are the bench's, and BC pretraining is skipped. `skill`: the lift's skill object."""
@@ -124,10 +123,6 @@ def vrdemo_loop_rate(
     )
     cfg.validate()
     trainer = Trainer(cfg, load_demos(demos_path, stage), skill=skill)
-    if (
-        torch_threads is not None
-    ):  # the results are the same at any count (docs/training.md); only the time differs
-        trainer.torch_threads = torch_threads
     watch = Stopwatch()
     _watch_trainer(watch, trainer)
     try:
@@ -159,7 +154,6 @@ def vrdemo_loop_rate(
         "hidden_units": cfg.network.hidden_units,
         "critic": cfg.network.critic,
         "update_threads": trainer.update_threads,
-        "torch_threads": trainer.torch_threads,
     }
 
 

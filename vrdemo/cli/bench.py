@@ -257,11 +257,6 @@ def bench_train_command(
     skill: Optional[Path] = typer.Option(
         None, help="Lift stage: the hand skill in the env's slot (default: the newest hand policy version)."
     ),
-    torch_threads: Optional[int] = typer.Option(
-        None,
-        min=1,
-        help="torch threads of the rollout and BC (default: the trainer's choice, every core for a wide policy without memory, else 1).",
-    ),
 ) -> None:
     """Steps/s of the training loop and where its time goes, of the env alone, and (hand) of SB3 RecurrentPPO, in one run."""
     import os
@@ -293,7 +288,6 @@ def bench_train_command(
             base=base,
             stage=spec.name,
             skill=neural,
-            torch_threads=torch_threads,
         )
     threads = os.cpu_count() or 1
     if spec.uses_skill:
@@ -314,7 +308,7 @@ def bench_train_command(
         f"vrdemo loop ({spec.name}, {envs} envs, {loop['algorithm']}, {'LSTM' if loop['lstm'] else 'no LSTM'}, "
         f"{loop['hidden_units']} units, critic {loop['critic']}): [bold]{loop['steps_per_s']:,.0f} steps/s[/] "
         f"({loop['steps']:,} steps in {loop['seconds']:.1f} s: rollout {loop['rollout_s']:.1f} s, update {loop['update_s']:.1f} s "
-        f"on {loop['update_threads']} threads; torch threads {loop['torch_threads']})",
+        f"on {loop['update_threads']} threads)",
         soft_wrap=True,
     )
     console.print(_parts_table(loop))

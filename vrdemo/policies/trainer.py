@@ -29,7 +29,6 @@ from __future__ import annotations
 
 import collections
 import concurrent.futures
-import contextlib
 import os
 import time
 from collections.abc import Callable
@@ -121,11 +120,6 @@ class Trainer:
         # actor's) run side by side on threads when the trainer has two CPUs or more: the same results bit for
         # bit, in about half the time (docs/benchmarks.md). The rollout's MuJoCo threads are idle meanwhile.
         self.update_threads = update_threads or (2 if (nthread or os.cpu_count() or 1) >= 2 else 1)
-        # A wide policy without memory (the lift's 3 x 512) runs its rollout and its BC passes faster on every
-        # core, the same results bit for bit (measured: a BC step 1.7x, a 64-slot forward 1.5x); the hand's LSTM
-        # of 128 is slower on two. Nothing else computes meanwhile (the update's chains keep one thread each).
-        wide = not config.network.lstm and config.network.hidden_units >= 256
-        self.torch_threads = (nthread or os.cpu_count() or 1) if wide else 1
         self._pool: concurrent.futures.ThreadPoolExecutor | None = None
         torch.manual_seed(config.seed)
         self.generator = torch.Generator().manual_seed(config.seed)
@@ -342,8 +336,7 @@ class Trainer:
 
     def update(self) -> dict:
         cfg = self.config
-        with self._every_core():
-            batch = self._collect()
+        batch = self._collect()
         steps, horizon = self.state.steps, cfg.ppo.schedule_steps or cfg.max_steps
         lr = decayed(cfg.ppo.learning_rate, FLOORS["learning_rate"], steps, horizon, cfg.ppo.schedule)
         epsilon = decayed(cfg.ppo.epsilon, FLOORS["epsilon"], steps, horizon, cfg.ppo.schedule)
@@ -356,8 +349,7 @@ class Trainer:
         logs = self._run(self._chains(batch, epsilon, beta))
         strength = self.bc_strength()
         bc_lr = self.bc_learning_rate(lr)
-        with self._every_core():
-            self._bc_step(bc_lr, logs)
+        self._bc_step(bc_lr, logs)
         self.state.updates += 1
         row = {k: float(np.mean(v)) for k, v in logs.items()}
         row.update(
@@ -378,18 +370,6 @@ class Trainer:
         if self.disc is not None:
             row["reward/gail"] = self._gail_reward_mean
         return row
-
-    @contextlib.contextmanager
-    def _every_core(self):
-        """torch on `torch_threads` threads for a stretch where nothing else computes; one thread after."""
-        if self.torch_threads == 1:
-            yield
-            return
-        torch.set_num_threads(self.torch_threads)
-        try:
-            yield
-        finally:
-            torch.set_num_threads(1)
 
     def _bind_part_optimizers(self) -> None:
         """The actor's and the critic's Adam keep their moments in the one optimizer's state: bound afresh each
