@@ -309,8 +309,9 @@ class Trainer:
                 rewards_gail.append(rollout.rewards[:, :, 1].mean())
         batch = concat(parts)
         valid = batch.policy_mask
-        mean, std = batch.advantages[valid].mean(), batch.advantages[valid].std()
-        batch.advantages = ((batch.advantages - mean) / (std + 1e-10)).astype(np.float32)
+        if valid.any():  # a buffer all inside the lift's macro steps holds no decision to normalise over
+            mean, std = batch.advantages[valid].mean(), batch.advantages[valid].std()
+            batch.advantages = ((batch.advantages - mean) / (std + 1e-10)).astype(np.float32)
         self._gail_reward_mean = float(np.mean(rewards_gail)) if rewards_gail else 0.0
         self._env_reward_per_episode = float(np.mean(rewards_env))
         if not self.net.recurrent:
