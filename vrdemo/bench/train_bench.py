@@ -20,8 +20,7 @@ import time
 from vrdemo.config import to_dict
 from vrdemo.envs.stages import HAND
 
-ROLLOUT_PARTS = ("physics", "ik", "skill", "env other", "policy")
-UPDATE_PARTS = ("ppo", "actor", "critic", "discriminator", "bc", "other")
+UPDATE_CHAINS = ("ppo", "actor", "critic", "discriminator", "bc")
 
 
 class Stopwatch:
@@ -86,7 +85,7 @@ def breakdown(seconds: dict, total: float) -> dict:
         "policy": max(rollout - env, 0.0),
     }
     update = total - rollout
-    chains = {k: seconds.get(k, 0.0) for k in UPDATE_PARTS if k != "other"}
+    chains = {k: seconds.get(k, 0.0) for k in UPDATE_CHAINS}
     # The chains overlap on threads; what is left of the update's wall time beyond its longest sequence
     # (GAE, minibatch plans, the normaliser) is "other".
     sequential = (

@@ -121,6 +121,7 @@ class HandBatch(BatchSim):
         "half_extents",
         "bbox_center",
     )
+    derived_fields = BatchSim.derived_fields + ("started_awkward",)  # set from the scene at each reset
 
     def __init__(self, config: HandEnvConfig | None = None, num_envs: int = 1, nthread: int | None = None):
         self.config = config or HandEnvConfig()
@@ -132,6 +133,7 @@ class HandBatch(BatchSim):
         self._mocap_offset = m.nu + 6 * m.nbody
         self.targets = np.zeros((num_envs, NUM_BRANCHES))
         self.kind_index = np.zeros(num_envs, dtype=np.int64)
+        self.started_awkward = np.zeros(num_envs, dtype=bool)  # each slot's episode, set at reset
         self.type_index = np.zeros(num_envs, dtype=np.int64)
         self.mass = np.ones(num_envs)
         self.half_extents = np.ones((num_envs, 3)) * 0.02
@@ -199,8 +201,9 @@ class HandBatch(BatchSim):
     def awkward(self, index: int) -> bool:
         """Slot `index` started in the paper's "awkward" pose (section IV-A): its object's awkward part (a bottle's
         neck, a hammer's handle: `vrdemo_awkward_axis` in the object's file) points at the palm, within 45 deg."""
-        scene = self.scenes[index]
-        kind = self.hm.kinds[self.kind_by_name(scene.kind)]
+        return bool(self.started_awkward[index])
+
+    def _faces_palm(self, kind: ObjectKind, scene: HandScene) -> bool:
         if kind.awkward_axis is None:
             return False
         rot = quat_to_mat(np.asarray(scene.quat, float))
@@ -215,6 +218,7 @@ class HandBatch(BatchSim):
         model = self.models[index]
         half, center = self._configure_model(model, k, kind, scene)
         self.kind_index[index] = k
+        self.started_awkward[index] = self._faces_palm(kind, scene)
         self.type_index[index] = kind.type_index
         self.mass[index] = scene.mass
         self.half_extents[index] = half
