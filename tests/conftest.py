@@ -35,3 +35,14 @@ def real_hands():
     from corpus import require_real_hands
 
     return require_real_hands()
+
+
+@pytest.fixture(scope="module")
+def hand_demos(tmp_path_factory):
+    """The scripted operator's 15 hand samples, ingested once per test module, as the trainer reads them."""
+    from vrdemo.ingest.pipeline import ingest
+    from vrdemo.paths import samples_dir
+    from vrdemo.policies.demos import load_demos
+
+    root = tmp_path_factory.mktemp("demos")
+    return load_demos(ingest([samples_dir("hand-scripted")], out=root / "hand").version, "hand")

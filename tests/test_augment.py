@@ -275,3 +275,29 @@ def test_bench_augment_reports_what_it_made():
     assert r["accepted"] == 4 and r["sources"] == 15 and r["attempts"] >= 4
     assert r["accepted_per_minute"] == pytest.approx(4 / r["seconds"] * 60)
     assert set(r["timings"]) == {"generate", "write"}
+
+
+def test_augment_hand_draws_the_procedural_shapes_when_asked(sources, tmp_path):
+    from vrdemo.config import ConfigError
+    from vrdemo.envs.hand_sim import HandBatch, HandScene
+    from vrdemo.envs.shapes import FAMILIES
+
+    report = augment(
+        sources["hand"],
+        AugmentConfig(per_demo=3, seed=2, batch_size=12, hand_kinds="shapes"),
+        out=tmp_path / "aug",
+    )
+    ds = open_dataset(report.version)
+    generated = ds.vrdemo_episodes[3:]
+    assert report.generated == len(generated) > 0 and all(m["replay_success"] for m in generated)
+    assert {m["transform"]["kind"][1] for m in generated} <= set(FAMILIES)
+    hand_env, _ = env_configs(ds)  # the new version's env has the families, so its scenes rebuild
+    assert set(FAMILIES) <= set(hand_env.objects)
+    batch = HandBatch(hand_env, num_envs=1, nthread=1)
+    for m in generated:
+        scene = HandScene.from_dict(m["scene"])
+        assert len(scene.shape) > 0
+        batch.reset(0, scene)
+    batch.close()
+    with pytest.raises(ConfigError, match="hand_kinds must be one of same, all, shapes, all\\+shapes"):
+        AugmentConfig(hand_kinds="every").validate()

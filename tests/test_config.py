@@ -81,7 +81,18 @@ def test_docs_list_every_default(cls, doc):
         module, name = cls.split(":")
         cls = getattr(importlib.import_module(module), name)
     text = (PROJECT_ROOT / doc).read_text()
-    missing = [key for key, default, _ in describe(cls) if f"| `{key}` | `{default}` |" not in text]
+    envs = (PROJECT_ROOT / "docs/envs.md").read_text()
+
+    def listed(key: str, default: str) -> bool:
+        section, _, rest = key.partition(".")
+        if section in (
+            "hand_env",
+            "lift_env",
+        ):  # a training config's env sections are the env configs of envs.md
+            return f"| `{rest}` | `{default}` |" in envs
+        return f"| `{key}` | `{default}` |" in text
+
+    missing = [key for key, default, _ in describe(cls) if not listed(key, default)]
     assert not missing, f"{doc} is out of date for {missing}"
 
 

@@ -25,12 +25,6 @@ from vrdemo.policies.trainer import Trainer, evaluate
 runner = CliRunner()
 
 
-@pytest.fixture(scope="module")
-def hand_demos(tmp_path_factory):
-    root = tmp_path_factory.mktemp("demos")
-    return load_demos(ingest([samples_dir("hand-scripted")], out=root / "hand").version, "hand")
-
-
 def small(stage="hand", **changes) -> TrainConfig:
     return train_config(
         {
@@ -218,8 +212,13 @@ def test_sequences_keep_episode_boundaries():
 
 
 @pytest.mark.slow
-def test_resume_after_a_kill_matches_an_uninterrupted_run(hand_demos, tmp_path):
-    cfg = small(max_steps=1024 * 3)
+@pytest.mark.parametrize(
+    "hand_env",
+    [{}, {"objects": ["cube", "box", "handled", "ring"], "spawn": {"friction": [0.5, 1.0]}}],
+    ids=["primitives", "procedural shapes"],
+)
+def test_resume_after_a_kill_matches_an_uninterrupted_run(hand_demos, tmp_path, hand_env):
+    cfg = small(max_steps=1024 * 3, hand_env=hand_env)
     straight = Trainer(cfg, hand_demos)
     straight.train(stop_after_updates=2)
     interrupted = Trainer(cfg, hand_demos)
@@ -239,6 +238,7 @@ def test_resume_after_a_kill_matches_an_uninterrupted_run(hand_demos, tmp_path):
         straight.state.history
     )  # the diagnostics resume exactly too
     assert "policy/approx_kl" in resumed.state.history[-1]
+    assert [s.to_dict() for s in resumed.env.sim.scenes] == [s.to_dict() for s in straight.env.sim.scenes]
     straight.close()
     resumed.close()
 

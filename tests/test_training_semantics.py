@@ -9,8 +9,6 @@ from torch import nn
 
 from tiny_training import train_config
 from vrdemo.config import ConfigError, to_dict
-from vrdemo.ingest.pipeline import ingest
-from vrdemo.paths import samples_dir
 from vrdemo.policies.algorithms import (
     VAIL_BETA_STEP,
     VAIL_INFORMATION,
@@ -23,16 +21,9 @@ from vrdemo.policies.algorithms import (
 )
 from vrdemo.policies.config import BEFORE_MLAGENTS_DEFAULTS as OURS
 from vrdemo.policies.config import NetworkConfig, TrainConfig, saved_network_config, saved_train_config
-from vrdemo.policies.demos import load_demos
 from vrdemo.policies.networks import VAIL_CODE, Discriminator, PolicyNet, branch_log_probs_entropy
 from vrdemo.policies.stage_env import StepOutcome
 from vrdemo.policies.trainer import Trainer, decayed
-
-
-@pytest.fixture(scope="module")
-def hand_demos(tmp_path_factory):
-    root = tmp_path_factory.mktemp("demos")
-    return load_demos(ingest([samples_dir("hand-scripted")], out=root / "hand").version, "hand")
 
 
 def config(**changes) -> TrainConfig:

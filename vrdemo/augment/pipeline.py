@@ -28,8 +28,8 @@ from pathlib import Path
 import numpy as np
 
 import vrdemo
+from vrdemo.augment.hand import HAND_KINDS, failure_reason, with_drawn_kinds
 from vrdemo.augment.hand import draw_scene as draw_hand_scene
-from vrdemo.augment.hand import failure_reason
 from vrdemo.augment.lift import (
     APPROACHES,
     LiftCandidate,
@@ -83,7 +83,8 @@ class AugmentConfig:
         doc="Lift: how the reach gets to the moved segment: replan (straight, every axis a step per decision, the wrist turned on the way) or stretch (the person's approach with the extra steps spread over it).",
     )
     hand_kinds: str = field(
-        "same", doc="Hand: draw new objects of the demonstration's kind (same) or of every kind (all)."
+        "same",
+        doc="Hand: draw new objects of the demonstration's kind (same), of every kind of the source's env (all), of the procedural families (shapes: box, rod, capsule, ellipsoid, handled, ring; docs/envs.md), or of both (all+shapes).",
     )
     keep_sources: bool = field(
         True, doc="Put the source episodes into the new version before the generated ones."
@@ -108,8 +109,8 @@ class AugmentConfig:
             raise ConfigError("segment_distance must be positive")
         if self.approach not in APPROACHES:
             raise ConfigError(f"approach must be one of {', '.join(APPROACHES)}, got {self.approach!r}")
-        if self.hand_kinds not in ("same", "all"):
-            raise ConfigError(f"hand_kinds must be same or all, got {self.hand_kinds!r}")
+        if self.hand_kinds not in HAND_KINDS:
+            raise ConfigError(f"hand_kinds must be one of {', '.join(HAND_KINDS)}, got {self.hand_kinds!r}")
         if self.batch_size < 1:
             raise ConfigError("batch_size must be at least 1")
 
@@ -287,6 +288,7 @@ def augment(
     root = Path(out) if out is not None else dataset_store(sources.stage)
     digest = fingerprint(ds, config)
     hand_env, lift_env = env_configs(ds)
+    hand_env = with_drawn_kinds(hand_env, config.hand_kinds)  # the new version's env has every kind it draws
     config.cameras.check_names(
         stages.get(sources.stage), {HAND.name: hand_env, LIFT.name: lift_env}[sources.stage]
     )

@@ -5,6 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from vrdemo.config import ConfigError, field
+from vrdemo.envs.shapes import FAMILIES, ShapesConfig
 
 PRIMITIVES = ("cube", "cylinder", "sphere")
 
@@ -27,6 +28,10 @@ class SpawnConfig:
         0.3, doc="Probability a cylinder stands along the palm normal (else it lies in the palm plane)."
     )
     mass: tuple[float, float] = field((0.05, 0.4), doc="Object mass in kg, uniform.")
+    friction: tuple[float, float] | None = field(
+        None,
+        doc="Object and support friction drawn per scene, uniform in [lo, hi] (a training distribution, e.g. [0.5, 1.0] takes in the paper's 0.6 test); null: every scene has env.friction.",
+    )
     custom_stand_prob: float = field(
         0.0,
         doc='Probability a custom object with an awkward part (vrdemo_awkward_axis in its file) stands with that part up, pointing at the palm: the paper\'s "awkward" pose (section IV-A). 0 keeps custom objects as their files rest, turned about the vertical only.',
@@ -41,6 +46,12 @@ class SpawnConfig:
                 raise ConfigError(f"spawn.{name}: must be positive, got {lo}")
             if lo < 0:
                 raise ConfigError(f"spawn.{name}: must not be negative, got {lo}")
+        if self.friction is not None:
+            lo, hi = self.friction
+            if lo > hi:
+                raise ConfigError(f"spawn.friction: lower bound {lo} above upper bound {hi}")
+            if lo <= 0:
+                raise ConfigError(f"spawn.friction: must be positive, got {lo}")
         if self.xy_range < 0:
             raise ConfigError(f"spawn.xy_range: must not be negative, got {self.xy_range}")
         for name in ("cylinder_upright_prob", "custom_stand_prob"):
@@ -76,7 +87,7 @@ class HandEnvConfig:
     )
     objects: list[str] = field(
         factory=lambda: list(PRIMITIVES),
-        doc="Object kinds drawn uniformly per episode: cube, cylinder, sphere, or paths to object MJCF files (docs/envs.md).",
+        doc="Object kinds drawn uniformly per episode: cube, cylinder, sphere, the procedural families (box, rod, capsule, ellipsoid, handled, ring; their ranges under shapes), or paths to object MJCF files (docs/envs.md).",
     )
     initial_targets: list[float] = field(
         factory=lambda: [0.0, 0.0, 0.3, 0.3, 0.3, 0.0, 0.0, 0.0],
@@ -87,6 +98,7 @@ class HandEnvConfig:
         doc="If > 0, each distal target follows proximal target x this ratio (the real hand's ~1/3 coupling) and the distal branches are ignored. 0 drives all 8 joints independently, as the paper does.",
     )
     spawn: SpawnConfig = field(factory=SpawnConfig, doc="Object randomisation.")
+    shapes: ShapesConfig = field(factory=ShapesConfig, doc="The procedural families' size ranges.")
 
     @property
     def substeps(self) -> int:
@@ -121,12 +133,13 @@ class HandEnvConfig:
         if not self.objects:
             raise ConfigError("objects: at least one object kind is needed")
         for obj in self.objects:
-            if obj not in PRIMITIVES and not obj.endswith(".xml"):
+            if obj not in PRIMITIVES and obj not in FAMILIES and not obj.endswith(".xml"):
                 raise ConfigError(
-                    f"objects: unknown object type {obj!r}; use one of {', '.join(PRIMITIVES)} or a path to an .xml object file"
+                    f"objects: unknown object type {obj!r}; use one of {', '.join(PRIMITIVES + FAMILIES)} or a path to an .xml object file"
                 )
         if len(self.initial_targets) != 8:
             raise ConfigError(f"initial_targets needs 8 values, got {len(self.initial_targets)}")
         if self.fingertip_coupling < 0:
             raise ConfigError("fingertip_coupling must not be negative")
         self.spawn.validate()
+        self.shapes.validate()

@@ -10,6 +10,7 @@ import numpy as np
 
 from vrdemo.envs.hand_config import HandEnvConfig
 from vrdemo.envs.objects import PRIMITIVE_TYPES, ObjectKind, load_custom_object
+from vrdemo.envs.shapes import SHAPE_TYPES, add_family_geoms
 from vrdemo.paths import assets_dir
 
 HAND_JOINTS = ("f1_spread", "f2_spread", "f1_prox", "f2_prox", "f3_prox", "f1_dist", "f2_dist", "f3_dist")
@@ -20,6 +21,7 @@ OBJECT_RGBA = {
     "cylinder": (0.25, 0.55, 0.85, 1),
     "sphere": (0.35, 0.75, 0.35, 1),
 }
+SHAPE_RGBA = (0.75, 0.6, 0.3, 1)
 
 # MuJoCo collision bits: hand geoms are (contype 2, conaffinity 0), object geoms
 # (1, 3), the support (1, 1): the object touches hand and support, the hand never
@@ -65,6 +67,16 @@ def add_object_kinds(
             kinds.append(
                 ObjectKind(name=source, type_index=PRIMITIVE_TYPES.index(source), source="primitive")
             )
+        elif source in SHAPE_TYPES:
+            if any(k.name == source for k in kinds):
+                continue
+            body = object_body.add_body(name=f"kind_{source}")
+            add_family_geoms(body, source, f"kind_{source}", SHAPE_RGBA)
+            body.mass = 0.1
+            body.explicitinertial = True
+            body.inertia = [1e-5, 1e-5, 1e-5]
+            kind_type = PRIMITIVE_TYPES.index(SHAPE_TYPES[source])
+            kinds.append(ObjectKind(name=source, type_index=kind_type, source="shape"))
         else:
             child, kind = load_custom_object(source)
             if any(k.name == kind.name for k in kinds):
@@ -80,7 +92,7 @@ def add_object_kinds(
 
 
 def kind_body_name(kind: ObjectKind) -> str:
-    return f"kind_{kind.name}" if kind.is_primitive else f"kind_{kind.name}/object"
+    return f"kind_{kind.name}" if kind.is_primitive or kind.is_shape else f"kind_{kind.name}/object"
 
 
 @dataclass

@@ -35,6 +35,7 @@ from vrdemo.envs.hand_config import HandEnvConfig
 from vrdemo.envs.hand_model import HAND_JOINTS, HandModel, build_hand_model
 from vrdemo.envs.objects import PRIMITIVE_TYPES, ObjectKind, size_cylinder
 from vrdemo.envs.scene_checks import check_scene_values
+from vrdemo.envs.shapes import sample_shape, shape_geometry
 
 OBS_SIZE = 38
 NUM_BRANCHES = 8
@@ -47,7 +48,12 @@ TOUCH_THRESHOLD = 1e-3  # N, a bumper reads 1 above it
 FORCE_DIRECTIONS = np.array([[1, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0], [0, 0, 1], [0, 0, -1]], float)
 FORCE_DIRECTION_NAMES = ("+x", "-x", "+y", "-y", "+z", "-z")
 SUPPORT_AWAY = np.array([0.0, 0.0, -1.0])
-AWKWARD_COS = np.cos(np.radians(45.0))  # an awkward part within 45 deg of the direction to the palm
+AWKWARD_COS = np.cos(np.radians(45.0))
+# A procedural shape resting on a side: its x axis turned up (about y), or its y axis (about x).
+SIDE_TURNS = (
+    axis_angle_quat([0, 1, 0], -np.pi / 2),
+    axis_angle_quat([1, 0, 0], np.pi / 2),
+)  # an awkward part within 45 deg of the direction to the palm
 CONTROL_SPEC = (
     mujoco.mjtState.mjSTATE_CTRL | mujoco.mjtState.mjSTATE_XFRC_APPLIED | mujoco.mjtState.mjSTATE_MOCAP_POS
 )
@@ -76,7 +82,9 @@ class HandScene(SceneRecord):
 
     `position` and `quat` (w, x, y, z) are the object frame's pose in the world
     of hand_scene.xml; `size` is (cube half side | cylinder radius, half length |
-    sphere radius), zeros for custom objects.
+    sphere radius), zeros for custom objects and procedural shapes; `shape` is a
+    procedural shape's parameters (vrdemo.envs.shapes: its sizes, then the
+    centre-of-mass shift), empty for every other kind.
     """
 
     kind: str
@@ -86,14 +94,15 @@ class HandScene(SceneRecord):
     mass: float
     friction: float
     seed: int | None = None
+    shape: list[float] = field(default_factory=list)
 
-    missing_values = {"size": [0, 0, 0]}  # custom objects need none
+    missing_values = {"size": [0, 0, 0], "shape": []}  # custom objects need no size, only shapes a shape
 
     def check(self) -> None:
         if len(self.size) != 3:
             raise ConfigError("scene: size needs 3 values")
         check_scene_values(
-            self.position, self.quat, {"mass": self.mass, "friction": self.friction}, self.size
+            self.position, self.quat, {"mass": self.mass, "friction": self.friction}, self.size + self.shape
         )
 
 
@@ -163,8 +172,15 @@ class HandBatch(BatchSim):
             chosen = self.hm.kinds[self.kind_by_name(kind)]
         yaw = rng.uniform(0, 2 * np.pi)
         quat = axis_angle_quat([0, 0, 1], yaw)
-        size = [0.0, 0.0, 0.0]
-        if chosen.name == "cube":
+        size, shape = [0.0, 0.0, 0.0], []
+        center = np.zeros(3) if chosen.is_primitive else chosen.center
+        if chosen.is_shape:
+            shape = sample_shape(chosen.name, self.config.shapes, rng)
+            geometry = shape_geometry(chosen.name, shape)
+            half, center = geometry.half_extents, geometry.center
+            if rng.uniform() < self.config.shapes.side_prob:
+                quat = quat_mul(quat, SIDE_TURNS[int(rng.integers(len(SIDE_TURNS)))])
+        elif chosen.name == "cube":
             h = rng.uniform(*sp.cube_half)
             size, half = [h, 0, 0], np.array([h, h, h])
         elif chosen.name == "sphere":
@@ -181,21 +197,24 @@ class HandBatch(BatchSim):
             if chosen.awkward_axis is not None and sp.custom_stand_prob > 0:
                 if rng.uniform() < sp.custom_stand_prob:
                     quat = quat_mul(quat, _turn_to_up(chosen.awkward_axis))
-        center = np.zeros(3) if chosen.is_primitive else cast(np.ndarray, chosen.center)
-        corners = _box_corners(center, half) @ quat_to_mat(quat).T
+        corners = _box_corners(cast(np.ndarray, center), half) @ quat_to_mat(quat).T
         top = corners[:, 2].max()
         gap = rng.uniform(*sp.gap)
         offset = rng.uniform(-sp.xy_range, sp.xy_range, size=2)
         pos = self.hm.palm_pos + np.array([offset[0], offset[1], 0.0])
         pos[2] = self.hm.palm_pos[2] - gap - top
+        mass = float(rng.uniform(*sp.mass))
+        # Drawn last and only when asked for, so that the scenes of a config without it stay as they were.
+        friction = self.config.friction if sp.friction is None else float(rng.uniform(*sp.friction))
         return HandScene(
             kind=chosen.name,
             position=pos.tolist(),
             quat=canonical(quat).tolist(),
             size=list(map(float, size)),
-            mass=float(rng.uniform(*sp.mass)),
-            friction=self.config.friction,
+            mass=mass,
+            friction=friction,
             seed=seed,
+            shape=shape,
         )
 
     def awkward(self, index: int) -> bool:
@@ -254,6 +273,10 @@ class HandBatch(BatchSim):
         body = self.hm.kind_body[k]
         model.geom_friction[self._support_geoms, 0] = scene.friction
         m = scene.mass
+        if kind.is_shape:
+            return self._configure_shape(model, k, kind, scene)
+        if scene.shape:
+            raise ConfigError(f"scene: a {kind.name} takes no shape values (only the procedural families do)")
         if kind.is_primitive:
             g = self.hm.kind_geoms[k][0]
             if kind.name == "cube":
@@ -283,6 +306,22 @@ class HandBatch(BatchSim):
             return half, np.zeros(3)
         model.body_inertia[body] = cast(np.ndarray, kind.unit_inertia) * m  # custom kinds have all three
         return cast(np.ndarray, kind.half_extents).copy(), cast(np.ndarray, kind.center).copy()
+
+    def _configure_shape(
+        self, model: mujoco.MjModel, k: int, kind: ObjectKind, scene: HandScene
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Size and place the family's geoms and set its mass properties from the scene's shape values."""
+        geometry = shape_geometry(kind.name, scene.shape)
+        geoms, body = self.hm.kind_geoms[k], self.hm.kind_body[k]
+        model.geom_size[geoms] = geometry.geom_size
+        model.geom_pos[geoms] = geometry.geom_pos
+        model.geom_quat[geoms] = geometry.geom_quat
+        model.geom_aabb[geoms] = geometry.geom_aabb
+        model.geom_rbound[geoms] = geometry.geom_rbound
+        model.body_inertia[body] = geometry.unit_inertia * scene.mass
+        model.body_ipos[body] = geometry.inertia_pos
+        model.body_iquat[body] = geometry.inertia_quat
+        return geometry.half_extents.copy(), geometry.center.copy()
 
     # ------------------------------------------------------------------- steps
     def apply_actions(self, actions: np.ndarray) -> None:

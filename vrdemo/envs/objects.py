@@ -28,7 +28,9 @@ class ObjectKind:
 
     name: str  # "cube", "cylinder", "sphere", or the custom file's stem
     type_index: int  # index into PRIMITIVE_TYPES for the one-hot
-    source: str  # "primitive" or the path of the custom file
+    source: (
+        str  # "primitive", "shape" (a procedural family, vrdemo.envs.shapes) or the path of the custom file
+    )
     # For custom objects: fixed geometry measured at load time.
     half_extents: np.ndarray | None = None  # (3,) bounding-box half sizes in the object frame
     center: np.ndarray | None = None  # (3,) bounding-box centre in the object frame
@@ -42,6 +44,10 @@ class ObjectKind:
     @property
     def is_primitive(self) -> bool:
         return self.source == "primitive"
+
+    @property
+    def is_shape(self) -> bool:
+        return self.source == "shape"
 
 
 def size_cylinder(

@@ -9,9 +9,12 @@ from vrdemo.envs import stages
 
 
 def _hand(out: Path, seed: int) -> list[Path]:
-    from vrdemo.envs.hand_pictures import grasp_picture
+    from vrdemo.envs.hand_pictures import grasp_picture, shapes_picture
 
-    return [grasp_picture(out / "hand_objects.png", seed=seed)]
+    return [
+        grasp_picture(out / "hand_objects.png", seed=seed),
+        shapes_picture(out / "hand_shapes.png", seed=seed),
+    ]
 
 
 def _lift(out: Path, seed: int) -> list[Path]:
@@ -28,7 +31,7 @@ PICTURES = {stages.HAND.name: _hand, stages.LIFT.name: _lift}
 
 
 def stage_pictures(stage: str, out: Path, seed: int = 0) -> list[Path]:
-    """Write the stage's PNGs under `out`; hand: the scripted grasp of each object type; lift: the scene, the zones, the expert's grasps."""
+    """Write the stage's PNGs under `out`; hand: the scripted grasp of each object type and of each procedural family; lift: the scene, the zones, the expert's grasps."""
     if stage not in PICTURES:
         raise ConfigError(
             f"render: no pictures for the {stage} stage (stages with pictures: {', '.join(PICTURES)})"

@@ -14,6 +14,8 @@ from pathlib import Path
 
 from vrdemo.config import ConfigError, field, from_dict
 from vrdemo.envs import stages
+from vrdemo.envs.hand_config import HandEnvConfig
+from vrdemo.envs.lift_config import LiftEnvConfig
 
 ALGORITHMS = ("ppo", "ppo+bc", "ppo+gail", "ppo+gail+bc")
 
@@ -219,6 +221,15 @@ class TrainConfig:
     gail: GAILConfig = field(factory=GAILConfig, doc="GAIL.")
     bc: BCConfig = field(factory=BCConfig, doc="BC during PPO.")
     pretrain: PretrainConfig = field(factory=PretrainConfig, doc="BC pretraining.")
+    hand_env: HandEnvConfig = field(
+        factory=HandEnvConfig,
+        doc="The training scenes of a hand-stage run (e.g. hand_env.objects with the procedural families: policies/hand-shapes.yaml); the evaluation after training keeps the stage's defaults, the paper's test.",
+    )
+    lift_env: LiftEnvConfig = field(factory=LiftEnvConfig, doc="The training scenes of a lift-stage run.")
+
+    def env_config(self) -> HandEnvConfig | LiftEnvConfig:
+        """The env config of this run's stage (its training scenes)."""
+        return self.hand_env if self.stage == stages.HAND.name else self.lift_env
 
     @property
     def uses_gail(self) -> bool:

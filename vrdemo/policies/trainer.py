@@ -129,7 +129,9 @@ class Trainer:
         self.env = (
             env
             if env is not None
-            else StageEnv(config.stage, config.num_envs, config.seed, env_config, skill, nthread)
+            else StageEnv(
+                config.stage, config.num_envs, config.seed, env_config or config.env_config(), skill, nthread
+            )
         )
         self.signals = 2 if config.uses_gail else 1
         self.gammas = [config.ppo.gamma] + ([config.gail.gamma] if config.uses_gail else [])

@@ -1,0 +1,149 @@
+"""The hand stage's procedural shapes (vrdemo.envs.shapes): valid scenes at the ends of every range, draws fixed
+by the seed, bad ranges refused by key (test_training.py resumes a run over them bit for bit)."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from vrdemo.config import ConfigError, load_config
+from vrdemo.envs.hand_config import HandEnvConfig
+from vrdemo.envs.hand_sim import HandBatch, HandScene
+from vrdemo.envs.objects import PRIMITIVE_TYPES
+from vrdemo.envs.shapes import COM_VALUES, FAMILIES, SHAPE_TYPES, ShapesConfig, shape_geometry
+
+SHAPES_ENV = {"objects": list(FAMILIES), "spawn": {"friction": [0.5, 1.0]}}
+
+
+def _ends_scene(batch: HandBatch, family: str, upper: int, shift: float) -> HandScene:
+    """A drawn scene of `family` whose sizes are all at the lower or upper ends of their ranges."""
+    scene = batch.sample_scene(np.random.default_rng(upper), kind=family)
+    params = ShapesConfig()._corner(family, upper)
+    params[-COM_VALUES:] = [shift] * COM_VALUES
+    return dataclasses.replace(scene, shape=params)
+
+
+@pytest.mark.parametrize("upper", [0, 1])
+def test_every_family_builds_a_resting_scene_at_the_ends_of_its_ranges(upper):
+    batch = HandBatch(HandEnvConfig(objects=list(FAMILIES)), num_envs=len(FAMILIES), nthread=1)
+    for i, family in enumerate(FAMILIES):
+        # the shift at its largest, 0.3 of the half extent, on every axis
+        half = shape_geometry(family, ShapesConfig()._corner(family, upper)).half_extents
+        scene = _ends_scene(batch, family, upper, 0.0)
+        scene.shape[-COM_VALUES:] = list(0.3 * half)
+        batch.reset(i, scene)
+        np.testing.assert_allclose(batch.half_extents[i], half)
+        assert batch.type_index[i] == PRIMITIVE_TYPES.index(SHAPE_TYPES[family])
+    start, _ = batch.object_pose()
+    keep = np.zeros((len(FAMILIES), 8), int)
+    for _ in range(10):  # 0.2 s with the hand still: each shape rests on its support, none sinks or flies
+        obs = batch.step(keep).obs
+    end, _ = batch.object_pose()
+    assert np.all(np.isfinite(obs)) and np.abs(obs).max() <= 1
+    drop = np.linalg.norm(end - start, axis=1)
+    assert drop.max() < 0.01, dict(zip(FAMILIES, drop.round(4)))
+    batch.close()
+
+
+def test_a_shape_is_sized_as_its_scene_says():
+    batch = HandBatch(HandEnvConfig(objects=["box", "ring"]), num_envs=1, nthread=1)
+    scene = batch.sample_scene(np.random.default_rng(0), kind="box")
+    scene.shape = [0.02, 0.03, 0.04, 0.0, 0.0, 0.0]
+    batch.reset(0, scene)
+    box = batch.hm.kind_geoms[batch.kind_by_name("box")][0]
+    np.testing.assert_allclose(batch.models[0].geom_size[box], [0.02, 0.03, 0.04])
+    ring = batch.sample_scene(np.random.default_rng(0), kind="ring")
+    ring.shape = [0.03, 0.01, 0.0, 0.0, 0.0]
+    batch.reset(0, ring)
+    geoms = batch.hm.kind_geoms[batch.kind_by_name("ring")]
+    centres = np.linalg.norm(batch.models[0].geom_pos[geoms], axis=1)
+    np.testing.assert_allclose(centres, 0.03 * np.cos(np.pi / 12), rtol=1e-6)  # each chord's midpoint
+    np.testing.assert_allclose(batch.half_extents[0], [0.04, 0.04, 0.01])
+    batch.close()
+
+
+def test_the_same_seed_draws_the_same_shapes_and_another_seed_others():
+    config = load_config(
+        HandEnvConfig, overrides=[("objects", str(list(FAMILIES))), ("spawn.friction", "[0.5, 1.0]")]
+    )
+    batch = HandBatch(config, num_envs=1, nthread=1)
+
+    def draws(seed):
+        rng = np.random.default_rng(seed)
+        return [batch.sample_scene(rng).to_dict() for _ in range(30)]
+
+    first = draws(7)
+    assert first == draws(7)
+    assert first != draws(8)
+    assert {s["kind"] for s in first} == set(FAMILIES)
+    frictions = [s["friction"] for s in first]
+    assert min(frictions) >= 0.5 and max(frictions) <= 1.0 and len(set(frictions)) == 30
+    batch.close()
+
+
+def test_the_primitives_draws_are_unchanged_by_the_new_keys():
+    """A config that names no shape and no friction range draws the scenes it drew before (the spawn's rng
+    stream), so every earlier seed, dataset and result replays as it was."""
+    batch = HandBatch(HandEnvConfig(), num_envs=1, nthread=1)
+    rng, again = np.random.default_rng(3), np.random.default_rng(3)
+    scene = batch.sample_scene(rng, kind="cube")
+    again.uniform(size=6)  # yaw, half side, gap, the offset's two, mass: nothing else
+    assert rng.bit_generator.state == again.bit_generator.state
+    assert scene.shape == [] and scene.friction == 0.8
+    batch.close()
+
+
+def test_a_scene_round_trips_with_its_shape_and_a_wrong_one_is_refused():
+    batch = HandBatch(HandEnvConfig(objects=["cube", "handled"]), num_envs=1, nthread=1)
+    scene = batch.sample_scene(np.random.default_rng(1), kind="handled")
+    back = HandScene.from_dict(scene.to_dict())
+    assert back == scene and len(back.shape) == 5 + COM_VALUES
+    older = {k: v for k, v in batch.sample_scene(np.random.default_rng(1), kind="cube").to_dict().items()}
+    del older["shape"]  # a scene written before shapes existed
+    assert HandScene.from_dict(older).shape == []
+    with pytest.raises(ConfigError, match="a handled needs 8 shape values"):
+        batch.reset(0, dataclasses.replace(scene, shape=scene.shape[:-1]))
+    with pytest.raises(ConfigError, match="sizes must be positive"):
+        batch.reset(0, dataclasses.replace(scene, shape=[-0.01] + scene.shape[1:]))
+    with pytest.raises(ConfigError, match="a cube takes no shape values"):
+        batch.reset(0, HandScene.from_dict({**older, "shape": [0.01]}))
+    batch.close()
+
+
+@pytest.mark.parametrize(
+    "key, value, message",
+    [
+        ("shapes.box_half", "[0.05, 0.02]", "shapes.box_half: lower bound 0.05 above upper bound 0.02"),
+        ("shapes.rod_radius", "[-0.01, 0.02]", "shapes.rod_radius: sizes must be positive"),
+        (
+            "shapes.ellipsoid_semi_axis",
+            "[0.02, 0.09]",
+            "a ellipsoid at the upper ends .* more than the hand closes around",
+        ),
+        (
+            "shapes.handle_half_length",
+            "[0.02, 0.2]",
+            "a handled at the upper ends .* beyond the hand's reach",
+        ),
+        ("shapes.ring_tube", "[0.001, 0.002]", "shapes.ring_tube: 0.001 m is thinner than the hand can hold"),
+        ("shapes.com_shift", "1.5", r"shapes.com_shift: must lie in \[0, 1\]"),
+        ("spawn.friction", "[0.9, 0.5]", "spawn.friction: lower bound 0.9 above upper bound 0.5"),
+        ("spawn.friction", "[0.0, 0.5]", "spawn.friction: must be positive"),
+        ("objects", "[cube, blob]", "unknown object type 'blob'"),
+    ],
+)
+def test_a_bad_range_is_refused_at_load_naming_the_key(key, value, message):
+    with pytest.raises(ConfigError, match=message) as refusal:
+        load_config(HandEnvConfig, overrides=[(key, value)])
+    assert key.split(".")[0] in str(refusal.value) or "shapes" in str(refusal.value)
+
+
+def test_a_training_config_carries_the_shapes_and_refuses_a_bad_one(tmp_path):
+    from vrdemo.policies.config import load_train_config
+
+    good = load_train_config("hand", "policies/hand-shapes.yaml")
+    assert good.env_config().objects[3:] == list(FAMILIES) and good.hand_env.spawn.friction == (0.5, 1.0)
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("stage: hand\nhand_env:\n  shapes: {box_half: [0.03, 0.01]}\n")
+    with pytest.raises(ConfigError, match=r"bad.yaml.*hand_env.shapes.*box_half: lower bound 0.03"):
+        load_train_config("hand", bad)
