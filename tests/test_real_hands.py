@@ -37,12 +37,14 @@ def grasps(real_hands) -> list[Path]:
     return sorted(real_hands.glob("leap_*.jsonl"))
 
 
-def share(pose_sets: list[Path], method: str, names: tuple[str, ...]) -> dict[str, np.ndarray]:
+def share(
+    pose_sets: list[Path], method: str, names: tuple[str, ...], retarget: dict | None = None
+) -> dict[str, np.ndarray]:
     """{log: share of each robot joint's range} of every pose set's poses named one of `names`."""
     out = {}
     for path in pose_sets:
         log = read_log(path)
-        theta, _ = hand_theta(log, RetargetConfig(method=method))
+        theta, _ = hand_theta(log, RetargetConfig(method=method, **(retarget or {})))
         for i, name in enumerate(log.header.extra["poses"]):
             if name in names:
                 out[f"{path.stem}:{name}"] = theta[i] / RANGE
@@ -103,6 +105,34 @@ def test_relaxed_hands_of_different_people_spread_alike(pose_sets):
     assert max(spreads.values()) - min(spreads.values()) <= 0.3, spreads
 
 
+RELAXED_BANDS = {
+    "relaxed_closure": 0.5,
+    "relaxed_opposition": 0.12,
+}  # docs/ingest.md, measured on this corpus
+
+
+@pytest.mark.corpus
+def test_a_relaxed_hand_closes_no_finger_with_the_relaxed_bands(pose_sets):
+    # issue #32: a relaxed hand's curl read as 63% closure of F2 in the approach; target <= 20% on every finger
+    relaxed = ("rest", "relax")
+    plain = share(pose_sets, "anatomical", relaxed)
+    banded = share(pose_sets, "anatomical", relaxed, RELAXED_BANDS)
+    assert len(banded) == 4
+    assert max(v[PROX].max() for v in plain.values()) > 0.25  # what the bands are for
+    for pose, value in banded.items():
+        assert (value[PROX] <= 0.20).all(), (pose, value[PROX])
+    for pose, value in share(pose_sets, "anatomical", ("fist", "asl s"), RELAXED_BANDS).items():
+        assert (value[PROX] >= 0.70).all(), (pose, value[PROX])
+
+
+@pytest.mark.corpus
+def test_whole_hand_grabs_hold_spheres_in_other_draws(grasps):
+    # issue #32's second failure kind, a whole-hand grab of a sphere: the corpus's two Leap grabs, seeds 1-5
+    grabs = [g for g in grasps if "grab" in g.stem]
+    held = [s for seed in range(1, 6) for s in replay_successes(grabs, "anatomical", seed, kind="sphere")]
+    assert len(held) == 10 and np.mean(held) >= 0.8, held
+
+
 @pytest.mark.corpus
 def test_the_mapping_1_reading_misses_what_mapping_2_gets(pose_sets):
     # the issue's findings, kept as a comparison: mapping 1 leaves the hook open and fans relaxed hands apart
@@ -112,15 +142,18 @@ def test_the_mapping_1_reading_misses_what_mapping_2_gets(pose_sets):
     assert max(relaxed) - min(relaxed) > 0.3
 
 
-def replay_successes(grasps: list[Path], method: str, scene_seed: int | None = None) -> list[bool]:
-    """Each real grasp replayed in its header's scene, or in the env's draw `scene_seed` of the same object kind."""
+def replay_successes(
+    grasps: list[Path], method: str, scene_seed: int | None = None, kind: str | None = None
+) -> list[bool]:
+    """Each real grasp replayed in its header's scene, or in the env's draw `scene_seed` of the same object kind
+    (of `kind`, if given)."""
     logs = read_logs(grasps)
     if scene_seed is not None:
         batch = HandBatch(HandEnvConfig(), num_envs=1)
         try:
             for log in logs:
                 log.header.scene = batch.sample_scene(
-                    np.random.default_rng(scene_seed), seed=0, kind=log.header.scene["kind"]
+                    np.random.default_rng(scene_seed), seed=0, kind=kind or log.header.scene["kind"]
                 ).to_dict()
         finally:
             batch.close()

@@ -83,6 +83,7 @@ ALL_FEATURES = tuple(dict.fromkeys(FEATURES + ANATOMICAL_FEATURES + ROTATION_FEA
 # Logs that name no method: the scripted operator's were written by inverting mapping 1.
 SYNTH_DEVICE_MARK = "vrdemo synth"
 ROBOT_JOINTS = HAND_JOINTS
+RELAXED_FEATURES = ("index_closure", "middle_closure")  # what a relaxed hand curls without intent
 ROBOT_RANGES = hand_joint_ranges()  # the MJCF's joint ranges (rad)
 
 
@@ -166,6 +167,22 @@ class RetargetConfig:
         "calibrations",
         doc="Folder of operator calibration files (<operator>.yaml), relative to where ingest runs.",
     )
+    relaxed_closure: float = field(
+        0.0,
+        doc="anatomical: closure (rad) that a relaxed hand's curled fingers show without intent to grasp. While the thumb is not opposed, index_closure and middle_closure start closing F1 and F2 only this far above their ranges' low ends; the band fades as thumb_opposition rises through grasp_intent, so a grasp or pinch closes as without it. 0 turns it off.",
+    )
+    grasp_intent: tuple[float, float] = field(
+        (0.15, 0.4),
+        doc="anatomical: thumb_opposition (palm lengths) over which relaxed_closure's band fades: at or below the first the hand shows no grasp, at or above the second it grasps.",
+    )
+    relaxed_opposition: float = field(
+        0.0,
+        doc="anatomical: thumb_opposition (palm lengths) that a relaxed thumb shows without intent to grasp: while the fingers are not closing, F3 starts closing only this far above its range's low end; the band fades as the larger finger closure rises through closure_intent. 0 turns it off.",
+    )
+    closure_intent: tuple[float, float] = field(
+        (1.5, 2.0),
+        doc="anatomical: finger closure (rad, the larger of index_closure and middle_closure) over which relaxed_opposition's band fades.",
+    )
     smoothing: float = field(
         0.7,
         doc="Exponential smoothing of theta at the decision rate: theta_k = s * theta_(k-1) + (1 - s) * retargeted_k. Hand tracking jitters by a few millimetres, which a 4 cm finger bone turns into a few hundredths of a radian, about the dead band of one action step; 0.7 cuts that jitter to about 40% for a lag of about 3 decisions (60 ms). 0 turns it off.",
@@ -174,6 +191,14 @@ class RetargetConfig:
     def validate(self) -> None:
         if not 0 <= self.smoothing < 1:
             raise ConfigError(f"smoothing must lie in [0, 1), got {self.smoothing}")
+        if self.relaxed_closure < 0:
+            raise ConfigError(f"relaxed_closure must not be negative, got {self.relaxed_closure}")
+        if self.relaxed_opposition < 0:
+            raise ConfigError(f"relaxed_opposition must not be negative, got {self.relaxed_opposition}")
+        for name in ("grasp_intent", "closure_intent"):
+            lo, hi = getattr(self, name)
+            if not lo < hi:
+                raise ConfigError(f"{name} must rise, got {[lo, hi]}")
         if self.method not in ("auto", *METHODS):
             raise ConfigError(f"method must be auto or one of {', '.join(METHODS)}, got {self.method!r}")
         for method in METHODS:
@@ -248,11 +273,24 @@ class HandRetargeter:
         robot = [r.robot_range or ROBOT_RANGES[r.robot] for r in rows]
         self.robot_lo = np.array([lo for lo, _ in robot])
         self.robot_hi = np.array([hi for _, hi in robot])
+        # The relaxed hand's band: on the rows the finger closures drive, gated by the thumb's opposition.
+        anatomical = method == "anatomical"
+        fingers = [anatomical and r.feature in RELAXED_FEATURES for r in rows]
+        thumb = [anatomical and r.feature == "thumb_opposition" for r in rows]
+        self.finger_band = np.where(fingers, self.config.relaxed_closure, 0.0)
+        self.thumb_band = np.where(thumb, self.config.relaxed_opposition, 0.0)
+        self.closures = [features.index(f) for f in RELAXED_FEATURES] if anatomical else []
+        self.opposition = features.index("thumb_opposition") if anatomical else None
 
     def theta(self, features: np.ndarray) -> np.ndarray:
         """(T, 7) features -> (T, 8) robot joint targets, clipped to the robot ranges."""
         f = features[:, self.feature_index]
-        u = (f - self.human_lo) / (self.human_hi - self.human_lo)
+        lo = self.human_lo
+        if self.opposition is not None:  # a relaxed hand's bands, each faded by the other side's intent
+            thumb_intent = _rise(features[:, self.opposition], self.config.grasp_intent)
+            finger_intent = _rise(features[:, self.closures].max(axis=1), self.config.closure_intent)
+            lo = lo + self.finger_band * (1 - thumb_intent)[:, None] + self.thumb_band * (1 - finger_intent)[:, None]
+        u = np.clip((f - lo) / (self.human_hi - lo), 0.0, None)
         return np.clip(self.robot_lo + u * (self.robot_hi - self.robot_lo), self.robot_lo, self.robot_hi)
 
     def features(self, theta: np.ndarray) -> np.ndarray:
@@ -267,6 +305,11 @@ class HandRetargeter:
             u = (theta[:, j] - self.robot_lo[j]) / (self.robot_hi[j] - self.robot_lo[j])
             out[:, fi] = self.human_lo[j] + u * (self.human_hi[j] - self.human_lo[j])
         return out
+
+
+def _rise(value: np.ndarray, span: tuple[float, float]) -> np.ndarray:
+    """0 at or below span's low end, 1 at or above its high end, linear between."""
+    return np.clip((value - span[0]) / (span[1] - span[0]), 0.0, 1.0)
 
 
 def smooth(previous: np.ndarray | None, current: np.ndarray, weight: float) -> np.ndarray:
