@@ -289,7 +289,11 @@ class HandRetargeter:
         if self.opposition is not None:  # a relaxed hand's bands, each faded by the other side's intent
             thumb_intent = _rise(features[:, self.opposition], self.config.grasp_intent)
             finger_intent = _rise(features[:, self.closures].max(axis=1), self.config.closure_intent)
-            lo = lo + self.finger_band * (1 - thumb_intent)[:, None] + self.thumb_band * (1 - finger_intent)[:, None]
+            lo = (
+                lo
+                + self.finger_band * (1 - thumb_intent)[:, None]
+                + self.thumb_band * (1 - finger_intent)[:, None]
+            )
         u = np.clip((f - lo) / (self.human_hi - lo), 0.0, None)
         return np.clip(self.robot_lo + u * (self.robot_hi - self.robot_lo), self.robot_lo, self.robot_hi)
 
