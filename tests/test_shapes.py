@@ -62,6 +62,30 @@ def test_a_shape_is_sized_as_its_scene_says():
     batch.close()
 
 
+def test_a_shapes_centre_of_mass_moves_by_its_shift():
+    """The shift reaches the physics: the body's centre of mass sits where the scene puts it (the compiler marks
+    a body built with its inertial frame at its origin, and MuJoCo would otherwise skip its ipos)."""
+    import mujoco
+
+    batch = HandBatch(HandEnvConfig(objects=["rod", "handled"]), num_envs=1, nthread=1)
+    for kind, params in (("rod", [0.02, 0.06]), ("handled", [0.02, 0.02, 0.02, 0.01, 0.04])):
+        scene = batch.sample_scene(np.random.default_rng(0), kind=kind)
+        for shift in ([0.0, 0.0, 0.0], [0.015, -0.01, 0.005]):
+            scene.shape = params + shift
+            batch.reset(0, scene)
+            model = batch.models[0]
+            data = mujoco.MjData(model)
+            batch.load_into(0, data)
+            body = batch.hm.kind_body[batch.kind_by_name(kind)]
+            local = data.xmat[body].reshape(3, 3).T @ (data.xipos[body] - data.xpos[body])
+            solid = shape_geometry(kind, params + [0.0, 0.0, 0.0]).inertia_pos
+            np.testing.assert_allclose(local, solid + np.array(shift), atol=1e-9)
+    assert (
+        abs(solid[0]) > 0.005
+    )  # the handle's weight: the solid's own centre of mass is off its body's centre
+    batch.close()
+
+
 def test_the_same_seed_draws_the_same_shapes_and_another_seed_others():
     config = load_config(
         HandEnvConfig, overrides=[("objects", str(list(FAMILIES))), ("spawn.friction", "[0.5, 1.0]")]

@@ -321,6 +321,9 @@ class HandBatch(BatchSim):
         model.body_inertia[body] = geometry.unit_inertia * scene.mass
         model.body_ipos[body] = geometry.inertia_pos
         model.body_iquat[body] = geometry.inertia_quat
+        # The compiler marks a body whose inertial frame is its own frame, and the kinematics then skip ipos/iquat:
+        # a shape's frames differ scene by scene, so they are always applied.
+        model.body_sameframe[body] = mujoco.mjtSameFrame.mjSAMEFRAME_NONE
         return geometry.half_extents.copy(), geometry.center.copy()
 
     # ------------------------------------------------------------------- steps
