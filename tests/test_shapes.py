@@ -142,12 +142,12 @@ def test_a_scene_round_trips_with_its_shape_and_a_wrong_one_is_refused():
         (
             "shapes.ellipsoid_semi_axis",
             "[0.02, 0.09]",
-            "a ellipsoid at the upper ends .* more than the hand closes around",
+            "an ellipsoid at the upper ends of shapes.ellipsoid_semi_axis is 0.180 m across, more than the hand closes around",
         ),
         (
             "shapes.handle_half_length",
             "[0.02, 0.2]",
-            "a handled at the upper ends .* beyond the hand's reach",
+            "a handled at the upper ends of shapes.handled_body_half, shapes.handle_radius, shapes.handle_half_length is .* long, beyond the hand.s reach",
         ),
         ("shapes.ring_tube", "[0.001, 0.002]", "shapes.ring_tube: 0.001 m is thinner than the hand can hold"),
         ("shapes.com_shift", "1.5", r"shapes.com_shift: must lie in \[0, 1\]"),

@@ -44,6 +44,14 @@ SHAPE_TYPES = {  # family -> the primitive type it is reported as (the observati
     "ring": "cylinder",
 }
 FAMILIES = tuple(SHAPE_TYPES)
+FAMILY_KEYS = {  # family -> its range keys under `shapes`
+    "box": ("box_half",),
+    "rod": ("rod_radius", "rod_half_length"),
+    "capsule": ("capsule_radius", "capsule_half_length"),
+    "ellipsoid": ("ellipsoid_semi_axis",),
+    "handled": ("handled_body_half", "handle_radius", "handle_half_length"),
+    "ring": ("ring_radius", "ring_tube"),
+}
 COM_VALUES = 3  # the centre-of-mass shift closing every family's parameters
 # What the BarrettHand can close around: its fingertips open about 20 cm apart, so a shape's girth (its
 # second-largest half extent) must stay below 6 cm; along its length it may pass the hand, up to 15 cm each
@@ -87,22 +95,7 @@ class ShapesConfig:
     )
 
     def ranges(self) -> dict[str, tuple[float, float]]:
-        return {
-            name: getattr(self, name)
-            for name in (
-                "box_half",
-                "rod_radius",
-                "rod_half_length",
-                "capsule_radius",
-                "capsule_half_length",
-                "ellipsoid_semi_axis",
-                "handled_body_half",
-                "handle_radius",
-                "handle_half_length",
-                "ring_radius",
-                "ring_tube",
-            )
-        }
+        return {name: getattr(self, name) for keys in FAMILY_KEYS.values() for name in keys}
 
     def validate(self) -> None:
         for name, (lo, hi) in self.ranges().items():
@@ -117,20 +110,20 @@ class ShapesConfig:
         for family in FAMILIES:  # the extremes of every family within the hand's reach
             for upper in (0, 1):
                 half = np.sort(shape_half_extent(family, self._corner(family, upper)))
-                ends = "upper" if upper else "lower"
+                ends = f"{'upper' if upper else 'lower'} ends of {', '.join('shapes.' + k for k in FAMILY_KEYS[family])}"
                 if half[1] > MAX_GIRTH_HALF:
                     raise ConfigError(
-                        f"shapes: a {family} at the {ends} ends of its ranges is {2 * half[1]:.3f} m across, "
+                        f"shapes: {_article(family)} {family} at the {ends} is {2 * half[1]:.3f} m across, "
                         f"more than the hand closes around ({2 * MAX_GIRTH_HALF} m); narrow its ranges"
                     )
                 if half[2] > MAX_LENGTH_HALF:
                     raise ConfigError(
-                        f"shapes: a {family} at the {ends} ends of its ranges is {2 * half[2]:.3f} m long, "
+                        f"shapes: {_article(family)} {family} at the {ends} is {2 * half[2]:.3f} m long, "
                         f"beyond the hand's reach ({2 * MAX_LENGTH_HALF} m)"
                     )
                 if half[2] < MIN_HALF_EXTENT:
                     raise ConfigError(
-                        f"shapes: a {family} at the {ends} ends of its ranges is too small for the hand to hold"
+                        f"shapes: {_article(family)} {family} at the {ends} is too small for the hand to hold"
                     )
         if not 0 <= self.com_shift <= 1:
             raise ConfigError(f"shapes.com_shift: must lie in [0, 1], got {self.com_shift}")
@@ -149,6 +142,10 @@ class ShapesConfig:
             "ring": [pick("ring_radius"), pick("ring_tube")],
         }[family]
         return params + [0.0] * COM_VALUES
+
+
+def _article(word: str) -> str:
+    return "an" if word[0] in "aeiou" else "a"
 
 
 def parameter_count(family: str) -> int:
@@ -284,9 +281,11 @@ def shape_geometry(family: str, params: list[float]) -> ShapeGeometry:
         raise ConfigError(f"scene: unknown shape family {family!r}; the families: {', '.join(FAMILIES)}")
     if len(params) != parameter_count(family):
         raise ConfigError(
-            f"scene: a {family} needs {parameter_count(family)} shape values (its sizes, then the centre-of-mass shift), got {len(params)}"
+            f"scene: {_article(family)} {family} needs {parameter_count(family)} shape values (its sizes, then the centre-of-mass shift), got {len(params)}"
         )
     sizes = params[: len(params) - COM_VALUES]
     if not all(np.isfinite(params)) or min(sizes) <= 0:
-        raise ConfigError(f"scene: a {family}'s sizes must be positive and finite, got {list(params)}")
+        raise ConfigError(
+            f"scene: {_article(family)} {family}'s sizes must be positive and finite, got {list(params)}"
+        )
     return _geometry(family, tuple(float(v) for v in params))
