@@ -122,8 +122,8 @@ def test_a_scene_round_trips_with_its_shape_and_a_wrong_one_is_refused():
     scene = batch.sample_scene(np.random.default_rng(1), kind="handled")
     back = HandScene.from_dict(scene.to_dict())
     assert back == scene and len(back.shape) == 5 + COM_VALUES
-    older = {k: v for k, v in batch.sample_scene(np.random.default_rng(1), kind="cube").to_dict().items()}
-    del older["shape"]  # a scene written before shapes existed
+    older = batch.sample_scene(np.random.default_rng(1), kind="cube").to_dict()
+    assert "shape" not in older  # a primitive's scene is written as it was before shapes existed
     assert HandScene.from_dict(older).shape == []
     with pytest.raises(ConfigError, match="a handled needs 8 shape values"):
         batch.reset(0, dataclasses.replace(scene, shape=scene.shape[:-1]))

@@ -98,6 +98,13 @@ class HandScene(SceneRecord):
 
     missing_values = {"size": [0, 0, 0], "shape": []}  # custom objects need no size, only shapes a shape
 
+    def to_dict(self) -> dict:
+        """As a dict; without `shape` where it is empty, so the scenes of every other kind read as they always have."""
+        data = super().to_dict()
+        if not data["shape"]:
+            del data["shape"]
+        return data
+
     def check(self) -> None:
         if len(self.size) != 3:
             raise ConfigError("scene: size needs 3 values")

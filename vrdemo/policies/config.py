@@ -227,9 +227,9 @@ class TrainConfig:
     )
     lift_env: LiftEnvConfig = field(factory=LiftEnvConfig, doc="The training scenes of a lift-stage run.")
 
-    def env_config(self) -> HandEnvConfig | LiftEnvConfig:
-        """The env config of this run's stage (its training scenes)."""
-        return self.hand_env if self.stage == stages.HAND.name else self.lift_env
+    def env_config(self) -> HandEnvConfig | LiftEnvConfig | None:
+        """The env config of this run's stage (its training scenes); None for a stage with no section here (its defaults)."""
+        return {stages.HAND.name: self.hand_env, stages.LIFT.name: self.lift_env}.get(self.stage)
 
     @property
     def uses_gail(self) -> bool:
