@@ -229,7 +229,9 @@ class TrainConfig:
 
     def env_config(self) -> HandEnvConfig | LiftEnvConfig | None:
         """The env config of this run's stage (its training scenes); None for a stage with no section here (its defaults)."""
-        return {stages.HAND.name: self.hand_env, stages.LIFT.name: self.lift_env}.get(self.stage)
+        if self.stage == stages.HAND.name:
+            return self.hand_env
+        return self.lift_env if self.stage == stages.LIFT.name else None
 
     @property
     def uses_gail(self) -> bool:
