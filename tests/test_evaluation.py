@@ -186,3 +186,41 @@ def test_videos_are_named_by_the_outcome_they_show(hand_policy, tmp_path):
     assert [v.path.name for v in videos] == ["hand_00_failure.mp4", "hand_01_failure.mp4"]
     with av.open(str(videos[0].path)) as container:
         assert sum(1 for _ in container.decode(video=0)) > 10
+
+
+@pytest.mark.parametrize("stage", ["hand", "lift"])
+def test_a_training_runs_check_is_the_tests_first_seed_and_is_taken_as_it_is(stage, hand_policy):
+    """`make demo` takes the training's check as the test's seed 1241 instead of running it again: the same episodes."""
+    from tiny_training import train_config
+    from vrdemo.policies.run import EVAL_SEED, train_stage
+
+    cfg = train_config(
+        {
+            "stage": stage,
+            "algorithm": "ppo",
+            "max_steps": 256,
+            "num_envs": 4,
+            "checkpoint_every": 10**9,
+            "eval_episodes": 5,
+            "ppo": {"buffer_size": 256, "time_horizon": 32, "batch_size": 64},
+            "network": {"lstm": stage == "hand", "sequence_length": 32, "hidden_units": 32},
+            "pretrain": {"epochs": 0},
+        }
+    )
+    run = train_stage(cfg, skill=hand_policy if stage == "lift" else None, run_name="check")
+    assert run.check is not None and len(run.check) == 5
+    assert run.eval_success == pytest.approx(np.mean([o["success"] for o in run.check]))
+    from vrdemo.policies.checkpoint import load_policy
+    from vrdemo.policies.skill import PolicySkill
+    from vrdemo.policies.trainer import evaluate
+
+    net, _ = load_policy(run.version / f"{stage}.pt", stage=stage)
+    skill = PolicySkill(hand_policy, 50, seed=EVAL_SEED) if stage == "lift" else None
+    assert evaluate(net, stage, 5, EVAL_SEED, skill=skill) == run.check  # what run_eval runs for that seed
+    ran = run_eval(stage, run.version, episodes=5, seeds=(EVAL_SEED,))
+    taken = run_eval(stage, run.version, episodes=5, seeds=(EVAL_SEED,), known={EVAL_SEED: run.check})
+    assert ran.failures == taken.failures and ran.per_seed == taken.per_seed
+    failed = [i for i, o in enumerate(run.check) if not o["success"]]
+    assert [f["episode"] for f in ran.failures] == failed  # the check's own episodes, one for one
+    with pytest.raises(ConfigError, match="known episodes"):
+        run_eval(stage, run.version, 5, (EVAL_SEED,), friction=0.6, known={EVAL_SEED: run.check})

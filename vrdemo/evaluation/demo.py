@@ -29,10 +29,11 @@ class DemoBudget:
 
     episodes: int = 150  # hand-stage scripted-expert episodes
     lift_episodes: int = 64  # lift-stage scripted-expert episodes
-    hand_steps: int = 131_072  # training steps of the hand policy
+    hand_steps: int = 65_536  # training steps of the hand policy
     lift_steps: int = 65_536  # training steps of the lift policy
     lift_augment: int = 300  # augmented lift demonstrations made from the 30 samples (0: train on the 30)
     eval_episodes: int = 100  # evaluation episodes per seed
+    lift_pretrain_epochs: int = 60  # BC pretraining passes of the lift policy (lift-many-demos.yaml has 20)
 
 
 @dataclass
@@ -174,7 +175,7 @@ def train_and_test(
     from vrdemo.evaluation.protocol import PAPER_SEEDS, run_eval, write_report_files
     from vrdemo.paths import PROJECT_ROOT
     from vrdemo.policies.config import load_train_config
-    from vrdemo.policies.run import train_stage
+    from vrdemo.policies.run import EVAL_SEED, train_stage
 
     runs, evals = {}, {}
     for stage, steps in ((HAND, budget.hand_steps), (LIFT, budget.lift_steps)):
@@ -187,7 +188,10 @@ def train_and_test(
             if stage == LIFT and budget.lift_augment
             else None
         )
-        cfg = load_train_config(stage, many, [("max_steps", steps), ("eval_episodes", budget.eval_episodes)])
+        overrides = [("max_steps", steps), ("eval_episodes", budget.eval_episodes)]
+        if stage == LIFT:
+            overrides.append(("pretrain.epochs", budget.lift_pretrain_epochs))
+        cfg = load_train_config(stage, many, overrides)
         skill = runs[HAND].version / "hand.pt" if stage == LIFT else None
         with progress_bar(f"{stage} training", steps, unit="steps") as advance:
             report = train_stage(
@@ -207,9 +211,11 @@ def train_and_test(
         console.rule(
             f"vrdemo eval --stage {stage} --policy {report.version} --episodes {budget.eval_episodes}"
         )
+        # The training's own check is this test at its first seed: its episodes are taken, not run again.
+        known = {EVAL_SEED: report.check} if report.check else None
         with progress_bar("seeds", len(PAPER_SEEDS), unit="tests") as advance:
             evals[f"{stage} stage"] = run_eval(
-                stage, report.version, budget.eval_episodes, PAPER_SEEDS, progress=advance
+                stage, report.version, budget.eval_episodes, PAPER_SEEDS, progress=advance, known=known
             )
         write_report_files(evals[f"{stage} stage"], out / f"eval_{stage}")
         console.print(evals[f"{stage} stage"].markdown())

@@ -142,8 +142,11 @@ def run_eval(
     threads: int | None = None,
     expert: bool = False,
     env_overrides: list[tuple] | tuple = (),
+    known: dict[int, list[dict]] | None = None,
 ) -> EvalReport:
-    """The paper's test of `policy`; with `expert`, the stage's scripted expert takes the same test beside it."""
+    """The paper's test of `policy`; with `expert`, the stage's scripted expert takes the same test beside it.
+    `known`: a seed's episodes already run by this test (a training run's own check, `RunReport.check`), taken
+    as they are instead of running that seed again."""
     spec = stages.get(stage)
     if expert and stage != "hand":
         raise ConfigError("--expert: the scripted expert's column is the hand stage's (its objects)")
@@ -183,13 +186,21 @@ def run_eval(
             )
     key = spec.group_key
     per_seed, failures, rates, awkward = [], [], {}, []
+    known = known or {}
+    if known and (objects or friction is not None or env_overrides):
+        raise ConfigError(
+            "known episodes are of the stage's own test: not with objects, friction or env overrides"
+        )
     for seed in seeds:
-        skill_obj = None
-        if spec.uses_skill:
-            from vrdemo.policies.skill import PolicySkill
+        if seed in known and len(known[seed]) == episodes:
+            outcomes = known[seed]
+        else:
+            skill_obj = None
+            if spec.uses_skill:
+                from vrdemo.policies.skill import PolicySkill
 
-            skill_obj = PolicySkill(skill_path, 50, seed=seed)
-        outcomes = episodes_of(seed, skill_obj)
+                skill_obj = PolicySkill(skill_path, 50, seed=seed)
+            outcomes = episodes_of(seed, skill_obj)
         row = {"seed": seed, "success": float(np.mean([o["success"] for o in outcomes]))}
         row["groups"] = {
             g: float(np.mean([o["success"] for o in outcomes if o[key] == g]))

@@ -43,6 +43,7 @@ class RunReport:
     eval_success: float
     eval_by_group: dict
     reused: bool = False
+    check: list[dict] | None = None  # the post-training check's episodes (seed EVAL_SEED); None when reused
 
 
 class UnfinishedRun(ConfigError):
@@ -262,7 +263,14 @@ def train_stage(
 
     version = build_version(policy_store(stage), build)
     return RunReport(
-        version, run_dir, trainer.state.steps, trainer.state.wall, trainer.pretrain_report, success, groups
+        version,
+        run_dir,
+        trainer.state.steps,
+        trainer.state.wall,
+        trainer.pretrain_report,
+        success,
+        groups,
+        check=outcomes,
     )
 
 
