@@ -211,8 +211,8 @@ def test_a_training_runs_check_is_the_tests_first_seed_and_is_taken_as_it_is(sta
     assert run.check is not None and len(run.check) == 5
     assert run.eval_success == pytest.approx(np.mean([o["success"] for o in run.check]))
     from vrdemo.policies.checkpoint import load_policy
+    from vrdemo.policies.episodes import evaluate
     from vrdemo.policies.skill import PolicySkill
-    from vrdemo.policies.trainer import evaluate
 
     net, _ = load_policy(run.version / f"{stage}.pt", stage=stage)
     skill = PolicySkill(hand_policy, 50, seed=EVAL_SEED) if stage == "lift" else None

@@ -18,9 +18,10 @@ from vrdemo.policies.checkpoint import load_policy, save_policy
 from vrdemo.policies.config import TrainConfig
 from vrdemo.policies.demos import load_demos
 from vrdemo.policies.diagnostics import advice
+from vrdemo.policies.episodes import evaluate
 from vrdemo.policies.networks import Discriminator
 from vrdemo.policies.stage_env import StepOutcome
-from vrdemo.policies.trainer import Trainer, evaluate
+from vrdemo.policies.trainer import Trainer
 
 runner = CliRunner()
 

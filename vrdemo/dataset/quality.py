@@ -41,6 +41,7 @@ from vrdemo.dataset.loading import Dataset, stage_frames
 from vrdemo.envs import stages
 from vrdemo.envs.geometry import quat_to_mat
 from vrdemo.envs.lift_config import ZoneConfig
+from vrdemo.envs.lift_geometry import zone_distance
 from vrdemo.envs.lift_sim import WORLD_SCALE
 
 KEEP, INCREASE, DECREASE = 0, 1, 2
@@ -151,32 +152,6 @@ def continuous_reversals(values: np.ndarray, threshold: float) -> int:
 
 def path_length(command: np.ndarray) -> float:
     return float(np.sum(np.linalg.norm(np.diff(command, axis=0), axis=1))) if len(command) > 1 else 0.0
-
-
-def zone_distance(
-    palm: np.ndarray,
-    centre: np.ndarray,
-    axis: np.ndarray,
-    radius: float,
-    half_length: float,
-    task: str,
-    zones: ZoneConfig,
-) -> float:
-    """Metres from the palm centre to the task's grasp zone (position only; 0 inside)."""
-    axis = axis if axis[2] >= 0 else -axis  # the face pointing up is "top"
-    rel = palm - centre
-    along = float(rel @ axis)
-    radial = float(np.linalg.norm(rel - along * axis))
-
-    def outside(value: float, low: float, high: float) -> float:
-        return max(low - value, 0.0, value - high)
-
-    if task == "top":
-        parts = (max(radial - zones.top_radius, 0.0), outside(along - half_length, *zones.top_gap))
-    else:
-        band = max(half_length - zones.side_height_margin, 0.01)
-        parts = (outside(radial - radius, *zones.side_gap), max(abs(along) - band, 0.0))
-    return float(np.hypot(*parts))
 
 
 def activation_distance(ds: Dataset, frames: dict, meta: dict) -> float | None:

@@ -111,8 +111,23 @@ def palm_pose(q_arm: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return flange[:, :3, :3] @ TOOL_IN_FLANGE + flange[:, :3, 3], flange[:, :3, :3]
 
 
+def zone_excess(along, dist, radius, half_length, zones) -> np.ndarray:
+    """(N, 2, 2) metres by which palm centres `along` the object's upward axis and `dist` from it lie outside
+    each task's zone, position only: [top: radial, height; side: gap, height] (docs/envs.md). All 0 inside;
+    a NaN position is NaN here, so never inside."""
+    band = np.maximum(half_length - zones.side_height_margin, 0.01)
+    top = (np.maximum(dist - zones.top_radius, 0.0), _outside(along - half_length, *zones.top_gap))
+    side = (_outside(dist - radius, *zones.side_gap), np.maximum(np.abs(along) - band, 0.0))
+    return np.stack([np.stack(top, -1), np.stack(side, -1)], -2)
+
+
+def _outside(value, low: float, high: float):
+    return np.maximum(np.maximum(low - value, 0.0), value - high)
+
+
 def grasp_zones(palm_pos, palm_rot, object_pos, object_rot, radius, half_length, zones) -> np.ndarray:
-    """(N, 2) bool: is the hand in the top zone, in the side zone (docs/envs.md)."""
+    """(N, 2) bool: is the hand in the top zone, in the side zone (docs/envs.md): its position (zone_excess)
+    and its palm's facing."""
     axis = object_rot[:, :, 2]
     axis = axis * np.where(axis[:, 2:3] < 0, -1.0, 1.0)  # the face pointing up is "top"
     normal, closing = palm_rot[:, :, 2], palm_rot[:, :, 0]
@@ -120,20 +135,23 @@ def grasp_zones(palm_pos, palm_rot, object_pos, object_rot, radius, half_length,
     along = np.sum(rel * axis, axis=1)
     radial = rel - along[:, None] * axis
     dist = np.linalg.norm(radial, axis=1)
+    placed = (zone_excess(along, dist, radius, half_length, zones) == 0).all(-1)
     cos_max = np.cos(zones.max_angle)
-    top = (
-        (np.sum(normal * -axis, axis=1) >= cos_max)
-        & (dist <= zones.top_radius)
-        & (along - half_length >= zones.top_gap[0])
-        & (along - half_length <= zones.top_gap[1])
-    )
+    top = (np.sum(normal * -axis, axis=1) >= cos_max) & placed[:, 0]
     inward = -radial / np.maximum(dist, 1e-9)[:, None]
-    band = np.maximum(half_length - zones.side_height_margin, 0.01)
     side = (
         (np.sum(normal * inward, axis=1) >= cos_max)
         & (np.abs(np.sum(closing * axis, axis=1)) <= np.sin(zones.max_angle))
-        & (np.abs(along) <= band)
-        & (dist - radius >= zones.side_gap[0])
-        & (dist - radius <= zones.side_gap[1])
+        & placed[:, 1]
     )
     return np.stack([top, side], axis=1)
+
+
+def zone_distance(palm, centre, axis, radius: float, half_length: float, task: str, zones) -> float:
+    """Metres from one palm centre to the task's grasp zone (position only; 0 inside)."""
+    axis = axis if axis[2] >= 0 else -axis  # the face pointing up is "top"
+    rel = palm - centre
+    along = float(rel @ axis)
+    dist = float(np.linalg.norm(rel - along * axis))
+    excess = zone_excess(np.array([along]), np.array([dist]), radius, half_length, zones)
+    return float(np.hypot(*excess[0, 0 if task == "top" else 1]))

@@ -209,7 +209,7 @@ def evaluate_lerobot(
     skill=None,
     nthread: int | None = None,
 ) -> list[dict]:
-    """`episodes` episodes of the policy, one outcome per episode, as `trainer.evaluate` gives them."""
+    """`episodes` episodes of the policy, one outcome per episode, as `episodes.evaluate` gives them."""
     import torch
 
     from vrdemo.policies.stage_env import StageEnv

@@ -24,7 +24,7 @@ from vrdemo.envs import stages
 from vrdemo.evaluation.lerobot_policy import LeRobotPolicy, evaluate_lerobot, is_lerobot_policy
 from vrdemo.paths import assets_dir
 from vrdemo.policies.checkpoint import load_policy
-from vrdemo.policies.trainer import evaluate
+from vrdemo.policies.episodes import evaluate
 
 PAPER_SEEDS = (1241, 824, 3567)
 NOVEL_OBJECTS = ("bottle", "donut", "hammer")

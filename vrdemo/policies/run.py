@@ -27,7 +27,8 @@ from vrdemo.paths import dataset_store, policy_store, store_root
 from vrdemo.policies.checkpoint import save_policy
 from vrdemo.policies.config import TrainConfig, saved_train_config
 from vrdemo.policies.demos import load_demos
-from vrdemo.policies.trainer import Trainer, evaluate
+from vrdemo.policies.episodes import evaluate
+from vrdemo.policies.trainer import Trainer
 from vrdemo.store.versions import build_version, find_fingerprint, versions
 
 EVAL_SEED = 1241  # the first of the paper's test seeds
