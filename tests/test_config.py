@@ -96,7 +96,9 @@ def test_docs_list_every_default(cls, doc):
     assert not missing, f"{doc} is out of date for {missing}"
 
 
-@pytest.mark.parametrize("name", ["hand.yaml", "lift.yaml", "lift-many-demos.yaml"])
+@pytest.mark.parametrize(
+    "name", ["hand.yaml", "hand-shapes.yaml", "lift.yaml", "lift-many-demos.yaml", "lift-fast.yaml"]
+)
 def test_shipped_training_configs_load_and_validate(name):
     from pathlib import Path
 
@@ -105,3 +107,19 @@ def test_shipped_training_configs_load_and_validate(name):
     config = load_yaml(TrainConfig, Path(__file__).parents[1] / "policies" / name)
     config.validate()
     assert config.stage == name.split(".")[0].split("-")[0]
+
+
+def test_the_fast_lift_config_is_the_many_demos_one_with_its_two_changes():
+    """lift-fast.yaml says it is lift-many-demos.yaml with 60 pretraining epochs and 131,072 steps: nothing else."""
+    from pathlib import Path
+
+    from vrdemo.config import to_dict
+    from vrdemo.policies.config import TrainConfig
+
+    folder = Path(__file__).parents[1] / "policies"
+    fast, many = (
+        to_dict(load_yaml(TrainConfig, folder / n)) for n in ("lift-fast.yaml", "lift-many-demos.yaml")
+    )
+    assert (fast["max_steps"], fast["pretrain"]["epochs"]) == (131_072, 60)
+    many["max_steps"], many["pretrain"]["epochs"] = 131_072, 60
+    assert fast == many
