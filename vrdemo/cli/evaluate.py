@@ -180,16 +180,10 @@ def demo(
         300,
         help="Augmented lift demonstrations made from the 30 samples before the lift is trained (0: train on the 30).",
     ),
-    lift_pretrain_epochs: int = typer.Option(
-        60,
-        help="BC pretraining passes of the lift policy over its demonstrations (a short run's success follows them: docs/results.md).",
-    ),
     eval_episodes: int = typer.Option(100, help="Evaluation episodes per seed (the paper: 200)."),
 ) -> None:
     """The whole pipeline on the shipped samples with a small budget; says where the outputs are."""
     from vrdemo.evaluation.demo import DemoBudget, run_demo
 
-    budget = DemoBudget(
-        episodes, lift_episodes, hand_steps, lift_steps, lift_augment, eval_episodes, lift_pretrain_epochs
-    )
+    budget = DemoBudget(episodes, lift_episodes, hand_steps, lift_steps, lift_augment, eval_episodes)
     console.print(run_demo(out, budget, console).summary(out))

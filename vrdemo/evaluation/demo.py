@@ -33,7 +33,6 @@ class DemoBudget:
     lift_steps: int = 65_536  # training steps of the lift policy
     lift_augment: int = 300  # augmented lift demonstrations made from the 30 samples (0: train on the 30)
     eval_episodes: int = 100  # evaluation episodes per seed
-    lift_pretrain_epochs: int = 60  # BC pretraining passes of the lift policy (lift-many-demos.yaml has 20)
 
 
 @dataclass
@@ -182,15 +181,10 @@ def train_and_test(
         console.rule(
             f"vrdemo {'finetune' if stages.get(stage).uses_skill else 'train'} --stage {stage} --steps {steps:,}"
         )
-        # Many (augmented) demonstrations: the lift config made for them (20 pretraining epochs, not 200).
-        many = (
-            PROJECT_ROOT / "policies" / "lift-many-demos.yaml"
-            if stage == LIFT and budget.lift_augment
-            else None
-        )
+        # Many (augmented) demonstrations: the lift config made for them (60 pretraining epochs: a short run's
+        # success follows them, docs/results.md "make demo's lift budget").
+        many = PROJECT_ROOT / "policies" / "lift-fast.yaml" if stage == LIFT and budget.lift_augment else None
         overrides = [("max_steps", steps), ("eval_episodes", budget.eval_episodes)]
-        if stage == LIFT:
-            overrides.append(("pretrain.epochs", budget.lift_pretrain_epochs))
         cfg = load_train_config(stage, many, overrides)
         skill = runs[HAND].version / "hand.pt" if stage == LIFT else None
         with progress_bar(f"{stage} training", steps, unit="steps") as advance:
