@@ -333,8 +333,8 @@ def bench_train_command(
 
 
 def _bench_skill(skill: Optional[Path]) -> Path:
-    from vrdemo.evaluation.protocol import policy_file
     from vrdemo.paths import policy_store
+    from vrdemo.policies.checkpoint import policy_file
     from vrdemo.store.versions import versions
 
     if skill is not None:

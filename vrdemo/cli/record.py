@@ -87,6 +87,20 @@ def record_command(
         help="Seconds without a message after which the operator's connection is closed, the episode "
         "kept (default: the record config's idle_timeout_s).",
     ),
+    policy: Optional[Path] = typer.Option(
+        None,
+        help="A trained policy (policies/<stage>/vN) drives each episode; the operator takes over where it goes wrong "
+        "(hand: close the hand, or hold T on the page; lift: hold the grip) and hands back on release. "
+        "The logs record who acted and the policy's proposals: ingest them, then train --corrections.",
+    ),
+    skill: Optional[Path] = typer.Option(
+        None, help="Lift stage with --policy: the hand skill (default: the one the policy was trained with)."
+    ),
+    corrector: Optional[int] = typer.Option(
+        None,
+        help="Hand stage with --policy: record this many episodes headless with the synthetic corrector "
+        "(it takes over where it foresees the policy's grasp fail; docs/record.md) instead of serving a headset.",
+    ),
 ) -> None:
     """Record demonstrations live from a Quest Browser (WebXR): serve the page, drive the env, write raw logs."""
     import asyncio
@@ -101,6 +115,9 @@ def record_command(
     from vrdemo.record.server import WEB_ROOT, RecordServer, start_server
     from vrdemo.record.session import RecordSession
 
+    if corrector is not None:
+        _run_corrector(stage, policy, corrector, out, operator, seed, scenes)
+        return
     try:
         ranges = read_feature_ranges(calibration) if calibration is not None else {}
         settings = RecordConfig(
@@ -118,6 +135,8 @@ def record_command(
             allow_origins=list(allow_origin or []),
             calibrate=calibrate,
             session_log=session_log,
+            policy=str(policy) if policy else None,
+            skill=str(skill) if skill else None,
             **{
                 key: value
                 for key, value in (("max_message_bytes", max_message_bytes), ("idle_timeout_s", idle_timeout))
@@ -157,6 +176,10 @@ def record_command(
         except OSError as exc:
             fail(f"cannot listen on {settings.host}:{settings.port}: {exc.strerror or exc}")
         console.print(f"[bold]vrdemo record[/]: {stage} stage, operator {operator}, logs to [bold]{out}/[/]")
+        if policy is not None:
+            console.print(
+                f"  {policy} drives; take over where it goes wrong, release to hand back", soft_wrap=True
+            )
         if context is None:
             page = server.page_url("localhost", bound)
             console.print(
@@ -192,4 +215,44 @@ def record_command(
     console.print(
         f"saved {len(session.saved)} episodes to {where}"
         + (f", {len(session.discarded)} discarded (in {out}/discarded/)" if session.discarded else "")
+    )
+
+
+def _run_corrector(stage, policy, episodes, out, operator, seed, scenes) -> None:
+    """`--corrector N`: the synthetic corrector records N episodes of the policy, headless."""
+    import json
+
+    from vrdemo.envs import stages
+    from vrdemo.readers import LogError
+    from vrdemo.record.corrector import corrector_config, run_corrector
+
+    if policy is None or stage != stages.HAND.name:
+        fail("--corrector records the hand stage with a --policy to correct")
+    if episodes < 1:
+        fail("--corrector: at least 1 episode")
+    if scenes is None:
+        fail(
+            "--corrector needs --scenes (a JSON/YAML list of scenes, or a folder of logs) to record in order"
+        )
+    from vrdemo.progress import progress_bar
+
+    try:
+        config = corrector_config(out, policy, scenes, operator=operator, seed=seed)
+        with progress_bar("corrected episodes", episodes, unit="episodes") as advance:
+            rows = run_corrector(config, episodes, seed=seed, progress=advance)
+    except (ConfigError, LogError) as exc:
+        fail(str(exc))
+    held = sum(r.operator_decisions for r in rows)
+    summary = {
+        "episodes": len(rows),
+        "success": sum(r.success for r in rows) / len(rows),
+        "takeovers": sum(r.takeover is not None for r in rows),
+        "operator_decisions": held,
+        "episodes_detail": [r.to_dict() for r in rows],
+    }
+    Path(out).mkdir(parents=True, exist_ok=True)
+    (Path(out) / "corrections.json").write_text(json.dumps(summary, indent=1))
+    console.print(
+        f"{len(rows)} episodes, {summary['success']:.0%} success live; the corrector took over in {summary['takeovers']} "
+        f"({held} decisions of operator control); logs in {out}/, then: [bold]vrdemo ingest {out}[/]"
     )

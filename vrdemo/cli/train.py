@@ -35,7 +35,21 @@ def train_config(stage: str, config: Optional[Path], steps, envs, seed, algorith
     return load_train_config(stage, config, named + parse_sets(sets))
 
 
-def _run_training(cfg, dataset, skill, resume, run_name) -> None:
+CORRECTIONS_HELP = (
+    "A corrections dataset (episodes a policy drove, the operator taking over: vrdemo record --policy, "
+    "then ingest); its operator frames join the demonstrations (weight: --set corrections.weight=N). Repeatable."
+)
+PARENT_HELP = (
+    "Start from this policy (policies/<stage>/vN or its .pt: usually the one corrected) instead of a fresh "
+    "network; with --corrections and no --dataset, its demonstrations are the ones aggregated."
+)
+
+
+def _policy_path(stage: str, parent: Optional[Path]) -> Optional[Path]:
+    return parent / f"{stage}.pt" if parent is not None and parent.is_dir() else parent
+
+
+def _run_training(cfg, dataset, skill, resume, run_name, corrections=None, parent=None) -> None:
     from vrdemo.policies.run import train_stage
     from vrdemo.progress import status_bar
 
@@ -53,7 +67,14 @@ def _run_training(cfg, dataset, skill, resume, run_name) -> None:
                 )
 
             report = train_stage(
-                cfg, dataset=dataset, skill=skill, resume=resume, progress=progress, run_name=run_name
+                cfg,
+                dataset=dataset,
+                skill=skill,
+                resume=resume,
+                progress=progress,
+                run_name=run_name,
+                corrections=list(corrections or []),
+                parent=_policy_path(cfg.stage, parent),
             )
     except (ConfigError,) + dataset_errors() as exc:
         fail(str(exc))
@@ -105,6 +126,8 @@ def train_command(
     run: Optional[str] = typer.Option(
         None, help="Name of the run folder (default: algorithm, seed and time)."
     ),
+    corrections: Optional[list[Path]] = typer.Option(None, "--corrections", help=CORRECTIONS_HELP),
+    parent: Optional[Path] = typer.Option(None, help=PARENT_HELP),
     set_: Optional[list[str]] = typer.Option(None, "--set", help=SET_HELP),
 ) -> None:
     """BC pretraining, then PPO + GAIL + annealed BC; writes policies/<stage>/vN/ with <stage>.pt."""
@@ -112,7 +135,7 @@ def train_command(
         cfg = train_config(stage, config, steps, envs, seed, algorithm, bc_strength, set_)
     except ConfigError as exc:
         fail(str(exc))
-    _run_training(cfg, dataset, None, resume, run)
+    _run_training(cfg, dataset, None, resume, run, corrections, parent)
 
 
 def finetune_command(
@@ -133,6 +156,8 @@ def finetune_command(
         None, help="Continue a killed run: its folder under runs/, or 'last'."
     ),
     run: Optional[str] = typer.Option(None, help="Name of the run folder."),
+    corrections: Optional[list[Path]] = typer.Option(None, "--corrections", help=CORRECTIONS_HELP),
+    parent: Optional[Path] = typer.Option(None, help=PARENT_HELP),
     set_: Optional[list[str]] = typer.Option(None, "--set", help=SET_HELP),
 ) -> None:
     """Train the lift stage with a frozen hand skill in the env's skill slot."""
@@ -154,7 +179,7 @@ def finetune_command(
         cfg = train_config(stage, config, steps, envs, seed, algorithm, bc_strength, set_)
     except ConfigError as exc:
         fail(str(exc))
-    _run_training(cfg, dataset, skill, resume, run)
+    _run_training(cfg, dataset, skill, resume, run, corrections, parent)
 
 
 def _advice(cfg, report) -> list[str]:

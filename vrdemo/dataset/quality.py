@@ -239,6 +239,8 @@ def episode_scores(ds: Dataset, episode: int, config: QualityConfig, scale: np.n
         out["held_decisions"] = int(meta["held_decisions"])
         out["untracked_frames"] = int(meta.get("untracked_frames", 0))
         out["tracking_loss"] = out["held_decisions"] / max(n, 1)
+    if "intervention" in frames:
+        out.update(interventions(frames["intervention"].astype(bool).reshape(-1)))
     out["replay_success"] = _success(ds, frames, meta)
     live = meta.get("live_outcome")
     out["live_success"] = bool(live["success"]) if isinstance(live, dict) and "success" in live else None
@@ -253,6 +255,22 @@ def episode_scores(ds: Dataset, episode: int, config: QualityConfig, scale: np.n
     for name, score in STAGE_SCORES.get(ds.stage or "", {}).items():
         out[name] = score(ds, frames, meta)
     return out
+
+
+STRIP = 20  # characters of the `where` strip: the episode in equal parts
+
+
+def interventions(flags: np.ndarray) -> dict:
+    """Where the operator held control in an episode a policy drove: the share of its decisions,
+    the first one, and a strip of the episode in STRIP parts ('#' the operator held part of it)."""
+    n = len(flags)
+    held = np.flatnonzero(flags)
+    parts = np.array_split(flags, min(STRIP, n)) if n else []
+    return {
+        "intervention_share": float(flags.mean()) if n else 0.0,
+        "intervention_first": int(held[0]) if len(held) else None,
+        "intervention_where": "".join("#" if p.any() else "." for p in parts),
+    }
 
 
 def robust_z(values: np.ndarray, min_spread: float = 0.0) -> np.ndarray:
@@ -384,6 +402,8 @@ def render(result: dict, console, top: int | None = None) -> None:
         ("zone", "activation_distance", "{:.3f} m"),
         ("replay", "replay_success", "{}"),
         ("live", "live_success", "{}"),
+        ("operator", "intervention_share", "{:.0%}"),
+        ("where", "intervention_where", "{}"),
     ]
     columns = [c for c in columns if any(r.get(c[1]) is not None for r in result["ranking"])]
     for label, _, _ in columns:

@@ -91,9 +91,21 @@ def _raster(ax, actions: np.ndarray, names: list[str], dt: float, bottom: bool =
     ax.set_title("actions (grey keep, blue increase, red decrease)", fontsize=9)
 
 
+def shade_interventions(axes, frames: dict, dt: float) -> None:
+    """Shade the stretches the operator held control in an episode a policy drove (its `intervention`)."""
+    if "intervention" not in frames:
+        return
+    flags = frames["intervention"].astype(bool).reshape(-1)
+    edges = np.flatnonzero(np.diff(np.concatenate([[0], flags.astype(int), [0]])))
+    for ax in np.ravel(axes):
+        for start, stop in zip(edges[::2], edges[1::2]):
+            ax.axvspan(start * dt, stop * dt, color="#fdd0a2", alpha=0.5, lw=0, zorder=0)
+
+
 def hand_episode_plots(ds: Dataset, episode: int) -> list[tuple[str, str]]:
     plt = _plt()
-    read = stage_frames(ds, ds.episode_frames(episode))
+    frames = ds.episode_frames(episode)
+    read = stage_frames(ds, frames)
     dt = 1 / ds.fps
     actions = read.discrete
     t = np.arange(len(actions)) * dt
@@ -111,7 +123,11 @@ def hand_episode_plots(ds: Dataset, episode: int) -> list[tuple[str, str]]:
     axes[0, 0].legend(fontsize=7)
     for ax in axes[1]:
         ax.set_xlabel("time (s)")
-    fig.suptitle("operator's retargeted θ vs the robot's target τ (rad)", fontsize=10)
+    shade_interventions(axes, frames, dt)
+    driven = (
+        " (shaded: the operator held control; elsewhere the policy drove)" if "intervention" in frames else ""
+    )
+    fig.suptitle(f"operator's retargeted θ vs the robot's target τ (rad){driven}", fontsize=10)
     plots = [("θ vs τ per joint", _png(fig))]
     obs = read.observation
     fig, (a1, a2, a3) = plt.subplots(

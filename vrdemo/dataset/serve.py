@@ -55,6 +55,8 @@ SCORES = (
     "idle_tail_s",
     "flicker_per_s",
     "held_decisions",
+    "intervention_share",
+    "intervention_where",
     "untracked_frames",
     "tracking_loss",
     "path_length",

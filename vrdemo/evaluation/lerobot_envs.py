@@ -152,7 +152,7 @@ class VrdemoLiftEnv(VrdemoEnvConfig):
     def make_skill(self, index: int):
         if self.skill is None:
             return None
-        from vrdemo.evaluation.protocol import policy_file
+        from vrdemo.policies.checkpoint import policy_file
         from vrdemo.policies.skill import PolicySkill
 
         return PolicySkill(policy_file(self.skill, stages.HAND.name), 1, seed=index)

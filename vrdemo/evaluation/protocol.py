@@ -23,7 +23,7 @@ from vrdemo.config import ConfigError, apply_overrides
 from vrdemo.envs import stages
 from vrdemo.evaluation.lerobot_policy import LeRobotPolicy, evaluate_lerobot, is_lerobot_policy
 from vrdemo.paths import assets_dir
-from vrdemo.policies.checkpoint import load_policy
+from vrdemo.policies.checkpoint import load_policy, policy_file
 from vrdemo.policies.episodes import evaluate
 
 PAPER_SEEDS = (1241, 824, 3567)
@@ -114,11 +114,6 @@ def percent_pm(value: tuple[float, float]) -> str:
 
 def _mean_std(values: list[float]) -> tuple[float, float]:
     return float(np.mean(values)), float(np.std(values)) if len(values) > 1 else 0.0
-
-
-def policy_file(path: str | Path, stage: str) -> Path:
-    path = Path(path)
-    return path / f"{stage}.pt" if path.is_dir() else path
 
 
 def report_name(policy: Path) -> str:

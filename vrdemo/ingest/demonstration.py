@@ -17,6 +17,7 @@ from vrdemo.envs.commands import stick_actions
 from vrdemo.envs.stages import HAND, LIFT
 from vrdemo.ingest.calibration import load_calibration
 from vrdemo.ingest.controller import ControllerConfig, controller_targets
+from vrdemo.ingest.interventions import PolicyControl
 from vrdemo.ingest.resample import resample
 from vrdemo.ingest.retarget import HandRetargeter, RetargetConfig, log_features, smooth_sequence
 from vrdemo.readers import LogError, RawLog
@@ -35,6 +36,7 @@ class Demonstration:
     stick: np.ndarray | None = None  # lift: (K, 2) thumbstick x, y
     counts: dict = field(default_factory=dict)
     method: str | None = None  # hand: the retargeting method that read the log (retarget.METHODS)
+    control: PolicyControl | None = None  # a policy drove, the operator took over at times (interventions.py)
 
 
 def hand_theta(

@@ -21,6 +21,7 @@ from vrdemo.envs.stages import HAND, LIFT
 from vrdemo.envs.stages import get as stage_spec
 from vrdemo.ingest.controller import ControllerConfig
 from vrdemo.ingest.demonstration import Demonstration, from_controller_log, from_hand_log
+from vrdemo.ingest.interventions import read_policy_control
 from vrdemo.ingest.replay import Episode, replay_hand, replay_lift
 from vrdemo.ingest.retarget import RetargetConfig
 from vrdemo.paths import dataset_store
@@ -188,7 +189,9 @@ def demonstrations(logs: list[RawLog], stage: str, config: IngestConfig) -> list
             raise LogError(
                 log.path, 1, f"the {stage} stage needs a {spec.operator_input.replace('_', '-')} log"
             )
-        out.append(DEMONSTRATIONS[stage](log, config))
+        demo = DEMONSTRATIONS[stage](log, config)
+        demo.control = read_policy_control(log, spec.branches)
+        out.append(demo)
     return out
 
 
@@ -236,6 +239,11 @@ def episode_metadata(ep: Episode, index: int) -> dict:
             "live_outcome"
         ),  # what `vrdemo record` showed the operator (vrdemo quality compares)
         "session": h.extra.get("session"),  # a session log's file, episode number and lines, else None
+        # a policy drove (vrdemo record --policy): which, and the share of decisions the operator held
+        "policy": ep.demo.control.policy if ep.demo.control is not None else None,
+        "intervention_share": round(float(ep.intervention.mean()), 4)
+        if ep.intervention is not None
+        else None,
     }
 
 

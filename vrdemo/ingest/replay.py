@@ -22,6 +22,12 @@ from vrdemo.envs.lift_config import LiftEnvConfig
 from vrdemo.envs.lift_env import lift_outcome
 from vrdemo.envs.lift_sim import REACH, LiftBatch, LiftScene
 from vrdemo.ingest.demonstration import Demonstration
+from vrdemo.ingest.interventions import (
+    PolicyControl,
+    apply_policy_control,
+    intervention_flags,
+    proposed_actions,
+)
 from vrdemo.readers import LogError
 
 
@@ -37,6 +43,10 @@ class Episode:
     agent_control: np.ndarray  # (K,) bool: the action was used (lift: False while the skill runs)
     success: bool
     info: dict = field(default_factory=dict)
+    # Where a policy drove (vrdemo record --policy): (K,) the operator's command was stepped, and
+    # (K, B) the policy's proposals (-1 where none); None for a demonstration.
+    intervention: np.ndarray | None = None
+    proposed: np.ndarray | None = None
 
 
 def build_hand_scene(demo: Demonstration, batch: HandBatch) -> HandScene:
@@ -79,7 +89,9 @@ def replay_hand(
     batch = HandBatch(config, num_envs=len(demos), nthread=nthread)
     try:
         scenes = [build_hand_scene(d, batch) for d in demos]
-        episodes = run_hand_commands(batch, scenes, np.stack([d.theta for d in demos]))
+        episodes = run_hand_commands(
+            batch, scenes, np.stack([d.theta for d in demos]), [d.control for d in demos]
+        )
     finally:
         batch.close()
     for ep, d in zip(episodes, demos):
@@ -87,9 +99,15 @@ def replay_hand(
     return episodes
 
 
-def run_hand_commands(batch: HandBatch, scenes: list[HandScene], theta: np.ndarray) -> list[Episode]:
+def run_hand_commands(
+    batch: HandBatch,
+    scenes: list[HandScene],
+    theta: np.ndarray,
+    controls: list[PolicyControl | None] | None = None,
+) -> list[Episode]:
     """Each slot of `batch` runs its scene with its (n_grasp, 8) commanded theta, discretized
-    decision by decision against the env's current targets (ingest, record and augment alike)."""
+    decision by decision against the env's current targets (ingest, record and augment alike);
+    where a policy drove (`controls`), its logged proposals wherever the operator did not act."""
     n, K = len(scenes), batch.config.n_grasp
     for i in range(batch.num_envs):
         batch.reset(i, scenes[i] if i < n else scenes[0])
@@ -101,6 +119,8 @@ def run_hand_commands(batch: HandBatch, scenes: list[HandScene], theta: np.ndarr
     for k in range(K):
         obs[:, k] = current
         actions[:, k] = hand_actions(batch, _pad_rows(theta[:, k], batch.num_envs))[:n]
+        if controls is not None:
+            apply_policy_control(actions[:, k], controls, k)
         result = batch.step(_pad_rows(actions[:, k], batch.num_envs))
         reward[:, k], done[:, k] = result.reward[:n], result.terminated[:n]
         current = result.obs[:n]
@@ -116,9 +136,17 @@ def run_hand_commands(batch: HandBatch, scenes: list[HandScene], theta: np.ndarr
             np.ones(K, bool),
             bool(result.success[i]),
             {"object": scenes[i].kind, "force_test": result.force_test[i].tolist()},
+            *_control_record(controls[i] if controls is not None else None, K, actions.shape[2]),
         )
         for i in range(n)
     ]
+
+
+def _control_record(control: PolicyControl | None, decisions: int, width: int) -> tuple:
+    """An Episode's intervention flags and the policy's proposals, (None, None) for a demonstration."""
+    if control is None:
+        return None, None
+    return intervention_flags(control, decisions), proposed_actions(control, decisions, width)
 
 
 def _pad_rows(values: np.ndarray, rows: int) -> np.ndarray:
@@ -145,6 +173,7 @@ def replay_lift(
     target, stick = pad(lambda d: d.controller), pad(lambda d: d.stick)
     pitch, yaw, grasp = pad(lambda d: d.pitch), pad(lambda d: d.yaw), pad(lambda d: d.grasp)
     rows = np.arange(len(demos))
+    controls = [d.control for d in demos]
 
     def decide(k: int, batch: LiftBatch) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         j = np.minimum(k, length - 1)
@@ -152,6 +181,8 @@ def replay_lift(
             np.float32
         )
         actions, control = lift_actions(batch, target[rows, j], pitch[rows, j], yaw[rows, j], grasp[rows, j])
+        apply_policy_control(actions, controls, k)
+        actions[~control] = 0  # the env ignores them while the skill runs, as it did live
         return actions, continuous, control
 
     batch = LiftBatch(config, num_envs=len(demos), nthread=nthread)
@@ -161,6 +192,7 @@ def replay_lift(
         batch.close()
     for ep, d in zip(episodes, demos):
         ep.demo = d
+        ep.intervention, ep.proposed = _control_record(d.control, len(ep.obs), ep.action.shape[1])
     return episodes
 
 

@@ -144,6 +144,12 @@ def _safe_load(path: Path, what: str):
         raise ConfigError(f"{path}: not a readable vrdemo {what} ({type(exc).__name__})") from None
 
 
+def policy_file(path: str | Path, stage: str) -> Path:
+    """A policy version folder's file (policies/<stage>/vN -> vN/<stage>.pt); a file as it is."""
+    path = Path(path)
+    return path / f"{stage}.pt" if path.is_dir() else path
+
+
 def load_policy(path: str | Path, stage: str | None = None) -> tuple[PolicyNet, dict]:
     """The network (eval mode) and the file's metadata; refuses another stage's file."""
     data = read_checkpoint(path)

@@ -197,6 +197,18 @@ class PretrainConfig:
 
 
 @dataclass
+class CorrectionsConfig:
+    weight: int = field(
+        1,
+        doc="Copies of each corrected episode's operator frames in the aggregate (train/finetune --corrections): BC batches and the GAIL expert pool draw from the demonstrations and these copies alike (HG-DAgger's aggregation; docs/training.md, 'Corrections').",
+    )
+
+    def validate(self) -> None:
+        if not 1 <= self.weight <= 100:
+            raise ConfigError(f"corrections.weight must lie in 1..100, got {self.weight}")
+
+
+@dataclass
 class TrainConfig:
     """A whole training run (docs/training.md)."""
 
@@ -221,6 +233,9 @@ class TrainConfig:
     gail: GAILConfig = field(factory=GAILConfig, doc="GAIL.")
     bc: BCConfig = field(factory=BCConfig, doc="BC during PPO.")
     pretrain: PretrainConfig = field(factory=PretrainConfig, doc="BC pretraining.")
+    corrections: CorrectionsConfig = field(
+        factory=CorrectionsConfig, doc="Operator corrections aggregated with the demonstrations."
+    )
     hand_env: HandEnvConfig = field(
         factory=HandEnvConfig,
         doc="The training scenes of a hand-stage run (e.g. hand_env.objects with the procedural families: policies/hand-shapes.yaml); the evaluation after training keeps the stage's defaults, the paper's test.",
@@ -256,6 +271,7 @@ class TrainConfig:
         self.ppo.validate()
         self.gail.validate()
         self.bc.validate()
+        self.corrections.validate()
 
 
 # vrdemo's own training semantics before #15 made ML-Agents' the defaults (2026-12-16): what a

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import hashlib
+import json
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -49,8 +50,14 @@ class Demos:
         )
 
 
-def load_demos(path: str | Path, stage: str) -> Demos:
+def load_demos(path: str | Path, stage: str, operator_only: bool = False) -> Demos:
+    """A dataset's decisions; with `operator_only` (a corrections dataset), only the frames where the
+    operator held control (its `intervention` feature): where the policy acted there is nothing to imitate."""
     ds = open_dataset(path)
+    if operator_only and "intervention" not in ds.frames:
+        raise ConfigError(
+            f"{path}: no intervention feature: not a corrections dataset (record one with vrdemo record --policy, then ingest it)"
+        )
     if ds.stage is not None and ds.stage != stage:
         raise ConfigError(f"{path}: a {ds.stage}-stage dataset, not {stage}")
     obs_dim = stages.get(stage).obs_size
@@ -73,9 +80,48 @@ def load_demos(path: str | Path, stage: str) -> Demos:
         actions[k, :n] = read.discrete[rows]
         control = f.get("agent_control")
         mask[k, :n] = True if control is None else control.reshape(n).astype(bool)
+        if operator_only:
+            mask[k, :n] &= f["intervention"].reshape(n).astype(bool)
     fingerprint = (
         ds.manifest.get("fingerprint") or hashlib.sha256(obs.tobytes() + actions.tobytes()).hexdigest()
     )
+    held: np.ndarray = np.ones(E, bool)
+    if operator_only:
+        fingerprint = hashlib.sha256(f"operator frames of {fingerprint}".encode()).hexdigest()
+        held = np.asarray(mask.any(axis=1))  # an episode the policy drove throughout teaches nothing here
+        if not held.any():
+            raise ConfigError(
+                f"{path}: the operator never held control in it; no corrected frame to learn from"
+            )
     return Demos(
-        torch.from_numpy(obs), torch.from_numpy(actions), torch.from_numpy(mask), str(path), fingerprint
+        torch.from_numpy(obs[held]),
+        torch.from_numpy(actions[held]),
+        torch.from_numpy(mask[held]),
+        str(path),
+        fingerprint,
+    )
+
+
+def aggregate(demos: Demos, corrections: list[Demos], weight: int) -> Demos:
+    """HG-DAgger's aggregate: the demonstrations and each corrections dataset's operator frames,
+    every corrected episode `weight` times (BC batches and the GAIL expert pool draw from it alike).
+    Episodes are padded to the longest; the order is fixed, so the aggregate is deterministic."""
+    parts = [demos] + [c for c in corrections for _ in range(weight)]
+    length = max(int(p.obs.shape[1]) for p in parts)
+
+    def padded(x: torch.Tensor) -> torch.Tensor:
+        pad = length - x.shape[1]
+        if pad == 0:
+            return x
+        return torch.cat([x, torch.zeros((x.shape[0], pad, *x.shape[2:]), dtype=x.dtype)], 1)
+
+    fingerprint = hashlib.sha256(
+        json.dumps([demos.fingerprint, [c.fingerprint for c in corrections], weight]).encode()
+    ).hexdigest()
+    return Demos(
+        torch.cat([padded(p.obs) for p in parts]),
+        torch.cat([padded(p.actions) for p in parts]),
+        torch.cat([padded(p.mask) for p in parts]),
+        demos.source,
+        fingerprint,
     )

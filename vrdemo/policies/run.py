@@ -26,7 +26,7 @@ from vrdemo.envs import stages
 from vrdemo.paths import dataset_store, policy_store, store_root
 from vrdemo.policies.checkpoint import save_policy
 from vrdemo.policies.config import TrainConfig, saved_train_config
-from vrdemo.policies.demos import load_demos
+from vrdemo.policies.demos import aggregate, load_demos
 from vrdemo.policies.episodes import evaluate
 from vrdemo.policies.trainer import Trainer
 from vrdemo.store.versions import build_version, find_fingerprint, versions
@@ -100,9 +100,12 @@ def saved_run(run_dir: Path) -> dict:
         raise ConfigError(f"{path}: not a run's config ({' '.join(str(exc).split())})") from None
     if not isinstance(saved, dict) or not isinstance(saved.get("train"), dict):
         raise ConfigError(f"{path}: not a run's config (a mapping with its train: section)")
-    for key in ("dataset", "skill"):
+    for key in ("dataset", "skill", "parent"):
         if saved.get(key) is not None and not isinstance(saved[key], str):
             raise ConfigError(f"{path}: {key}: expected a path, got {saved[key]!r}")
+    listed = saved.get("corrections") or []
+    if not isinstance(listed, list) or not all(isinstance(c, str) for c in listed):
+        raise ConfigError(f"{path}: corrections: expected a list of paths, got {listed!r}")
     return saved
 
 
@@ -122,8 +125,15 @@ def train_stage(
     progress=None,
     run_name: str | None = None,
     threads: int | None = None,
+    corrections: list[Path] | tuple = (),
+    parent: Path | None = None,
 ) -> RunReport:
-    """`threads`: MuJoCo threads of the training and evaluation envs (default: all cores; results do not depend on it)."""
+    """`threads`: MuJoCo threads of the training and evaluation envs (default: all cores; results do not depend on it).
+
+    `corrections`: datasets of episodes a policy drove with the operator taking over (vrdemo record
+    --policy); their operator frames join the demonstrations (demos.aggregate, weighted by
+    config.corrections.weight). `parent`: a policy file (the one corrected) the network starts from
+    instead of its initialisation; BC pretraining and RL then go on from it."""
     stage = config.stage
     spec = stages.get(stage)
     key = spec.group_key
@@ -141,7 +151,11 @@ def train_stage(
             )
         dataset = Path(saved["dataset"]) if saved.get("dataset") else None
         skill = Path(saved["skill"]) if saved.get("skill") else None
+        corrections = [Path(c) for c in saved.get("corrections") or []]
+        parent = Path(saved["parent"]) if saved.get("parent") else None
     else:
+        if dataset is None and parent is not None and corrections:
+            dataset = _parent_dataset(parent)  # HG-DAgger aggregates with what the parent learned from
         dataset = (
             Path(dataset)
             if dataset
@@ -152,6 +166,12 @@ def train_stage(
             or f"{config.algorithm.replace('+', '-')}-seed{config.seed}-{time.strftime('%Y%m%d-%H%M%S')}"
         )
     demos = load_demos(dataset, stage) if dataset else None
+    corrected = [load_demos(c, stage, operator_only=True) for c in corrections]
+    if corrected:
+        if demos is None:
+            raise ConfigError("--corrections are aggregated with demonstrations: pass --dataset too")
+        demos = aggregate(demos, corrected, config.corrections.weight)
+    parent_net, parent_sha = _parent_network(parent, config) if parent is not None else (None, None)
     skill_sha = None
     if skill is not None:
         from vrdemo.policies.skill import file_sha256
@@ -165,6 +185,7 @@ def train_stage(
                 "config": to_dict(config),
                 "dataset": demos.fingerprint if demos else None,
                 "skill": skill_sha,
+                "parent": parent_sha,
                 "code": vrdemo.code_revision(),
             },
             sort_keys=True,
@@ -197,6 +218,8 @@ def train_stage(
                     "train": to_dict(config),
                     "dataset": str(dataset) if dataset else None,
                     "skill": str(skill) if skill else None,
+                    "corrections": [str(c) for c in corrections],
+                    "parent": str(parent) if parent else None,
                 },
                 sort_keys=False,
             )
@@ -213,6 +236,8 @@ def train_stage(
         if resume:
             trainer.load(run_dir / "checkpoint.pt")
         else:
+            if parent_net is not None:
+                trainer.net.load_state_dict(parent_net.state_dict())
             trainer.pretrain()
         trainer.train(checkpoint=run_dir / "checkpoint.pt", progress=progress)
         trainer.save(run_dir / "checkpoint.pt")
@@ -239,6 +264,10 @@ def train_stage(
         "dataset_fingerprint": demos.fingerprint if demos else None,
         "skill": str(skill) if skill else None,
         "skill_sha256": slot_skill.sha256 if slot_skill else None,
+        "corrections": [str(c) for c in corrections],
+        "corrections_fingerprints": [c.fingerprint for c in corrected],
+        "parent_policy": str(parent) if parent else None,
+        "parent_sha256": parent_sha,
         "code_version": vrdemo.code_revision(),
         "config": to_dict(config),
         "eval_success": success,
@@ -258,7 +287,9 @@ def train_stage(
             created=time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
             run=str(run_dir),
             summary=summary,
-            parents=[p for p in (meta["dataset"], meta["skill"]) if p],
+            parents=[
+                p for p in (meta["dataset"], *meta["corrections"], meta["skill"], meta["parent_policy"]) if p
+            ],
         )
         (folder / "vrdemo_manifest.json").write_text(json.dumps(manifest, indent=1))
 
@@ -273,6 +304,29 @@ def train_stage(
         groups,
         check=outcomes,
     )
+
+
+def _parent_dataset(parent: Path) -> Path | None:
+    from vrdemo.policies.checkpoint import load_policy
+
+    _, meta = load_policy(parent)
+    named = meta.get("dataset")
+    return Path(named) if isinstance(named, str) and Path(named).is_dir() else None
+
+
+def _parent_network(parent: Path, config: TrainConfig):
+    """The parent policy's network and its file's sha256; refused unless it is this stage's and
+    built as this run's network is (its weights are copied in)."""
+    from vrdemo.policies.checkpoint import load_policy
+    from vrdemo.policies.skill import file_sha256
+
+    net, _ = load_policy(parent, stage=config.stage)
+    if to_dict(net.config) != to_dict(config.network):
+        raise ConfigError(
+            f"{parent}: its network ({to_dict(net.config)}) is not the one this run builds "
+            f"({to_dict(config.network)}); train from it with the config it was trained with"
+        )
+    return net, file_sha256(parent)
 
 
 def _curve(metrics: dict, path: Path, config: TrainConfig) -> None:

@@ -156,7 +156,7 @@ def _pair_markers(
                 line,
                 f"{kind}: episode {episode!r} is not a safe name (letters, digits, . _ -; at most 64)",
             )
-        for key in ("scene", "live_outcome"):
+        for key in ("scene", "live_outcome", "policy_control"):
             if key in m and not isinstance(m[key], dict):
                 raise LogError(path, line, f"{kind}: {key} must be an object")
         if kind == "episode_start":
@@ -182,15 +182,16 @@ def _pair_markers(
 def session_episodes(log: RawLog, unordered, pairs: list[tuple[int, dict, int, dict]]) -> list[RawLog]:
     """A session log's episodes: the frames written between each episode_start and its episode_end
     (`unordered`: the log's stream in line order), each with the session's header, the marker's
-    scene and episode name, and the end marker's live outcome."""
+    scene and episode name, and the end marker's live outcome (and policy_control, where a policy drove)."""
     out = []
     for i, (first, start, last, end) in enumerate(pairs):
         chosen = np.flatnonzero((unordered.lines > first) & (unordered.lines < last))
         if len(chosen) == 0:
             raise LogError(log.path, first, "this episode (up to its episode_end) holds no frames")
         extra = dict(log.header.extra, session={"file": str(log.path), "episode": i, "lines": [first, last]})
-        if "live_outcome" in end:
-            extra["live_outcome"] = end["live_outcome"]
+        for key in ("live_outcome", "policy_control"):  # the episode's own, in its end marker
+            if key in end:
+                extra[key] = end[key]
         name = str(start.get("episode") or f"{log.header.episode or log.path.stem}-{i:03d}")
         header = dataclasses.replace(
             log.header, scene=start.get("scene", log.header.scene), episode=name, extra=extra

@@ -65,6 +65,26 @@ class RecordConfig:
         None,
         doc="Optional list of scenes to record instead of random draws: a JSON/YAML list of scene objects, or a folder of raw logs whose headers' scenes are replayed in order.",
     )
+    policy: str | None = field(
+        None,
+        doc="A trained policy (policies/<stage>/vN or its .pt) that drives each episode while the operator watches and takes over where it goes wrong (HG-DAgger; docs/record.md, 'Corrections'). The log records who acted at each decision and the policy's proposals; null: the operator drives throughout.",
+    )
+    skill: str | None = field(
+        None,
+        doc="Lift stage with a policy: the hand skill its episodes run (policies/hand/vN/hand.pt); null: the one the policy was trained with (its manifest names it).",
+    )
+    takeover_closure: float | None = field(
+        1.2,
+        doc="Hand stage with a policy: the operator takes control by closing the hand until the mean proximal closure it commands (F1-F3, rad) reaches this; null: only a takeover button (the page's T key, a frame's takeover flag).",
+    )
+    release_closure: float = field(
+        0.7,
+        doc="Hand stage with a policy: control returns to the policy once the operator's hand opens below this closure (rad); below takeover_closure, so a hand near the threshold does not flicker between the two.",
+    )
+    takeover_button: str = field(
+        "grip",
+        doc="Lift stage with a policy: the controller button the operator holds to take control (released: the policy drives again); the page sends it as buttons.<name>.",
+    )
     token: str | None = field(
         None,
         doc="Session token the page, its API and the WebSocket require (it is in the printed URLs; never logged). Null: a fresh random one at every start; '' (--no-token): none, the origin check alone, only on a loopback host.",
@@ -110,6 +130,16 @@ class RecordConfig:
         if self.calibrate and self.session_log:
             raise ConfigError(
                 "session_log: --calibrate writes one log per calibration pose (under calibration_dir); drop --session-log"
+            )
+        if self.policy is not None and self.calibrate:
+            raise ConfigError("policy: --calibrate records the operator's own poses; drop --policy")
+        if self.takeover_closure is not None and not self.release_closure < self.takeover_closure:
+            raise ConfigError(
+                f"release_closure ({self.release_closure}) must lie below takeover_closure ({self.takeover_closure})"
+            )
+        if self.takeover_button not in ("primary", "secondary", "trigger", "grip", "stick"):
+            raise ConfigError(
+                f"takeover_button: unknown button {self.takeover_button!r} (primary, secondary, trigger, grip, stick)"
             )
         if self.hand not in HANDS:
             raise ConfigError(f"hand must be left or right, got {self.hand!r}")

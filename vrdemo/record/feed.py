@@ -20,6 +20,7 @@ import aiohttp
 
 from vrdemo.record.config import RecordConfig
 from vrdemo.record.server import RecordServer, start_server
+from vrdemo.record.session import RecordSession
 from vrdemo.webguard import url_with_token
 
 
@@ -115,8 +116,11 @@ async def feed(
 class ServerThread:
     """A record server on a free localhost port in a background thread (tests, bench)."""
 
-    def __init__(self, config: RecordConfig):
+    def __init__(self, config: RecordConfig, ingest_config=None):
         self.config = config
+        self.ingest_config = (
+            ingest_config  # what the live robot follows (IngestConfig); the defaults when None
+        )
         self.server: RecordServer | None = None
         self.port = 0
         self._loop = asyncio.new_event_loop()
@@ -127,7 +131,8 @@ class ServerThread:
     def _run(self) -> None:
         asyncio.set_event_loop(self._loop)
         try:
-            self.server = RecordServer(self.config)
+            session = RecordSession(self.config, self.ingest_config) if self.ingest_config else None
+            self.server = RecordServer(self.config, session)
             self._runner, self.port = self._loop.run_until_complete(start_server(self.server, "127.0.0.1", 0))
         except BaseException as exc:  # noqa: BLE001 - handed to the caller
             self._error = exc

@@ -65,9 +65,20 @@ class LiveEpisode:
     """An episode being recorded in `batch` slot 0 (a HandBatch or LiftBatch of one)."""
 
     def __init__(
-        self, stage: str, batch, scene: dict, header: dict, config: IngestConfig, min_interval: float = 0.0
+        self,
+        stage: str,
+        batch,
+        scene: dict,
+        header: dict,
+        config: IngestConfig,
+        min_interval: float = 0.0,
+        driver=None,
+        takeover_button: str | None = None,
     ):
         self.stage, self.batch, self.config = stage, batch, config
+        # a policy drives, the operator taking over (record/policy_control.PolicyDriver); None: the operator drives
+        self.driver = driver
+        self.takeover_button = takeover_button
         self.header = dict(header, stage=stage, scene=scene)
         self.name = str(self.header["episode"])
         self.path = Path(f"{self.name}.jsonl")  # names problems in messages; the log is written elsewhere
@@ -87,6 +98,7 @@ class LiveEpisode:
         self._t: list[float] = []
         self._values: list = []
         self._tracked: list[bool] = []
+        self._pressed: list[bool] = []  # the frame asks for the operator's control (a takeover act)
         self.stale = 0
         self.min_interval = min_interval
         self.crowded = 0  # frames dropped for following the last one within min_interval
@@ -120,7 +132,30 @@ class LiveEpisode:
         self._t.append(t)
         self._values.append(value)
         self._tracked.append(tracked)
+        self._pressed.append(self._takeover_pressed(record))
         return self._step_ready()
+
+    def _takeover_pressed(self, record: dict) -> bool:
+        if record.get("takeover") is True:
+            return True
+        buttons = record.get("buttons")
+        return bool(
+            self.takeover_button and isinstance(buttons, dict) and buttons.get(self.takeover_button) is True
+        )
+
+    def pressed_at(self, k: int) -> bool:
+        """Whether the frame decision k samples (the latest at or before its time) asks for control."""
+        closed, _ = close_clock_jumps(np.asarray(self._t), self.config.clock_jump)
+        i = int(np.searchsorted(closed, closed[0] + k * self._dt + 1e-9, side="right")) - 1
+        return self._pressed[max(i, 0)]
+
+    def drive(self, k: int, operator_actions: np.ndarray, command: np.ndarray | None = None) -> np.ndarray:
+        """Decision k's actions (1, B): the operator's, or with a policy driving, the policy's
+        wherever the operator does not hold control. `command`: the hand's commanded theta."""
+        if self.driver is None:
+            return operator_actions
+        obs = self.batch.observe()[0]
+        return self.driver.act(obs, operator_actions, self.pressed_at(k), command)
 
     def _available(self) -> int:
         """Decisions whose input is final: those at or before the latest frame (on the gap-closed clock)."""
@@ -177,6 +212,8 @@ class LiveEpisode:
         header = dict(self.header, recorder="vrdemo record", stale_frames_dropped=self.stale)
         if self.outcome is not None:
             header["live_outcome"] = self.outcome.to_dict()
+        if self.driver is not None:
+            header["policy_control"] = self.driver.record()
         if discarded is not None:
             header["discarded"] = discarded
         return header
@@ -196,9 +233,10 @@ class LiveEpisode:
         )
 
 
-def new_batch(stage: str, config: IngestConfig):
-    """The one-slot simulator a live session steps (the same classes replay uses)."""
-    return stages.get(stage).make_sim(1, config.env_config(stage), nthread=1)
+def new_batch(stage: str, config: IngestConfig, skill=None):
+    """The one-slot simulator a live session steps (the same classes replay uses); `skill`: the
+    lift stage's hand skill (a PolicySkill), the scripted expert when None."""
+    return stages.get(stage).make_sim(1, config.env_config(stage), nthread=1, skill=skill)
 
 
 # ------------------------------------------------------------ the stages' parts
@@ -219,7 +257,7 @@ def _follow_hand(episode: LiveEpisode, log: RawLog, ready: int) -> int:
     demo = from_hand_log(log, c.hand_env.dt_fixed, c.hand_env.n_grasp, c.retarget, c.clock_jump)
     for k in range(episode.decided, ready):
         start = time.perf_counter()
-        actions = hand_actions(episode.batch, demo.theta[k][None])
+        actions = episode.drive(k, hand_actions(episode.batch, demo.theta[k][None]), demo.theta[k])
         result = episode.batch.step(actions)
         episode.step_seconds.append(time.perf_counter() - start)
         episode.actions.append(actions[0])
@@ -244,9 +282,11 @@ def _follow_lift(episode: LiveEpisode, log: RawLog, ready: int) -> int:
     b = episode.batch
     for k in range(episode.decided, min(ready, demo.decisions)):
         start = time.perf_counter()
-        actions, _ = lift_actions(
+        actions, control = lift_actions(
             b, demo.controller[k][None], demo.pitch[k : k + 1], demo.yaw[k : k + 1], demo.grasp[k : k + 1]
         )
+        actions = episode.drive(k, actions)
+        actions[~control] = 0  # the env ignores them while the skill runs; logged as ingest replays them
         result = b.step(actions)
         episode.step_seconds.append(time.perf_counter() - start)
         episode.actions.append(actions[0])

@@ -32,7 +32,8 @@ from vrdemo.readers import LogError, read_log
 from vrdemo.readers.jsonl import write_jsonl
 from vrdemo.readers.raw_log import SAFE_NAME
 from vrdemo.record.config import RecordConfig
-from vrdemo.record.live import SKELETON, LiveEpisode, new_batch
+from vrdemo.record.live import SKELETON, LiveEpisode, live_stage, new_batch
+from vrdemo.record.policy_control import LivePolicy, PolicyDriver, Takeover
 from vrdemo.record.scenes import SceneSource, load_scene_list
 
 CONTROLS = ("toggle", "start", "discard", "next", "retry")
@@ -46,6 +47,7 @@ EPISODE_FIELDS = (
     "live_outcome",
     "stale_frames_dropped",
     "discarded",
+    "policy_control",
 )  # a session log's markers carry these
 
 
@@ -85,6 +87,7 @@ class SessionLog:
                 "t": last,
                 "live_outcome": header["live_outcome"],
                 "stale_frames_dropped": header["stale_frames_dropped"],
+                **({"policy_control": header["policy_control"]} if "policy_control" in header else {}),
             },
         ]
         write_jsonl(self.path, self.header, [line for lines in self.kept.values() for line in lines])
@@ -113,7 +116,8 @@ class RecordSession:
         self.config = config
         self.stage = config.stage
         self.ingest_config = ingest_config or IngestConfig()
-        self.batch = new_batch(self.stage, self.ingest_config)
+        self.policy, skill = self._policy(config)
+        self.batch = new_batch(self.stage, self.ingest_config, skill)
         scenes = load_scene_list(config.scenes, self.stage) if config.scenes else None
         self.scenes = SceneSource(self.stage, self.batch, config.seed, scenes)
         self.stamp = time.strftime("%Y%m%d-%H%M%S")
@@ -133,6 +137,52 @@ class RecordSession:
         self._clock_offset = 0.0  # added to the frames' t since a resume (a reloaded page's clock restarted)
         self._rebase = False  # the next frame sets _clock_offset
         self._show_scene()
+
+    # ---------------------------------------------------------------- policy
+    def _policy(self, config: RecordConfig):
+        """The policy that drives (record --policy) and, for the lift, the hand skill its env runs."""
+        if config.policy is None:
+            return None, None
+        spec = stages.get(self.stage)
+        if (
+            not live_stage(self.stage).retargets
+            and config.takeover_button == self.ingest_config.controller.grasp_button
+        ):
+            raise ConfigError(
+                f"takeover_button {config.takeover_button!r} is the grasp button too (controller.grasp_button); pick another"
+            )
+        policy = LivePolicy(config.policy, self.stage, spec.obs_size)
+        if not spec.uses_skill:
+            return policy, None
+        from vrdemo.policies.skill import PolicySkill
+
+        skill = config.skill or policy.meta.get("skill")
+        if not isinstance(skill, str) or not Path(skill).is_file():
+            raise ConfigError(
+                f"{policy.path}: a {self.stage}-stage policy runs a {spec.skill_stage} skill, and the one it names "
+                f"({skill!r}) is not there; pass --skill policies/{spec.skill_stage}/vN/{spec.skill_stage}.pt"
+            )
+        return policy, PolicySkill(Path(skill), 1, seed=config.seed)
+
+    def _driver(self) -> PolicyDriver | None:
+        if self.policy is None:
+            return None
+        closure = self.config.takeover_closure if live_stage(self.stage).retargets else None
+        takeover = Takeover(closure, self.config.release_closure)
+        rule = {
+            "closure": closure,
+            "release_closure": self.config.release_closure if closure is not None else None,
+            "button": "takeover" if live_stage(self.stage).retargets else self.config.takeover_button,
+        }
+        return PolicyDriver(self.policy, takeover, rule, seed=self.config.seed + self.scene_index)
+
+    @property
+    def in_control(self) -> str | None:
+        """Who drives the running episode: "operator", "policy", or None without a policy."""
+        if self.policy is None:
+            return None
+        ep = self.episode
+        return ep.driver.in_control if ep is not None and ep.driver is not None else "policy"
 
     # ---------------------------------------------------------------- scenes
     def _show_scene(self) -> None:
@@ -184,6 +234,8 @@ class RecordSession:
                 self._header(),
                 self.ingest_config,
                 min_interval=1.0 / self.config.max_frame_rate,
+                driver=self._driver(),
+                takeover_button=self.config.takeover_button if self.policy is not None else None,
             )
             self._clock_offset, self._rebase = 0.0, False
             self.state = "recording"
@@ -321,6 +373,7 @@ class RecordSession:
             "poses": geom_poses(self._data, self.geoms),
             "saved": len(self.saved),
             "discarded": len(self.discarded),
+            "control": self.in_control,
             "outcome": self.last_outcome if self.state == "done" else None,
         }
 

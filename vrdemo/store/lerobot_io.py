@@ -103,6 +103,28 @@ def stage_features(
     }
 
 
+def intervention_features(stage: str) -> dict:
+    """The features of a dataset of episodes a policy drove (vrdemo record --policy): `intervention`
+    (the operator's command was stepped at this frame; True throughout a plain demonstration) and
+    `action.policy` (the policy's proposed discrete action; -1 where no policy proposed)."""
+    return {
+        "intervention": {"dtype": "bool", "shape": (1,), "names": None},
+        "action.policy": _vector("int64", stages.get(stage).action_names),
+    }
+
+
+def _intervention_frame(ep, k: int) -> dict:
+    if ep.intervention is None:
+        return {
+            "intervention": np.array([True]),
+            "action.policy": np.full(np.shape(ep.action)[1], -1, np.int64),
+        }
+    return {
+        "intervention": np.array([bool(ep.intervention[k])]),
+        "action.policy": np.asarray(ep.proposed[k], np.int64),
+    }
+
+
 IMAGE_PREFIX = "observation.images."
 
 
@@ -227,6 +249,8 @@ def write_dataset(
     names = cameras.names if cameras is not None else []
     video = camera_features(names, cameras.width, cameras.height) if cameras is not None else {}
     rig = EpisodeCameras(spec, cameras, env_config) if cameras is not None and names else None
+    driven = any(getattr(ep, "intervention", None) is not None for ep in episodes)
+    extra = intervention_features(stage) if driven else {}
     if video:
         # the AV1 encoder's banner and the MP4 muxer's notes, per episode and camera: errors only
         import av.logging
@@ -237,13 +261,13 @@ def write_dataset(
         ds = LeRobotDataset.create(
             repo_id(stage),
             fps=FPS,
-            features=features(stage) | video,
+            features=features(stage) | extra | video,
             root=root,
             robot_type=robot_type,
             use_videos=bool(video),
         )
         try:
-            _add_episodes(ds, spec, episodes, rig)
+            _add_episodes(ds, spec, episodes, rig, driven)
             ds.finalize()
         except BaseException:
             _abandon(ds)
@@ -272,7 +296,7 @@ def _abandon(ds) -> None:
             part._is_finalized = part._finalized = True
 
 
-def _add_episodes(ds, spec, episodes: list, rig) -> None:
+def _add_episodes(ds, spec, episodes: list, rig, driven: bool = False) -> None:
     """Each episode's frames (with its camera images where `rig` renders them), then lerobot's save."""
     for ep in episodes:
         task = spec.task_template.format(object=ep.info.get("object", "object"), task=ep.info.get("task", ""))
@@ -288,6 +312,7 @@ def _add_episodes(ds, spec, episodes: list, rig) -> None:
                     "agent_control": np.array([bool(ep.agent_control[k])]),
                     "task": task,
                 }
+                | (_intervention_frame(ep, k) if driven else {})
                 | (_prefixed(next(images)) if images is not None else {})
             )
         # one camera's encoder at a time: a process per camera and episode costs more than it saves on a few cores

@@ -111,9 +111,13 @@ class HandOperator:
         return self.smoothed
 
     def frames(self) -> list[dict]:
+        return self.records(np.arange(len(self.clock.times)))
+
+    def records(self, idx: np.ndarray) -> list[dict]:
+        """The raw-log frame records of frames `idx` (those logged so far), in order."""
         out = []
-        back = None
-        for t, tracked, pos in zip(self.clock.times, self.clock.tracked, self.positions):
+        for i in idx:
+            t, tracked, pos = self.clock.times[i], self.clock.tracked[i], self.positions[i]
             if pos is None:
                 continue
             openxr = pos * np.array([1.0, 1.0, -1.0]) if self.coordinates == "unity" else pos
@@ -130,15 +134,25 @@ class HandOperator:
 
 
 def synth_hand_logs(
-    out: Path, per_object: int = 5, seed: int = 0, batch_size: int = 12, progress=None
+    out: Path,
+    per_object: int = 5,
+    seed: int = 0,
+    batch_size: int = 12,
+    progress=None,
+    config: HandEnvConfig | None = None,
+    kinds: list[str] | None = None,
+    attempts: dict[str, int] | None = None,
 ) -> list[Path]:
-    """Write `per_object` successful hand-stage recordings per object type into `out`."""
-    config = HandEnvConfig()
+    """Write `per_object` successful hand-stage recordings per object type into `out`: of every
+    kind of `config` (the default env), or of `kinds` only. `attempts`, if given, is filled with the
+    recordings made per kind, the failed ones included (what the operator's time paid for)."""
+    config = config or HandEnvConfig()
     retargeter = HandRetargeter(RetargetConfig(), calibration=CALIBRATION)
     skeletons = ("openxr26", "webxr25", "ovr24")
     rng = np.random.default_rng(seed)
     batch = HandBatch(config, num_envs=batch_size)
-    kinds = [k.name for k in batch.hm.kinds]
+    kinds = kinds or [k.name for k in batch.hm.kinds]
+    chosen = kinds if len(kinds) < len(batch.hm.kinds) else None
     written: dict[str, int] = {k: 0 for k in kinds}
     paths: list[Path] = []
     attempt = 0
@@ -146,7 +160,8 @@ def synth_hand_logs(
         while min(written.values()) < per_object:
             scenes = []
             for i in range(batch_size):
-                scene = batch.sample_scene(rng, seed=int(rng.integers(2**31)))
+                kind = None if chosen is None else chosen[int(rng.integers(len(chosen)))]
+                scene = batch.sample_scene(rng, seed=int(rng.integers(2**31)), kind=kind)
                 scenes.append(scene)
                 batch.reset(i, scene)
             operators = [
@@ -176,7 +191,11 @@ def synth_hand_logs(
                 )  # the hand holds its last pose in the tail
             for i, op in enumerate(operators):
                 kind = scenes[i].kind
-                if not result.success[i] or written[kind] >= per_object:
+                if written[kind] >= per_object:
+                    continue
+                if attempts is not None:
+                    attempts[kind] = attempts.get(kind, 0) + 1
+                if not result.success[i]:
                     continue
                 name = f"hand_{kind}_{written[kind]:02d}"
                 header = {

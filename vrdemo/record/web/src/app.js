@@ -253,7 +253,9 @@ export function start({ emulated = false } = {}) {
     const toggle = el('toggle');
     toggle.textContent = { idle: 'Start', recording: 'Discard', done: 'Next' }[msg.state];
     for (const id of ['toggle', 'retry', 'next']) el(id).disabled = api.role !== 'operator';
-    const hint = { idle: 'pinch / B to start', recording: `decision ${msg.decision}`, done: `${msg.saved} saved · pinch / B: next` }[msg.state];
+    const driving = msg.control ? ` · ${msg.control === 'operator' ? 'YOU drive' : 'the policy drives'}` : '';
+    const hint = { idle: 'pinch / B to start', recording: `decision ${msg.decision}${driving}`, done: `${msg.saved} saved · pinch / B: next` }[msg.state];
+    el('status').dataset.control = msg.control || '';
     const color = { success: '#7ee787', fail: '#ff7b72' }[msg.status] || '#ffffff';
     board.show(title, hint, color, msg.progress);
   }
@@ -262,9 +264,11 @@ export function start({ emulated = false } = {}) {
   el('retry').onclick = () => api.control('retry');
   el('next').onclick = () => api.control('next');
   window.addEventListener('keydown', (e) => {
+    if (e.key === 't') { api.takeover = true; return; } // held: the operator takes control from a policy
     const action = { ' ': 'toggle', s: 'start', d: 'discard', n: 'next', r: 'retry' }[e.key];
     if (action) api.control(action);
   });
+  window.addEventListener('keyup', (e) => { if (e.key === 't') api.takeover = false; });
 
   async function enterVR() {
     const session = await navigator.xr.requestSession('immersive-vr', { optionalFeatures: ['hand-tracking', 'local-floor'] });
@@ -309,7 +313,7 @@ export function start({ emulated = false } = {}) {
       placeRobot(palm);
     }
     if (!lastJoints.value) return; // nothing tracked yet
-    link.sendFrame({ type: 'frame', t: round(time / 1000, 6), joints: lastJoints.value, radii: lastJoints.radii, tracked: valid });
+    link.sendFrame({ type: 'frame', t: round(time / 1000, 6), joints: lastJoints.value, radii: lastJoints.radii, tracked: valid, ...(api.takeover ? { takeover: true } : {}) });
     api.framesSent = link.sent;
   }
 

@@ -12,7 +12,9 @@ const COLUMNS = [
   ['idle_tail_s', 'tail', (v) => `${v.toFixed(2)} s`], ['flicker_per_s', 'flicker', (v) => `${v.toFixed(2)}/s`],
   ['held_decisions', 'held', (v) => v], ['untracked_frames', 'untracked', (v) => v], ['path_length', 'path', (v) => v.toPrecision(3)],
   ['activation_distance', 'zone', (v) => `${(100 * v).toFixed(1)} cm`], ['replay_success', 'replay', (v) => (v ? 'ok' : 'fail')],
-  ['live_success', 'live', (v) => (v ? 'ok' : 'fail')], ['flag', 'flag', (v) => v], ['reasons', 'reasons', (v) => v.join('; ')],
+  ['live_success', 'live', (v) => (v ? 'ok' : 'fail')],
+  ['intervention_share', 'operator', (v) => `${Math.round(100 * v)}%`], ['intervention_where', 'where (# operator)', (v) => v],
+  ['flag', 'flag', (v) => v], ['reasons', 'reasons', (v) => v.join('; ')],
 ];
 
 async function api(path, body) {
