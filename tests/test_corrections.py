@@ -220,3 +220,64 @@ def _bc_config(root: Path) -> Path:
     path = root / "bc.yaml"
     path.write_text(yaml.safe_dump(to_dict(small(pretrain={"epochs": 2}, eval_episodes=8))))
     return path
+
+
+@pytest.mark.slow
+def test_a_lift_policy_drives_and_the_grip_takes_over_and_ingest_replays_it(tmp_path):
+    lift = Trainer(small("lift", algorithm="ppo", network={"lstm": False}), None)
+    save_policy(tmp_path / "lift.pt", lift.net, "lift", 36, {})
+    lift.close()
+    header, frames = log_frames(samples_dir("lift") / "lift_top_00.jsonl")
+    config = IngestConfig()
+    fields = {k: v for k, v in header.items() if k not in ("format", "version", "scene", "stage")}
+    fields.update(coordinates="openxr")
+    policy = LivePolicy(tmp_path / "lift.pt", "lift", 36)
+    driver = PolicyDriver(policy, Takeover(None, 0.7), {"button": "grip"}, seed=1)
+    episode = LiveEpisode(
+        "lift",
+        new_batch("lift", config),
+        header["scene"],
+        fields,
+        config,
+        driver=driver,
+        takeover_button="grip",
+    )
+    k, t0 = 0, frames[0]["t"]
+    while episode.outcome is None:
+        frame = json.loads(json.dumps(frames[min(k, len(frames) - 1)]))
+        if k >= len(frames):
+            frame["t"] = frames[-1]["t"] + (k - len(frames) + 1) / 72
+        frame.setdefault("buttons", {})["grip"] = 0.4 <= frame["t"] - t0 < 1.2
+        episode.add_frame(frame)
+        k += 1
+        assert k < 20000
+    flags = np.array(driver.intervention)
+    assert 0 < flags.sum() < len(flags)
+    report = ingest([episode.write(tmp_path / "raw").parent], out=tmp_path / "ds")
+    ds = open_dataset(report.version)
+    assert np.array_equal(ds.frames["action.discrete"], np.stack(episode.actions))
+    assert np.array_equal(ds.frames["intervention"].reshape(-1), flags)
+
+
+@pytest.mark.slow
+def test_record_corrector_command_records_headless_and_refuses_without_a_policy(hand_policy, tmp_path):
+    batch = HandBatch(HandEnvConfig(), num_envs=1)
+    rng = np.random.default_rng(2)
+    (tmp_path / "scenes.json").write_text(json.dumps([batch.sample_scene(rng).to_dict() for _ in range(2)]))
+    batch.close()
+    args = [
+        "record",
+        "--corrector",
+        "2",
+        "--scenes",
+        str(tmp_path / "scenes.json"),
+        "--out",
+        str(tmp_path / "raw"),
+    ]
+    refused = runner.invoke(app, args)
+    assert refused.exit_code == 2 and "--policy" in refused.stdout
+    result = runner.invoke(app, [*args, "--policy", str(hand_policy)])
+    assert result.exit_code == 0, result.stdout
+    summary = json.loads((tmp_path / "raw" / "corrections.json").read_text())
+    assert summary["episodes"] == 2 and len(list((tmp_path / "raw").glob("*.jsonl"))) == 2
+    assert summary["operator_decisions"] == sum(e["operator_decisions"] for e in summary["episodes_detail"])
