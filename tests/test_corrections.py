@@ -24,7 +24,7 @@ from vrdemo.policies.demos import aggregate, load_demos
 from vrdemo.policies.trainer import Trainer
 from vrdemo.readers import LogError, read_log
 from vrdemo.record.config import RecordConfig
-from vrdemo.record.corrector import corrector_config, run_corrector
+from vrdemo.record.corrector import corrector_config, corrector_ingest_config, run_corrector
 from vrdemo.record.feed import log_frames
 from vrdemo.record.live import LiveEpisode, new_batch
 from vrdemo.record.policy_control import LivePolicy, PolicyDriver, Takeover
@@ -162,13 +162,17 @@ def samples_dataset(tmp_path: Path) -> Path:
 
 
 @pytest.mark.slow
-def test_synthetic_corrector_records_through_the_server_and_training_aggregates_it(hand_policy, tmp_path):
+@pytest.mark.parametrize("hands", ["human", "scripted"])
+def test_synthetic_corrector_records_through_the_server_and_training_aggregates_it(
+    hand_policy, hands, tmp_path
+):
     batch = HandBatch(HandEnvConfig(), num_envs=1)
     rng = np.random.default_rng(5)
     scenes = [batch.sample_scene(rng, kind="sphere").to_dict() for _ in range(4)]
     batch.close()
     (tmp_path / "scenes.json").write_text(json.dumps(scenes))
-    rows = run_corrector(corrector_config(tmp_path / "raw", hand_policy, tmp_path / "scenes.json"), 4)
+    config = corrector_config(tmp_path / "raw", hand_policy, tmp_path / "scenes.json", hands=hands)
+    rows = run_corrector(config, 4, hands=hands)
     assert len(rows) == 4
     # the look-ahead's verdict is the policy's own outcome: an episode it left to the policy ends as foreseen
     for r in rows:
@@ -182,7 +186,7 @@ def test_synthetic_corrector_records_through_the_server_and_training_aggregates_
     assert [read_log(p).header.extra["policy_control"]["intervention"].count(True) for p in logs] == [
         r.operator_decisions for r in rows
     ]
-    report = ingest([tmp_path / "raw"], out=tmp_path / "ds")
+    report = ingest([tmp_path / "raw"], out=tmp_path / "ds", config=corrector_ingest_config(hands))
     assert report.warnings == []  # every replay ends as the episode did live
     demos = samples_dataset(tmp_path)
     result = runner.invoke(

@@ -1,20 +1,22 @@
 """A synthetic corrector for `vrdemo record --policy`: the operator of tests and measurements.
 
 It connects to a record server as the headset page does (the same WebSocket
-protocol, the same session code) and sends hand-tracking frames of the scripted
-operator (synth/hand.py: the poses that retarget to the joint angles it wants).
-While the policy drives it shadows the robot's joints, as a careful operator
-keeps their hand where the robot's is so the handover does not jolt it. Once per
+protocol, the same session code) and sends hand-tracking frames. Once per
 episode, at decision `check_at`, it looks ahead: it copies the live env and the
 policy's memory and sampling state, and plays the policy on to the episode's
 end. If that grasp fails, it takes control (the frames' takeover flag) and
-grasps with the scripted expert from the state the policy left, to the end of
-the episode. So it stands for an operator who has learned where this policy
-fails; it reads the env's state in the server's process, which no headset can.
-Its frames for a decision are sent before it sees that decision's result (the
-robot lags the hand by one decision, as live). Its hands are made for the
-joint-angle mapping (synth/hand.py inverts it), so its session follows that
-(`corrector_ingest_config`); ingest reads the method from the logs.
+grasps itself from the state the policy left, to the end of the episode. So it
+stands for an operator who has learned where this policy fails; it reads the
+env's state in the server's process, which no headset can.
+
+Its hands are the human-like operator's (synth/human.py: an anatomical hand
+with human timing, relaxed while it watches, a grasp of its own from the moment
+it takes over; read with the anatomical retargeting like any person's), the
+operator the shipped samples come from; or the scripted expert's (synth/hand.py:
+hands that retarget to the joint angles the closed-loop expert wants, through
+the joint-angle mapping; while the policy drives they shadow the robot). Its
+frames for a decision are sent before it sees that decision's result (the robot
+lags the hand by one decision, as live).
 """
 
 from __future__ import annotations
@@ -37,7 +39,9 @@ from vrdemo.policies.networks import sample_actions
 from vrdemo.record.config import RecordConfig
 from vrdemo.record.feed import ServerThread
 from vrdemo.record.session import RecordSession
+from vrdemo.ingest.human_hand import joints_in_hand_frame
 from vrdemo.synth.hand import CALIBRATION, HandOperator
+from vrdemo.synth.human import GraspPlan, HandAnatomy, hand_joints
 
 SKELETON = "webxr25"  # what the Quest Browser sends
 
@@ -56,9 +60,16 @@ class CorrectedEpisode:
         return asdict(self)
 
 
-def corrector_config(out: Path, policy: str | Path, scenes: Path, operator: str = "corrector", seed: int = 0):
-    """The record settings a corrector session runs with: the scripted operator's calibration, the
-    takeover by button only (it shadows the robot, so its closure says nothing about intent)."""
+def corrector_config(
+    out: Path,
+    policy: str | Path,
+    scenes: Path,
+    operator: str = "corrector",
+    seed: int = 0,
+    hands: str = "human",
+):
+    """The record settings a corrector session runs with: the takeover by button only (its closure
+    says nothing about intent), and for the scripted hands that operator's calibration."""
     return RecordConfig(
         stage="hand",
         out=str(out),
@@ -66,16 +77,18 @@ def corrector_config(out: Path, policy: str | Path, scenes: Path, operator: str 
         policy=str(policy),
         scenes=str(scenes),
         seed=seed,
-        calibration={k: tuple(v) for k, v in CALIBRATION.items()},
+        calibration={k: tuple(v) for k, v in CALIBRATION.items()} if hands == "scripted" else {},
         takeover_closure=None,
         token="corrector-session-token-0123456789",
     )
 
 
-def corrector_ingest_config(hand_env: HandEnvConfig | None = None) -> IngestConfig:
-    """What the corrector's live robot follows: the joint-angle mapping its hands are made for
-    (mapping 1), in `hand_env` (e.g. the novel objects; ingest its logs with the same)."""
-    return IngestConfig(retarget=RetargetConfig(method="joint_angles"), hand_env=hand_env or HandEnvConfig())
+def corrector_ingest_config(hands: str, hand_env: HandEnvConfig | None = None) -> IngestConfig:
+    """What the corrector's live robot follows, in `hand_env` (e.g. the novel objects; ingest its
+    logs with the same): the scripted hands are made for the joint-angle mapping (mapping 1), the
+    human-like ones for none, and are read as any person's (anatomical)."""
+    method = "joint_angles" if hands == "scripted" else "anatomical"
+    return IngestConfig(retarget=RetargetConfig(method=method), hand_env=hand_env or HandEnvConfig())
 
 
 class Lookahead:
@@ -112,14 +125,18 @@ class Lookahead:
 async def correct_episodes(
     config: RecordConfig,
     episodes: int,
-    check_at: int = 15,
+    check_at: int = 5,
     seed: int = 0,
     progress=None,
     hand_env: HandEnvConfig | None = None,
+    hands: str = "human",
 ) -> list[CorrectedEpisode]:
-    """Record `episodes` episodes of `config.policy` with the corrector taking over where it foresees a failure."""
+    """Record `episodes` episodes of `config.policy` with the corrector taking over where it foresees
+    a failure; `hands`: the human-like operator's (human) or the scripted expert's (scripted)."""
+    if hands not in HANDS:
+        raise ValueError(f"hands must be one of {', '.join(HANDS)}, got {hands!r}")
     out: list[CorrectedEpisode] = []
-    with ServerThread(config, corrector_ingest_config(hand_env)) as running:
+    with ServerThread(config, corrector_ingest_config(hands, hand_env)) as running:
         server = running.server
         assert server is not None
         session = server.session
@@ -129,7 +146,7 @@ async def correct_episodes(
                 link = _Link(ws)
                 await link.hello()
                 for index in range(episodes):
-                    out.append(await _one_episode(link, session, lookahead, check_at, seed, index))
+                    out.append(await _one_episode(link, session, lookahead, check_at, seed, index, hands))
                     if progress is not None:
                         progress(1)
         finally:
@@ -170,22 +187,79 @@ class _Link:
         return await self.until(lambda m: m["type"] == "state" and m.get("input_t") == record["t"])
 
 
+class ScriptedHands:
+    """The scripted operator's hands: the expert's joint angles, through the inverted mapping."""
+
+    def __init__(self, session: RecordSession, rng: np.random.Generator):
+        config = session.batch.config
+        episode = session.episode
+        assert episode is not None
+        retargeter = HandRetargeter(
+            session.ingest_config.retarget,
+            calibration=CALIBRATION,
+            method=str(episode.header["retarget_method"]),
+        )
+        self.operator = HandOperator(rng, SKELETON, retargeter, config.n_grasp, config.dt_fixed)
+        self.expert = HandExpert.for_batch(session.batch)
+        self.session = session
+
+    def take_over(self, k: int) -> None:
+        self.expert.reset(1)
+
+    def pose(self, k: int, idx: np.ndarray, driving: bool) -> None:
+        """Log frames `idx` (those for decision k): the expert's grasp, or shadowing the robot."""
+        batch = self.session.batch
+        wanted = self.expert.desired(batch.observe())[0] if driving else batch.targets[0].copy()
+        features = np.repeat(self.operator.retargeter.features(wanted[None]), len(idx), axis=0)
+        self.operator.log_hand(idx, joints_in_hand_frame(features, "right"))
+
+
+class HumanHands:
+    """The human-like operator's hands (synth/human.py): relaxed while watching; on taking over,
+    a grasp of their own, with human timing from that moment (reaction, preshape, closing)."""
+
+    def __init__(self, session: RecordSession, rng: np.random.Generator):
+        config = session.batch.config
+        self.operator = HandOperator(rng, SKELETON, None, config.n_grasp, config.dt_fixed)
+        self.anatomy = HandAnatomy.draw(rng)
+        spread, _ = HandExpert._preshape(session.batch.observe())
+        self.plan = GraspPlan.draw(rng, float(spread[0]))
+        self.start: float | None = None
+        self.dt = config.dt_fixed
+
+    def take_over(self, k: int) -> None:
+        self.start = self.operator.clock.times[0] + k * self.dt
+
+    def pose(self, k: int, idx: np.ndarray, driving: bool) -> None:
+        t = self.operator.clock.times[idx]
+        a, plan = self.anatomy, self.plan
+        if driving and self.start is not None:
+            rel = t - self.start
+            joints = hand_joints(a, plan.grip(rel), plan.fan_at(rel), plan.opposition(rel, a))
+        else:
+            zero = np.zeros(len(idx))
+            joints = hand_joints(a, zero, zero, np.full(len(idx), a.thumb_open))
+        self.operator.log_hand(idx, joints)
+
+
+HANDS = {"scripted": ScriptedHands, "human": HumanHands}
+
+
 async def _one_episode(
-    link: _Link, session: RecordSession, lookahead: Lookahead, check_at: int, seed: int, index: int
+    link: _Link,
+    session: RecordSession,
+    lookahead: Lookahead,
+    check_at: int,
+    seed: int,
+    index: int,
+    hands: str,
 ) -> CorrectedEpisode:
     await link.control("start", "recording")
     episode = session.episode
     assert episode is not None
     config = session.batch.config
-    retargeter = HandRetargeter(
-        session.ingest_config.retarget,
-        calibration=CALIBRATION,
-        method=str(episode.header["retarget_method"]),
-    )
-    operator = HandOperator(
-        np.random.default_rng([seed, index]), SKELETON, retargeter, config.n_grasp, config.dt_fixed
-    )
-    expert = HandExpert.for_batch(session.batch)
+    operator_hands = HANDS[hands](session, np.random.default_rng([seed, index]))
+    operator = operator_hands.operator
     takeover: int | None = None
     foreseen = False
     name = episode.name
@@ -193,17 +267,17 @@ async def _one_episode(
     for k in range(config.n_grasp + 1):
         if state.get("state") != "recording":
             break
-        obs = session.batch.observe()
         if takeover is None and k == check_at:
             foreseen = lookahead.policy_fails()
             if foreseen:
                 takeover = k
-                expert.reset(1)
-        wanted = expert.desired(obs)[0] if takeover is not None else session.batch.targets[0].copy()
-        operator.log_frames(k, wanted, and_later=k == config.n_grasp)
+                operator_hands.take_over(k)
         idx = np.flatnonzero(
             operator.clock.decision >= k if k == config.n_grasp else operator.clock.decision == k
         )
+        if len(idx) == 0:
+            continue
+        operator_hands.pose(k, idx, takeover is not None)
         for record in operator.records(idx):
             if takeover is not None:
                 record["takeover"] = True

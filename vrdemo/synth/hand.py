@@ -224,22 +224,31 @@ HUMAN_DEVICE = "Meta Quest 3 (human-like operator, vrdemo synth)"
 
 
 def synth_human_hand_logs(
-    out: Path, per_object: int = 5, seed: int = 0, batch_size: int = 12, operators: int = 4, progress=None
+    out: Path,
+    per_object: int = 5,
+    seed: int = 0,
+    batch_size: int = 12,
+    operators: int = 4,
+    progress=None,
+    config: HandEnvConfig | None = None,
+    kinds: list[str] | None = None,
 ) -> tuple[list[Path], dict[str, list[int]]]:
     """Write `per_object` recordings per object type of the human-like operator (human.py) whose replay holds the object.
 
     `operators` people, each with a hand of their own, take turns. Their logs name
     the anatomical retargeting (`retarget_method`), which ingest then applies to a
-    hand that was never shaped by it; success is ingest's own replay. Returns the
-    paths and, per object type, [recordings made, whose replay held the object].
+    hand that was never shaped by it; success is ingest's own replay. Every kind of
+    `config` (the default env), or `kinds` only. Returns the paths and, per object
+    type, [recordings made, whose replay held the object].
     """
-    config = HandEnvConfig()
-    ingest_config = IngestConfig()
+    config = config or HandEnvConfig()
+    ingest_config = IngestConfig(hand_env=config)
     skeletons = ("openxr26", "webxr25", "ovr24")
     rng = np.random.default_rng(seed)
     people = [HandAnatomy.draw(np.random.default_rng([seed, 1000 + k])) for k in range(operators)]
     batch = HandBatch(config, num_envs=batch_size)
-    kinds = [k.name for k in batch.hm.kinds]
+    kinds = kinds or [k.name for k in batch.hm.kinds]
+    chosen = kinds if len(kinds) < len(batch.hm.kinds) else None
     written: dict[str, int] = {k: 0 for k in kinds}
     paths: list[Path] = []
     made = 0
@@ -250,7 +259,8 @@ def synth_human_hand_logs(
         while min(written.values()) < per_object:
             drafts = []
             for i in range(batch_size):
-                scene = batch.sample_scene(rng, seed=int(rng.integers(2**31)))
+                kind = None if chosen is None else chosen[int(rng.integers(len(chosen)))]
+                scene = batch.sample_scene(rng, seed=int(rng.integers(2**31)), kind=kind)
                 batch.reset(i, scene)
                 wanted_spread, _ = HandExpert._preshape(batch.observe()[i : i + 1])
                 person = made % operators
