@@ -42,7 +42,7 @@ from vrdemo.envs import stages
 from vrdemo.envs.geometry import quat_to_mat
 from vrdemo.envs.lift_config import ZoneConfig
 from vrdemo.envs.lift_geometry import zone_distance
-from vrdemo.envs.lift_sim import WORLD_SCALE
+from vrdemo.envs.lift_sim import EE_POS, L_BBOX_P1, L_BBOX_P2, L_OBJECT_QUAT, WORLD_SCALE
 
 KEEP, INCREASE, DECREASE = 0, 1, 2
 DISTRIBUTION_SCORES = {  # score -> which side of the median is bad
@@ -165,9 +165,9 @@ def activation_distance(ds: Dataset, frames: dict, meta: dict) -> float | None:
         return None  # never activated
     k = max(int(np.argmax(~control)) - 1, 0)  # the last decision the operator had control of
     obs = stage_frames(ds, frames).observation[k].astype(float)
-    palm = obs[18:21] * WORLD_SCALE
-    centre = (obs[0:3] + obs[3:6]) / 2 * WORLD_SCALE
-    axis = quat_to_mat(obs[6:10][None])[0][:, 2]
+    palm = obs[EE_POS] * WORLD_SCALE
+    centre = (obs[L_BBOX_P1] + obs[L_BBOX_P2]) / 2 * WORLD_SCALE
+    axis = quat_to_mat(obs[L_OBJECT_QUAT][None])[0][:, 2]
     zones = ZoneConfig(**(ds.manifest.get("parameters", {}).get("lift_env", {}).get("zones") or {}))
     return zone_distance(
         palm, centre, axis, float(scene["radius"]), float(scene["half_length"]), scene["task"], zones

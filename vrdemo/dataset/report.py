@@ -21,7 +21,7 @@ import numpy as np
 
 from vrdemo.dataset.loading import Dataset, open_dataset, stage_frames
 from vrdemo.dataset.summary import summarize
-from vrdemo.envs import stages
+from vrdemo.envs import hand_sim, lift_sim, stages
 from vrdemo.envs.actions import hand_targets_step
 from vrdemo.envs.hand_config import HandEnvConfig
 from vrdemo.envs.hand_model import hand_joint_ranges
@@ -134,14 +134,14 @@ def hand_episode_plots(ds: Dataset, episode: int) -> list[tuple[str, str]]:
         3, 1, figsize=(11, 5.2), sharex=True, gridspec_kw={"height_ratios": [2.2, 1, 1.2]}
     )
     _raster(a1, actions, names, dt)
+    contacts = obs[:, hand_sim.CONTACTS]
     for i in range(3):
-        a2.step(t, obs[:, i] + 1.1 * i, where="post", label=f"F{i + 1}")
+        a2.step(t, contacts[:, i] + 1.1 * i, where="post", label=f"F{i + 1}")
     a2.set_yticks([0.5, 1.6, 2.7])
     a2.set_yticklabels(["F1", "F2", "F3"], fontsize=7)
     a2.set_title("fingertip contacts", fontsize=9)
-    distance = (
-        (obs[:, 21] + obs[:, 24]) / 2 * 0.15
-    )  # palm-frame z of the box centre (the palm normal points at it)
+    # palm-frame z of the box centre (the palm normal points at it)
+    distance = (obs[:, hand_sim.BBOX_P1][:, 2] + obs[:, hand_sim.BBOX_P2][:, 2]) / 2 * hand_sim.POSITION_SCALE
     a3.plot(t, distance * 100, color="#31a354")
     a3.set_ylabel("cm", fontsize=8)
     a3.set_title("object centre in front of the palm (drops in the force test show as jumps)", fontsize=9)
@@ -161,15 +161,17 @@ def lift_episode_plots(ds: Dataset, episode: int) -> list[tuple[str, str]]:
     fig, axes = plt.subplots(1, 4, figsize=(12, 2.8))
     for j, axis in enumerate("xyz"):
         ax = axes[j]
-        ax.plot(t, obs[:, 25 + j], label="IK target", color="#2b8cbe")
+        ax.plot(
+            t, obs[:, lift_sim.IK_TARGET][:, j] * lift_sim.WORLD_SCALE, label="IK target", color="#2b8cbe"
+        )
         if cont is not None:
             ax.plot(t[control], cont[control, j], "--", label="controller", color="#e6550d")
-        ax.plot(t, obs[:, 18 + j], ":", label="palm", color="#444")
+        ax.plot(t, obs[:, lift_sim.EE_POS][:, j] * lift_sim.WORLD_SCALE, ":", label="palm", color="#444")
         ax.set_title(f"{axis} (m)", fontsize=9)
         _shade_skill(ax, t, control)
     axes[0].legend(fontsize=7)
-    axes[3].plot(t, obs[:, 17] * 90, label="pitch (deg)")
-    axes[3].plot(t, obs[:, 16] * 180, label="yaw (deg)")
+    axes[3].plot(t, obs[:, lift_sim.WRIST_PITCH] * 90, label="pitch (deg)")
+    axes[3].plot(t, obs[:, lift_sim.WRIST_YAW] * 180, label="yaw (deg)")
     axes[3].legend(fontsize=7)
     axes[3].set_title("hand pitch, yaw", fontsize=9)
     _shade_skill(axes[3], t, control)
@@ -182,7 +184,8 @@ def lift_episode_plots(ds: Dataset, episode: int) -> list[tuple[str, str]]:
     )
     names = ds.features[ds.discrete_key].get("names") or [f"branch {i}" for i in range(actions.shape[1])]
     _raster(a1, actions, names, dt)
-    a2.plot(t, (obs[:, 2] + obs[:, 5]) / 2 * 100, color="#31a354")
+    height = (obs[:, lift_sim.L_BBOX_P1][:, 2] + obs[:, lift_sim.L_BBOX_P2][:, 2]) / 2 * lift_sim.WORLD_SCALE
+    a2.plot(t, height * 100, color="#31a354")
     a2.set_ylabel("cm", fontsize=8)
     a2.set_title("object centre's height", fontsize=9)
     a2.set_xlabel("time (s)")

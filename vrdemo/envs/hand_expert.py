@@ -12,6 +12,7 @@ import numpy as np
 
 from vrdemo.envs.actions import discretize
 from vrdemo.envs.geometry import quat_to_mat
+from vrdemo.envs.hand_sim import CONTACTS, JOINTS, OBJECT_QUAT, TYPES
 
 TRIPOD_SPREAD = np.pi / 3  # F1, F2 and F3 120 degrees apart
 OPPOSED_SPREAD = np.pi / 2  # F1 and F2 face each other
@@ -55,8 +56,8 @@ class HandExpert:
         theta = np.zeros((n, 8))
         spread, f3_open = self._preshape(obs)
         theta[:, 0] = theta[:, 1] = spread
-        joints = self.lo + (obs[:, 3:11] + 1) / 2 * (self.hi - self.lo)
-        touching = obs[:, 0:3] > 0.5
+        joints = self.lo + (obs[:, JOINTS] + 1) / 2 * (self.hi - self.lo)
+        touching = obs[:, CONTACTS] > 0.5
         contact_angle = self.contact_angle[slots]
         new = touching & np.isnan(contact_angle)
         contact_angle[new] = joints[:, 2:5][new]
@@ -83,9 +84,9 @@ class HandExpert:
         n = len(obs)
         spread = np.full(n, TRIPOD_SPREAD)
         f3_open = np.zeros(n, bool)
-        kind = np.argmax(obs[:, 35:38], axis=1)  # cube, cylinder, sphere
+        kind = np.argmax(obs[:, TYPES], axis=1)  # cube, cylinder, sphere
         spread[kind == 0] = 0.0
-        axis = quat_to_mat(obs[:, 25:29].astype(float))[:, :, 2]  # object z in the hand frame
+        axis = quat_to_mat(obs[:, OBJECT_QUAT].astype(float))[:, :, 2]  # object z in the hand frame
         cylinder = kind == 1
         standing = np.abs(axis[:, 2]) > 0.7
         across = np.abs(axis[:, 1]) >= np.abs(axis[:, 0])

@@ -34,6 +34,7 @@ from vrdemo.envs.geometry import (
 from vrdemo.envs.hand_config import HandEnvConfig
 from vrdemo.envs.hand_model import HAND_JOINTS, HandModel, build_hand_model
 from vrdemo.envs.objects import PRIMITIVE_TYPES, ObjectKind, size_cylinder
+from vrdemo.envs.observation import group
 from vrdemo.envs.scene_checks import check_scene_values
 from vrdemo.envs.shapes import sample_shape, shape_geometry
 
@@ -74,6 +75,15 @@ OBS_NAMES = (
     + [f"type.{t}" for t in PRIMITIVE_TYPES]
 )
 assert len(OBS_NAMES) == OBS_SIZE
+CONTACTS = group(OBS_NAMES, "contact")
+JOINTS = group(OBS_NAMES, "joint")
+FORCES = group(OBS_NAMES, "force")
+BBOX_P1 = group(OBS_NAMES, "bbox.p1")
+BBOX_P2 = group(OBS_NAMES, "bbox.p2")
+OBJECT_QUAT = group(OBS_NAMES, "object.quat")
+OBJECT_VEL = group(OBS_NAMES, "object.vel")
+OBJECT_ANGVEL = group(OBS_NAMES, "object.angvel")
+TYPES = group(OBS_NAMES, "type")
 
 
 @dataclass
@@ -477,16 +487,16 @@ def hand_observation(
     p1 = rel + np.einsum("nij,nj->ni", r_local, bbox_center + half_extents)
     p2 = rel + np.einsum("nij,nj->ni", r_local, bbox_center - half_extents)
     obs = np.empty((n, OBS_SIZE), np.float32)
-    obs[:, 0:3] = touch > TOUCH_THRESHOLD
-    obs[:, 3:11] = np.clip(2 * (joints - lo) / (hi - lo) - 1, -1, 1)
-    obs[:, 11:19] = np.clip(forces / force_range, -1, 1)
-    obs[:, 19:22] = np.clip(p1 / POSITION_SCALE, -1, 1)
-    obs[:, 22:25] = np.clip(p2 / POSITION_SCALE, -1, 1)
-    obs[:, 25:29] = canonical(q_local)
-    obs[:, 29:32] = np.clip(np.einsum("nji,nj->ni", palm_rot, object_vel) / VELOCITY_SCALE, -1, 1)
-    obs[:, 32:35] = np.clip(np.einsum("nij,nj->ni", r_local, object_angvel) / ANGULAR_SCALE, -1, 1)
-    obs[:, 35:38] = 0
-    obs[np.arange(n), 35 + type_index] = 1
+    obs[:, CONTACTS] = touch > TOUCH_THRESHOLD
+    obs[:, JOINTS] = np.clip(2 * (joints - lo) / (hi - lo) - 1, -1, 1)
+    obs[:, FORCES] = np.clip(forces / force_range, -1, 1)
+    obs[:, BBOX_P1] = np.clip(p1 / POSITION_SCALE, -1, 1)
+    obs[:, BBOX_P2] = np.clip(p2 / POSITION_SCALE, -1, 1)
+    obs[:, OBJECT_QUAT] = canonical(q_local)
+    obs[:, OBJECT_VEL] = np.clip(np.einsum("nji,nj->ni", palm_rot, object_vel) / VELOCITY_SCALE, -1, 1)
+    obs[:, OBJECT_ANGVEL] = np.clip(np.einsum("nij,nj->ni", r_local, object_angvel) / ANGULAR_SCALE, -1, 1)
+    obs[:, TYPES] = 0
+    obs[np.arange(n), TYPES.start + type_index] = 1
     return obs
 
 

@@ -43,6 +43,7 @@ from vrdemo.envs.lift_config import TASKS, LiftEnvConfig
 from vrdemo.envs.lift_geometry import grasp_zones, palm_pose, pitch_yaw, solve_arm
 from vrdemo.envs.lift_model import TABLE_TOP, LiftModel, build_lift_model
 from vrdemo.envs.objects import PRIMITIVE_TYPES, size_cylinder
+from vrdemo.envs.observation import group, index
 from vrdemo.envs.scene_checks import check_scene_values
 from vrdemo.envs.skill import GraspSkill, ScriptedGraspSkill
 
@@ -69,6 +70,19 @@ LIFT_OBS_NAMES = (
 )
 LIFT_ACTION_NAMES = ("target.x", "target.y", "target.z", "wrist.pitch", "wrist.yaw", "grasp")
 assert len(LIFT_OBS_NAMES) == LIFT_OBS_SIZE
+L_BBOX_P1 = group(LIFT_OBS_NAMES, "bbox.p1")
+L_BBOX_P2 = group(LIFT_OBS_NAMES, "bbox.p2")
+L_OBJECT_QUAT = group(LIFT_OBS_NAMES, "object.quat")
+L_OBJECT_VEL = group(LIFT_OBS_NAMES, "object.vel")
+L_OBJECT_ANGVEL = group(LIFT_OBS_NAMES, "object.angvel")
+WRIST_YAW = index(LIFT_OBS_NAMES, "wrist.yaw")
+WRIST_PITCH = index(LIFT_OBS_NAMES, "wrist.pitch")
+EE_POS = group(LIFT_OBS_NAMES, "ee.pos")
+EE_QUAT = group(LIFT_OBS_NAMES, "ee.quat")
+IK_TARGET = group(LIFT_OBS_NAMES, "ik_target")
+HAND_VEL = group(LIFT_OBS_NAMES, "hand.vel")
+HAND_ANGVEL = group(LIFT_OBS_NAMES, "hand.angvel")
+TASK = group(LIFT_OBS_NAMES, "task")
 
 
 @dataclass
@@ -423,20 +437,20 @@ class LiftBatch(BatchSim):
         hand_vel = (palm_pos - self._palm_prev_pos) / c.dt_fixed
         pitch, yaw = pitch_yaw(palm_rot)
         obs = np.empty((n, LIFT_OBS_SIZE), np.float32)
-        obs[:, 0:3] = np.clip((pos + np.einsum("nij,nj->ni", rot, half)) / WORLD_SCALE, -1, 1)
-        obs[:, 3:6] = np.clip((pos - np.einsum("nij,nj->ni", rot, half)) / WORLD_SCALE, -1, 1)
-        obs[:, 6:10] = canonical(quat)
-        obs[:, 10:13] = np.clip(vel / VELOCITY_SCALE, -1, 1)
-        obs[:, 13:16] = np.clip(np.einsum("nij,nj->ni", rot, angvel) / ANGULAR_SCALE, -1, 1)
-        obs[:, 16] = yaw / np.pi
-        obs[:, 17] = np.clip(pitch / (np.pi / 2), -1, 1)
-        obs[:, 18:21] = np.clip(palm_pos / WORLD_SCALE, -1, 1)
-        obs[:, 21:25] = palm_quat
-        obs[:, 25:28] = np.clip(self.target / WORLD_SCALE, -1, 1)
-        obs[:, 28:31] = np.clip(hand_vel / VELOCITY_SCALE, -1, 1)
-        obs[:, 31:34] = np.clip(hand_angvel / ANGULAR_SCALE, -1, 1)
-        obs[:, 34:36] = 0
-        obs[np.arange(n), 34 + self.task_index] = 1
+        obs[:, L_BBOX_P1] = np.clip((pos + np.einsum("nij,nj->ni", rot, half)) / WORLD_SCALE, -1, 1)
+        obs[:, L_BBOX_P2] = np.clip((pos - np.einsum("nij,nj->ni", rot, half)) / WORLD_SCALE, -1, 1)
+        obs[:, L_OBJECT_QUAT] = canonical(quat)
+        obs[:, L_OBJECT_VEL] = np.clip(vel / VELOCITY_SCALE, -1, 1)
+        obs[:, L_OBJECT_ANGVEL] = np.clip(np.einsum("nij,nj->ni", rot, angvel) / ANGULAR_SCALE, -1, 1)
+        obs[:, WRIST_YAW] = yaw / np.pi
+        obs[:, WRIST_PITCH] = np.clip(pitch / (np.pi / 2), -1, 1)
+        obs[:, EE_POS] = np.clip(palm_pos / WORLD_SCALE, -1, 1)
+        obs[:, EE_QUAT] = palm_quat
+        obs[:, IK_TARGET] = np.clip(self.target / WORLD_SCALE, -1, 1)
+        obs[:, HAND_VEL] = np.clip(hand_vel / VELOCITY_SCALE, -1, 1)
+        obs[:, HAND_ANGVEL] = np.clip(hand_angvel / ANGULAR_SCALE, -1, 1)
+        obs[:, TASK] = 0
+        obs[np.arange(n), TASK.start + self.task_index] = 1
         return obs
 
     # ------------------------------------------------------------------ resume

@@ -33,13 +33,13 @@ import torch
 from vrdemo.envs.hand_config import HandEnvConfig
 from vrdemo.envs.hand_expert import HandExpert
 from vrdemo.envs.hand_sim import HandBatch
+from vrdemo.ingest.human_hand import joints_in_hand_frame
 from vrdemo.ingest.pipeline import IngestConfig
 from vrdemo.ingest.retarget import HandRetargeter, RetargetConfig
 from vrdemo.policies.networks import sample_actions
 from vrdemo.record.config import RecordConfig
 from vrdemo.record.feed import ServerThread
 from vrdemo.record.session import RecordSession
-from vrdemo.ingest.human_hand import joints_in_hand_frame
 from vrdemo.synth.hand import CALIBRATION, HandOperator
 from vrdemo.synth.human import GraspPlan, HandAnatomy, hand_joints
 

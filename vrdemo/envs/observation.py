@@ -1,0 +1,29 @@
+"""Observation layouts by name: a group of values is found from the stage's observation names.
+
+Each stage names its observation once (hand_sim.OBS_NAMES, lift_sim.LIFT_OBS_NAMES);
+the code that writes or reads a group of values (the contacts, the joints, the
+object's orientation) takes its slice from those names, so the layout is written
+in one place and a reordering cannot leave a reader behind.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+
+def group(names: Sequence[str], prefix: str) -> slice:
+    """The slice of the names under `prefix` ('contact' -> contact.f1..f3); they must be contiguous."""
+    where = [i for i, name in enumerate(names) if name == prefix or name.startswith(prefix + ".")]
+    if not where:
+        raise KeyError(f"no observation named {prefix!r} or {prefix}.*")
+    if where != list(range(where[0], where[-1] + 1)):
+        raise ValueError(f"the observation's {prefix}.* values are not contiguous")
+    return slice(where[0], where[-1] + 1)
+
+
+def index(names: Sequence[str], name: str) -> int:
+    """The position of one named value."""
+    return list(names).index(name)
+
+
+__all__ = ["group", "index"]
