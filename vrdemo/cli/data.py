@@ -281,7 +281,7 @@ def synth_command(
     lift_per_task: int = typer.Option(15, help="Lift-stage logs per task."),
     operator: str = typer.Option(
         "human",
-        help="Hand stage: human (an anatomical hand with human timing: datasets/samples/hand/, docs/ingest.md) or scripted (poses made by inverting mapping 1: datasets/samples/hand-scripted/, which the figures before 2026-12-18 were measured on).",
+        help="Hand stage: human (an anatomical hand with human timing: datasets/samples/hand/, docs/ingest.md) or scripted (poses made by inverting mapping 1: datasets/samples/hand-scripted/, which the earlier hand figures in docs/results.md were measured on).",
     ),
 ) -> None:
     """Write the sample raw logs (what a Quest would have logged): hand-tracking logs of the human-like or scripted operator, the lift's controller logs."""

@@ -43,11 +43,11 @@ class NetworkConfig:
     )
     critic: str = field(
         "separate",
-        doc="'separate' (ML-Agents' PPO default, shared_critic false): the value heads on their own body and LSTM of the same shape, with their own memory; 'shared': on the policy's body and LSTM (vrdemo before #15).",
+        doc="'separate' (ML-Agents' PPO default, shared_critic false): the value heads on their own body and LSTM of the same shape, with their own memory; 'shared': on the policy's body and LSTM (vrdemo's former semantics).",
     )
     init: str = field(
         "mlagents",
-        doc="Initial weights: 'mlagents' (ML-Agents' layers.py: Kaiming-normal body, Xavier LSTM with forget-gate bias +1, policy heads x 0.1, Xavier value heads; the discriminator likewise) or 'torch' (PyTorch's defaults, policy head orthogonal x 0.01; vrdemo before #15).",
+        doc="Initial weights: 'mlagents' (ML-Agents' layers.py: Kaiming-normal body, Xavier LSTM with forget-gate bias +1, policy heads x 0.1, Xavier value heads; the discriminator likewise) or 'torch' (PyTorch's defaults, policy head orthogonal x 0.01; vrdemo's former semantics).",
     )
 
     def validate(self) -> None:
@@ -80,7 +80,7 @@ class PPOConfig:
     gamma: float = field(0.995, doc="Discount of the extrinsic (force test) reward (the paper).")
     schedule: str = field(
         "linear_to_floor",
-        doc="'linear_to_floor': ML-Agents' (initial - floor) x (1 - t/T) + floor for learning rate, epsilon and beta (floors 1e-10, 0.1, 1e-5); 'linear': initial x (1 - t/T), held at the floors (vrdemo before #15); 'constant' keeps them.",
+        doc="'linear_to_floor': ML-Agents' (initial - floor) x (1 - t/T) + floor for learning rate, epsilon and beta (floors 1e-10, 0.1, 1e-5); 'linear': initial x (1 - t/T), held at the floors (vrdemo's former semantics); 'constant' keeps them.",
     )
     schedule_steps: int = field(
         0,
@@ -88,7 +88,7 @@ class PPOConfig:
     )
     max_grad_norm: float = field(
         0.0,
-        doc="Gradient-norm clipping of the PPO step; 0 turns it off (ML-Agents does not clip; vrdemo before #15: 0.5).",
+        doc="Gradient-norm clipping of the PPO step; 0 turns it off (ML-Agents does not clip; vrdemo's former semantics: 0.5).",
     )
     bootstrap_truncated: bool = field(
         False,
@@ -96,7 +96,7 @@ class PPOConfig:
     )
     ratio_clip: str = field(
         "per_branch",
-        doc="'per_branch': ML-Agents' ratio per action branch, each clipped, the surrogate averaged over branches; 'joint': one probability ratio over all branches, clipped (vrdemo before #15).",
+        doc="'per_branch': ML-Agents' ratio per action branch, each clipped, the surrogate averaged over branches; 'joint': one probability ratio over all branches, clipped (vrdemo's former semantics).",
     )
 
     def validate(self) -> None:
@@ -134,11 +134,11 @@ class GAILConfig:
     )
     penalty_on: str = field(
         "sigmoid",
-        doc="What the gradient penalty differentiates: as ML-Agents, the discriminator's 'sigmoid' output D, or its 'logit' (vrdemo before #15).",
+        doc="What the gradient penalty differentiates: as ML-Agents, the discriminator's 'sigmoid' output D, or its 'logit' (vrdemo's former semantics).",
     )
     penalty_interpolation: str = field(
         "per_element",
-        doc="Interpolation of expert and policy inputs: as ML-Agents, one alpha 'per_element', or one 'per_sample' (vrdemo before #15).",
+        doc="Interpolation of expert and policy inputs: as ML-Agents, one alpha 'per_element', or one 'per_sample' (vrdemo's former semantics).",
     )
 
     def validate(self) -> None:
@@ -166,14 +166,14 @@ class BCConfig:
     )
     learning_rate_schedule: str = field(
         "mlagents",
-        doc="'mlagents': PPO's initial rate x strength, decayed linearly to 1e-10 over bc.steps (ML-Agents' BCModule); 'decayed_ppo': PPO's decayed learning rate x the annealed strength (vrdemo before #15).",
+        doc="'mlagents': PPO's initial rate x strength, decayed linearly to 1e-10 over bc.steps (ML-Agents' BCModule); 'decayed_ppo': PPO's decayed learning rate x the annealed strength (vrdemo's former semantics).",
     )
     loss_reduction: str = field(
-        "mean", doc="Cross-entropy 'mean' (ML-Agents) or 'sum' (vrdemo before #15) over the action branches."
+        "mean", doc="Cross-entropy 'mean' (ML-Agents) or 'sum' (vrdemo's former semantics) over the action branches."
     )
     max_grad_norm: float = field(
         0.0,
-        doc="Gradient-norm clipping of the BC step; 0 turns it off (ML-Agents does not clip; vrdemo before #15: 0.5).",
+        doc="Gradient-norm clipping of the BC step; 0 turns it off (ML-Agents does not clip; vrdemo's former semantics: 0.5).",
     )
 
     def validate(self) -> None:
@@ -274,7 +274,7 @@ class TrainConfig:
         self.corrections.validate()
 
 
-# vrdemo's own training semantics before #15 made ML-Agents' the defaults (2026-12-16): what a
+# vrdemo's own training semantics, before ML-Agents' became the defaults: what a
 # policy file or run folder written before these keys existed means by leaving them out.
 BEFORE_MLAGENTS_DEFAULTS: dict[str, dict[str, object]] = {
     "network": {"critic": "shared", "init": "torch"},
