@@ -15,6 +15,8 @@ from vrdemo.cli import app
 from vrdemo.config import ConfigError
 from vrdemo.dataset.loading import open_dataset
 from vrdemo.dataset.quality import assess
+from vrdemo.dataset.report import hand_episode_plots
+from vrdemo.dataset.serve import VizServer
 from vrdemo.envs.hand_config import HandEnvConfig
 from vrdemo.envs.hand_sim import HandBatch
 from vrdemo.ingest.pipeline import IngestConfig, ingest
@@ -95,6 +97,13 @@ def test_interventions_round_trip_through_the_log_ingest_and_the_dataset(hand_po
     )
     row = assess(ds)["ranking"][0]
     assert row["intervention_share"] == pytest.approx(flags.mean()) and "#" in row["intervention_where"]
+    served = VizServer(report.version)._rows()[0]  # vrdemo viz serve's table
+    assert served["intervention_share"] == row["intervention_share"]
+    assert served["intervention_where"] == row["intervention_where"]
+    titles = [
+        title for title, _ in hand_episode_plots(ds, 0)
+    ]  # the joint plot shades the operator's stretches
+    assert titles and titles[0] == "θ vs τ per joint"
 
 
 def test_a_handover_mid_episode_is_recorded_at_the_exact_decision(hand_policy):
