@@ -23,6 +23,7 @@ from vrdemo.ingest.pipeline import IngestConfig, ingest
 from vrdemo.paths import samples_dir
 from vrdemo.policies.checkpoint import load_policy, save_policy
 from vrdemo.policies.demos import aggregate, load_demos
+from vrdemo.policies.run import train_stage
 from vrdemo.policies.trainer import Trainer
 from vrdemo.readers import LogError, read_log
 from vrdemo.record.config import RecordConfig
@@ -164,6 +165,11 @@ def test_aggregation_is_deterministic_and_weights_the_operator_frames(hand_polic
     extra = int(corrections.mask.sum())
     assert int(thrice.mask.sum()) == int(hand_demos.mask.sum()) + 3 * extra
     assert int(once.mask.sum()) == int(hand_demos.mask.sum()) + extra
+    # the demonstrations they join are named, never guessed (the newest version may be the corrections)
+    with pytest.raises(ConfigError, match="name the demonstrations they join"):
+        train_stage(small(), corrections=[report.version])
+    with pytest.raises(ConfigError, match="as the demonstrations and as corrections"):
+        train_stage(small(), dataset=report.version, corrections=[report.version])
 
 
 def samples_dataset(tmp_path: Path) -> Path:

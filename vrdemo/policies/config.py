@@ -169,7 +169,8 @@ class BCConfig:
         doc="'mlagents': PPO's initial rate x strength, decayed linearly to 1e-10 over bc.steps (ML-Agents' BCModule); 'decayed_ppo': PPO's decayed learning rate x the annealed strength (vrdemo's former semantics).",
     )
     loss_reduction: str = field(
-        "mean", doc="Cross-entropy 'mean' (ML-Agents) or 'sum' (vrdemo's former semantics) over the action branches."
+        "mean",
+        doc="Cross-entropy 'mean' (ML-Agents) or 'sum' (vrdemo's former semantics) over the action branches.",
     )
     max_grad_norm: float = field(
         0.0,

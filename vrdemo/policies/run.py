@@ -154,8 +154,13 @@ def train_stage(
         corrections = [Path(c) for c in saved.get("corrections") or []]
         parent = Path(saved["parent"]) if saved.get("parent") else None
     else:
-        if dataset is None and parent is not None and corrections:
-            dataset = _parent_dataset(parent)  # HG-DAgger aggregates with what the parent learned from
+        if dataset is None and corrections:
+            # HG-DAgger aggregates with what the parent learned from, never the newest version (a corrections set itself)
+            dataset = _parent_dataset(parent) if parent is not None else None
+            if dataset is None:
+                raise ConfigError(
+                    "--corrections: name the demonstrations they join with --dataset (or a --parent whose dataset is there)"
+                )
         dataset = (
             Path(dataset)
             if dataset
@@ -166,6 +171,8 @@ def train_stage(
             or f"{config.algorithm.replace('+', '-')}-seed{config.seed}-{time.strftime('%Y%m%d-%H%M%S')}"
         )
     demos = load_demos(dataset, stage) if dataset else None
+    if dataset is not None and any(Path(c).resolve() == Path(dataset).resolve() for c in corrections):
+        raise ConfigError(f"{dataset}: given as the demonstrations and as corrections; name each once")
     corrected = [load_demos(c, stage, operator_only=True) for c in corrections]
     if corrected:
         if demos is None:
