@@ -155,6 +155,13 @@ def test_aggregation_is_deterministic_and_weights_the_operator_frames(hand_polic
     report = ingest([episode.write(tmp_path / "raw").parent], out=tmp_path / "ds")
     corrections = load_demos(report.version, "hand", operator_only=True)
     assert int(corrections.mask.sum()) == sum(driver.intervention)  # the operator's frames only
+    if episode.outcome.success:  # corrections.successful_only keeps an episode that succeeded
+        assert int(load_demos(report.version, "hand", True, successful_only=True).mask.sum()) == int(
+            corrections.mask.sum()
+        )
+    else:
+        with pytest.raises(ConfigError, match="in an episode that succeeded"):
+            load_demos(report.version, "hand", operator_only=True, successful_only=True)
     with pytest.raises(ConfigError, match="not a corrections dataset"):
         load_demos(samples_dataset(tmp_path), "hand", operator_only=True)
     once = aggregate(hand_demos, [corrections], 1)

@@ -204,6 +204,11 @@ class CorrectionsConfig:
         doc="Copies of each corrected episode's operator frames in the aggregate (train/finetune --corrections): BC batches and the GAIL expert pool draw from the demonstrations and these copies alike (HG-DAgger's aggregation; docs/training.md, 'Corrections').",
     )
 
+    successful_only: bool = field(
+        False,
+        doc="Aggregate only the corrected episodes that succeeded (HG-DAgger takes every correction; a correction that failed teaches its failure, which is what the novel-object rounds show: docs/results.md, 'Corrections').",
+    )
+
     def validate(self) -> None:
         if not 1 <= self.weight <= 100:
             raise ConfigError(f"corrections.weight must lie in 1..100, got {self.weight}")

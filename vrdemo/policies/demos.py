@@ -50,9 +50,12 @@ class Demos:
         )
 
 
-def load_demos(path: str | Path, stage: str, operator_only: bool = False) -> Demos:
+def load_demos(
+    path: str | Path, stage: str, operator_only: bool = False, successful_only: bool = False
+) -> Demos:
     """A dataset's decisions; with `operator_only` (a corrections dataset), only the frames where the
-    operator held control (its `intervention` feature): where the policy acted there is nothing to imitate."""
+    operator held control (its `intervention` feature): where the policy acted there is nothing to imitate.
+    With `successful_only`, only the episodes that succeeded (their `next.success` at the end)."""
     ds = open_dataset(path)
     if operator_only and "intervention" not in ds.frames:
         raise ConfigError(
@@ -82,16 +85,21 @@ def load_demos(path: str | Path, stage: str, operator_only: bool = False) -> Dem
         mask[k, :n] = True if control is None else control.reshape(n).astype(bool)
         if operator_only:
             mask[k, :n] &= f["intervention"].reshape(n).astype(bool)
+        if successful_only and not bool(np.asarray(f["next.success"]).reshape(n)[-1]):
+            mask[k, :n] = False
     fingerprint = (
         ds.manifest.get("fingerprint") or hashlib.sha256(obs.tobytes() + actions.tobytes()).hexdigest()
     )
     held: np.ndarray = np.ones(E, bool)
-    if operator_only:
-        fingerprint = hashlib.sha256(f"operator frames of {fingerprint}".encode()).hexdigest()
+    if operator_only or successful_only:
+        which = (
+            f"{'operator frames' if operator_only else 'frames'}{' of successes' if successful_only else ''}"
+        )
+        fingerprint = hashlib.sha256(f"{which} of {fingerprint}".encode()).hexdigest()
         held = np.asarray(mask.any(axis=1))  # an episode the policy drove throughout teaches nothing here
         if not held.any():
             raise ConfigError(
-                f"{path}: the operator never held control in it; no corrected frame to learn from"
+                f"{path}: the operator never held control in it{' in an episode that succeeded' if successful_only else ''}; no corrected frame to learn from"
             )
     return Demos(
         torch.from_numpy(obs[held]),

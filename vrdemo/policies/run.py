@@ -173,7 +173,10 @@ def train_stage(
     demos = load_demos(dataset, stage) if dataset else None
     if dataset is not None and any(Path(c).resolve() == Path(dataset).resolve() for c in corrections):
         raise ConfigError(f"{dataset}: given as the demonstrations and as corrections; name each once")
-    corrected = [load_demos(c, stage, operator_only=True) for c in corrections]
+    corrected = [
+        load_demos(c, stage, operator_only=True, successful_only=config.corrections.successful_only)
+        for c in corrections
+    ]
     if corrected:
         if demos is None:
             raise ConfigError("--corrections are aggregated with demonstrations: pass --dataset too")
