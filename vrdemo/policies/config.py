@@ -200,8 +200,8 @@ class PretrainConfig:
 @dataclass
 class CorrectionsConfig:
     weight: int = field(
-        1,
-        doc="Copies of each corrected episode's operator frames in the aggregate (train/finetune --corrections): BC batches and the GAIL expert pool draw from the demonstrations and these copies alike (HG-DAgger's aggregation; docs/training.md, 'Corrections').",
+        3,
+        doc="Copies of each corrected episode's operator frames in the aggregate (train/finetune --corrections): BC batches and the GAIL expert pool draw from the demonstrations and these copies alike (HG-DAgger's aggregation; docs/training.md, 'Corrections'). 3 measured better than 1 on spheres (93.0% against 89.7%, 3 training seeds; docs/results.md).",
     )
 
     successful_only: bool = field(
