@@ -99,7 +99,8 @@ def record_command(
     corrector: Optional[int] = typer.Option(
         None,
         help="Hand stage with --policy: record this many episodes headless with the synthetic corrector "
-        "(it takes over where it foresees the policy's grasp fail; docs/record.md) instead of serving a headset.",
+        "(it takes over where it foresees the policy's grasp fail; docs/record.md) instead of serving a headset; "
+        "the scenes are --scenes in order, or drawn with --seed.",
     ),
 ) -> None:
     """Record demonstrations live from a Quest Browser (WebXR): serve the page, drive the env, write raw logs."""
@@ -230,10 +231,6 @@ def _run_corrector(stage, policy, episodes, out, operator, seed, scenes) -> None
         fail("--corrector records the hand stage with a --policy to correct")
     if episodes < 1:
         fail("--corrector: at least 1 episode")
-    if scenes is None:
-        fail(
-            "--corrector needs --scenes (a JSON/YAML list of scenes, or a folder of logs) to record in order"
-        )
     from vrdemo.progress import progress_bar
 
     try:

@@ -63,7 +63,7 @@ class CorrectedEpisode:
 def corrector_config(
     out: Path,
     policy: str | Path,
-    scenes: Path,
+    scenes: Path | None,
     operator: str = "corrector",
     seed: int = 0,
     hands: str = "human",
@@ -75,7 +75,7 @@ def corrector_config(
         out=str(out),
         operator=operator,
         policy=str(policy),
-        scenes=str(scenes),
+        scenes=str(scenes) if scenes is not None else None,
         seed=seed,
         calibration={k: tuple(v) for k, v in CALIBRATION.items()} if hands == "scripted" else {},
         takeover_closure=None,
