@@ -213,7 +213,7 @@ def test_the_hand_facts_have_one_source():
             sim.apply_actions(a[None])
     finally:
         sim.close()
-    dataset = SimpleNamespace(manifest={"parameters": {"hand_env": {"fingertip_coupling": 0.35}}})
+    dataset = SimpleNamespace(env_parameters={"hand_env": {"fingertip_coupling": 0.35}})
     tau = _hand_tau(dataset, actions)
     assert np.array_equal(tau, np.array(expected))
     assert tau[:, 5:8].max() > 0 and np.allclose(tau[1:, 5:8], np.minimum(tau[1:, 2:5] * 0.35, 0.84))

@@ -15,8 +15,9 @@ import dataclasses
 
 import numpy as np
 
+from vrdemo.envs.force_test import DIRECTION_NAMES
 from vrdemo.envs.hand_config import HandEnvConfig
-from vrdemo.envs.hand_sim import FORCE_DIRECTION_NAMES, HandBatch, HandScene
+from vrdemo.envs.hand_sim import HandBatch, HandScene
 from vrdemo.envs.shapes import FAMILIES
 
 HAND_KINDS = ("same", "all", "shapes", "all+shapes")
@@ -39,7 +40,7 @@ def draw_scene(batch: HandBatch, rng: np.random.Generator, kind: str, kinds: str
 
 def failure_reason(force_test: list[bool]) -> str:
     """Why a replayed grasp failed: the first force-test direction it did not hold."""
-    for name, held in zip(FORCE_DIRECTION_NAMES, force_test):
+    for name, held in zip(DIRECTION_NAMES, force_test):
         if not held:
             return f"dropped in the force test ({name})"
     return "not held"

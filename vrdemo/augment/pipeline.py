@@ -16,14 +16,13 @@ episode, the grasp from the env's grasp skill, as in ingest's replay.
 
 from __future__ import annotations
 
-import hashlib
-import json
 import math
 import time
 from collections import Counter
 from dataclasses import dataclass
 from dataclasses import field as dc_field
 from pathlib import Path
+from typing import Callable
 
 import numpy as np
 
@@ -55,7 +54,7 @@ from vrdemo.envs.stages import HAND, LIFT
 from vrdemo.ingest.replay import Episode, run_hand_commands, run_lift_commands
 from vrdemo.paths import dataset_store
 from vrdemo.store.lerobot_io import LAYOUT, dataset_cameras, write_dataset
-from vrdemo.store.versions import build_version, find_fingerprint, store_lock, write_manifest
+from vrdemo.store.manifest import Manifest, derive, fingerprint_of
 
 SCHEMA = 2  # bump when what augment generates changes (2: the re-planned approach)
 
@@ -205,15 +204,15 @@ class _Sources:
         """A source episode as written, to be carried into the new version."""
         f = self.ds.episode_frames(self.indices[position])
         n = len(f["index"])
-        read = stage_frames(self.ds, f)
+        observation, discrete, continuous = stage_frames(self.ds, f).complete(self.ds.root)
         meta = self.meta(position)
         info = dict(meta.get("outcome") or {}, object=meta.get("object"), task=meta.get("task"))
         return Episode(
             None,
             self.scene(position),
-            read.observation.astype(np.float32),
-            read.discrete.astype(np.int64),
-            read.continuous.astype(np.float32),
+            observation.astype(np.float32),
+            discrete.astype(np.int64),
+            continuous.astype(np.float32),
             f["next.reward"].reshape(n).astype(np.float32),
             f["next.done"].reshape(n).astype(bool),
             f["agent_control"].reshape(n).astype(bool),
@@ -224,9 +223,7 @@ class _Sources:
 
 def env_configs(ds: Dataset) -> tuple[HandEnvConfig, LiftEnvConfig]:
     """The envs the source dataset was replayed in (its ingest parameters), so candidates meet the same physics."""
-    params = (
-        ds.manifest.get("env_parameters") or ds.manifest.get("parameters") or {}
-    )  # augment's, or ingest's
+    params = ds.env_parameters
     try:
         hand = (
             from_dict(HandEnvConfig, params["hand_env"], "hand_env")
@@ -273,7 +270,7 @@ def fingerprint(ds: Dataset, config: AugmentConfig) -> str:
         "parent": parent,
         "config": parameters,
     }
-    return hashlib.sha256(json.dumps(payload, sort_keys=True).encode()).hexdigest()
+    return fingerprint_of(payload)
 
 
 def augment(
@@ -289,23 +286,20 @@ def augment(
     digest = fingerprint(ds, config)
     hand_env, lift_env = env_configs(ds)
     hand_env = with_drawn_kinds(hand_env, config.hand_kinds)  # the new version's env has every kind it draws
-    config.cameras.check_names(
-        stages.get(sources.stage), {HAND.name: hand_env, LIFT.name: lift_env}[sources.stage]
-    )
-    with store_lock(root):  # a second identical augment waits, then finds this one's version
-        existing = find_fingerprint(root, digest)
-        if existing is not None:
-            return AugmentReport(sources.stage, existing, True, [], 0, 0, time.perf_counter() - start)
+    env = {HAND.name: hand_env, LIFT.name: lift_env}[sources.stage]
+    config.cameras.check_names(stages.get(sources.stage), env)
+    prepared: dict = {}
+
+    def prepare() -> tuple[Manifest, Callable[[Path], None]]:
         usable = [i for i, e in enumerate(sources.indices) if e not in sources.failed]
         if not usable:
             raise DatasetError(f"{ds.root}: no source episode replayed successfully; nothing to augment")
         wanted = wanted_per_source(len(usable), config)
         mark = time.perf_counter()
-        env = {HAND.name: hand_env, LIFT.name: lift_env}[sources.stage]
         reports, generated, replayed = AUGMENTERS[sources.stage](
             sources, usable, wanted, env, config, progress
         )
-        timings = {"generate": time.perf_counter() - mark}
+        timings["generate"] = time.perf_counter() - mark
         kept = [sources.episode(i) for i in usable] if config.keep_sources else []
         meta = (
             [dict(sources.meta(i), augmented=False, source_episode=sources.indices[i]) for i in usable]
@@ -321,42 +315,50 @@ def augment(
             raise DatasetError(
                 f"{ds.root}: no augmentation was accepted and keep_sources is off; nothing to write"
             )
-        manifest = {
-            "fingerprint": digest,
-            "stage": sources.stage,
-            "operation": "augment",
-            "layout": LAYOUT,
-            "parameters": to_dict(config),
-            "parents": [str(ds.root)],
-            "parent_fingerprints": [ds.manifest.get("fingerprint")],
-            "created": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
-            "code_version": vrdemo.code_revision(),
-            "episodes": len(kept),
+        cameras = output_cameras(ds, config)
+        details = {
             "generated": len(generated),
-            "replay_successes": int(sum(bool(m.get("replay_success")) for m in meta)),
             "acceptance": [r.to_dict() for r in reports],
             "env_parameters": {"hand_env": to_dict(hand_env), "lift_env": to_dict(lift_env)},
-            "inputs": ds.manifest.get("inputs", []),
         }
-
-        cameras = output_cameras(ds, config)
         if cameras.names:
-            manifest["cameras"] = to_dict(cameras)
+            details["cameras"] = to_dict(cameras)
+        manifest = Manifest(
+            operation="augment",
+            fingerprint=digest,
+            stage=sources.stage,
+            layout=LAYOUT,
+            parameters=to_dict(config),
+            parents=[str(ds.root)],
+            parent_fingerprints=[ds.manifest.get("fingerprint")],
+            code_version=vrdemo.code_revision(),
+            episodes=len(kept),
+            replay_successes=int(sum(bool(m.get("replay_success")) for m in meta)),
+            inputs=ds.manifest.get("inputs", []),
+            details=details,
+        )
+        prepared.update(reports=reports, kept=len(kept), generated=len(generated), replayed=replayed)
 
-        def build(folder: Path) -> None:
+        def write_files(folder: Path) -> None:
+            mark = time.perf_counter()
             write_dataset(folder, sources.stage, kept, meta, cameras=cameras, env_config=env)
-            write_manifest(folder, manifest)
+            timings["write"] = time.perf_counter() - mark
 
-        mark = time.perf_counter()
-        version = build_version(root, build)
-        timings["write"] = time.perf_counter() - mark
+        return manifest, write_files
+
+    timings: dict[str, float] = {}
+    # a second identical augment waits for the store's lock, then finds this one's version
+    version, reused = derive(root, digest, prepare)
+    if reused:
+        return AugmentReport(sources.stage, version, True, [], 0, 0, time.perf_counter() - start)
+    reports, replayed = prepared["reports"], prepared["replayed"]
     return AugmentReport(
         sources.stage,
         version,
         False,
         reports,
-        len(kept),
-        len(generated),
+        prepared["kept"],
+        prepared["generated"],
         time.perf_counter() - start,
         replayed,
         timings,
@@ -443,7 +445,7 @@ def _augment_lift(
                 lift_source(
                     episode,
                     scene,
-                    stage_frames(sources.ds, f).discrete,
+                    stage_frames(sources.ds, f).complete(sources.ds.root)[1],
                     f["agent_control"].reshape(n),
                     env,
                     config.segment_distance,
@@ -456,6 +458,7 @@ def _augment_lift(
 
     def draw(s: int, rng: np.random.Generator):
         source = parsed[s]
+        assert source is not None  # only usable sources are drawn from
         candidate = transform(source, draw_scene(batch, rng, source.scene.task), env, config.approach)
         reason = reject_reason(candidate, env)
         return (candidate, None) if reason is None else (None, reason)
@@ -565,7 +568,7 @@ def _augment_hand(
                 f"{sources.ds.root}: episode {episode}: its scene cannot be built ({exc})"
             ) from None
         f = sources.ds.episode_frames(episode)
-        commanded = stage_frames(sources.ds, f).continuous
+        commanded = stage_frames(sources.ds, f).complete(sources.ds.root)[2]
         reports.append(SourceReport(episode, scene.kind, want))
         if len(commanded) != env.n_grasp:
             reports[
@@ -609,4 +612,4 @@ def _augment_hand(
 
 
 # Each stage's augmenter, by registry name: (sources, usable, wanted, env config, config, progress) -> (reports, generated, replayed).
-AUGMENTERS = {HAND.name: _augment_hand, LIFT.name: _augment_lift}
+AUGMENTERS: dict[str, Callable] = {HAND.name: _augment_hand, LIFT.name: _augment_lift}

@@ -77,11 +77,11 @@ def raw_mujoco_rate(config: HandEnvConfig, episodes: int = 32, seed: int = 1) ->
 
     batch.state[:] = initial
     batch.control[:] = initial_control
-    batch._run = capture
+    batch._run = capture  # type: ignore[method-assign]  # this one batch, to record its controls
     batch.step_count[:] = config.n_grasp - 1
     batch.step(np.zeros((episodes, 8), np.int64))
     controls.append(recorder["control"])
-    batch._run = original
+    batch._run = original  # type: ignore[method-assign]  # restored
     steps, elapsed = 0, 0.0
     for i in range(episodes):
         model = batch.models[i]

@@ -21,6 +21,7 @@ import sys
 import tempfile
 import time
 from pathlib import Path
+from typing import cast
 
 import yaml
 
@@ -151,8 +152,8 @@ def bench_experiment(
             else:
                 os.environ["VRDEMO_HOME"] = home
     failed = [o.error for o in ray_outcomes.values() if o.state != "done"]
-    same = not failed and all(
-        tuple(ray_outcomes[key].record["test"]["overall"]) == tuple(r["test"]["overall"]) == h
+    same = not failed and all(  # none failed: each has its record
+        tuple(cast(dict, ray_outcomes[key].record)["test"]["overall"]) == tuple(r["test"]["overall"]) == h
         for (key, _), r, h in zip(planned, serial_records, hand_figures)
     )
     ray_cpu = sum(o.record["cpu_s"] for o in ray_outcomes.values() if o.record)

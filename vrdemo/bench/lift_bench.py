@@ -31,7 +31,7 @@ def raw_mujoco_rate(config: LiftEnvConfig, episodes: int = 16, seed: int = 1) ->
         batch.reset(i, batch.sample_scene(rng))
     initial = batch.state.copy()
     expert = LiftExpert(episodes)
-    controls, running = [], []
+    step_controls, step_running = [], []
     over = np.zeros(episodes, bool)
     while not over.all():
         actions = expert.act(batch)
@@ -42,14 +42,15 @@ def raw_mujoco_rate(config: LiftEnvConfig, episodes: int = 16, seed: int = 1) ->
             recorded["control"] = batch.control.copy()
             original()
 
-        batch._simulate_decision = capture
+        batch._simulate_decision = capture  # type: ignore[method-assign]  # this one batch, to record its controls
         result = batch.step(actions)
-        batch._simulate_decision = original
-        controls.append(recorded["control"])
-        running.append(~over)
+        batch._simulate_decision = original  # type: ignore[method-assign]  # restored
+        step_controls.append(recorded["control"])
+        step_running.append(~over)
         over |= result.terminated | result.truncated
     batch.close()
-    controls, running = np.stack(controls, 1), np.stack(running, 1)  # (episodes, T, ncontrol), (episodes, T)
+    # (episodes, T, ncontrol), (episodes, T)
+    controls, running = np.stack(step_controls, 1), np.stack(step_running, 1)
     steps, elapsed = 0, 0.0
     for i in range(episodes):
         model = batch.models[i]

@@ -40,6 +40,7 @@ def bench_record(stage: str = HAND.name, episodes: int = 3, progress=None) -> di
         for p in find_logs(samples_dir(stage))
         if p.suffix == ".jsonl" and log_frames(p)[0].get("skeleton", "webxr25") == "webxr25"
     ][:episodes]
+    server: list[float]  # ms, each frame received -> its state handed to the socket
     round_trip, server, frames, outcomes, dropped = [], [], 0, [], 0
     with tempfile.TemporaryDirectory() as tmp:
         for i, path in enumerate(logs):
@@ -55,6 +56,7 @@ def bench_record(stage: str = HAND.name, episodes: int = 3, progress=None) -> di
                 calibration=calibration,
             )
             with ServerThread(config) as running:
+                assert running.server is not None  # started, else entering raised
                 result = asyncio.run(feed(running.ws_url, records, stage, pace=1.0))
                 server += running.server.stats.latency_ms
                 dropped += running.server.stats.dropped_backlog

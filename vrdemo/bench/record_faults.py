@@ -34,6 +34,7 @@ import threading
 import time
 import urllib.request
 from pathlib import Path
+from typing import Any
 
 TOKEN = "bench-record-faults-token"
 SAMPLE = Path("datasets/samples/hand-scripted/hand_cube_00.jsonl")
@@ -233,7 +234,11 @@ def _flood(port: int, frame: dict, rate: int, seconds: float, end: str) -> dict:
             ahead = sent / rate - (time.perf_counter() - wall0)
             if ahead > 0:
                 time.sleep(ahead)
-        result = {"flood_rate": sent / max(elapsed, 1e-9), "outcome": None, "discarded": False}
+        result: dict[str, Any] = {
+            "flood_rate": sent / max(elapsed, 1e-9),
+            "outcome": None,
+            "discarded": False,
+        }
         if end == "discard":
             ws.send(json.dumps({"type": "control", "action": "discard"}))
             deadline = time.perf_counter() + 30

@@ -158,6 +158,7 @@ def vrdemo_loop_rate(
 
 def sb3_recurrent_rate(total_steps: int = 16000) -> dict:
     try:
+        # the optional [bench] extra: its types are checked only where it is installed
         from sb3_contrib import RecurrentPPO
         from stable_baselines3.common.vec_env import SubprocVecEnv
     except ImportError:

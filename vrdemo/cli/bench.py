@@ -295,6 +295,7 @@ def bench_train_command(
         from vrdemo.envs.lift_config import LiftEnvConfig
         from vrdemo.policies.skill import PolicySkill
 
+        assert skill_path is not None  # found above for a stage with a skill
         env_only = lift_env_rate(
             LiftEnvConfig(), envs, threads, 4.0, skill=PolicySkill(skill_path, envs, seed=0)
         )

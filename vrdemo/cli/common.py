@@ -199,6 +199,7 @@ class ListOptionsCommand(TyperCommand):
         except typer.BadParameter as exc:
             choices = _choices(exc.param) if exc.param is not None else []
             if choices:  # --stage, --kind...: as the commands' own bad-input errors, on stdout, exit 2
+                assert exc.param is not None  # the choices are its
                 flag = exc.param.opts[0]
                 fail(f"{flag} must be one of {', '.join(choices)}, got {_given(args, flag)!r}")
             raise

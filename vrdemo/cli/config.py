@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import importlib
 from pathlib import Path
-from typing import Literal, Optional
+from typing import Literal, Optional, TypeAlias
 
 import typer
 
@@ -29,7 +29,7 @@ CONFIGS = {
     "record": ("vrdemo.record.config:RecordConfig", "`vrdemo record` (built from its options)"),
     "quality": ("vrdemo.dataset.quality:QualityConfig", "`vrdemo quality` (its defaults)"),
 }
-Kind = Literal[tuple(CONFIGS)]  # type: ignore[valid-type]
+Kind: TypeAlias = Literal[tuple(CONFIGS)]  # type: ignore[valid-type]
 
 
 def config_class(kind: str, stage: str | None = None) -> type:

@@ -199,7 +199,9 @@ def augment_command(
         fail("give --per-demo or --total, not both")
     try:
         cfg = load_config(AugmentConfig, config)
-        changes = [("skip_failed", skip_failed or cfg.skip_failed, "--skip-failed")]
+        changes: list[tuple[str, object, str]] = [
+            ("skip_failed", skip_failed or cfg.skip_failed, "--skip-failed")
+        ]
         changes += option_overrides(
             {"--seed": ("seed", seed), "--per-demo": ("per_demo", per_demo), "--total": ("total", total)}
         )

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Optional
+from typing import Any, Optional, cast
 
 import typer
 
@@ -121,6 +121,11 @@ def record_command(
         return
     try:
         ranges = read_feature_ranges(calibration) if calibration is not None else {}
+        limits: dict[str, Any] = {  # only those given: the rest keep the config's defaults
+            key: value
+            for key, value in (("max_message_bytes", max_message_bytes), ("idle_timeout_s", idle_timeout))
+            if value is not None
+        }
         settings = RecordConfig(
             stage=stage,
             port=port,
@@ -128,7 +133,7 @@ def record_command(
             operator=operator,
             hand=hand,
             seed=seed,
-            calibration=ranges,
+            calibration=cast(dict[str, tuple[float, float]], ranges),  # each read as [low, high]
             scenes=str(scenes) if scenes else None,
             https=lan,
             host=host or ("0.0.0.0" if lan else "127.0.0.1"),
@@ -138,11 +143,7 @@ def record_command(
             session_log=session_log,
             policy=str(policy) if policy else None,
             skill=str(skill) if skill else None,
-            **{
-                key: value
-                for key, value in (("max_message_bytes", max_message_bytes), ("idle_timeout_s", idle_timeout))
-                if value is not None
-            },
+            **limits,
         )
         ingest_config = load_config(IngestConfig, config, parse_sets(set_) + camera_overrides(cameras))
         ingest_config.cameras.check_names(stages.get(stage), ingest_config.env_config(stage))

@@ -14,12 +14,11 @@ never changed; repeating an edit finds the version it made before.
 
 from __future__ import annotations
 
-import hashlib
 import json
 import shutil
 import tempfile
-import time
 from pathlib import Path
+from typing import Any, Callable
 
 import numpy as np
 
@@ -34,7 +33,7 @@ from vrdemo.store.lerobot_io import (
     quiet_lerobot,
     stage_features,
 )
-from vrdemo.store.versions import build_version, find_fingerprint, store_lock, write_manifest
+from vrdemo.store.manifest import Manifest, derive, fingerprint_of
 
 
 def _fingerprint(operation: str, parameters: dict, parents: list[Dataset]) -> str:
@@ -43,7 +42,7 @@ def _fingerprint(operation: str, parameters: dict, parents: list[Dataset]) -> st
         "parameters": parameters,
         "parents": [p.manifest.get("fingerprint") or str(p.root.resolve()) for p in parents],
     }
-    return hashlib.sha256(json.dumps(payload, sort_keys=True).encode()).hexdigest()
+    return fingerprint_of(payload)
 
 
 def _target_root(ds: Dataset, out: Path | None) -> Path:
@@ -55,49 +54,50 @@ def _target_root(ds: Dataset, out: Path | None) -> Path:
 
 
 def _new_version(
-    operation: str, parameters: dict, parents: list[Dataset], out: Path | None, build
-) -> tuple[Path, bool]:
-    """The version `build(folder, fingerprint)` writes, or (True) the one the same edit wrote before."""
-    digest = _fingerprint(operation, parameters, parents)
-    root = _target_root(parents[0], out)
-    with store_lock(root):
-        existing = find_fingerprint(root, digest)
-        if existing is not None:
-            return existing, True
-        return build_version(root, lambda folder: build(folder, digest)), False
-
-
-def _manifest(
     operation: str,
     parameters: dict,
     parents: list[Dataset],
-    fingerprint: str,
+    out: Path | None,
     episodes: list[dict],
-    stage: str | None,
-) -> dict:
-    return {
-        "fingerprint": fingerprint,
-        "stage": stage,
-        "operation": operation,
-        "layout": parents[0].layout,  # the edits keep the features; convert says otherwise
-        "parameters": parameters,
-        "parents": [str(p.root) for p in parents],
-        "parent_fingerprints": [p.manifest.get("fingerprint") for p in parents],
-        "created": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
-        "code_version": vrdemo.code_revision(),
-        "episodes": len(episodes),
-        "replay_successes": int(sum(bool(m.get("replay_success")) for m in episodes)),
-        # the parents' lineage, so `vrdemo inspect` can still name the source logs
-        "inputs": [i for p in parents for i in p.manifest.get("inputs", [])],
-    }
+    write_files: Callable[[Path], None],
+    layout: int | None = None,
+    details: dict | None = None,
+) -> tuple[Path, bool]:
+    """The version `write_files(folder)` writes, its episodes' metadata and manifest after it, or (True)
+    the one the same edit wrote before. `layout`: the features' layout, when the edit changes it."""
+    digest = _fingerprint(operation, parameters, parents)
+
+    def prepare() -> tuple[Manifest, Callable[[Path], None]]:
+        manifest = Manifest(
+            operation=operation,
+            fingerprint=digest,
+            stage=parents[0].stage,
+            layout=layout or parents[0].layout,  # the edits keep the features; convert says otherwise
+            parameters=parameters,
+            parents=[str(p.root) for p in parents],
+            parent_fingerprints=[p.manifest.get("fingerprint") for p in parents],
+            code_version=vrdemo.code_revision(),
+            episodes=len(episodes),
+            replay_successes=int(sum(bool(m.get("replay_success")) for m in episodes)),
+            # the parents' lineage, so `vrdemo inspect` can still name the source logs
+            inputs=[i for p in parents for i in p.manifest.get("inputs", [])],
+            details=details or {},
+        )
+
+        def write(folder: Path) -> None:
+            write_files(folder)
+            _write_episodes(folder, episodes)
+
+        return manifest, write
+
+    return derive(_target_root(parents[0], out), digest, prepare)
 
 
-def _finish(folder: Path, episodes: list[dict], manifest: dict) -> None:
+def _write_episodes(folder: Path, episodes: list[dict]) -> None:
     if episodes:
         with open(folder / "meta" / EPISODES_FILE, "w") as f:
             for i, meta in enumerate(episodes):
                 f.write(json.dumps(dict(meta, episode_index=i)) + "\n")
-    write_manifest(folder, manifest)
 
 
 def _copy_tree(source: Path, folder: Path) -> None:
@@ -174,7 +174,7 @@ def filter_dataset(
     drop = [e for e in (int(x) for x in ds.episodes["episode_index"]) if e not in keep]
     kept_meta = [ds.vrdemo_episodes[e] for e in keep] if ds.vrdemo_episodes else []
 
-    def build(folder: Path, digest: str) -> None:
+    def build(folder: Path) -> None:
         if drop:
             from lerobot.datasets.dataset_tools import delete_episodes
 
@@ -187,9 +187,8 @@ def filter_dataset(
                 )
         else:
             _copy_tree(ds.root, folder)
-        _finish(folder, kept_meta, _manifest("filter", parameters, [ds], digest, kept_meta, ds.stage))
 
-    return _new_version("filter", parameters, [ds], out, build)
+    return _new_version("filter", parameters, [ds], out, kept_meta, build)
 
 
 def merge_datasets(paths: list, out: Path | None = None) -> tuple[Path, bool]:
@@ -219,7 +218,7 @@ def merge_datasets(paths: list, out: Path | None = None) -> tuple[Path, bool]:
             raise DatasetError(f"{other.root}: stage {other.stage}, but {first.root} is {first.stage}")
     metas = [m for p in parents for m in (p.vrdemo_episodes or [])]
 
-    def build(folder: Path, digest: str) -> None:
+    def build(folder: Path) -> None:
         from lerobot.datasets.dataset_tools import merge_datasets as lerobot_merge
 
         with quiet_lerobot():
@@ -228,9 +227,8 @@ def merge_datasets(paths: list, out: Path | None = None) -> tuple[Path, bool]:
                 output_repo_id=f"vrdemo/{first.stage or 'dataset'}",
                 output_dir=folder,
             )
-        _finish(folder, metas, _manifest("merge", {}, parents, digest, metas, first.stage))
 
-    return _new_version("merge", {}, parents, out, build)
+    return _new_version("merge", {}, parents, out, metas, build)
 
 
 def split_episodes(count: int, val_fraction: float, seed: int) -> tuple[list[int], list[int]]:
@@ -256,9 +254,7 @@ def split_dataset(
         parameters = {"part": name, "val_fraction": val_fraction, "seed": seed, "episodes": chosen}
         metas = [ds.vrdemo_episodes[e] for e in chosen] if ds.vrdemo_episodes else []
 
-        def build(
-            folder: Path, digest: str, chosen=chosen, name=name, parameters=parameters, metas=metas
-        ) -> None:
+        def build(folder: Path, chosen=chosen, name=name) -> None:
             from lerobot.datasets.dataset_tools import split_dataset as lerobot_split
 
             with tempfile.TemporaryDirectory(dir=folder.parent) as tmp, quiet_lerobot():
@@ -266,9 +262,8 @@ def split_dataset(
                     load_dataset(ds.root, ds.stage or "dataset"), {name: chosen}, output_dir=Path(tmp)
                 )
                 Path(tmp, name).rename(folder)
-            _finish(folder, metas, _manifest("split", parameters, [ds], digest, metas, ds.stage))
 
-        results[name] = _new_version("split", parameters, [ds], out, build)
+        results[name] = _new_version("split", parameters, [ds], out, metas, build)
     return results
 
 
@@ -290,6 +285,7 @@ def idle_trim(
     f = ds.episode_frames(episode)
     n = len(f["index"])
     action = stage_frames(ds, f).commands
+    assert action is not None  # trim_dataset refuses a dataset without commands
     control = f.get("agent_control", np.ones(n, bool)).astype(bool).reshape(-1)
     controlled = np.flatnonzero(control)
     continuous = not np.issubdtype(action.dtype, np.integer)
@@ -361,18 +357,16 @@ def trim_dataset(
         if meta is not None:
             metas.append(meta)
 
-    def build(folder: Path, digest: str) -> None:
-        _write_trimmed(ds, folder, cuts)
-        _finish(
-            folder,
-            metas,
-            dict(
-                _manifest("trim", parameters, [ds], digest, metas, ds.stage),
-                trimmed={str(e): {"lead": h, "tail": t} for e, (_, h, t) in cuts.items()},
-            ),
-        )
-
-    return _new_version("trim", parameters, [ds], out, build)
+    trimmed = {str(e): {"lead": h, "tail": t} for e, (_, h, t) in cuts.items()}
+    return _new_version(
+        "trim",
+        parameters,
+        [ds],
+        out,
+        metas,
+        lambda folder: _write_trimmed(ds, folder, cuts),
+        details={"trimmed": trimmed},
+    )
 
 
 def _write_trimmed(ds: Dataset, folder: Path, cuts: dict[int, tuple[np.ndarray, int, int]]) -> None:
@@ -410,7 +404,7 @@ def rewrite_frames(
             s = ds.episode_slice(e)
             mask = keep[e] if keep and e in keep else np.ones(s.stop - s.start, bool)
             for row in s.start + np.flatnonzero(mask):
-                frame = {
+                frame: dict[str, Any] = {
                     k: np.asarray(
                         columns[k][row] if k in columns else ds.frames[k][row], dtype=v["dtype"]
                     ).reshape(v["shape"])
@@ -444,20 +438,21 @@ def convert_dataset(path, out: Path | None = None) -> tuple[Path, bool]:
     if unsupported:
         raise DatasetError(f"{ds.root}: convert does not handle image or video features ({unsupported[0]})")
     parameters = {"layout": LAYOUT}
-    params = ds.manifest.get("env_parameters") or ds.manifest.get("parameters") or {}
+    params = ds.env_parameters
     env_parameters = {k: params[k] for k in ("hand_env", "lift_env") if k in params}
     metas = list(ds.vrdemo_episodes)
     columns = stage_features(spec, read.observation, read.discrete, read.continuous)
 
-    def build(folder: Path, digest: str) -> None:
-        rewrite_frames(ds, folder, features(spec.name), columns)
-        manifest = dict(
-            _manifest("convert", parameters, [ds], digest, metas, spec.name),
-            layout=LAYOUT,
-            from_layout=ds.layout,
-        )
-        if env_parameters:
-            manifest["env_parameters"] = env_parameters
-        _finish(folder, metas, manifest)
-
-    return _new_version("convert", parameters, [ds], out, build)
+    details: dict = {"from_layout": ds.layout}
+    if env_parameters:
+        details["env_parameters"] = env_parameters
+    return _new_version(
+        "convert",
+        parameters,
+        [ds],
+        out,
+        metas,
+        lambda folder: rewrite_frames(ds, folder, features(spec.name), columns),
+        layout=LAYOUT,
+        details=details,
+    )

@@ -21,6 +21,7 @@ import numpy as np
 from vrdemo import jsonsafe
 from vrdemo.envs import stages
 from vrdemo.store.lerobot_io import LAYOUT, read_episode_meta
+from vrdemo.store.manifest import Manifest, ManifestError
 from vrdemo.store.versions import read_manifest
 
 FORMAT_VERSION = "v3.0"
@@ -55,6 +56,14 @@ class Dataset:
     @property
     def num_episodes(self) -> int:
         return len(self.episodes.get("episode_index", []))
+
+    @property
+    def env_parameters(self) -> dict:
+        """The env configs its episodes were replayed in, as its manifest records them ({} without one)."""
+        try:
+            return Manifest.from_dict(self.manifest).env_parameters if self.manifest else {}
+        except ManifestError:
+            return {}
 
     @property
     def layout(self) -> int:
@@ -114,6 +123,22 @@ class StageFrames:
         """The decisions' commands as the env took them: the discrete ones where the dataset has them, else
         its continuous action (what idle, flicker and trim judge)."""
         return self.discrete if self.discrete is not None else self.continuous
+
+    def complete(self, where: Path) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(observation, discrete, continuous), all three, as a vrdemo dataset has them; DatasetError
+        naming the dataset and the missing one otherwise."""
+        if self.observation is None or self.discrete is None or self.continuous is None:
+            missing = [
+                name
+                for name, value in (
+                    ("the observation", self.observation),
+                    ("discrete commands", self.discrete),
+                    ("the operator's continuous command", self.continuous),
+                )
+                if value is None
+            ]
+            raise DatasetError(f"{where}: no {missing[0]} in its features (not a vrdemo dataset's layout)")
+        return self.observation, self.discrete, self.continuous
 
 
 def stage_frames(ds: Dataset, frames: dict[str, np.ndarray] | None = None) -> StageFrames:

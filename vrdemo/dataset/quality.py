@@ -118,6 +118,7 @@ def idle_mask(
     """(K,) bool: the decision commanded nothing (every branch keeps, or the action stood still)."""
     if not continuous:
         return np.all(action == KEEP, axis=1)
+    assert scale is not None, "a continuous action's idle steps are judged against its range"
     change = np.abs(np.diff(action, axis=0, prepend=action[:1]))
     return np.all(change <= idle_fraction * scale, axis=1)
 
@@ -164,11 +165,13 @@ def activation_distance(ds: Dataset, frames: dict, meta: dict) -> float | None:
     if control.all():
         return None  # never activated
     k = max(int(np.argmax(~control)) - 1, 0)  # the last decision the operator had control of
-    obs = stage_frames(ds, frames).observation[k].astype(float)
+    observation = stage_frames(ds, frames).observation
+    assert observation is not None  # a lift dataset's frames have their observation
+    obs = observation[k].astype(float)
     palm = obs[EE_POS] * WORLD_SCALE
     centre = (obs[L_BBOX_P1] + obs[L_BBOX_P2]) / 2 * WORLD_SCALE
     axis = quat_to_mat(obs[L_OBJECT_QUAT][None])[0][:, 2]
-    zones = ZoneConfig(**(ds.manifest.get("parameters", {}).get("lift_env", {}).get("zones") or {}))
+    zones = ZoneConfig(**(ds.env_parameters.get("lift_env", {}).get("zones") or {}))
     return zone_distance(
         palm, centre, axis, float(scene["radius"]), float(scene["half_length"]), scene["task"], zones
     )
@@ -215,6 +218,7 @@ def episode_scores(ds: Dataset, episode: int, config: QualityConfig, scale: np.n
             else [f"action[{j}]" for j in range(action.shape[1])]
         )
         if continuous:
+            assert scale is not None  # `assess` gives a continuous action's range
             flicker = {
                 names[j]: continuous_reversals(controlled[:, j], config.idle_fraction * scale[j]) / seconds
                 for j in range(action.shape[1])

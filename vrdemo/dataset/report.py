@@ -23,6 +23,7 @@ from vrdemo.dataset.loading import Dataset, open_dataset, stage_frames
 from vrdemo.dataset.summary import summarize
 from vrdemo.envs import hand_sim, lift_sim, stages
 from vrdemo.envs.actions import hand_targets_step
+from vrdemo.envs.batch import SceneRecord
 from vrdemo.envs.hand_config import HandEnvConfig
 from vrdemo.envs.hand_model import hand_joint_ranges
 from vrdemo.envs.render import SlotRenderer, encode_mp4, label_frame, replay_recorded
@@ -56,7 +57,7 @@ def _hand_limits() -> tuple[np.ndarray, np.ndarray]:
 def _hand_tau(ds: Dataset, actions: np.ndarray) -> np.ndarray:
     """The robot's joint targets, rebuilt from the actions with the env's eq. (1) (fingertip coupling included)
     under the dataset's recorded env parameters (the defaults where it records none)."""
-    params = ds.manifest.get("parameters", {}).get("hand_env", {})
+    params = ds.env_parameters.get("hand_env", {})
     defaults = HandEnvConfig()
     lo, hi = _hand_limits()
     initial = np.asarray(params.get("initial_targets", defaults.initial_targets), float)
@@ -108,6 +109,7 @@ def hand_episode_plots(ds: Dataset, episode: int) -> list[tuple[str, str]]:
     read = stage_frames(ds, frames)
     dt = 1 / ds.fps
     actions = read.discrete
+    assert actions is not None  # a hand dataset's actions are discrete
     t = np.arange(len(actions)) * dt
     theta = read.continuous
     tau = _hand_tau(ds, actions)
@@ -130,6 +132,7 @@ def hand_episode_plots(ds: Dataset, episode: int) -> list[tuple[str, str]]:
     fig.suptitle(f"operator's retargeted θ vs the robot's target τ (rad){driven}", fontsize=10)
     plots = [("θ vs τ per joint", _png(fig))]
     obs = read.observation
+    assert obs is not None
     fig, (a1, a2, a3) = plt.subplots(
         3, 1, figsize=(11, 5.2), sharex=True, gridspec_kw={"height_ratios": [2.2, 1, 1.2]}
     )
@@ -156,6 +159,7 @@ def lift_episode_plots(ds: Dataset, episode: int) -> list[tuple[str, str]]:
     read = stage_frames(ds, f)
     dt = 1 / ds.fps
     obs, actions, cont = read.observation, read.discrete, read.continuous
+    assert obs is not None and actions is not None  # a lift dataset records both
     t = np.arange(len(actions)) * dt
     control = f.get("agent_control", np.ones(len(t), bool)).astype(bool).reshape(-1)
     fig, axes = plt.subplots(1, 4, figsize=(12, 2.8))
@@ -204,7 +208,7 @@ def generic_episode_plots(ds: Dataset, episode: int) -> list[tuple[str, str]]:
     plt = _plt()
     f = ds.episode_frames(episode)
     t = f["timestamp"].astype(float)
-    plots = []
+    plots: list[tuple[str, str]] = []
     for key in ("action", "observation.state"):
         if key not in f or f[key].dtype == object:
             continue
@@ -269,12 +273,14 @@ def episode_video(ds: Dataset, episode: int, width: int = 400, height: int = 300
     if meta is None or spec is None:
         return None
     actions = stage_frames(ds, ds.episode_frames(episode)).discrete
+    assert actions is not None  # a dataset with a stage records its discrete actions
+    scene_type: type[SceneRecord] = spec.scene
     sim = spec.make_sim(1, nthread=1)
     renderer = SlotRenderer(sim, width, height, camera="side")
     end = f"end: {'success' if meta.get('replay_success') else 'failure'}"
     frames = []
     try:
-        for k, _ in enumerate(replay_recorded(sim, spec.scene.from_dict(meta["scene"]), actions, final=True)):
+        for k, _ in enumerate(replay_recorded(sim, scene_type.from_dict(meta["scene"]), actions, final=True)):
             label = f"step {k}  action {' '.join(map(str, actions[k]))}" if k < len(actions) else end
             frames.append(label_frame(renderer.render(0), label))
     finally:
@@ -311,6 +317,7 @@ def camera_clip(ds: Dataset, episode: int, camera: str) -> bytes:
     frames = []
     with av.open(str(path)) as container:
         stream = container.streams.video[0]
+        assert stream.time_base is not None  # a decodable video stream has its time base
         container.seek(int(start / float(stream.time_base)), stream=stream, backward=True)
         for frame in container.decode(stream):
             if frame.time is None or frame.time < start - half:
@@ -436,9 +443,9 @@ def write_report(
                 f"<figcaption class='small'>camera {html.escape(camera)} (the dataset's video)</figcaption></figure>"
             )
         if video:
-            clip = episode_video(ds, e)
-            if clip:
-                body.append(f'<video controls width="400" src="{clip}"></video>')
+            replay = episode_video(ds, e)
+            if replay:
+                body.append(f'<video controls width="400" src="{replay}"></video>')
         if progress is not None:
             progress(1)
     page = PAGE.format(

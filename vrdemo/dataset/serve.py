@@ -24,6 +24,7 @@ import asyncio
 import html
 import json
 from pathlib import Path
+from typing import cast
 
 import mujoco
 import numpy as np
@@ -35,6 +36,7 @@ from vrdemo.dataset.edit import filter_dataset
 from vrdemo.dataset.flags import flag, flags_path, read_flags, write_flags
 from vrdemo.dataset.loading import Dataset, DatasetError, open_dataset, stage_frames
 from vrdemo.dataset.quality import assess
+from vrdemo.envs.batch import SceneRecord
 from vrdemo.envs.scene_geoms import describe_geoms, geom_poses, visible_geoms
 from vrdemo.webguard import Guard, app_runner, local_hosts, new_token, url_with_token
 
@@ -77,9 +79,10 @@ def replay_poses(ds: Dataset, episode: int) -> dict:
         raise DatasetError(
             f"{ds.root}: episode {episode} has no recorded scene to replay (not a vrdemo dataset)"
         )
+    scene_type: type[SceneRecord] = spec.scene
     sim = spec.make_sim(1, nthread=1)
     try:
-        sim.reset(0, spec.scene.from_dict(meta["scene"]))
+        sim.reset(0, scene_type.from_dict(meta["scene"]))
         model = sim.models[0]
         data = mujoco.MjData(model)
         geoms = visible_geoms(model)  # what the record page draws (the hand stage hides the unused objects)
@@ -89,7 +92,9 @@ def replay_poses(ds: Dataset, episode: int) -> dict:
             sim.load_into(0, data)
             poses.append(geom_poses(data, geoms))
 
-        for action in stage_frames(ds, ds.episode_frames(episode)).discrete:
+        actions = stage_frames(ds, ds.episode_frames(episode)).discrete
+        assert actions is not None  # an episode with a recorded scene has discrete actions
+        for action in actions:
             snapshot()
             sim.step(action[None])
         snapshot()
@@ -269,6 +274,7 @@ async def start_server(
     except OSError:
         await runner.cleanup()
         raise
-    bound = site._server.sockets[0].getsockname()[1]
+    # once started, the site holds what `loop.create_server` returned: a `Server`, with its sockets
+    bound = cast(asyncio.Server, site._server).sockets[0].getsockname()[1]
     server.guard.serve_at("http", bound, local_hosts(host))
     return runner, bound

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from collections import Counter, defaultdict
+from typing import Any
 
 import numpy as np
 
@@ -70,7 +71,7 @@ def _success(ds: Dataset, tasks: list[str]) -> dict:
         objects = [""] * len(outcome)
     if outcome is None:
         return {}
-    out = {"overall": {"episodes": len(outcome), "successes": int(sum(outcome))}}
+    out: dict[str, dict] = {"overall": {"episodes": len(outcome), "successes": int(sum(outcome))}}
     for label, keys in (("by_task", tasks), ("by_object", objects)):
         groups: dict[str, list[bool]] = defaultdict(list)
         for key, ok in zip(keys, outcome):
@@ -122,7 +123,7 @@ def _lineage(ds: Dataset) -> dict:
     m = ds.manifest
     if not m:
         return {}
-    out = {
+    out: dict[str, Any] = {
         "created": m.get("created"),
         "code_version": m.get("code_version"),
         "fingerprint": m.get("fingerprint"),

@@ -8,9 +8,9 @@ import gymnasium as gym
 import numpy as np
 from gymnasium.vector.utils import batch_space
 
+from vrdemo.envs.force_test import DIRECTION_NAMES
 from vrdemo.envs.hand_config import HandEnvConfig
 from vrdemo.envs.hand_sim import (
-    FORCE_DIRECTION_NAMES,
     NUM_BRANCHES,
     OBS_NAMES,
     OBS_SIZE,
@@ -81,7 +81,7 @@ class ProximityGraspEnv(SingleSlotRendering, gym.Env):
         info: dict[str, Any] = {"step": int(self.sim.step_count[0]), "targets": self.sim.targets[0].copy()}
         if result.terminated[0]:
             info["success"] = bool(result.success[0])
-            info["force_test"] = dict(zip(FORCE_DIRECTION_NAMES, map(bool, result.force_test[0])))
+            info["force_test"] = dict(zip(DIRECTION_NAMES, map(bool, result.force_test[0])))
         return result.obs[0], float(result.reward[0]), bool(result.terminated[0]), False, info
 
 

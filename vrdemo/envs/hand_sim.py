@@ -22,11 +22,11 @@ import numpy as np
 from vrdemo.config import ConfigError
 from vrdemo.envs.actions import hand_targets_step
 from vrdemo.envs.batch import BatchSim, SceneRecord
+from vrdemo.envs.force_test import pushing_forces, stays
 from vrdemo.envs.geometry import (
     axis_angle_quat,
     canonical,
     mat_to_quat,
-    quat_angle,
     quat_conj,
     quat_mul,
     quat_to_mat,
@@ -40,14 +40,11 @@ from vrdemo.envs.shapes import sample_shape, shape_geometry
 
 OBS_SIZE = 38
 NUM_BRANCHES = 8
-GRAVITY = 9.81
 # Observation scales (value / scale, clipped to [-1, 1]); docs/envs.md lists them.
 POSITION_SCALE = 0.15  # m, bounding-box points in the hand frame
 VELOCITY_SCALE = 1.0  # m/s
 ANGULAR_SCALE = 10.0  # rad/s
 TOUCH_THRESHOLD = 1e-3  # N, a bumper reads 1 above it
-FORCE_DIRECTIONS = np.array([[1, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0], [0, 0, 1], [0, 0, -1]], float)
-FORCE_DIRECTION_NAMES = ("+x", "-x", "+y", "-y", "+z", "-z")
 SUPPORT_AWAY = np.array([0.0, 0.0, -1.0])
 AWKWARD_COS = np.cos(np.radians(45.0))
 # A procedural shape resting on a side: its x axis turned up (about y), or its y axis (about x).
@@ -389,11 +386,9 @@ class HandBatch(BatchSim):
         control = np.repeat(self.control[idx, None, :], 6 * K, axis=1)
         sm = self._mocap_offset + 3 * self.hm.support_mocap
         control[:, :, sm : sm + 3] = SUPPORT_AWAY
-        # Weight along each direction in turn, plus +weight on z to cancel gravity.
-        forces = (self.mass[idx, None, None] * GRAVITY) * (
-            FORCE_DIRECTIONS + np.array([0, 0, 1.0])
-        )  # (n, 6, 3)
-        forces = np.repeat(forces, K, axis=1)  # (n, 6K, 3)
+        forces = np.repeat(
+            pushing_forces(self.mass[idx, None]), K, axis=1
+        )  # (n, 6K, 3): each direction K steps
         columns = (
             self._xfrc_offset + 6 * self.hm.kind_body[self.kind_index[idx]][:, None] + np.arange(3)
         )  # (n, 3)
@@ -404,9 +399,14 @@ class HandBatch(BatchSim):
         self._run(idx, control, states, sensors)
         ends = states[:, K - 1 :: K]  # (n, 6, nstate) at the end of each direction
         oq = self._qpos0 + self.hm.object_qpos
-        disp = np.linalg.norm(ends[:, :, oq : oq + 3] - pos0[:, None], axis=-1)
-        rot = quat_angle(ends[:, :, oq + 3 : oq + 7], quat0[:, None])
-        held = (disp <= self.config.hold_max_displacement) & (rot <= self.config.hold_max_rotation)
+        held = stays(
+            ends[:, :, oq : oq + 3],
+            ends[:, :, oq + 3 : oq + 7],
+            pos0[:, None],
+            quat0[:, None],
+            self.config.hold_max_displacement,
+            self.config.hold_max_rotation,
+        )
         held = np.logical_and.accumulate(held, axis=1)
         # Leave the scene as it was at the end of the test (what a renderer shows).
         self.state[idx] = states[:, -1]

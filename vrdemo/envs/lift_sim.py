@@ -29,16 +29,16 @@ import numpy as np
 from vrdemo.config import ConfigError
 from vrdemo.envs.actions import DIRECTION, apply_actions
 from vrdemo.envs.batch import BatchSim, SceneRecord
+from vrdemo.envs.force_test import pushing_forces, stays
 from vrdemo.envs.geometry import (
     axis_angle_quat,
     canonical,
     mat_to_quat,
-    quat_angle,
     quat_conj,
     quat_mul,
     quat_to_mat,
 )
-from vrdemo.envs.hand_sim import FORCE_DIRECTIONS, GRAVITY, OBJECT_OBS_NAMES, hand_observation
+from vrdemo.envs.hand_sim import OBJECT_OBS_NAMES, hand_observation
 from vrdemo.envs.lift_config import TASKS, LiftEnvConfig
 from vrdemo.envs.lift_geometry import grasp_zones, palm_pose, pitch_yaw, solve_arm
 from vrdemo.envs.lift_model import TABLE_TOP, LiftModel, build_lift_model
@@ -306,7 +306,7 @@ class LiftBatch(BatchSim):
         test = np.flatnonzero(self.phase == TEST)
         if len(test):
             direction = self.phase_step[test] // c.force_test_decisions
-            forces = self.mass[test, None] * GRAVITY * (FORCE_DIRECTIONS[direction] + np.array([0, 0, 1.0]))
+            forces = pushing_forces(self.mass[test], direction)
             self.control[test[:, None], self._force_columns[None, :]] = forces
 
         palm_pos, palm_rot = self.palm()
@@ -344,9 +344,14 @@ class LiftBatch(BatchSim):
         ends = test[self.phase_step[test] % K == 0]
         if len(ends):
             direction = self.phase_step[ends] // K - 1
-            disp = np.linalg.norm(pos[ends] - self.test_pos[ends], axis=1)
-            rot = quat_angle(quat[ends], self.test_quat[ends])
-            kept = (disp <= c.hold_max_displacement) & (rot <= c.hold_max_rotation)
+            kept = stays(
+                pos[ends],
+                quat[ends],
+                self.test_pos[ends],
+                self.test_quat[ends],
+                c.hold_max_displacement,
+                c.hold_max_rotation,
+            )
             kept &= np.where(
                 direction > 0, self.held[ends, np.maximum(direction - 1, 0)], True
             )  # held through all so far

@@ -174,9 +174,10 @@ def train_and_test(
     from vrdemo.evaluation.protocol import PAPER_SEEDS, run_eval, write_report_files
     from vrdemo.paths import PROJECT_ROOT
     from vrdemo.policies.config import load_train_config
-    from vrdemo.policies.run import EVAL_SEED, train_stage
+    from vrdemo.policies.run import EVAL_SEED, RunReport, train_stage
 
-    runs, evals = {}, {}
+    runs: dict[str, RunReport] = {}
+    evals = {}
     for stage, steps in ((HAND, budget.hand_steps), (LIFT, budget.lift_steps)):
         console.rule(
             f"vrdemo {'finetune' if stages.get(stage).uses_skill else 'train'} --stage {stage} --steps {steps:,}"

@@ -24,7 +24,7 @@ import tempfile
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Callable
+from typing import Callable, cast
 
 import numpy as np
 
@@ -203,7 +203,7 @@ class Row:
 
 def _over_seeds(values: list[tuple[float, float]]) -> tuple[float, float]:
     if len(values) == 1:
-        return tuple(values[0])
+        return cast(tuple[float, float], tuple(values[0]))  # (mean, std), a list when read from JSON
     means = [v[0] for v in values]
     return float(np.mean(means)), float(np.std(means))
 
@@ -217,7 +217,8 @@ def aggregate(outcomes: list[Outcome]) -> list[Row]:
     rows = []
     for group in order:
         mine = [o for o in outcomes if o.trial.group == group]
-        tests = [o.record["test"] for o in mine if o.state == "done"]
+        done = [cast(dict, o.record) for o in mine if o.state == "done"]  # a done trial has its record
+        tests = [r["test"] for r in done]
         failed = sum(o.state != "done" for o in mine)
         if not tests:
             rows.append(Row(group, (float("nan"), float("nan")), {}, {}, [], 0.0, failed))
@@ -226,13 +227,12 @@ def aggregate(outcomes: list[Outcome]) -> list[Row]:
         extra_keys = sorted({k for t in tests for k in t.get("extra", {})})
         per_seed = [
             {
-                "train_seed": o.record["train_seed"],
-                "version": o.record["version"],
-                "overall": tuple(o.record["test"]["overall"]),
-                "minutes": o.record["train"]["minutes"],
+                "train_seed": r["train_seed"],
+                "version": r["version"],
+                "overall": tuple(r["test"]["overall"]),
+                "minutes": r["train"]["minutes"],
             }
-            for o in mine
-            if o.state == "done"
+            for r in done
         ]
         rows.append(
             Row(

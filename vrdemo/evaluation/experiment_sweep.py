@@ -147,7 +147,8 @@ def grid_points(
     """(label, config) of every variant x combination, in the grid file's order."""
     points = []
     keys = list(grid)
-    for name, changes in (variants or {None: None}).items():
+    unnamed: dict[str | None, Any] = {None: None}  # no variants: the base config's grid, unnamed
+    for name, changes in (variants or unnamed).items():
         for values in itertools.product(*(grid[k] for k in keys)):
             label = _point_label(name, keys, values)
             try:

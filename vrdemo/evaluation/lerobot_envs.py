@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import sys
 from dataclasses import dataclass, field
-from typing import ClassVar
+from typing import Any, ClassVar
 
 import gymnasium as gym
 from lerobot.configs import FeatureType, PolicyFeature
@@ -115,7 +115,7 @@ class VrdemoEnvConfig(EnvConfig):
             return lambda: LeRobotStageEnv(self.stage, config, skills[index], **self.gym_kwargs)
 
         env_cls = gym.vector.AsyncVectorEnv if use_async_envs and n_envs > 1 else gym.vector.SyncVectorEnv
-        extra = {"context": "forkserver"} if env_cls is gym.vector.AsyncVectorEnv else {}
+        extra: dict[str, Any] = {"context": "forkserver"} if env_cls is gym.vector.AsyncVectorEnv else {}
         vec = env_cls(
             [factory(i) for i in range(n_envs)], autoreset_mode=gym.vector.AutoresetMode.SAME_STEP, **extra
         )

@@ -194,6 +194,7 @@ def run_eval(
             if spec.uses_skill:
                 from vrdemo.policies.skill import PolicySkill
 
+                assert skill_path is not None  # a stage with a skill has its path, or was refused above
                 skill_obj = PolicySkill(skill_path, 50, seed=seed)
             outcomes = episodes_of(seed, skill_obj)
         row = {"seed": seed, "success": float(np.mean([o["success"] for o in outcomes]))}

@@ -27,6 +27,7 @@ import shlex
 import sys
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 from vrdemo import jsonsafe
 from vrdemo.config import ConfigError, field, from_dict, to_dict
@@ -314,11 +315,14 @@ def _training_facts(policy: str | None) -> dict:
             "dataset": dataset.get("root") if isinstance(dataset, dict) else None,
         }
     facts = _policy_facts(str(folder))
-    from vrdemo.store.versions import read_manifest
+    from vrdemo.store.manifest import ManifestError, read
 
-    manifest = read_manifest(folder) if folder.is_dir() else {}
-    config = manifest.get("config") if isinstance(manifest.get("config"), dict) else {}
-    return {"seed": config.get("seed", manifest.get("seed")), **facts}
+    try:
+        manifest = read(folder) if folder.is_dir() else None
+    except ManifestError:
+        manifest = None
+    config = manifest.parameters if manifest is not None else {}
+    return {"seed": config.get("seed"), **facts}
 
 
 def from_eval(
@@ -414,7 +418,7 @@ def from_seed_evals(
                     "a row's training seeds must share one test"
                 )
     facts = [_training_facts(r.get("policy")) for r in reports]
-    seeds = [f.get("seed") for f in facts]
+    seeds: list[Any] = [f.get("seed") for f in facts]  # each checked to be an int just below
     if any(not isinstance(s, int) for s in seeds) or len(set(seeds)) != len(seeds):
         raise ConfigError(
             f"each eval must test a policy of another training seed, read from the policy; got {seeds}"

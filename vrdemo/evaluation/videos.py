@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -29,7 +30,7 @@ def render_episodes(
     seed: int = 0,
     env_config=None,
     skill=None,
-    wanted: list[bool | None] | None = None,
+    wanted: Sequence[bool | None] | None = None,
     attempts: int = 5,
 ) -> list[RenderedEpisode]:
     """One MP4 per scene: the policy acting in it (sampled actions, seeded), outcome in the last frame.
@@ -58,10 +59,12 @@ def _rollout(
     net, stage: str, scene: dict, generator: torch.Generator, env_config, skill
 ) -> tuple[list[np.ndarray], bool]:
     from vrdemo.envs import stages
+    from vrdemo.envs.batch import SceneRecord
 
     spec = stages.get(stage)
+    scene_type: type[SceneRecord] = spec.scene
     sim = spec.make_sim(1, env_config, nthread=1, skill=skill)
-    sim.reset(0, spec.scene.from_dict(scene))
+    sim.reset(0, scene_type.from_dict(scene))
     renderer = SlotRenderer(sim, 400, 300, camera="side")
     state = net.initial_state(1)
     frames, obs, success = [], sim.observe(), False

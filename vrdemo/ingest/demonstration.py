@@ -20,7 +20,7 @@ from vrdemo.ingest.controller import ControllerConfig, controller_targets
 from vrdemo.ingest.interventions import PolicyControl
 from vrdemo.ingest.resample import resample
 from vrdemo.ingest.retarget import HandRetargeter, RetargetConfig, log_features, smooth_sequence
-from vrdemo.readers import LogError, RawLog
+from vrdemo.readers import ControllerStream, LogError, RawLog
 
 
 @dataclass
@@ -100,6 +100,7 @@ def from_controller_log(
     log: RawLog, dt: float, start_target: np.ndarray, config: ControllerConfig, clock_jump: float
 ) -> Demonstration:
     stream = log.stream
+    assert isinstance(stream, ControllerStream), f"{log.path}: not a controller log"
     try:
         picked = resample(stream.t, stream.tracked, dt, None, clock_jump)
     except ValueError as exc:

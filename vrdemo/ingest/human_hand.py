@@ -41,7 +41,7 @@ def joints_in_hand_frame(features: np.ndarray, hand: str = "right") -> dict[str,
     """{canonical joint: (T, 3)} in the hand frame for (T, 7) features."""
     spread, index_mcp, middle_mcp, index_curl, middle_curl, thumb_mcp, thumb_ip = features.T
     t = len(features)
-    joints = {"wrist": np.zeros((t, 3))}
+    joints: dict[str, np.ndarray] = {"wrist": np.zeros((t, 3))}
     flex = {"index": index_mcp, "middle": middle_mcp, "ring": middle_mcp, "little": middle_mcp}
     curls = {"index": index_curl, "middle": middle_curl, "ring": middle_curl, "little": middle_curl}
     for finger in FINGERS:

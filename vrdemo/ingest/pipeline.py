@@ -2,13 +2,12 @@
 
 from __future__ import annotations
 
-import hashlib
-import json
 import platform
 import time
 from dataclasses import dataclass
 from dataclasses import field as dc_field
 from pathlib import Path
+from typing import Callable
 
 import numpy as np
 
@@ -27,7 +26,7 @@ from vrdemo.ingest.retarget import RetargetConfig
 from vrdemo.paths import dataset_store
 from vrdemo.readers import LogError, RawLog, find_logs, read_log
 from vrdemo.store.lerobot_io import LAYOUT, write_dataset
-from vrdemo.store.versions import build_version, find_fingerprint, store_lock, write_manifest
+from vrdemo.store.manifest import Manifest, derive, fingerprint_of
 
 
 @dataclass
@@ -156,7 +155,7 @@ def fingerprint(stage: str, logs: list[RawLog], config: IngestConfig, drop_faile
         "config": parameters(config),
         "drop_failed": drop_failed,
     }
-    return hashlib.sha256(json.dumps(payload, sort_keys=True).encode()).hexdigest()
+    return fingerprint_of(payload)
 
 
 def _hand_demonstration(log: RawLog, config: IngestConfig) -> Demonstration:
@@ -200,18 +199,25 @@ def live_mismatches(episodes: list[Episode]) -> list[str]:
     ends differently means the env or the ingest parameters changed since the recording."""
     out = []
     for ep in episodes:
-        live = ep.demo.log.header.extra.get("live_outcome")
+        live = _recorded(ep).log.header.extra.get("live_outcome")
         if isinstance(live, dict) and "success" in live and bool(live["success"]) != ep.success:
             seen = "succeeded" if live["success"] else "failed"
             out.append(
-                f"{source_name(ep.demo.log)}: the operator saw this episode {seen} live, its replay {'succeeded' if ep.success else 'failed'} "
+                f"{source_name(_recorded(ep).log)}: the operator saw this episode {seen} live, its replay {'succeeded' if ep.success else 'failed'} "
                 "(the env or the ingest parameters differ from the recording's)"
             )
     return out
 
 
+def _recorded(ep: Episode) -> Demonstration:
+    """The demonstration an ingested episode replays (only augment's episodes have none)."""
+    assert ep.demo is not None
+    return ep.demo
+
+
 def episode_metadata(ep: Episode, index: int) -> dict:
-    log = ep.demo.log
+    demo = _recorded(ep)
+    log = demo.log
     h = log.header
     return {
         "episode_index": index,
@@ -223,24 +229,24 @@ def episode_metadata(ep: Episode, index: int) -> dict:
         "device": h.device,
         "hand": h.hand,
         "skeleton": h.skeleton,
-        "retarget_method": ep.demo.method,
+        "retarget_method": _recorded(ep).method,
         "object": ep.info.get("object"),
         "task": ep.info.get("task"),
         "scene": ep.scene,
         "replay_success": ep.success,
         "frames": len(ep.obs),
-        "held_decisions": int(ep.demo.counts.get("held", 0)),
-        "untracked_frames": int(ep.demo.counts.get("untracked", 0)),
-        "duplicate_frames": int(ep.demo.counts.get("duplicates", 0)),
-        "reordered_frames": int(ep.demo.counts.get("reordered", 0)),
-        "clock_jumps": int(ep.demo.counts.get("clock_jumps", 0)),
+        "held_decisions": int(demo.counts.get("held", 0)),
+        "untracked_frames": int(demo.counts.get("untracked", 0)),
+        "duplicate_frames": int(demo.counts.get("duplicates", 0)),
+        "reordered_frames": int(demo.counts.get("reordered", 0)),
+        "clock_jumps": int(demo.counts.get("clock_jumps", 0)),
         "outcome": {k: v for k, v in ep.info.items() if k not in ("object", "task")},
         "live_outcome": h.extra.get(
             "live_outcome"
         ),  # what `vrdemo record` showed the operator (vrdemo quality compares)
         "session": h.extra.get("session"),  # a session log's file, episode number and lines, else None
         # a policy drove (vrdemo record --policy): which, and the share of decisions the operator held
-        "policy": ep.demo.control.policy if ep.demo.control is not None else None,
+        "policy": demo.control.policy if demo.control is not None else None,
         "intervention_share": round(float(ep.intervention.mean()), 4)
         if ep.intervention is not None
         else None,
@@ -273,28 +279,17 @@ def ingest(
     warnings = [w for log in whole for w in log.warnings]
     frames_in = sum(len(log.stream.t) for log in whole)
     recorded = float(sum(log.stream.t[-1] - log.stream.t[0] for log in whole))
-    with store_lock(root):  # a second identical ingest waits, then finds this one's version
-        existing = find_fingerprint(root, digest)
-        if existing is not None:
-            return IngestReport(
-                stage,
-                existing,
-                True,
-                0,
-                0,
-                warnings=warnings,
-                frames_in=frames_in,
-                seconds=time.perf_counter() - start,
-                recorded_seconds=recorded,
-            )
+    prepared: dict = {}
+
+    def prepare() -> tuple[Manifest, Callable[[Path], None]]:
         mark = time.perf_counter()
         demos = demonstrations(logs, stage, config)
         timings["retarget"] = time.perf_counter() - mark
         mark = time.perf_counter()
         episodes = REPLAYS[stage](demos, config)
         timings["replay"] = time.perf_counter() - mark
-        failed = [source_name(ep.demo.log) for ep in episodes if not ep.success]
-        warnings += live_mismatches(episodes)
+        failed = [source_name(_recorded(ep).log) for ep in episodes if not ep.success]
+        warnings.extend(live_mismatches(episodes))
         kept = [ep for ep in episodes if ep.success or not drop_failed]
         if not kept:
             raise LogError(
@@ -302,53 +297,72 @@ def ingest(
             )
         meta = [episode_metadata(ep, i) for i, ep in enumerate(kept)]
         counts = {
-            key: int(sum(ep.demo.counts.get(key, 0) for ep in episodes))
+            key: int(sum(_recorded(ep).counts.get(key, 0) for ep in episodes))
             for key in ("held", "untracked", "duplicates", "reordered", "clock_jumps")
         }
-        manifest = {
-            "fingerprint": digest,
-            "stage": stage,
-            "layout": LAYOUT,
-            "created": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
-            "code_version": vrdemo.code_revision(),
-            "python": platform.python_version(),
-            "inputs": [{"file": str(log.path), "sha256": log.sha256, "format": log.format} for log in whole],
-            "parameters": dict(parameters(config), drop_failed=drop_failed),
-            "episodes": len(kept),
-            "replay_successes": int(sum(ep.success for ep in kept)),
-            "failed_replays": failed,
-            "dropped": [source_name(ep.demo.log) for ep in episodes if ep not in kept],
-            "counts": counts,
-            "retarget_methods": {
-                m: sum(ep.demo.method == m for ep in kept)
-                for m in sorted({ep.demo.method for ep in kept} - {None})
+        manifest = Manifest(
+            operation="ingest",
+            fingerprint=digest,
+            stage=stage,
+            layout=LAYOUT,
+            code_version=vrdemo.code_revision(),
+            inputs=[{"file": str(log.path), "sha256": log.sha256, "format": log.format} for log in whole],
+            parameters=dict(parameters(config), drop_failed=drop_failed),
+            episodes=len(kept),
+            replay_successes=int(sum(ep.success for ep in kept)),
+            details={
+                "python": platform.python_version(),
+                "failed_replays": failed,
+                "dropped": [source_name(_recorded(ep).log) for ep in episodes if ep not in kept],
+                "counts": counts,
+                "retarget_methods": {
+                    m: sum(_recorded(ep).method == m for ep in kept)
+                    for m in sorted({_recorded(ep).method or "" for ep in kept} - {""})
+                },
+                "warnings": warnings,
             },
-            "warnings": warnings,
-        }
+        )
+        prepared.update(manifest=manifest, failed=failed, counts=counts)
 
-        rendering: dict = {}
-
-        def build(folder: Path) -> None:
-            rendering.update(
-                write_dataset(
-                    folder, stage, kept, meta, cameras=config.cameras, env_config=config.env_config(stage)
-                )
+        def write_files(folder: Path) -> None:
+            mark = time.perf_counter()
+            prepared["rendering"] = write_dataset(
+                folder, stage, kept, meta, cameras=config.cameras, env_config=config.env_config(stage)
             )
-            write_manifest(folder, manifest)
+            timings["write"] = time.perf_counter() - mark
+            if config.cameras.names:
+                timings["render"] = prepared["rendering"][
+                    "seconds"
+                ]  # part of write: stepping again and rendering
 
-        mark = time.perf_counter()
-        version = build_version(root, build)
-        timings["write"] = time.perf_counter() - mark
-        if config.cameras.names:
-            timings["render"] = rendering["seconds"]  # part of write: stepping again and rendering
+        return manifest, write_files
+
+    # a second identical ingest waits for the store's lock, then finds this one's version
+    version, reused = derive(root, digest, prepare)
+    if reused:
+        return IngestReport(
+            stage,
+            version,
+            True,
+            0,
+            0,
+            warnings=warnings,
+            frames_in=frames_in,
+            seconds=time.perf_counter() - start,
+            recorded_seconds=recorded,
+        )
+    manifest = prepared["manifest"]
+    rendering = prepared["rendering"]
+    failed, counts = prepared["failed"], prepared["counts"]
+    kept_count = manifest.episodes
     return IngestReport(
         stage,
         version,
         False,
-        len(kept),
-        int(sum(ep.success for ep in kept)),
+        kept_count,
+        manifest.replay_successes,
         failed,
-        manifest["dropped"],
+        manifest.details["dropped"],
         warnings,
         frames_in,
         time.perf_counter() - start,

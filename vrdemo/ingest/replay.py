@@ -10,6 +10,7 @@ the replay reproduces what the operator saw.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import cast
 
 import numpy as np
 
@@ -89,9 +90,8 @@ def replay_hand(
     batch = HandBatch(config, num_envs=len(demos), nthread=nthread)
     try:
         scenes = [build_hand_scene(d, batch) for d in demos]
-        episodes = run_hand_commands(
-            batch, scenes, np.stack([d.theta for d in demos]), [d.control for d in demos]
-        )
+        theta = np.stack([cast(np.ndarray, d.theta) for d in demos])  # hand demonstrations carry theta
+        episodes = run_hand_commands(batch, scenes, theta, [d.control for d in demos])
     finally:
         batch.close()
     for ep, d in zip(episodes, demos):

@@ -546,15 +546,17 @@ def method_features(
 def log_features(log: RawLog, method: str) -> np.ndarray:
     """(T, 7) the features `method` maps, of every frame of a hand-tracking log."""
     positions, quats = openxr_hand(log)
-    joints = canonical_positions(positions, log.header.skeleton, "openxr")
+    skeleton = log.header.skeleton
+    assert skeleton is not None  # a hand-tracking header names its skeleton
+    joints = canonical_positions(positions, skeleton, "openxr")
     rotations = None
     if method == "joint_rotations":
-        if log.header.skeleton not in ("openxr26", "webxr25"):
+        if skeleton not in ("openxr26", "webxr25"):
             raise LogError(
                 log.path,
                 None,
-                f"the joint_rotations method reads OpenXR joint axes; a {log.header.skeleton} log has its runtime's own",
+                f"the joint_rotations method reads OpenXR joint axes; a {skeleton} log has its runtime's own",
             )
-        index = joint_index(log.header.skeleton)
+        index = joint_index(skeleton)
         rotations = {name: quats[:, index[name]] for name in ROTATION_JOINTS}
     return method_features(method, joints, rotations, log.header.hand)

@@ -10,7 +10,6 @@ sha256 as a parent.
 
 from __future__ import annotations
 
-import hashlib
 import json
 import shutil
 import time
@@ -29,7 +28,8 @@ from vrdemo.policies.config import TrainConfig, saved_train_config
 from vrdemo.policies.demos import aggregate, load_demos
 from vrdemo.policies.episodes import evaluate
 from vrdemo.policies.trainer import Trainer
-from vrdemo.store.versions import build_version, find_fingerprint, versions
+from vrdemo.store.manifest import Manifest, fingerprint_of, publish
+from vrdemo.store.versions import find_fingerprint, versions
 
 EVAL_SEED = 1241  # the first of the paper's test seeds
 
@@ -119,8 +119,8 @@ def _groups(outcomes: list[dict], key: str) -> dict:
 
 def train_stage(
     config: TrainConfig,
-    dataset: Path | None = None,
-    skill: Path | None = None,
+    dataset: str | Path | None = None,
+    skill: str | Path | None = None,
     resume: str | None = None,
     progress=None,
     run_name: str | None = None,
@@ -189,18 +189,15 @@ def train_stage(
         skill_sha = file_sha256(skill)
     # Training is deterministic (tested by --resume): the same config, data, skill and code
     # find the version they made before instead of training it again.
-    fingerprint = hashlib.sha256(
-        json.dumps(
-            {
-                "config": to_dict(config),
-                "dataset": demos.fingerprint if demos else None,
-                "skill": skill_sha,
-                "parent": parent_sha,
-                "code": vrdemo.code_revision(),
-            },
-            sort_keys=True,
-        ).encode()
-    ).hexdigest()
+    fingerprint = fingerprint_of(
+        {
+            "config": to_dict(config),
+            "dataset": demos.fingerprint if demos else None,
+            "skill": skill_sha,
+            "parent": parent_sha,
+            "code": vrdemo.code_revision(),
+        }
+    )
     existing = find_fingerprint(policy_store(stage), fingerprint) if not resume else None
     if existing is not None:
         metrics = json.loads((existing / "metrics.json").read_text())
@@ -283,8 +280,25 @@ def train_stage(
         "eval_success": success,
     }
     summary = f"{config.algorithm}, {trainer.state.steps:,} steps, {trainer.state.wall / 60:.1f} min: {success:.1%} success ({len(outcomes)} episodes, seed {EVAL_SEED})"
+    parents = [(p, f) for p, f in ((meta["dataset"], meta["dataset_fingerprint"]),) if p]
+    parents += list(zip(meta["corrections"], meta["corrections_fingerprints"]))
+    parents += [
+        (p, f) for p, f in ((meta["skill"], meta["skill_sha256"]), (meta["parent_policy"], parent_sha)) if p
+    ]
+    manifest = Manifest(
+        operation="train",
+        fingerprint=fingerprint,
+        stage=stage,
+        parameters=meta["config"],
+        code_version=meta["code_version"],
+        parents=[p for p, _ in parents],
+        parent_fingerprints=[f for _, f in parents],
+        summary=summary,
+        details={k: v for k, v in meta.items() if k not in ("fingerprint", "config", "code_version")}
+        | {"run": str(run_dir)},
+    )
 
-    def build(folder: Path) -> None:
+    def write_files(folder: Path) -> None:
         folder.mkdir(parents=True)
         save_policy(folder / f"{stage}.pt", trainer.net, stage, trainer.env.obs_dim, meta)
         (folder / "config.yaml").write_text(yaml.safe_dump(to_dict(config), sort_keys=False))
@@ -292,18 +306,10 @@ def train_stage(
         if (run_dir / "tensorboard").is_dir():
             shutil.copytree(run_dir / "tensorboard", folder / "tensorboard")
         _curve(metrics, folder / "training_curve.png", config)
-        manifest = dict(
-            meta,
-            created=time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
-            run=str(run_dir),
-            summary=summary,
-            parents=[
-                p for p in (meta["dataset"], *meta["corrections"], meta["skill"], meta["parent_policy"]) if p
-            ],
-        )
-        (folder / "vrdemo_manifest.json").write_text(json.dumps(manifest, indent=1))
 
-    version = build_version(policy_store(stage), build)
+    # Not `derive`: the store's lock is not held while training, so runs of one stage train at once
+    # (each publish takes the next free vN).
+    version = publish(policy_store(stage), manifest, write_files)
     return RunReport(
         version,
         run_dir,

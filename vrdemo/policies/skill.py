@@ -13,7 +13,7 @@ from vrdemo.policies.checkpoint import load_policy
 from vrdemo.policies.networks import sample_actions
 
 
-def file_sha256(path: Path) -> str:
+def file_sha256(path: str | Path) -> str:
     return hashlib.sha256(Path(path).read_bytes()).hexdigest()
 
 

@@ -67,8 +67,10 @@ class Browser:
     def _devtools_port(self) -> int:
         deadline = time.time() + 60
         lines = []
+        stderr = self.process.stderr
+        assert stderr is not None  # started with stderr=PIPE
         while time.time() < deadline:
-            line = self.process.stderr.readline()
+            line = stderr.readline()
             if not line:
                 if self.process.poll() is not None:
                     break

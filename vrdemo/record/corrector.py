@@ -77,7 +77,7 @@ def corrector_config(
         policy=str(policy),
         scenes=str(scenes) if scenes is not None else None,
         seed=seed,
-        calibration={k: tuple(v) for k, v in CALIBRATION.items()} if hands == "scripted" else {},
+        calibration={k: (low, high) for k, (low, high) in CALIBRATION.items()} if hands == "scripted" else {},
         takeover_closure=None,
         token="corrector-session-token-0123456789",
     )
@@ -210,6 +210,7 @@ class ScriptedHands:
         """Log frames `idx` (those for decision k): the expert's grasp, or shadowing the robot."""
         batch = self.session.batch
         wanted = self.expert.desired(batch.observe())[0] if driving else batch.targets[0].copy()
+        assert self.operator.retargeter is not None  # made with one above
         features = np.repeat(self.operator.retargeter.features(wanted[None]), len(idx), axis=0)
         self.operator.log_hand(idx, joints_in_hand_frame(features, "right"))
 
@@ -242,7 +243,7 @@ class HumanHands:
         self.operator.log_hand(idx, joints)
 
 
-HANDS = {"scripted": ScriptedHands, "human": HumanHands}
+HANDS: dict[str, type[ScriptedHands] | type[HumanHands]] = {"scripted": ScriptedHands, "human": HumanHands}
 
 
 async def _one_episode(

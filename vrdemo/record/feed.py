@@ -159,8 +159,10 @@ class ServerThread:
 
     def page_url(self, host: str = "127.0.0.1", **params: str) -> str:
         """The page's URL as `vrdemo record` prints it (with the token); `params` join its query."""
+        assert self.server is not None, "the server thread is not started"
         return self.server.page_url(host, self.port, **params)
 
     @property
     def ws_url(self) -> str:
+        assert self.server is not None, "the server thread is not started"
         return url_with_token(f"ws://127.0.0.1:{self.port}/ws", self.server.guard.token)

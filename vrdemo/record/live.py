@@ -29,6 +29,7 @@ import orjson
 
 from vrdemo import jsonsafe
 from vrdemo.envs import stages
+from vrdemo.envs.batch import SceneRecord
 from vrdemo.envs.lift_env import lift_outcome
 from vrdemo.envs.lift_sim import GRASP, LIFT, REACH, TEST
 from vrdemo.ingest.demonstration import from_controller_log, from_hand_log
@@ -106,7 +107,8 @@ class LiveEpisode:
         self.outcome: Outcome | None = None
         self.actions: list[np.ndarray] = []
         self.step_seconds: list[float] = []
-        batch.reset(0, stages.get(stage).scene.from_dict(scene))
+        scene_type: type[SceneRecord] = stages.get(stage).scene
+        batch.reset(0, scene_type.from_dict(scene))
         self.limit = self.part.limit(config)
 
     # ------------------------------------------------------------------ input
@@ -114,7 +116,7 @@ class LiveEpisode:
         """Take one frame record (raw log format); step every decision it completes. Returns how many."""
         if self.outcome is not None:
             return 0
-        given = record.get("t")
+        given: Any = record.get("t")  # any JSON value: only a number is compared
         if (
             self._t
             and jsonsafe.number(given)
@@ -255,6 +257,7 @@ def _follow_hand(episode: LiveEpisode, log: RawLog, ready: int) -> int:
     c = episode.config
     stepped = 0
     demo = from_hand_log(log, c.hand_env.dt_fixed, c.hand_env.n_grasp, c.retarget, c.clock_jump)
+    assert demo.theta is not None
     for k in range(episode.decided, ready):
         start = time.perf_counter()
         actions = episode.drive(k, hand_actions(episode.batch, demo.theta[k][None]), demo.theta[k])
@@ -279,6 +282,8 @@ def _follow_lift(episode: LiveEpisode, log: RawLog, ready: int) -> int:
     demo = from_controller_log(
         log, c.lift_env.dt_fixed, np.asarray(c.lift_env.initial_target, float), c.controller, c.clock_jump
     )
+    assert demo.controller is not None and demo.pitch is not None
+    assert demo.yaw is not None and demo.grasp is not None
     b = episode.batch
     for k in range(episode.decided, min(ready, demo.decisions)):
         start = time.perf_counter()

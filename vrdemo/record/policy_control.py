@@ -39,7 +39,7 @@ class LivePolicy:
                 f"{self.path}: the policy reads {expected} observation values; this {stage}-stage env gives {obs_size}"
             )
         self.sha256 = file_sha256(self.path)
-        self.state = None
+        self.state: tuple[torch.Tensor, torch.Tensor] | None = None
         self.generator = torch.Generator()
 
     def describe(self) -> dict:

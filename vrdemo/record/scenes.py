@@ -10,6 +10,7 @@ import yaml
 
 from vrdemo.config import ConfigError
 from vrdemo.envs import stages
+from vrdemo.envs.batch import SceneRecord
 from vrdemo.readers import LogError, find_logs, read_log
 
 
@@ -19,7 +20,7 @@ class SceneSource:
     def __init__(self, stage: str, batch, seed: int = 0, scenes: list[dict] | None = None):
         self.stage, self.batch, self.seed = stage, batch, seed
         self.scenes = scenes
-        scene_type = stages.get(stage).scene
+        scene_type: type[SceneRecord] = stages.get(stage).scene
         for i, scene in enumerate(scenes or []):
             try:
                 scene_type.from_dict(scene).check()

@@ -39,7 +39,7 @@ from collections import deque
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any, Callable, cast
 
 from aiohttp import WSMsgType, web
 
@@ -192,7 +192,7 @@ class RecordServer:
         await self.in_worker(self.session.close)
         self._worker.shutdown(wait=True)
 
-    async def index(self, request: web.Request) -> web.Response:
+    async def index(self, request: web.Request) -> web.StreamResponse:
         # the token is in this page's URL: keep it out of caches and of any Referer
         return web.FileResponse(
             WEB_ROOT / "index.html", headers={"Cache-Control": "no-store", "Referrer-Policy": "no-referrer"}
@@ -548,7 +548,8 @@ async def start_server(
     await runner.setup()
     site = web.TCPSite(runner, host, port, ssl_context=ssl_context)
     await site.start()
-    bound = site._server.sockets[0].getsockname()[1]
+    # once started, the site holds what `loop.create_server` returned: a `Server`, with its sockets
+    bound = cast(asyncio.Server, site._server).sockets[0].getsockname()[1]
     server.scheme = "https" if ssl_context is not None else "http"
     server.guard.serve_at(server.scheme, bound, local_hosts(host), extra=server.config.allow_origins)
     return runner, bound

@@ -17,12 +17,14 @@ from __future__ import annotations
 
 import time
 from pathlib import Path
+from typing import Any, cast
 
 import mujoco
 
 from vrdemo import jsonsafe
 from vrdemo.config import ConfigError
 from vrdemo.envs import stages
+from vrdemo.envs.batch import SceneRecord
 from vrdemo.envs.scene_geoms import describe_geoms, geom_poses, visible_geoms
 from vrdemo.ingest.calibration import POSES as CALIBRATION_POSES
 from vrdemo.ingest.calibration import calibrate, write_calibration
@@ -76,6 +78,7 @@ class SessionLog:
         header = episode.log_header()
         shared = {k: v for k, v in header.items() if k not in EPISODE_FIELDS}
         first, last = episode.first_t, episode.last_t
+        assert first is not None  # a finished episode has its frames
         if self.header is None or shared != self._shared() or first <= self._last_t():
             self._start_part(header, shared)
         self.kept.pop(episode.name, None)
@@ -90,14 +93,17 @@ class SessionLog:
                 **({"policy_control": header["policy_control"]} if "policy_control" in header else {}),
             },
         ]
+        assert self.path is not None and self.header is not None  # the part is started
         write_jsonl(self.path, self.header, [line for lines in self.kept.values() for line in lines])
         return self.path
 
     def _shared(self) -> dict:
+        assert self.header is not None
         return {k: v for k, v in self.header.items() if k not in EPISODE_FIELDS}
 
     def _last_t(self) -> float:
-        return max(lines[-1]["t"] for lines in self.kept.values())
+        # an episode's lines end with its end marker
+        return max(cast(dict, lines[-1])["t"] for lines in self.kept.values())
 
     def _start_part(self, header: dict, shared: dict) -> None:
         self.part += 1
@@ -187,7 +193,8 @@ class RecordSession:
     # ---------------------------------------------------------------- scenes
     def _show_scene(self) -> None:
         self.scene = self.scenes.scene(self.scene_index)
-        self.batch.reset(0, stages.get(self.stage).scene.from_dict(self.scene))
+        scene_type: type[SceneRecord] = stages.get(self.stage).scene
+        self.batch.reset(0, scene_type.from_dict(self.scene))
         self.geoms = visible_geoms(self.batch.models[0])
         self.episode = None
         self.state = "idle"
@@ -295,7 +302,8 @@ class RecordSession:
         """A frame from the operator; only a recording episode uses it. Returns decisions stepped."""
         if self.state != "recording" or self.episode is None:
             return 0
-        t, last = record.get("t"), self.episode.last_t
+        t: Any = record.get("t")  # any JSON value: only a number is rebased
+        last = self.episode.last_t
         if self._rebase and jsonsafe.number(t) and last is not None:
             self._rebase = False
             self._clock_offset = last + RESUME_GAP - t if t <= last else 0.0

@@ -1,8 +1,7 @@
 """`vrdemo versions`: every dataset and checkpoint version of a stage, with its parents.
 
-Datasets keep their manifest in `meta/vrdemo_manifest.json`, checkpoints in
-`vrdemo_manifest.json` at their root; both name what they came from (source logs,
-parent versions, the dataset a policy learned from, the skill it used).
+Every version's manifest is read as a `Manifest` (store.manifest), old ones included: its
+operation, its parents, and the raw logs at the root of its lineage.
 """
 
 from __future__ import annotations
@@ -10,9 +9,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
-from vrdemo import jsonsafe
 from vrdemo.paths import dataset_store, policy_store
-from vrdemo.store.versions import MANIFEST, versions
+from vrdemo.store.manifest import ManifestError, read
+from vrdemo.store.versions import versions
 
 
 @dataclass
@@ -25,39 +24,31 @@ class VersionInfo:
     summary: str
 
 
-def _manifest(version: Path) -> dict:
-    for path in (version / "meta" / MANIFEST, version / MANIFEST):
-        if path.is_file():
-            try:
-                data = jsonsafe.loads(path.read_bytes())
-            except jsonsafe.JSONInputError:
-                return {"broken": True}
-            return data if isinstance(data, dict) else {"broken": True}
-    return {}
-
-
 def _size(folder: Path) -> int:
     return sum(p.stat().st_size for p in folder.rglob("*") if p.is_file())
 
 
 def describe_version(kind: str, version: Path) -> VersionInfo:
-    m = _manifest(version)
-    if m.get("broken"):
+    try:
+        m = read(version)
+    except ManifestError:
         return VersionInfo(kind, version, "?", _size(version), [], "manifest unreadable")
-    if kind == "dataset":
-        if "operation" in m:
-            parents = list(m.get("parents", []))
-            generated = f" ({m['generated']} generated)" if "generated" in m else ""
-            summary = f"{m['operation']}: {m.get('episodes', '?')} episodes{generated}, {m.get('replay_successes', '?')} successful"
-        else:
-            inputs = m.get("inputs", [])
-            folders = sorted({str(Path(i["file"]).parent) for i in inputs})
-            parents = [f"{len(inputs)} raw logs in {', '.join(folders)}"] if inputs else []
-            summary = f"ingest: {m.get('episodes', '?')} episodes, {m.get('replay_successes', '?')} replayed successfully"
+    if m is None:
+        return VersionInfo(kind, version, "?", _size(version), [], "no manifest")
+    episodes = "?" if m.episodes is None else m.episodes
+    successes = "?" if m.replay_successes is None else m.replay_successes
+    if m.kind == "checkpoint":
+        parents = m.parents
+        summary = m.summary or f"{m.details.get('algorithm', 'policy')}: {m.details.get('steps', '?')} steps"
+    elif m.operation == "ingest":
+        folders = sorted({str(Path(i["file"]).parent) for i in m.inputs})
+        parents = [f"{len(m.inputs)} raw logs in {', '.join(folders)}"] if m.inputs else []
+        summary = f"ingest: {episodes} episodes, {successes} replayed successfully"
     else:
-        parents = list(m.get("parents") or [p for p in (m.get("dataset"), m.get("skill")) if p])
-        summary = m.get("summary") or f"{m.get('algorithm', 'policy')}: {m.get('steps', '?')} steps"
-    return VersionInfo(kind, version, m.get("created", "?"), _size(version), parents, summary)
+        parents = m.parents
+        generated = f" ({m.details['generated']} generated)" if "generated" in m.details else ""
+        summary = f"{m.operation}: {episodes} episodes{generated}, {successes} successful"
+    return VersionInfo(kind, version, m.created, _size(version), parents, summary)
 
 
 def stage_versions(stage: str) -> list[VersionInfo]:

@@ -108,10 +108,10 @@ def file_hashes(version: Path) -> dict[str, str]:
     return out
 
 
-def write_manifest(version: Path, manifest: dict) -> None:
-    """Write the manifest last, with the hashes of every other file of the version."""
+def write_manifest(version: Path, manifest: dict, path: Path | None = None) -> None:
+    """Write the manifest last (at `path`, by default a dataset's place), with the hashes of every other file of the version."""
     data = dict(manifest, files=file_hashes(version))
-    manifest_path(version).write_text(json.dumps(data, indent=1))
+    (path or manifest_path(version)).write_text(json.dumps(data, indent=1))
 
 
 def find_fingerprint(root: Path, fingerprint: str) -> Path | None:

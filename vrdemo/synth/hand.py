@@ -49,10 +49,17 @@ DECIMALS = 5  # 10 micrometres
 
 
 class HandOperator:
-    """Turns wanted robot joint angles into logged human hands for one recording."""
+    """Turns wanted robot joint angles into logged human hands for one recording.
+
+    Without a retargeter it logs only hands given in their own frame (`log_hand`)."""
 
     def __init__(
-        self, rng: np.random.Generator, skeleton: str, retargeter: HandRetargeter, decisions: int, dt: float
+        self,
+        rng: np.random.Generator,
+        skeleton: str,
+        retargeter: HandRetargeter | None,
+        decisions: int,
+        dt: float,
     ):
         self.rng = rng
         self.skeleton = skeleton
@@ -80,6 +87,7 @@ class HandOperator:
         )
         if len(idx) == 0:
             return
+        assert self.retargeter is not None, "wanted joint angles need a retargeter to invert"
         features = np.repeat(self.retargeter.features(theta[None]), len(idx), axis=0)
         self.log_hand(idx, joints_in_hand_frame(features, "right"))
 
@@ -106,6 +114,7 @@ class HandOperator:
         )
         frame = self.positions[usable[-1]][None]
         joints = canonical_positions(frame, self.skeleton, self.coordinates)
+        assert self.retargeter is not None, "what ingest reads needs a retargeter"
         theta = self.retargeter.theta(hand_features(joints, "right"))[0]
         self.smoothed = smooth(self.smoothed, theta, self.retargeter.config.smoothing)
         return self.smoothed

@@ -68,7 +68,7 @@ def hand_joints(
     """{canonical joint: (T, 3)} in the hand frame for (T,) grip 0..1, fan 0..1 and thumb opposition 0..1."""
     a = anatomy
     t = len(grip)
-    joints = {"wrist": np.zeros((t, 3))}
+    joints: dict[str, np.ndarray] = {"wrist": np.zeros((t, 3))}
     converge = 1.0 - 0.5 * np.clip(grip, 0, 1)  # fingers come together as they close
     spread = (a.rest_fan + np.clip(fan, 0, 1) * (a.max_fan - a.rest_fan)) * converge
     for finger in FINGERS:
@@ -79,7 +79,7 @@ def hand_joints(
         abduction = ABDUCTION_SHARE[finger] * spread
         point = np.tile(np.asarray(KNUCKLES[finger]) * a.scale, (t, 1))
         joints[f"{finger}_proximal"] = point.copy()
-        phi = np.zeros(t)
+        phi: np.ndarray = np.zeros(t)
         for name, length, bend in zip(("intermediate", "distal", "tip"), BONES[finger], bends):
             phi = phi + bend
             direction = np.stack(

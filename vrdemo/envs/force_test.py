@@ -1,0 +1,38 @@
+"""The paper's force test, shared by every stage: once the grasp is done and the support is away,
+the object's own weight pushes it along +x, -x, +y, -y, +z, -z in turn (gravity cancelled), and it
+is held if after each direction it stayed near the pose it had when the test began.
+
+The hand stage runs the test inside its last decision (physics steps), the lift stage over
+decisions after the lift; both take the forces and the verdict from here.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from vrdemo.envs.geometry import quat_angle
+
+GRAVITY = 9.81
+DIRECTIONS = np.array([[1, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0], [0, 0, 1], [0, 0, -1]], float)
+DIRECTION_NAMES = ("+x", "-x", "+y", "-y", "+z", "-z")
+_UP = np.array([0, 0, 1.0])
+
+
+def pushing_forces(mass: np.ndarray, directions: np.ndarray | slice = slice(None)) -> np.ndarray:
+    """The world force on each object: its weight along `directions` (indices into DIRECTIONS;
+    default all six, giving (..., 6, 3)), plus its weight upwards to cancel gravity."""
+    return (np.asarray(mass)[..., None] * GRAVITY) * (DIRECTIONS[directions] + _UP)
+
+
+def stays(
+    pos: np.ndarray,
+    quat: np.ndarray,
+    pos0: np.ndarray,
+    quat0: np.ndarray,
+    max_displacement: float,
+    max_rotation: float,
+) -> np.ndarray:
+    """The object stayed: it moved at most `max_displacement` (m) and turned at most `max_rotation`
+    (rad) from (pos0, quat0). Shapes broadcast; positions (..., 3), quaternions (..., 4) wxyz."""
+    displacement = np.linalg.norm(pos - pos0, axis=-1)
+    return (displacement <= max_displacement) & (quat_angle(quat, quat0) <= max_rotation)
