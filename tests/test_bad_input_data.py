@@ -230,16 +230,16 @@ def test_validate_fails_a_dataset_holding_a_non_finite_value(hand_dataset, tmp_p
 
 
 def test_ingest_writes_no_non_finite_value(tmp_path, temporary_store, monkeypatch):
-    import vrdemo.ingest.pipeline as pipeline
+    import vrdemo.ingest.hand as hand_ingest
 
-    real = pipeline.replay_hand
+    real = hand_ingest.replay_hand
 
     def poisoned(demos, env):
         episodes = real(demos, env)
         episodes[0].continuous[3, 1] = np.inf
         return episodes
 
-    monkeypatch.setattr(pipeline, "replay_hand", poisoned)
+    monkeypatch.setattr(hand_ingest, "replay_hand", poisoned)
     log = HAND / "hand_human_cube_00.jsonl"
     result = runner.invoke(app, ["ingest", str(log)])
     _one_line_error(result, str(log), "action would hold NaN or infinity", "nothing written")

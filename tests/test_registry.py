@@ -8,6 +8,7 @@ the library's own entry points (`train_stage`, `run_eval`), with no change to th
 from __future__ import annotations
 
 import copy
+import dataclasses
 from dataclasses import asdict, dataclass, field
 from types import SimpleNamespace
 
@@ -224,17 +225,124 @@ def test_the_per_stage_pieces_of_the_layers_above_cover_the_recorded_stages():
     from vrdemo.augment.pipeline import AUGMENTERS
     from vrdemo.dataset.quality import POSITION_COMMANDS, STAGE_SCORES
     from vrdemo.dataset.report import EPISODE_PLOTS
-    from vrdemo.ingest.pipeline import DEMONSTRATIONS, REPLAYS
+    from vrdemo.ingest import stages as ingest_stages
     from vrdemo.policies.stage_env import StageEnv
-    from vrdemo.readers.raw_log import INPUTS, STAGES
+    from vrdemo.readers.raw_log import DEFAULT_INPUTS, INPUT_KINDS
     from vrdemo.record.live import LIVE_STAGES
     from vrdemo.record.session import ANCHORS, HEADERS
 
     recorded = {stages.HAND.name, stages.LIFT.name}
-    for pieces in (AUGMENTERS, EPISODE_PLOTS, DEMONSTRATIONS, REPLAYS, LIVE_STAGES, ANCHORS, HEADERS):
+    for pieces in (AUGMENTERS, EPISODE_PLOTS, ingest_stages.names(), LIVE_STAGES, ANCHORS, HEADERS):
         assert set(pieces) == recorded
     assert set(POSITION_COMMANDS) | set(STAGE_SCORES) <= set(stages.names())
     # The log format's own vocabulary (readers cannot import envs) agrees with the registry.
-    assert set(STAGES) == recorded and all(INPUTS[s] == stages.get(s).operator_input for s in STAGES)
+    assert all(stages.get(s).operator_input == kind for s, kind in DEFAULT_INPUTS.items())
+    assert {stages.get(s).operator_input for s in stages.names()} <= set(INPUT_KINDS)
     with pytest.raises(ConfigError, match="known stages: hand, lift"):
         StageEnv("arm", 1, 0)
+
+
+# The toy stage's part of ingest: a controller log whose x moves the point, one STEP per decision.
+def reach_demonstration(log, config):
+    from vrdemo.ingest.demonstration import Demonstration
+
+    stream, steps = log.stream, ReachConfig().steps
+    at = np.searchsorted(stream.t, stream.t[0] + np.arange(steps + 1) * 0.1, side="right") - 1
+    x = stream.position[np.clip(at, 0, len(stream.t) - 1), 0]
+    return Demonstration(log, REACH_RECORDED.name, steps, controller=np.column_stack([x[1:], x[:-1], x[:-1]]))
+
+
+def reach_replay(demos, config):
+    from vrdemo.ingest.replay import Episode
+
+    episodes = []
+    for demo in demos:
+        sim, scene = ReachBatch(ReachConfig(), 1), ReachScene.from_dict(demo.log.header.scene)
+        sim.reset(0, scene)
+        obs, actions, rewards, dones = [], [], [], []
+        for k in range(demo.decisions):
+            move = demo.controller[k, 0] - sim.x[0]
+            action = 1 if move > STEP / 2 else 2 if move < -STEP / 2 else 0
+            obs.append(sim.observe()[0])
+            result = sim.step(np.array([[action]]))
+            actions.append([action])
+            rewards.append(result.reward[0])
+            dones.append(result.terminated[0])
+        episodes.append(
+            Episode(
+                demo,
+                scene.to_dict(),
+                np.array(obs, np.float32),
+                np.array(actions, np.int64),
+                demo.controller[:, :1].astype(np.float32),
+                np.array(rewards, np.float32),
+                np.array(dones, bool),
+                np.ones(demo.decisions, bool),
+                bool(result.success[0]),
+                {"side": scene.side},
+            )
+        )
+    return episodes
+
+
+REACH_RECORDED = dataclasses.replace(
+    REACH,
+    name="reach1d-rec",
+    operator_input="controller",
+    continuous_names=("controller.x",),
+    environment_names=("target_offset",),
+    robot_type="point",
+)
+
+
+def _reach_log(path, target: float, moves: list[float]):
+    from vrdemo.readers.jsonl import write_jsonl
+
+    header = {
+        "stage": REACH_RECORDED.name,
+        "input": "controller",
+        "device": "quest3",
+        "operator": "toy",
+        "hand": "right",
+        "controller_frame": "tracking_origin",
+        "scene": {"target": target},
+    }
+    x, frames = 0.0, []
+    for k, move in enumerate([0.0, *moves]):
+        x += move
+        for j in range(5):  # 50 Hz, a decision every 0.1 s
+            t = 0.1 * k + 0.02 * j
+            frames.append(
+                {"t": round(t, 4), "pose": [x, 1.0, -0.3, 0, 0, 0, 1], "tracked": True, "buttons": {}}
+            )
+    return write_jsonl(path, header, frames)
+
+
+def test_a_registered_toy_stage_is_ingested_through_the_library(tmp_path):
+    """With its env spec and its part of ingest registered, the toy stage's controller logs become a
+    versioned LeRobot dataset through `ingest`, replayed and fingerprinted as any stage's."""
+    from vrdemo.dataset.loading import open_dataset
+    from vrdemo.ingest import stages as ingest_stages
+    from vrdemo.ingest.pipeline import IngestConfig, ingest
+
+    stages.register(REACH_RECORDED)
+    ingest_stages.register(REACH_RECORDED.name, ingest_stages.IngestStage(reach_demonstration, reach_replay))
+    try:
+        logs = tmp_path / "logs"
+        logs.mkdir()
+        _reach_log(logs / "right.jsonl", 0.75, [STEP, STEP, STEP] + [0.0] * 5)  # reaches its target
+        _reach_log(logs / "left.jsonl", -1.0, [STEP] * 8)  # walks away from it
+        report = ingest([logs], out=tmp_path / "store")
+        assert report.stage == REACH_RECORDED.name and (report.episodes, report.successes) == (2, 1)
+        assert IngestConfig().env_config(REACH_RECORDED.name) == ReachConfig()
+        ds = open_dataset(report.version)
+        assert ds.stage == REACH_RECORDED.name and ds.num_episodes == 2
+        assert ds.features["action.discrete"]["names"] == ["move"]
+        assert ds.info["robot_type"] == "point"
+        left = ds.episode_frames(int(ds.episodes["episode_index"][0]))
+        assert left["action.discrete"].reshape(-1).tolist() == [1] * 8
+        assert [m["replay_success"] for m in ds.vrdemo_episodes] == [False, True]
+        assert ingest([logs], out=tmp_path / "store").reused  # the same logs find the same version
+    finally:
+        ingest_stages.unregister(REACH_RECORDED.name)
+        stages.unregister(REACH_RECORDED.name)

@@ -9,20 +9,18 @@ from dataclasses import field as dc_field
 from pathlib import Path
 from typing import Callable
 
-import numpy as np
-
 import vrdemo
 from vrdemo.config import ConfigError, field, to_dict
 from vrdemo.envs.hand_config import HandEnvConfig
 from vrdemo.envs.lift_config import LiftEnvConfig
 from vrdemo.envs.render import CameraConfig
-from vrdemo.envs.stages import HAND, LIFT
 from vrdemo.envs.stages import get as stage_spec
 from vrdemo.ingest.controller import ControllerConfig
-from vrdemo.ingest.demonstration import Demonstration, from_controller_log, from_hand_log
+from vrdemo.ingest.demonstration import Demonstration
 from vrdemo.ingest.interventions import read_policy_control
-from vrdemo.ingest.replay import Episode, replay_hand, replay_lift
+from vrdemo.ingest.replay import Episode
 from vrdemo.ingest.retarget import RetargetConfig
+from vrdemo.ingest.stages import get as ingest_stage
 from vrdemo.paths import dataset_store
 from vrdemo.readers import LogError, RawLog, find_logs, read_log
 from vrdemo.store.lerobot_io import LAYOUT, write_dataset
@@ -56,8 +54,10 @@ class IngestConfig:
             raise ConfigError("clock_jump must be positive")
 
     def env_config(self, stage: str):
-        """The env config a stage's demonstrations are replayed in (its `<stage>_env` field)."""
-        return {HAND.name: self.hand_env, LIFT.name: self.lift_env}[stage_spec(stage).name]
+        """The env config a stage's demonstrations are replayed in: its field here (`hand_env`,
+        `lift_env`), else the defaults of the stage's env config."""
+        spec, field_name = stage_spec(stage), ingest_stage(stage).env_field
+        return getattr(self, field_name) if field_name else spec.sim_config()
 
 
 @dataclass
@@ -158,37 +158,16 @@ def fingerprint(stage: str, logs: list[RawLog], config: IngestConfig, drop_faile
     return fingerprint_of(payload)
 
 
-def _hand_demonstration(log: RawLog, config: IngestConfig) -> Demonstration:
-    env = config.hand_env
-    return from_hand_log(log, env.dt_fixed, env.n_grasp, config.retarget, config.clock_jump)
-
-
-def _lift_demonstration(log: RawLog, config: IngestConfig) -> Demonstration:
-    env = config.lift_env
-    return from_controller_log(
-        log, env.dt_fixed, np.asarray(env.initial_target, float), config.controller, config.clock_jump
-    )
-
-
-# Each stage's part of ingest, by registry name: a log's demonstration, and the replay of all of them in its env.
-DEMONSTRATIONS = {HAND.name: _hand_demonstration, LIFT.name: _lift_demonstration}
-REPLAYS = {
-    HAND.name: lambda demos, config: replay_hand(demos, config.hand_env),
-    LIFT.name: lambda demos, config: replay_lift(demos, config.lift_env),
-}
-
-
 def demonstrations(logs: list[RawLog], stage: str, config: IngestConfig) -> list[Demonstration]:
     spec = stage_spec(stage)
-    if stage not in DEMONSTRATIONS:
-        raise ConfigError(f"the {stage} stage has no ingest (its recorded logs have no converter)")
+    part = ingest_stage(stage)
     out = []
     for log in logs:
         if log.header.input != spec.operator_input:
             raise LogError(
                 log.path, 1, f"the {stage} stage needs a {spec.operator_input.replace('_', '-')} log"
             )
-        demo = DEMONSTRATIONS[stage](log, config)
+        demo = part.demonstration(log, config)
         demo.control = read_policy_control(log, spec.branches)
         out.append(demo)
     return out
@@ -286,7 +265,7 @@ def ingest(
         demos = demonstrations(logs, stage, config)
         timings["retarget"] = time.perf_counter() - mark
         mark = time.perf_counter()
-        episodes = REPLAYS[stage](demos, config)
+        episodes = ingest_stage(stage).replay(demos, config)
         timings["replay"] = time.perf_counter() - mark
         failed = [source_name(_recorded(ep).log) for ep in episodes if not ep.success]
         warnings.extend(live_mismatches(episodes))

@@ -16,8 +16,10 @@ import numpy as np
 from vrdemo import jsonsafe
 from vrdemo.readers.skeletons import COORDINATES, SKELETONS
 
-STAGES = ("hand", "lift")
-INPUTS = {"hand": "hand_tracking", "lift": "controller"}
+# What a log's frames hold; which stage takes which is the stage's (envs.stages.StageSpec.operator_input),
+# checked by ingest. The built-in stages' logs may leave `input` out (logs written before it existed).
+INPUT_KINDS = ("hand_tracking", "controller")
+DEFAULT_INPUTS = {"hand": "hand_tracking", "lift": "controller"}
 HANDS = ("left", "right")
 CONTROLLER_FRAMES = ("tracking_origin", "headset")
 SAFE_NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._-]{0,63}$")
@@ -104,12 +106,17 @@ def parse_header(data: dict, path: Path, line: int, version: int) -> LogHeader:
         return data[key]
 
     stage = need("stage")
-    if stage not in STAGES:
-        raise LogError(path, line, f"header: stage must be one of {', '.join(STAGES)}, got {stage!r}")
-    kind = data.get("input", INPUTS[stage])
-    if kind != INPUTS[stage]:
+    if not isinstance(stage, str) or not SAFE_NAME.match(stage):
+        raise LogError(path, line, f"header: stage {stage!r} is not a stage name (letters, digits, . _ -)")
+    kind = data.get("input", DEFAULT_INPUTS.get(stage))
+    if kind is None:
+        raise LogError(path, line, f"header: missing field 'input' ({' or '.join(INPUT_KINDS)})")
+    if kind not in INPUT_KINDS:
+        raise LogError(path, line, f"header: input must be one of {', '.join(INPUT_KINDS)}, got {kind!r}")
+    expected = DEFAULT_INPUTS.get(stage)
+    if expected is not None and kind != expected:
         raise LogError(
-            path, line, f"header: the {stage} stage is recorded with {INPUTS[stage]} input, not {kind!r}"
+            path, line, f"header: the {stage} stage is recorded with {expected} input, not {kind!r}"
         )
     operator = str(need("operator"))
     if not SAFE_NAME.match(operator):

@@ -8,7 +8,7 @@ from pathlib import Path
 from vrdemo.config import ConfigError, field
 from vrdemo.envs import stages
 from vrdemo.ingest.retarget import ALL_FEATURES
-from vrdemo.readers.raw_log import HANDS, SAFE_NAME, STAGES
+from vrdemo.readers.raw_log import HANDS, SAFE_NAME
 from vrdemo.record.live import live_stage
 from vrdemo.webguard import normalize_origin, token_problem, token_required
 
@@ -119,8 +119,8 @@ class RecordConfig:
     )
 
     def validate(self) -> None:
-        if self.stage not in STAGES:
-            raise ConfigError(f"stage must be one of {', '.join(STAGES)}, got {self.stage!r}")
+        if self.stage not in stages.names():
+            raise ConfigError(f"stage must be one of {', '.join(stages.names())}, got {self.stage!r}")
         if not SAFE_NAME.match(self.operator):
             raise ConfigError(
                 f"operator {self.operator!r} is not a safe name (letters, digits, . _ -; at most 64)"
