@@ -13,9 +13,9 @@ from typer.testing import CliRunner
 from test_training import small
 from vrdemo.cli import app
 from vrdemo.config import ConfigError
+from vrdemo.dataset.hand import hand_episode_plots
 from vrdemo.dataset.loading import open_dataset
 from vrdemo.dataset.quality import assess
-from vrdemo.dataset.report import hand_episode_plots
 from vrdemo.dataset.serve import VizServer
 from vrdemo.envs.hand_config import HandEnvConfig
 from vrdemo.envs.hand_sim import HandBatch

@@ -191,7 +191,7 @@ def test_a_registered_toy_stage_trains_and_evaluates_through_the_library(reach_s
 
 def test_the_hand_facts_have_one_source():
     """Joint ranges come from the MJCF, initial targets from HandEnvConfig, and the report's tau is the sim's own eq. (1)."""
-    from vrdemo.dataset.report import _hand_tau
+    from vrdemo.dataset.hand import hand_tau
     from vrdemo.envs.hand_config import HandEnvConfig
     from vrdemo.envs.hand_model import HAND_JOINTS, hand_joint_ranges
     from vrdemo.envs.hand_sim import HandBatch
@@ -215,7 +215,7 @@ def test_the_hand_facts_have_one_source():
     finally:
         sim.close()
     dataset = SimpleNamespace(env_parameters={"hand_env": {"fingertip_coupling": 0.35}})
-    tau = _hand_tau(dataset, actions)
+    tau = hand_tau(dataset, actions)
     assert np.array_equal(tau, np.array(expected))
     assert tau[:, 5:8].max() > 0 and np.allclose(tau[1:, 5:8], np.minimum(tau[1:, 2:5] * 0.35, 0.84))
 
@@ -223,8 +223,7 @@ def test_the_hand_facts_have_one_source():
 def test_the_per_stage_pieces_of_the_layers_above_cover_the_recorded_stages():
     """Ingest, augment, the dataset report and live recording keep their per-stage parts keyed by registry names."""
     from vrdemo.augment.pipeline import AUGMENTERS
-    from vrdemo.dataset.quality import POSITION_COMMANDS, STAGE_SCORES
-    from vrdemo.dataset.report import EPISODE_PLOTS
+    from vrdemo.dataset import stages as dataset_stages
     from vrdemo.ingest import stages as ingest_stages
     from vrdemo.policies.stage_env import StageEnv
     from vrdemo.readers.raw_log import DEFAULT_INPUTS, INPUT_KINDS
@@ -232,9 +231,10 @@ def test_the_per_stage_pieces_of_the_layers_above_cover_the_recorded_stages():
     from vrdemo.record.session import ANCHORS, HEADERS
 
     recorded = {stages.HAND.name, stages.LIFT.name}
-    for pieces in (AUGMENTERS, EPISODE_PLOTS, ingest_stages.names(), LIVE_STAGES, ANCHORS, HEADERS):
+    for pieces in (AUGMENTERS, dataset_stages.names(), ingest_stages.names(), LIVE_STAGES, ANCHORS, HEADERS):
         assert set(pieces) == recorded
-    assert set(POSITION_COMMANDS) | set(STAGE_SCORES) <= set(stages.names())
+    assert dataset_stages.get(stages.LIFT.name).position_command == 3
+    assert dataset_stages.get("no such stage").episode_plots is None  # the generic plots
     # The log format's own vocabulary (readers cannot import envs) agrees with the registry.
     assert all(stages.get(s).operator_input == kind for s, kind in DEFAULT_INPUTS.items())
     assert {stages.get(s).operator_input for s in stages.names()} <= set(INPUT_KINDS)

@@ -38,11 +38,7 @@ import numpy as np
 
 from vrdemo.config import ConfigError, field
 from vrdemo.dataset.loading import Dataset, stage_frames
-from vrdemo.envs import stages
-from vrdemo.envs.geometry import quat_to_mat
-from vrdemo.envs.lift_config import ZoneConfig
-from vrdemo.envs.lift_geometry import zone_distance
-from vrdemo.envs.lift_sim import EE_POS, L_BBOX_P1, L_BBOX_P2, L_OBJECT_QUAT, WORLD_SCALE
+from vrdemo.dataset.stages import get as dataset_stage
 
 KEEP, INCREASE, DECREASE = 0, 1, 2
 DISTRIBUTION_SCORES = {  # score -> which side of the median is bad
@@ -155,35 +151,6 @@ def path_length(command: np.ndarray) -> float:
     return float(np.sum(np.linalg.norm(np.diff(command, axis=0), axis=1))) if len(command) > 1 else 0.0
 
 
-def activation_distance(ds: Dataset, frames: dict, meta: dict) -> float | None:
-    """Lift: the palm's distance from the task's zone at the decision that activated the grasp."""
-    control = frames.get("agent_control")
-    scene = meta.get("scene") or {}
-    if control is None or "task" not in scene:
-        return None
-    control = control.astype(bool).reshape(-1)
-    if control.all():
-        return None  # never activated
-    k = max(int(np.argmax(~control)) - 1, 0)  # the last decision the operator had control of
-    observation = stage_frames(ds, frames).observation
-    assert observation is not None  # a lift dataset's frames have their observation
-    obs = observation[k].astype(float)
-    palm = obs[EE_POS] * WORLD_SCALE
-    centre = (obs[L_BBOX_P1] + obs[L_BBOX_P2]) / 2 * WORLD_SCALE
-    axis = quat_to_mat(obs[L_OBJECT_QUAT][None])[0][:, 2]
-    zones = ZoneConfig(**(ds.env_parameters.get("lift_env", {}).get("zones") or {}))
-    return zone_distance(
-        palm, centre, axis, float(scene["radius"]), float(scene["half_length"]), scene["task"], zones
-    )
-
-
-# A stage whose operator command starts with a position (the lift's controller): its path is
-# that position's, over the decisions the operator had; other stages' path is the whole command's.
-POSITION_COMMANDS = {stages.LIFT.name: 3}
-# Scores only a stage has, by stage name.
-STAGE_SCORES = {stages.LIFT.name: {"activation_distance": activation_distance}}
-
-
 def _success(ds: Dataset, frames: dict, meta: dict) -> bool | None:
     if "replay_success" in meta:
         return bool(meta["replay_success"])
@@ -250,13 +217,11 @@ def episode_scores(ds: Dataset, episode: int, config: QualityConfig, scale: np.n
     out["live_success"] = bool(live["success"]) if isinstance(live, dict) and "success" in live else None
     command = read.continuous
     if command is not None:
-        if ds.stage in POSITION_COMMANDS:
-            command = command[
-                frames.get("agent_control", np.ones(n, bool)).astype(bool).reshape(-1),
-                : POSITION_COMMANDS[ds.stage],
-            ]
+        width = dataset_stage(ds.stage).position_command
+        if width:
+            command = command[frames.get("agent_control", np.ones(n, bool)).astype(bool).reshape(-1), :width]
         out["path_length"] = path_length(command.astype(float))
-    for name, score in STAGE_SCORES.get(ds.stage or "", {}).items():
+    for name, score in dataset_stage(ds.stage).scores.items():
         out[name] = score(ds, frames, meta)
     return out
 

@@ -20,12 +20,9 @@ from pathlib import Path
 import numpy as np
 
 from vrdemo.dataset.loading import Dataset, open_dataset, stage_frames
+from vrdemo.dataset.stages import get as dataset_stage
 from vrdemo.dataset.summary import summarize
-from vrdemo.envs import hand_sim, lift_sim, stages
-from vrdemo.envs.actions import hand_targets_step
 from vrdemo.envs.batch import SceneRecord
-from vrdemo.envs.hand_config import HandEnvConfig
-from vrdemo.envs.hand_model import hand_joint_ranges
 from vrdemo.envs.render import SlotRenderer, encode_mp4, label_frame, replay_recorded
 from vrdemo.store.lerobot_io import IMAGE_PREFIX
 
@@ -33,7 +30,7 @@ MAX_DEFAULT_EPISODES = 12
 ACTION_COLOURS = ["#e8e8e8", "#2b8cbe", "#e34a33"]  # keep, increase, decrease
 
 
-def _plt():
+def pyplot():
     import matplotlib
 
     matplotlib.use("Agg")
@@ -42,38 +39,14 @@ def _plt():
     return plt
 
 
-def _png(fig) -> str:
+def png_uri(fig) -> str:
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=90, bbox_inches="tight")
-    _plt().close(fig)
+    pyplot().close(fig)
     return "data:image/png;base64," + base64.b64encode(buf.getvalue()).decode()
 
 
-def _hand_limits() -> tuple[np.ndarray, np.ndarray]:
-    ranges = np.array(list(hand_joint_ranges().values()))
-    return ranges[:, 0], ranges[:, 1]
-
-
-def _hand_tau(ds: Dataset, actions: np.ndarray) -> np.ndarray:
-    """The robot's joint targets, rebuilt from the actions with the env's eq. (1) (fingertip coupling included)
-    under the dataset's recorded env parameters (the defaults where it records none)."""
-    params = ds.env_parameters.get("hand_env", {})
-    defaults = HandEnvConfig()
-    lo, hi = _hand_limits()
-    initial = np.asarray(params.get("initial_targets", defaults.initial_targets), float)
-    step = float(params.get("joint_speed", defaults.joint_speed)) * float(
-        params.get("dt_fixed", defaults.dt_fixed)
-    )
-    coupling = float(params.get("fingertip_coupling", defaults.fingertip_coupling))
-    tau = np.empty((len(actions), 8))
-    current = np.clip(initial, lo, hi)
-    for k, a in enumerate(actions):
-        tau[k] = current  # the target the decision was made against
-        current = hand_targets_step(current, a, step, lo, hi, coupling)
-    return tau
-
-
-def _raster(ax, actions: np.ndarray, names: list[str], dt: float, bottom: bool = False) -> None:
+def action_raster(ax, actions: np.ndarray, names: list[str], dt: float, bottom: bool = False) -> None:
     from matplotlib.colors import ListedColormap
 
     ax.imshow(
@@ -103,109 +76,8 @@ def shade_interventions(axes, frames: dict, dt: float) -> None:
             ax.axvspan(start * dt, stop * dt, color="#fdd0a2", alpha=0.5, lw=0, zorder=0)
 
 
-def hand_episode_plots(ds: Dataset, episode: int) -> list[tuple[str, str]]:
-    plt = _plt()
-    frames = ds.episode_frames(episode)
-    read = stage_frames(ds, frames)
-    dt = 1 / ds.fps
-    actions = read.discrete
-    assert actions is not None  # a hand dataset's actions are discrete
-    t = np.arange(len(actions)) * dt
-    theta = read.continuous
-    tau = _hand_tau(ds, actions)
-    lo, hi = _hand_limits()
-    names = ds.features[ds.discrete_key].get("names") or [f"joint {i}" for i in range(8)]
-    fig, axes = plt.subplots(2, 4, figsize=(11, 4.2), sharex=True)
-    for j, ax in enumerate(axes.ravel()):
-        ax.plot(t, tau[:, j], label="robot target τ", color="#2b8cbe")
-        if theta is not None:
-            ax.plot(t, theta[:, j], "--", label="operator θ", color="#e6550d")
-        ax.set_title(names[j], fontsize=9)
-        ax.set_ylim(lo[j] - 0.05, hi[j] + 0.05)
-    axes[0, 0].legend(fontsize=7)
-    for ax in axes[1]:
-        ax.set_xlabel("time (s)")
-    shade_interventions(axes, frames, dt)
-    driven = (
-        " (shaded: the operator held control; elsewhere the policy drove)" if "intervention" in frames else ""
-    )
-    fig.suptitle(f"operator's retargeted θ vs the robot's target τ (rad){driven}", fontsize=10)
-    plots = [("θ vs τ per joint", _png(fig))]
-    obs = read.observation
-    assert obs is not None
-    fig, (a1, a2, a3) = plt.subplots(
-        3, 1, figsize=(11, 5.2), sharex=True, gridspec_kw={"height_ratios": [2.2, 1, 1.2]}
-    )
-    _raster(a1, actions, names, dt)
-    contacts = obs[:, hand_sim.CONTACTS]
-    for i in range(3):
-        a2.step(t, contacts[:, i] + 1.1 * i, where="post", label=f"F{i + 1}")
-    a2.set_yticks([0.5, 1.6, 2.7])
-    a2.set_yticklabels(["F1", "F2", "F3"], fontsize=7)
-    a2.set_title("fingertip contacts", fontsize=9)
-    # palm-frame z of the box centre (the palm normal points at it)
-    distance = (obs[:, hand_sim.BBOX_P1][:, 2] + obs[:, hand_sim.BBOX_P2][:, 2]) / 2 * hand_sim.POSITION_SCALE
-    a3.plot(t, distance * 100, color="#31a354")
-    a3.set_ylabel("cm", fontsize=8)
-    a3.set_title("object centre in front of the palm (drops in the force test show as jumps)", fontsize=9)
-    a3.set_xlabel("time (s)")
-    plots.append(("actions, contacts, object", _png(fig)))
-    return plots
-
-
-def lift_episode_plots(ds: Dataset, episode: int) -> list[tuple[str, str]]:
-    plt = _plt()
-    f = ds.episode_frames(episode)
-    read = stage_frames(ds, f)
-    dt = 1 / ds.fps
-    obs, actions, cont = read.observation, read.discrete, read.continuous
-    assert obs is not None and actions is not None  # a lift dataset records both
-    t = np.arange(len(actions)) * dt
-    control = f.get("agent_control", np.ones(len(t), bool)).astype(bool).reshape(-1)
-    fig, axes = plt.subplots(1, 4, figsize=(12, 2.8))
-    for j, axis in enumerate("xyz"):
-        ax = axes[j]
-        ax.plot(
-            t, obs[:, lift_sim.IK_TARGET][:, j] * lift_sim.WORLD_SCALE, label="IK target", color="#2b8cbe"
-        )
-        if cont is not None:
-            ax.plot(t[control], cont[control, j], "--", label="controller", color="#e6550d")
-        ax.plot(t, obs[:, lift_sim.EE_POS][:, j] * lift_sim.WORLD_SCALE, ":", label="palm", color="#444")
-        ax.set_title(f"{axis} (m)", fontsize=9)
-        _shade_skill(ax, t, control)
-    axes[0].legend(fontsize=7)
-    axes[3].plot(t, obs[:, lift_sim.WRIST_PITCH] * 90, label="pitch (deg)")
-    axes[3].plot(t, obs[:, lift_sim.WRIST_YAW] * 180, label="yaw (deg)")
-    axes[3].legend(fontsize=7)
-    axes[3].set_title("hand pitch, yaw", fontsize=9)
-    _shade_skill(axes[3], t, control)
-    fig.suptitle(
-        "controller vs IK target (shaded: the grasp skill, lift and force test run)", fontsize=10, y=1.05
-    )
-    plots = [("controller vs IK target", _png(fig))]
-    fig, (a1, a2) = plt.subplots(
-        2, 1, figsize=(11, 3.8), sharex=True, gridspec_kw={"height_ratios": [1.6, 1]}
-    )
-    names = ds.features[ds.discrete_key].get("names") or [f"branch {i}" for i in range(actions.shape[1])]
-    _raster(a1, actions, names, dt)
-    height = (obs[:, lift_sim.L_BBOX_P1][:, 2] + obs[:, lift_sim.L_BBOX_P2][:, 2]) / 2 * lift_sim.WORLD_SCALE
-    a2.plot(t, height * 100, color="#31a354")
-    a2.set_ylabel("cm", fontsize=8)
-    a2.set_title("object centre's height", fontsize=9)
-    a2.set_xlabel("time (s)")
-    _shade_skill(a2, t, control)
-    plots.append(("actions, object height", _png(fig)))
-    return plots
-
-
-def _shade_skill(ax, t, control) -> None:
-    if (~control).any():
-        start = t[np.argmax(~control)]
-        ax.axvspan(start, t[-1], color="#fee391", alpha=0.4, lw=0)
-
-
 def generic_episode_plots(ds: Dataset, episode: int) -> list[tuple[str, str]]:
-    plt = _plt()
+    plt = pyplot()
     f = ds.episode_frames(episode)
     t = f["timestamp"].astype(float)
     plots: list[tuple[str, str]] = []
@@ -218,16 +90,18 @@ def generic_episode_plots(ds: Dataset, episode: int) -> list[tuple[str, str]]:
             ax.plot(t, data[:, j], lw=1)
         ax.set_title(f"{key} (first {data.shape[1]} dimensions)", fontsize=9)
         ax.set_xlabel("time (s)")
-        plots.append((key, _png(fig)))
+        plots.append((key, png_uri(fig)))
     return plots
 
 
-# Each stage's own per-episode plots, by stage name; other datasets get the generic ones.
-EPISODE_PLOTS = {stages.HAND.name: hand_episode_plots, stages.LIFT.name: lift_episode_plots}
+def episode_plots(ds: Dataset, episode: int) -> list[tuple[str, str]]:
+    """The episode's figures: its stage's own (dataset/stages.py), else the generic ones."""
+    own = dataset_stage(ds.stage).episode_plots
+    return (own or generic_episode_plots)(ds, episode)
 
 
 def overview_plots(ds: Dataset, summary: dict) -> list[tuple[str, str]]:
-    plt = _plt()
+    plt = pyplot()
     plots = []
     success = summary.get("success") or {}
     groups = success.get("by_object") or success.get("by_task") or {}
@@ -262,7 +136,7 @@ def overview_plots(ds: Dataset, summary: dict) -> list[tuple[str, str]]:
         axes[2].set_title("action shares per branch", fontsize=9)
     else:
         axes[2].axis("off")
-    plots.append(("overview", _png(fig)))
+    plots.append(("overview", png_uri(fig)))
     return plots
 
 
@@ -409,7 +283,7 @@ def write_report(
         body.append(
             f"<p class='small'>Episodes {chosen[0]}–{chosen[-1]} of {len(available)} shown; `vrdemo viz --episode N` shows others.</p>"
         )
-    plotter = EPISODE_PLOTS.get(ds.stage or "", generic_episode_plots)
+    plotter = episode_plots
     for e in chosen:
         meta = ds.vrdemo_episodes[e] if e < len(ds.vrdemo_episodes) else {}
         outcome = meta.get("replay_success")

@@ -105,8 +105,7 @@ def replay_poses(ds: Dataset, episode: int) -> dict:
 
 
 def episode_plots(ds: Dataset, episode: int) -> list[dict]:
-    make = report.EPISODE_PLOTS.get(ds.stage or "", report.generic_episode_plots)
-    return [{"title": title, "src": src} for title, src in make(ds, episode)]
+    return [{"title": title, "src": src} for title, src in report.episode_plots(ds, episode)]
 
 
 def parse_body(raw: bytes) -> dict:
