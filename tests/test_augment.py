@@ -8,8 +8,8 @@ import pytest
 from typer.testing import CliRunner
 
 from vrdemo.augment import AugmentConfig, augment
-from vrdemo.augment.lift import lift_source, snap_scene, spread_steps, transform
-from vrdemo.augment.pipeline import env_configs, replay_lift_candidates
+from vrdemo.augment.lift import lift_source, replay_lift_candidates, snap_scene, spread_steps, transform
+from vrdemo.augment.pipeline import source_envs
 from vrdemo.cli import app
 from vrdemo.dataset.loading import DatasetError, open_dataset, stage_frames
 from vrdemo.envs.hand_sim import HandBatch, HandScene
@@ -181,7 +181,7 @@ def test_augment_lift_writes_verified_episodes_with_lineage(sources, tmp_path):
     manifest = ds.manifest
     assert manifest["operation"] == "augment" and manifest["parents"] == [str(sources["lift"])]
     assert manifest["generated"] == report.generated and len(manifest["acceptance"]) == len(LIFT_LOGS)
-    assert env_configs(ds) == env_configs(
+    assert source_envs(ds) == source_envs(
         open_dataset(sources["lift"])
     )  # an augmented version can seed another
     info = describe_version("dataset", report.version)
@@ -291,7 +291,7 @@ def test_augment_hand_draws_the_procedural_shapes_when_asked(sources, tmp_path):
     generated = ds.vrdemo_episodes[3:]
     assert report.generated == len(generated) > 0 and all(m["replay_success"] for m in generated)
     assert {m["transform"]["kind"][1] for m in generated} <= set(FAMILIES)
-    hand_env, _ = env_configs(ds)  # the new version's env has the families, so its scenes rebuild
+    hand_env = source_envs(ds)["hand_env"]  # the new version's env has the families, so its scenes rebuild
     assert set(FAMILIES) <= set(hand_env.objects)
     batch = HandBatch(hand_env, num_envs=1, nthread=1)
     for m in generated:

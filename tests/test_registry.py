@@ -222,7 +222,7 @@ def test_the_hand_facts_have_one_source():
 
 def test_the_per_stage_pieces_of_the_layers_above_cover_the_recorded_stages():
     """Ingest, augment, the dataset report and live recording keep their per-stage parts keyed by registry names."""
-    from vrdemo.augment.pipeline import AUGMENTERS
+    from vrdemo.augment import stages as augment_stages
     from vrdemo.dataset import stages as dataset_stages
     from vrdemo.ingest import stages as ingest_stages
     from vrdemo.policies.stage_env import StageEnv
@@ -231,7 +231,14 @@ def test_the_per_stage_pieces_of_the_layers_above_cover_the_recorded_stages():
     from vrdemo.record.session import ANCHORS, HEADERS
 
     recorded = {stages.HAND.name, stages.LIFT.name}
-    for pieces in (AUGMENTERS, dataset_stages.names(), ingest_stages.names(), LIVE_STAGES, ANCHORS, HEADERS):
+    for pieces in (
+        augment_stages.names(),
+        dataset_stages.names(),
+        ingest_stages.names(),
+        LIVE_STAGES,
+        ANCHORS,
+        HEADERS,
+    ):
         assert set(pieces) == recorded
     assert dataset_stages.get(stages.LIFT.name).position_command == 3
     assert dataset_stages.get("no such stage").episode_plots is None  # the generic plots

@@ -30,13 +30,24 @@ batched env with the env's grasp skill; only successes are kept.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
+from vrdemo.augment.sources import SourceReport, Sources, generate_rounds, generated_meta
+from vrdemo.augment.stages import AugmentStage, register
+from vrdemo.config import ConfigError
+from vrdemo.dataset.loading import DatasetError, stage_frames
 from vrdemo.envs.actions import DIRECTION
+from vrdemo.envs.commands import stick_for
 from vrdemo.envs.lift_config import LiftEnvConfig
 from vrdemo.envs.lift_model import TABLE_TOP
-from vrdemo.envs.lift_sim import LiftBatch, LiftScene
+from vrdemo.envs.lift_sim import REACH, LiftBatch, LiftScene
+from vrdemo.envs.stages import LIFT
+from vrdemo.ingest.replay import Episode, run_lift_commands
+
+if TYPE_CHECKING:
+    from vrdemo.augment.pipeline import AugmentConfig
 
 GRASP_BRANCH = 5
 
@@ -249,3 +260,113 @@ def padded_actions(candidates: list[LiftCandidate], slots: int) -> np.ndarray:
     for i, c in enumerate(candidates):
         out[i, : len(c.actions)] = c.actions
     return out
+
+
+def augment_lift(
+    sources: Sources,
+    usable: list[int],
+    wanted: list[int],
+    env: LiftEnvConfig,
+    config: AugmentConfig,
+    progress,
+):
+    reports: list[SourceReport] = []
+    parsed: list[LiftSource | None] = []
+    for pos, want in zip(usable, wanted):
+        episode = sources.indices[pos]
+        try:
+            scene = LiftScene.from_dict(sources.scene(pos))
+        except ConfigError as exc:
+            raise DatasetError(
+                f"{sources.ds.root}: episode {episode}: its scene cannot be built ({exc})"
+            ) from None
+        reports.append(SourceReport(episode, scene.task, want))
+        f = sources.ds.episode_frames(episode)
+        n = len(f["index"])
+        try:
+            parsed.append(
+                lift_source(
+                    episode,
+                    scene,
+                    stage_frames(sources.ds, f).complete(sources.ds.root)[1],
+                    f["agent_control"].reshape(n),
+                    env,
+                    config.segment_distance,
+                )
+            )
+        except SourceError as exc:
+            reports[-1].unusable = str(exc)
+            parsed.append(None)
+    batch = LiftBatch(env, num_envs=config.batch_size)
+
+    def draw(s: int, rng: np.random.Generator):
+        source = parsed[s]
+        assert source is not None  # only usable sources are drawn from
+        candidate = transform(source, draw_scene(batch, rng, source.scene.task), env, config.approach)
+        reason = reject_reason(candidate, env)
+        return (candidate, None) if reason is None else (None, reason)
+
+    def describe(s: int, candidate: LiftCandidate, ep: Episode, index: int) -> dict:
+        return generated_meta(
+            ep,
+            candidate.source.index,
+            sources.meta(usable[s]),
+            index,
+            {
+                "segment_move": [round(float(v), 6) for v in candidate.move],
+                "segment_start": candidate.source.segment_start,
+                "added_decisions": candidate.added_decisions,
+                "radius_change": round(candidate.scene.radius - candidate.source.scene.radius, 6),
+                "half_length_change": round(
+                    candidate.scene.half_length - candidate.source.scene.half_length, 6
+                ),
+            },
+        )
+
+    try:
+        generated, replayed = generate_rounds(
+            reports, config, draw, lambda cands: replay_lift_candidates(batch, cands), describe, progress
+        )
+    finally:
+        batch.close()
+    return reports, generated, replayed
+
+
+def replay_lift_candidates(batch: LiftBatch, candidates: list[LiftCandidate]) -> list[Episode]:
+    """Each candidate's reach stepped in `batch`; the continuous commands recorded are the IK
+    targets the actions ask for (no controller was held), the thumbstick and button that give them.
+    The button reads held from the activation to the episode's end, as in a person's logs (they
+    hold the trigger while the hand grasps and the arm lifts): a policy that regresses `action`
+    learns a step, not a one-decision impulse among ~220 zeros."""
+    plan = padded_actions(candidates, batch.num_envs)
+    step = batch.target_step
+
+    def decide(k: int, b: LiftBatch):
+        control = b.phase == REACH
+        actions = plan[:, k] if k < plan.shape[1] else np.zeros_like(plan[:, 0])
+        actions = np.where(control[:, None], actions, 0)
+        commanded = b.target + DIRECTION[actions[:, :3]] * step
+        button = np.where(control, actions[:, 5], 1)[:, None]
+        continuous = np.concatenate(
+            [commanded, stick_for(actions[:, 3], actions[:, 4]), button], axis=1
+        ).astype(np.float32)
+        return actions, continuous, control
+
+    episodes = run_lift_commands(batch, [c.scene for c in candidates], decide)
+    for ep in episodes:
+        if not ep.success:
+            ep.info["failure"] = lift_failure(ep.info)
+    return episodes
+
+
+def lift_failure(info: dict) -> str:
+    if not info.get("activated"):
+        return "episode ended before the activation (cylinder knocked off the table)"
+    if not info.get("correct_activation"):
+        return "activation outside the task's zone"
+    if not info.get("lifted"):
+        return "not lifted"
+    return "dropped in the force test"
+
+
+register(LIFT.name, AugmentStage(augment_lift, env_field="lift_env"))
