@@ -221,23 +221,20 @@ def test_the_hand_facts_have_one_source():
 
 
 def test_the_per_stage_pieces_of_the_layers_above_cover_the_recorded_stages():
-    """Ingest, augment, the dataset report and live recording keep their per-stage parts keyed by registry names."""
+    """Ingest, augment, the dataset tools and live recording take each stage's part from their own registries."""
     from vrdemo.augment import stages as augment_stages
     from vrdemo.dataset import stages as dataset_stages
     from vrdemo.ingest import stages as ingest_stages
     from vrdemo.policies.stage_env import StageEnv
     from vrdemo.readers.raw_log import DEFAULT_INPUTS, INPUT_KINDS
-    from vrdemo.record.live import LIVE_STAGES
-    from vrdemo.record.session import ANCHORS, HEADERS
+    from vrdemo.record import stages as record_stages
 
     recorded = {stages.HAND.name, stages.LIFT.name}
     for pieces in (
         augment_stages.names(),
         dataset_stages.names(),
         ingest_stages.names(),
-        LIVE_STAGES,
-        ANCHORS,
-        HEADERS,
+        record_stages.names(),
     ):
         assert set(pieces) == recorded
     assert dataset_stages.get(stages.LIFT.name).position_command == 3

@@ -9,7 +9,7 @@ from vrdemo.config import ConfigError, field
 from vrdemo.envs import stages
 from vrdemo.ingest.retarget import ALL_FEATURES
 from vrdemo.readers.raw_log import HANDS, SAFE_NAME
-from vrdemo.record.live import live_stage
+from vrdemo.record.stages import live_stage
 from vrdemo.webguard import normalize_origin, token_problem, token_required
 
 

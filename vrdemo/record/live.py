@@ -19,10 +19,9 @@ headset renders): an episode's frames are bounded by its length in device time.
 from __future__ import annotations
 
 import math
-import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
 import numpy as np
 import orjson
@@ -30,24 +29,14 @@ import orjson
 from vrdemo import jsonsafe
 from vrdemo.envs import stages
 from vrdemo.envs.batch import SceneRecord
-from vrdemo.envs.lift_env import lift_outcome
-from vrdemo.envs.lift_sim import GRASP, LIFT, REACH, TEST
-from vrdemo.ingest.demonstration import from_controller_log, from_hand_log
 from vrdemo.ingest.pipeline import IngestConfig
-from vrdemo.ingest.replay import hand_actions, lift_actions
 from vrdemo.ingest.resample import close_clock_jumps
 from vrdemo.readers import RawLog
-from vrdemo.readers.jsonl import (
-    controller_stream,
-    hand_stream,
-    parse_controller_frame,
-    parse_hand_frame,
-    write_jsonl,
-)
+from vrdemo.readers.jsonl import write_jsonl
 from vrdemo.readers.raw_log import parse_header
+from vrdemo.record.stages import live_stage
 
 SKELETON = "webxr25"  # what WebXR's XRHand gives
-PHASE_NAMES = {REACH: "reach", GRASP: "grasp (skill)", LIFT: "lift", TEST: "force test"}
 
 
 @dataclass
@@ -239,111 +228,6 @@ def new_batch(stage: str, config: IngestConfig, skill=None):
     """The one-slot simulator a live session steps (the same classes replay uses); `skill`: the
     lift stage's hand skill (a PolicySkill), the scripted expert when None."""
     return stages.get(stage).make_sim(1, config.env_config(stage), nthread=1, skill=skill)
-
-
-# ------------------------------------------------------------ the stages' parts
-def _hand_frame(record: dict, path: Path, line: int) -> tuple[float, Any, bool]:
-    t, poses, tracked = parse_hand_frame(record, SKELETON, path, line)
-    return t, poses, tracked
-
-
-def _controller_frame(record: dict, path: Path, line: int) -> tuple[float, Any, bool]:
-    value = parse_controller_frame(record, path, line)
-    return value["t"], value, value["tracked"]
-
-
-def _follow_hand(episode: LiveEpisode, log: RawLog, ready: int) -> int:
-    """Step the hand decisions up to `ready` from the retargeted log so far; returns how many."""
-    c = episode.config
-    stepped = 0
-    demo = from_hand_log(log, c.hand_env.dt_fixed, c.hand_env.n_grasp, c.retarget, c.clock_jump)
-    assert demo.theta is not None
-    for k in range(episode.decided, ready):
-        start = time.perf_counter()
-        actions = episode.drive(k, hand_actions(episode.batch, demo.theta[k][None]), demo.theta[k])
-        result = episode.batch.step(actions)
-        episode.step_seconds.append(time.perf_counter() - start)
-        episode.actions.append(actions[0])
-        stepped += 1
-        if result.terminated[0]:
-            episode.outcome = Outcome(
-                bool(result.success[0]),
-                k + 1,
-                {"object": episode.header["scene"]["kind"], "force_test": result.force_test[0].tolist()},
-            )
-            break
-    return stepped
-
-
-def _follow_lift(episode: LiveEpisode, log: RawLog, ready: int) -> int:
-    """Step the lift decisions up to `ready` from the controller log so far; returns how many."""
-    c = episode.config
-    stepped = 0
-    demo = from_controller_log(
-        log, c.lift_env.dt_fixed, np.asarray(c.lift_env.initial_target, float), c.controller, c.clock_jump
-    )
-    assert demo.controller is not None and demo.pitch is not None
-    assert demo.yaw is not None and demo.grasp is not None
-    b = episode.batch
-    for k in range(episode.decided, min(ready, demo.decisions)):
-        start = time.perf_counter()
-        actions, control = lift_actions(
-            b, demo.controller[k][None], demo.pitch[k : k + 1], demo.yaw[k : k + 1], demo.grasp[k : k + 1]
-        )
-        actions = episode.drive(k, actions)
-        actions[~control] = 0  # the env ignores them while the skill runs; logged as ingest replays them
-        result = b.step(actions)
-        episode.step_seconds.append(time.perf_counter() - start)
-        episode.actions.append(actions[0])
-        stepped += 1
-        if result.terminated[0] or result.truncated[0] or k + 1 >= episode.limit:
-            episode.outcome = Outcome(bool(result.success[0]), k + 1, lift_outcome(b, 0))
-            break
-    return stepped
-
-
-def _lift_limit(config: IngestConfig) -> int:
-    return config.lift_env.max_decisions
-
-
-@dataclass(frozen=True)
-class LiveStage:
-    """A stage's part of live recording: how its frames are read and its decisions followed."""
-
-    parse_frame: Callable[
-        [dict, Path, int], tuple[float, Any, bool]
-    ]  # (record, path, line) -> (t, value, tracked)
-    stream: Callable[[list, list, list, list], Any]  # (times, values, tracked, lines) -> the log's stream
-    limit: Callable[[IngestConfig], int]  # decisions an episode lasts at most
-    follow: Callable[[LiveEpisode, RawLog, int], int]  # (episode, log so far, ready) -> decisions stepped
-    status: Callable[[Any], str]  # (batch) -> what the page shows while recording
-    retargets: bool = False  # the log names the hand retargeting it was followed with
-
-
-# By registry name; a stage without one cannot be recorded live.
-LIVE_STAGES = {
-    stages.HAND.name: LiveStage(
-        _hand_frame,
-        lambda times, values, tracked, lines: hand_stream(list(zip(times, values, tracked)), lines),
-        lambda config: config.hand_env.n_grasp,
-        _follow_hand,
-        lambda batch: "grasping",
-        retargets=True,
-    ),
-    stages.LIFT.name: LiveStage(
-        _controller_frame,
-        lambda times, values, tracked, lines: controller_stream(values, lines),
-        _lift_limit,
-        _follow_lift,
-        lambda batch: PHASE_NAMES.get(int(batch.phase[0]), "running"),
-    ),
-}
-
-
-def live_stage(stage: str) -> LiveStage:
-    if stage not in LIVE_STAGES:
-        raise ValueError(f"the {stage} stage cannot be recorded live (known: {', '.join(LIVE_STAGES)})")
-    return LIVE_STAGES[stage]
 
 
 __all__ = ["LiveEpisode", "Outcome", "new_batch", "SKELETON"]

@@ -34,9 +34,10 @@ from vrdemo.readers import LogError, read_log
 from vrdemo.readers.jsonl import write_jsonl
 from vrdemo.readers.raw_log import SAFE_NAME
 from vrdemo.record.config import RecordConfig
-from vrdemo.record.live import SKELETON, LiveEpisode, live_stage, new_batch
+from vrdemo.record.live import LiveEpisode, new_batch
 from vrdemo.record.policy_control import LivePolicy, PolicyDriver, Takeover
 from vrdemo.record.scenes import SceneSource, load_scene_list
+from vrdemo.record.stages import live_stage
 
 CONTROLS = ("toggle", "start", "discard", "next", "retry")
 RESUME_GAP = (
@@ -218,7 +219,7 @@ class RecordSession:
 
     def anchor(self) -> list[float]:
         """The robot point the page puts at the operator's hand/controller: palm centre, or the arm's start target."""
-        return ANCHORS[self.stage](self)
+        return live_stage(self.stage).anchor(self)
 
     def xr_from_robot(self) -> list[list[float]]:
         rotation = robot_from_tracking(self.ingest_config.controller) / self.ingest_config.controller.scale
@@ -294,7 +295,7 @@ class RecordSession:
             "episode": self.episode_name,
             "recorded_at": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
         }
-        header.update(HEADERS[self.stage](self))
+        header.update(live_stage(self.stage).header(self))
         return header
 
     # ----------------------------------------------------------------- input
@@ -392,24 +393,3 @@ class RecordSession:
 
 
 __all__ = ["RecordSession", "SessionLog", "CONTROLS"]
-
-
-def _hand_header(session: RecordSession) -> dict:
-    header: dict = {"skeleton": SKELETON}
-    if session.config.calibration:
-        header["calibration"] = {k: list(v) for k, v in session.config.calibration.items()}
-    if session.config.calibrate:
-        header["calibration_pose"] = session.calibration_pose
-    return header
-
-
-# Each stage's part of a session, by registry name: the log header fields of its input, and the
-# robot point the page puts at the operator's hand or controller (the palm centre; the arm's start target).
-HEADERS = {
-    stages.HAND.name: _hand_header,
-    stages.LIFT.name: lambda session: {"controller_frame": "tracking_origin"},
-}
-ANCHORS = {
-    stages.HAND.name: lambda session: session.batch.hm.palm_pos.tolist(),
-    stages.LIFT.name: lambda session: list(session.ingest_config.lift_env.initial_target),
-}
