@@ -28,9 +28,7 @@ from vrdemo.envs.stages import HAND
 from vrdemo.ingest.replay import Episode, run_hand_commands
 
 if TYPE_CHECKING:
-    from vrdemo.augment.pipeline import AugmentConfig
-
-HAND_KINDS = ("same", "all", "shapes", "all+shapes")
+    from vrdemo.augment.config import AugmentConfig
 
 
 def with_drawn_kinds(env: HandEnvConfig, kinds: str) -> HandEnvConfig:

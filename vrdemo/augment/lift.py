@@ -34,6 +34,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from vrdemo.augment.config import APPROACHES
 from vrdemo.augment.sources import SourceReport, Sources, generate_rounds, generated_meta
 from vrdemo.augment.stages import AugmentStage, register
 from vrdemo.config import ConfigError
@@ -47,7 +48,7 @@ from vrdemo.envs.stages import LIFT
 from vrdemo.ingest.replay import Episode, run_lift_commands
 
 if TYPE_CHECKING:
-    from vrdemo.augment.pipeline import AugmentConfig
+    from vrdemo.augment.config import AugmentConfig
 
 GRASP_BRANCH = 5
 
@@ -161,9 +162,6 @@ def spread_steps(axis_moves: np.ndarray, extra: int) -> tuple[np.ndarray, int]:
         chosen = room[np.round(np.linspace(0, len(room) - 1, take)).astype(int)] if take < len(room) else room
         moves[chosen] += sign
     return moves, (abs(extra) - take) * sign
-
-
-APPROACHES = ("replan", "stretch")
 
 
 def transform(

@@ -24,10 +24,9 @@ from typing import Any, Callable
 
 import vrdemo
 from vrdemo.augment import stages as augment_stages
-from vrdemo.augment.hand import HAND_KINDS
-from vrdemo.augment.lift import APPROACHES
+from vrdemo.augment.config import AugmentConfig
 from vrdemo.augment.sources import SourceReport, Sources
-from vrdemo.config import ConfigError, field, from_dict, to_dict
+from vrdemo.config import ConfigError, from_dict, to_dict
 from vrdemo.dataset.loading import Dataset, DatasetError, open_dataset
 from vrdemo.envs import stages
 from vrdemo.envs.render import CameraConfig
@@ -36,61 +35,6 @@ from vrdemo.store.lerobot_io import LAYOUT, dataset_cameras, write_dataset
 from vrdemo.store.manifest import Manifest, derive, fingerprint_of
 
 SCHEMA = 2  # bump when what augment generates changes (2: the re-planned approach)
-
-
-@dataclass
-class AugmentConfig:
-    """Parameters of `vrdemo augment`; all of them enter the new version's fingerprint."""
-
-    per_demo: int = field(32, doc="Accepted episodes wanted per source episode (ignored when total is set).")
-    total: int = field(
-        0, doc="Accepted episodes wanted in all, spread evenly over the source episodes (0: use per_demo)."
-    )
-    seed: int = field(
-        0, doc="Seed of the scene draws; the same seed, source and parameters give the same episodes."
-    )
-    attempts: int = field(
-        4, doc="Candidates drawn per wanted episode at most, before a source is given up on."
-    )
-    segment_distance: float = field(
-        0.08,
-        doc="Lift: the object-centric segment is the end of the reach within this distance (m) of the activation pose; it moves with the cylinder.",
-    )
-    approach: str = field(
-        "replan",
-        doc="Lift: how the reach gets to the moved segment: replan (straight, every axis a step per decision, the wrist turned on the way) or stretch (the person's approach with the extra steps spread over it).",
-    )
-    hand_kinds: str = field(
-        "same",
-        doc="Hand: draw new objects of the demonstration's kind (same), of every kind of the source's env (all), of the procedural families (shapes: box, rod, capsule, ellipsoid, handled, ring; docs/envs.md), or of both (all+shapes).",
-    )
-    keep_sources: bool = field(
-        True, doc="Put the source episodes into the new version before the generated ones."
-    )
-    skip_failed: bool = field(
-        False, doc="Leave out source episodes whose own replay failed (otherwise they are refused)."
-    )
-    batch_size: int = field(64, doc="Candidates replayed together in one batched env.")
-    cameras: CameraConfig = field(
-        factory=CameraConfig,
-        doc="Cameras of the new version (`--cameras`); no names: the source's own cameras, at its size.",
-    )
-
-    def validate(self) -> None:
-        if self.per_demo < 1:
-            raise ConfigError(f"per_demo must be at least 1, got {self.per_demo}")
-        if self.total < 0:
-            raise ConfigError(f"total must be at least 1 (or 0 to use per_demo), got {self.total}")
-        if self.attempts < 1:
-            raise ConfigError(f"attempts must be at least 1, got {self.attempts}")
-        if self.segment_distance <= 0:
-            raise ConfigError("segment_distance must be positive")
-        if self.approach not in APPROACHES:
-            raise ConfigError(f"approach must be one of {', '.join(APPROACHES)}, got {self.approach!r}")
-        if self.hand_kinds not in HAND_KINDS:
-            raise ConfigError(f"hand_kinds must be one of {', '.join(HAND_KINDS)}, got {self.hand_kinds!r}")
-        if self.batch_size < 1:
-            raise ConfigError("batch_size must be at least 1")
 
 
 @dataclass
@@ -168,6 +112,10 @@ def augment(
     config = config or AugmentConfig()
     config.validate()
     ds = open_dataset(dataset)
+    if ds.stage not in augment_stages.names():
+        raise DatasetError(
+            f"{ds.root}: not a vrdemo dataset of the {' or '.join(augment_stages.names())} stage; augment needs vrdemo's scene metadata"
+        )
     sources = Sources(ds, config.skip_failed)
     root = Path(out) if out is not None else dataset_store(sources.stage)
     digest = fingerprint(ds, config)

@@ -13,12 +13,11 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from vrdemo.augment import stages as augment_stages
 from vrdemo.dataset.loading import Dataset, DatasetError, stage_frames
 from vrdemo.ingest.replay import Episode
 
 if TYPE_CHECKING:
-    from vrdemo.augment.pipeline import AugmentConfig
+    from vrdemo.augment.config import AugmentConfig
 
 
 @dataclass
@@ -56,9 +55,9 @@ class Sources:
     def __init__(self, ds: Dataset, skip_failed: bool):
         self.ds = ds
         stage = ds.stage
-        if stage not in augment_stages.names():
+        if stage is None:
             raise DatasetError(
-                f"{ds.root}: not a vrdemo dataset of the {' or '.join(augment_stages.names())} stage; augment needs vrdemo's scene metadata"
+                f"{ds.root}: not a vrdemo dataset (no stage); augment needs vrdemo's scene metadata"
             )
         self.stage = stage
         if len(ds.vrdemo_episodes) != ds.num_episodes:

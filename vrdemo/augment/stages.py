@@ -11,7 +11,7 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any, Callable
 
 if TYPE_CHECKING:
-    from vrdemo.augment.pipeline import AugmentConfig
+    from vrdemo.augment.config import AugmentConfig
     from vrdemo.augment.sources import Sources
 
 

@@ -10,15 +10,19 @@ beside its `envs.stages.register` (tests/test_registry.py's toy stage does).
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Callable
+from typing import TYPE_CHECKING, Any, Callable
 
 from vrdemo.config import ConfigError
 
 if TYPE_CHECKING:
     from vrdemo.ingest.demonstration import Demonstration
-    from vrdemo.ingest.pipeline import IngestConfig
     from vrdemo.ingest.replay import Episode
     from vrdemo.readers import RawLog
+
+
+# The ingest config (pipeline.IngestConfig) the parts are called with: typed loosely here, since
+# pipeline.py looks the parts up in this module.
+IngestConfig = Any
 
 
 @dataclass(frozen=True)

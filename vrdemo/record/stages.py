@@ -12,8 +12,11 @@ from typing import TYPE_CHECKING, Any, Callable
 if TYPE_CHECKING:
     from vrdemo.ingest.pipeline import IngestConfig
     from vrdemo.readers import RawLog
-    from vrdemo.record.live import LiveEpisode
-    from vrdemo.record.session import RecordSession
+
+# The live episode (live.LiveEpisode) and the session (session.RecordSession) the parts are called
+# with: typed loosely here, since those modules look the parts up in this one.
+LiveEpisode = Any
+RecordSession = Any
 
 
 @dataclass(frozen=True)
