@@ -13,6 +13,7 @@ LAYERS = {
     "progress": 0,
     "webguard": 0,
     "jsonsafe": 0,
+    "registry": 0,
     "readers": 1,
     "envs": 1,
     "store": 2,

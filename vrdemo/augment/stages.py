@@ -10,6 +10,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any, Callable
 
+from vrdemo.registry import StageParts
+
 if TYPE_CHECKING:
     from vrdemo.augment.config import AugmentConfig
     from vrdemo.augment.sources import Sources
@@ -29,23 +31,6 @@ class AugmentStage:
     env_for: Callable[[Any, AugmentConfig], Any] = _same_env
 
 
-_PARTS: dict[str, AugmentStage] = {}
-
-
-def register(stage: str, part: AugmentStage) -> AugmentStage:
-    if stage in _PARTS:
-        raise ValueError(f"the {stage} stage's augmenter is already registered")
-    _PARTS[stage] = part
-    return part
-
-
-def unregister(stage: str) -> None:
-    _PARTS.pop(stage, None)
-
-
-def names() -> tuple[str, ...]:
-    return tuple(_PARTS)
-
-
-def get(stage: str) -> AugmentStage:
-    return _PARTS[stage]  # Sources refuses a dataset of a stage without one
+_PARTS: StageParts[AugmentStage] = StageParts("augmenter", None)
+register, unregister, names = _PARTS.register, _PARTS.unregister, _PARTS.names
+get = _PARTS.get

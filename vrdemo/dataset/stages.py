@@ -11,6 +11,8 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Callable
 
+from vrdemo.registry import StageParts
+
 if TYPE_CHECKING:
     from vrdemo.dataset.loading import Dataset
 
@@ -29,25 +31,11 @@ class DatasetStage:
     scores: dict[str, Score] = field(default_factory=dict)  # quality scores only this stage has
 
 
-_PARTS: dict[str, DatasetStage] = {}
+_PARTS: StageParts[DatasetStage] = StageParts("dataset part", None)
+register, unregister, names = _PARTS.register, _PARTS.unregister, _PARTS.names
 _NONE = DatasetStage()
-
-
-def register(stage: str, part: DatasetStage) -> DatasetStage:
-    if stage in _PARTS:
-        raise ValueError(f"the {stage} stage's dataset part is already registered")
-    _PARTS[stage] = part
-    return part
-
-
-def unregister(stage: str) -> None:
-    _PARTS.pop(stage, None)
-
-
-def names() -> tuple[str, ...]:
-    return tuple(_PARTS)
 
 
 def get(stage: str | None) -> DatasetStage:
     """The stage's part; a stage without one (or a dataset of no known stage) gets the generic one."""
-    return _PARTS.get(stage or "", _NONE)
+    return _PARTS.find(stage) or _NONE

@@ -13,6 +13,7 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any, Callable
 
 from vrdemo.config import ConfigError
+from vrdemo.registry import StageParts
 
 if TYPE_CHECKING:
     from vrdemo.ingest.demonstration import Demonstration
@@ -35,26 +36,11 @@ class IngestStage:
     env_field: str | None = None
 
 
-_PARTS: dict[str, IngestStage] = {}
-
-
-def register(stage: str, part: IngestStage) -> IngestStage:
-    if stage in _PARTS:
-        raise ValueError(f"the {stage} stage's ingest is already registered")
-    _PARTS[stage] = part
-    return part
-
-
-def unregister(stage: str) -> None:
-    _PARTS.pop(stage, None)
-
-
-def names() -> tuple[str, ...]:
-    return tuple(_PARTS)
-
-
-def get(stage: str) -> IngestStage:
-    try:
-        return _PARTS[stage]
-    except KeyError:
-        raise ConfigError(f"the {stage} stage has no ingest (its recorded logs have no converter)") from None
+_PARTS: StageParts[IngestStage] = StageParts(
+    "ingest",
+    lambda stage, known: ConfigError(
+        f"the {stage} stage has no ingest (its recorded logs have no converter)"
+    ),
+)
+register, unregister, names = _PARTS.register, _PARTS.unregister, _PARTS.names
+get = _PARTS.get

@@ -9,6 +9,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Callable
 
+from vrdemo.registry import StageParts
+
 if TYPE_CHECKING:
     from vrdemo.ingest.pipeline import IngestConfig
     from vrdemo.readers import RawLog
@@ -35,25 +37,9 @@ class LiveStage:
     retargets: bool = False  # the log names the hand retargeting it was followed with
 
 
-_PARTS: dict[str, LiveStage] = {}
-
-
-def register(stage: str, part: LiveStage) -> LiveStage:
-    if stage in _PARTS:
-        raise ValueError(f"the {stage} stage's live recording is already registered")
-    _PARTS[stage] = part
-    return part
-
-
-def unregister(stage: str) -> None:
-    _PARTS.pop(stage, None)
-
-
-def names() -> tuple[str, ...]:
-    return tuple(_PARTS)
-
-
-def live_stage(stage: str) -> LiveStage:
-    if stage not in _PARTS:
-        raise ValueError(f"the {stage} stage cannot be recorded live (known: {', '.join(_PARTS)})")
-    return _PARTS[stage]
+_PARTS: StageParts[LiveStage] = StageParts(
+    "live recording",
+    lambda stage, known: ValueError(f"the {stage} stage cannot be recorded live (known: {', '.join(known)})"),
+)
+register, unregister, names = _PARTS.register, _PARTS.unregister, _PARTS.names
+live_stage = _PARTS.get
