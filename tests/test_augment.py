@@ -12,9 +12,9 @@ from vrdemo.augment.lift import lift_source, replay_lift_candidates, snap_scene,
 from vrdemo.augment.pipeline import source_envs
 from vrdemo.cli import app
 from vrdemo.dataset.loading import DatasetError, open_dataset, stage_frames
-from vrdemo.envs.hand_sim import HandBatch, HandScene
-from vrdemo.envs.lift_config import LiftEnvConfig
-from vrdemo.envs.lift_sim import LiftBatch, LiftScene
+from vrdemo.envs.hand.sim import HandBatch, HandScene
+from vrdemo.envs.lift.config import LiftEnvConfig
+from vrdemo.envs.lift.sim import LiftBatch, LiftScene
 from vrdemo.ingest.pipeline import ingest
 from vrdemo.ingest.replay import run_hand_commands
 from vrdemo.paths import samples_dir
@@ -279,7 +279,7 @@ def test_bench_augment_reports_what_it_made():
 
 def test_augment_hand_draws_the_procedural_shapes_when_asked(sources, tmp_path):
     from vrdemo.config import ConfigError
-    from vrdemo.envs.hand_sim import HandBatch, HandScene
+    from vrdemo.envs.hand.sim import HandBatch, HandScene
     from vrdemo.envs.shapes import FAMILIES
 
     report = augment(

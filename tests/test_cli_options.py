@@ -90,8 +90,8 @@ def test_each_override_is_validated_as_it_is_applied():
 
 
 def test_values_are_parsed_by_the_key_type():
-    from vrdemo.envs.hand_config import HandEnvConfig
-    from vrdemo.envs.lift_config import LiftEnvConfig
+    from vrdemo.envs.hand.config import HandEnvConfig
+    from vrdemo.envs.lift.config import LiftEnvConfig
     from vrdemo.evaluation.experiment_sweep import SweepConfig
 
     assert override(HandEnvConfig(), "objects", "[cube, sphere]").objects == ["cube", "sphere"]

@@ -1,8 +1,8 @@
 import pytest
 
 from vrdemo.config import ConfigError, describe, from_dict, load_yaml, to_dict
-from vrdemo.envs.hand_config import HandEnvConfig
-from vrdemo.envs.lift_config import LiftEnvConfig
+from vrdemo.envs.hand.config import HandEnvConfig
+from vrdemo.envs.lift.config import LiftEnvConfig
 
 
 @pytest.mark.parametrize("cls", [HandEnvConfig, LiftEnvConfig])
@@ -97,7 +97,15 @@ def test_docs_list_every_default(cls, doc):
 
 
 @pytest.mark.parametrize(
-    "name", ["hand.yaml", "hand-shapes.yaml", "lift.yaml", "lift-many-demos.yaml", "lift-fast.yaml"]
+    "name",
+    [
+        "hand.yaml",
+        "hand-shapes.yaml",
+        "lift.yaml",
+        "lift-many-demos.yaml",
+        "lift-fast.yaml",
+        "lift-before-mlagents.yaml",
+    ],
 )
 def test_shipped_training_configs_load_and_validate(name):
     from pathlib import Path
@@ -107,6 +115,29 @@ def test_shipped_training_configs_load_and_validate(name):
     config = load_yaml(TrainConfig, Path(__file__).parents[1] / "policies" / name)
     config.validate()
     assert config.stage == name.split(".")[0].split("-")[0]
+
+
+def test_the_lift_configs_train_on_mlagents_semantics_and_one_keeps_the_former():
+    """Every lift config but lift-before-mlagents.yaml has ML-Agents' semantics (the defaults); that one is
+    lift-many-demos.yaml with vrdemo's former semantics and nothing else changed."""
+    from pathlib import Path
+
+    from vrdemo.config import to_dict
+    from vrdemo.policies.config import BEFORE_MLAGENTS_DEFAULTS, TrainConfig
+
+    folder = Path(__file__).parents[1] / "policies"
+    defaults = to_dict(TrainConfig(stage="lift"))
+    for name in ("lift.yaml", "lift-many-demos.yaml", "lift-fast.yaml"):
+        config = to_dict(load_yaml(TrainConfig, folder / name))
+        for section, old in BEFORE_MLAGENTS_DEFAULTS.items():
+            for key in old:
+                assert config[section][key] == defaults[section][key], (name, section, key)
+    former = to_dict(load_yaml(TrainConfig, folder / "lift-before-mlagents.yaml"))
+    many = to_dict(load_yaml(TrainConfig, folder / "lift-many-demos.yaml"))
+    for section, old in BEFORE_MLAGENTS_DEFAULTS.items():
+        assert all(former[section][k] == v != many[section][k] for k, v in old.items()), section
+        many[section].update(old)
+    assert former == many
 
 
 def test_the_fast_lift_config_is_the_many_demos_one_with_its_two_changes():

@@ -17,8 +17,8 @@ from vrdemo.dataset.hand import hand_episode_plots
 from vrdemo.dataset.loading import open_dataset
 from vrdemo.dataset.quality import assess
 from vrdemo.dataset.serve import VizServer
-from vrdemo.envs.hand_config import HandEnvConfig
-from vrdemo.envs.hand_sim import HandBatch
+from vrdemo.envs.hand.config import HandEnvConfig
+from vrdemo.envs.hand.sim import HandBatch
 from vrdemo.ingest.pipeline import IngestConfig, ingest
 from vrdemo.paths import samples_dir
 from vrdemo.policies.checkpoint import load_policy, save_policy

@@ -6,8 +6,8 @@ from typer.testing import CliRunner
 
 from vrdemo.cli import app
 from vrdemo.config import ConfigError, from_dict
-from vrdemo.envs.hand_config import HandEnvConfig
-from vrdemo.envs.hand_sim import HandBatch, HandScene
+from vrdemo.envs.hand.config import HandEnvConfig
+from vrdemo.envs.hand.sim import HandBatch, HandScene
 from vrdemo.evaluation.protocol import novel_object_paths, run_eval
 from vrdemo.policies.checkpoint import save_policy
 from vrdemo.policies.config import NetworkConfig

@@ -5,10 +5,10 @@ import pytest
 import vrdemo  # noqa: F401  (registers the env ids)
 from vrdemo.config import ConfigError, from_dict
 from vrdemo.envs.actions import apply_actions, discretize
-from vrdemo.envs.hand_config import HandEnvConfig
-from vrdemo.envs.hand_env import ProximityGraspEnv, ProximityGraspVectorEnv
-from vrdemo.envs.hand_expert import run_expert
-from vrdemo.envs.hand_sim import OBS_SIZE, HandBatch
+from vrdemo.envs.hand.config import HandEnvConfig
+from vrdemo.envs.hand.env import ProximityGraspEnv, ProximityGraspVectorEnv
+from vrdemo.envs.hand.expert import run_expert
+from vrdemo.envs.hand.sim import OBS_SIZE, HandBatch
 from vrdemo.envs.objects import load_custom_object
 
 
@@ -223,7 +223,7 @@ def test_passes_gymnasium_env_checker():
 def _placed(batch, kind: str, quat):
     """Slot 0 with `kind`'s box centre 12 cm below the palm centre, turned by `quat` (w, x, y, z)."""
     from vrdemo.envs.geometry import quat_to_mat
-    from vrdemo.envs.hand_sim import HandScene
+    from vrdemo.envs.hand.sim import HandScene
 
     centre = batch.hm.kinds[batch.kind_by_name(kind)].center
     position = batch.hm.palm_pos - [0, 0, 0.12] - quat_to_mat(np.asarray(quat, float)) @ centre

@@ -16,11 +16,11 @@ from vrdemo.config import ConfigError
 from vrdemo.envs import stages
 from vrdemo.envs.actions import DIRECTION
 from vrdemo.envs.commands import stick_for
-from vrdemo.envs.hand_env import ProximityGraspEnv
-from vrdemo.envs.hand_expert import HandExpert
+from vrdemo.envs.hand.env import ProximityGraspEnv
+from vrdemo.envs.hand.expert import HandExpert
 from vrdemo.envs.lerobot_env import LeRobotStageEnv, feature_problems, lerobot_features
-from vrdemo.envs.lift_env import GraspAndLiftEnv
-from vrdemo.envs.lift_expert import LiftExpert
+from vrdemo.envs.lift.env import GraspAndLiftEnv
+from vrdemo.envs.lift.expert import LiftExpert
 from vrdemo.evaluation.lerobot_policy import check_fits, evaluate_lerobot
 from vrdemo.policies.stage_env import StageEnv
 

@@ -5,14 +5,14 @@ from gymnasium.utils.env_checker import check_env
 
 import vrdemo.envs  # noqa: F401  (registers the ids)
 from vrdemo.config import ConfigError
-from vrdemo.envs.hand_env import observation_space as hand_observation_space
-from vrdemo.envs.lift_config import LiftEnvConfig, ZoneConfig
-from vrdemo.envs.lift_env import GraspAndLiftEnv
-from vrdemo.envs.lift_expert import LiftExpert, run_lift_expert
-from vrdemo.envs.lift_geometry import grasp_zones, hand_rotation, palm_pose, solve_arm
-from vrdemo.envs.lift_sim import LiftBatch, LiftScene
+from vrdemo.envs.hand.env import observation_space as hand_observation_space
+from vrdemo.envs.lift.config import LiftEnvConfig, ZoneConfig
+from vrdemo.envs.lift.env import GraspAndLiftEnv
+from vrdemo.envs.lift.expert import LiftExpert, run_lift_expert
+from vrdemo.envs.lift.geometry import grasp_zones, hand_rotation, palm_pose, solve_arm
+from vrdemo.envs.lift.sim import LiftBatch, LiftScene
+from vrdemo.envs.lift.wam_kinematics import WAM_LIMITS
 from vrdemo.envs.skill import ScriptedGraspSkill
-from vrdemo.envs.wam_kinematics import WAM_LIMITS
 
 
 @pytest.fixture(scope="module")

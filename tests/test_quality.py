@@ -11,8 +11,8 @@ from handmade import HAND_FRAMES, hand_dataset, steady_hand_actions
 from vrdemo.cli import app
 from vrdemo.dataset.loading import open_dataset
 from vrdemo.dataset.quality import QualityConfig, assess, idle_runs, reversals
-from vrdemo.envs.lift_config import ZoneConfig
-from vrdemo.envs.lift_geometry import zone_distance
+from vrdemo.envs.lift.config import ZoneConfig
+from vrdemo.envs.lift.geometry import zone_distance
 
 runner = CliRunner()
 

@@ -14,8 +14,8 @@ import pytest
 
 from model_hands import MODEL_DEVICE, model_grasp_log, scene_of
 from vrdemo.config import ConfigError
-from vrdemo.envs.hand_config import HandEnvConfig
-from vrdemo.envs.hand_sim import HandBatch
+from vrdemo.envs.hand.config import HandEnvConfig
+from vrdemo.envs.hand.sim import HandBatch
 from vrdemo.ingest.demonstration import hand_theta
 from vrdemo.ingest.pipeline import IngestConfig, demonstrations, read_logs
 from vrdemo.ingest.replay import replay_hand

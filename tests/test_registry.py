@@ -192,10 +192,10 @@ def test_a_registered_toy_stage_trains_and_evaluates_through_the_library(reach_s
 def test_the_hand_facts_have_one_source():
     """Joint ranges come from the MJCF, initial targets from HandEnvConfig, and the report's tau is the sim's own eq. (1)."""
     from vrdemo.dataset.hand import hand_tau
-    from vrdemo.envs.hand_config import HandEnvConfig
-    from vrdemo.envs.hand_model import HAND_JOINTS, hand_joint_ranges
-    from vrdemo.envs.hand_sim import HandBatch
-    from vrdemo.envs.lift_config import LiftEnvConfig
+    from vrdemo.envs.hand.config import HandEnvConfig
+    from vrdemo.envs.hand.model import HAND_JOINTS, hand_joint_ranges
+    from vrdemo.envs.hand.sim import HandBatch
+    from vrdemo.envs.lift.config import LiftEnvConfig
     from vrdemo.ingest.retarget import ROBOT_JOINTS, ROBOT_RANGES
 
     config = HandEnvConfig(fingertip_coupling=0.35)

@@ -12,10 +12,10 @@ import torch
 
 from tiny_training import train_config
 from vrdemo.config import ConfigError
-from vrdemo.envs.hand_config import HandEnvConfig
-from vrdemo.envs.hand_sim import HandBatch
-from vrdemo.envs.lift_config import LiftEnvConfig
-from vrdemo.envs.lift_sim import LiftBatch
+from vrdemo.envs.hand.config import HandEnvConfig
+from vrdemo.envs.hand.sim import HandBatch
+from vrdemo.envs.lift.config import LiftEnvConfig
+from vrdemo.envs.lift.sim import LiftBatch
 from vrdemo.policies.checkpoint import save_policy
 from vrdemo.policies.networks import PolicyNet
 from vrdemo.policies.skill import PolicySkill

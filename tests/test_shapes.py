@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 
 from vrdemo.config import ConfigError, load_config
-from vrdemo.envs.hand_config import HandEnvConfig
-from vrdemo.envs.hand_sim import HandBatch, HandScene
+from vrdemo.envs.hand.config import HandEnvConfig
+from vrdemo.envs.hand.sim import HandBatch, HandScene
 from vrdemo.envs.objects import PRIMITIVE_TYPES
 from vrdemo.envs.shapes import COM_VALUES, FAMILIES, SHAPE_TYPES, ShapesConfig, shape_geometry
 

@@ -1,7 +1,7 @@
 import mujoco
 import numpy as np
 
-from vrdemo.envs.wam_kinematics import WAM_LIMITS, end_effector, forward_frames, solve_ccd
+from vrdemo.envs.lift.wam_kinematics import WAM_LIMITS, end_effector, forward_frames, solve_ccd
 from vrdemo.paths import assets_dir
 
 TOOL = np.array([0.0, 0.0, 0.12])

@@ -18,7 +18,7 @@ import torch
 from torch import nn
 
 from vrdemo.bench.machine import machine_line
-from vrdemo.envs.lift_sim import LIFT_BRANCHES
+from vrdemo.envs.lift.sim import LIFT_BRANCHES
 from vrdemo.policies.algorithms import bc_loss
 from vrdemo.policies.config import NetworkConfig
 from vrdemo.policies.networks import PolicyNet

@@ -26,8 +26,8 @@ import numpy as np
 import yaml
 
 from vrdemo.config import to_dict
-from vrdemo.envs.hand_config import HandEnvConfig
-from vrdemo.envs.hand_sim import HandBatch
+from vrdemo.envs.hand.config import HandEnvConfig
+from vrdemo.envs.hand.sim import HandBatch
 from vrdemo.evaluation.protocol import NOVEL_OBJECTS, novel_object_paths
 from vrdemo.record.corrector import corrector_config, run_corrector
 from vrdemo.synth.hand import synth_hand_logs, synth_human_hand_logs

@@ -38,8 +38,8 @@ from pathlib import Path
 import numpy as np
 
 from vrdemo.envs.geometry import mat_to_quat
-from vrdemo.envs.hand_config import HandEnvConfig
-from vrdemo.envs.hand_sim import HandBatch
+from vrdemo.envs.hand.config import HandEnvConfig
+from vrdemo.envs.hand.sim import HandBatch
 from vrdemo.ingest.human_hand import joint_orientations
 from vrdemo.readers import write_jsonl
 from vrdemo.readers.hand_captures import handy_poses, handy_work_pose, leap_frames, leap_track

@@ -21,8 +21,8 @@ from vrdemo.augment.stages import AugmentStage, register
 from vrdemo.config import ConfigError
 from vrdemo.dataset.loading import DatasetError, stage_frames
 from vrdemo.envs.force_test import DIRECTION_NAMES
-from vrdemo.envs.hand_config import HandEnvConfig
-from vrdemo.envs.hand_sim import HandBatch, HandScene
+from vrdemo.envs.hand.config import HandEnvConfig
+from vrdemo.envs.hand.sim import HandBatch, HandScene
 from vrdemo.envs.shapes import FAMILIES
 from vrdemo.envs.stages import HAND
 from vrdemo.ingest.replay import Episode, run_hand_commands

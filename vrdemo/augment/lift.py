@@ -41,9 +41,9 @@ from vrdemo.config import ConfigError
 from vrdemo.dataset.loading import DatasetError, stage_frames
 from vrdemo.envs.actions import DIRECTION
 from vrdemo.envs.commands import stick_for
-from vrdemo.envs.lift_config import LiftEnvConfig
-from vrdemo.envs.lift_model import TABLE_TOP
-from vrdemo.envs.lift_sim import REACH, LiftBatch, LiftScene
+from vrdemo.envs.lift.config import LiftEnvConfig
+from vrdemo.envs.lift.model import TABLE_TOP
+from vrdemo.envs.lift.sim import REACH, LiftBatch, LiftScene
 from vrdemo.envs.stages import LIFT
 from vrdemo.ingest.replay import Episode, run_lift_commands
 

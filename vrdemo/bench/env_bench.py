@@ -18,9 +18,9 @@ import mujoco
 import numpy as np
 
 from vrdemo.envs.batch import STATE_SPEC
-from vrdemo.envs.hand_config import HandEnvConfig
-from vrdemo.envs.hand_expert import HandExpert
-from vrdemo.envs.hand_sim import CONTROL_SPEC, HandBatch
+from vrdemo.envs.hand.config import HandEnvConfig
+from vrdemo.envs.hand.expert import HandExpert
+from vrdemo.envs.hand.sim import CONTROL_SPEC, HandBatch
 from vrdemo.envs.stages import HAND
 
 
@@ -132,7 +132,7 @@ def sync_vector_rate(config: HandEnvConfig, num_envs: int, seconds: float = 3.0,
     """The alternative to batching: gymnasium's SyncVectorEnv over single envs."""
     import gymnasium as gym
 
-    from vrdemo.envs.hand_env import ProximityGraspEnv
+    from vrdemo.envs.hand.env import ProximityGraspEnv
 
     env = gym.vector.SyncVectorEnv([lambda: ProximityGraspEnv(config) for _ in range(num_envs)])
     env.reset(seed=0)

@@ -17,9 +17,9 @@ import numpy as np
 
 from vrdemo.bench.env_bench import EnvBenchResult
 from vrdemo.envs.batch import STATE_SPEC
-from vrdemo.envs.lift_config import LiftEnvConfig
-from vrdemo.envs.lift_expert import LiftExpert
-from vrdemo.envs.lift_sim import CONTROL_SPEC, LiftBatch
+from vrdemo.envs.lift.config import LiftEnvConfig
+from vrdemo.envs.lift.expert import LiftExpert
+from vrdemo.envs.lift.sim import CONTROL_SPEC, LiftBatch
 from vrdemo.envs.stages import LIFT
 
 
@@ -117,7 +117,7 @@ def ik_bench(num_envs: int = 128, episodes_seed: int = 2, repeats: int = 50) -> 
     and the angle between the wanted and solved palm normals. Cost: one
     `solve_arm` call for `num_envs` arms with the env's sweeps.
     """
-    from vrdemo.envs.lift_geometry import hand_rotation, palm_pose, solve_arm
+    from vrdemo.envs.lift.geometry import hand_rotation, palm_pose, solve_arm
 
     config = LiftEnvConfig()
     batch = LiftBatch(config, num_envs=64, nthread=1)

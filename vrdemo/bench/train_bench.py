@@ -54,7 +54,7 @@ class Stopwatch:
 
 def _watch_trainer(watch: Stopwatch, trainer) -> None:
     """Every part of one update that the breakdown names, wrapped on this trainer, its env and its skill."""
-    import vrdemo.envs.lift_sim as lift_sim
+    import vrdemo.envs.lift.sim as lift_sim
 
     watch.wrap(trainer, "_rollout", "rollout")
     watch.wrap(trainer.env, "step", "env")
@@ -163,7 +163,7 @@ def sb3_recurrent_rate(total_steps: int = 16000) -> dict:
         from stable_baselines3.common.vec_env import SubprocVecEnv
     except ImportError:
         return {"error": "sb3-contrib is not installed (pip install -e '.[bench]')"}
-    from vrdemo.envs.hand_env import ProximityGraspEnv
+    from vrdemo.envs.hand.env import ProximityGraspEnv
 
     env = SubprocVecEnv([lambda: ProximityGraspEnv() for _ in range(2)])
     model = RecurrentPPO(

@@ -292,7 +292,7 @@ def bench_train_command(
     threads = os.cpu_count() or 1
     if spec.uses_skill:
         from vrdemo.bench.lift_bench import env_rate as lift_env_rate
-        from vrdemo.envs.lift_config import LiftEnvConfig
+        from vrdemo.envs.lift.config import LiftEnvConfig
         from vrdemo.policies.skill import PolicySkill
 
         assert skill_path is not None  # found above for a stage with a skill
@@ -302,7 +302,7 @@ def bench_train_command(
         scripted = lift_env_rate(LiftEnvConfig(), envs, threads, 4.0)
     else:
         from vrdemo.bench.env_bench import env_rate
-        from vrdemo.envs.hand_config import HandEnvConfig
+        from vrdemo.envs.hand.config import HandEnvConfig
 
         env_only, scripted = env_rate(HandEnvConfig(), envs, threads, seconds=4.0), None
     console.print(

@@ -8,10 +8,10 @@ import numpy as np
 from vrdemo.dataset.loading import Dataset, stage_frames
 from vrdemo.dataset.report import action_raster, png_uri, pyplot, shade_interventions
 from vrdemo.dataset.stages import DatasetStage, register
-from vrdemo.envs import hand_sim
 from vrdemo.envs.actions import hand_targets_step
-from vrdemo.envs.hand_config import HandEnvConfig
-from vrdemo.envs.hand_model import hand_joint_ranges
+from vrdemo.envs.hand import sim as hand_sim
+from vrdemo.envs.hand.config import HandEnvConfig
+from vrdemo.envs.hand.model import hand_joint_ranges
 from vrdemo.envs.stages import HAND
 
 

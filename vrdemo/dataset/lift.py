@@ -9,11 +9,11 @@ import numpy as np
 from vrdemo.dataset.loading import Dataset, stage_frames
 from vrdemo.dataset.report import action_raster, png_uri, pyplot
 from vrdemo.dataset.stages import DatasetStage, register
-from vrdemo.envs import lift_sim
 from vrdemo.envs.geometry import quat_to_mat
-from vrdemo.envs.lift_config import ZoneConfig
-from vrdemo.envs.lift_geometry import zone_distance
-from vrdemo.envs.lift_sim import EE_POS, L_BBOX_P1, L_BBOX_P2, L_OBJECT_QUAT, WORLD_SCALE
+from vrdemo.envs.lift import sim as lift_sim
+from vrdemo.envs.lift.config import ZoneConfig
+from vrdemo.envs.lift.geometry import zone_distance
+from vrdemo.envs.lift.sim import EE_POS, L_BBOX_P1, L_BBOX_P2, L_OBJECT_QUAT, WORLD_SCALE
 from vrdemo.envs.stages import LIFT
 
 

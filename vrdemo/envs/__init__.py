@@ -15,14 +15,14 @@ def register() -> None:
     if "vrdemo/ProximityGrasp-v0" not in gym.registry:
         gym.register(
             id="vrdemo/ProximityGrasp-v0",
-            entry_point="vrdemo.envs.hand_env:ProximityGraspEnv",
-            vector_entry_point="vrdemo.envs.hand_env:ProximityGraspVectorEnv",
+            entry_point="vrdemo.envs.hand.env:ProximityGraspEnv",
+            vector_entry_point="vrdemo.envs.hand.env:ProximityGraspVectorEnv",
         )
     if "vrdemo/GraspAndLift-v0" not in gym.registry:
         gym.register(
             id="vrdemo/GraspAndLift-v0",
-            entry_point="vrdemo.envs.lift_env:GraspAndLiftEnv",
-            vector_entry_point="vrdemo.envs.lift_env:GraspAndLiftVectorEnv",
+            entry_point="vrdemo.envs.lift.env:GraspAndLiftEnv",
+            vector_entry_point="vrdemo.envs.lift.env:GraspAndLiftVectorEnv",
         )
 
 

@@ -9,7 +9,7 @@ from vrdemo.envs import stages
 
 
 def _hand(out: Path, seed: int) -> list[Path]:
-    from vrdemo.envs.hand_pictures import grasp_picture, shapes_picture
+    from vrdemo.envs.hand.pictures import grasp_picture, shapes_picture
 
     return [
         grasp_picture(out / "hand_objects.png", seed=seed),
@@ -18,7 +18,7 @@ def _hand(out: Path, seed: int) -> list[Path]:
 
 
 def _lift(out: Path, seed: int) -> list[Path]:
-    from vrdemo.envs.lift_pictures import lift_picture, zone_schematic, zones_picture
+    from vrdemo.envs.lift.pictures import lift_picture, zone_schematic, zones_picture
 
     return [
         zones_picture(out / "lift_zones.png", seed=seed),

@@ -5,7 +5,7 @@ A grasp skill is anything with
     act(obs, slots, first) -> actions
 
 where `obs` is (k, 38) float32, the hand stage's observation built from the lift
-scene (palm frame, hand_sim.OBS_NAMES), `slots` (k,) are the env slots these rows
+scene (palm frame, hand.sim.OBS_NAMES), `slots` (k,) are the env slots these rows
 belong to (so a recurrent skill keeps one memory per slot), `first` (k,) marks the
 first step of a new grasp in that slot (reset the memory there), and `actions`
 is (k, 8) int in {0 keep, 1 increase, 2 decrease}, the hand stage's branches. The
@@ -21,7 +21,7 @@ from typing import Protocol
 import numpy as np
 
 from vrdemo.envs.actions import apply_actions, discretize
-from vrdemo.envs.hand_expert import HandExpert
+from vrdemo.envs.hand.expert import HandExpert
 
 
 class GraspSkill(Protocol):

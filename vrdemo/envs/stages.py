@@ -22,13 +22,13 @@ from typing import Any, Callable
 import numpy as np
 
 from vrdemo.config import ConfigError
-from vrdemo.envs.hand_config import HandEnvConfig, SpawnConfig
-from vrdemo.envs.hand_env import hand_outcome
-from vrdemo.envs.hand_model import HAND_JOINTS
-from vrdemo.envs.hand_sim import NUM_BRANCHES, OBS_NAMES, HandBatch, HandScene
-from vrdemo.envs.lift_config import LiftEnvConfig, LiftSpawnConfig
-from vrdemo.envs.lift_env import agent_control, lift_outcome, lift_rates
-from vrdemo.envs.lift_sim import LIFT_ACTION_NAMES, LIFT_BRANCHES, LIFT_OBS_NAMES, LiftBatch, LiftScene
+from vrdemo.envs.hand.config import HandEnvConfig, SpawnConfig
+from vrdemo.envs.hand.env import hand_outcome
+from vrdemo.envs.hand.model import HAND_JOINTS
+from vrdemo.envs.hand.sim import NUM_BRANCHES, OBS_NAMES, HandBatch, HandScene
+from vrdemo.envs.lift.config import LiftEnvConfig, LiftSpawnConfig
+from vrdemo.envs.lift.env import agent_control, lift_outcome, lift_rates
+from vrdemo.envs.lift.sim import LIFT_ACTION_NAMES, LIFT_BRANCHES, LIFT_OBS_NAMES, LiftBatch, LiftScene
 from vrdemo.paths import PROJECT_ROOT
 
 # Observation names of the object: its box, pose, motion and kind.

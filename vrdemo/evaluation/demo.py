@@ -117,9 +117,9 @@ def augment_lift(dataset: str, total: int, console: Console) -> str:
 
 def hand_expert(out: Path, episodes: int, console: Console) -> Path:
     """The hand stage's scripted expert: success per object (expert.json) and the picture of its grasps."""
-    from vrdemo.envs.hand_config import HandEnvConfig
-    from vrdemo.envs.hand_expert import run_expert
-    from vrdemo.envs.hand_pictures import grasp_picture
+    from vrdemo.envs.hand.config import HandEnvConfig
+    from vrdemo.envs.hand.expert import run_expert
+    from vrdemo.envs.hand.pictures import grasp_picture
 
     console.rule("hand stage: scripted expert in vrdemo/ProximityGrasp-v0")
     with progress_bar("expert episodes", episodes, unit="episodes") as advance:
@@ -139,9 +139,9 @@ def hand_expert(out: Path, episodes: int, console: Console) -> Path:
 
 def lift_expert(out: Path, episodes: int, console: Console) -> list[Path]:
     """The lift stage's scripted reach expert with the scripted grasp skill: rates per task (lift_expert.json) and pictures."""
-    from vrdemo.envs.lift_config import LiftEnvConfig
-    from vrdemo.envs.lift_expert import run_lift_expert
-    from vrdemo.envs.lift_pictures import lift_picture, zones_picture
+    from vrdemo.envs.lift.config import LiftEnvConfig
+    from vrdemo.envs.lift.expert import run_lift_expert
+    from vrdemo.envs.lift.pictures import lift_picture, zones_picture
 
     console.rule("lift stage: scripted reach expert + scripted grasp skill in vrdemo/GraspAndLift-v0")
     with progress_bar("expert episodes", episodes, unit="episodes") as advance:

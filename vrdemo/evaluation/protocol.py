@@ -249,7 +249,7 @@ def expert_rates(
 ) -> dict[str, tuple[float, float]]:
     """The hand stage's scripted expert over the same test (episodes x seeds, the same scene distribution):
     "all" and each of `kinds`, mean ± std over the seeds."""
-    from vrdemo.envs.hand_expert import run_expert
+    from vrdemo.envs.hand.expert import run_expert
 
     runs = []
     for seed in seeds:

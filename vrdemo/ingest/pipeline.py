@@ -11,8 +11,8 @@ from typing import Callable
 
 import vrdemo
 from vrdemo.config import ConfigError, field, to_dict
-from vrdemo.envs.hand_config import HandEnvConfig
-from vrdemo.envs.lift_config import LiftEnvConfig
+from vrdemo.envs.hand.config import HandEnvConfig
+from vrdemo.envs.lift.config import LiftEnvConfig
 from vrdemo.envs.render import CameraConfig
 from vrdemo.envs.stages import get as stage_spec
 from vrdemo.ingest.controller import ControllerConfig

@@ -17,11 +17,11 @@ import numpy as np
 from vrdemo.config import ConfigError
 from vrdemo.envs.actions import discretize
 from vrdemo.envs.commands import hand_commands
-from vrdemo.envs.hand_config import HandEnvConfig
-from vrdemo.envs.hand_sim import HandBatch, HandScene
-from vrdemo.envs.lift_config import LiftEnvConfig
-from vrdemo.envs.lift_env import lift_outcome
-from vrdemo.envs.lift_sim import REACH, LiftBatch, LiftScene
+from vrdemo.envs.hand.config import HandEnvConfig
+from vrdemo.envs.hand.sim import HandBatch, HandScene
+from vrdemo.envs.lift.config import LiftEnvConfig
+from vrdemo.envs.lift.env import lift_outcome
+from vrdemo.envs.lift.sim import REACH, LiftBatch, LiftScene
 from vrdemo.ingest.demonstration import Demonstration
 from vrdemo.ingest.interventions import (
     PolicyControl,

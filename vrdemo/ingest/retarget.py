@@ -49,7 +49,7 @@ import numpy as np
 
 from vrdemo.config import ConfigError, field
 from vrdemo.envs.geometry import quat_to_mat
-from vrdemo.envs.hand_model import HAND_JOINTS, hand_joint_ranges
+from vrdemo.envs.hand.model import HAND_JOINTS, hand_joint_ranges
 from vrdemo.readers import LogError, RawLog
 from vrdemo.readers.jsonl import openxr_hand
 from vrdemo.readers.skeletons import canonical_positions, joint_index

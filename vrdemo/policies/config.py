@@ -14,8 +14,8 @@ from pathlib import Path
 
 from vrdemo.config import ConfigError, field, from_dict
 from vrdemo.envs import stages
-from vrdemo.envs.hand_config import HandEnvConfig
-from vrdemo.envs.lift_config import LiftEnvConfig
+from vrdemo.envs.hand.config import HandEnvConfig
+from vrdemo.envs.lift.config import LiftEnvConfig
 
 ALGORITHMS = ("ppo", "ppo+bc", "ppo+gail", "ppo+gail+bc")
 

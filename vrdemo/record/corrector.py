@@ -30,9 +30,9 @@ import aiohttp
 import numpy as np
 import torch
 
-from vrdemo.envs.hand_config import HandEnvConfig
-from vrdemo.envs.hand_expert import HandExpert
-from vrdemo.envs.hand_sim import HandBatch
+from vrdemo.envs.hand.config import HandEnvConfig
+from vrdemo.envs.hand.expert import HandExpert
+from vrdemo.envs.hand.sim import HandBatch
 from vrdemo.ingest.human_hand import joints_in_hand_frame
 from vrdemo.ingest.pipeline import IngestConfig
 from vrdemo.ingest.retarget import HandRetargeter, RetargetConfig

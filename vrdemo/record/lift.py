@@ -10,8 +10,8 @@ from typing import Any
 
 import numpy as np
 
-from vrdemo.envs.lift_env import lift_outcome
-from vrdemo.envs.lift_sim import GRASP, LIFT, REACH, TEST
+from vrdemo.envs.lift.env import lift_outcome
+from vrdemo.envs.lift.sim import GRASP, LIFT, REACH, TEST
 from vrdemo.envs.stages import LIFT as LIFT_STAGE
 from vrdemo.ingest.demonstration import from_controller_log
 from vrdemo.ingest.pipeline import IngestConfig

@@ -23,9 +23,9 @@ import numpy as np
 
 from vrdemo.envs.actions import discretize
 from vrdemo.envs.geometry import axis_angle_quat, quat_to_mat
-from vrdemo.envs.hand_config import HandEnvConfig
-from vrdemo.envs.hand_expert import HandExpert
-from vrdemo.envs.hand_sim import HandBatch
+from vrdemo.envs.hand.config import HandEnvConfig
+from vrdemo.envs.hand.expert import HandExpert
+from vrdemo.envs.hand.sim import HandBatch
 from vrdemo.envs.stages import HAND
 from vrdemo.ingest.human_hand import joint_orientations, joints_in_hand_frame, place
 from vrdemo.ingest.pipeline import IngestConfig, demonstrations

@@ -20,9 +20,9 @@ import numpy as np
 
 from vrdemo.envs.actions import DIRECTION, discretize
 from vrdemo.envs.commands import stick_actions, stick_for
-from vrdemo.envs.lift_config import LiftEnvConfig
-from vrdemo.envs.lift_expert import LiftExpert
-from vrdemo.envs.lift_sim import REACH, LiftBatch
+from vrdemo.envs.lift.config import LiftEnvConfig
+from vrdemo.envs.lift.expert import LiftExpert
+from vrdemo.envs.lift.sim import REACH, LiftBatch
 from vrdemo.envs.stages import LIFT
 from vrdemo.ingest.controller import ControllerConfig, controller_targets, tracking_from_robot
 from vrdemo.readers import write_jsonl

@@ -7,9 +7,9 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from vrdemo.envs.lift_config import LiftEnvConfig
-from vrdemo.envs.lift_expert import LiftExpert
-from vrdemo.envs.lift_sim import GRASP, LiftBatch
+from vrdemo.envs.lift.config import LiftEnvConfig
+from vrdemo.envs.lift.expert import LiftExpert
+from vrdemo.envs.lift.sim import GRASP, LiftBatch
 from vrdemo.envs.render import SlotRenderer
 
 TOP_RGBA = (0.2, 0.8, 0.3, 0.35)

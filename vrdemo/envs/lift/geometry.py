@@ -1,6 +1,6 @@
 """The lift stage's geometry: the hand's orientation, the arm's IK and the grasp zones.
 
-The arm's inverse kinematics (`solve_arm`) composes wam_kinematics' CCD for J1-J4
+The arm's inverse kinematics (`solve_arm`) composes lift/wam_kinematics.py's CCD for J1-J4
 (placing the wrist centre, the elbow steered by a hint) with its closed-form
 spherical wrist for J5-J7 (the orientation); `grasp_zones` is the test of an
 activation against the task's zone (docs/envs.md). All batched over slots.
@@ -10,8 +10,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from vrdemo.envs.lift_model import ARM_BASE, TOOL_IN_FLANGE
-from vrdemo.envs.wam_kinematics import SHOULDER_HEIGHT, forward_frames, solve_ccd, solve_wrist
+from vrdemo.envs.lift.model import ARM_BASE, TOOL_IN_FLANGE
+from vrdemo.envs.lift.wam_kinematics import SHOULDER_HEIGHT, forward_frames, solve_ccd, solve_wrist
 
 WRIST_TO_PALM = 0.06 + TOOL_IN_FLANGE[2]  # wrist centre -> flange -> palm centre
 FOREARM = 0.3  # elbow to wrist centre (DH d5)

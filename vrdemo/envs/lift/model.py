@@ -7,8 +7,8 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from vrdemo.envs.hand_model import BUMPERS, HAND_JOINTS, HAND_PREFIX, hand_spec
-from vrdemo.envs.lift_config import LiftEnvConfig
+from vrdemo.envs.hand.model import BUMPERS, HAND_JOINTS, HAND_PREFIX, hand_spec
+from vrdemo.envs.lift.config import LiftEnvConfig
 from vrdemo.paths import assets_dir
 
 ARM_PREFIX = "wam/"

@@ -6,9 +6,9 @@ from pathlib import Path
 
 import numpy as np
 
-from vrdemo.envs.hand_config import HandEnvConfig
-from vrdemo.envs.hand_expert import HandExpert
-from vrdemo.envs.hand_sim import HandBatch
+from vrdemo.envs.hand.config import HandEnvConfig
+from vrdemo.envs.hand.expert import HandExpert
+from vrdemo.envs.hand.sim import HandBatch
 from vrdemo.envs.objects import PRIMITIVE_TYPES
 from vrdemo.envs.render import SlotRenderer
 from vrdemo.envs.shapes import FAMILIES

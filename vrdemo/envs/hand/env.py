@@ -9,8 +9,8 @@ import numpy as np
 from gymnasium.vector.utils import batch_space
 
 from vrdemo.envs.force_test import DIRECTION_NAMES
-from vrdemo.envs.hand_config import HandEnvConfig
-from vrdemo.envs.hand_sim import (
+from vrdemo.envs.hand.config import HandEnvConfig
+from vrdemo.envs.hand.sim import (
     NUM_BRANCHES,
     OBS_NAMES,
     OBS_SIZE,

@@ -5,7 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from vrdemo.config import ConfigError, field
-from vrdemo.envs.hand_config import HandEnvConfig
+from vrdemo.envs.hand.config import HandEnvConfig
 
 TASKS = ("top", "side")
 

@@ -31,8 +31,8 @@ from vrdemo.envs.geometry import (
     quat_mul,
     quat_to_mat,
 )
-from vrdemo.envs.hand_config import HandEnvConfig
-from vrdemo.envs.hand_model import HAND_JOINTS, HandModel, build_hand_model
+from vrdemo.envs.hand.config import HandEnvConfig
+from vrdemo.envs.hand.model import HAND_JOINTS, HandModel, build_hand_model
 from vrdemo.envs.objects import PRIMITIVE_TYPES, ObjectKind, size_cylinder
 from vrdemo.envs.observation import group
 from vrdemo.envs.scene_checks import check_scene_values

@@ -8,7 +8,7 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from vrdemo.envs.hand_config import HandEnvConfig
+from vrdemo.envs.hand.config import HandEnvConfig
 from vrdemo.envs.objects import PRIMITIVE_TYPES, ObjectKind, load_custom_object
 from vrdemo.envs.shapes import SHAPE_TYPES, add_family_geoms
 from vrdemo.paths import assets_dir

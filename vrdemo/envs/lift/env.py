@@ -8,8 +8,8 @@ import gymnasium as gym
 import numpy as np
 from gymnasium.vector.utils import batch_space
 
-from vrdemo.envs.lift_config import TASKS, LiftEnvConfig
-from vrdemo.envs.lift_sim import (
+from vrdemo.envs.lift.config import TASKS, LiftEnvConfig
+from vrdemo.envs.lift.sim import (
     LIFT_ACTION_NAMES,
     LIFT_BRANCHES,
     LIFT_OBS_NAMES,

@@ -12,7 +12,7 @@ import numpy as np
 
 from vrdemo.envs.actions import discretize
 from vrdemo.envs.geometry import quat_to_mat
-from vrdemo.envs.hand_sim import CONTACTS, JOINTS, OBJECT_QUAT, TYPES
+from vrdemo.envs.hand.sim import CONTACTS, JOINTS, OBJECT_QUAT, TYPES
 
 TRIPOD_SPREAD = np.pi / 3  # F1, F2 and F3 120 degrees apart
 OPPOSED_SPREAD = np.pi / 2  # F1 and F2 face each other
@@ -101,7 +101,7 @@ class HandExpert:
 
 def run_expert(config, episodes: int, seed: int = 0, num_envs: int = 50, progress=None) -> list[dict]:
     """Run the expert on `episodes` scenes drawn with `seed`; one outcome dict per episode."""
-    from vrdemo.envs.hand_sim import HandBatch
+    from vrdemo.envs.hand.sim import HandBatch
 
     num_envs = max(1, min(num_envs, episodes))
     batch = HandBatch(config, num_envs=num_envs)

@@ -13,7 +13,7 @@ physics step is one multithreaded `mujoco.rollout` call over all slots:
   done   reward 1 if the activation was in the task's zone and the object was
          lifted and held through every direction
 
-The arm is driven by CCD inverse kinematics (lift_geometry.solve_arm) towards
+The arm is driven by CCD inverse kinematics (lift.geometry.solve_arm) towards
 the IK target with the hand orientation given by pitch and yaw; its joints are
 position servos, so the hand really moves through the scene and can collide.
 The MuJoCo side (model copies, rollout, state save/restore) is batch.BatchSim's.
@@ -38,10 +38,10 @@ from vrdemo.envs.geometry import (
     quat_mul,
     quat_to_mat,
 )
-from vrdemo.envs.hand_sim import OBJECT_OBS_NAMES, hand_observation
-from vrdemo.envs.lift_config import TASKS, LiftEnvConfig
-from vrdemo.envs.lift_geometry import grasp_zones, palm_pose, pitch_yaw, solve_arm
-from vrdemo.envs.lift_model import TABLE_TOP, LiftModel, build_lift_model
+from vrdemo.envs.hand.sim import OBJECT_OBS_NAMES, hand_observation
+from vrdemo.envs.lift.config import TASKS, LiftEnvConfig
+from vrdemo.envs.lift.geometry import grasp_zones, palm_pose, pitch_yaw, solve_arm
+from vrdemo.envs.lift.model import TABLE_TOP, LiftModel, build_lift_model
 from vrdemo.envs.objects import PRIMITIVE_TYPES, size_cylinder
 from vrdemo.envs.observation import group, index
 from vrdemo.envs.scene_checks import check_scene_values

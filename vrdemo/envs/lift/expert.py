@@ -14,8 +14,8 @@ from __future__ import annotations
 import numpy as np
 
 from vrdemo.envs.actions import discretize
-from vrdemo.envs.lift_geometry import palm_pose, pitch_yaw, solve_arm
-from vrdemo.envs.lift_sim import GRASP, REACH, LiftBatch
+from vrdemo.envs.lift.geometry import palm_pose, pitch_yaw, solve_arm
+from vrdemo.envs.lift.sim import GRASP, REACH, LiftBatch
 
 GAP = 0.012  # palm face to the object, as the hand stage's spawn (0.008-0.025)
 # side grasp: palm centre this far above the cylinder's centre (keeps the palm off the table)
