@@ -1,4 +1,4 @@
-# The hand stage as policies/hand.yaml trained it before #15: ML-Agents' hyperparameters with vrdemo's own
+# The hand stage as policies/hand.yaml trained it with vrdemo's former semantics: ML-Agents' hyperparameters with vrdemo's own
 # training semantics (shared critic, one joint ratio, ...; docs/training.md). Every figure of docs/results.md
 # before the Table I over training seeds was measured with these; the PPO + GAIL ablation starts from it.
 # Every key is documented in vrdemo/policies/config.py (and docs/training.md); `vrdemo train --stage hand` reads this.
