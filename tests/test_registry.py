@@ -256,37 +256,73 @@ def reach_demonstration(log, config):
     return Demonstration(log, REACH_RECORDED.name, steps, controller=np.column_stack([x[1:], x[:-1], x[:-1]]))
 
 
-def reach_replay(demos, config):
+def _reach_episode(scene: ReachScene, moves: np.ndarray, continuous: np.ndarray, demo=None):
+    """The toy env stepped through `moves` from `scene`: an episode as ingest and augment write them."""
     from vrdemo.ingest.replay import Episode
 
+    sim = ReachBatch(ReachConfig(), 1)
+    sim.reset(0, scene)
+    obs, rewards, dones = [], [], []
+    for action in moves:
+        obs.append(sim.observe()[0])
+        result = sim.step(np.array([[action]]))
+        rewards.append(result.reward[0])
+        dones.append(result.terminated[0])
+    success = bool(result.success[0])
+    info = {"side": scene.side} | ({} if success else {"failure": "missed the target"})
+    return Episode(
+        demo,
+        scene.to_dict(),
+        np.array(obs, np.float32),
+        np.asarray(moves, np.int64).reshape(-1, 1),
+        continuous.astype(np.float32),
+        np.array(rewards, np.float32),
+        np.array(dones, bool),
+        np.ones(len(moves), bool),
+        success,
+        info,
+    )
+
+
+def reach_replay(demos, config):
     episodes = []
     for demo in demos:
-        sim, scene = ReachBatch(ReachConfig(), 1), ReachScene.from_dict(demo.log.header.scene)
-        sim.reset(0, scene)
-        obs, actions, rewards, dones = [], [], [], []
-        for k in range(demo.decisions):
-            move = demo.controller[k, 0] - sim.x[0]
-            action = 1 if move > STEP / 2 else 2 if move < -STEP / 2 else 0
-            obs.append(sim.observe()[0])
-            result = sim.step(np.array([[action]]))
-            actions.append([action])
-            rewards.append(result.reward[0])
-            dones.append(result.terminated[0])
-        episodes.append(
-            Episode(
-                demo,
-                scene.to_dict(),
-                np.array(obs, np.float32),
-                np.array(actions, np.int64),
-                demo.controller[:, :1].astype(np.float32),
-                np.array(rewards, np.float32),
-                np.array(dones, bool),
-                np.ones(demo.decisions, bool),
-                bool(result.success[0]),
-                {"side": scene.side},
-            )
-        )
+        scene, x = ReachScene.from_dict(demo.log.header.scene), 0.0
+        moves = []
+        for k in range(demo.decisions):  # the controller's x, discretized against where the point is
+            move = demo.controller[k, 0] - x
+            moves.append(1 if move > STEP / 2 else 2 if move < -STEP / 2 else 0)
+            x += (0.0, STEP, -STEP)[moves[-1]]
+        episodes.append(_reach_episode(scene, np.array(moves), demo.controller[:, :1], demo))
     return episodes
+
+
+def reach_augment(sources, usable, wanted, env, config, progress):
+    """The toy stage's augmenter: a source's moves replayed towards new targets, kept where they still reach."""
+    from vrdemo.augment.sources import SourceReport, generate_rounds, generated_meta
+    from vrdemo.dataset.loading import stage_frames
+
+    reports, recorded = [], []
+    for pos, want in zip(usable, wanted):
+        episode = sources.indices[pos]
+        reports.append(SourceReport(episode, ReachScene.from_dict(sources.scene(pos)).side, want))
+        frames = sources.ds.episode_frames(episode)
+        _, discrete, continuous = stage_frames(sources.ds, frames).complete(sources.ds.root)
+        recorded.append((discrete.reshape(-1), continuous))
+
+    def draw(s, rng):
+        return (s, ReachScene(float(rng.uniform(0.4, 1.1)))), None
+
+    def replay(candidates):
+        return [_reach_episode(scene, *recorded[s]) for s, scene in candidates]
+
+    def describe(s, candidate, ep, index):
+        return generated_meta(
+            ep, reports[s].episode, sources.meta(usable[s]), index, {"target": candidate[1].target}
+        )
+
+    generated, replayed = generate_rounds(reports, config, draw, replay, describe, progress)
+    return reports, generated, replayed
 
 
 REACH_RECORDED = dataclasses.replace(
@@ -322,31 +358,54 @@ def _reach_log(path, target: float, moves: list[float]):
     return write_jsonl(path, header, frames)
 
 
-def test_a_registered_toy_stage_is_ingested_through_the_library(tmp_path):
-    """With its env spec and its part of ingest registered, the toy stage's controller logs become a
-    versioned LeRobot dataset through `ingest`, replayed and fingerprinted as any stage's."""
+def test_a_registered_toy_stage_is_ingested_scored_and_augmented_through_the_library(tmp_path):
+    """With its env spec and its parts of ingest and augment registered, the toy stage's controller logs
+    become a versioned LeRobot dataset through `ingest`; `vrdemo quality` scores it with the generic
+    scores and `augment` multiplies it, with no change to the library."""
+    from vrdemo.augment import AugmentConfig, augment
+    from vrdemo.augment import stages as augment_stages
     from vrdemo.dataset.loading import open_dataset
+    from vrdemo.dataset.quality import assess
     from vrdemo.ingest import stages as ingest_stages
     from vrdemo.ingest.pipeline import IngestConfig, ingest
 
+    name = REACH_RECORDED.name
     stages.register(REACH_RECORDED)
-    ingest_stages.register(REACH_RECORDED.name, ingest_stages.IngestStage(reach_demonstration, reach_replay))
+    ingest_stages.register(name, ingest_stages.IngestStage(reach_demonstration, reach_replay))
+    augment_stages.register(name, augment_stages.AugmentStage(reach_augment, env_field="reach_env"))
     try:
         logs = tmp_path / "logs"
         logs.mkdir()
         _reach_log(logs / "right.jsonl", 0.75, [STEP, STEP, STEP] + [0.0] * 5)  # reaches its target
         _reach_log(logs / "left.jsonl", -1.0, [STEP] * 8)  # walks away from it
         report = ingest([logs], out=tmp_path / "store")
-        assert report.stage == REACH_RECORDED.name and (report.episodes, report.successes) == (2, 1)
-        assert IngestConfig().env_config(REACH_RECORDED.name) == ReachConfig()
+        assert report.stage == name and (report.episodes, report.successes) == (2, 1)
+        assert IngestConfig().env_config(name) == ReachConfig()
         ds = open_dataset(report.version)
-        assert ds.stage == REACH_RECORDED.name and ds.num_episodes == 2
+        assert ds.stage == name and ds.num_episodes == 2
         assert ds.features["action.discrete"]["names"] == ["move"]
         assert ds.info["robot_type"] == "point"
         left = ds.episode_frames(int(ds.episodes["episode_index"][0]))
         assert left["action.discrete"].reshape(-1).tolist() == [1] * 8
         assert [m["replay_success"] for m in ds.vrdemo_episodes] == [False, True]
         assert ingest([logs], out=tmp_path / "store").reused  # the same logs find the same version
+
+        scores = {row["episode"]: row for row in assess(ds)["ranking"]}
+        assert scores[0]["replay_success"] is False and "replay failed" in " ".join(scores[0]["reasons"])
+        assert scores[1]["path_length"] == pytest.approx(
+            2 * STEP
+        )  # the commanded x: from one step out to three
+
+        more = augment(
+            report.version, AugmentConfig(total=6, seed=0, skip_failed=True), out=tmp_path / "store"
+        )
+        grown = open_dataset(more.version)
+        assert more.stage == name and more.generated == 6 and grown.num_episodes == 7
+        generated = [m for m in grown.vrdemo_episodes if m["augmented"]]
+        assert all(m["replay_success"] and m["source_episode"] == 1 for m in generated)
+        assert all(0.4 <= m["transform"]["target"] <= 1.1 for m in generated)
+        assert grown.manifest["env_parameters"]["reach_env"] == {"steps": 8, "spawn": {"target": [-1.0, 1.0]}}
     finally:
-        ingest_stages.unregister(REACH_RECORDED.name)
-        stages.unregister(REACH_RECORDED.name)
+        augment_stages.unregister(name)
+        ingest_stages.unregister(name)
+        stages.unregister(name)
