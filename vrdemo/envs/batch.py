@@ -24,7 +24,7 @@ from __future__ import annotations
 
 import copy
 import os
-from dataclasses import MISSING, asdict, dataclass, fields
+from dataclasses import MISSING, asdict, dataclass, field, fields
 from typing import Any, Callable, ClassVar, Self
 
 import mujoco
@@ -56,6 +56,23 @@ _FIELD_READERS: dict[str, Callable[[Any], Any]] = {
     "list[float]": lambda value: [_real(v) for v in value],
     "int | None": lambda value: None if value is None else _whole(value),
 }
+
+
+@dataclass
+class StepResult:
+    """What a batched sim's `step` returns, for every stage: N slots, after one decision."""
+
+    obs: np.ndarray  # (N, obs_size) float32, the next decision's observation
+    reward: np.ndarray  # (N,) float32
+    terminated: np.ndarray  # (N,) bool: the task ended (the hand: its decisions done and the force test run)
+    truncated: (
+        np.ndarray
+    )  # (N,) bool: a time limit ended it first (the lift: n_pos decisions without an activation)
+    success: np.ndarray  # (N,) bool, meaningful where terminated or truncated
+    force_test: (
+        np.ndarray
+    )  # (N, 6) bool: held after each direction of the force test, meaningful where it ran
+    extra: dict = field(default_factory=dict)  # what only a stage reports (the lift: the object fell)
 
 
 @dataclass

@@ -47,7 +47,8 @@ class StageSpec:
     The sim is a batched simulator: `sim(config, num_envs=, nthread=)` (plus
     `skill=` when `skill_stage` is set), `sample_scene(rng)`, `reset(i, scene)`,
     `observe()` -> (N, obs_size), `step(actions)` -> a result with `obs`,
-    `reward`, `terminated`, `truncated`, `success`,
+    `reward`, `terminated`, `truncated`, `success` (the built-in stages' is
+    `envs.batch.StepResult`, with the force test's per-direction verdict),
     `scenes` (one scene per slot, with `to_dict`), `close()`. The scene class
     has `from_dict`.
     """

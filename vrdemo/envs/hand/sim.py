@@ -21,7 +21,7 @@ import numpy as np
 
 from vrdemo.config import ConfigError
 from vrdemo.envs.actions import hand_targets_step
-from vrdemo.envs.batch import BatchSim, SceneRecord
+from vrdemo.envs.batch import BatchSim, SceneRecord, StepResult
 from vrdemo.envs.force_test import pushing_forces, stays
 from vrdemo.envs.geometry import (
     axis_angle_quat,
@@ -118,17 +118,6 @@ class HandScene(SceneRecord):
         check_scene_values(
             self.position, self.quat, {"mass": self.mass, "friction": self.friction}, self.size + self.shape
         )
-
-
-@dataclass
-class StepResult:
-    obs: np.ndarray  # (N, 38) float32
-    reward: np.ndarray  # (N,) float32
-    terminated: np.ndarray  # (N,) bool: the grasp's decisions are done and the force test ran
-    truncated: np.ndarray  # (N,) bool: never (no limit ends a grasp before its task does)
-    success: np.ndarray  # (N,) bool, meaningful where terminated
-    force_test: np.ndarray  # (N, 6) bool, per direction, meaningful where terminated
-    extra: dict = field(default_factory=dict)
 
 
 class HandBatch(BatchSim):

@@ -21,14 +21,14 @@ The MuJoCo side (model copies, rollout, state save/restore) is batch.BatchSim's.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import mujoco
 import numpy as np
 
 from vrdemo.config import ConfigError
 from vrdemo.envs.actions import DIRECTION, apply_actions
-from vrdemo.envs.batch import BatchSim, SceneRecord
+from vrdemo.envs.batch import BatchSim, SceneRecord, StepResult
 from vrdemo.envs.force_test import pushing_forces, stays
 from vrdemo.envs.geometry import (
     axis_angle_quat,
@@ -111,16 +111,6 @@ class LiftScene(SceneRecord):
                 "friction": self.friction,
             },
         )
-
-
-@dataclass
-class LiftStepResult:
-    obs: np.ndarray  # (N, 36) float32
-    reward: np.ndarray  # (N,) float32
-    terminated: np.ndarray  # (N,) bool: the episode ended (force test done, or the object fell)
-    truncated: np.ndarray  # (N,) bool: n_pos decisions passed without an activation
-    success: np.ndarray  # (N,) bool, meaningful where terminated or truncated
-    extra: dict = field(default_factory=dict)
 
 
 class LiftBatch(BatchSim):
@@ -267,7 +257,7 @@ class LiftBatch(BatchSim):
         self._palm_prev_quat[index] = mat_to_quat(rot)[0]
 
     # ------------------------------------------------------------------- steps
-    def step(self, actions: np.ndarray) -> LiftStepResult:
+    def step(self, actions: np.ndarray) -> StepResult:
         c = self.config
         actions = np.asarray(actions)
         n = self.num_envs
@@ -322,7 +312,7 @@ class LiftBatch(BatchSim):
         self.phase[idx] = GRASP
         self.phase_step[idx] = 0
 
-    def _advance(self, reached: np.ndarray) -> LiftStepResult:
+    def _advance(self, reached: np.ndarray) -> StepResult:
         """Move each slot's phase on after a decision's physics; the episode outcomes."""
         c = self.config
         n = self.num_envs
@@ -374,8 +364,14 @@ class LiftBatch(BatchSim):
         self.phase[fell | truncated] = DONE
         obs = self.observe()
         extra = {"fell": fell}
-        return LiftStepResult(
-            obs, success.astype(np.float32), terminated, truncated & ~terminated, success, extra
+        return StepResult(
+            obs,
+            success.astype(np.float32),
+            terminated,
+            truncated & ~terminated,
+            success,
+            self.held.copy(),
+            extra,
         )
 
     # ------------------------------------------------------------- observation
