@@ -6,7 +6,6 @@ from typing import Any
 
 import gymnasium as gym
 import numpy as np
-from gymnasium.vector.utils import batch_space
 
 from vrdemo.envs.force_test import DIRECTION_NAMES
 from vrdemo.envs.hand.config import HandEnvConfig
@@ -18,6 +17,7 @@ from vrdemo.envs.hand.sim import (
     HandScene,
 )
 from vrdemo.envs.render import SingleSlotRendering
+from vrdemo.envs.vector import BatchVectorEnv
 
 
 def observation_space() -> gym.spaces.Box:
@@ -85,57 +85,14 @@ class ProximityGraspEnv(SingleSlotRendering, gym.Env):
         return result.obs[0], float(result.reward[0]), bool(result.terminated[0]), False, info
 
 
-class ProximityGraspVectorEnv(gym.vector.VectorEnv):
-    """N scenes stepped together by MuJoCo's multithreaded rollout.
+class ProximityGraspVectorEnv(BatchVectorEnv):
+    """N proximity-grasp scenes stepped together (envs.vector: SAME_STEP autoreset; infos["success"]
+    and infos["force_test"] describe the finished slots)."""
 
-    Autoreset is SAME_STEP: a finished episode's slot is reset inside the same
-    `step`; its last observation is in infos["final_obs"] and its outcome in
-    infos["success"] / infos["force_test"] (where infos["_final"] is True).
-    """
-
-    metadata = {"autoreset_mode": gym.vector.AutoresetMode.SAME_STEP}
+    scene_class = HandScene
 
     def __init__(self, num_envs: int, config: HandEnvConfig | dict | None = None, nthread: int | None = None):
         self.config = _config(config)
-        self.sim = HandBatch(self.config, num_envs=num_envs, nthread=nthread)
-        self.num_envs = num_envs
-        self.single_observation_space = observation_space()
-        self.single_action_space = action_space()
-        self.observation_space = batch_space(self.single_observation_space, num_envs)
-        self.action_space = batch_space(self.single_action_space, num_envs)
-        self._rngs: list[np.random.Generator] = [np.random.default_rng(i) for i in range(num_envs)]
-        self._seeds: list[int | None] = [None] * num_envs
-
-    def reset(self, *, seed: int | list[int] | None = None, options: dict | None = None):
-        if seed is not None:
-            seeds: list[int | None] = (
-                list(seed) if isinstance(seed, (list, tuple)) else [seed + i for i in range(self.num_envs)]
-            )
-            self._rngs = [np.random.default_rng(s) for s in seeds]
-            self._seeds = seeds
-        scenes = (options or {}).get("scenes")
-        for i in range(self.num_envs):
-            scene = (
-                scenes[i] if scenes is not None else self.sim.sample_scene(self._rngs[i], seed=self._seeds[i])
-            )
-            self.sim.reset(i, HandScene.from_dict(scene) if isinstance(scene, dict) else scene)
-        return self.sim.observe(), {}
-
-    def step(self, actions):
-        result = self.sim.step(np.asarray(actions, dtype=np.int64))
-        done = result.terminated
-        infos: dict[str, Any] = {}
-        obs = result.obs
-        if done.any():
-            infos["final_obs"] = obs.copy()
-            infos["_final"] = done.copy()
-            infos["success"] = result.success.copy()
-            infos["force_test"] = result.force_test.copy()
-            for i in np.flatnonzero(done):
-                self.sim.reset(i, self.sim.sample_scene(self._rngs[i]))
-            obs = self.sim.observe()
-        truncated = np.zeros(self.num_envs, bool)
-        return obs, result.reward, done, truncated, infos
-
-    def close_extras(self, **kwargs):
-        self.sim.close()
+        super().__init__(
+            HandBatch(self.config, num_envs=num_envs, nthread=nthread), observation_space(), action_space()
+        )

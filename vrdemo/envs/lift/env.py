@@ -6,7 +6,6 @@ from typing import Any
 
 import gymnasium as gym
 import numpy as np
-from gymnasium.vector.utils import batch_space
 
 from vrdemo.envs.lift.config import TASKS, LiftEnvConfig
 from vrdemo.envs.lift.sim import (
@@ -21,6 +20,7 @@ from vrdemo.envs.lift.sim import (
 )
 from vrdemo.envs.render import SingleSlotRendering
 from vrdemo.envs.skill import GraspSkill
+from vrdemo.envs.vector import BatchVectorEnv
 
 
 def observation_space() -> gym.spaces.Box:
@@ -138,18 +138,14 @@ class GraspAndLiftEnv(SingleSlotRendering, gym.Env):
         return result.obs[0], float(result.reward[0]), terminated, truncated, info
 
 
-class GraspAndLiftVectorEnv(gym.vector.VectorEnv):
-    """N lift scenes stepped together by MuJoCo's multithreaded rollout.
-
-    Autoreset is SAME_STEP, as the hand stage's: finished slots are reset inside
-    `step`; infos["final_obs"], infos["_final"] and the outcome arrays
-    (success, task index, activated, correct_activation, lifted) describe them.
-    infos["agent_control"] (N,) is False where the slot's next action will be
-    ignored (skill, lift or test running); a trainer treats that stretch as one
-    macro step.
+class GraspAndLiftVectorEnv(BatchVectorEnv):
+    """N lift scenes stepped together (envs.vector: SAME_STEP autoreset). reset(options={"task": ...})
+    fixes the task of every draw; the finished slots' infos add the task index, activated,
+    correct_activation and lifted. infos["agent_control"] (N,) is False where the slot's next action
+    will be ignored (skill, lift or test running); a trainer treats that stretch as one macro step.
     """
 
-    metadata = {"autoreset_mode": gym.vector.AutoresetMode.SAME_STEP}
+    scene_class = LiftScene
 
     def __init__(
         self,
@@ -159,48 +155,29 @@ class GraspAndLiftVectorEnv(gym.vector.VectorEnv):
         skill: GraspSkill | None = None,
     ):
         self.config = _config(config)
-        self.sim = LiftBatch(self.config, num_envs=num_envs, nthread=nthread, skill=skill)
-        self.num_envs = num_envs
-        self.single_observation_space = observation_space()
-        self.single_action_space = action_space()
-        self.observation_space = batch_space(self.single_observation_space, num_envs)
-        self.action_space = batch_space(self.single_action_space, num_envs)
-        self._rngs: list[np.random.Generator] = [np.random.default_rng(i) for i in range(num_envs)]
-        self._seeds: list[int | None] = [None] * num_envs
         self._options: dict = {}
+        super().__init__(
+            LiftBatch(self.config, num_envs=num_envs, nthread=nthread, skill=skill),
+            observation_space(),
+            action_space(),
+        )
 
-    def reset(self, *, seed: int | list[int] | None = None, options: dict | None = None):
-        if seed is not None:
-            seeds: list[int | None] = (
-                list(seed) if isinstance(seed, (list, tuple)) else [seed + i for i in range(self.num_envs)]
-            )
-            self._rngs = [np.random.default_rng(s) for s in seeds]
-            self._seeds = seeds
-        self._options = {k: v for k, v in (options or {}).items() if k == "task"}
-        scenes = (options or {}).get("scenes")
-        for i in range(self.num_envs):
-            opts = dict(self._options, scene=scenes[i]) if scenes is not None else self._options
-            self.sim.reset(i, _scene_for(self.sim, self._rngs[i], self._seeds[i], opts))
-        return self.sim.observe(), {"agent_control": np.ones(self.num_envs, bool)}
+    def begin(self, options: dict) -> None:
+        self._options = {k: v for k, v in options.items() if k == "task"}
 
-    def step(self, actions):
-        result = self.sim.step(np.asarray(actions, dtype=np.int64))
-        done = result.terminated | result.truncated
-        infos: dict[str, Any] = {}
-        obs = result.obs
-        if done.any():
-            infos["final_obs"] = obs.copy()
-            infos["_final"] = done.copy()
-            infos["success"] = result.success.copy()
-            infos["task"] = self.sim.task_index.copy()
-            infos["activated"] = self.sim.activated.copy()
-            infos["correct_activation"] = self.sim.correct.copy()
-            infos["lifted"] = self.sim.lifted.copy()
-            for i in np.flatnonzero(done):
-                self.sim.reset(i, _scene_for(self.sim, self._rngs[i], None, self._options))
-            obs = self.sim.observe()
-        infos["agent_control"] = agent_control(self.sim)
-        return obs, result.reward, result.terminated, result.truncated, infos
+    def draw(self, i: int, seed: int | None) -> LiftScene:
+        return _scene_for(self.sim, self._rngs[i], seed, self._options)
 
-    def close_extras(self, **kwargs):
-        self.sim.close()
+    def final_infos(self) -> dict[str, np.ndarray]:
+        return {
+            "task": self.sim.task_index.copy(),
+            "activated": self.sim.activated.copy(),
+            "correct_activation": self.sim.correct.copy(),
+            "lifted": self.sim.lifted.copy(),
+        }
+
+    def step_infos(self) -> dict[str, np.ndarray]:
+        return {"agent_control": agent_control(self.sim)}
+
+    def reset_infos(self) -> dict[str, np.ndarray]:
+        return {"agent_control": np.ones(self.num_envs, bool)}
