@@ -11,13 +11,12 @@ from vrdemo.dataset.stages import DatasetStage, register
 from vrdemo.envs.actions import hand_targets_step
 from vrdemo.envs.hand import sim as hand_sim
 from vrdemo.envs.hand.config import HandEnvConfig
-from vrdemo.envs.hand.model import hand_joint_ranges
+from vrdemo.envs.hand.model import BARRETT_HAND
 from vrdemo.envs.stages import HAND
 
 
 def hand_limits() -> tuple[np.ndarray, np.ndarray]:
-    ranges = np.array(list(hand_joint_ranges().values()))
-    return ranges[:, 0], ranges[:, 1]
+    return BARRETT_HAND.limits()
 
 
 def hand_tau(ds: Dataset, actions: np.ndarray) -> np.ndarray:
@@ -35,7 +34,7 @@ def hand_tau(ds: Dataset, actions: np.ndarray) -> np.ndarray:
     current = np.clip(initial, lo, hi)
     for k, a in enumerate(actions):
         tau[k] = current  # the target the decision was made against
-        current = hand_targets_step(current, a, step, lo, hi, coupling)
+        current = hand_targets_step(current, a, step, lo, hi, BARRETT_HAND, coupling)
     return tau
 
 

@@ -8,6 +8,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from vrdemo.envs.robot_hand import RobotHand
+
 KEEP, INCREASE, DECREASE = 0, 1, 2
 DIRECTION = np.array([0.0, 1.0, -1.0])  # d_t for a_t = 0, 1, 2
 
@@ -25,14 +27,14 @@ def hand_targets_step(
     step: float | np.ndarray,
     lo: np.ndarray,
     hi: np.ndarray,
+    hand: RobotHand,
     coupling: float = 0.0,
 ) -> np.ndarray:
-    """Eq. (1) for the BarrettHand's 8 targets (branch order, `..., 8`); with `coupling` > 0 each distal
-    target (5:8) follows its proximal one (2:5) x coupling, as the real hand's fingers do."""
+    """Eq. (1) for a robot hand's joint targets (branch order); with `coupling` > 0
+    each coupled joint's target follows its leader's x coupling (the BarrettHand: distal after proximal,
+    as the real hand's fingers do)."""
     tau = apply_actions(tau, actions, step, lo, hi)
-    if coupling > 0:
-        tau[..., 5:8] = np.clip(tau[..., 2:5] * coupling, lo[5:8], hi[5:8])
-    return tau
+    return hand.couple(tau, coupling, lo, hi)
 
 
 def discretize(theta: np.ndarray, tau: np.ndarray, step: float | np.ndarray) -> np.ndarray:

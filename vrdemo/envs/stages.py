@@ -24,7 +24,7 @@ import numpy as np
 from vrdemo.config import ConfigError
 from vrdemo.envs.hand.config import HandEnvConfig, SpawnConfig
 from vrdemo.envs.hand.env import hand_outcome
-from vrdemo.envs.hand.model import HAND_JOINTS
+from vrdemo.envs.hand.model import BARRETT_HAND, HAND_JOINTS
 from vrdemo.envs.hand.sim import NUM_BRANCHES, OBS_NAMES, HandBatch, HandScene
 from vrdemo.envs.lift.config import LiftEnvConfig, LiftSpawnConfig
 from vrdemo.envs.lift.env import agent_control, lift_outcome, lift_rates
@@ -176,7 +176,7 @@ HAND = register(
         continuous_names=tuple(f"theta.{n}" for n in HAND_JOINTS),
         environment_names=tuple(n for n in OBS_NAMES if n.startswith(OBJECT_PREFIXES)),
         task_template="grasp the {object}",
-        robot_type="barrett_hand",
+        robot_type=BARRETT_HAND.name,
         description="proximity grasp: the BarrettHand closes on an object in front of its palm, then a force test",
     )
 )

@@ -49,7 +49,7 @@ import numpy as np
 
 from vrdemo.config import ConfigError, field
 from vrdemo.envs.geometry import quat_to_mat
-from vrdemo.envs.hand.model import HAND_JOINTS, hand_joint_ranges
+from vrdemo.envs.hand.model import BARRETT_HAND
 from vrdemo.readers import LogError, RawLog
 from vrdemo.readers.jsonl import openxr_hand
 from vrdemo.readers.skeletons import canonical_positions, joint_index
@@ -82,9 +82,10 @@ METHODS = tuple(METHOD_FEATURES)
 ALL_FEATURES = tuple(dict.fromkeys(FEATURES + ANATOMICAL_FEATURES + ROTATION_FEATURES))
 # Logs that name no method: the scripted operator's were written by inverting mapping 1.
 SYNTH_DEVICE_MARK = "vrdemo synth"
-ROBOT_JOINTS = HAND_JOINTS
+ROBOT_HAND = BARRETT_HAND  # the hand the mappings below were written for (envs/robot_hand.py)
+ROBOT_JOINTS = ROBOT_HAND.joints
 RELAXED_FEATURES = ("index_closure", "middle_closure")  # what a relaxed hand curls without intent
-ROBOT_RANGES = hand_joint_ranges()  # the MJCF's joint ranges (rad)
+ROBOT_RANGES = ROBOT_HAND.joint_ranges()  # the MJCF's joint ranges (rad)
 
 
 @dataclass

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import functools
 from dataclasses import dataclass
 
 import mujoco
@@ -10,11 +9,24 @@ import numpy as np
 
 from vrdemo.envs.hand.config import HandEnvConfig
 from vrdemo.envs.objects import PRIMITIVE_TYPES, ObjectKind, load_custom_object
+from vrdemo.envs.robot_hand import RobotHand
 from vrdemo.envs.shapes import SHAPE_TYPES, add_family_geoms
 from vrdemo.paths import assets_dir
 
-HAND_JOINTS = ("f1_spread", "f2_spread", "f1_prox", "f2_prox", "f3_prox", "f1_dist", "f2_dist", "f3_dist")
-BUMPERS = ("f1_bumper", "f2_bumper", "f3_bumper")
+BARRETT_HAND = RobotHand(
+    name="barrett_hand",
+    mjcf="barrett_hand.xml",
+    joints=("f1_spread", "f2_spread", "f1_prox", "f2_prox", "f3_prox", "f1_dist", "f2_dist", "f3_dist"),
+    fingers=("f1", "f2", "f3"),
+    touch_sensors=("f1_bumper", "f2_bumper", "f3_bumper"),
+    coupled=(
+        (5, 2),
+        (6, 3),
+        (7, 4),
+    ),  # each distal joint follows its finger's proximal one (the real hand's ~1/3)
+)
+HAND_JOINTS = BARRETT_HAND.joints
+BUMPERS = BARRETT_HAND.touch_sensors
 HAND_PREFIX = "hand/"
 OBJECT_RGBA = {
     "cube": (0.85, 0.35, 0.25, 1),
@@ -30,16 +42,12 @@ OBJECT_CONTYPE, OBJECT_CONAFFINITY = 1, 3
 
 
 def hand_spec() -> mujoco.MjSpec:
-    return mujoco.MjSpec.from_file(str(assets_dir() / "barrett_hand.xml"))
+    return BARRETT_HAND.spec()
 
 
-@functools.lru_cache(maxsize=None)
 def hand_joint_ranges() -> dict[str, tuple[float, float]]:
-    """Each BarrettHand joint's range (rad), branch order, as the MJCF gives it (the one place it is written)."""
-    model = hand_spec().compile()
-    return {
-        name: (float(model.joint(name).range[0]), float(model.joint(name).range[1])) for name in HAND_JOINTS
-    }
+    """Each BarrettHand joint's range (rad), branch order, as its MJCF gives it."""
+    return BARRETT_HAND.joint_ranges()
 
 
 def add_object_kinds(

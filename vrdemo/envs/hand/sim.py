@@ -32,14 +32,13 @@ from vrdemo.envs.geometry import (
     quat_to_mat,
 )
 from vrdemo.envs.hand.config import HandEnvConfig
-from vrdemo.envs.hand.model import HAND_JOINTS, HandModel, build_hand_model
+from vrdemo.envs.hand.model import BARRETT_HAND, HandModel, build_hand_model
 from vrdemo.envs.objects import PRIMITIVE_TYPES, ObjectKind, size_cylinder
 from vrdemo.envs.observation import group
 from vrdemo.envs.scene_checks import check_scene_values
 from vrdemo.envs.shapes import sample_shape, shape_geometry
 
-OBS_SIZE = 38
-NUM_BRANCHES = 8
+NUM_BRANCHES = BARRETT_HAND.num_joints
 # Observation scales (value / scale, clipped to [-1, 1]); docs/envs.md lists them.
 POSITION_SCALE = 0.15  # m, bounding-box points in the hand frame
 VELOCITY_SCALE = 1.0  # m/s
@@ -64,14 +63,8 @@ OBJECT_OBS_NAMES = (
     + [f"object.vel.{a}" for a in "xyz"]
     + [f"object.angvel.{a}" for a in "xyz"]
 )
-OBS_NAMES = (
-    [f"contact.{f}" for f in ("f1", "f2", "f3")]
-    + [f"joint.{j}" for j in HAND_JOINTS]
-    + [f"force.{j}" for j in HAND_JOINTS]
-    + OBJECT_OBS_NAMES
-    + [f"type.{t}" for t in PRIMITIVE_TYPES]
-)
-assert len(OBS_NAMES) == OBS_SIZE
+OBS_NAMES = list(BARRETT_HAND.observation_names) + OBJECT_OBS_NAMES + [f"type.{t}" for t in PRIMITIVE_TYPES]
+OBS_SIZE = len(OBS_NAMES)  # the paper's 38
 CONTACTS = group(OBS_NAMES, "contact")
 JOINTS = group(OBS_NAMES, "joint")
 FORCES = group(OBS_NAMES, "force")
@@ -340,7 +333,13 @@ class HandBatch(BatchSim):
         if actions.min() < 0 or actions.max() > 2:
             raise ValueError("hand actions are 0 (keep), 1 (increase) or 2 (decrease)")
         self.targets = hand_targets_step(
-            self.targets, actions, self.step_size, self.lo, self.hi, self.config.fingertip_coupling
+            self.targets,
+            actions,
+            self.step_size,
+            self.lo,
+            self.hi,
+            BARRETT_HAND,
+            self.config.fingertip_coupling,
         )
         self.control[:, :NUM_BRANCHES] = self.targets
 

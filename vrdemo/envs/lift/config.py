@@ -6,6 +6,7 @@ from dataclasses import dataclass
 
 from vrdemo.config import ConfigError, field
 from vrdemo.envs.hand.config import HandEnvConfig
+from vrdemo.envs.hand.model import BARRETT_HAND
 
 TASKS = ("top", "side")
 
@@ -161,6 +162,6 @@ class LiftEnvConfig:
                 raise ConfigError(f"{name} needs 3 values")
         if any(lo >= hi for lo, hi in zip(self.workspace_low, self.workspace_high)):
             raise ConfigError("workspace_low must lie below workspace_high on every axis")
-        if len(self.hand_initial_targets) != 8:
-            raise ConfigError("hand_initial_targets needs 8 values")
+        if len(self.hand_initial_targets) != BARRETT_HAND.num_joints:
+            raise ConfigError(f"hand_initial_targets needs {BARRETT_HAND.num_joints} values")
         self.spawn.validate()

@@ -38,6 +38,7 @@ from vrdemo.envs.geometry import (
     quat_mul,
     quat_to_mat,
 )
+from vrdemo.envs.hand.model import BARRETT_HAND
 from vrdemo.envs.hand.sim import OBJECT_OBS_NAMES, hand_observation
 from vrdemo.envs.lift.config import TASKS, LiftEnvConfig
 from vrdemo.envs.lift.geometry import grasp_zones, palm_pose, pitch_yaw, solve_arm
@@ -172,7 +173,7 @@ class LiftBatch(BatchSim):
         self.pitch = np.zeros(n)
         self.yaw = np.zeros(n)
         self.q_cmd = np.zeros((n, 7))
-        self.hand_targets = np.zeros((n, 8))
+        self.hand_targets = np.zeros((n, BARRETT_HAND.num_joints))
         self.phase = np.full(n, DONE)
         self.phase_step = np.zeros(n, np.int64)
         self.reach_steps = np.zeros(n, np.int64)
