@@ -25,6 +25,7 @@ from vrdemo.envs.actions import discretize
 from vrdemo.envs.geometry import axis_angle_quat, quat_to_mat
 from vrdemo.envs.hand.config import HandEnvConfig
 from vrdemo.envs.hand.expert import HandExpert
+from vrdemo.envs.hand.model import BARRETT_HAND
 from vrdemo.envs.hand.sim import HandBatch
 from vrdemo.envs.stages import HAND
 from vrdemo.ingest.human_hand import joint_orientations, joints_in_hand_frame, place
@@ -188,7 +189,7 @@ def synth_hand_logs(
             obs = batch.observe()
             for k in range(config.n_grasp):
                 wanted = expert.desired(obs)
-                theta = np.zeros((batch_size, 8))
+                theta = np.zeros((batch_size, BARRETT_HAND.num_joints))
                 for i, op in enumerate(operators):
                     op.log_frames(k, wanted[i])
                     theta[i] = op.decision_theta(k, config.dt_fixed)

@@ -12,6 +12,7 @@ import numpy as np
 
 from vrdemo.envs.actions import discretize
 from vrdemo.envs.geometry import quat_to_mat
+from vrdemo.envs.hand.model import BARRETT_HAND
 from vrdemo.envs.hand.sim import CONTACTS, JOINTS, OBJECT_QUAT, TYPES
 
 TRIPOD_SPREAD = np.pi / 3  # F1, F2 and F3 120 degrees apart
@@ -53,7 +54,7 @@ class HandExpert:
         """Desired joint angles theta (n, 8) in branch order for the slots' observations."""
         slots = np.arange(len(obs)) if slots is None else np.asarray(slots)
         n = len(obs)
-        theta = np.zeros((n, 8))
+        theta = np.zeros((n, BARRETT_HAND.num_joints))
         spread, f3_open = self._preshape(obs)
         theta[:, 0] = theta[:, 1] = spread
         joints = self.lo + (obs[:, JOINTS] + 1) / 2 * (self.hi - self.lo)
