@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import copy
 import dataclasses
+import json
 from dataclasses import asdict, dataclass, field
 from types import SimpleNamespace
 
@@ -34,6 +35,7 @@ class ReachSpawn:
 @dataclass
 class ReachConfig:
     steps: int = 8
+    dt_fixed: float = 0.1  # seconds per decision (a recorded log is sampled at this rate)
     spawn: ReachSpawn = field(default_factory=ReachSpawn)
 
     def validate(self) -> None:
@@ -248,12 +250,19 @@ def test_the_per_stage_pieces_of_the_layers_above_cover_the_recorded_stages():
 
 # The toy stage's part of ingest: a controller log whose x moves the point, one STEP per decision.
 def reach_demonstration(log, config):
+    """Decision k's command is the controller's x in the latest frame at or before t_0 + k dt (sample and hold)."""
     from vrdemo.ingest.demonstration import Demonstration
 
-    stream, steps = log.stream, ReachConfig().steps
-    at = np.searchsorted(stream.t, stream.t[0] + np.arange(steps + 1) * 0.1, side="right") - 1
+    stream, env = log.stream, config.env_config(REACH_RECORDED.name)
+    at = np.searchsorted(stream.t, stream.t[0] + np.arange(env.steps) * env.dt_fixed + 1e-9, side="right") - 1
     x = stream.position[np.clip(at, 0, len(stream.t) - 1), 0]
-    return Demonstration(log, REACH_RECORDED.name, steps, controller=np.column_stack([x[1:], x[:-1], x[:-1]]))
+    return Demonstration(log, REACH_RECORDED.name, env.steps, controller=np.column_stack([x, x, x]))
+
+
+def _move(command: float, x: float) -> int:
+    """The toy's discretization: one STEP towards the command, or keep."""
+    move = command - x
+    return 1 if move > STEP / 2 else 2 if move < -STEP / 2 else 0
 
 
 def _reach_episode(scene: ReachScene, moves: np.ndarray, continuous: np.ndarray, demo=None):
@@ -290,11 +299,26 @@ def reach_replay(demos, config):
         scene, x = ReachScene.from_dict(demo.log.header.scene), 0.0
         moves = []
         for k in range(demo.decisions):  # the controller's x, discretized against where the point is
-            move = demo.controller[k, 0] - x
-            moves.append(1 if move > STEP / 2 else 2 if move < -STEP / 2 else 0)
-            x += (0.0, STEP, -STEP)[moves[-1]]
+            moves.append(_move(demo.controller[k, 0], x))
+            x = float(np.clip(x + (0.0, STEP, -STEP)[moves[-1]], -1.5, 1.5))
         episodes.append(_reach_episode(scene, np.array(moves), demo.controller[:, :1], demo))
     return episodes
+
+
+def reach_follow(episode, log, ready: int) -> int:
+    """The toy's part of live recording: step the decisions the frames so far make final."""
+    from vrdemo.record.live import Outcome
+
+    demo, sim, stepped = reach_demonstration(log, episode.config), episode.batch, 0
+    for k in range(episode.decided, min(ready, demo.decisions)):
+        actions = episode.drive(k, np.array([[_move(demo.controller[k, 0], sim.x[0])]]))
+        result = sim.step(actions)
+        episode.actions.append(actions[0])
+        stepped += 1
+        if result.terminated[0]:
+            episode.outcome = Outcome(bool(result.success[0]), k + 1, {"side": sim.scenes[0].side})
+            break
+    return stepped
 
 
 def reach_augment(sources, usable, wanted, env, config, progress):
@@ -386,15 +410,13 @@ def test_a_registered_toy_stage_is_ingested_scored_and_augmented_through_the_lib
         assert ds.features["action.discrete"]["names"] == ["move"]
         assert ds.info["robot_type"] == "point"
         left = ds.episode_frames(int(ds.episodes["episode_index"][0]))
-        assert left["action.discrete"].reshape(-1).tolist() == [1] * 8
+        assert left["action.discrete"].reshape(-1).tolist() == [0] + [1] * 7  # decision 0 holds the start
         assert [m["replay_success"] for m in ds.vrdemo_episodes] == [False, True]
         assert ingest([logs], out=tmp_path / "store").reused  # the same logs find the same version
 
         scores = {row["episode"]: row for row in assess(ds)["ranking"]}
         assert scores[0]["replay_success"] is False and "replay failed" in " ".join(scores[0]["reasons"])
-        assert scores[1]["path_length"] == pytest.approx(
-            2 * STEP
-        )  # the commanded x: from one step out to three
+        assert scores[1]["path_length"] == pytest.approx(3 * STEP)  # the commanded x: three steps out
 
         more = augment(
             report.version, AugmentConfig(total=6, seed=0, skip_failed=True), out=tmp_path / "store"
@@ -404,8 +426,69 @@ def test_a_registered_toy_stage_is_ingested_scored_and_augmented_through_the_lib
         generated = [m for m in grown.vrdemo_episodes if m["augmented"]]
         assert all(m["replay_success"] and m["source_episode"] == 1 for m in generated)
         assert all(0.4 <= m["transform"]["target"] <= 1.1 for m in generated)
-        assert grown.manifest["env_parameters"]["reach_env"] == {"steps": 8, "spawn": {"target": [-1.0, 1.0]}}
+        assert grown.manifest["env_parameters"]["reach_env"] == {
+            "steps": 8,
+            "dt_fixed": 0.1,
+            "spawn": {"target": [-1.0, 1.0]},
+        }
     finally:
         augment_stages.unregister(name)
+        ingest_stages.unregister(name)
+        stages.unregister(name)
+
+
+def test_a_registered_toy_stage_is_recorded_live_headless(tmp_path):
+    """With its part of live recording registered, the toy stage's controller frames are followed
+    decision by decision as they arrive, and ingest of the log written reproduces every action."""
+    from vrdemo.dataset.loading import open_dataset
+    from vrdemo.ingest import stages as ingest_stages
+    from vrdemo.ingest.pipeline import IngestConfig, ingest
+    from vrdemo.readers.jsonl import controller_stream, parse_controller_frame
+    from vrdemo.record import stages as record_stages
+    from vrdemo.record.live import LiveEpisode, new_batch
+
+    def frame(record, path, line):
+        value = parse_controller_frame(record, path, line)
+        return value["t"], value, value["tracked"]
+
+    name = REACH_RECORDED.name
+    stages.register(REACH_RECORDED)
+    ingest_stages.register(name, ingest_stages.IngestStage(reach_demonstration, reach_replay))
+    record_stages.register(
+        name,
+        record_stages.LiveStage(
+            frame,
+            lambda times, values, tracked, lines: controller_stream(values, lines),
+            lambda config: config.env_config(name).steps,
+            reach_follow,
+            lambda batch: "reaching",
+            header=lambda session: {"controller_frame": "tracking_origin"},
+            anchor=lambda session: [0.0, 0.0, 0.0],
+        ),
+    )
+    try:
+        config = IngestConfig()
+        log = _reach_log(tmp_path / "given.jsonl", 0.75, [STEP, STEP, STEP] + [0.0] * 5)
+        frames = [json.loads(line) for line in log.read_text().splitlines()[1:]]
+        fields = {
+            "input": "controller",
+            "device": "quest3",
+            "operator": "toy",
+            "hand": "right",
+            "controller_frame": "tracking_origin",
+            "episode": "live-1",
+        }
+        episode = LiveEpisode(name, new_batch(name, config), {"target": 0.75}, fields, config)
+        stepped = [episode.add_frame(f) for f in frames]
+        assert sum(stepped) == 8 and max(stepped) == 1  # each decision stepped as its frame arrived
+        assert episode.outcome is not None and episode.outcome.success and episode.status == "success"
+        written = episode.write(tmp_path / "raw")
+        report = ingest([written.parent], out=tmp_path / "store")
+        assert (report.episodes, report.successes, report.warnings) == (1, 1, [])
+        ds = open_dataset(report.version)
+        replayed = ds.episode_frames(0)["action.discrete"].reshape(-1)
+        assert replayed.tolist() == [int(a[0]) for a in episode.actions] == [0, 1, 1, 1, 0, 0, 0, 0]
+    finally:
+        record_stages.unregister(name)
         ingest_stages.unregister(name)
         stages.unregister(name)
