@@ -10,6 +10,8 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
+import numpy as np
+
 
 def group(names: Sequence[str], prefix: str) -> slice:
     """The slice of the names under `prefix` ('contact' -> contact.f1..f3); they must be contiguous."""
@@ -21,9 +23,19 @@ def group(names: Sequence[str], prefix: str) -> slice:
     return slice(where[0], where[-1] + 1)
 
 
+# Observation values that are flags or one-hot codes (a fingertip touching, the object's kind, the task): in [0, 1].
+UNIT_PREFIXES = ("contact.", "type.", "task.")
+
+
+def bounds(names: Sequence[str]) -> tuple[np.ndarray, np.ndarray]:
+    """(low, high) of every named value: the flags and codes in [0, 1], the scaled rest in [-1, 1]."""
+    low = np.array([0.0 if name.startswith(UNIT_PREFIXES) else -1.0 for name in names], np.float32)
+    return low, np.ones(len(names), np.float32)
+
+
 def index(names: Sequence[str], name: str) -> int:
     """The position of one named value."""
     return list(names).index(name)
 
 
-__all__ = ["group", "index"]
+__all__ = ["bounds", "group", "index"]

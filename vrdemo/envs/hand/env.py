@@ -12,19 +12,17 @@ from vrdemo.envs.hand.config import HandEnvConfig
 from vrdemo.envs.hand.sim import (
     NUM_BRANCHES,
     OBS_NAMES,
-    OBS_SIZE,
     HandBatch,
     HandScene,
 )
+from vrdemo.envs.observation import bounds
 from vrdemo.envs.render import SingleSlotRendering
 from vrdemo.envs.vector import BatchVectorEnv
 
 
 def observation_space() -> gym.spaces.Box:
-    low = np.full(OBS_SIZE, -1.0, np.float32)
-    low[0:3] = 0.0
-    low[35:38] = 0.0
-    return gym.spaces.Box(low=low, high=np.ones(OBS_SIZE, np.float32), dtype=np.float32)
+    low, high = bounds(OBS_NAMES)
+    return gym.spaces.Box(low=low, high=high, dtype=np.float32)
 
 
 def action_space() -> gym.spaces.MultiDiscrete:

@@ -12,21 +12,20 @@ from vrdemo.envs.lift.sim import (
     LIFT_ACTION_NAMES,
     LIFT_BRANCHES,
     LIFT_OBS_NAMES,
-    LIFT_OBS_SIZE,
     PHASE_NAMES,
     REACH,
     LiftBatch,
     LiftScene,
 )
+from vrdemo.envs.observation import bounds
 from vrdemo.envs.render import SingleSlotRendering
 from vrdemo.envs.skill import GraspSkill
 from vrdemo.envs.vector import BatchVectorEnv
 
 
 def observation_space() -> gym.spaces.Box:
-    low = np.full(LIFT_OBS_SIZE, -1.0, np.float32)
-    low[34:36] = 0.0
-    return gym.spaces.Box(low=low, high=np.ones(LIFT_OBS_SIZE, np.float32), dtype=np.float32)
+    low, high = bounds(LIFT_OBS_NAMES)
+    return gym.spaces.Box(low=low, high=high, dtype=np.float32)
 
 
 def action_space() -> gym.spaces.MultiDiscrete:
