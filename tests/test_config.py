@@ -154,3 +154,15 @@ def test_the_fast_lift_config_is_the_many_demos_one_with_its_two_changes():
     assert (fast["max_steps"], fast["pretrain"]["epochs"]) == (131_072, 60)
     many["max_steps"], many["pretrain"]["epochs"] = 131_072, 60
     assert fast == many
+
+
+@pytest.mark.parametrize("stage", ["hand", "lift"])
+@pytest.mark.parametrize("key", ["force_test_seconds", "hold_max_displacement", "hold_max_rotation"])
+def test_both_stages_refuse_a_force_test_that_cannot_hold(stage, key):
+    """One force test, one set of checks: each stage's env config gives it the same parameters."""
+    from vrdemo.envs import stages
+
+    spec = stages.get(stage)
+    with pytest.raises(ConfigError, match=f"{key} must be positive"):
+        from_dict(spec.sim_config, {key: 0.0}).validate()
+    assert spec.sim_config().force_test.max_rotation == 0.6

@@ -8,8 +8,11 @@ decisions after the lift; both take the forces and the verdict from here.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
+from vrdemo.config import ConfigError
 from vrdemo.envs.geometry import quat_angle
 
 GRAVITY = 9.81
@@ -24,15 +27,29 @@ def pushing_forces(mass: np.ndarray, directions: np.ndarray | slice = slice(None
     return (np.asarray(mass)[..., None] * GRAVITY) * (DIRECTIONS[directions] + _UP)
 
 
+@dataclass(frozen=True)
+class ForceTestConfig:
+    """The force test's parameters, as every stage's env config gives them (its `force_test`, from
+    its keys force_test_seconds, hold_max_displacement, hold_max_rotation)."""
+
+    seconds: float  # each direction's duration
+    max_displacement: float  # m the object may move from its pose at the start of the test
+    max_rotation: float  # rad it may turn
+
+    def validate(self) -> None:
+        for key, value in (
+            ("force_test_seconds", self.seconds),
+            ("hold_max_displacement", self.max_displacement),
+            ("hold_max_rotation", self.max_rotation),
+        ):
+            if not value > 0:
+                raise ConfigError(f"{key} must be positive, got {value}")
+
+
 def stays(
-    pos: np.ndarray,
-    quat: np.ndarray,
-    pos0: np.ndarray,
-    quat0: np.ndarray,
-    max_displacement: float,
-    max_rotation: float,
+    pos: np.ndarray, quat: np.ndarray, pos0: np.ndarray, quat0: np.ndarray, test: ForceTestConfig
 ) -> np.ndarray:
-    """The object stayed: it moved at most `max_displacement` (m) and turned at most `max_rotation`
-    (rad) from (pos0, quat0). Shapes broadcast; positions (..., 3), quaternions (..., 4) wxyz."""
+    """The object stayed: it moved at most `test.max_displacement` and turned at most `test.max_rotation`
+    from (pos0, quat0). Shapes broadcast; positions (..., 3), quaternions (..., 4) wxyz."""
     displacement = np.linalg.norm(pos - pos0, axis=-1)
-    return (displacement <= max_displacement) & (quat_angle(quat, quat0) <= max_rotation)
+    return (displacement <= test.max_displacement) & (quat_angle(quat, quat0) <= test.max_rotation)

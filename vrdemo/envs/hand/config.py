@@ -5,6 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from vrdemo.config import ConfigError, field
+from vrdemo.envs.force_test import ForceTestConfig
 from vrdemo.envs.shapes import FAMILIES, ShapesConfig
 
 PRIMITIVES = ("cube", "cylinder", "sphere")
@@ -110,6 +111,11 @@ class HandEnvConfig:
         return self.n_grasp
 
     @property
+    def force_test(self) -> ForceTestConfig:
+        """The force test's parameters as the shared test (envs/force_test.py) takes them."""
+        return ForceTestConfig(self.force_test_seconds, self.hold_max_displacement, self.hold_max_rotation)
+
+    @property
     def force_test_steps(self) -> int:
         """Physics steps per force-test direction."""
         return max(1, int(round(self.force_test_seconds / self.physics_dt)))
@@ -126,8 +132,7 @@ class HandEnvConfig:
             )
         if self.n_grasp < 1:
             raise ConfigError(f"n_grasp must be at least 1, got {self.n_grasp}")
-        if self.force_test_seconds <= 0:
-            raise ConfigError("force_test_seconds must be positive")
+        self.force_test.validate()
         if self.friction <= 0:
             raise ConfigError(f"friction must be positive, got {self.friction}")
         if not self.objects:

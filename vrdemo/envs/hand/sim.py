@@ -392,8 +392,7 @@ class HandBatch(BatchSim):
             ends[:, :, oq + 3 : oq + 7],
             pos0[:, None],
             quat0[:, None],
-            self.config.hold_max_displacement,
-            self.config.hold_max_rotation,
+            self.config.force_test,
         )
         held = np.logical_and.accumulate(held, axis=1)
         # Leave the scene as it was at the end of the test (what a renderer shows).

@@ -5,6 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from vrdemo.config import ConfigError, field
+from vrdemo.envs.force_test import ForceTestConfig
 from vrdemo.envs.hand.config import HandEnvConfig
 from vrdemo.envs.hand.model import BARRETT_HAND
 
@@ -129,6 +130,11 @@ class LiftEnvConfig:
         return int(round(self.dt_fixed / self.physics_dt))
 
     @property
+    def force_test(self) -> ForceTestConfig:
+        """The force test's parameters as the shared test (envs/force_test.py) takes them."""
+        return ForceTestConfig(self.force_test_seconds, self.hold_max_displacement, self.hold_max_rotation)
+
+    @property
     def force_test_decisions(self) -> int:
         """Decisions per force-test direction."""
         return int(round(self.force_test_seconds / self.dt_fixed))
@@ -145,6 +151,7 @@ class LiftEnvConfig:
             raise ConfigError(
                 f"dt_fixed ({self.dt_fixed}) must be a whole multiple of physics_dt ({self.physics_dt})"
             )
+        self.force_test.validate()
         if (
             self.force_test_decisions < 1
             or abs(self.force_test_decisions * self.dt_fixed - self.force_test_seconds) > 1e-9

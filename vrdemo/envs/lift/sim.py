@@ -340,8 +340,7 @@ class LiftBatch(BatchSim):
                 quat[ends],
                 self.test_pos[ends],
                 self.test_quat[ends],
-                c.hold_max_displacement,
-                c.hold_max_rotation,
+                c.force_test,
             )
             kept &= np.where(
                 direction > 0, self.held[ends, np.maximum(direction - 1, 0)], True
