@@ -73,9 +73,9 @@ def test_inspect_summarises_both_stages(samples):
 @pytest.mark.slow
 def test_toolkit_reads_other_lerobot_datasets(tmp_path):
     """A LeRobot v3.0 dataset that is not vrdemo's: continuous actions, no vrdemo metadata."""
-    from vrdemo.store.lerobot_io import _lerobot_dataset, quiet_lerobot
+    from vrdemo.store.lerobot_io import lerobot_dataset_class, quiet_lerobot
 
-    LeRobotDataset = _lerobot_dataset()
+    LeRobotDataset = lerobot_dataset_class()
     features = {
         "observation.state": {"dtype": "float32", "shape": (4,), "names": None},
         "action": {"dtype": "float32", "shape": (2,), "names": ["vx", "vy"]},

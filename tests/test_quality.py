@@ -88,9 +88,9 @@ def test_the_printed_filter_drops_the_outliers(known, temporary_store):
 
 def test_quality_of_a_dataset_from_elsewhere(tmp_path):
     """Continuous actions, no vrdemo metadata: idle, flicker, duration and path length apply; tracking does not."""
-    from vrdemo.store.lerobot_io import _lerobot_dataset, quiet_lerobot
+    from vrdemo.store.lerobot_io import lerobot_dataset_class, quiet_lerobot
 
-    LeRobotDataset = _lerobot_dataset()
+    LeRobotDataset = lerobot_dataset_class()
     features = {
         "observation.state": {"dtype": "float32", "shape": (2,), "names": None},
         "action": {"dtype": "float32", "shape": (2,), "names": ["vx", "vy"]},

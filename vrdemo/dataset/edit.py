@@ -387,11 +387,11 @@ def rewrite_frames(
     """A new LeRobot dataset at `folder` with `features`, every episode of `ds` written again through
     lerobot (new indices, timestamps, stats): each feature's values from `columns` (N rows), else the
     dataset's own column; `keep`: per episode, a mask of the frames that stay (default: all)."""
-    from vrdemo.store.lerobot_io import _fast_episode_saves, _lerobot_dataset
+    from vrdemo.store.lerobot_io import fast_episode_saves, lerobot_dataset_class
 
     columns = columns or {}
-    LeRobotDataset = _lerobot_dataset()
-    with quiet_lerobot(), _fast_episode_saves():
+    LeRobotDataset = lerobot_dataset_class()
+    with quiet_lerobot(), fast_episode_saves():
         out = LeRobotDataset.create(
             ds.info.get("repo_id") or f"vrdemo/{ds.stage or 'dataset'}",
             fps=ds.fps,

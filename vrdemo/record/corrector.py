@@ -223,7 +223,7 @@ class HumanHands:
         config = session.batch.config
         self.operator = HandOperator(rng, SKELETON, None, config.n_grasp, config.dt_fixed)
         self.anatomy = HandAnatomy.draw(rng)
-        spread, _ = HandExpert._preshape(session.batch.observe())
+        spread, _ = HandExpert.preshape(session.batch.observe())
         self.plan = GraspPlan.draw(rng, float(spread[0]))
         self.start: float | None = None
         self.dt = config.dt_fixed

@@ -169,7 +169,7 @@ def quiet_lerobot():
         logging.disable(previous)
 
 
-def _lerobot_dataset():
+def lerobot_dataset_class():
     os.environ.setdefault("HF_HUB_OFFLINE", "1")
     with quiet_lerobot():
         from lerobot.datasets.lerobot_dataset import LeRobotDataset
@@ -177,7 +177,7 @@ def _lerobot_dataset():
 
 
 @contextlib.contextmanager
-def _fast_episode_saves():
+def fast_episode_saves():
     """Two costs of lerobot's save_episode that do nothing for vrdemo's datasets:
 
     - it embeds image bytes row by row (datasets.map), ~1.8 ms per frame here,
@@ -243,7 +243,7 @@ def write_dataset(
     lerobot's video features. Returns what rendering took ({"frames", "seconds"}; zeros without).
     """
     check_finite(episodes, episode_meta)
-    LeRobotDataset = _lerobot_dataset()
+    LeRobotDataset = lerobot_dataset_class()
     spec = stages.get(stage)
     robot_type = robot_type or spec.robot_type
     names = cameras.names if cameras is not None else []
@@ -257,7 +257,7 @@ def write_dataset(
 
         os.environ.setdefault("SVT_LOG", "1")
         av.logging.set_libav_level(av.logging.ERROR)
-    with quiet_lerobot(), _fast_episode_saves():
+    with quiet_lerobot(), fast_episode_saves():
         ds = LeRobotDataset.create(
             repo_id(stage),
             fps=FPS,
@@ -321,7 +321,7 @@ def _add_episodes(ds, spec, episodes: list, rig, driven: bool = False) -> None:
 
 def load_dataset(root: Path, stage: str | None = None):
     """Open a written dataset with lerobot (offline)."""
-    LeRobotDataset = _lerobot_dataset()
+    LeRobotDataset = lerobot_dataset_class()
     if stage is None:
         info = jsonsafe.loads((Path(root) / "meta" / "info.json").read_bytes())
         features = info.get("features", {})

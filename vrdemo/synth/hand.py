@@ -272,7 +272,7 @@ def synth_human_hand_logs(
                 kind = None if chosen is None else chosen[int(rng.integers(len(chosen)))]
                 scene = batch.sample_scene(rng, seed=int(rng.integers(2**31)), kind=kind)
                 batch.reset(i, scene)
-                wanted_spread, _ = HandExpert._preshape(batch.observe()[i : i + 1])
+                wanted_spread, _ = HandExpert.preshape(batch.observe()[i : i + 1])
                 person = made % operators
                 op_rng = np.random.default_rng([seed, made])
                 plan = GraspPlan.draw(op_rng, float(wanted_spread[0]))

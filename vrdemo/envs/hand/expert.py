@@ -55,7 +55,7 @@ class HandExpert:
         slots = np.arange(len(obs)) if slots is None else np.asarray(slots)
         n = len(obs)
         theta = np.zeros((n, BARRETT_HAND.num_joints))
-        spread, f3_open = self._preshape(obs)
+        spread, f3_open = self.preshape(obs)
         theta[:, 0] = theta[:, 1] = spread
         joints = self.lo + (obs[:, JOINTS] + 1) / 2 * (self.hi - self.lo)
         touching = obs[:, CONTACTS] > 0.5
@@ -80,7 +80,7 @@ class HandExpert:
         return discretize(self.desired(obs), batch.targets, batch.step_size)
 
     @staticmethod
-    def _preshape(obs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def preshape(obs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Spread per slot, and whether F3 stays back (two-finger pinch across a cylinder)."""
         n = len(obs)
         spread = np.full(n, TRIPOD_SPREAD)
