@@ -46,6 +46,18 @@ class ForceTestConfig:
                 raise ConfigError(f"{key} must be positive, got {value}")
 
 
+class ForceTestKeys:
+    """What an env config with the force test's three keys (a stage's env config dataclass) gives the test."""
+
+    force_test_seconds: float
+    hold_max_displacement: float
+    hold_max_rotation: float
+
+    @property
+    def force_test(self) -> ForceTestConfig:
+        return ForceTestConfig(self.force_test_seconds, self.hold_max_displacement, self.hold_max_rotation)
+
+
 def stays(
     pos: np.ndarray, quat: np.ndarray, pos0: np.ndarray, quat0: np.ndarray, test: ForceTestConfig
 ) -> np.ndarray:

@@ -5,7 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from vrdemo.config import ConfigError, field
-from vrdemo.envs.force_test import ForceTestConfig
+from vrdemo.envs.force_test import ForceTestKeys
 from vrdemo.envs.shapes import FAMILIES, ShapesConfig
 
 PRIMITIVES = ("cube", "cylinder", "sphere")
@@ -61,7 +61,7 @@ class SpawnConfig:
 
 
 @dataclass
-class HandEnvConfig:
+class HandEnvConfig(ForceTestKeys):
     """Proximity grasp, after the paper's section III-D."""
 
     joint_speed: float = field(
@@ -109,11 +109,6 @@ class HandEnvConfig:
     def max_decisions(self) -> int:
         """Decisions of an episode (every episode has n_grasp)."""
         return self.n_grasp
-
-    @property
-    def force_test(self) -> ForceTestConfig:
-        """The force test's parameters as the shared test (envs/force_test.py) takes them."""
-        return ForceTestConfig(self.force_test_seconds, self.hold_max_displacement, self.hold_max_rotation)
 
     @property
     def force_test_steps(self) -> int:

@@ -5,7 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from vrdemo.config import ConfigError, field
-from vrdemo.envs.force_test import ForceTestConfig
+from vrdemo.envs.force_test import ForceTestKeys
 from vrdemo.envs.hand.config import HandEnvConfig
 from vrdemo.envs.hand.model import BARRETT_HAND
 
@@ -65,7 +65,7 @@ class ZoneConfig:
 
 
 @dataclass
-class LiftEnvConfig:
+class LiftEnvConfig(ForceTestKeys):
     """Grasp and lift, after the paper's section III-E."""
 
     tasks: list[str] = field(
@@ -128,11 +128,6 @@ class LiftEnvConfig:
     @property
     def substeps(self) -> int:
         return int(round(self.dt_fixed / self.physics_dt))
-
-    @property
-    def force_test(self) -> ForceTestConfig:
-        """The force test's parameters as the shared test (envs/force_test.py) takes them."""
-        return ForceTestConfig(self.force_test_seconds, self.hold_max_displacement, self.hold_max_rotation)
 
     @property
     def force_test_decisions(self) -> int:
