@@ -420,7 +420,8 @@ def test_emulated_quest_records_a_grasp_in_headless_chromium(tmp_path, caplog):
         browser.wait_for("window.vrdemo.framesSent > 5", 60)
         # the free (left) hand's pinch starts the episode, as on a headset
         browser.evaluate("vrdemoEmulator.hands.left.setPinchValueImmediate(1), true")
-        browser.wait_for("window.vrdemo.state.state === 'recording'", 30)
+        # a starved test process may look first after the 1.6 s episode has run to its end
+        browser.wait_for("['recording', 'done'].includes(window.vrdemo.state.state)", 30)
         browser.evaluate("vrdemoEmulator.hands.left.setPinchValueImmediate(0), true")
         # close the driving hand over half a second
         browser.evaluate(
