@@ -58,6 +58,50 @@ def test_the_plan_has_human_timing():
     assert len({round(p.reaction, 2) for p in plans}) > 10 and all(0.12 <= p.reaction <= 0.45 for p in plans)
 
 
+def test_a_relaxed_hand_curls_and_the_default_bands_leave_it_open():
+    """The operator's relaxed hand has its fingers curled, the middle more than the index (as the corpus's
+    relaxed hands): read without the relaxed bands it closes F2 by more than a fifth for some people;
+    with the defaults every finger stays at or below 20%, and the fist still closes them all."""
+    from vrdemo.ingest.retarget import RetargetConfig
+
+    no_bands = HandRetargeter(
+        RetargetConfig(relaxed_closure=0.0, relaxed_opposition=0.0), method="anatomical"
+    )
+    default = HandRetargeter(method="anatomical")
+    plain, banded = [], []
+    for seed in range(12):
+        hand = HandAnatomy.draw(np.random.default_rng([0, 1000 + seed]))
+        joints = hand_joints(
+            hand,
+            grip=np.array([0.0, 1.0]),
+            fan=np.zeros(2),
+            opposition=np.array([hand.thumb_open, 1.0]),
+            relaxed=np.ones(2),
+        )
+        features = anatomical_features(joints, "right")
+        plain.append(no_bands.theta(features)[0, PROX] / HIGH[PROX])
+        fist_and_relaxed = default.theta(features) / HIGH
+        banded.append(fist_and_relaxed[0, PROX])
+        assert (fist_and_relaxed[1, PROX] >= 0.7).all(), (seed, fist_and_relaxed[1])
+        assert features[0, 2] > features[0, 1]  # middle_closure above index_closure: the middle curls more
+    assert max(p[1] for p in plain) > 0.2 and (np.array(banded) <= 0.2).all(), (plain, banded)
+
+
+def test_a_sphere_is_grabbed_with_the_whole_hand_in_some_plans():
+    t = np.arange(0, 1.9, 1 / 72)
+    spheres = [GraspPlan.draw(np.random.default_rng(seed), np.pi / 3, "sphere") for seed in range(40)]
+    cubes = [GraspPlan.draw(np.random.default_rng(seed), np.pi / 3, "cube") for seed in range(40)]
+    assert 8 <= sum(p.whole_hand for p in spheres) <= 32 and not any(p.whole_hand for p in cubes)
+    grab = next(p for p in spheres if p.whole_hand)
+    hand = HandAnatomy()
+    features = anatomical_features(grab.joints(hand, t), "right")[-1]
+    # the whole hand: the index closes less than the middle finger, the fan stays open around the ball
+    assert features[1] < features[2] - 0.1 and 0.75 <= grab.index_reach <= 0.9 and grab.fan >= 0.55
+    for plan in spheres + cubes:  # the preshape opens the relaxed curl by the plan's share, never more
+        held = plan.relaxed_at(t)
+        assert held[0] == 1.0 and abs(held[-1] - (1 - plan.opening)) < 1e-9 and 0.2 <= plan.opening <= 1.0
+
+
 @pytest.mark.slow
 def test_synth_human_writes_logs_ingest_replays(tmp_path):
     result = CliRunner().invoke(

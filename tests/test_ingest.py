@@ -372,8 +372,8 @@ def test_synth_logcat_clock_never_writes_second_60():
 
 def test_a_relaxed_hands_curl_closes_no_finger_with_the_relaxed_bands():
     """Anatomical features of a relaxed hand (fingers curled, thumb not opposed; the corpus's Handy.js `rest`
-    reads so) close F1-F3 past 20% without the bands and stay below it with them; a pinch, a fist and a hook
-    grip (index curled, thumb away) close as before, or nearly."""
+    reads so) close F1-F3 past 20% without the bands and stay below it with them, the defaults; a pinch, a
+    fist and a hook grip (index curled, thumb away) close as before, or nearly."""
     from vrdemo.config import ConfigError
     from vrdemo.ingest.retarget import ROBOT_JOINTS, ROBOT_RANGES, RetargetConfig
 
@@ -385,20 +385,15 @@ def test_a_relaxed_hands_curl_closes_no_finger_with_the_relaxed_bands():
     fist = [0.28, 3.9, 3.91, 3.02, 2.84, 0.57, 1.46]
     hook = [0.5, 2.58, 0.64, 2.37, 0.76, -0.67, 0.66]
     features = np.array([relaxed, pinch, fist, hook])
-    plain = HandRetargeter(RetargetConfig(), method="anatomical").theta(features) / span
-    banded = (
-        HandRetargeter(
-            RetargetConfig(relaxed_closure=0.5, relaxed_opposition=0.12), method="anatomical"
-        ).theta(features)
-        / span
-    )
+    no_bands = RetargetConfig(relaxed_closure=0.0, relaxed_opposition=0.0)
+    plain = HandRetargeter(no_bands, method="anatomical").theta(features) / span
+    banded = HandRetargeter(RetargetConfig(), method="anatomical").theta(features) / span
     assert (plain[0, prox] > 0.25).all() and (banded[0, prox] <= 0.2).all()
     np.testing.assert_allclose(banded[1:3], plain[1:3])  # the thumb opposed, the fingers closed: no band
     assert banded[3, prox[0]] >= 0.6 and banded[3, prox[0]] < plain[3, prox[0]]
     # the joint-angle mapping has no such features: the bands leave it as it was
-    joint = RetargetConfig(relaxed_closure=0.5, relaxed_opposition=0.12)
     np.testing.assert_array_equal(
-        HandRetargeter(joint).theta(features), HandRetargeter(RetargetConfig()).theta(features)
+        HandRetargeter(RetargetConfig()).theta(features), HandRetargeter(no_bands).theta(features)
     )
     for bad, message in (
         ({"relaxed_closure": -0.1}, "relaxed_closure must not be negative"),

@@ -105,23 +105,21 @@ def test_relaxed_hands_of_different_people_spread_alike(pose_sets):
     assert max(spreads.values()) - min(spreads.values()) <= 0.3, spreads
 
 
-RELAXED_BANDS = {
-    "relaxed_closure": 0.5,
-    "relaxed_opposition": 0.12,
-}  # docs/ingest.md, measured on this corpus
+NO_BANDS = {"relaxed_closure": 0.0, "relaxed_opposition": 0.0}
 
 
 @pytest.mark.corpus
-def test_a_relaxed_hand_closes_no_finger_with_the_relaxed_bands(pose_sets):
-    # issue #32: a relaxed hand's curl read as 63% closure of F2 in the approach; target <= 20% on every finger
+def test_a_relaxed_hand_closes_no_finger_by_default(pose_sets):
+    # issue #32: a relaxed hand's curl read as 63% closure of F2 in the approach; target <= 20% on every finger.
+    # The defaults' relaxed bands (docs/ingest.md, measured on this corpus) leave that curl out.
     relaxed = ("rest", "relax")
-    plain = share(pose_sets, "anatomical", relaxed)
-    banded = share(pose_sets, "anatomical", relaxed, RELAXED_BANDS)
+    plain = share(pose_sets, "anatomical", relaxed, NO_BANDS)
+    banded = share(pose_sets, "anatomical", relaxed)
     assert len(banded) == 4
     assert max(v[PROX].max() for v in plain.values()) > 0.25  # what the bands are for
     for pose, value in banded.items():
         assert (value[PROX] <= 0.20).all(), (pose, value[PROX])
-    for pose, value in share(pose_sets, "anatomical", ("fist", "asl s"), RELAXED_BANDS).items():
+    for pose, value in share(pose_sets, "anatomical", ("fist", "asl s")).items():
         assert (value[PROX] >= 0.70).all(), (pose, value[PROX])
 
 

@@ -169,16 +169,16 @@ class RetargetConfig:
         doc="Folder of operator calibration files (<operator>.yaml), relative to where ingest runs.",
     )
     relaxed_closure: float = field(
-        0.0,
-        doc="anatomical: closure (rad) that a relaxed hand's curled fingers show without intent to grasp. While the thumb is not opposed, index_closure and middle_closure start closing F1 and F2 only this far above their ranges' low ends; the band fades as thumb_opposition rises through grasp_intent, so a grasp or pinch closes as without it. 0 turns it off.",
+        0.5,
+        doc="anatomical: closure (rad) that a relaxed hand's curled fingers show without intent to grasp. While the thumb is not opposed, index_closure and middle_closure start closing F1 and F2 only this far above their ranges' low ends; the band fades as thumb_opposition rises through grasp_intent, so a grasp or pinch closes as without it. 0.5 leaves the corpus's relaxed hands at 14-16% (docs/ingest.md); 0 turns it off.",
     )
     grasp_intent: tuple[float, float] = field(
         (0.15, 0.4),
         doc="anatomical: thumb_opposition (palm lengths) over which relaxed_closure's band fades: at or below the first the hand shows no grasp, at or above the second it grasps.",
     )
     relaxed_opposition: float = field(
-        0.0,
-        doc="anatomical: thumb_opposition (palm lengths) that a relaxed thumb shows without intent to grasp: while the fingers are not closing, F3 starts closing only this far above its range's low end; the band fades as the larger finger closure rises through closure_intent. 0 turns it off.",
+        0.12,
+        doc="anatomical: thumb_opposition (palm lengths) that a relaxed thumb shows without intent to grasp: while the fingers are not closing, F3 starts closing only this far above its range's low end; the band fades as the larger finger closure rises through closure_intent. 0.12 leaves the corpus's relaxed thumbs at 9% (docs/ingest.md); 0 turns it off.",
     )
     closure_intent: tuple[float, float] = field(
         (1.5, 2.0),

@@ -224,7 +224,7 @@ class HumanHands:
         self.operator = HandOperator(rng, SKELETON, None, config.n_grasp, config.dt_fixed)
         self.anatomy = HandAnatomy.draw(rng)
         spread, _ = HandExpert.preshape(session.batch.observe())
-        self.plan = GraspPlan.draw(rng, float(spread[0]))
+        self.plan = GraspPlan.draw(rng, float(spread[0]), session.batch.scenes[0].kind)
         self.start: float | None = None
         self.dt = config.dt_fixed
 
@@ -235,11 +235,10 @@ class HumanHands:
         t = self.operator.clock.times[idx]
         a, plan = self.anatomy, self.plan
         if driving and self.start is not None:
-            rel = t - self.start
-            joints = hand_joints(a, plan.grip(rel), plan.fan_at(rel), plan.opposition(rel, a))
+            joints = plan.joints(a, t - self.start)
         else:
             zero = np.zeros(len(idx))
-            joints = hand_joints(a, zero, zero, np.full(len(idx), a.thumb_open))
+            joints = hand_joints(a, zero, zero, np.full(len(idx), a.thumb_open), relaxed=np.ones(len(idx)))
         self.operator.log_hand(idx, joints)
 
 

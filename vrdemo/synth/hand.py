@@ -34,7 +34,7 @@ from vrdemo.ingest.replay import replay_hand
 from vrdemo.ingest.retarget import HandRetargeter, RetargetConfig, hand_features, smooth
 from vrdemo.readers import read_log, write_jsonl
 from vrdemo.readers.skeletons import canonical_positions, from_canonical
-from vrdemo.synth.human import GraspPlan, HandAnatomy, hand_joints
+from vrdemo.synth.human import GraspPlan, HandAnatomy
 from vrdemo.synth.timing import frame_clock
 
 OPERATOR = "scripted"
@@ -275,14 +275,11 @@ def synth_human_hand_logs(
                 wanted_spread, _ = HandExpert.preshape(batch.observe()[i : i + 1])
                 person = made % operators
                 op_rng = np.random.default_rng([seed, made])
-                plan = GraspPlan.draw(op_rng, float(wanted_spread[0]))
+                plan = GraspPlan.draw(op_rng, float(wanted_spread[0]), scene.kind)
                 op = HandOperator(op_rng, skeletons[made % 3], None, config.n_grasp, config.dt_fixed)
                 t = op.clock.times - op.clock.times[0]
                 anatomy = people[person]
-                op.log_hand(
-                    np.arange(len(t)),
-                    hand_joints(anatomy, plan.grip(t), plan.fan_at(t), plan.opposition(t, anatomy)),
-                )
+                op.log_hand(np.arange(len(t)), plan.joints(anatomy, t))
                 header = {
                     "stage": HAND.name,
                     "input": HAND.operator_input,

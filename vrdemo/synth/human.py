@@ -3,10 +3,12 @@
 The scripted operator of hand.py makes each pose by inverting the retargeting,
 so ingest only ever meets hands that agree with its mapping. This one does not
 look at the mapping at all. It has a hand of its own (`HandAnatomy`: size,
-ranges, a relaxed hand's fan, DIP following PIP at about two thirds, a thumb
-that opposes by turning at its base) and a grasp plan (`GraspPlan`) with human
-timing: a reaction delay, a preshape, a minimum-jerk closing movement that may
-hesitate half-way, overshoot and settle, and now and then a re-grasp. It sees
+ranges, a relaxed hand's fan and curl, DIP following PIP at about two thirds, a
+thumb that opposes by turning at its base) and a grasp plan (`GraspPlan`) with
+human timing: a reaction delay, a preshape that opens the relaxed curl only
+partly, a minimum-jerk closing movement that may hesitate half-way, overshoot and
+settle, and now and then a re-grasp. A sphere is taken as a tripod or grabbed with
+the whole hand, the index closing less than the others. It sees
 the scene as a person does (which object, how it lies: the expert's choice of
 grasp type), not the robot's joint targets. Ingest then has to retarget a hand
 that was never made for its mapping; the episodes whose replay holds the object
@@ -24,6 +26,9 @@ from vrdemo.readers.skeletons import FINGERS
 
 ABDUCTION_SHARE = {"index": -0.5, "middle": 0.0, "ring": 0.25, "little": 0.5}  # of the fan
 CLOSING_LEAD = {"index": 0.05, "middle": 0.0, "ring": -0.04, "little": -0.08}  # index closes a little first
+# A relaxed hand's knuckle flexion per finger, of the middle finger's: the curl cascades towards the
+# little finger (real relaxed hands read so: the middle and ring curled, the index straighter).
+RELAXED_CURL_SHARE = {"index": 0.55, "middle": 1.0, "ring": 1.15, "little": 1.3}
 # The thumb metacarpal's direction in the hand frame (x forward, y back of the hand, z towards
 # the little finger on a right hand): open, it points forward and out to the thumb's side;
 # opposed, it has turned at its base to point palmwards and across, towards the fingers.
@@ -43,6 +48,8 @@ class HandAnatomy:
     dip_ratio: float = 0.67  # DIP flexion per PIP flexion (the tendons couple them)
     rest_curl: float = 0.12  # rad of PIP flexion of a relaxed, open hand
     thumb_open: float = 0.15  # opposition (0..1) of a relaxed thumb
+    relaxed_mcp: float = 0.0  # rad of the middle finger's knuckle flexion while the hand hangs relaxed
+    relaxed_pip: float = 0.0  # rad of its PIP flexion beyond rest_curl, likewise
 
     @classmethod
     def draw(cls, rng: np.random.Generator) -> "HandAnatomy":
@@ -55,6 +62,8 @@ class HandAnatomy:
             dip_ratio=float(rng.uniform(0.6, 0.75)),
             rest_curl=float(rng.uniform(0.05, 0.25)),
             thumb_open=float(rng.uniform(0.05, 0.25)),
+            relaxed_mcp=float(rng.uniform(0.15, 0.65)),
+            relaxed_pip=float(rng.uniform(0.15, 0.55)),
         )
 
 
@@ -63,18 +72,32 @@ def _unit(v: np.ndarray) -> np.ndarray:
 
 
 def hand_joints(
-    anatomy: HandAnatomy, grip: np.ndarray, fan: np.ndarray, opposition: np.ndarray, hand: str = "right"
+    anatomy: HandAnatomy,
+    grip: np.ndarray,
+    fan: np.ndarray,
+    opposition: np.ndarray,
+    hand: str = "right",
+    relaxed: np.ndarray | None = None,
+    index_reach: float = 1.0,
+    converging: float = 0.5,
 ) -> dict[str, np.ndarray]:
-    """{canonical joint: (T, 3)} in the hand frame for (T,) grip 0..1, fan 0..1 and thumb opposition 0..1."""
+    """{canonical joint: (T, 3)} in the hand frame for (T,) grip 0..1, fan 0..1 and thumb opposition 0..1.
+
+    `relaxed` (T,) 0..1: how much of the anatomy's relaxed curl the open hand still holds (none if not given);
+    `index_reach`: the index finger's share of the grip; `converging`: how much the fan narrows as the hand closes."""
     a = anatomy
     t = len(grip)
     joints: dict[str, np.ndarray] = {"wrist": np.zeros((t, 3))}
-    converge = 1.0 - 0.5 * np.clip(grip, 0, 1)  # fingers come together as they close
+    converge = 1.0 - converging * np.clip(grip, 0, 1)  # fingers come together as they close
     spread = (a.rest_fan + np.clip(fan, 0, 1) * (a.max_fan - a.rest_fan)) * converge
+    held = np.zeros(t) if relaxed is None else np.clip(relaxed, 0.0, 1.0)
     for finger in FINGERS:
-        g = np.clip(grip * (1 + CLOSING_LEAD[finger]), 0.0, 1.1)
-        mcp = g * a.mcp_max
-        pip = a.rest_curl + g * (a.pip_max - a.rest_curl)
+        reach = index_reach if finger == "index" else 1.0
+        g = np.clip(grip * reach * (1 + CLOSING_LEAD[finger]), 0.0, 1.1)
+        curl_mcp = held * a.relaxed_mcp * RELAXED_CURL_SHARE[finger]
+        curl_pip = a.rest_curl + held * a.relaxed_pip * RELAXED_CURL_SHARE[finger]
+        mcp = curl_mcp + g * (a.mcp_max - curl_mcp)
+        pip = curl_pip + g * (a.pip_max - curl_pip)
         bends = (mcp, pip, a.dip_ratio * pip)
         abduction = ABDUCTION_SHARE[finger] * spread
         point = np.tile(np.asarray(KNUCKLES[finger]) * a.scale, (t, 1))
@@ -126,12 +149,20 @@ class GraspPlan:
     hold: float  # the grip held
     hesitation: tuple[float, float] | None  # (at which share of the closing, how long) a pause
     regrasp: tuple[float, float] | None  # (when after closing, how far it opens) a second try
+    opening: float = 1.0  # the share of the relaxed curl the preshape takes out (people rarely open fully)
+    whole_hand: bool = False  # a sphere grabbed with the whole hand, fingers around it, not a tripod
+    index_reach: float = 1.0  # the index finger's share of the grip (a whole-hand grab's index stops short)
 
     @classmethod
-    def draw(cls, rng: np.random.Generator, wanted_spread: float) -> "GraspPlan":
-        """A plan for a grasp whose robot spread the operator sees it needs (0 cylinder, pi/3 tripod, pi/2 opposed)."""
+    def draw(cls, rng: np.random.Generator, wanted_spread: float, kind: str | None = None) -> "GraspPlan":
+        """A plan for a grasp whose robot spread the operator sees it needs (0 cylinder, pi/3 tripod, pi/2 opposed),
+        of an object of `kind` (a sphere may be grabbed with the whole hand)."""
         reaction = float(np.clip(rng.normal(0.24, 0.06), 0.12, 0.45))
         fan = float(np.clip(wanted_spread / (np.pi / 2) * rng.uniform(0.85, 1.15), 0.0, 1.0))
+        opening = float(rng.uniform(0.2, 1.0))
+        whole_hand = kind == "sphere" and bool(rng.uniform() < 0.5)
+        if whole_hand:
+            fan = float(rng.uniform(0.55, 1.0))
         return cls(
             fan=fan,
             reaction=reaction,
@@ -146,6 +177,9 @@ class GraspPlan:
             regrasp=(float(rng.uniform(0.05, 0.15)), float(rng.uniform(0.4, 0.6)))
             if rng.uniform() < 0.12
             else None,
+            opening=opening,
+            whole_hand=whole_hand,
+            index_reach=float(rng.uniform(0.75, 0.9)) if whole_hand else 1.0,
         )
 
     def grip(self, t: np.ndarray) -> np.ndarray:
@@ -169,6 +203,23 @@ class GraspPlan:
 
     def fan_at(self, t: np.ndarray) -> np.ndarray:
         return self.fan * minimum_jerk((t - self.reaction) / self.preshape)
+
+    def relaxed_at(self, t: np.ndarray) -> np.ndarray:
+        """(T,) the share of the relaxed curl held: all of it while the operator watches, less after the preshape."""
+        return 1.0 - self.opening * minimum_jerk((t - self.reaction) / self.preshape)
+
+    def joints(self, anatomy: HandAnatomy, t: np.ndarray, hand: str = "right") -> dict[str, np.ndarray]:
+        """The hand this plan makes at times t (s from the first frame)."""
+        return hand_joints(
+            anatomy,
+            self.grip(t),
+            self.fan_at(t),
+            self.opposition(t, anatomy),
+            hand,
+            relaxed=self.relaxed_at(t),
+            index_reach=self.index_reach,
+            converging=0.2 if self.whole_hand else 0.5,  # fingers stay apart around a ball
+        )
 
     def opposition(self, t: np.ndarray, anatomy: HandAnatomy) -> np.ndarray:
         """The thumb turns towards the fingers with the preshape, then all the way with the grip."""
