@@ -25,7 +25,7 @@ from vrdemo.record.live import LiveEpisode, new_batch
 from vrdemo.record.server import RecordServer
 from vrdemo.store.lerobot_io import load_dataset
 
-HAND_LOG = samples_dir("hand-scripted") / "hand_cube_00.jsonl"  # a webxr25 sample, as the Quest Browser sends
+HAND_LOG = samples_dir("hand-scripted") / "hand_cube_02.jsonl"  # a webxr25 sample, as the Quest Browser sends
 LIFT_LOG = samples_dir("lift") / "lift_top_00.jsonl"
 
 
