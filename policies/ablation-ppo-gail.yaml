@@ -1,4 +1,4 @@
-# #15's ablation (docs/results.md): PPO + GAIL on the hand stage from vrdemo's semantics before #15
+# The semantics ablation (docs/results.md): PPO + GAIL on the hand stage from vrdemo's former semantics
 # (policies/hand-before-mlagents.yaml: 0.2% and 0.0% with training seeds 0 and 1), one ML-Agents
 # behaviour at a time, at half the hand stage's budget (500k steps, the schedules over them).
 # `vrdemo experiment sweep policies/ablation-ppo-gail.yaml`

@@ -2,7 +2,7 @@
 # pretraining epochs instead of 200 (its cost grows with the demonstrations) and BC over at most 16,000 demonstration
 # decisions per pass (as many as one PPO buffer), so BC during PPO costs no more than a PPO pass.
 # Every key is documented in vrdemo/policies/config.py (and docs/training.md); `vrdemo train --stage hand` reads this.
-# Training semantics: vrdemo's own from before #15 (shared critic, joint ratio, ...; docs/training.md), with which
+# Training semantics: vrdemo's former ones (shared critic, joint ratio, ...; docs/training.md), with which
 # this file's figures in docs/results.md were measured; ML-Agents' (the defaults now) are not measured here yet.
 stage: hand
 algorithm: ppo+gail+bc

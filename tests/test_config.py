@@ -166,3 +166,22 @@ def test_both_stages_refuse_a_force_test_that_cannot_hold(stage, key):
     with pytest.raises(ConfigError, match=f"{key} must be positive"):
         from_dict(spec.sim_config, {key: 0.0}).validate()
     assert spec.sim_config().force_test.max_rotation == 0.6
+
+
+@pytest.mark.parametrize("stage", ["hand", "lift"])
+@pytest.mark.parametrize(
+    "timing, message",
+    [
+        ({"dt_fixed": 0.025}, r"dt_fixed \(0.025\) must be a whole multiple of physics_dt \(0.002\)"),
+        ({"physics_dt": 0.0}, "dt_fixed and physics_dt must be positive"),
+        ({"dt_fixed": 0.001}, "whole multiple"),  # less than one physics step a decision
+    ],
+)
+def test_both_stages_refuse_a_decision_that_is_not_whole_physics_steps(stage, timing, message):
+    """One decision timing, one set of checks (envs/timing.py) for every stage's env config."""
+    from vrdemo.envs import stages
+
+    spec = stages.get(stage)
+    with pytest.raises(ConfigError, match=message):
+        from_dict(spec.sim_config, timing).validate()
+    assert spec.sim_config().substeps == 10

@@ -110,9 +110,14 @@ def test_an_empty_object_folder_is_refused_by_name(hand_policy, tmp_path):
     assert result.exit_code != 0 and "no object .xml files" in result.output and "empty" in result.output
 
 
-def test_the_expert_column_is_the_hand_stages(hand_policy):
-    with pytest.raises(ConfigError, match="--expert"):
-        run_eval("lift", hand_policy, episodes=2, seeds=(1,), expert=True)
+def test_the_expert_column_is_each_stages_own_expert_by_its_groups():
+    from vrdemo.envs import stages
+    from vrdemo.envs.lift.config import LiftEnvConfig
+    from vrdemo.evaluation.protocol import expert_rates
+
+    rates = expert_rates(stages.LIFT, LiftEnvConfig(), 8, (1, 2), ["top", "side"])
+    assert set(rates) == {"all", "top", "side"}
+    assert rates["all"][0] >= 0.5  # the scripted reach with the scripted grasp lifts most cylinders
 
 
 def test_novel_objects_standing_are_reported_with_and_without_the_awkward_poses(hand_policy):

@@ -117,7 +117,7 @@ def test_expert_grasp_passes_force_test():
     outcomes = run_expert(HandEnvConfig(), episodes=24, seed=0, num_envs=24)
     rate = np.mean([o["success"] for o in outcomes])
     assert rate >= 0.8, f"expert success {rate:.2f}"
-    kinds = {o["kind"] for o in outcomes}
+    kinds = {o["object"] for o in outcomes}
     assert kinds == {"cube", "cylinder", "sphere"}
 
 

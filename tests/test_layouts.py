@@ -17,7 +17,7 @@ from vrdemo.dataset.quality import assess
 from vrdemo.dataset.summary import summarize
 from vrdemo.dataset.validate import validate
 from vrdemo.envs import stages
-from vrdemo.envs.commands import continuous_to_discrete, rule, sim_targets
+from vrdemo.envs.stage_commands import continuous_to_discrete, rule, sim_targets
 from vrdemo.ingest.pipeline import ingest
 from vrdemo.paths import samples_dir
 from vrdemo.policies.demos import load_demos
@@ -87,7 +87,7 @@ def test_continuous_to_discrete_agrees_with_ingest_on_the_samples(samples):
     # every kind of command occurs, so the agreement is not vacuous
     for values in (stage_frames(ds).discrete, read.discrete[control]):
         assert set(np.unique(values)) >= {0, 1}
-    with pytest.raises(ValueError, match="no continuous command rule"):
+    with pytest.raises(ValueError, match="unknown stage 'nonesuch'"):
         continuous_to_discrete("nonesuch", read.continuous, ik_target)
 
 

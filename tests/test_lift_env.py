@@ -5,13 +5,14 @@ from gymnasium.utils.env_checker import check_env
 
 import vrdemo.envs  # noqa: F401  (registers the ids)
 from vrdemo.config import ConfigError
-from vrdemo.envs.hand.env import observation_space as hand_observation_space
+from vrdemo.envs.hand.sim import OBS_NAMES as HAND_OBS_NAMES
 from vrdemo.envs.lift.config import LiftEnvConfig, ZoneConfig
 from vrdemo.envs.lift.env import GraspAndLiftEnv
 from vrdemo.envs.lift.expert import LiftExpert, run_lift_expert
 from vrdemo.envs.lift.geometry import grasp_zones, hand_rotation, palm_pose, solve_arm
 from vrdemo.envs.lift.sim import LiftBatch, LiftScene
 from vrdemo.envs.lift.wam_kinematics import WAM_LIMITS
+from vrdemo.envs.observation import observation_space
 from vrdemo.envs.skill import ScriptedGraspSkill
 
 
@@ -160,7 +161,7 @@ def test_skill_slot_receives_hand_stage_observations():
     scenes = [batch.sample_scene(rng, task=t) for t in ("top", "side")]
     success, _ = _run(batch, LiftExpert(2), scenes)
     batch.close()
-    space = hand_observation_space()
+    space = observation_space(HAND_OBS_NAMES)
     per_slot = {0: 0, 1: 0}
     for obs, slots, first in skill.calls:
         assert obs.shape == (len(slots), 38) and obs.dtype == np.float32

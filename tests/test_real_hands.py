@@ -1,4 +1,4 @@
-"""Retargeting on real human hands: the targets of issue #17.
+"""Retargeting on real human hands: what real captures must read as.
 
 The targets read the corpus of real hands (not committed; tests/corpus.py finds it,
 docs/real-hands-sources.md says what it is): those tests are marked `corpus` and run
@@ -110,7 +110,7 @@ NO_BANDS = {"relaxed_closure": 0.0, "relaxed_opposition": 0.0}
 
 @pytest.mark.corpus
 def test_a_relaxed_hand_closes_no_finger_by_default(pose_sets):
-    # issue #32: a relaxed hand's curl read as 63% closure of F2 in the approach; target <= 20% on every finger.
+    # A relaxed hand's curl read as 63% closure of F2 in the approach; target <= 20% on every finger.
     # The defaults' relaxed bands (docs/ingest.md, measured on this corpus) leave that curl out.
     relaxed = ("rest", "relax")
     plain = share(pose_sets, "anatomical", relaxed, NO_BANDS)
@@ -125,7 +125,7 @@ def test_a_relaxed_hand_closes_no_finger_by_default(pose_sets):
 
 @pytest.mark.corpus
 def test_whole_hand_grabs_hold_spheres_in_other_draws(grasps):
-    # issue #32's second failure kind, a whole-hand grab of a sphere: the corpus's two Leap grabs, seeds 1-5
+    # A failure kind seen in real captures, a whole-hand grab of a sphere: the corpus's two Leap grabs, seeds 1-5
     grabs = [g for g in grasps if "grab" in g.stem]
     held = [s for seed in range(1, 6) for s in replay_successes(grabs, "anatomical", seed, kind="sphere")]
     assert len(held) == 10 and np.mean(held) >= 0.8, held

@@ -18,6 +18,8 @@ import pytest
 
 from vrdemo.config import ConfigError, from_dict
 from vrdemo.envs import stages
+from vrdemo.envs.pictures import stage_pictures
+from vrdemo.envs.stage_commands import continuous_to_discrete
 from vrdemo.envs.stages import StageSpec
 from vrdemo.evaluation.protocol import run_eval
 from vrdemo.policies.config import TrainConfig
@@ -126,6 +128,18 @@ REACH = StageSpec(
 )
 
 
+def reach_expert(config: ReachConfig, episodes: int, seed: int) -> list[dict]:
+    """The toy stage's scripted expert: step toward the target while it is more than half a step away."""
+    sim, rng = ReachBatch(config, episodes), np.random.default_rng(seed)
+    for i in range(episodes):
+        sim.reset(i, sim.sample_scene(rng))
+    for _ in range(config.steps):
+        offset = sim.observe()[:, 1]
+        actions = np.where(offset > STEP / 2, 1, np.where(offset < -STEP / 2, 2, 0))[:, None]
+        result = sim.step(actions)
+    return [{"side": s.side, "success": bool(ok)} for s, ok in zip(sim.scenes, result.success)]
+
+
 def random_policy_success(episodes: int = 2000) -> float:
     sim, rng = ReachBatch(ReachConfig(), episodes), np.random.default_rng(0)
     for i in range(episodes):
@@ -158,7 +172,7 @@ def test_train_config_refuses_an_unregistered_stage():
         from_dict(TrainConfig, {"stage": "reach1d"}).validate()
 
 
-def test_a_registered_toy_stage_trains_and_evaluates_through_the_library(reach_stage):
+def test_a_registered_toy_stage_trains_and_evaluates_through_the_library(reach_stage, tmp_path):
     assert "reach1d" in stages.names()
     config = from_dict(
         TrainConfig,
@@ -189,6 +203,19 @@ def test_a_registered_toy_stage_trains_and_evaluates_through_the_library(reach_s
     assert "columns per side" in report.markdown()
     # The same run evaluated again gives the same numbers (scenes and sampling are seeded).
     assert run_eval("reach1d", run.version, episodes=64, seeds=(3, 4)).per_seed == report.per_seed
+
+    # The stage's own parts: no scripted expert, command rule or pictures until its spec gives them.
+    with pytest.raises(ConfigError, match="the reach1d stage has no scripted expert"):
+        run_eval("reach1d", run.version, episodes=8, seeds=(3,), expert=True)
+    with pytest.raises(ValueError, match="stage 'reach1d' has no continuous command rule"):
+        continuous_to_discrete("reach1d", np.zeros((1, 1)), np.zeros((1, 1)))
+    with pytest.raises(ConfigError, match="no pictures for the reach1d stage"):
+        stage_pictures("reach1d", tmp_path)
+    stages.unregister(REACH.name)
+    stages.register(dataclasses.replace(REACH, expert=reach_expert))
+    beside = run_eval("reach1d", run.version, episodes=64, seeds=(3, 4), expert=True)
+    assert set(beside.expert) == {"all", "left", "right"} and beside.expert["all"][0] == 1.0
+    assert beside.per_seed == report.per_seed
 
 
 def test_the_hand_facts_have_one_source():

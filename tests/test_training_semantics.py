@@ -27,7 +27,7 @@ from vrdemo.policies.trainer import Trainer, decayed
 
 
 def config(**changes) -> TrainConfig:
-    """A tiny hand-stage config with vrdemo's semantics from before #15 ("ours"), so that each test
+    """A tiny hand-stage config with vrdemo's former semantics ("ours"), so that each test
     switches on the ML-Agents behaviour it checks (the defaults now) and compares the two."""
     return train_config(
         {

@@ -91,6 +91,15 @@ def _coerce(tp: Any, value: Any, where: str) -> Any:
     return value
 
 
+def as_config(cls: type[T], value: T | dict | None, where: str = "config") -> T:
+    """`value` as a `cls`: its defaults for None, built and checked from a mapping, itself otherwise."""
+    if value is None:
+        return cls()
+    if isinstance(value, dict):
+        return from_dict(cls, value, where)
+    return value
+
+
 def from_dict(cls: type[T], data: dict, where: str = "config") -> T:
     """Build dataclass `cls` from a mapping, checking names and types."""
     hints = typing.get_type_hints(cls)

@@ -29,7 +29,7 @@ def eval_command(
     expert: Optional[bool] = typer.Option(
         None,
         "--expert/--no-expert",
-        help="Hand stage: the scripted expert takes the same test, a column beside the policy's (default: on with --objects).",
+        help="The stage's scripted expert takes the same test, a column beside the policy's (the lift's with the scripted grasp skill; default: on with --objects).",
     ),
     friction: Optional[float] = typer.Option(
         None, help="Object friction (the paper's novel-object test: 0.6)."
@@ -68,7 +68,7 @@ def eval_command(
 
     seeds = seeds or list(PAPER_SEEDS)
     if expert is None:
-        expert = bool(objects) and stage == "hand"
+        expert = bool(objects)
     if video and is_lerobot_policy(policy):
         fail(
             f"{policy}: --video renders vrdemo's own policies; lerobot-eval writes a LeRobot policy's videos"
@@ -130,13 +130,15 @@ def eval_command(
 
 
 def eval_table(report, title: str) -> Table:
-    """The report on the console: one row of columns, or with the expert beside it a row per object."""
+    """The report on the console: one row of columns, or with the expert beside it a row per object (task)."""
+    from vrdemo.envs import stages
     from vrdemo.evaluation.protocol import percent_pm
 
     table = Table(title=title)
     if report.expert:
-        for column in ("object", "policy", "scripted expert"):
-            table.add_column(column, justify="left" if column == "object" else "right")
+        key = stages.get(report.stage).group_key
+        for column in (key, "policy", "scripted expert"):
+            table.add_column(column, justify="left" if column == key else "right")
         for name, value in [*report.rows(), *report.extra.items()]:
             table.add_row(
                 name, percent_pm(value), percent_pm(report.expert[name]) if name in report.expert else "–"

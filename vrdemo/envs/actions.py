@@ -6,12 +6,20 @@ live recording, so a demonstration is discretized exactly as the env applies it.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
+import gymnasium as gym
 import numpy as np
 
 from vrdemo.envs.robot_hand import RobotHand
 
 KEEP, INCREASE, DECREASE = 0, 1, 2
 DIRECTION = np.array([0.0, 1.0, -1.0])  # d_t for a_t = 0, 1, 2
+
+
+def action_space(branches: Sequence[int]) -> gym.spaces.MultiDiscrete:
+    """A stage's gymnasium action space: one discrete branch per entry, of that many choices."""
+    return gym.spaces.MultiDiscrete(list(branches))
 
 
 def apply_actions(

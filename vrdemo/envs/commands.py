@@ -15,7 +15,8 @@ policy run in vrdemo's envs alike:
   thumbstick past a dead zone (`stick_actions`); grasp is the button held
   (above 0.5). The env ignores all six while the grasp skill runs.
 
-Usage, with a stage's sim:
+Each stage's spec carries its rule (`StageSpec.commands`); by stage name, with a stage's sim
+(`envs.stage_commands`):
 
     targets, step = sim_targets(stage, sim)
     sim.step(continuous_to_discrete(stage, continuous, targets, step))
@@ -28,9 +29,7 @@ from typing import Any, Callable
 
 import numpy as np
 
-from vrdemo.envs import stages
 from vrdemo.envs.actions import DECREASE, INCREASE, KEEP, discretize
-from vrdemo.envs.stages import HAND, LIFT
 
 STICK_DEAD_ZONE = 0.5  # thumbstick deflection below which pitch and yaw keep (ingest's default)
 BUTTON_HELD = 0.5  # a grasp button value above this is pressed
@@ -86,39 +85,9 @@ class CommandRule:
     step: Callable[[Any], float]  # the stage's env config -> step
 
 
-RULES = {
-    HAND.name: CommandRule(
-        _hand_rule, lambda sim: (sim.targets, sim.step_size), lambda c: c.joint_speed * c.dt_fixed
-    ),
-    LIFT.name: CommandRule(
-        lift_commands, lambda sim: (sim.target, sim.target_step), lambda c: c.target_speed * c.dt_fixed
-    ),
-}
-
-
-def rule(stage: str) -> CommandRule:
-    try:
-        return RULES[stage]
-    except KeyError:
-        raise ValueError(f"stage {stage!r} has no continuous command rule") from None
-
-
-def sim_targets(stage: str, sim: Any) -> tuple[np.ndarray, float]:
-    """The sim's current targets the rule compares against, and its step: (N, 8) and step_size for the
-    hand, (N, 3) IK target and target_step for the lift."""
-    return rule(stage).targets(sim)
-
-
-def continuous_to_discrete(
-    stage: str,
-    continuous: np.ndarray,
-    current_targets: np.ndarray,
-    step: float | np.ndarray | None = None,
-    stick_dead_zone: float = STICK_DEAD_ZONE,
-) -> np.ndarray:
-    """(N, C) continuous commands (a dataset's `action`) -> (N, B) int64 discrete commands (`action.discrete`),
-    against the env's current targets; `step`: the env's (default: the stage's default config's)."""
-    r = rule(stage)
-    if step is None:
-        step = float(r.step(stages.get(stage).sim_config()))
-    return r.discrete(continuous, current_targets, step, stick_dead_zone)
+HAND_COMMANDS = CommandRule(
+    _hand_rule, lambda sim: (sim.targets, sim.step_size), lambda c: c.joint_speed * c.dt_fixed
+)
+LIFT_COMMANDS = CommandRule(
+    lift_commands, lambda sim: (sim.target, sim.target_step), lambda c: c.target_speed * c.dt_fixed
+)

@@ -10,7 +10,7 @@ discrete commands. `LeRobotStageEnv` is the bridge, for any registered stage:
   robot's own senses; `StageSpec.environment_names`: the object and the task);
 - action: the operator's continuous command (`StageSpec.continuous_names`: the hand's
   8 joint targets theta, the lift's controller position, thumbstick and grasp button),
-  turned into the env's discrete commands each decision by `commands.continuous_to_discrete`,
+  turned into the env's discrete commands each decision by `stage_commands.continuous_to_discrete`,
   the one rule ingest and `vrdemo record` apply to a person's commands;
 - `info["is_success"]` on every step (True only on the last step of a successful
   episode), `task` and `task_description` (LeRobot's language task), and
@@ -29,8 +29,8 @@ import gymnasium as gym
 import numpy as np
 
 from vrdemo.envs import stages
-from vrdemo.envs.commands import continuous_to_discrete, sim_targets
 from vrdemo.envs.render import SingleSlotRendering
+from vrdemo.envs.stage_commands import continuous_to_discrete, sim_targets
 
 # The gym observation keys LeRobot's preprocess_observation maps to its feature names.
 STATE_KEY, ENVIRONMENT_KEY = "agent_pos", "environment_state"

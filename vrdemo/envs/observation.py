@@ -10,6 +10,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
+import gymnasium as gym
 import numpy as np
 
 
@@ -33,9 +34,15 @@ def bounds(names: Sequence[str]) -> tuple[np.ndarray, np.ndarray]:
     return low, np.ones(len(names), np.float32)
 
 
+def observation_space(names: Sequence[str]) -> gym.spaces.Box:
+    """A stage's gymnasium observation space, its bounds from the names."""
+    low, high = bounds(names)
+    return gym.spaces.Box(low=low, high=high, dtype=np.float32)
+
+
 def index(names: Sequence[str], name: str) -> int:
     """The position of one named value."""
     return list(names).index(name)
 
 
-__all__ = ["bounds", "group", "index"]
+__all__ = ["bounds", "group", "index", "observation_space"]

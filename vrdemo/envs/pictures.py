@@ -1,4 +1,4 @@
-"""`vrdemo render`: each stage's pictures of its scene and its scripted expert, by stage name."""
+"""`vrdemo render`: each stage's pictures of its scene and its scripted expert (`StageSpec.pictures`)."""
 
 from __future__ import annotations
 
@@ -8,33 +8,13 @@ from vrdemo.config import ConfigError
 from vrdemo.envs import stages
 
 
-def _hand(out: Path, seed: int) -> list[Path]:
-    from vrdemo.envs.hand.pictures import grasp_picture, shapes_picture
-
-    return [
-        grasp_picture(out / "hand_objects.png", seed=seed),
-        shapes_picture(out / "hand_shapes.png", seed=seed),
-    ]
-
-
-def _lift(out: Path, seed: int) -> list[Path]:
-    from vrdemo.envs.lift.pictures import lift_picture, zone_schematic, zones_picture
-
-    return [
-        zones_picture(out / "lift_zones.png", seed=seed),
-        lift_picture(out / "lift_grasps.png", seed=seed),
-        zone_schematic(out / "lift_zone_schematic.png"),
-    ]
-
-
-PICTURES = {stages.HAND.name: _hand, stages.LIFT.name: _lift}
-
-
 def stage_pictures(stage: str, out: Path, seed: int = 0) -> list[Path]:
-    """Write the stage's PNGs under `out`; hand: the scripted grasp of each object type and of each procedural family; lift: the scene, the zones, the expert's grasps."""
-    if stage not in PICTURES:
+    """Write the stage's PNGs under `out`."""
+    pictures = stages.get(stage).pictures
+    if pictures is None:
+        with_pictures = [name for name in stages.names() if stages.get(name).pictures is not None]
         raise ConfigError(
-            f"render: no pictures for the {stage} stage (stages with pictures: {', '.join(PICTURES)})"
+            f"render: no pictures for the {stage} stage (stages with pictures: {', '.join(with_pictures)})"
         )
     out.mkdir(parents=True, exist_ok=True)
-    return PICTURES[stage](out, seed)
+    return pictures(out, seed)

@@ -11,7 +11,7 @@ first step of a new grasp in that slot (reset the memory there), and `actions`
 is (k, 8) int in {0 keep, 1 increase, 2 decrease}, the hand stage's branches. The
 lift env applies them with the hand stage's eq. (1), from the hand's initial
 targets, for n_grasp steps. That is the whole interface: a trained hand policy
-(issue 7) and the scripted expert below both fit it.
+(policies.skill) and the scripted expert below both fit it.
 """
 
 from __future__ import annotations

@@ -22,12 +22,17 @@ from typing import Any, Callable
 import numpy as np
 
 from vrdemo.config import ConfigError
+from vrdemo.envs.commands import HAND_COMMANDS, LIFT_COMMANDS, CommandRule
 from vrdemo.envs.hand.config import HandEnvConfig, SpawnConfig
 from vrdemo.envs.hand.env import hand_outcome
+from vrdemo.envs.hand.expert import run_expert
 from vrdemo.envs.hand.model import BARRETT_HAND, HAND_JOINTS
+from vrdemo.envs.hand.pictures import hand_pictures
 from vrdemo.envs.hand.sim import NUM_BRANCHES, OBS_NAMES, HandBatch, HandScene
 from vrdemo.envs.lift.config import LiftEnvConfig, LiftSpawnConfig
 from vrdemo.envs.lift.env import agent_control, lift_outcome, lift_rates
+from vrdemo.envs.lift.expert import run_lift_expert
+from vrdemo.envs.lift.pictures import lift_pictures
 from vrdemo.envs.lift.sim import LIFT_ACTION_NAMES, LIFT_BRANCHES, LIFT_OBS_NAMES, LiftBatch, LiftScene
 from vrdemo.paths import PROJECT_ROOT
 
@@ -79,6 +84,12 @@ class StageSpec:
     environment_names: tuple[str, ...] = ()
     task_template: str = "{task}"  # LeRobot's task string, formatted with an episode's outcome facts
     robot_type: str = ""  # LeRobot's robot_type
+    # how the operator's continuous command becomes the env's discrete commands (a LeRobot policy's action)
+    commands: CommandRule | None = None
+    # (env config, episodes, seed) -> the scripted expert's outcomes, group_key and success among them
+    expert: Callable[[Any, int, int], list[dict]] | None = None
+    # (folder, seed) -> the PNGs `vrdemo render --stage NAME` writes there
+    pictures: Callable[[Path, int], list[Path]] | None = None
     train_config_path: Path | None = None  # the default training config, when not policies/<name>.yaml
     description: str = ""
 
@@ -177,6 +188,9 @@ HAND = register(
         environment_names=tuple(n for n in OBS_NAMES if n.startswith(OBJECT_PREFIXES)),
         task_template="grasp the {object}",
         robot_type=BARRETT_HAND.name,
+        commands=HAND_COMMANDS,
+        expert=run_expert,
+        pictures=hand_pictures,
         description="proximity grasp: the BarrettHand closes on an object in front of its palm, then a force test",
     )
 )
@@ -208,6 +222,9 @@ LIFT = register(
         environment_names=tuple(n for n in LIFT_OBS_NAMES if n.startswith(OBJECT_PREFIXES + ("task.",))),
         task_template="{task} grasp and lift the cylinder",
         robot_type="barrett_wam_hand",
+        commands=LIFT_COMMANDS,
+        expert=run_lift_expert,
+        pictures=lift_pictures,
         description="grasp and lift: the WAM reaches, activates the hand skill in a task's zone, lifts, force test",
     )
 )

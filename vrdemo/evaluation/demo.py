@@ -124,7 +124,10 @@ def hand_expert(out: Path, episodes: int, console: Console) -> Path:
     console.rule("hand stage: scripted expert in vrdemo/ProximityGrasp-v0")
     with progress_bar("expert episodes", episodes, unit="episodes") as advance:
         outcomes = run_expert(HandEnvConfig(), episodes, seed=0, progress=advance)
-    total, wins = Counter(o["kind"] for o in outcomes), Counter(o["kind"] for o in outcomes if o["success"])
+    total, wins = (
+        Counter(o["object"] for o in outcomes),
+        Counter(o["object"] for o in outcomes if o["success"]),
+    )
     table = Table(title="scripted expert, force-test success")
     table.add_column("object")
     table.add_column("episodes", justify="right")

@@ -143,8 +143,8 @@ def run_eval(
     `known`: a seed's episodes already run by this test (a training run's own check, `RunReport.check`), taken
     as they are instead of running that seed again."""
     spec = stages.get(stage)
-    if expert and stage != "hand":
-        raise ConfigError("--expert: the scripted expert's column is the hand stage's (its objects)")
+    if expert and spec.expert is None:
+        raise ConfigError(f"--expert: the {stage} stage has no scripted expert")
     env_config = spec.sim_config()
     if objects:
         if not hasattr(env_config, "objects"):
@@ -231,7 +231,7 @@ def run_eval(
         for r in ("without_awkward", "awkward_share"):
             report.extra[RATE_LABELS[r]] = _mean_std([a[r] for a in awkward])
     if expert:
-        report.expert = expert_rates(env_config, episodes, seeds, [*report.groups], progress)
+        report.expert = expert_rates(spec, env_config, episodes, seeds, [*report.groups], progress)
     return report
 
 
@@ -245,22 +245,21 @@ def _awkward_rates(outcomes: list[dict]) -> dict[str, float]:
 
 
 def expert_rates(
-    env_config, episodes: int, seeds, kinds: list[str], progress=None
+    spec: stages.StageSpec, env_config, episodes: int, seeds, groups: list[str], progress=None
 ) -> dict[str, tuple[float, float]]:
-    """The hand stage's scripted expert over the same test (episodes x seeds, the same scene distribution):
-    "all" and each of `kinds`, mean ± std over the seeds."""
-    from vrdemo.envs.hand.expert import run_expert
-
+    """The stage's scripted expert over the same test (episodes x seeds, the same scene distribution):
+    "all" and each of `groups` (the objects, the tasks), mean ± std over the seeds."""
+    assert spec.expert is not None
     runs = []
     for seed in seeds:
-        runs.append(run_expert(env_config, episodes, seed))
+        runs.append(spec.expert(env_config, episodes, seed))
         if progress is not None:
             progress(1)
     rates = {"all": _mean_std([float(np.mean([o["success"] for o in run])) for run in runs])}
-    for kind in kinds:
-        drawn = [[o["success"] for o in run if o["kind"] == kind] for run in runs]
+    for group in groups:
+        drawn = [[o["success"] for o in run if o[spec.group_key] == group] for run in runs]
         if any(drawn):  # a short test need not draw every kind
-            rates[kind] = _mean_std([float(np.mean(d)) for d in drawn if d])
+            rates[group] = _mean_std([float(np.mean(d)) for d in drawn if d])
     return rates
 
 

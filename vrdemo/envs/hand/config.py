@@ -7,6 +7,7 @@ from dataclasses import dataclass
 from vrdemo.config import ConfigError, field
 from vrdemo.envs.force_test import ForceTestKeys
 from vrdemo.envs.shapes import FAMILIES, ShapesConfig
+from vrdemo.envs.timing import DecisionTiming
 
 PRIMITIVES = ("cube", "cylinder", "sphere")
 
@@ -61,7 +62,7 @@ class SpawnConfig:
 
 
 @dataclass
-class HandEnvConfig(ForceTestKeys):
+class HandEnvConfig(ForceTestKeys, DecisionTiming):
     """Proximity grasp, after the paper's section III-D."""
 
     joint_speed: float = field(
@@ -102,10 +103,6 @@ class HandEnvConfig(ForceTestKeys):
     shapes: ShapesConfig = field(factory=ShapesConfig, doc="The procedural families' size ranges.")
 
     @property
-    def substeps(self) -> int:
-        return int(round(self.dt_fixed / self.physics_dt))
-
-    @property
     def max_decisions(self) -> int:
         """Decisions of an episode (every episode has n_grasp)."""
         return self.n_grasp
@@ -118,13 +115,7 @@ class HandEnvConfig(ForceTestKeys):
     def validate(self) -> None:
         if self.joint_speed <= 0:
             raise ConfigError(f"joint_speed must be positive, got {self.joint_speed}")
-        if self.physics_dt <= 0 or self.dt_fixed <= 0:
-            raise ConfigError("dt_fixed and physics_dt must be positive")
-        ratio = self.dt_fixed / self.physics_dt
-        if abs(ratio - round(ratio)) > 1e-6 or round(ratio) < 1:
-            raise ConfigError(
-                f"dt_fixed ({self.dt_fixed}) must be a whole multiple of physics_dt ({self.physics_dt})"
-            )
+        self.validate_timing()
         if self.n_grasp < 1:
             raise ConfigError(f"n_grasp must be at least 1, got {self.n_grasp}")
         self.force_test.validate()

@@ -7,6 +7,8 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
+from vrdemo.config import as_config
+from vrdemo.envs.actions import action_space
 from vrdemo.envs.force_test import DIRECTION_NAMES
 from vrdemo.envs.hand.config import HandEnvConfig
 from vrdemo.envs.hand.sim import (
@@ -15,28 +17,9 @@ from vrdemo.envs.hand.sim import (
     HandBatch,
     HandScene,
 )
-from vrdemo.envs.observation import bounds
+from vrdemo.envs.observation import observation_space
 from vrdemo.envs.render import SingleSlotRendering
 from vrdemo.envs.vector import BatchVectorEnv
-
-
-def observation_space() -> gym.spaces.Box:
-    low, high = bounds(OBS_NAMES)
-    return gym.spaces.Box(low=low, high=high, dtype=np.float32)
-
-
-def action_space() -> gym.spaces.MultiDiscrete:
-    return gym.spaces.MultiDiscrete([3] * NUM_BRANCHES)
-
-
-def _config(config: HandEnvConfig | dict | None) -> HandEnvConfig:
-    from vrdemo.config import from_dict
-
-    if config is None:
-        return HandEnvConfig()
-    if isinstance(config, dict):
-        return from_dict(HandEnvConfig, config, "env config")
-    return config
 
 
 def hand_outcome(sim: HandBatch, i: int) -> dict[str, Any]:
@@ -58,10 +41,10 @@ class ProximityGraspEnv(SingleSlotRendering, gym.Env):
     def __init__(
         self, config: HandEnvConfig | dict | None = None, render_mode: str | None = None, camera: str = "side"
     ):
-        self.config = _config(config)
+        self.config = as_config(HandEnvConfig, config, "env config")
         self.sim = HandBatch(self.config, num_envs=1, nthread=1)
-        self.observation_space = observation_space()
-        self.action_space = action_space()
+        self.observation_space = observation_space(OBS_NAMES)
+        self.action_space = action_space([3] * NUM_BRANCHES)
         self._init_rendering(render_mode, camera, self.config.dt_fixed)
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
@@ -90,7 +73,9 @@ class ProximityGraspVectorEnv(BatchVectorEnv):
     scene_class = HandScene
 
     def __init__(self, num_envs: int, config: HandEnvConfig | dict | None = None, nthread: int | None = None):
-        self.config = _config(config)
+        self.config = as_config(HandEnvConfig, config, "env config")
         super().__init__(
-            HandBatch(self.config, num_envs=num_envs, nthread=nthread), observation_space(), action_space()
+            HandBatch(self.config, num_envs=num_envs, nthread=nthread),
+            observation_space(OBS_NAMES),
+            action_space([3] * NUM_BRANCHES),
         )

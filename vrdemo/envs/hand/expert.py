@@ -122,7 +122,7 @@ def run_expert(config, episodes: int, seed: int = 0, num_envs: int = 50, progres
                     break
             for i in range(num_envs):
                 if len(outcomes) < episodes:
-                    outcomes.append({"kind": batch.scenes[i].kind, "success": bool(result.success[i])})
+                    outcomes.append({"object": batch.scenes[i].kind, "success": bool(result.success[i])})
             if progress is not None:
                 progress(num_envs)
     finally:

@@ -43,3 +43,11 @@ def grasp_picture(
 def shapes_picture(out: Path, seed: int = 0) -> Path:
     """The expert's grasp of one draw of each procedural family (vrdemo.envs.shapes)."""
     return grasp_picture(out, seed=seed, width=300, height=260, kinds=FAMILIES)
+
+
+def hand_pictures(out: Path, seed: int = 0) -> list[Path]:
+    """`vrdemo render --stage hand`: the scripted grasp of each object type and of each procedural family."""
+    return [
+        grasp_picture(out / "hand_objects.png", seed=seed),
+        shapes_picture(out / "hand_shapes.png", seed=seed),
+    ]

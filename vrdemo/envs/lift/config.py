@@ -8,6 +8,7 @@ from vrdemo.config import ConfigError, field
 from vrdemo.envs.force_test import ForceTestKeys
 from vrdemo.envs.hand.config import HandEnvConfig
 from vrdemo.envs.hand.model import BARRETT_HAND
+from vrdemo.envs.timing import DecisionTiming
 
 TASKS = ("top", "side")
 
@@ -65,7 +66,7 @@ class ZoneConfig:
 
 
 @dataclass
-class LiftEnvConfig(ForceTestKeys):
+class LiftEnvConfig(ForceTestKeys, DecisionTiming):
     """Grasp and lift, after the paper's section III-E."""
 
     tasks: list[str] = field(
@@ -126,10 +127,6 @@ class LiftEnvConfig(ForceTestKeys):
     zones: ZoneConfig = field(factory=ZoneConfig, doc="Grasp zones.")
 
     @property
-    def substeps(self) -> int:
-        return int(round(self.dt_fixed / self.physics_dt))
-
-    @property
     def force_test_decisions(self) -> int:
         """Decisions per force-test direction."""
         return int(round(self.force_test_seconds / self.dt_fixed))
@@ -140,12 +137,7 @@ class LiftEnvConfig(ForceTestKeys):
         return self.n_pos + self.n_grasp + self.lift_steps + 6 * self.force_test_decisions + 1
 
     def validate(self) -> None:
-        if self.dt_fixed <= 0 or self.physics_dt <= 0:
-            raise ConfigError("dt_fixed and physics_dt must be positive")
-        if abs(self.substeps * self.physics_dt - self.dt_fixed) > 1e-9:
-            raise ConfigError(
-                f"dt_fixed ({self.dt_fixed}) must be a whole multiple of physics_dt ({self.physics_dt})"
-            )
+        self.validate_timing()
         self.force_test.validate()
         if (
             self.force_test_decisions < 1

@@ -7,6 +7,8 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
+from vrdemo.config import as_config
+from vrdemo.envs.actions import action_space
 from vrdemo.envs.lift.config import TASKS, LiftEnvConfig
 from vrdemo.envs.lift.sim import (
     LIFT_ACTION_NAMES,
@@ -17,29 +19,10 @@ from vrdemo.envs.lift.sim import (
     LiftBatch,
     LiftScene,
 )
-from vrdemo.envs.observation import bounds
+from vrdemo.envs.observation import observation_space
 from vrdemo.envs.render import SingleSlotRendering
 from vrdemo.envs.skill import GraspSkill
 from vrdemo.envs.vector import BatchVectorEnv
-
-
-def observation_space() -> gym.spaces.Box:
-    low, high = bounds(LIFT_OBS_NAMES)
-    return gym.spaces.Box(low=low, high=high, dtype=np.float32)
-
-
-def action_space() -> gym.spaces.MultiDiscrete:
-    return gym.spaces.MultiDiscrete(list(LIFT_BRANCHES))
-
-
-def _config(config: LiftEnvConfig | dict | None) -> LiftEnvConfig:
-    from vrdemo.config import from_dict
-
-    if config is None:
-        return LiftEnvConfig()
-    if isinstance(config, dict):
-        return from_dict(LiftEnvConfig, config, "env config")
-    return config
 
 
 def _scene_for(sim: LiftBatch, rng: np.random.Generator, seed: int | None, options: dict | None) -> LiftScene:
@@ -112,10 +95,10 @@ class GraspAndLiftEnv(SingleSlotRendering, gym.Env):
         camera: str = "overview",
         skill: GraspSkill | None = None,
     ):
-        self.config = _config(config)
+        self.config = as_config(LiftEnvConfig, config, "env config")
         self.sim = LiftBatch(self.config, num_envs=1, nthread=1, skill=skill)
-        self.observation_space = observation_space()
-        self.action_space = action_space()
+        self.observation_space = observation_space(LIFT_OBS_NAMES)
+        self.action_space = action_space(LIFT_BRANCHES)
         self._init_rendering(render_mode, camera, self.config.dt_fixed)
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
@@ -153,12 +136,12 @@ class GraspAndLiftVectorEnv(BatchVectorEnv):
         nthread: int | None = None,
         skill: GraspSkill | None = None,
     ):
-        self.config = _config(config)
+        self.config = as_config(LiftEnvConfig, config, "env config")
         self._options: dict = {}
         super().__init__(
             LiftBatch(self.config, num_envs=num_envs, nthread=nthread, skill=skill),
-            observation_space(),
-            action_space(),
+            observation_space(LIFT_OBS_NAMES),
+            action_space(LIFT_BRANCHES),
         )
 
     def begin(self, options: dict) -> None:

@@ -198,3 +198,12 @@ def zone_schematic(out: Path, radius: float = 0.032, half_length: float = 0.08) 
     fig.savefig(out)
     plt.close(fig)
     return out
+
+
+def lift_pictures(out: Path, seed: int = 0) -> list[Path]:
+    """`vrdemo render --stage lift`: the scene and its zones, the expert's grasps, the zones' schematic."""
+    return [
+        zones_picture(out / "lift_zones.png", seed=seed),
+        lift_picture(out / "lift_grasps.png", seed=seed),
+        zone_schematic(out / "lift_zone_schematic.png"),
+    ]
