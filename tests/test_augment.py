@@ -301,3 +301,29 @@ def test_augment_hand_draws_the_procedural_shapes_when_asked(sources, tmp_path):
     batch.close()
     with pytest.raises(ConfigError, match="hand_kinds must be one of same, all, shapes, all\\+shapes"):
         AugmentConfig(hand_kinds="every").validate()
+
+
+def test_augment_hand_draws_only_the_chosen_families(sources, tmp_path):
+    from vrdemo.augment.pipeline import fingerprint
+    from vrdemo.config import ConfigError
+
+    config = AugmentConfig(
+        per_demo=2, seed=2, batch_size=12, hand_kinds="shapes", hand_families=["ring", "rod"]
+    )
+    report = augment(sources["hand"], config, out=tmp_path / "aug")
+    ds = open_dataset(report.version)
+    drawn = {m["transform"]["kind"][1] for m in ds.vrdemo_episodes[3:]}
+    assert report.generated > 0 and drawn <= {"ring", "rod"}
+    assert {"ring", "rod"} <= set(source_envs(ds)["hand_env"].objects)
+    assert "box" not in source_envs(ds)["hand_env"].objects
+    # Every family (the default) keeps the fingerprint augmentations had before the key existed.
+    every = AugmentConfig(hand_kinds="shapes")
+    assert "hand_families" not in every.fingerprinted() and "hand_families" in config.fingerprinted()
+    source = open_dataset(sources["hand"])
+    assert fingerprint(source, every) != fingerprint(
+        source, AugmentConfig(hand_kinds="shapes", hand_families=["ring"])
+    )
+    with pytest.raises(ConfigError, match="hand_families: pyramid; use some of box, rod"):
+        AugmentConfig(hand_families=["ring", "pyramid"]).validate()
+    with pytest.raises(ConfigError, match="hand_families: none given"):
+        AugmentConfig(hand_families=[]).validate()

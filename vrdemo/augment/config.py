@@ -4,8 +4,9 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from vrdemo.config import ConfigError, field
+from vrdemo.config import ConfigError, field, to_dict
 from vrdemo.envs.render import CameraConfig
+from vrdemo.envs.shapes import FAMILIES
 
 # hand_kinds: which objects a hand demonstration is replayed on (augment/hand.py draws them)
 HAND_KINDS = ("same", "all", "shapes", "all+shapes")
@@ -39,6 +40,10 @@ class AugmentConfig:
         "same",
         doc="Hand: draw new objects of the demonstration's kind (same), of every kind of the source's env (all), of the procedural families (shapes: box, rod, capsule, ellipsoid, handled, ring; docs/envs.md), or of both (all+shapes).",
     )
+    hand_families: list[str] = field(
+        factory=lambda: list(FAMILIES),
+        doc="Hand, with hand_kinds shapes or all+shapes: the procedural families drawn (e.g. [ring, handled], the families whose grasps seldom hold and so are rare among what is kept).",
+    )
     keep_sources: bool = field(
         True, doc="Put the source episodes into the new version before the generated ones."
     )
@@ -50,6 +55,14 @@ class AugmentConfig:
         factory=CameraConfig,
         doc="Cameras of the new version (`--cameras`); no names: the source's own cameras, at its size.",
     )
+
+    def fingerprinted(self) -> dict:
+        """The parameters a new version's fingerprint holds: every family drawn, as every augmentation
+        drew them before hand_families could choose, leaves that key out, so their fingerprints stand."""
+        parameters = to_dict(self)
+        if list(self.hand_families) == list(FAMILIES):
+            del parameters["hand_families"]
+        return parameters
 
     def validate(self) -> None:
         if self.per_demo < 1:
@@ -64,5 +77,10 @@ class AugmentConfig:
             raise ConfigError(f"approach must be one of {', '.join(APPROACHES)}, got {self.approach!r}")
         if self.hand_kinds not in HAND_KINDS:
             raise ConfigError(f"hand_kinds must be one of {', '.join(HAND_KINDS)}, got {self.hand_kinds!r}")
+        unknown = [f for f in self.hand_families if f not in FAMILIES]
+        if unknown or not self.hand_families:
+            raise ConfigError(
+                f"hand_families: {', '.join(unknown) or 'none given'}; use some of {', '.join(FAMILIES)}"
+            )
         if self.batch_size < 1:
             raise ConfigError("batch_size must be at least 1")

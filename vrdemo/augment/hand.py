@@ -12,6 +12,7 @@ demonstration, action for action.
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Sequence
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -31,17 +32,21 @@ if TYPE_CHECKING:
     from vrdemo.augment.config import AugmentConfig
 
 
-def with_drawn_kinds(env: HandEnvConfig, kinds: str) -> HandEnvConfig:
-    """The source's env, with the procedural families among its objects where `kinds` draws them."""
+def with_drawn_kinds(env: HandEnvConfig, kinds: str, families: Sequence[str] = FAMILIES) -> HandEnvConfig:
+    """The source's env, with the drawn procedural families among its objects where `kinds` draws them."""
     if "shapes" not in kinds:
         return env
-    return dataclasses.replace(env, objects=[*env.objects, *(f for f in FAMILIES if f not in env.objects)])
+    return dataclasses.replace(env, objects=[*env.objects, *(f for f in families if f not in env.objects)])
 
 
-def draw_scene(batch: HandBatch, rng: np.random.Generator, kind: str, kinds: str) -> HandScene:
+def draw_scene(
+    batch: HandBatch, rng: np.random.Generator, kind: str, kinds: str, families: Sequence[str] = FAMILIES
+) -> HandScene:
     """A new scene for a demonstration of object `kind`."""
-    if kinds != "same":  # all and all+shapes: every kind the batch has (with_drawn_kinds added the families)
-        pool = list(FAMILIES) if kinds == "shapes" else [k.name for k in batch.hm.kinds]
+    if kinds == "shapes":
+        kind = families[int(rng.integers(len(families)))]
+    elif kinds != "same":  # all and all+shapes: every kind the batch has, of the families those drawn
+        pool = [k.name for k in batch.hm.kinds if k.name not in FAMILIES or k.name in families]
         kind = pool[int(rng.integers(len(pool)))]
     return batch.sample_scene(rng, seed=int(rng.integers(2**31)), kind=kind)
 
@@ -87,7 +92,7 @@ def augment_hand(
         theta.append(commanded.astype(float))
 
     def draw(s: int, rng: np.random.Generator):
-        return (s, draw_scene(batch, rng, scenes[s].kind, config.hand_kinds)), None
+        return (s, draw_scene(batch, rng, scenes[s].kind, config.hand_kinds, config.hand_families)), None
 
     def replay(candidates: list[tuple[int, HandScene]]) -> list[Episode]:
         episodes = run_hand_commands(
@@ -125,6 +130,6 @@ register(
     AugmentStage(
         augment_hand,
         env_field="hand_env",
-        env_for=lambda env, config: with_drawn_kinds(env, config.hand_kinds),
+        env_for=lambda env, config: with_drawn_kinds(env, config.hand_kinds, config.hand_families),
     ),
 )

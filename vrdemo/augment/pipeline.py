@@ -91,7 +91,7 @@ def wanted_per_source(n: int, config: AugmentConfig) -> list[int]:
 
 def fingerprint(ds: Dataset, config: AugmentConfig) -> str:
     parent = ds.manifest.get("fingerprint") or str(ds.root.resolve())
-    parameters = to_dict(config)
+    parameters = config.fingerprinted()
     if not config.cameras.names:
         del parameters["cameras"]  # the source's cameras: its fingerprint holds them
     payload = {
