@@ -12,6 +12,7 @@ from vrdemo.augment.lift import lift_source, replay_lift_candidates, snap_scene,
 from vrdemo.augment.pipeline import source_envs
 from vrdemo.cli import app
 from vrdemo.dataset.loading import DatasetError, open_dataset, stage_frames
+from vrdemo.dataset.summary import summarize
 from vrdemo.envs.hand.sim import HandBatch, HandScene
 from vrdemo.envs.lift.config import LiftEnvConfig
 from vrdemo.envs.lift.sim import LiftBatch, LiftScene
@@ -316,6 +317,9 @@ def test_augment_hand_draws_only_the_chosen_families(sources, tmp_path):
     assert report.generated > 0 and drawn <= {"ring", "rod"}
     assert {"ring", "rod"} <= set(source_envs(ds)["hand_env"].objects)
     assert "box" not in source_envs(ds)["hand_env"].objects
+    lineage = summarize(ds)["lineage"]  # vrdemo inspect: read from the typed manifest
+    assert lineage["operation"] == "augment" and lineage["parents"] == [str(sources["hand"])]
+    assert "operation" not in summarize(open_dataset(sources["hand"]))["lineage"]  # ingested from logs
     # Every family (the default) keeps the fingerprint augmentations had before the key existed.
     every = AugmentConfig(hand_kinds="shapes")
     assert "hand_families" not in every.fingerprinted() and "hand_families" in config.fingerprinted()

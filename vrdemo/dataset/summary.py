@@ -8,6 +8,7 @@ from typing import Any
 import numpy as np
 
 from vrdemo.dataset.loading import Dataset, stage_frames
+from vrdemo.store.manifest import Manifest, ManifestError
 
 BRANCH_VALUES = ("keep", "increase", "decrease")
 
@@ -120,21 +121,20 @@ def _tracking(ds: Dataset) -> dict:
 
 
 def _lineage(ds: Dataset) -> dict:
-    m = ds.manifest
-    if not m:
+    if not ds.manifest:
         return {}
-    out: dict[str, Any] = {
-        "created": m.get("created"),
-        "code_version": m.get("code_version"),
-        "fingerprint": m.get("fingerprint"),
-    }
-    if "inputs" in m:
-        out["source_logs"] = len(m["inputs"])
-        out["source_examples"] = [i["file"] for i in m["inputs"][:3]]
-    if "operation" in m:
-        out["operation"] = m["operation"]
-        out["parents"] = m.get("parents", [])
-    params = m.get("parameters", {})
+    try:
+        m = Manifest.from_dict(ds.manifest)
+    except ManifestError:
+        return {}  # not ours: the dataset is summarised from its LeRobot metadata alone
+    out: dict[str, Any] = {"created": m.created, "code_version": m.code_version, "fingerprint": m.fingerprint}
+    if m.inputs:
+        out["source_logs"] = len(m.inputs)
+        out["source_examples"] = [i["file"] for i in m.inputs[:3]]
+    if m.parents:  # derived from other versions (augment, an edit), not ingested from logs
+        out["operation"] = m.operation
+        out["parents"] = m.parents
+    params = m.parameters
     if params:
         out["parameters"] = {k: params[k] for k in ("clock_jump", "drop_failed") if k in params}
         ctl = params.get("controller")
