@@ -71,7 +71,8 @@ def lift_commands(
 
 
 def _hand_rule(continuous, targets, step, stick_dead_zone):
-    return hand_commands(np.asarray(continuous).reshape(-1, 8), np.asarray(targets), step)
+    targets = np.asarray(targets)
+    return hand_commands(np.asarray(continuous).reshape(-1, targets.shape[-1]), targets, step)
 
 
 @dataclass(frozen=True)

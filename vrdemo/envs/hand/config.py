@@ -6,6 +6,7 @@ from dataclasses import dataclass
 
 from vrdemo.config import ConfigError, field
 from vrdemo.envs.force_test import ForceTestKeys
+from vrdemo.envs.hand.barrett import BARRETT_HAND
 from vrdemo.envs.shapes import FAMILIES, ShapesConfig
 from vrdemo.envs.timing import DecisionTiming
 
@@ -128,8 +129,9 @@ class HandEnvConfig(ForceTestKeys, DecisionTiming):
                 raise ConfigError(
                     f"objects: unknown object type {obj!r}; use one of {', '.join(PRIMITIVES + FAMILIES)} or a path to an .xml object file"
                 )
-        if len(self.initial_targets) != 8:
-            raise ConfigError(f"initial_targets needs 8 values, got {len(self.initial_targets)}")
+        joints = len(BARRETT_HAND.joints)
+        if len(self.initial_targets) != joints:
+            raise ConfigError(f"initial_targets needs {joints} values, got {len(self.initial_targets)}")
         if self.fingertip_coupling < 0:
             raise ConfigError("fingertip_coupling must not be negative")
         self.spawn.validate()

@@ -7,26 +7,12 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
+from vrdemo.envs.hand.barrett import BARRETT_HAND, BUMPERS, HAND_JOINTS
 from vrdemo.envs.hand.config import HandEnvConfig
 from vrdemo.envs.objects import PRIMITIVE_TYPES, ObjectKind, load_custom_object
-from vrdemo.envs.robot_hand import RobotHand
 from vrdemo.envs.shapes import SHAPE_TYPES, add_family_geoms
 from vrdemo.paths import assets_dir
 
-BARRETT_HAND = RobotHand(
-    name="barrett_hand",
-    mjcf="barrett_hand.xml",
-    joints=("f1_spread", "f2_spread", "f1_prox", "f2_prox", "f3_prox", "f1_dist", "f2_dist", "f3_dist"),
-    fingers=("f1", "f2", "f3"),
-    touch_sensors=("f1_bumper", "f2_bumper", "f3_bumper"),
-    coupled=(
-        (5, 2),
-        (6, 3),
-        (7, 4),
-    ),  # each distal joint follows its finger's proximal one (the real hand's ~1/3)
-)
-HAND_JOINTS = BARRETT_HAND.joints
-BUMPERS = BARRETT_HAND.touch_sensors
 HAND_PREFIX = "hand/"
 OBJECT_RGBA = {
     "cube": (0.85, 0.35, 0.25, 1),
