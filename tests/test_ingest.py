@@ -97,6 +97,19 @@ def test_logcat_without_device_time_uses_the_prefix(tmp_path):
     np.testing.assert_allclose(log.stream.position, new.stream.position)
 
 
+def test_a_controller_stream_is_refused_for_a_stage_that_tracks_hands(tmp_path):
+    """An oculus_reader stream holds controller frames; which stage takes those is the stage's
+    (its operator_input), so the reader reads any stage's and ingest refuses the mismatch."""
+    src = next(LIFT.glob("*.logcat"))
+    shutil.copy(src, tmp_path / "x.logcat")
+    header = json.loads(src.with_name(src.stem + ".header.json").read_text())
+    (tmp_path / "x.header.json").write_text(json.dumps(dict(header, stage="hand")))
+    log = read_log(tmp_path / "x.logcat")
+    assert log.header.stage == "hand" and log.header.input == "controller"
+    with pytest.raises(LogError, match="x.logcat.*the hand stage needs a hand-tracking log"):
+        ingest([tmp_path / "x.logcat"], out=tmp_path / "store")
+
+
 def test_resampling_holds_through_dropouts_and_closes_clock_jumps():
     t = np.array([0.0, 0.014, 0.028, 0.042, 0.056, 0.15, 0.164, 5.0, 5.014])
     tracked = np.array([True, True, True, False, True, True, True, True, True])

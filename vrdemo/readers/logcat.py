@@ -87,13 +87,6 @@ def read_logcat(path: str | Path) -> RawLog:
     if not jsonsafe.integer(version) or version != 1:
         raise LogError(side, 1, f"unknown format version {version!r}; this vrdemo reads version 1")
     header = parse_header(dict(header_data, input="controller"), side, 1, 1)
-    if header.stage != "lift":
-        raise LogError(
-            side,
-            1,
-            "an oculus_reader controller stream records the lift stage; the header says "
-            + repr(header.stage),
-        )
     side_name = header.hand
     text = path.read_text(errors="replace")
     lines = text.split("\n")

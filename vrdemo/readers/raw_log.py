@@ -113,11 +113,6 @@ def parse_header(data: dict, path: Path, line: int, version: int) -> LogHeader:
         raise LogError(path, line, f"header: missing field 'input' ({' or '.join(INPUT_KINDS)})")
     if kind not in INPUT_KINDS:
         raise LogError(path, line, f"header: input must be one of {', '.join(INPUT_KINDS)}, got {kind!r}")
-    expected = DEFAULT_INPUTS.get(stage)
-    if expected is not None and kind != expected:
-        raise LogError(
-            path, line, f"header: the {stage} stage is recorded with {expected} input, not {kind!r}"
-        )
     operator = str(need("operator"))
     if not SAFE_NAME.match(operator):
         raise LogError(
