@@ -171,3 +171,48 @@ def test_a_training_config_carries_the_shapes_and_refuses_a_bad_one(tmp_path):
     bad.write_text("stage: hand\nhand_env:\n  shapes: {box_half: [0.03, 0.01]}\n")
     with pytest.raises(ConfigError, match=r"bad.yaml.*hand_env.shapes.*box_half: lower bound 0.03"):
         load_train_config("hand", bad)
+
+
+def _drops_over_the_grasp(objects: list[str], n: int, seed: int) -> dict[str, list[float]]:
+    """How far each drawn object sinks (m) while the hand stays open for the whole grasp phase."""
+    config = HandEnvConfig(objects=objects, friction=0.6)
+    batch = HandBatch(config, num_envs=n, nthread=1)
+    rng = np.random.default_rng(seed)
+    for i in range(n):
+        batch.reset(i, batch.sample_scene(rng))
+    start = batch.object_pose()[0].copy()
+    for _ in range(config.n_grasp - 1):
+        batch.step(np.zeros((n, 8), int))
+    drops: dict[str, list[float]] = {}
+    for scene, drop in zip(batch.scenes, start[:, 2] - batch.object_pose()[0][:, 2]):
+        drops.setdefault(scene.kind, []).append(float(drop))
+    batch.close()
+    return drops
+
+
+@pytest.mark.parametrize("family", FAMILIES)
+def test_drawn_shapes_stay_on_their_support_until_the_grasp_ends(family):
+    """A ring lying flat used to drop over the narrow pedestal, and a rod, a capsule, an ellipsoid or a
+    handled body to roll off it or sink through its compiled extent before the hand had closed: now a
+    plate as wide as the object holds it (a standing one may topple onto it)."""
+    drops = _drops_over_the_grasp([family], 18, seed=0)[family]
+    lost = sum(d > 0.10 for d in drops)
+    assert lost <= 2 and np.median(drops) < 0.01, (family, np.round(drops, 3))
+
+
+def test_the_primitives_rest_on_the_pedestal_and_every_other_object_on_the_plate():
+    from vrdemo.evaluation.protocol import novel_object_paths
+
+    batch = HandBatch(HandEnvConfig(objects=["cube", "ring", *novel_object_paths()]), num_envs=1, nthread=1)
+    pedestal, plate = batch.hm.support_geoms
+    model = batch.models[0]
+    for kind in batch.hm.kinds:
+        batch.reset(0, batch.sample_scene(np.random.default_rng(0), kind=kind.name))
+        on = (model.geom_contype[pedestal] > 0, model.geom_contype[plate] > 0)
+        assert on == ((True, False) if kind.name == "cube" else (False, True)), kind.name
+        if kind.name != "cube":  # the plate reaches past the object, and the hand passes through it
+            assert model.geom_size[plate, 0] >= batch.half_extents[0].max()
+            assert model.geom_conaffinity[plate] & 2 == 0
+    batch.close()
+    drops = _drops_over_the_grasp(novel_object_paths(), 30, seed=1)
+    assert max(max(d) for d in drops.values()) < 0.02, {k: np.round(v, 3) for k, v in drops.items()}

@@ -198,9 +198,11 @@ def _analytic_box(family: str, p: list[float]) -> tuple[np.ndarray, np.ndarray]:
     return -half, half
 
 
-def add_family_geoms(body: mujoco.MjsBody, family: str, name: str, rgba) -> None:
-    """The family's geoms, at a mid-range size, on `body` (a scene resizes them)."""
-    params = ShapesConfig()._corner(family, 0)
+def add_family_geoms(body: mujoco.MjsBody, family: str, name: str, rgba, ranges: ShapesConfig) -> None:
+    """The family's geoms on `body`, at the upper ends of its ranges (a scene resizes them):
+    MuJoCo's collision keeps a geom's compiled extent, and a geom grown past it after compiling
+    loses contacts there (a standing capsule sank through its support)."""
+    params = ranges._corner(family, 1)
     _add_geoms(body, family, params, name, rgba)
 
 

@@ -10,7 +10,7 @@ import numpy as np
 from vrdemo.envs.hand.barrett import BARRETT_HAND, BUMPERS, HAND_JOINTS
 from vrdemo.envs.hand.config import HandEnvConfig
 from vrdemo.envs.objects import PRIMITIVE_TYPES, ObjectKind, load_custom_object
-from vrdemo.envs.shapes import SHAPE_TYPES, add_family_geoms
+from vrdemo.envs.shapes import SHAPE_TYPES, ShapesConfig, add_family_geoms
 from vrdemo.paths import assets_dir
 
 HAND_PREFIX = "hand/"
@@ -25,6 +25,11 @@ SHAPE_RGBA = (0.75, 0.6, 0.3, 1)
 # (1, 3), the support (1, 1): the object touches hand and support, the hand never
 # touches itself or the support.
 OBJECT_CONTYPE, OBJECT_CONAFFINITY = 1, 3
+# Beside the pedestal the support holds a plate, off unless a scene's object is no primitive
+# (sim.HandBatch sizes and turns it on per scene); compiled collidable and at its widest, as
+# MuJoCo's broad and mid phases keep a geom's compiled extent and leave out a geom compiled
+# without collision bits.
+PLATE_MAX_HALF = 0.15  # m, the plate's largest half side
 
 
 def hand_spec() -> mujoco.MjSpec:
@@ -37,7 +42,11 @@ def hand_joint_ranges() -> dict[str, tuple[float, float]]:
 
 
 def add_object_kinds(
-    spec: mujoco.MjSpec, object_body: mujoco.MjsBody, sources: list[str], friction: float
+    spec: mujoco.MjSpec,
+    object_body: mujoco.MjsBody,
+    sources: list[str],
+    friction: float,
+    shape_ranges: ShapesConfig,
 ) -> list[ObjectKind]:
     """Give `object_body` one child body per kind; return the kinds (ids filled after compile)."""
     kinds: list[ObjectKind] = []
@@ -65,7 +74,7 @@ def add_object_kinds(
             if any(k.name == source for k in kinds):
                 continue
             body = object_body.add_body(name=f"kind_{source}")
-            add_family_geoms(body, source, f"kind_{source}", SHAPE_RGBA)
+            add_family_geoms(body, source, f"kind_{source}", SHAPE_RGBA, shape_ranges)
             body.mass = 0.1
             body.explicitinertial = True
             body.inertia = [1e-5, 1e-5, 1e-5]
@@ -103,6 +112,7 @@ class HandModel:
     object_qvel: int
     object_body: int
     support_mocap: int
+    support_geoms: np.ndarray  # (pedestal, plate) geom ids
     palm_pos: np.ndarray  # (3,) world position of the palm centre
     palm_rot: np.ndarray  # (3, 3) world-from-palm rotation
     touch_adr: np.ndarray  # (3,) sensordata address of each bumper
@@ -115,8 +125,21 @@ def build_hand_model(config: HandEnvConfig) -> HandModel:
     spec.option.timestep = config.physics_dt
     mount = spec.frame("hand_mount")
     spec.attach(hand_spec(), prefix=HAND_PREFIX, frame=mount)
-    kinds = add_object_kinds(spec, spec.body("object"), config.objects, config.friction)
+    kinds = add_object_kinds(spec, spec.body("object"), config.objects, config.friction, config.shapes)
     spec.geom("support").friction = [config.friction, 0.005, 0.0001]
+    pedestal = spec.geom("support")
+    # a body of its own, carried by the support: a body of one geom meets the object geom to geom, where a
+    # body of several would be met through the compiled extents of its geoms (MuJoCo's mid phase)
+    spec.body("support").add_body(name="support_plate").add_geom(
+        name="support_plate",
+        type=mujoco.mjtGeom.mjGEOM_BOX,
+        size=[PLATE_MAX_HALF, PLATE_MAX_HALF, pedestal.size[1]],
+        pos=pedestal.pos,
+        contype=1,  # collidable when compiled, so the broad phase keeps it; each scene sets it on or off
+        conaffinity=1,
+        friction=[config.friction, 0.005, 0.0001],
+        rgba=[pedestal.rgba[0], pedestal.rgba[1], pedestal.rgba[2], 0.0],
+    )
     model = spec.compile()
     data = mujoco.MjData(model)
     mujoco.mj_forward(model, data)
@@ -137,6 +160,7 @@ def build_hand_model(config: HandEnvConfig) -> HandModel:
         object_qvel=int(model.jnt_dofadr[obj_joint]),
         object_body=model.body("object").id,
         support_mocap=int(model.body_mocapid[model.body("support").id]),
+        support_geoms=np.array([model.geom("support").id, model.geom("support_plate").id]),
         palm_pos=data.site_xpos[palm_site].copy(),
         palm_rot=data.site_xmat[palm_site].reshape(3, 3).copy(),
         touch_adr=np.array([model.sensor_adr[model.sensor(HAND_PREFIX + n).id] for n in BUMPERS]),

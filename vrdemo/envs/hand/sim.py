@@ -32,7 +32,7 @@ from vrdemo.envs.geometry import (
     quat_to_mat,
 )
 from vrdemo.envs.hand.config import HandEnvConfig
-from vrdemo.envs.hand.model import BARRETT_HAND, HandModel, build_hand_model
+from vrdemo.envs.hand.model import BARRETT_HAND, PLATE_MAX_HALF, HandModel, build_hand_model
 from vrdemo.envs.objects import PRIMITIVE_TYPES, ObjectKind, size_cylinder
 from vrdemo.envs.observation import group
 from vrdemo.envs.scene_checks import check_scene_values
@@ -45,6 +45,11 @@ VELOCITY_SCALE = 1.0  # m/s
 ANGULAR_SCALE = 10.0  # rad/s
 TOUCH_THRESHOLD = 1e-3  # N, a bumper reads 1 above it
 SUPPORT_AWAY = np.array([0.0, 0.0, -1.0])
+PLATE_CONTYPE, PLATE_CONAFFINITY = 1, 1  # the plate touches the object (contype 1), not the hand (contype 2)
+# The plate resists rolling (MuJoCo's condim 6, its rolling friction in m): a round object resting on it
+# is held as on a table, where a rod or an ellipsoid nudged by its off-centre weight would otherwise roll away.
+PLATE_CONDIM, PLATE_ROLLING_FRICTION = 6, 0.01
+TOPPLE_REACH = 1.6  # the plate's half side, at least, in the object's largest half extents
 AWKWARD_COS = np.cos(np.radians(45.0))
 # A procedural shape resting on a side: its x axis turned up (about y), or its y axis (about x).
 SIDE_TURNS = (
@@ -147,7 +152,9 @@ class HandBatch(BatchSim):
         self.lo = self.hm.joint_range[:, 0]
         self.hi = self.hm.joint_range[:, 1]
         self._palm_quat = mat_to_quat(self.hm.palm_rot)
-        self._support_geoms = np.flatnonzero(m.geom_bodyid == m.body("support").id)
+        self._support_geoms = self.hm.support_geoms
+        g = self._support_geoms[0]
+        self._pedestal_bits = (int(m.geom_contype[g]), int(m.geom_conaffinity[g]), float(m.geom_rgba[g, 3]))
 
     # ------------------------------------------------------------------ scenes
     def kind_by_name(self, name: str) -> int:
@@ -248,9 +255,43 @@ class HandBatch(BatchSim):
         )
         support = np.array([scene.position[0], scene.position[1], corners[:, 2].min()])
         d.mocap_pos[self.hm.support_mocap] = support
+        self._size_support(model, kind, corners, support, half)
         d.ctrl[:] = targets
         self._start_slot(index, d, scene)  # the control row: targets, no applied forces, the support's mocap
         self.targets[index] = targets
+
+    def _size_support(
+        self,
+        model: mujoco.MjModel,
+        kind: ObjectKind,
+        corners: np.ndarray,
+        support: np.ndarray,
+        half_extents: np.ndarray,
+    ) -> None:
+        """The primitives rest on the scene's narrow pedestal, which the fingers reach round. Any other
+        object rests on a plate as wide as it (the hand passes through it): a ring lying flat would
+        drop over the pedestal, and a rod, an ellipsoid or a mug would roll off it before the hand closed."""
+        pedestal, plate = self._support_geoms
+        off = (0, 0, 0.0)
+        if kind.is_primitive:
+            on_pedestal, on_plate = self._pedestal_bits, off
+        else:
+            on_pedestal, on_plate = off, (PLATE_CONTYPE, PLATE_CONAFFINITY, 1.0)
+            # under the object, and wide enough that one which topples from an unstable pose (a capsule
+            # on its end, a ring on its edge) lands on it, not beside it
+            under = np.max(np.abs(corners[:, :2] - support[:2]))
+            half = float(min(max(under, TOPPLE_REACH * np.max(half_extents)), PLATE_MAX_HALF))
+            model.geom_size[plate, :2] = half
+            model.geom_aabb[plate, 3:5] = half
+            model.geom_rbound[plate] = float(np.linalg.norm(model.geom_size[plate]))
+            model.geom_condim[plate] = PLATE_CONDIM
+            model.geom_friction[plate, 2] = PLATE_ROLLING_FRICTION
+        for g, (contype, conaffinity, alpha) in ((pedestal, on_pedestal), (plate, on_plate)):
+            model.geom_contype[g], model.geom_conaffinity[g], model.geom_rgba[g, 3] = (
+                contype,
+                conaffinity,
+                alpha,
+            )
 
     def _configure_model(
         self, model: mujoco.MjModel, k: int, kind: ObjectKind, scene: HandScene
