@@ -42,7 +42,7 @@ class AugmentConfig:
     )
     hand_families: list[str] = field(
         factory=lambda: list(FAMILIES),
-        doc="Hand, with hand_kinds shapes or all+shapes: the procedural families drawn (e.g. [ring, handled], the families whose grasps seldom hold and so are rare among what is kept).",
+        doc="Hand, with hand_kinds shapes or all+shapes: the procedural families drawn (e.g. [ring, handled] to add grasps of those alone).",
     )
     keep_sources: bool = field(
         True, doc="Put the source episodes into the new version before the generated ones."
