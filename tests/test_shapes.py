@@ -214,5 +214,8 @@ def test_the_primitives_rest_on_the_pedestal_and_every_other_object_on_the_plate
             assert model.geom_size[plate, 0] >= batch.half_extents[0].max()
             assert model.geom_conaffinity[plate] & 2 == 0
     batch.close()
+    primitives_only = HandBatch(HandEnvConfig(), num_envs=1, nthread=1)
+    assert len(primitives_only.hm.support_geoms) == 1  # no plate where no scene needs one
+    primitives_only.close()
     drops = _drops_over_the_grasp(novel_object_paths(), 30, seed=1)
     assert max(max(d) for d in drops.values()) < 0.02, {k: np.round(v, 3) for k, v in drops.items()}

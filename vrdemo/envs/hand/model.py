@@ -127,19 +127,24 @@ def build_hand_model(config: HandEnvConfig) -> HandModel:
     spec.attach(hand_spec(), prefix=HAND_PREFIX, frame=mount)
     kinds = add_object_kinds(spec, spec.body("object"), config.objects, config.friction, config.shapes)
     spec.geom("support").friction = [config.friction, 0.005, 0.0001]
-    pedestal = spec.geom("support")
-    # a body of its own, carried by the support: a body of one geom meets the object geom to geom, where a
-    # body of several would be met through the compiled extents of its geoms (MuJoCo's mid phase)
-    spec.body("support").add_body(name="support_plate").add_geom(
-        name="support_plate",
-        type=mujoco.mjtGeom.mjGEOM_BOX,
-        size=[PLATE_MAX_HALF, PLATE_MAX_HALF, pedestal.size[1]],
-        pos=pedestal.pos,
-        contype=1,  # collidable when compiled, so the broad phase keeps it; each scene sets it on or off
-        conaffinity=1,
-        friction=[config.friction, 0.005, 0.0001],
-        rgba=[pedestal.rgba[0], pedestal.rgba[1], pedestal.rgba[2], 0.0],
-    )
+    plated = any(source not in PRIMITIVE_TYPES for source in config.objects)
+    if plated:  # primitives only: the scene as it always was, and no plate to pass over in each step
+        pedestal = spec.geom("support")
+        # a body of its own, carried by the support: a body of one geom meets the object geom to geom, where a
+        # body of several would be met through the compiled extents of its geoms (MuJoCo's mid phase)
+        spec.body("support").add_body(name="support_plate").add_geom(
+            name="support_plate",
+            type=mujoco.mjtGeom.mjGEOM_BOX,
+            size=[PLATE_MAX_HALF, PLATE_MAX_HALF, pedestal.size[1]],
+            pos=pedestal.pos,
+            contype=1,  # collidable when compiled, so the broad phase keeps it; each scene sets it on or off
+            conaffinity=1,
+            # it resists rolling (condim 6, rolling friction in m): a round object on it is held as on a table,
+            # where a rod or an ellipsoid nudged by its off-centre weight would otherwise roll away
+            condim=6,
+            friction=[config.friction, 0.005, 0.01],
+            rgba=[pedestal.rgba[0], pedestal.rgba[1], pedestal.rgba[2], 0.0],
+        )
     model = spec.compile()
     data = mujoco.MjData(model)
     mujoco.mj_forward(model, data)
@@ -160,7 +165,7 @@ def build_hand_model(config: HandEnvConfig) -> HandModel:
         object_qvel=int(model.jnt_dofadr[obj_joint]),
         object_body=model.body("object").id,
         support_mocap=int(model.body_mocapid[model.body("support").id]),
-        support_geoms=np.array([model.geom("support").id, model.geom("support_plate").id]),
+        support_geoms=np.array([model.geom(name).id for name in ("support", "support_plate")[: 1 + plated]]),
         palm_pos=data.site_xpos[palm_site].copy(),
         palm_rot=data.site_xmat[palm_site].reshape(3, 3).copy(),
         touch_adr=np.array([model.sensor_adr[model.sensor(HAND_PREFIX + n).id] for n in BUMPERS]),

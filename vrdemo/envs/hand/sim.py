@@ -46,9 +46,6 @@ ANGULAR_SCALE = 10.0  # rad/s
 TOUCH_THRESHOLD = 1e-3  # N, a bumper reads 1 above it
 SUPPORT_AWAY = np.array([0.0, 0.0, -1.0])
 PLATE_CONTYPE, PLATE_CONAFFINITY = 1, 1  # the plate touches the object (contype 1), not the hand (contype 2)
-# The plate resists rolling (MuJoCo's condim 6, its rolling friction in m): a round object resting on it
-# is held as on a table, where a rod or an ellipsoid nudged by its off-centre weight would otherwise roll away.
-PLATE_CONDIM, PLATE_ROLLING_FRICTION = 6, 0.01
 TOPPLE_REACH = 1.6  # the plate's half side, at least, in the object's largest half extents
 AWKWARD_COS = np.cos(np.radians(45.0))
 # A procedural shape resting on a side: its x axis turned up (about y), or its y axis (about x).
@@ -271,6 +268,8 @@ class HandBatch(BatchSim):
         """The primitives rest on the scene's narrow pedestal, which the fingers reach round. Any other
         object rests on a plate as wide as it (the hand passes through it): a ring lying flat would
         drop over the pedestal, and a rod, an ellipsoid or a mug would roll off it before the hand closed."""
+        if len(self._support_geoms) == 1:  # an env of primitives only has no plate
+            return
         pedestal, plate = self._support_geoms
         off = (0, 0, 0.0)
         if kind.is_primitive:
@@ -284,8 +283,6 @@ class HandBatch(BatchSim):
             model.geom_size[plate, :2] = half
             model.geom_aabb[plate, 3:5] = half
             model.geom_rbound[plate] = float(np.linalg.norm(model.geom_size[plate]))
-            model.geom_condim[plate] = PLATE_CONDIM
-            model.geom_friction[plate, 2] = PLATE_ROLLING_FRICTION
         for g, (contype, conaffinity, alpha) in ((pedestal, on_pedestal), (plate, on_plate)):
             model.geom_contype[g], model.geom_conaffinity[g], model.geom_rgba[g, 3] = (
                 contype,
