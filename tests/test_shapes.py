@@ -117,6 +117,49 @@ def test_the_primitives_draws_are_unchanged_by_the_new_keys():
     batch.close()
 
 
+def test_the_grasp_offset_puts_the_palm_over_points_of_the_whole_footprint():
+    """0 keeps the palm over a shape's origin (a handled shape's body) with the same draws as before; above 0
+    the palm lies over the shape's footprint, spread over it by the fraction: a handle is met as well as the body."""
+    from vrdemo.envs.geometry import quat_to_mat
+
+    def palm_over(offset: float) -> tuple[list[dict], np.ndarray]:
+        config = load_config(
+            HandEnvConfig, overrides=[("objects", "[handled, rod]"), ("shapes.grasp_offset", str(offset))]
+        )
+        batch = HandBatch(config, num_envs=1, nthread=1)
+        rng = np.random.default_rng(5)
+        scenes = [batch.sample_scene(rng) for _ in range(60)]
+        where = []  # the palm's point in the footprint: from its centre (m), and its half extents
+        for scene in scenes:
+            geometry = shape_geometry(scene.kind, scene.shape)
+            signs = np.array([[i, j, k] for i in (-1, 1) for j in (-1, 1) for k in (-1, 1)])
+            corners = (geometry.center + signs * geometry.half_extents) @ quat_to_mat(
+                np.asarray(scene.quat)
+            ).T
+            lo, hi = corners[:, :2].min(0), corners[:, :2].max(0)
+            palm = batch.hm.palm_pos[:2] - np.asarray(scene.position[:2])
+            where.append([palm - (lo + hi) / 2, (hi - lo) / 2])
+        batch.close()
+        return [s.to_dict() for s in scenes], np.array(where)
+
+    before, _ = palm_over(0.0)
+    assert before == [s.to_dict() for s in _draws_without_the_key(["handled", "rod"], 5, 60)]
+    scenes, where = palm_over(0.8)
+    off, half = np.abs(where[:, 0]), where[:, 1]
+    assert (off <= 0.8 * half + HandEnvConfig().spawn.xy_range + 1e-9).all()  # the spawn's own offset on top
+    assert (off > 0.5 * half + 0.012).any(axis=1).mean() >= 0.15  # near the ends too, not only the middle
+    # the first draw is the same shape, met elsewhere (the point is drawn last, after everything else)
+    assert scenes[0]["shape"] == before[0]["shape"] and scenes[0]["position"] != before[0]["position"]
+
+
+def _draws_without_the_key(objects: list[str], seed: int, n: int) -> list[HandScene]:
+    batch = HandBatch(HandEnvConfig(objects=objects), num_envs=1, nthread=1)
+    rng = np.random.default_rng(seed)
+    scenes = [batch.sample_scene(rng) for _ in range(n)]
+    batch.close()
+    return scenes
+
+
 def test_a_scene_round_trips_with_its_shape_and_a_wrong_one_is_refused():
     batch = HandBatch(HandEnvConfig(objects=["cube", "handled"]), num_envs=1, nthread=1)
     scene = batch.sample_scene(np.random.default_rng(1), kind="handled")
@@ -151,6 +194,7 @@ def test_a_scene_round_trips_with_its_shape_and_a_wrong_one_is_refused():
         ),
         ("shapes.ring_tube", "[0.001, 0.002]", "shapes.ring_tube: 0.001 m is thinner than the hand can hold"),
         ("shapes.com_shift", "1.5", r"shapes.com_shift: must lie in \[0, 1\]"),
+        ("shapes.grasp_offset", "-0.1", r"shapes.grasp_offset: must lie in \[0, 1\]"),
         ("spawn.friction", "[0.9, 0.5]", "spawn.friction: lower bound 0.9 above upper bound 0.5"),
         ("spawn.friction", "[0.0, 0.5]", "spawn.friction: must be positive"),
         ("objects", "[cube, blob]", "unknown object type 'blob'"),

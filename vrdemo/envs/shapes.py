@@ -93,6 +93,10 @@ class ShapesConfig:
         0.5,
         doc="Probability a shape rests on a side: its x or y axis (equally) turned up, toward the palm; else its z axis is up.",
     )
+    grasp_offset: float = field(
+        0.0,
+        doc="Where the palm meets a shape. 0: over the shape's own origin (a handled shape's body); above 0: over a point drawn uniformly within this fraction of the footprint's half extents (world x and y) of the footprint's centre, so the hand also learns to hold a shape away from its centre of mass, as a hammer is held by its handle.",
+    )
 
     def ranges(self) -> dict[str, tuple[float, float]]:
         return {name: getattr(self, name) for keys in FAMILY_KEYS.values() for name in keys}
@@ -129,6 +133,10 @@ class ShapesConfig:
             raise ConfigError(f"shapes.com_shift: must lie in [0, 1], got {self.com_shift}")
         if not 0 <= self.side_prob <= 1:
             raise ConfigError(f"shapes.side_prob: must lie in [0, 1], got {self.side_prob}")
+        if not 0 <= self.grasp_offset <= 1:
+            raise ConfigError(
+                f"shapes.grasp_offset: must lie in [0, 1] (the palm over the shape's footprint), got {self.grasp_offset}"
+            )
 
     def _corner(self, family: str, upper: int) -> list[float]:
         """The family's parameters all at the lower (0) or upper (1) ends of their ranges, no shift."""

@@ -204,8 +204,10 @@ class HandBatch(BatchSim):
         pos = self.hm.palm_pos + np.array([offset[0], offset[1], 0.0])
         pos[2] = self.hm.palm_pos[2] - gap - top
         mass = float(rng.uniform(*sp.mass))
-        # Drawn last and only when asked for, so that the scenes of a config without it stay as they were.
+        # Drawn last and only when asked for, so that the scenes of a config without them stay as they were.
         friction = self.config.friction if sp.friction is None else float(rng.uniform(*sp.friction))
+        if chosen.is_shape and self.config.shapes.grasp_offset > 0:
+            pos[:2] -= _grasp_point(corners[:, :2], self.config.shapes.grasp_offset, rng)
         return HandScene(
             kind=chosen.name,
             position=pos.tolist(),
@@ -532,6 +534,13 @@ def _turn_to_up(axis: np.ndarray) -> np.ndarray:
     if np.linalg.norm(cross) < 1e-9:  # already up, or straight down: half a turn about x
         return np.array([1.0, 0, 0, 0]) if axis[2] > 0 else axis_angle_quat([1, 0, 0], np.pi)
     return axis_angle_quat(cross, float(np.arccos(np.clip(axis @ up, -1, 1))))
+
+
+def _grasp_point(footprint: np.ndarray, fraction: float, rng: np.random.Generator) -> np.ndarray:
+    """A point of a shape's footprint (its rotated box corners' x, y about its origin), drawn uniformly
+    within `fraction` of the footprint's half extents of its centre: where the palm is put over it."""
+    lo, hi = footprint.min(axis=0), footprint.max(axis=0)
+    return (lo + hi) / 2 + rng.uniform(-1, 1, size=2) * fraction * (hi - lo) / 2
 
 
 def _box_corners(center: np.ndarray, half: np.ndarray) -> np.ndarray:
