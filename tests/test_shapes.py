@@ -2,6 +2,7 @@
 by the seed, bad ranges refused by key (test_training.py resumes a run over them bit for bit)."""
 
 import dataclasses
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -263,3 +264,29 @@ def test_the_primitives_rest_on_the_pedestal_and_every_other_object_on_the_plate
     primitives_only.close()
     drops = _drops_over_the_grasp(novel_object_paths(), 30, seed=1)
     assert max(max(d) for d in drops.values()) < 0.02, {k: np.round(v, 3) for k, v in drops.items()}
+
+
+def test_the_centred_copy_of_an_object_keeps_its_body_and_moves_its_origin_to_the_centre_of_mass(tmp_path):
+    """tools/grasp_at_centre_of_mass.py's copy, behind the hammer's reading in docs/envs.md."""
+    import importlib.util
+
+    import mujoco
+
+    from vrdemo.evaluation.protocol import novel_object_paths
+    from vrdemo.paths import PROJECT_ROOT
+
+    spec = importlib.util.spec_from_file_location(
+        "grasp_at_centre_of_mass", PROJECT_ROOT / "tools" / "grasp_at_centre_of_mass.py"
+    )
+    tool = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(tool)
+    hammer = next(Path(p) for p in novel_object_paths() if Path(p).stem == "hammer")
+    copy, com = tool.centred_copy(hammer, tmp_path)
+    before, after = mujoco.MjModel.from_xml_path(str(hammer)), mujoco.MjModel.from_xml_path(str(copy))
+    b, a = before.body("object").id, after.body("object").id
+    assert np.linalg.norm(com) > 0.05  # the head is 6.5 cm from the hammer's origin
+    assert np.allclose(after.body_ipos[a], 0, atol=1e-6)  # the XML keeps positions to about a micrometre
+    assert np.isclose(after.body_mass[a], before.body_mass[b])
+    assert np.allclose(after.body_inertia[a], before.body_inertia[b])
+    assert copy.read_text().count("vrdemo_awkward_axis") == 1  # the object's own facts travel with it
+    assert hammer.read_text() != copy.read_text()
