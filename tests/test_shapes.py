@@ -290,3 +290,30 @@ def test_the_centred_copy_of_an_object_keeps_its_body_and_moves_its_origin_to_th
     assert np.allclose(after.body_inertia[a], before.body_inertia[b])
     assert copy.read_text().count("vrdemo_awkward_axis") == 1  # the object's own facts travel with it
     assert hammer.read_text() != copy.read_text()
+
+
+def test_the_yaw_reading_bins_by_the_awkward_parts_direction_and_the_curled_expert_curls():
+    """tools/grasp_by_yaw.py, behind the hammer's reading in docs/results.md."""
+    import importlib.util
+
+    from vrdemo.envs.geometry import axis_angle_quat
+    from vrdemo.envs.hand.expert import HandExpert
+    from vrdemo.paths import PROJECT_ROOT
+
+    spec = importlib.util.spec_from_file_location("grasp_by_yaw", PROJECT_ROOT / "tools" / "grasp_by_yaw.py")
+    tool = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(tool)
+    handle = np.array([-1.0, 0.0, 0.0])
+    turned = {"quat": list(axis_angle_quat([0, 0, 1], np.radians(30.0)))}
+    assert np.isclose(tool.part_yaw(turned, handle), 210.0)  # -x turned 30 deg about z points at 210 deg
+    rows = tool.by_octant([10.0, 20.0, 100.0, 359.0], [True, False, True, True])
+    assert [n for _, n, _ in rows] == [2, 0, 1, 0, 0, 0, 0, 1]
+    assert rows[0][2] == 0.5 and rows[2][2] == 1.0 and np.isnan(rows[1][2])
+    batch = HandBatch(HandEnvConfig(), num_envs=2, nthread=1)
+    obs = batch.observe()
+    straight, curled = HandExpert.for_batch(batch), tool.curled_expert(0.38).for_batch(batch)
+    a, b = straight.desired(obs), curled.desired(obs)
+    np.testing.assert_allclose(b[:, :5], a[:, :5])  # spread and proximal targets as the expert's
+    np.testing.assert_allclose(b[:, 5:8], np.clip(a[:, 2:5] * 0.38, batch.lo[5:8], batch.hi[5:8]))
+    assert (b[:, 5:8] > a[:, 5:8] + 0.3).all()  # before any touch the proximal targets are high: curled
+    batch.close()

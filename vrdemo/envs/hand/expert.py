@@ -100,14 +100,17 @@ class HandExpert:
         return spread, f3_open
 
 
-def run_expert(config, episodes: int, seed: int = 0, num_envs: int = 50, progress=None) -> list[dict]:
-    """Run the expert on `episodes` scenes drawn with `seed`; one outcome dict per episode."""
+def run_expert(
+    config, episodes: int, seed: int = 0, num_envs: int = 50, progress=None, expert_class=HandExpert
+) -> list[dict]:
+    """Run the expert (or a variant of it, `expert_class`) on `episodes` scenes drawn with `seed`; one outcome dict
+    per episode, its scene included."""
     from vrdemo.envs.hand.sim import HandBatch
 
     num_envs = max(1, min(num_envs, episodes))
     batch = HandBatch(config, num_envs=num_envs)
     rng = np.random.default_rng(seed)
-    expert = HandExpert.for_batch(batch)
+    expert = expert_class.for_batch(batch)
     outcomes: list[dict] = []
     try:
         while len(outcomes) < episodes:
@@ -122,7 +125,10 @@ def run_expert(config, episodes: int, seed: int = 0, num_envs: int = 50, progres
                     break
             for i in range(num_envs):
                 if len(outcomes) < episodes:
-                    outcomes.append({"object": batch.scenes[i].kind, "success": bool(result.success[i])})
+                    scene = batch.scenes[i]
+                    outcomes.append(
+                        {"object": scene.kind, "success": bool(result.success[i]), "scene": scene.to_dict()}
+                    )
             if progress is not None:
                 progress(num_envs)
     finally:
