@@ -4,6 +4,9 @@ import pytest
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 os.environ["HF_HUB_OFFLINE"] = "1"
+# Two test workers share 2 cores, and MuJoCo's rollout pool busy-waits between steps: a pool of 2 threads in
+# each worker, or one left open by a test, starves the other. A batch steps on one thread unless a test asks.
+os.environ.setdefault("VRDEMO_SIM_THREADS", "1")
 
 
 @pytest.fixture(autouse=True)

@@ -1,3 +1,5 @@
+import os
+
 import gymnasium as gym
 import numpy as np
 import pytest
@@ -284,3 +286,19 @@ def test_a_bad_awkward_axis_or_stand_probability_is_refused_by_name(tmp_path):
         load_custom_object(path)
     with pytest.raises(ConfigError, match="spawn.custom_stand_prob"):
         from_dict(HandEnvConfig, {"spawn": {"custom_stand_prob": 1.5}})
+
+
+def test_a_batch_takes_its_default_threads_from_the_environment(monkeypatch):
+    from vrdemo.envs.batch import default_sim_threads
+
+    monkeypatch.setenv("VRDEMO_SIM_THREADS", "3")
+    assert default_sim_threads() == 3
+    batch = HandBatch(HandEnvConfig(), num_envs=2)
+    assert batch.nthread == 2  # never more threads than slots
+    batch.close()
+    monkeypatch.delenv("VRDEMO_SIM_THREADS")
+    assert default_sim_threads() == (os.cpu_count() or 1)
+    for bad in ("0", "two", "-1"):
+        monkeypatch.setenv("VRDEMO_SIM_THREADS", bad)
+        with pytest.raises(ConfigError, match="VRDEMO_SIM_THREADS"):
+            default_sim_threads()

@@ -110,6 +110,20 @@ class SceneRecord:
         raise NotImplementedError
 
 
+SIM_THREADS_ENV = "VRDEMO_SIM_THREADS"
+
+
+def default_sim_threads() -> int:
+    """Threads a batch steps on when none are asked for: $VRDEMO_SIM_THREADS, else one per core. MuJoCo's rollout
+    pool busy-waits between steps, so processes that share the cores (test workers, Ray trials) each take fewer."""
+    value = os.environ.get(SIM_THREADS_ENV)
+    if value is None:
+        return os.cpu_count() or 1
+    if not value.isdigit() or int(value) < 1:
+        raise ConfigError(f"${SIM_THREADS_ENV}: a whole number of threads, at least 1, not {value!r}")
+    return int(value)
+
+
 class BatchSim:
     """N slots of one MuJoCo model, stepped together by `mujoco.rollout`."""
 
@@ -124,7 +138,7 @@ class BatchSim:
     def __init__(self, model: mujoco.MjModel, num_envs: int, nthread: int | None, substeps: int):
         self.num_envs = num_envs
         self.models = [copy.copy(model) for _ in range(num_envs)]
-        self.nthread = max(1, min(nthread or os.cpu_count() or 1, num_envs))
+        self.nthread = max(1, min(nthread or default_sim_threads(), num_envs))
         self._datas = [mujoco.MjData(model) for _ in range(self.nthread)]
         self._scratch = mujoco.MjData(model)
         self._rollout = rollout.Rollout(nthread=self.nthread) if self.nthread > 1 else None
