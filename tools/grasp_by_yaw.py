@@ -25,6 +25,7 @@ from vrdemo.envs import stages
 from vrdemo.envs.geometry import quat_to_mat
 from vrdemo.envs.hand.expert import HandExpert, run_expert
 from vrdemo.envs.objects import load_custom_object
+from vrdemo.evaluation.protocol import policy_file
 from vrdemo.policies.checkpoint import load_policy
 from vrdemo.policies.episodes import evaluate
 
@@ -64,14 +65,14 @@ def curled_expert(ratio: float) -> type[HandExpert]:
 def outcomes_of(args, env, expert_class=None) -> list[dict]:
     if expert_class is not None:
         return run_expert(env, args.episodes, seed=args.seed, expert_class=expert_class)
-    net, _ = load_policy(args.policy, stage="hand")
+    net, _ = load_policy(policy_file(args.policy, "hand"), stage="hand")
     return evaluate(net, "hand", args.episodes, args.seed, env_config=env)
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument(
-        "--policy", help="A hand policy file (policies/hand/vN/hand.pt); without it, the expert only."
+        "--policy", help="A hand policy (policies/hand/vN or its hand.pt); without it, the expert only."
     )
     parser.add_argument("--object", type=Path, default=Path("envs/objects/hammer.xml"))
     parser.add_argument("--episodes", type=int, default=150)
