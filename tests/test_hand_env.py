@@ -302,3 +302,24 @@ def test_a_batch_takes_its_default_threads_from_the_environment(monkeypatch):
         monkeypatch.setenv("VRDEMO_SIM_THREADS", bad)
         with pytest.raises(ConfigError, match="VRDEMO_SIM_THREADS"):
             default_sim_threads()
+
+
+def test_a_scene_grasps_alike_whatever_other_kinds_its_env_holds():
+    # MuJoCo derives contact softness from the masses it compiles; the slots' masses are the scene's.
+    hammer = "envs/objects/hammer.xml"
+    alone = HandBatch(HandEnvConfig(objects=[hammer], friction=0.6), 1, 1)
+    among = HandBatch(
+        HandEnvConfig(objects=["envs/objects/bottle.xml", "sphere", hammer], friction=0.6), 1, 1
+    )
+    scene = alone.sample_scene(np.random.default_rng(5))
+    closing = np.zeros((30, 1, 8), np.int64)
+    closing[:, :, 2:8] = 1  # every finger closes
+    paths = []
+    for batch in (alone, among):
+        batch.reset(0, scene)
+        mass = batch.models[0].dof_M0[:3].copy()  # the object's free joint: its translational inertia
+        paths.append((mass, np.array([batch.step(a).obs[0] for a in closing])))
+        batch.close()
+    np.testing.assert_allclose(paths[0][0], scene.mass, rtol=1e-2)  # not the masses in the object files
+    np.testing.assert_allclose(paths[0][0], paths[1][0], rtol=1e-4)
+    np.testing.assert_allclose(paths[0][1], paths[1][1], atol=1e-3)

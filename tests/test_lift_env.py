@@ -203,3 +203,16 @@ def test_bad_config_and_scene_are_refused():
                 "friction": 0.8,
             }
         )
+
+
+def test_the_object_weighs_what_its_scene_says_in_the_contact_constants_too(batch):
+    # MuJoCo derives contact softness from the compiled masses; a scene's mass is set after compiling.
+    rng = np.random.default_rng(3)
+    for mass in (0.05, 0.9):
+        scene = batch.sample_scene(rng)
+        scene.mass = mass
+        batch.reset(0, scene)
+        model = batch.models[0]
+        dof = model.jnt_dofadr[model.body_jntadr[batch.lm.object_body]]
+        np.testing.assert_allclose(model.dof_M0[dof : dof + 3], mass, rtol=1e-3)
+        assert model.stat.meaninertia == pytest.approx(model.dof_M0.mean())

@@ -1,5 +1,5 @@
 <!-- Novel test object (never used in training): a hammer lying flat, handle along x,
-     head across it at +x. Handle 1.2 x 2.4 x 18 cm, head 2.4 x 10 x 3 cm. Reported as a cube. -->
+     head across it at +x. Handle 18 x 2.4 x 2.4 cm, head 3 x 10 x 3.6 cm. Reported as a cube. -->
 <mujoco model="hammer">
   <custom>
     <text name="vrdemo_type" data="cube"/>

@@ -113,6 +113,19 @@ class SceneRecord:
 SIM_THREADS_ENV = "VRDEMO_SIM_THREADS"
 
 
+def refresh_mass_constants(model: mujoco.MjModel, scratch: mujoco.MjData) -> None:
+    """Derive again the constants MuJoCo derives from a model's masses when it compiles it, after they changed.
+
+    The bodies' and dofs' inverse weights set how soft their contacts are, and the mean inertia scales the
+    solver's tolerance. Left at their compiled values they would reflect the masses the env was built with
+    (every object kind's, as its file gives them), so the same scene would grasp differently with other
+    kinds beside it in the env. `mj_setConst` (which uses `scratch` as its workspace) derives the inverse
+    weights and each dof's inertia at qpos0, not the mean inertia, their mean, which is set here.
+    """
+    mujoco.mj_setConst(model, scratch)
+    model.stat.meaninertia = float(model.dof_M0.mean())
+
+
 def default_sim_threads() -> int:
     """Threads a batch steps on when none are asked for: $VRDEMO_SIM_THREADS, else one per core. MuJoCo's rollout
     pool busy-waits between steps, so processes that share the cores (test workers, Ray trials) each take fewer."""
@@ -155,8 +168,11 @@ class BatchSim:
 
     # ------------------------------------------------------------------ slots
     def _slot_data(self, index: int) -> mujoco.MjData:
-        """The scratch MjData reset to slot `index`'s model, for the stage to pose its scene in."""
-        mujoco.mj_resetData(self.models[index], self._scratch)
+        """The scratch MjData reset to slot `index`'s model, for the stage to pose its scene in. The stage has
+        given the model its scene's masses by now, so what MuJoCo derives from them is derived again here."""
+        model = self.models[index]
+        refresh_mass_constants(model, self._scratch)
+        mujoco.mj_resetData(model, self._scratch)
         return self._scratch
 
     def _start_slot(self, index: int, data: mujoco.MjData, scene) -> None:

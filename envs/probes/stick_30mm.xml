@@ -1,0 +1,12 @@
+<!-- Diagnostic object, not a test set (docs/results.md, "Where the hammer slips"): the hammer's handle alone,
+     a square stick 18 cm long and 30 mm thick, lying flat. Reported as a cube. -->
+<mujoco model="stick_30mm">
+  <custom>
+    <text name="vrdemo_type" data="cube"/>
+  </custom>
+  <worldbody>
+    <body name="object">
+      <geom name="stick" type="box" size="0.09 0.015 0.015" density="500" rgba="0.6 0.45 0.3 1"/>
+    </body>
+  </worldbody>
+</mujoco>
